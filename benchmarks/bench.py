@@ -14,6 +14,7 @@ model (``pip install commonroad-vehicle-models``; its ``vehicle_dynamics_st``
 with a plain-Python fixed-step RK4 at 1 ms) driven through the same 100 s, with
 the ratio. Each figure stands next to its target. Targets are goals, not tests.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,8 +45,15 @@ def machine() -> dict:
     except OSError:
         pass
     import numba
-    info = {"cpu": cpu, "cores": os.cpu_count(), "os": f"{platform.system()} {platform.release()}",
-            "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__}
+
+    info = {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "os": f"{platform.system()} {platform.release()}",
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+    }
     try:
         info["load_1min"] = round(os.getloadavg()[0], 2)
     except OSError:
@@ -72,8 +80,13 @@ def start_time(cache_dir: str) -> tuple[float, float]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env["NUMBA_CACHE_DIR"] = cache_dir
     t0 = time.time()
-    proc = subprocess.Popen([sys.executable, "-c", _START_CHILD, repr(t0)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _START_CHILD, repr(t0)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _, status, usage = os.wait4(proc.pid, 0)
     out = proc.stdout.read()
     err = proc.stderr.read()
@@ -86,16 +99,25 @@ def start_time(cache_dir: str) -> tuple[float, float]:
 
 # ---- the library ----------------------------------------------------------------------------------
 
+
 def bench_step(repeats: int) -> tuple[float, float, float]:
     """us per Simulator.step(mapping) and per step_array(u, out), driving at
     part throttle in 2nd gear with a gentle weave (the state keeps changing);
     and the CPU time per step(mapping) call."""
     import singletrack
     from singletrack.signals import INPUT_NAMES
+
     sim = singletrack.Simulator()
     n = 20000
-    inputs = [{"manual_gear_stick": 2, "clutch_pedal": 0.0, "throttle_pedal": 0.3,
-               "steering_wheel": 0.05 * math.sin(0.01 * k)} for k in range(n)]
+    inputs = [
+        {
+            "manual_gear_stick": 2,
+            "clutch_pedal": 0.0,
+            "throttle_pedal": 0.3,
+            "steering_wheel": 0.05 * math.sin(0.01 * k),
+        }
+        for k in range(n)
+    ]
     best_map = math.inf
     cpu_map = math.inf
     for _ in range(repeats):
@@ -130,6 +152,7 @@ def bench_simulate(repeats: int) -> tuple[float, float, int]:
     dt = 1 ms (scenario and vehicle loading, output allocation and the compiled
     loop), and its rows. On a shared machine the CPU time is the steadier one."""
     import singletrack
+
     r = singletrack.simulate("test1", dt=0.001)
     best = math.inf
     cpu = math.inf
@@ -146,6 +169,7 @@ def bench_loop(repeats: int) -> float:
     """ns per step of the compiled test1 loop alone (``PreparedRun.run``: output
     allocation and the loop; scenario and vehicle already loaded)."""
     from singletrack.simulation import PreparedRun
+
     run = PreparedRun("test1", dt=0.001)
     run.run()
     best = math.inf
@@ -160,7 +184,9 @@ def bench_batch(repeats: int, threads: int | None = None) -> tuple[float, int, i
     """Vehicle-steps per second of one compiled batch of test1 jobs (dt = 1 ms,
     summaries only) over ``threads`` cores (all by default)."""
     import numba
+
     from singletrack.batch import Job, run_jobs_here
+
     cores = threads or numba.config.NUMBA_NUM_THREADS
     n_jobs = 4 * cores
     jobs = [Job("test1", overrides={"body.mass_kg": 1300.0 + 20.0 * i}, dt=0.001) for i in range(n_jobs)]
@@ -177,6 +203,7 @@ def bench_sweep() -> tuple[float, int]:
     """End to end: the 200-job mass x friction sweep file on the process pool
     (starting the worker processes included, compiling not)."""
     from singletrack.batch import load_sweep, run_sweep, warm_up
+
     sweep = load_sweep(HERE / "sweeps" / "mass_friction.toml")
     warm_up()  # fills the cache if the code changed, so the workers only load it
     t = time.perf_counter()
@@ -185,6 +212,7 @@ def bench_sweep() -> tuple[float, int]:
 
 
 # ---- CommonRoad's single-track model ----------------------------------------------------------------
+
 
 def _piecewise(points, t):
     """Linear interpolation in [(t, v), ...], held at the ends."""
@@ -212,8 +240,14 @@ def bench_commonroad(duration_s: float = 100.0, dt: float = 0.001):
         return None
     p = parameters_vehicle2()
     accel = [(0, 0.0), (10, 0.0), (12, 2.0), (19.5, 2.0), (20, -0.1), (60, -0.1), (62, -3.0), (100, -3.0)]
-    steer_rate = [(0, 0.0), (30, 0.0), (30.001, math.radians(2.0) / 0.1), (30.1, math.radians(2.0) / 0.1),
-                  (30.101, 0.0), (100, 0.0)]
+    steer_rate = [
+        (0, 0.0),
+        (30, 0.0),
+        (30.001, math.radians(2.0) / 0.1),
+        (30.1, math.radians(2.0) / 0.1),
+        (30.101, 0.0),
+        (100, 0.0),
+    ]
     f = vehicle_dynamics_st
     h = dt
     n = int(round(duration_s / dt))
@@ -237,6 +271,7 @@ def bench_commonroad(duration_s: float = 100.0, dt: float = 0.001):
 
 
 # ---- report -----------------------------------------------------------------------------------------
+
 
 def _load() -> float | None:
     try:
@@ -295,21 +330,34 @@ def main(argv=None) -> int:
     rows.append(("  the compiled loop alone (PreparedRun.run), per step", loop_ns, "ns", "", None))
 
     vps, n_jobs, cores = bench_batch(repeats)
-    rows.append((f"batch, {n_jobs} test1 jobs on {cores} cores", vps, "vehicle-steps/s", ">= 2e7 on 2 cores",
-                 vps >= 2e7 if cores <= 2 else vps >= 1e7 * cores))
+    rows.append(
+        (
+            f"batch, {n_jobs} test1 jobs on {cores} cores",
+            vps,
+            "vehicle-steps/s",
+            ">= 2e7 on 2 cores",
+            vps >= 2e7 if cores <= 2 else vps >= 1e7 * cores,
+        )
+    )
     vps1, _, _ = bench_batch(max(1, repeats // 2), threads=1)
     rows.append(("batch on 1 core", vps1, "vehicle-steps/s", "", None))
 
     sweep_s, sweep_jobs = bench_sweep()
-    rows.append((f"sweep file mass_friction.toml, {sweep_jobs} jobs, process pool, end to end",
-                 sweep_s, "s", "", None))
+    rows.append((f"sweep file mass_friction.toml, {sweep_jobs} jobs, process pool, end to end", sweep_s, "s", "", None))
 
     rows.append(("cold start to first test1 result (fresh process, empty cache)", cold, "s", "", None))
     rows.append(("warm start to first test1 result (cache filled)", warm, "s", "<= 1.5 s", warm <= 1.5))
     rows.append(("peak memory, warm-start process (import + test1 at 1 ms)", warm_rss, "MiB", "", None))
     rows.append(("peak memory, cold-start process (with compilation)", cold_rss, "MiB", "", None))
-    rows.append(("peak memory, this benchmark process", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-                 "MiB", "", None))
+    rows.append(
+        (
+            "peak memory, this benchmark process",
+            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "MiB",
+            "",
+            None,
+        )
+    )
 
     cr = bench_commonroad()
     if cr is None:
@@ -331,14 +379,18 @@ def main(argv=None) -> int:
         print(f"{what:{width}s}  {_fmt(v, unit):>24s}  {target:18s}  {mark}")
     missed = [r[0] for r in rows if r[4] is False]
     print()
-    print(f"load average (1 min): {load_before} before, {info['load_1min_after']} after "
-          f"({info['cores']} cores; above about 0.5 the wall-clock figures are inflated, the CPU-time lines less so)")
+    print(
+        f"load average (1 min): {load_before} before, {info['load_1min_after']} after "
+        f"({info['cores']} cores; above about 0.5 the wall-clock figures are inflated, the CPU-time lines less so)"
+    )
     print("all targets met" if not missed else "missed: " + "; ".join(missed))
     if args.markdown:
         print()
-        print(f"Measured on: {info['cpu']}, {info['cores']} cores, {info['os']}, Python {info['python']}, "
-              f"numpy {info['numpy']}, numba {info['numba']}; load average {info['load_1min_before']} "
-              f"before, {info['load_1min_after']} after.")
+        print(
+            f"Measured on: {info['cpu']}, {info['cores']} cores, {info['os']}, Python {info['python']}, "
+            f"numpy {info['numpy']}, numba {info['numba']}; load average {info['load_1min_before']} "
+            f"before, {info['load_1min_after']} after."
+        )
         print()
         print("| measurement | value | target | met |")
         print("|---|---:|---|---|")
@@ -346,8 +398,17 @@ def main(argv=None) -> int:
             mark = "" if met is None else ("yes" if met else "**no**")
             print(f"| {what} | {_fmt(v, unit)} | {target} | {mark} |")
     if args.json:
-        Path(args.json).write_text(json.dumps({"machine": info, "rows": [
-            {"measurement": w, "value": v, "unit": u, "target": t, "met": m} for w, v, u, t, m in rows]}, indent=2))
+        Path(args.json).write_text(
+            json.dumps(
+                {
+                    "machine": info,
+                    "rows": [
+                        {"measurement": w, "value": v, "unit": u, "target": t, "met": m} for w, v, u, t, m in rows
+                    ],
+                },
+                indent=2,
+            )
+        )
     return 0
 
 

@@ -11,6 +11,7 @@
 The internal-clock run is made twice: normal scheduling (hybrid sleep + 300 us
 spin) and, with ``--rt-priority`` (default 50, 0 skips it), SCHED_FIFO.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -93,16 +94,19 @@ def lateness(seconds: float, log: bool, rt: int | None = None) -> str:
     s.close()
     if tmp is not None:
         tmp.cleanup()
-    summary = "\n".join(line for line in out.splitlines() if line.startswith(("singletrack serve: stopped",
-                                                                                "internal clock")))
+    summary = "\n".join(
+        line for line in out.splitlines() if line.startswith(("singletrack serve: stopped", "internal clock"))
+    )
     status = [line for line in out.splitlines() if line.startswith("t ")]
     if proc.returncode != 0:
         return f"internal clock with {' '.join(extra)}: server failed: {proc.stderr.read().strip()}"
-    return (f"internal clock, {seconds:g} s at 1 kHz{' with --log' if log else ''}"
-            f"{f' with --rt-priority {rt}' if rt else ''}: "
-            f"{seq - 1} inputs sent, {received} outputs received; load average {load0:.2f} at the start, "
-            f"hypervisor steal {stolen:.0f} ms during the run\n{summary}\n"
-            f"last status line: {status[-1] if status else '-'}")
+    return (
+        f"internal clock, {seconds:g} s at 1 kHz{' with --log' if log else ''}"
+        f"{f' with --rt-priority {rt}' if rt else ''}: "
+        f"{seq - 1} inputs sent, {received} outputs received; load average {load0:.2f} at the start, "
+        f"hypervisor steal {stolen:.0f} ms during the run\n{summary}\n"
+        f"last status line: {status[-1] if status else '-'}"
+    )
 
 
 def round_trip(n: int) -> str:
@@ -128,9 +132,11 @@ def round_trip(n: int) -> str:
     us = rtt * 1e6
     p50, p99, p999 = np.percentile(us, [50, 99, 99.9])
     answer = next((line for line in out.splitlines() if line.startswith("external clock")), "")
-    return (f"round trip client -> server (external clock, one step) -> client, {n} datagrams: "
-            f"p50 {p50:.1f} us, p99 {p99:.1f} us, p99.9 {p999:.1f} us, max {us.max():.1f} us, "
-            f"mean {us.mean():.1f} us ({n / rtt.sum():.0f} steps/s lockstep)\n{answer}")
+    return (
+        f"round trip client -> server (external clock, one step) -> client, {n} datagrams: "
+        f"p50 {p50:.1f} us, p99 {p99:.1f} us, p99.9 {p999:.1f} us, max {us.max():.1f} us, "
+        f"mean {us.mean():.1f} us ({n / rtt.sum():.0f} steps/s lockstep)\n{answer}"
+    )
 
 
 def main() -> None:
@@ -138,8 +144,9 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--round-trips", type=int, default=20000)
     ap.add_argument("--log", action="store_true", help="also log every row to a CSV file")
-    ap.add_argument("--rt-priority", type=int, default=50,
-                    help="also measure with SCHED_FIFO at this priority (0: skip)")
+    ap.add_argument(
+        "--rt-priority", type=int, default=50, help="also measure with SCHED_FIFO at this priority (0: skip)"
+    )
     args = ap.parse_args()
     print(round_trip(args.round_trips), flush=True)
     print(lateness(args.seconds, args.log), flush=True)

@@ -4,6 +4,7 @@ Run: python benchmarks/validation.py [--cold]
 --cold compiles into an empty numba cache first (a fresh install's first run).
 The issue asks for the full battery in under 2 minutes on 2 cores.
 """
+
 import os
 import subprocess
 import sys
@@ -32,5 +33,7 @@ for quick in (True, False):
         write_report(checks, out, {"benchmark": "yes"})
         t2 = time.perf_counter()
     n = sum(len(c.metrics) for c in checks)
-    print(f"{'quick' if quick else 'full '} battery: {len(checks)} checks, {n} metrics, runs {t1 - t0:.1f} s, "
-          f"report with figures {t2 - t1:.1f} s, total {t2 - t0:.1f} s")
+    print(
+        f"{'quick' if quick else 'full '} battery: {len(checks)} checks, {n} metrics, runs {t1 - t0:.1f} s, "
+        f"report with figures {t2 - t1:.1f} s, total {t2 - t0:.1f} s"
+    )

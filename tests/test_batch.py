@@ -5,6 +5,7 @@ run alone (bit-identical traces), summaries recomputed with numpy from the
 trace, the stopping distance v0^2 / (2 mu g) of a locked-wheel stop, the
 grid's cartesian product, and the same numbers from every executor.
 """
+
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
@@ -14,8 +15,17 @@ import numpy as np
 import pytest
 
 import singletrack
-from singletrack.batch import (SUMMARY_NAMES, Job, as_job, load_sweep, read_table, run_jobs_here, simulate_many,
-                               sweep_from_dict, write_table)
+from singletrack.batch import (
+    SUMMARY_NAMES,
+    Job,
+    as_job,
+    load_sweep,
+    read_table,
+    run_jobs_here,
+    simulate_many,
+    sweep_from_dict,
+    write_table,
+)
 from singletrack.cli import main
 from singletrack.errors import ScenarioError, SingletrackError
 from singletrack.scenario import builtin_scenario_names, load_scenario, scenario_from_dict
@@ -26,23 +36,42 @@ G = 9.81
 
 def brake_scenario(v0=20.0, duration=8.0):
     """Neutral, rolling at v0, full brake pedal as a step at t = 1 s."""
-    return scenario_from_dict({"name": "brake", "duration_s": duration, "initial": {"vx_mps": v0},
-                               "inputs": {"brake_pedal": [[0, 0], [1.0, 0], [1.0, 1]]}})
+    return scenario_from_dict(
+        {
+            "name": "brake",
+            "duration_s": duration,
+            "initial": {"vx_mps": v0},
+            "inputs": {"brake_pedal": [[0, 0], [1.0, 0], [1.0, 1]]},
+        }
+    )
 
 
 def path_scenario():
     pts = [[0.0, 0.0]] + [[10.0 + 20.0 * np.sin(a), 20.0 - 20.0 * np.cos(a)] for a in np.linspace(0, 2.5, 12)]
-    return scenario_from_dict({"name": "path", "duration_s": 12.0, "path": pts,
-                               "inputs": {"manual_gear_stick": [[0, 0], [0.5, 1]],
-                                          "clutch_pedal": [[0, 1], [0.8, 1], [2.0, 0]],
-                                          "target_speed_mps": 8.0}})
+    return scenario_from_dict(
+        {
+            "name": "path",
+            "duration_s": 12.0,
+            "path": pts,
+            "inputs": {
+                "manual_gear_stick": [[0, 0], [0.5, 1]],
+                "clutch_pedal": [[0, 1], [0.8, 1], [2.0, 0]],
+                "target_speed_mps": 8.0,
+            },
+        }
+    )
 
 
-NO_RESISTANCE = {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "rolling_resistance.f0": 0.0,
-                 "rolling_resistance.k_s2pm2": 0.0}
+NO_RESISTANCE = {
+    "aero.drag_coefficient": 0.0,
+    "aero.lift_coefficient": 0.0,
+    "rolling_resistance.f0": 0.0,
+    "rolling_resistance.k_s2pm2": 0.0,
+}
 
 
 # ---- the compiled batch is simulate(), job by job ------------------------------------------------
+
 
 def test_batch_traces_are_bit_identical_to_simulate_on_every_builtin_scenario():
     names = builtin_scenario_names()
@@ -58,8 +87,12 @@ def test_batch_traces_are_bit_identical_to_simulate_on_every_builtin_scenario():
 
 def test_overrides_and_variant_reach_the_run_and_batching_does_not_change_a_job():
     sc = brake_scenario()
-    jobs = [Job(sc, overrides={"body.mass_kg": m, "environment.road_friction": mu}, variant=var, dt=0.005)
-            for m in (1200.0, 1900.0) for mu in (0.4, 0.9) for var in ("default", "thesis")]
+    jobs = [
+        Job(sc, overrides={"body.mass_kg": m, "environment.road_friction": mu}, variant=var, dt=0.005)
+        for m in (1200.0, 1900.0)
+        for mu in (0.4, 0.9)
+        for var in ("default", "thesis")
+    ]
     together = run_jobs_here(jobs, traces=True)
     for job, r in zip(jobs, together):
         alone = run_jobs_here([job], traces=True, parallel=False)[0]
@@ -115,14 +148,20 @@ def test_locked_wheel_stopping_distance_is_v0_squared_over_two_mu_g(mu, variant)
     so the car decelerates at mu g whatever its mass and stops after
     v0^2 / (2 mu g); semi-implicit Euler is within v0 dt."""
     v0, dt = 20.0, 0.001
-    jobs = [Job(brake_scenario(v0), overrides={**NO_RESISTANCE, "environment.road_friction": mu,
-                                               "body.mass_kg": m}, variant=variant, dt=dt)
-            for m in (1200.0, 1800.0)]
+    jobs = [
+        Job(
+            brake_scenario(v0),
+            overrides={**NO_RESISTANCE, "environment.road_friction": mu, "body.mass_kg": m},
+            variant=variant,
+            dt=dt,
+        )
+        for m in (1200.0, 1800.0)
+    ]
     for r in simulate_many(jobs, executor="local", traces=False):
         s = r.summary
         assert r.result is None
         assert s["brake_start_s"] == pytest.approx(1.0) and s["brake_start_speed_mps"] == v0
-        assert s["stopping_distance_m"] == pytest.approx(v0 ** 2 / (2 * mu * G), abs=v0 * dt)
+        assert s["stopping_distance_m"] == pytest.approx(v0**2 / (2 * mu * G), abs=v0 * dt)
         assert s["stop_time_s"] - s["brake_start_s"] == pytest.approx(v0 / (mu * G), abs=2 * dt)
         assert s["min_ax_mps2"] == pytest.approx(-mu * G, rel=1e-9)
         assert s["final_speed_mps"] == 0.0
@@ -138,18 +177,23 @@ def test_no_stop_gives_nan():
 
 # ---- executors -------------------------------------------------------------------------------------
 
+
 def _grid_jobs(n_mass=4, n_mu=3):
     sc = brake_scenario(duration=6.0)
-    return [Job(sc, overrides={"body.mass_kg": 1200.0 + 150.0 * i, "environment.road_friction": 0.4 + 0.2 * k},
-                dt=0.01) for i in range(n_mass) for k in range(n_mu)]
+    return [
+        Job(sc, overrides={"body.mass_kg": 1200.0 + 150.0 * i, "environment.road_friction": 0.4 + 0.2 * k}, dt=0.01)
+        for i in range(n_mass)
+        for k in range(n_mu)
+    ]
 
 
 def _same(a, b):
     assert len(a) == len(b)
     for x, y in zip(a, b):
         assert x.job.overrides == y.job.overrides
-        assert np.array_equal(np.asarray(list(x.summary.values())), np.asarray(list(y.summary.values())),
-                              equal_nan=True)
+        assert np.array_equal(
+            np.asarray(list(x.summary.values())), np.asarray(list(y.summary.values())), equal_nan=True
+        )
         if x.result is not None or y.result is not None:
             assert np.array_equal(x.result.data, y.result.data)
 
@@ -174,12 +218,25 @@ def test_dask_client_and_scheduler_address_give_the_same_results(tmp_path):
     local = simulate_many(jobs, executor="local", traces=False)
     spec = tmp_path / "s.toml"
     spec.write_text('scenario = "reverse"\ndt_s = 0.02\n[grid]\n"environment.road_friction" = [0.5, 0.9]\n')
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         with distributed.Client(cluster) as client:
             _same(local, simulate_many(jobs, client, traces=False))
-        assert main(["sweep", str(spec), "--scheduler", cluster.scheduler_address, "--quiet",
-                     "--out", str(tmp_path / "remote.csv")]) == 0
+        assert (
+            main(
+                [
+                    "sweep",
+                    str(spec),
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "--quiet",
+                    "--out",
+                    str(tmp_path / "remote.csv"),
+                ]
+            )
+            == 0
+        )
     assert main(["sweep", str(spec), "--executor", "local", "--quiet", "--out", str(tmp_path / "here.csv")]) == 0
     a, b = read_table(tmp_path / "remote.csv"), read_table(tmp_path / "here.csv")
     assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
@@ -192,6 +249,7 @@ def test_on_result_sees_every_job_once_and_may_drop_traces():
     def take(i, res):
         seen[i] = res.result.data[-1].copy()
         res.result = None
+
     for ex in ("local", None):
         seen.clear()
         res = simulate_many(jobs, ex, workers=2, chunk_size=1, on_result=take)
@@ -215,18 +273,33 @@ def test_bad_jobs_and_executors_are_rejected_with_a_clear_message():
 
 # ---- sweep files -------------------------------------------------------------------------------------
 
+
 def test_grid_is_the_cartesian_product_in_order():
-    sw = sweep_from_dict({"scenario": "test1", "grid": {"body.mass_kg": [1200, 1500, 1800],
-                                                        "environment.road_friction": [0.5, 1.0]}})
+    sw = sweep_from_dict(
+        {"scenario": "test1", "grid": {"body.mass_kg": [1200, 1500, 1800], "environment.road_friction": [0.5, 1.0]}}
+    )
     assert sw.mode == "grid" and sw.keys == ["body.mass_kg", "environment.road_friction"]
-    assert [tuple(p.values()) for p in sw.points] == [(1200, 0.5), (1200, 1.0), (1500, 0.5), (1500, 1.0),
-                                                     (1800, 0.5), (1800, 1.0)]
+    assert [tuple(p.values()) for p in sw.points] == [
+        (1200, 0.5),
+        (1200, 1.0),
+        (1500, 0.5),
+        (1500, 1.0),
+        (1800, 0.5),
+        (1800, 1.0),
+    ]
     assert [j.tag for j in sw.jobs()] == list(range(6))
 
 
 def test_random_sample_is_seeded_and_within_bounds():
-    spec = {"scenario": "test1", "random": {"seed": 3, "n": 500, "body.mass_kg": {"low": 1300.0, "high": 1700.0},
-                                            "aero.drag_coefficient": [0.25, 0.3]}}
+    spec = {
+        "scenario": "test1",
+        "random": {
+            "seed": 3,
+            "n": 500,
+            "body.mass_kg": {"low": 1300.0, "high": 1700.0},
+            "aero.drag_coefficient": [0.25, 0.3],
+        },
+    }
     a = sweep_from_dict(spec)
     b = sweep_from_dict(spec)
     c = sweep_from_dict({**spec, "random": {**spec["random"], "seed": 4}})
@@ -237,19 +310,24 @@ def test_random_sample_is_seeded_and_within_bounds():
     assert {p["aero.drag_coefficient"] for p in a.points} == {0.25, 0.3}
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"scenario": "test1", "grid": {"body.mass_kg": [1]}, "colour": 1}, "unknown key 'colour'"),
-    ({"scenario": "test1"}, r"exactly one of \[grid\] or \[random\]"),
-    ({"scenario": "test1", "grid": {"body.mass": [1200]}}, "'body.mass' is not a numeric vehicle parameter"),
-    ({"scenario": "test1", "grid": {"body.mass_kg": [10.0]}}, r"grid.body.mass_kg\[0\] = 10.0: out of range"),
-    ({"scenario": "test1", "grid": {"body.mass_kg": []}}, "non-empty list"),
-    ({"scenario": "test1", "random": {"n": 5, "body.mass_kg": {"low": 1, "high": 2}}}, "random.seed"),
-    ({"scenario": "test1", "random": {"seed": 1, "n": 5, "body.mass_kg": {"low": 1500, "high": 1400}}},
-     "must not exceed"),
-    ({"scenario": "test1", "random": {"seed": 1, "n": 5, "body.mass_kg": "heavy"}}, "low = .., high = .."),
-    ({"grid": {"body.mass_kg": [1500]}}, "scenario: required"),
-    ({"scenario": "test1", "dt_s": 1.0, "grid": {"body.mass_kg": [1500]}}, "dt_s = 1.0: out of range"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"scenario": "test1", "grid": {"body.mass_kg": [1]}, "colour": 1}, "unknown key 'colour'"),
+        ({"scenario": "test1"}, r"exactly one of \[grid\] or \[random\]"),
+        ({"scenario": "test1", "grid": {"body.mass": [1200]}}, "'body.mass' is not a numeric vehicle parameter"),
+        ({"scenario": "test1", "grid": {"body.mass_kg": [10.0]}}, r"grid.body.mass_kg\[0\] = 10.0: out of range"),
+        ({"scenario": "test1", "grid": {"body.mass_kg": []}}, "non-empty list"),
+        ({"scenario": "test1", "random": {"n": 5, "body.mass_kg": {"low": 1, "high": 2}}}, "random.seed"),
+        (
+            {"scenario": "test1", "random": {"seed": 1, "n": 5, "body.mass_kg": {"low": 1500, "high": 1400}}},
+            "must not exceed",
+        ),
+        ({"scenario": "test1", "random": {"seed": 1, "n": 5, "body.mass_kg": "heavy"}}, "low = .., high = .."),
+        ({"grid": {"body.mass_kg": [1500]}}, "scenario: required"),
+        ({"scenario": "test1", "dt_s": 1.0, "grid": {"body.mass_kg": [1500]}}, "dt_s = 1.0: out of range"),
+    ],
+)
 def test_bad_sweep_files_name_the_key(spec, message):
     with pytest.raises(ScenarioError, match=message):
         sweep_from_dict(spec)
@@ -264,8 +342,11 @@ def test_shipped_sweep_files_load():
 
 
 def test_write_table_round_trips_csv_and_parquet(tmp_path):
-    cols = {"job": np.arange(3, dtype=np.int64), "a": np.asarray([0.1, 1 / 3, np.nan]),
-            "b": np.asarray([1e-300, -2.5, 7.0])}
+    cols = {
+        "job": np.arange(3, dtype=np.int64),
+        "a": np.asarray([0.1, 1 / 3, np.nan]),
+        "b": np.asarray([1e-300, -2.5, 7.0]),
+    }
     for suffix in (".csv", ".parquet"):
         back = read_table(write_table(cols, tmp_path / f"t{suffix}"))
         assert list(back) == list(cols)
@@ -277,6 +358,7 @@ def test_write_table_round_trips_csv_and_parquet(tmp_path):
 
 # ---- the command -------------------------------------------------------------------------------------
 
+
 def test_sweep_command_200_job_grid_dask_and_pool_identical(tmp_path, capsys):
     """The issue's acceptance run: 200 jobs mass x road friction, local Dask
     cluster and process pool, identical tables."""
@@ -284,8 +366,22 @@ def test_sweep_command_200_job_grid_dask_and_pool_identical(tmp_path, capsys):
     assert main(["sweep", str(sweep), "--workers", "2", "--out", str(tmp_path / "dask.parquet")]) == 0
     err = capsys.readouterr().err
     assert "local Dask cluster" in err and "200/200 jobs" in err
-    assert main(["sweep", str(sweep), "--workers", "2", "--executor", "pool", "--quiet",
-                 "--out", str(tmp_path / "pool.parquet")]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                str(sweep),
+                "--workers",
+                "2",
+                "--executor",
+                "pool",
+                "--quiet",
+                "--out",
+                str(tmp_path / "pool.parquet"),
+            ]
+        )
+        == 0
+    )
     a = read_table(tmp_path / "dask.parquet")
     b = read_table(tmp_path / "pool.parquet")
     assert list(a) == ["job", "body.mass_kg", "environment.road_friction", *SUMMARY_NAMES]
@@ -304,15 +400,35 @@ def test_sweep_command_csv_traces_and_errors(tmp_path, capsys):
     spec = tmp_path / "small.toml"
     spec.write_text('scenario = "reverse"\ndt_s = 0.02\n[grid]\n"body.mass_kg" = [1400, 1600]\n')
     out = tmp_path / "small.csv"
-    assert main(["sweep", str(spec), "--executor", "local", "--quiet", "--out", str(out),
-                 "--traces", str(tmp_path / "tr")]) == 0
+    assert (
+        main(
+            ["sweep", str(spec), "--executor", "local", "--quiet", "--out", str(out), "--traces", str(tmp_path / "tr")]
+        )
+        == 0
+    )
     table = read_table(out)
     assert table["body.mass_kg"].tolist() == [1400.0, 1600.0]
     tr = singletrack.Result.from_csv(tmp_path / "tr" / "job_00001.csv")
     veh = singletrack.load_vehicle().with_values({"body.mass_kg": 1600})
     assert np.array_equal(tr.data, singletrack.simulate("reverse", vehicle=veh, dt=0.02).data)
-    assert main(["sweep", str(spec), "--executor", "pool", "--workers", "2", "--quiet",
-                 "--out", str(tmp_path / "p.parquet"), "--traces", str(tmp_path / "trp")]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                str(spec),
+                "--executor",
+                "pool",
+                "--workers",
+                "2",
+                "--quiet",
+                "--out",
+                str(tmp_path / "p.parquet"),
+                "--traces",
+                str(tmp_path / "trp"),
+            ]
+        )
+        == 0
+    )
     back = read_table(tmp_path / "trp" / "job_00001.parquet")
     assert np.array_equal(np.column_stack([back[n] for n in singletrack.OUTPUT_NAMES]), tr.data)
     capsys.readouterr()
@@ -320,12 +436,12 @@ def test_sweep_command_csv_traces_and_errors(tmp_path, capsys):
     assert "--out" in capsys.readouterr().err
     assert main(["sweep", str(tmp_path / "missing.toml"), "--out", str(out)]) == 2
     assert "no such file" in capsys.readouterr().err
-    assert main(["sweep", str(spec), "--executor", "pool", "--scheduler", "tcp://127.0.0.1:1",
-                 "--out", str(out)]) == 2
+    assert main(["sweep", str(spec), "--executor", "pool", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)]) == 2
 
 
 def test_sweep_without_dask_falls_back_to_the_process_pool(tmp_path, capsys, monkeypatch):
     import singletrack.batch_commands as bc
+
     monkeypatch.setattr(bc, "_dask_client", lambda scheduler, workers: (None, None))  # as if not installed
     spec = tmp_path / "s.toml"
     spec.write_text('scenario = "reverse"\ndt_s = 0.02\n[grid]\n"body.mass_kg" = [1400, 1600]\n')

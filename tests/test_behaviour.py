@@ -1,5 +1,6 @@
 """System behaviour of SPEC 4.7 and 5.6 (and the powertrain of 4.1 ... 4.4), both variants
 unless SPEC says the thesis variant differs. Short custom runs through ``Simulator``."""
+
 import math
 
 import numpy as np
@@ -16,7 +17,7 @@ M, G, L, A, B, F0 = 1400.0, 9.81, 2.76, 1.38, 1.38, 0.013
 R_DYN, I_FD = 0.308, 3.38
 DMAX = math.radians(33.0)
 IDLE_RPM, MAX_RPM = 750.0, 6500.0
-M_APP_FREE = M + 4 * 1.2 / R_DYN ** 2  # default: wheels spin with the car (SPEC 4.4)
+M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # default: wheels spin with the car (SPEC 4.4)
 
 
 class Drive:
@@ -44,19 +45,19 @@ steps = pytest.mark.parametrize("dt", STEPS)
 
 # ---- stopping and starting (SPEC 4.7, report 3.2.2) -------------------------------------------
 
+
 @both
 @steps
 def test_braking_to_a_stop_ends_at_zero_and_stays(variant, dt):
     d = Drive(variant, dt, vx_mps=15.0)
     y = d.hold(4.0, brake_pedal=0.8)
     vx = y["vx_mps"]
-    assert vx.min() == 0.0           # never below zero
-    assert vx[-1] == 0.0             # exactly zero, not a small chatter
+    assert vx.min() == 0.0  # never below zero
+    assert vx[-1] == 0.0  # exactly zero, not a small chatter
     k = int(np.argmax(vx == 0.0))
-    assert np.all(vx[k:] == 0.0)     # once stopped, stopped
+    assert np.all(vx[k:] == 0.0)  # once stopped, stopped
     # the stopping time is v0 / (0.9 * 0.8 * g) and a bit less for the resistance
-    assert k * dt == pytest.approx(15.0 / (0.9 * 0.8 * G) * (M_APP_FREE / M if variant == "default" else 1.0),
-                                   rel=0.05)
+    assert k * dt == pytest.approx(15.0 / (0.9 * 0.8 * G) * (M_APP_FREE / M if variant == "default" else 1.0), rel=0.05)
     x_stop = y["x_m"][-1]
     y2 = d.hold(3.0)
     assert np.all(y2["vx_mps"] == 0.0) and np.all(y2["x_m"] == x_stop)
@@ -69,8 +70,18 @@ def test_stopped_with_the_wheel_turned_is_at_rest_in_every_output(dt):
     d = Drive("default", dt, vx_mps=10.0)
     d.hold(4.0, brake_pedal=0.6, steering_wheel=0.3)
     y = d.hold(1.0)
-    for name in ("vx_mps", "vy_mps", "yaw_rate_dps", "beta_deg", "alpha_front_deg", "alpha_rear_deg",
-                 "fy_front_n", "fy_rear_n", "steering_torque_nm", "yaw_moment_nm"):
+    for name in (
+        "vx_mps",
+        "vy_mps",
+        "yaw_rate_dps",
+        "beta_deg",
+        "alpha_front_deg",
+        "alpha_rear_deg",
+        "fy_front_n",
+        "fy_rear_n",
+        "steering_torque_nm",
+        "yaw_moment_nm",
+    ):
         assert np.all(np.abs(y[name][-10:]) < 1e-9), name
     assert np.ptp(y["x_m"]) == 0.0 and np.ptp(y["y_m"]) == 0.0
 
@@ -84,7 +95,7 @@ def test_throttle_after_a_stop_moves_the_car_at_once(variant, dt):
     assert y["vx_mps"][-1] == 0.0
     y = d.hold(2.0, brake_pedal=0.0, throttle_pedal=0.5, clutch_pedal=0.75)
     vx = y["vx_mps"]
-    assert vx[0] == 0.0 and vx[1] > 0.0   # row 0 is the stopped state; the next row moves
+    assert vx[0] == 0.0 and vx[1] > 0.0  # row 0 is the stopped state; the next row moves
     assert np.all(np.diff(vx) > 0.0)
     assert vx[-1] > 0.3
 
@@ -109,7 +120,7 @@ def test_reverse_scenario_turns_the_way_a_reversing_car_turns(variant):
     r = singletrack.simulate("reverse", variant=variant)
     assert r["vx_mps"].min() < -1.0 and r["vx_mps"].max() <= 0.0 and r["vx_mps"][-1] == 0.0
     k = np.searchsorted(r["time_s"], 9.5)
-    assert r["heading_deg"][k] < -1.0           # backwards + left steer: yaw rate < 0
+    assert r["heading_deg"][k] < -1.0  # backwards + left steer: yaw rate < 0
     assert r["yaw_rate_dps"][k] < 0.0
 
 
@@ -145,6 +156,7 @@ def test_a_gentle_slope_is_held_by_rolling_resistance(variant):
 
 # ---- low speed (SPEC 5.6) ----------------------------------------------------------------------
 
+
 @steps
 def test_a_parked_car_at_full_lock_does_not_move(dt):
     """Default only: SPEC 5.6 says the thesis velocity floor makes a standing car creep."""
@@ -167,17 +179,21 @@ def test_thesis_floor_makes_a_standing_car_creep(dt):
 
 @steps
 def test_one_metre_per_second_at_full_lock_follows_the_kinematic_circle(dt):
-    sc = scenario_from_dict({"name": "circle", "duration_s": 12.0,
-                             "inputs": {"gear_type_switch": 1, "automatic_gear": 1, "target_speed_mps": 1.0,
-                                        "steering_wheel": 1.0}})
+    sc = scenario_from_dict(
+        {
+            "name": "circle",
+            "duration_s": 12.0,
+            "inputs": {"gear_type_switch": 1, "automatic_gear": 1, "target_speed_mps": 1.0, "steering_wheel": 1.0},
+        }
+    )
     r = singletrack.simulate(sc, dt=dt)
     sel = r["time_s"] > 4.0
     x, y = r["x_m"][sel], r["y_m"][sel]
     assert np.abs(r["vx_mps"][sel] - 1.0).max() < 0.1
     # least-squares circle through the path
-    coef = np.linalg.lstsq(np.c_[2 * x, 2 * y, np.ones_like(x)], x ** 2 + y ** 2, rcond=None)[0]
+    coef = np.linalg.lstsq(np.c_[2 * x, 2 * y, np.ones_like(x)], x**2 + y**2, rcond=None)[0]
     radius = math.sqrt(coef[2] + coef[0] ** 2 + coef[1] ** 2)
-    expected = math.sqrt(B ** 2 + (L / math.tan(DMAX)) ** 2)   # 4.468 m for the CoG
+    expected = math.sqrt(B**2 + (L / math.tan(DMAX)) ** 2)  # 4.468 m for the CoG
     assert radius == pytest.approx(expected, rel=0.005)
     # kinematic body slip angle atan(b tan(delta) / L) and yaw rate u tan(delta) / L
     assert r["beta_deg"][-1] == pytest.approx(math.degrees(math.atan(B * math.tan(DMAX) / L)), abs=0.2)
@@ -195,7 +211,7 @@ SPEEDS = [0.2, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 35.0, 50.0]
 def test_1_ms_and_10_ms_are_both_stable(variant, v0):
     """Straight and steady cornering (a_y below 3 m/s^2): finite, no growing oscillation,
     and the 10 ms run stays on the 1 ms run."""
-    sw = min(0.3, 2.5 * (L + 1.63e-3 * v0 ** 2) / max(v0, 1.0) ** 2 / DMAX)
+    sw = min(0.3, 2.5 * (L + 1.63e-3 * v0**2) / max(v0, 1.0) ** 2 / DMAX)
     runs = {}
     for dt in STEPS:
         d = Drive(variant, dt, vx_mps=v0)
@@ -206,11 +222,11 @@ def test_1_ms_and_10_ms_are_both_stable(variant, v0):
             assert np.all(np.isfinite(col)), name
     fine, coarse = runs[0.001], runs[0.01]
     for name in ("yaw_rate_dps", "ay_mps2", "vx_mps", "vy_mps"):
-        a = fine[name][::10]   # the 1 ms rows at the 10 ms instants
+        a = fine[name][::10]  # the 1 ms rows at the 10 ms instants
         b = coarse[name]
         scale = max(0.1, np.abs(a).max())
-        assert np.abs(a - b).max() < 0.2 * scale, name            # the step response, one sample coarser
-        assert np.abs(a - b)[-100:].max() < 0.01 * scale, name    # and the same settled state
+        assert np.abs(a - b).max() < 0.2 * scale, name  # the step response, one sample coarser
+        assert np.abs(a - b)[-100:].max() < 0.01 * scale, name  # and the same settled state
     for run in (fine, coarse):
         r = run["yaw_rate_dps"][-100:]
         # settled: what changes is the slow coast-down, no step-to-step oscillation
@@ -223,14 +239,17 @@ def test_the_same_run_twice_is_bit_identical(variant):
     b = singletrack.simulate("test3", variant=variant)
     assert a.data.tobytes() == b.data.tobytes()
     d1, d2 = Drive(variant), Drive(variant)
-    for seconds, inputs in ((1.0, {"manual_gear_stick": 1, "clutch_pedal": 1.0}),
-                            (2.0, {"throttle_pedal": 0.6, "clutch_pedal": 0.7, "steering_wheel": 0.2})):
+    for seconds, inputs in (
+        (1.0, {"manual_gear_stick": 1, "clutch_pedal": 1.0}),
+        (2.0, {"throttle_pedal": 0.6, "clutch_pedal": 0.7, "steering_wheel": 0.2}),
+    ):
         y1, y2 = d1.hold(seconds, **inputs), d2.hold(seconds, **inputs)
         for name in OUTPUT_NAMES:
             assert y1[name].tobytes() == y2[name].tobytes()
 
 
 # ---- engine, clutch, gearbox (SPEC 4.1 ... 4.3) ------------------------------------------------
+
 
 @steps
 def test_engine_idles_at_standstill_and_revs_in_neutral(dt):
@@ -283,7 +302,7 @@ def test_key_off_gives_no_drive_and_the_engine_winds_down(variant):
     d = Drive(variant, vx_mps=10.0, gear=2)
     y = d.hold(3.0, manual_gear_stick=2, throttle_pedal=1.0, contact_key=0)
     assert np.all(y["engine_torque_nm"] <= 0.0)
-    assert np.all(np.diff(y["vx_mps"]) < 0.0)   # no drive: it only slows down
+    assert np.all(np.diff(y["vx_mps"]) < 0.0)  # no drive: it only slows down
     assert y["engine_speed_rpm"].min() >= 0.0
 
 
@@ -316,8 +335,8 @@ def test_automatic_launches_upshifts_and_never_over_revs(variant, dt):
     d = Drive(variant, dt)
     y = d.hold(25.0, gear_type_switch=1, automatic_gear=6, throttle_pedal=1.0)
     g, e, v = y["gear"], y["engine_speed_rpm"], y["vx_mps"]
-    assert v[int(1.0 / dt)] > 2.0                      # launched
-    assert list(np.unique(g)) == [1, 2, 3, 4]           # shifted up one by one
+    assert v[int(1.0 / dt)] > 2.0  # launched
+    assert list(np.unique(g)) == [1, 2, 3, 4]  # shifted up one by one
     assert np.all(np.diff(g) >= 0)
     assert e.max() <= MAX_RPM
     assert v[-1] > 40.0
@@ -331,6 +350,7 @@ def test_automatic_selector_limits_the_highest_gear(variant):
 
 
 # ---- handbrake (SPEC 4.6) ----------------------------------------------------------------------
+
 
 @both
 @steps
@@ -346,7 +366,7 @@ def test_handbrake_locks_the_rear_axle(variant, dt):
     ang_f = np.arctan2(fy2, fx2)[moving]
     ang_v = np.arctan2(-vsy, -vsx)[moving]
     assert np.abs(np.angle(np.exp(1j * (ang_f - ang_v)))).max() < 0.05
-    assert np.all(y["wheel_speed_rpm"][moving] == 0.0)          # the driven (rear) wheels are locked
+    assert np.all(y["wheel_speed_rpm"][moving] == 0.0)  # the driven (rear) wheels are locked
     assert y["brake_force_n"][0] == pytest.approx(fz2[0], rel=1e-9)
 
 
@@ -373,7 +393,7 @@ def test_engine_braking_in_gear_by_hand():
     f_engine = drag * 1.66 * I_FD / (0.9 * R_DYN)
     q = 0.5 * 1.2 * 2.18 * 400.0
     resist = (F0 + 5.2e-7 * 400.0) * (M * G - 0.1 * q) + 0.29 * q
-    m_app = M + 4.8 / R_DYN ** 2 + 0.15 * (1.66 * I_FD) ** 2 / R_DYN ** 2
+    m_app = M + 4.8 / R_DYN**2 + 0.15 * (1.66 * I_FD) ** 2 / R_DYN**2
     assert y["ax_mps2"][0] == pytest.approx(-(f_engine + resist) / m_app, rel=1e-9)
     assert f_engine == pytest.approx(503.5, abs=0.5)
 
@@ -387,8 +407,7 @@ def test_reset_puts_the_car_back_exactly(variant, dt):
     d.hold(0.5, manual_gear_stick=1, clutch_pedal=1.0)
     d.hold(3.0, throttle_pedal=0.5, clutch_pedal=0.7, steering_wheel=0.2, z_fr=0.1, z_fl=0.1)
     after = d.hold(1.0, reset_button=1, manual_gear_stick=0, throttle_pedal=0.3, clutch_pedal=0.0)
-    fresh = Drive(variant, dt).hold(1.0, reset_button=1, steering_wheel=0.2, z_fr=0.1, z_fl=0.1,
-                                    throttle_pedal=0.3)
+    fresh = Drive(variant, dt).hold(1.0, reset_button=1, steering_wheel=0.2, z_fr=0.1, z_fl=0.1, throttle_pedal=0.3)
     for name in OUTPUT_NAMES:
         if name != "time_s":
             assert after[name].tobytes() == fresh[name].tobytes(), name
@@ -408,6 +427,7 @@ def test_restart_in_neutral_with_the_clutch_released(dt):
 
 # ---- sliding at low speed: the kinematic blend stays within the tyres' friction --------------
 
+
 @both
 @steps
 def test_a_car_sliding_sideways_stops_within_the_friction_limit(variant, dt):
@@ -420,7 +440,7 @@ def test_a_car_sliding_sideways_stops_within_the_friction_limit(variant, dt):
     assert y["y_m"][-1] == pytest.approx(25.0 / (2 * G), rel=0.15)
     assert abs(y["vy_mps"][-1]) < 1e-9 and y["vx_mps"][-1] == 0.0
     if variant == "default":
-        assert y["vy_mps"][-1] == 0.0   # exactly at rest
+        assert y["vy_mps"][-1] == 0.0  # exactly at rest
 
 
 @both
@@ -491,5 +511,5 @@ def test_stop_and_go_scenario(variant, dt):
         assert t_hand == pytest.approx(16.726, abs=1e-3)
         assert t_hand <= start <= t_hand + 2 * dt
     else:
-        assert start <= 16.05   # the idling engine creeps it off as soon as the brake lets go
+        assert start <= 16.05  # the idling engine creeps it off as soon as the brake lets go
     assert v[-1] > 5.0

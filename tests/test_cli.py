@@ -1,4 +1,5 @@
 """The command line: run/scenarios/vehicle, files written, bad input -> exit 2 and one line."""
+
 import subprocess
 import sys
 
@@ -11,8 +12,9 @@ from singletrack.signals import OUTPUT_NAMES
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "singletrack.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "singletrack.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def test_run_test1_writes_every_column_and_figures(tmp_path):
@@ -24,8 +26,17 @@ def test_run_test1_writes_every_column_and_figures(tmp_path):
     assert data.shape == (100001, len(OUTPUT_NAMES))
     assert np.all(np.isfinite(data))
     np.testing.assert_allclose(data[:, 0], np.arange(100001) * 0.001, rtol=0, atol=1e-9)
-    for fig in ("speeds", "accelerations", "yaw_rate", "engine", "brake_force", "tyre_forces", "slip_angles",
-                "aligning_torques", "path"):
+    for fig in (
+        "speeds",
+        "accelerations",
+        "yaw_rate",
+        "engine",
+        "brake_force",
+        "tyre_forces",
+        "slip_angles",
+        "aligning_torques",
+        "path",
+    ):
         png = tmp_path / f"test1_{fig}.png"
         assert png.stat().st_size > 10_000, png
 
@@ -36,12 +47,15 @@ def test_run_with_dt_and_variant(tmp_path):
     assert data.shape[0] == 3001
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["run", "no_such_scenario"], "no_such_scenario"),
-    (["run", "test1", "--dt", "-1"], "--dt"),
-    (["run", "test1", "--vehicle", "nowhere.toml"], "nowhere.toml"),
-    (["run", "test1", "--variant", "fast"], "--variant"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["run", "no_such_scenario"], "no_such_scenario"),
+        (["run", "test1", "--dt", "-1"], "--dt"),
+        (["run", "test1", "--vehicle", "nowhere.toml"], "nowhere.toml"),
+        (["run", "test1", "--variant", "fast"], "--variant"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(args, needle):
     r = _cli(*args)
     assert r.returncode == 2
@@ -65,8 +79,10 @@ def test_bad_scenario_file_names_the_key(tmp_path):
 
 def test_bad_vehicle_file_lists_every_problem(tmp_path):
     from singletrack.params import load_vehicle  # noqa: F401  (schema source)
-    src = open(__import__("singletrack").params.resources.files("singletrack")
-               / "data" / "vehicles" / "bmw_e90_320i.toml").read()
+
+    src = open(
+        __import__("singletrack").params.resources.files("singletrack") / "data" / "vehicles" / "bmw_e90_320i.toml"
+    ).read()
     src = src.replace("mass_kg = 1400.0", "mass_kg = -3").replace("efficiency = 0.90", "efficiency = 7")
     path = tmp_path / "car.toml"
     path.write_text(src)

@@ -5,6 +5,7 @@ reproduce it (relative difference <= 1e-9) when FMPy feeds it the scenario's
 inputs sampled at the model steps. Every test that takes an FMU runs for the
 FMI 2.0 (pythonfmu) and the FMI 3.0 (pythonfmu3) build.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,8 +15,13 @@ import fmpy  # the CI installs .[test,fmu]
 import numpy as np
 import pytest
 from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 from fmpy.fmi3 import FMU3Slave
 from fmpy.simulation import Input
 from fmpy.validation import validate_fmu
@@ -66,15 +72,18 @@ class Instance:
     process (the last instance's), which would mix up the instances' messages.
     """
 
-    def __init__(self, unzipdir, md, start_values=None, inputs=None, debug_logging=True, start_time=0.0,
-                 log=None):
+    def __init__(self, unzipdir, md, start_values=None, inputs=None, debug_logging=True, start_time=0.0, log=None):
         self.md = md
         self.log = [] if log is None else log
         self.fmi3 = is_fmi3(md)
         #: how a refused step comes back: pythonfmu (FMI 2) can only say Discard
         self.refused = FMI_ERROR if self.fmi3 else FMI_DISCARD
-        args = dict(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName=f"car{id(self)}")
+        args = dict(
+            guid=md.guid,
+            unzipDirectory=unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=f"car{id(self)}",
+        )
         if self.fmi3:
             self._logger = lambda env, status, cat, msg: self.log.append((status, msg.decode()))
             self.fmu = FMU3Slave(**args)
@@ -83,7 +92,8 @@ class Instance:
         else:
             self.callbacks = fmi2CallbackFunctions()
             self.callbacks.logger = fmi2CallbackLoggerTYPE(
-                lambda env, name, status, cat, msg: self.log.append((status, msg.decode())))
+                lambda env, name, status, cat, msg: self.log.append((status, msg.decode()))
+            )
             self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             self.fmu = FMU2Slave(**args)
@@ -231,8 +241,9 @@ def test_fmu_reproduces_offline_test1(test1_fmu_run, test1_offline):
 
 
 def test_fmpy_simulate_fmu_on_test1_inputs(fmu_path, test1_inputs, test1_offline, test1_fmu_run):
-    res = fmpy.simulate_fmu(str(fmu_path), stop_time=100.0, output_interval=DT, input=test1_inputs,
-                            output=list(OUTPUT_NAMES))
+    res = fmpy.simulate_fmu(
+        str(fmu_path), stop_time=100.0, output_interval=DT, input=test1_inputs, output=list(OUTPUT_NAMES)
+    )
     assert len(res) == len(test1_offline)
     for name in STATE_COLUMNS:
         assert rel_diff(res[name], test1_offline[name]) <= 1e-9, name
@@ -245,9 +256,18 @@ def test_fmpy_simulate_fmu_on_test1_inputs(fmu_path, test1_inputs, test1_offline
 
 
 def test_two_instances_in_one_process_do_not_share_state(unzipped, md, test1_inputs, test1_offline):
-    launch = scenario_from_dict({"name": "launch", "duration_s": 20.0, "inputs": {
-        "manual_gear_stick": [[0, 0], [1.0, 1]], "clutch_pedal": [[0, 1], [1.0, 1], [2.5, 0]],
-        "throttle_pedal": [[0, 0], [1.0, 0], [2.5, 0.6]], "steer_deg": [[0, 0], [5, 0], [6, 3]]}})
+    launch = scenario_from_dict(
+        {
+            "name": "launch",
+            "duration_s": 20.0,
+            "inputs": {
+                "manual_gear_stick": [[0, 0], [1.0, 1]],
+                "clutch_pedal": [[0, 1], [1.0, 1], [2.5, 0]],
+                "throttle_pedal": [[0, 0], [1.0, 0], [2.5, 0.6]],
+                "steer_deg": [[0, 0], [5, 0], [6, 3]],
+            },
+        }
+    )
     heavy = {"body.mass_kg": 2000.0, "environment.road_friction": 0.8}
     reference_b = simulate(launch, vehicle=load_vehicle().with_values(heavy), dt=DT)
     inputs_b = fmpy_inputs(launch, dt=DT)
@@ -256,15 +276,20 @@ def test_two_instances_in_one_process_do_not_share_state(unzipped, md, test1_inp
     (rows_a, rows_b), _ = run_lockstep([a, b], len(reference_b), DT)
     a.close()
     b.close()
-    assert rel_diff(rows_a, test1_offline.data[:len(reference_b)]) <= 1e-9
+    assert rel_diff(rows_a, test1_offline.data[: len(reference_b)]) <= 1e-9
     assert rel_diff(rows_b, reference_b.data) <= 1e-9
     assert rel_diff(rows_b, simulate(launch, dt=DT).data) > 1e-3  # the parameters did act
 
 
 def test_initial_parameters_match_a_scenario_initial_table(unzipped, md):
-    coast = scenario_from_dict({"name": "coast", "duration_s": 3.0,
-                                "initial": {"vx_mps": 20.0, "gear": 3, "heading_deg": 30.0},
-                                "inputs": {"manual_gear_stick": 3, "steer_deg": [[0, 0], [1, 1.5]]}})
+    coast = scenario_from_dict(
+        {
+            "name": "coast",
+            "duration_s": 3.0,
+            "initial": {"vx_mps": 20.0, "gear": 3, "heading_deg": 30.0},
+            "inputs": {"manual_gear_stick": 3, "steer_deg": [[0, 0], [1, 1.5]]},
+        }
+    )
     offline = simulate(coast, dt=DT)
     inst = Instance(unzipped, md, inputs=fmpy_inputs(coast, dt=DT), start_values=fmu_start_values(coast))
     (rows,), _ = run_lockstep([inst], len(offline), DT)
@@ -273,8 +298,15 @@ def test_initial_parameters_match_a_scenario_initial_table(unzipped, md):
     assert rows[0, OUTPUT_NAMES.index("vx_mps")] == 20.0
 
 
-@pytest.mark.parametrize("name, value", [("throttle_pedal", float("nan")), ("steering_wheel", 1.5),
-                                         ("brake_pedal", float("inf")), ("manual_gear_stick", 7)])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("throttle_pedal", float("nan")),
+        ("steering_wheel", 1.5),
+        ("brake_pedal", float("inf")),
+        ("manual_gear_stick", 7),
+    ],
+)
 def test_bad_input_gets_an_error_naming_it_and_the_instance_survives(unzipped, md, name, value):
     inst = Instance(unzipped, md)
     inst.step(DT)
@@ -327,6 +359,7 @@ def test_cli_build_and_inputs(tmp_path, capsys):
     csv = tmp_path / "test1.csv"
     assert main(["fmu", "inputs", "test1", "--dt", "0.01", "-o", str(csv)]) == 0
     from fmpy.util import read_csv
+
     back = read_csv(str(csv))
     want = fmpy_inputs("test1", dt=DT)
     for name in want.dtype.names:
@@ -378,8 +411,12 @@ def test_fmi2_and_fmi3_fmus_of_different_cars_side_by_side(tmp_path, test1_input
     for fmi, variant in ((2, "thesis"), (3, "default")):
         path = build_fmu(tmp_path / f"car{fmi}.fmu", dt=DT, fmi=fmi, variant=variant)
         md = read_model_description(str(path))
-        runs.append((Instance(extract(str(path), unzipdir=str(tmp_path / f"u{fmi}")), md, inputs=test1_inputs),
-                     simulate("test1", variant=variant, dt=DT)))
+        runs.append(
+            (
+                Instance(extract(str(path), unzipdir=str(tmp_path / f"u{fmi}")), md, inputs=test1_inputs),
+                simulate("test1", variant=variant, dt=DT),
+            )
+        )
     n = round(25.0 / DT) + 1  # drive-off, gear changes, roll-out
     rows, _ = run_lockstep([inst for inst, _ in runs], n, DT)
     for (inst, offline), got in zip(runs, rows):
@@ -390,6 +427,7 @@ def test_fmi2_and_fmi3_fmus_of_different_cars_side_by_side(tmp_path, test1_input
 
 def test_vehicle_file_or_object_is_embedded(tmp_path):
     from importlib import resources
+
     text = (resources.files("singletrack") / "data" / "vehicles" / "bmw_e90_320i.toml").read_text(encoding="utf-8")
     own = tmp_path / "my_car.toml"
     own.write_text(text.replace("mass_kg = 1400.0", "mass_kg = 1550.0"), encoding="utf-8")

@@ -8,6 +8,7 @@ over its first 25 s (drive-off, shifts, roll-out start).
 Also: the numba cache falls back when the package folder is read-only, and
 importing never fails because of the cache.
 """
+
 from __future__ import annotations
 
 import os
@@ -27,9 +28,15 @@ from singletrack.scenario import load_scenario
 SRC = Path(singletrack.__file__).resolve().parent
 REL_TOL = 1e-12
 #: (scenario, dt, duration or None for the full drive)
-DRIVES = [("test1", 0.01, None), ("test2", 0.01, None), ("test3", 0.01, None),
-          ("stop_and_go", 0.01, None), ("reverse", 0.01, None), ("parking", 0.01, None),
-          ("test1", 0.001, 25.0)]
+DRIVES = [
+    ("test1", 0.01, None),
+    ("test2", 0.01, None),
+    ("test3", 0.01, None),
+    ("stop_and_go", 0.01, None),
+    ("reverse", 0.01, None),
+    ("parking", 0.01, None),
+    ("test1", 0.001, 25.0),
+]
 
 _CHILD = r"""
 import sys, dataclasses, numpy as np, singletrack
@@ -48,6 +55,7 @@ np.savez(sys.argv[1], **out)
 
 def _run(name, dt, dur):
     import dataclasses
+
     sc = load_scenario(name)
     if dur is not None:
         sc = dataclasses.replace(sc, duration_s=dur)
@@ -86,6 +94,7 @@ def test_jit_switch_really_switches(plain_python):
     """The comparison above would be empty if both sides were compiled: the
     compiled side must be numba dispatchers, the child checked it was not."""
     from singletrack import vehicle
+
     assert hasattr(vehicle.vehicle_step, "py_func")
 
 
@@ -121,6 +130,7 @@ def _as_unprivileged():
     if os.geteuid() != 0:
         return None
     import ctypes
+
     libc = ctypes.CDLL(None, use_errno=True)
     PR_CAPBSET_DROP = 24
     caps = (1, 2, 3)  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH, CAP_FOWNER
@@ -129,6 +139,7 @@ def _as_unprivileged():
         for cap in caps:
             if libc.prctl(PR_CAPBSET_DROP, cap, 0, 0, 0) != 0:
                 raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP) failed")
+
     return drop
 
 
@@ -146,9 +157,18 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
         # both children at once (each compiles the core from scratch):
         # 1. package read-only, home writable: numba caches under ~/.cache, import and run work
         # 2. package and home read-only (no cache location at all): still imports and runs
-        procs = [subprocess.Popen([sys.executable, "-c", _CACHE_CHILD], env=_child_env(h, pkgpath), cwd=root,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=demote)
-                 for h in (home, home_ro)]
+        procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", _CACHE_CHILD],
+                env=_child_env(h, pkgpath),
+                cwd=root,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                preexec_fn=demote,
+            )
+            for h in (home, home_ro)
+        ]
         (out1, err1), (out2, err2) = [p.communicate(timeout=300) for p in procs]
         assert procs[0].returncode == 0, err1[-2000:]
         assert "ROWS 3001" in out1

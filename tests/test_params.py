@@ -1,5 +1,6 @@
 """Vehicle file validation (SPEC 8, 10): one error that lists every problem, each with the
 file, the key, the value and what is allowed."""
+
 import math
 import re
 from pathlib import Path
@@ -7,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from singletrack.errors import ParameterError
-from singletrack.params import SCHEMA, load_vehicle, pack, P
+from singletrack.params import SCHEMA, P, load_vehicle, pack
 
 REFERENCE = Path(__file__).resolve().parents[1] / "src" / "singletrack" / "data" / "vehicles" / "bmw_e90_320i.toml"
 
@@ -60,15 +61,15 @@ def test_pack_converts_to_si():
 
 def test_every_problem_in_one_error(tmp_path):
     text = REFERENCE.read_text()
-    text = _edit(text, "body", "mass_kg", 'mass_kg = "heavy"')                          # wrong type
-    text = _edit(text, "environment", "road_friction", "road_friction = 7.5")           # out of range
-    text = _edit(text, "body", "yaw_inertia_kgm2", None)                                # missing
+    text = _edit(text, "body", "mass_kg", 'mass_kg = "heavy"')  # wrong type
+    text = _edit(text, "environment", "road_friction", "road_friction = 7.5")  # out of range
+    text = _edit(text, "body", "yaw_inertia_kgm2", None)  # missing
     text = _edit(text, "aero", "drag_coefficient", "drag_coefficient = 0.29\ndrag_coeff = 0.3")  # unknown
     f = _write(tmp_path, text)
     problems, message = _problems(f)
     assert len(problems) == 4, problems
     joined = "\n".join(problems)
-    assert all(str(f) in p for p in problems)                 # the file in every line
+    assert all(str(f) in p for p in problems)  # the file in every line
     assert "body.mass_kg" in joined and "'heavy'" in joined and "number" in joined
     assert "environment.road_friction" in joined and "7.5" in joined and "[0.05, 2]" in joined
     assert "missing" in joined and "body.yaw_inertia_kgm2" in joined
@@ -91,9 +92,12 @@ def test_table_lengths_must_match(tmp_path):
 
 
 def test_rpm_tables_must_increase(tmp_path):
-    text = _edit(REFERENCE.read_text(), "engine", "full_load_speed_rpm",
-                 "full_load_speed_rpm = [800, 1000, 1500, 2000, 2500, 3000, 3600, 3600, 4500, 5000, 5500, 6000, "
-                 "6200, 6500]")
+    text = _edit(
+        REFERENCE.read_text(),
+        "engine",
+        "full_load_speed_rpm",
+        "full_load_speed_rpm = [800, 1000, 1500, 2000, 2500, 3000, 3600, 3600, 4500, 5000, 5500, 6000, 6200, 6500]",
+    )
     text = _edit(text, "engine", "drag_speed_rpm", "drag_speed_rpm = [800, 1000, 2000, 1500, 4000, 5000, 6000, 6500]")
     problems, _ = _problems(_write(tmp_path, text))
     assert len(problems) == 2
@@ -104,8 +108,12 @@ def test_rpm_tables_must_increase(tmp_path):
 
 
 def test_table_entry_out_of_range_and_wrong_type(tmp_path):
-    text = _edit(REFERENCE.read_text(), "engine", "full_load_torque_nm",
-                 "full_load_torque_nm = [125, 140, -160, 172, 180, 188, 200, 198, 194, 188, 181, 173, 169.4, 160]")
+    text = _edit(
+        REFERENCE.read_text(),
+        "engine",
+        "full_load_torque_nm",
+        "full_load_torque_nm = [125, 140, -160, 172, 180, 188, 200, 198, 194, 188, 181, 173, 169.4, 160]",
+    )
     text = _edit(text, "gearbox", "forward_ratios", 'forward_ratios = [4.35, 2.50, "x", 1.23, 1.00, 0.85]')
     problems, _ = _problems(_write(tmp_path, text))
     joined = "\n".join(problems)
@@ -122,8 +130,16 @@ def test_bool_is_not_a_number_and_choices_are_listed(tmp_path):
     assert "final_drive.driven_axle = 'all'" in joined and "rear" in joined and "front" in joined
 
 
-@pytest.mark.parametrize("key", ["aero.drag_coefficient", "aero.lift_coefficient", "aero.pitch_moment_coefficient",
-                                 "rolling_resistance.f0", "rolling_resistance.k_s2pm2"])
+@pytest.mark.parametrize(
+    "key",
+    [
+        "aero.drag_coefficient",
+        "aero.lift_coefficient",
+        "aero.pitch_moment_coefficient",
+        "rolling_resistance.f0",
+        "rolling_resistance.k_s2pm2",
+    ],
+)
 def test_coefficients_may_be_zero(key):
     # SPEC 10: ranges admit the values tests need
     v = load_vehicle().with_values({key: 0.0})

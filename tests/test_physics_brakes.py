@@ -1,4 +1,5 @@
 """Dynamic axle loads, service brake, handbrake and saturation (SPEC 4.6, eq. 1-23 ... 1-27)."""
+
 import math
 
 import numpy as np
@@ -51,14 +52,15 @@ def test_unsaturated_braking_force_is_coefficient_times_weight(variant):
     rows = _brake_run(variant, 1.0, 0.6)
     y = rows[-1]
     assert y["brake_force_n"] == pytest.approx(0.9 * 0.6 * (y["fz_front_n"] + y["fz_rear_n"]), rel=1e-9)
-    assert y["fz_front_n"] + y["fz_rear_n"] == pytest.approx(M * G - 0.5 * 1.2 * 2.18 * 0.1 * y["vx_mps"] ** 2
-                                                             if variant == "default" else M * G, rel=1e-9)
+    assert y["fz_front_n"] + y["fz_rear_n"] == pytest.approx(
+        M * G - 0.5 * 1.2 * 2.18 * 0.1 * y["vx_mps"] ** 2 if variant == "default" else M * G, rel=1e-9
+    )
     if variant == "default":
         # the load transfer follows the deceleration: F_z1 - m g b/L = -m a_x h/L (a_x of the step before)
         ax_prev = rows[-2]["ax_mps2"]
         lift = 0.5 * 1.2 * 2.18 * 0.1 * y["vx_mps"] ** 2
         assert y["fz_front_n"] == pytest.approx((M * G * B - M * ax_prev * H - lift * B) / L, rel=1e-9)
-    m_app = M + 4 * 1.2 / 0.308 ** 2 if variant == "default" else M
+    m_app = M + 4 * 1.2 / 0.308**2 if variant == "default" else M
     assert y["ax_mps2"] < -0.9 * 0.6 * G * M / m_app  # brakes plus resistance
 
 

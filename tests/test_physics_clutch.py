@@ -1,4 +1,5 @@
 """Friction clutch (SPEC 4.2, eq. 1-1): capacity, slip torque, lock and unlock rules."""
+
 import pytest
 
 from singletrack.physics import clutch

@@ -1,10 +1,11 @@
 """Engine (SPEC 4.1): torque map, drag, fuel-cut fade, idle governor, stall — hand calculations."""
+
 import math
 
 import numpy as np
 import pytest
 
-from singletrack.params import RPM, load_vehicle, pack, P, T
+from singletrack.params import RPM, P, T, load_vehicle, pack
 from singletrack.physics import engine
 
 SPEEDS = np.array([100.0, 200.0, 400.0])
@@ -33,8 +34,7 @@ def test_full_load_fades_to_zero_over_last_100_rpm():
     v = load_vehicle()
     p, tab = pack(v)
     n = int(p[P.N_FULL_LOAD])
-    args = (tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE, n, p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED],
-            p[P.FADE_WIDTH])
+    args = (tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE, n, p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED], p[P.FADE_WIDTH])
     # the default file: 160 N m at 6500 rpm = max speed, 169.4 at 6200 -> 6450 rpm: 161.5667 N m, half faded
     t_6450 = 169.4 + (160.0 - 169.4) * 250.0 / 300.0
     assert engine.full_load_torque(6450.0 * RPM, *args) == pytest.approx(0.5 * t_6450, rel=1e-9)

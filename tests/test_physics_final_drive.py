@@ -1,4 +1,5 @@
 """Final drive, traction and rotating inertia (SPEC 4.4, eq. 1-9 ... 1-11)."""
+
 import pytest
 
 from singletrack.physics import final_drive
@@ -18,7 +19,7 @@ def test_apparent_mass_by_hand():
     assert free == pytest.approx(1400.0 + 4.8 / 0.094864)
     # + J_e (i_g i_fd)^2 / r^2 with the clutch locked in 1st: 0.15 * 14.703^2 / 0.094864 = 341.8 kg
     locked = final_drive.apparent_mass(M, JW, JE, 4.35 * 3.38, R, True)
-    assert locked - free == pytest.approx(0.15 * (4.35 * 3.38) ** 2 / 0.308 ** 2)
+    assert locked - free == pytest.approx(0.15 * (4.35 * 3.38) ** 2 / 0.308**2)
     assert locked - free == pytest.approx(341.8, abs=0.1)
 
 
@@ -33,6 +34,7 @@ def test_traction_limit_and_first_gear_reaches_it():
 
 def _launch(variant, gear=1, seconds=3.0):
     from singletrack import Simulator
+
     sim = Simulator(variant=variant)
     for _ in range(500):
         sim.step({"manual_gear_stick": gear, "clutch_pedal": 1.0})
@@ -60,15 +62,17 @@ def test_traction_never_exceeds_the_friction_limit_in_a_full_throttle_launch():
     rows = _launch("default")
     ratio = max(y["fx_rear_n"] / y["fz_rear_n"] for y in rows)
     assert ratio <= 1.0 + 1e-9
-    assert ratio > 0.99   # SPEC 4.4: first gear at full throttle reaches the limit
+    assert ratio > 0.99  # SPEC 4.4: first gear at full throttle reaches the limit
     # wheelspin: the engine (and the driven wheels) turn faster than the road speed gives
     flare = [y for y in rows if y["engine_speed_rpm"] > y["vx_mps"] / R * 4.35 * 3.38 * 30 / 3.141592653589793 * 1.05]
-    assert flare and all(abs(y["wheel_speed_rpm"] * 4.35 * 3.38 - y["engine_speed_rpm"]) < 1e-6 * y["engine_speed_rpm"]
-                         for y in flare)
+    assert flare and all(
+        abs(y["wheel_speed_rpm"] * 4.35 * 3.38 - y["engine_speed_rpm"]) < 1e-6 * y["engine_speed_rpm"] for y in flare
+    )
 
 
 def _row0(variant, **inputs):
     from singletrack import Simulator
+
     sim = Simulator(variant=variant, initial={"vx_mps": 10.0, "gear": 2})
     return sim.step(dict({"manual_gear_stick": 2, "throttle_pedal": 1.0}, **inputs))
 
@@ -102,7 +106,7 @@ def test_thesis_rigid_driveline_by_hand():
 def test_default_locked_clutch_by_hand():
     """Clutch locked: the engine's inertia joins the apparent mass through (i_g i_fd)^2 / r^2."""
     y = _row0("default")
-    m_app = M + JW / R ** 2 + JE * (2.5 * 3.38) ** 2 / R ** 2
+    m_app = M + JW / R**2 + JE * (2.5 * 3.38) ** 2 / R**2
     assert y["clutch_state"] == 2
     assert y["ax_mps2"] == pytest.approx((F_DRIVE - R10) / m_app, rel=1e-9)
 
@@ -112,6 +116,7 @@ def test_default_slipping_clutch_passes_its_capacity():
     T_cap = 0.2 * 320 = 64 N m, F = 64 * 4.35 * 0.9 * 3.38 / 0.308 = 2749.6 N, engine inertia
     not in the apparent mass."""
     from singletrack import Simulator
+
     sim = Simulator()
     for _ in range(500):
         sim.step({"manual_gear_stick": 1, "clutch_pedal": 1.0})
@@ -126,5 +131,5 @@ def test_default_slipping_clutch_passes_its_capacity():
         v = y["vx_mps"]
         q = 0.5 * 1.2 * 2.18 * v * v
         res = (0.013 + 5.2e-7 * v * v) * (M * 9.81 - 0.1 * q) + 0.29 * q
-        assert y["ax_mps2"] == pytest.approx((f - res) / (M + JW / R ** 2), rel=1e-9)
+        assert y["ax_mps2"] == pytest.approx((f - res) / (M + JW / R**2), rel=1e-9)
         assert y["engine_speed_rpm"] > y["wheel_speed_rpm"] * 4.35 * 3.38

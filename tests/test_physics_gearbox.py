@@ -1,4 +1,5 @@
 """Gearbox (SPEC 4.3, eq. 1-2 ... 1-8): ratios, reverse, torque through it, guards, shift map."""
+
 import pytest
 
 from singletrack.params import RPM, P, geometric_ratios, load_vehicle, pack
@@ -29,7 +30,8 @@ def test_geometric_method_in_a_vehicle_file_and_reverse_from_first_gear():
 
 
 def test_reverse_defaults_to_minus_first_gear():
-    from singletrack.params import vehicle_from_dict, _nest
+    from singletrack.params import _nest, vehicle_from_dict
+
     v = load_vehicle()
     values = dict(v.values)
     del values["gearbox.reverse_ratio"]

@@ -1,4 +1,5 @@
 """Single-track lateral and yaw dynamics (SPEC 5.4, 5.6): equations of motion and steady cornering."""
+
 import math
 
 import numpy as np
@@ -44,8 +45,14 @@ def test_kinematic_targets_and_blend_weight():
 
 def _frictionless(variant, v0, dt):
     """The default car with no driving resistance: it coasts at constant speed in neutral."""
-    veh = load_vehicle().with_values({"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0,
-                                      "rolling_resistance.f0": 0.0, "rolling_resistance.k_s2pm2": 0.0})
+    veh = load_vehicle().with_values(
+        {
+            "aero.drag_coefficient": 0.0,
+            "aero.lift_coefficient": 0.0,
+            "rolling_resistance.f0": 0.0,
+            "rolling_resistance.k_s2pm2": 0.0,
+        }
+    )
     return Simulator(vehicle=veh, variant=variant, dt=dt, initial={"vx_mps": v0})
 
 
@@ -78,14 +85,14 @@ def test_understeer_gradient_of_the_default_car():
 @pytest.mark.parametrize("v0", [5.0, 10.0, 20.0, 35.0, 50.0])
 def test_steady_cornering_matches_the_linear_bicycle(variant, dt, v0):
     """Small lateral acceleration (1 m/s^2): the yaw rate settles to the linear steady state."""
-    delta = (L + K_US * v0 ** 2) * 1.0 / v0 ** 2  # steer for a_y = 1 m/s^2
+    delta = (L + K_US * v0**2) * 1.0 / v0**2  # steer for a_y = 1 m/s^2
     y = _hold(_frictionless(variant, v0, dt), 3.0, steering_wheel=delta / DMAX)
     r_end = math.radians(y["yaw_rate_dps"][-1])
     u_end = y["vx_mps"][-1]
     assert r_end == pytest.approx(_steady_yaw_rate(u_end, delta), rel=0.03)
     assert y["ay_mps2"][-1] == pytest.approx(u_end * r_end, rel=0.01)
     # settled: no oscillation left in the last second
-    tail = np.radians(y["yaw_rate_dps"][-int(1.0 / dt):])
+    tail = np.radians(y["yaw_rate_dps"][-int(1.0 / dt) :])
     assert np.ptp(tail) < 0.01 * abs(r_end)
 
 
@@ -106,7 +113,9 @@ def test_axle_forces_from_rates_inverts_the_equations_of_motion():
     f1, f2 = 3000.0, 2000.0
     vyd, rd = lateral.lateral_rates(M, JZ, A, 1.2, 20.0, 0.1, f1, f2, 140.0)
     assert lateral.axle_forces_from_rates(M, JZ, A, 1.2, 20.0, 0.1, vyd, rd, 140.0) == (
-        pytest.approx(f1), pytest.approx(f2))
+        pytest.approx(f1),
+        pytest.approx(f2),
+    )
 
 
 @pytest.mark.parametrize("dt", [0.001, 0.01])
@@ -115,6 +124,7 @@ def test_outputs_obey_newton_and_euler_at_walking_pace_too(dt):
     m a_y = F_lat and J_z r' = M_z hold there as well (the parking manoeuvre, whole run), and
     the steady 1 m/s full-lock circle needs just the centripetal force m u^2 / R."""
     import singletrack
+
     r = singletrack.simulate("parking", dt=dt)
     d = np.radians(r["steer_deg"])
     lat = r["fy_front_n"] * np.cos(d) + r["fx_front_n"] * np.sin(d) + r["fy_rear_n"]
@@ -122,11 +132,11 @@ def test_outputs_obey_newton_and_euler_at_walking_pace_too(dt):
     assert JZ * np.radians(r["yaw_acc_dps2"]) == pytest.approx(r["yaw_moment_nm"], rel=1e-9, abs=1e-6)
     k = np.searchsorted(r["time_s"], 12.0)
     u = r["vx_mps"][k]
-    radius = math.sqrt(B ** 2 + (L / math.tan(DMAX)) ** 2)
+    radius = math.sqrt(B**2 + (L / math.tan(DMAX)) ** 2)
     speed = math.hypot(u, r["vy_mps"][k])
     beta = math.radians(r["beta_deg"][k])
     normal = r["ay_mps2"][k] * math.cos(beta) - r["ax_mps2"][k] * math.sin(beta)
-    assert normal == pytest.approx(speed ** 2 / radius, rel=0.03)
+    assert normal == pytest.approx(speed**2 / radius, rel=0.03)
     # steady walking-pace circle: the small centripetal force, so the force-feedback wheel stays calm
     steady = (r["time_s"] > 5.0) & (r["time_s"] < 14.0)
     assert np.abs(r["steering_torque_nm"][steady]).max() < 1.0
@@ -139,8 +149,17 @@ def test_signs_of_a_left_turn(variant):
     pulls the wheel back to centre (clockwise, negative)."""
     y = _hold(Simulator(variant=variant, initial={"vx_mps": 15.0}), 2.0, steering_wheel=0.1)
     last = {k: v[-1] for k, v in y.items()}
-    for name in ("steer_deg", "yaw_rate_dps", "ay_mps2", "alpha_front_deg", "alpha_rear_deg", "fy_front_n",
-                 "fy_rear_n", "heading_deg", "y_m"):
+    for name in (
+        "steer_deg",
+        "yaw_rate_dps",
+        "ay_mps2",
+        "alpha_front_deg",
+        "alpha_rear_deg",
+        "fy_front_n",
+        "fy_rear_n",
+        "heading_deg",
+        "y_m",
+    ):
         assert last[name] > 0.0, name
     assert last["front_aligning_torque_nm"] < 0.0
     assert last["steering_torque_nm"] < 0.0
@@ -150,11 +169,12 @@ def test_signs_of_a_left_turn(variant):
     trail = 0.025 * math.cos(phi) if variant == "default" else 0.025
     assert -last["front_aligning_torque_nm"] / last["fy_front_n"] == pytest.approx(trail, rel=1e-9)
     assert last["steering_torque_nm"] == pytest.approx(
-        (last["front_aligning_torque_nm"] - 0.02 * last["fy_front_n"]) / 15.5, rel=1e-9)
+        (last["front_aligning_torque_nm"] - 0.02 * last["fy_front_n"]) / 15.5, rel=1e-9
+    )
 
 
 def test_pneumatic_trail_vanishes_at_the_friction_limit():
     """Default: beyond the Magic Formula peak the front self-aligning torque is gone (SPEC 5.3)."""
     y = _hold(Simulator(initial={"vx_mps": 20.0}), 1.0, steering_wheel=0.5)
-    assert abs(y["alpha_front_deg"][-1]) > 11.0          # past the 10.9 deg peak
+    assert abs(y["alpha_front_deg"][-1]) > 11.0  # past the 10.9 deg peak
     assert y["front_aligning_torque_nm"][-1] == 0.0

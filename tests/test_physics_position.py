@@ -1,4 +1,5 @@
 """Position, heading and roll-out distance (SPEC 5.5, eq. 2-1 ... 2-6)."""
+
 import math
 
 import numpy as np
@@ -19,8 +20,14 @@ def test_global_rates_rotate_by_the_heading():
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 def test_straight_run_along_the_heading(variant):
     """No resistance: x = v t cos(psi), y = v t sin(psi), distance = v t, heading constant."""
-    veh = load_vehicle().with_values({"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0,
-                                      "rolling_resistance.f0": 0.0, "rolling_resistance.k_s2pm2": 0.0})
+    veh = load_vehicle().with_values(
+        {
+            "aero.drag_coefficient": 0.0,
+            "aero.lift_coefficient": 0.0,
+            "rolling_resistance.f0": 0.0,
+            "rolling_resistance.k_s2pm2": 0.0,
+        }
+    )
     sim = Simulator(vehicle=veh, variant=variant, initial={"vx_mps": 20.0, "heading_deg": 30.0, "x_m": 5.0})
     for _ in range(2000):
         y = sim.step({})

@@ -1,4 +1,5 @@
 """Driving resistance (SPEC 4.5, eq. 1-12 ... 1-21) for the default car, by hand."""
+
 import math
 
 import pytest
@@ -31,9 +32,10 @@ def test_polynomial_equals_the_combined_form_eq_1_17(v, grade):
     a, b, c = resistance.resistance_coefficients(M, G, F0, K, RHO, S, CX, CZ, grade)
     lift = resistance.aero_lift(RHO, S, CZ, v)
     fz = resistance.total_normal_load(M, G, grade, lift)
-    r = resistance.motion_resistance(F0, K, v, fz, resistance.aero_drag(RHO, S, CX, v)) \
-        + resistance.grade_force(M, G, grade)
-    assert r == pytest.approx(a + b * v ** 2 + c * v ** 4, rel=1e-12, abs=1e-9)
+    r = resistance.motion_resistance(F0, K, v, fz, resistance.aero_drag(RHO, S, CX, v)) + resistance.grade_force(
+        M, G, grade
+    )
+    assert r == pytest.approx(a + b * v**2 + c * v**4, rel=1e-12, abs=1e-9)
 
 
 def test_aero_terms_by_hand():
@@ -48,9 +50,10 @@ def test_aero_terms_by_hand():
 def test_coasting_deceleration_of_the_car_is_R_over_m(variant):
     """In neutral on the flat the first row's a_x is -(A + B V^2 + C V^4) / m_app."""
     from singletrack import Simulator
+
     v0 = 30.0
     sim = Simulator(variant=variant, initial={"vx_mps": v0})
     y = sim.step({})
     a, b, c = resistance.resistance_coefficients(M, G, F0, K, RHO, S, CX, CZ, 0.0)
-    m_app = M + 4 * 1.2 / 0.308 ** 2 if variant == "default" else M
-    assert y["ax_mps2"] == pytest.approx(-(a + b * v0 ** 2 + c * v0 ** 4) / m_app, rel=1e-9)
+    m_app = M + 4 * 1.2 / 0.308**2 if variant == "default" else M
+    assert y["ax_mps2"] == pytest.approx(-(a + b * v0**2 + c * v0**4) / m_app, rel=1e-9)

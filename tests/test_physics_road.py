@@ -1,4 +1,5 @@
 """Road heights to grade, bank and vertical motion (SPEC 2, 3)."""
+
 import math
 
 import numpy as np
@@ -87,6 +88,6 @@ def test_bank_gravity_in_the_lateral_balance(variant, bank_term):
         grav = m * g * math.sin(phi) if bank_term else 0.0
         assert m * y["ay_mps2"] == pytest.approx(lat - grav, rel=1e-9, abs=1e-6)
     if bank_term:
-        assert rows[-1]["vy_mps"] < 0.0   # it drifts down the bank (to the right)
+        assert rows[-1]["vy_mps"] < 0.0  # it drifts down the bank (to the right)
         lift = 0.5 * 1.2 * 2.18 * 0.1 * rows[1]["vx_mps"] ** 2
         assert rows[1]["fz_front_n"] + rows[1]["fz_rear_n"] == pytest.approx(m * g * math.cos(phi) - lift, rel=1e-6)

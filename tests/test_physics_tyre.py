@@ -1,4 +1,5 @@
 """Tyres (SPEC 5.1 ... 5.3): slip kinematics, Magic Formula, friction ellipse, aligning torques."""
+
 import math
 
 import numpy as np
@@ -111,7 +112,7 @@ def test_floored_slip_is_exact_above_the_floor_and_finite_below():
     assert tyre.slip_angle_floored(0.0, 1e-6, 0.07) == pytest.approx(-1e-6 / 0.07)
     # C_alpha dt (1/m + a^2/J_z) for the default front axle at 1 ms: 100 kN/rad * 1.46e-3 / s
     v = tyre.patch_speed_floor(1.0e5, 0.001, 1400.0, 2600.0, 1.38)
-    assert v == pytest.approx(1.0e5 * 0.001 * (1 / 1400 + 1.38 ** 2 / 2600))
+    assert v == pytest.approx(1.0e5 * 0.001 * (1 / 1400 + 1.38**2 / 2600))
     assert 0.1 < v < 0.2
 
 
@@ -121,6 +122,7 @@ def test_no_side_force_chatter_when_spinning_about_the_front_axle(dt):
     about it (CoG at 4.1 m/s, dynamic range). The exact slip angle would flip between +-90
     deg with the sign of a tiny v_y and the side force by 2 D every step."""
     from singletrack import Simulator
+
     sim = Simulator(dt=dt, initial={"vx_mps": 0.0, "vy_mps": -1.38 * 3.0, "yaw_rate_dps": math.degrees(3.0)})
     fy = np.array([sim.step({})["fy_front_n"] for _ in range(int(0.3 / dt))])
     assert int((np.diff(np.sign(fy[1:])) != 0).sum()) <= 1

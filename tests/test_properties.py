@@ -1,10 +1,12 @@
 """Random cockpit input sequences (hypothesis) never give NaN or inf, in both variants and at
 1 ms and 10 ms; a few invariants hold along the way (SPEC 2, 3, 6)."""
+
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from singletrack import Simulator
-from singletrack.signals import INPUTS, INPUT_NAMES, OUTPUT_NAMES
+from singletrack.signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES
 
 SIMS = {}
 IDX = {n: i for i, n in enumerate(OUTPUT_NAMES)}
@@ -41,7 +43,7 @@ def _check_run(variant, dt, segments):
         for i, name in enumerate(INPUT_NAMES):
             u[i] = values[name]
         if values["reset_button"] > reset_prev:
-            dist = 0.0   # a reset puts the car back, roll-out distance included
+            dist = 0.0  # a reset puts the car back, roll-out distance included
         reset_prev = values["reset_button"]
         for _ in range(n):
             sim.step_array(u, out)
@@ -69,17 +71,24 @@ def test_random_cockpit_sequences_stay_finite_thesis(segments, dt):
 
 
 @settings(max_examples=20, deadline=None)
-@given(v0=st.floats(-30.0, 60.0), vy0=st.floats(-10.0, 10.0), r0=st.floats(-90.0, 90.0),
-       gear=st.integers(-1, 6), variant=st.sampled_from(["default", "thesis"]),
-       segments=st.lists(segment, min_size=1, max_size=4))
+@given(
+    v0=st.floats(-30.0, 60.0),
+    vy0=st.floats(-10.0, 10.0),
+    r0=st.floats(-90.0, 90.0),
+    gear=st.integers(-1, 6),
+    variant=st.sampled_from(["default", "thesis"]),
+    segments=st.lists(segment, min_size=1, max_size=4),
+)
 def test_random_initial_motion_stays_finite(v0, vy0, r0, gear, variant, segments):
     """Start moving (sliding, spinning, in any gear the speed allows) and keep driving at random."""
     from singletrack.errors import ScenarioError
+
     try:
-        sim = Simulator(variant=variant, dt=0.01,
-                        initial={"vx_mps": v0, "vy_mps": vy0, "yaw_rate_dps": r0, "gear": gear})
+        sim = Simulator(
+            variant=variant, dt=0.01, initial={"vx_mps": v0, "vy_mps": vy0, "yaw_rate_dps": r0, "gear": gear}
+        )
     except ScenarioError:
-        return   # that gear cannot be engaged at that speed: rejected, as SPEC 10 asks
+        return  # that gear cannot be engaged at that speed: rejected, as SPEC 10 asks
     u = np.zeros(len(INPUT_NAMES))
     out = np.empty(len(OUTPUT_NAMES))
     for values, n in segments:

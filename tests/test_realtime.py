@@ -4,6 +4,7 @@ The references are independent of the code under test: the offline run
 (``simulate``), layouts written out here with ``struct`` from docs/SPEC, and
 physical facts (a braked car ends at exactly 0 m/s and stays there).
 """
+
 from __future__ import annotations
 
 import math
@@ -105,26 +106,40 @@ def read_output(sock):
     data = sock.recv(4096)
     assert len(data) == OUT_FMT.size
     f = OUT_FMT.unpack(data)
-    return {"magic": f[0], "version": f[1], "kind": f[2], "seq": f[3], "flags": f[4], "layout": f[5],
-            "count": f[6], "y": np.array(f[7:])}
+    return {
+        "magic": f[0],
+        "version": f[1],
+        "kind": f[2],
+        "seq": f[3],
+        "flags": f[4],
+        "layout": f[5],
+        "count": f[6],
+        "y": np.array(f[7:]),
+    }
 
 
 def init_datagram(seq, u0, **initial):
-    vals = [float(initial.get(k, 0.0)) for k in ("vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg",
-                                                 "gear")]
+    vals = [
+        float(initial.get(k, 0.0)) for k in ("vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "gear")
+    ]
     return struct.pack("<4sHHIIII21d", b"STRK", 1, 3, seq, 0, pr.LAYOUT_CRC, 0, *u0, *vals)
 
 
 ROLLING = {
     # starts moving in 3rd, exercises the init datagram, throttle, steering, a reset
     # (rising edge at 1.5 s), key off and on again, and a road grade
-    "name": "rolling", "duration_s": 3.0,
+    "name": "rolling",
+    "duration_s": 3.0,
     "initial": {"vx_mps": 15.0, "gear": 3, "heading_deg": 30.0, "x_m": 5.0},
-    "inputs": {"manual_gear_stick": 3, "throttle_pedal": [[0, 0.2], [1, 0.6]],
-               "steering_wheel": [[0, 0], [0.5, 0.1], [2.5, -0.05]],
-               "reset_button": [[0, 0], [1.5, 1], [1.6, 0]],
-               "contact_key": [[0, 1], [2.0, 0], [2.3, 1]],
-               "z_fr": [[0, 0], [3, 0.3]], "z_fl": [[0, 0], [3, 0.3]]},
+    "inputs": {
+        "manual_gear_stick": 3,
+        "throttle_pedal": [[0, 0.2], [1, 0.6]],
+        "steering_wheel": [[0, 0], [0.5, 0.1], [2.5, -0.05]],
+        "reset_button": [[0, 0], [1.5, 1], [1.6, 0]],
+        "contact_key": [[0, 1], [2.0, 0], [2.3, 1]],
+        "z_fr": [[0, 0], [3, 0.3]],
+        "z_fl": [[0, 0], [3, 0.3]],
+    },
 }
 
 
@@ -145,8 +160,11 @@ def test_docs_list_every_field_at_its_offset():
     text = (ROOT / "docs" / "protocol.md").read_text()
     for kind, offset, size, typ, name in pr.layout_table():
         if kind in ("input", "output"):
-            assert re.search(rf"\|\s*{offset}\s*\|\s*{size}\s*\|\s*{re.escape(typ)}\s*\|\s*`{name}`", text), \
-                (kind, offset, name)
+            assert re.search(rf"\|\s*{offset}\s*\|\s*{size}\s*\|\s*{re.escape(typ)}\s*\|\s*`{name}`", text), (
+                kind,
+                offset,
+                name,
+            )
     assert f"{pr.LAYOUT_CRC:#010x}" in text
 
 
@@ -197,14 +215,32 @@ def test_cli_serve_and_cockpit_reproduce_run_byte_for_byte(tmp_path):
     with server_process("--clock", "external") as proc:
         host, port = proc.address
         env = dict(os.environ)
-        r = subprocess.run([sys.executable, "-m", "singletrack.cli", "cockpit", "reverse", "--server",
-                            f"{host}:{port}", "--out", str(tmp_path / "ck")], capture_output=True, text=True,
-                           env=env, timeout=120)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "singletrack.cli",
+                "cockpit",
+                "reverse",
+                "--server",
+                f"{host}:{port}",
+                "--out",
+                str(tmp_path / "ck"),
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=120,
+        )
         assert r.returncode == 0, r.stderr
         out = stop_process(proc)
     assert "0 bad" in out
-    r = subprocess.run([sys.executable, "-m", "singletrack.cli", "run", "reverse", "--quiet", "--out",
-                        str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "singletrack.cli", "run", "reverse", "--quiet", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "ck" / "reverse.csv").read_bytes() == (tmp_path / "run" / "reverse.csv").read_bytes()
 
@@ -269,13 +305,15 @@ def test_sequenced_repeat_is_answered_without_a_second_step():
 def _bad_datagrams():
     """(reason key, datagram) for every way a datagram can be wrong."""
     good = list(default_inputs(throttle_pedal=0.5))
+
     def with_value(i, v):
         u = list(good)
         u[i] = v
         return make_input(1, u)
+
     return [
-        ("size", b"\x00" * 7),                                                    # shorter than a header
-        ("size", make_input(1, good)[:-8]),                                       # one value missing
+        ("size", b"\x00" * 7),  # shorter than a header
+        ("size", make_input(1, good)[:-8]),  # one value missing
         ("magic", b"XXXX" + make_input(1, good)[4:]),
         ("version", struct.pack("<4sHHIIII14d", b"STRK", 2, 1, 1, 0, pr.LAYOUT_CRC, 0, *good)),
         ("layout", struct.pack("<4sHHIIII14d", b"STRK", 1, 1, 1, 0, pr.LAYOUT_CRC ^ 1, 0, *good)),
@@ -284,7 +322,7 @@ def _bad_datagrams():
         ("value", with_value(U.THROTTLE_PEDAL, math.nan)),
         ("value", with_value(U.STEERING_WHEEL, math.inf)),
         ("value", with_value(U.BRAKE_PEDAL, 1.5)),
-        ("value", with_value(U.MANUAL_GEAR_STICK, 2.5)),                          # not a whole gear
+        ("value", with_value(U.MANUAL_GEAR_STICK, 2.5)),  # not a whole gear
         ("value", with_value(U.Z_FL, -math.inf)),
     ]
 
@@ -320,7 +358,7 @@ def _drain(sock, outputs):
     while True:
         try:
             data = sock.recv(4096)
-        except (BlockingIOError, socket.timeout):
+        except (TimeoutError, BlockingIOError):
             return
         if len(data) != OUT_FMT.size:  # the init-ack
             continue
@@ -381,7 +419,7 @@ def test_input_loss_safe_stop_and_recovery_then_replay(tmp_path):
     data = rl.segments[-1].data
     flags = data[:, 2].astype(int)
     w = data[((flags & pr.FLAG_INPUT_LOST) != 0) & (data[:, 1] == last_driven)]
-    inputs = w[:, 3:3 + len(INPUT_NAMES)]
+    inputs = w[:, 3 : 3 + len(INPUT_NAMES)]
     assert np.all(inputs[:, U.THROTTLE_PEDAL] == 0.0) and np.all(inputs[:, U.CLUTCH_PEDAL] == 1.0)
     brake = inputs[:, U.BRAKE_PEDAL]
     assert brake.max() == pytest.approx(0.8) and np.all(np.diff(brake[: int(np.argmax(brake)) + 1]) >= 0)
@@ -454,8 +492,12 @@ def test_log_survives_kill_9_and_replays(tmp_path, suffix):
     assert rep.identical and rep.rows == rl.n_rows
     if suffix == ".parquet":
         return
-    r = subprocess.run([sys.executable, "-m", "singletrack.cli", "replay", str(log), "--out", str(tmp_path / "rp")],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "singletrack.cli", "replay", str(log), "--out", str(tmp_path / "rp")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
     assert singletrack.Result.from_csv(tmp_path / "rp" / "k9.csv").data.shape == (rl.n_rows, len(OUTPUT_NAMES))
 
@@ -474,24 +516,32 @@ def test_parquet_log_round_trip(tmp_path):
 # Written here from Live for Speed's InSim.txt, independently of singletrack.realtime.outsim.
 def parse_outsim(data):
     assert len(data) in (64, 68)
-    d = {"time": struct.unpack_from("<I", data, 0)[0],
-         "angvel": struct.unpack_from("<3f", data, 4),
-         "heading": struct.unpack_from("<f", data, 16)[0],
-         "pitch": struct.unpack_from("<f", data, 20)[0],
-         "roll": struct.unpack_from("<f", data, 24)[0],
-         "accel": struct.unpack_from("<3f", data, 28),
-         "vel": struct.unpack_from("<3f", data, 40),
-         "pos": struct.unpack_from("<3i", data, 52)}
+    d = {
+        "time": struct.unpack_from("<I", data, 0)[0],
+        "angvel": struct.unpack_from("<3f", data, 4),
+        "heading": struct.unpack_from("<f", data, 16)[0],
+        "pitch": struct.unpack_from("<f", data, 20)[0],
+        "roll": struct.unpack_from("<f", data, 24)[0],
+        "accel": struct.unpack_from("<3f", data, 28),
+        "vel": struct.unpack_from("<3f", data, 40),
+        "pos": struct.unpack_from("<3i", data, 52),
+    }
     d["id"] = struct.unpack_from("<i", data, 64)[0] if len(data) == 68 else None
     return d
 
 
 def parse_outgauge(data):
     assert len(data) in (92, 96)
-    d = {"time": struct.unpack_from("<I", data, 0)[0], "car": data[4:8],
-         "flags": struct.unpack_from("<H", data, 8)[0], "gear": data[10], "plid": data[11]}
-    (d["speed"], d["rpm"], d["turbo"], d["engtemp"], d["fuel"], d["oilpressure"],
-     d["oiltemp"]) = struct.unpack_from("<7f", data, 12)
+    d = {
+        "time": struct.unpack_from("<I", data, 0)[0],
+        "car": data[4:8],
+        "flags": struct.unpack_from("<H", data, 8)[0],
+        "gear": data[10],
+        "plid": data[11],
+    }
+    (d["speed"], d["rpm"], d["turbo"], d["engtemp"], d["fuel"], d["oilpressure"], d["oiltemp"]) = struct.unpack_from(
+        "<7f", data, 12
+    )
     d["dashlights"], d["showlights"] = struct.unpack_from("<2I", data, 40)
     d["throttle"], d["brake"], d["clutch"] = struct.unpack_from("<3f", data, 48)
     d["display1"], d["display2"] = data[60:76], data[76:92]
@@ -501,11 +551,19 @@ def parse_outgauge(data):
 
 def test_outsim_and_outgauge_decoded_by_an_independent_parser():
     os_sock, og_sock = client(), client()
-    with server_thread(outsim=os_sock.getsockname(), outgauge=og_sock.getsockname(), outsim_hz=1000.0,
-                       outgauge_hz=500.0, outsim_id=7) as srv:
+    with server_thread(
+        outsim=os_sock.getsockname(), outgauge=og_sock.getsockname(), outsim_hz=1000.0, outgauge_hz=500.0, outsim_id=7
+    ) as srv:
         s = client()
-        u = default_inputs(manual_gear_stick=2, throttle_pedal=0.5, brake_pedal=0.1, handbrake=0.2,
-                           steering_wheel=0.2, z_fr=0.1, z_fl=0.1)
+        u = default_inputs(
+            manual_gear_stick=2,
+            throttle_pedal=0.5,
+            brake_pedal=0.1,
+            handbrake=0.2,
+            steering_wheel=0.2,
+            z_fr=0.1,
+            z_fl=0.1,
+        )
         s.sendto(init_datagram(1, u, vx_mps=8.0, gear=2, heading_deg=40.0, x_m=10.0, y_m=-20.0), srv.address)
         s.recv(4096)
         rows = []
@@ -547,12 +605,15 @@ def test_outsim_and_outgauge_decoded_by_an_independent_parser():
 
 
 # ----------------------------------------------------------------------------- command line
-@pytest.mark.parametrize("args, words", [
-    (["serve", "--clock", "sundial"], "invalid choice"),
-    (["serve", "--listen", "localhost:notaport"], "notaport"),
-    (["serve", "--timeout-ms", "-5"], "-5"),
-    (["replay", "/nonexistent/log.csv"], "no such file"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["serve", "--clock", "sundial"], "invalid choice"),
+        (["serve", "--listen", "localhost:notaport"], "notaport"),
+        (["serve", "--timeout-ms", "-5"], "-5"),
+        (["replay", "/nonexistent/log.csv"], "no such file"),
+    ],
+)
 def test_cli_bad_arguments_exit_2_with_one_line(args, words):
     r = subprocess.run([sys.executable, "-m", "singletrack.cli", *args], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2

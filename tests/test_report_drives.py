@@ -1,4 +1,5 @@
 """The report's test drives (SPEC 9) against the report's own observations and hand calculations."""
+
 import math
 
 import numpy as np
@@ -25,11 +26,11 @@ def test_test1_thesis_inside_the_report_bands(thesis_runs):
     assert 16.5 <= vx[_at(r, 20.0)] <= 19.5
     assert vx[: _at(r, 10.0)].max() == 0.0
     # "rolls out" 20 ... 60 s: monotonic decrease
-    assert np.all(np.diff(vx[_at(r, 21.0):_at(r, 60.0)]) <= 1e-12)
+    assert np.all(np.diff(vx[_at(r, 21.0) : _at(r, 60.0)]) <= 1e-12)
     # "dropped sharply ... within the interval of (60 to 64.9 sec)": stop time
-    stopped = np.nonzero(vx[_at(r, 60.0):] == 0.0)[0][0] * r.meta["dt_s"] + 60.0
+    stopped = np.nonzero(vx[_at(r, 60.0) :] == 0.0)[0][0] * r.meta["dt_s"] + 60.0
     assert 63.0 <= stopped <= 67.0
-    assert vx.min() == 0.0 and np.all(vx[_at(r, stopped):] == 0.0)
+    assert vx.min() == 0.0 and np.all(vx[_at(r, stopped) :] == 0.0)
 
 
 def test_test1_step_steer_matches_linear_theory(thesis_runs):
@@ -47,9 +48,9 @@ def test_test1_step_steer_matches_linear_theory(thesis_runs):
 def test_test2_lateral_acceleration_within_report_band(thesis_runs):
     r = thesis_runs["test2"]
     ay = r["ay_mps2"]
-    assert np.abs(ay).max() <= 0.7          # report: within +-0.7 m/s^2
-    assert np.abs(ay).max() >= 0.3          # and the sine actually steers the car
-    assert np.abs(r["alpha_front_deg"]).max() < 1.0   # report: front slip angle below 1 deg
+    assert np.abs(ay).max() <= 0.7  # report: within +-0.7 m/s^2
+    assert np.abs(ay).max() >= 0.3  # and the sine actually steers the car
+    assert np.abs(r["alpha_front_deg"]).max() < 1.0  # report: front slip angle below 1 deg
 
 
 def test_test3_rear_longitudinal_force_band(thesis_runs):
@@ -65,7 +66,7 @@ def test_default_variant_drives_are_finite_and_stop():
     for name in ("test1", "test2", "test3", "stop_and_go", "reverse", "parking"):
         r = st.simulate(name)
         assert np.all(np.isfinite(r.data)), name
-        if name == "stop_and_go":   # ends driving off again after the stop
+        if name == "stop_and_go":  # ends driving off again after the stop
             assert r["vx_mps"][-1] > 5.0 and r["vx_mps"][_at(r, 14.0)] == 0.0
         else:
             assert r["vx_mps"][-1] == 0.0, name

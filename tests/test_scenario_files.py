@@ -1,4 +1,5 @@
 """Scenario files (SPEC 10): format, validation with the key named, channel semantics."""
+
 import math
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 import singletrack
 from singletrack.errors import ScenarioError
 from singletrack.params import load_vehicle
-from singletrack.scenario import (builtin_scenario_names, compile_channels, load_scenario, scenario_from_dict)
+from singletrack.scenario import builtin_scenario_names, compile_channels, load_scenario, scenario_from_dict
 from singletrack.signals import CLUTCH_LOCKED, INPUT_NAMES, S
 from singletrack.simulation import PreparedRun, sample_channel
 
@@ -82,7 +83,7 @@ def test_defaults_are_zero_except_the_key():
 def test_steer_deg_is_the_road_wheel_angle():
     sc = scenario_from_dict(_base(steer_deg=[[0, 0], [1, 16.5]]))
     ch = compile_channels(sc, load_vehicle())
-    assert _value(ch, INPUT_NAMES.index("steering_wheel"), 1.0) == pytest.approx(0.5)   # 16.5 / 33
+    assert _value(ch, INPUT_NAMES.index("steering_wheel"), 1.0) == pytest.approx(0.5)  # 16.5 / 33
     r = singletrack.simulate(scenario_from_dict(_base(steer_deg=2.0)))
     assert r["steer_deg"][-1] == pytest.approx(2.0)
     with pytest.raises(ScenarioError, match=r"inputs.steer_deg\[0\].*40.*33"):
@@ -101,12 +102,15 @@ def test_time_going_backwards_is_named():
     assert "inputs.brake_pedal[2]" in msg and "backwards" in msg
 
 
-@pytest.mark.parametrize("key, value, allowed", [
-    ("throttle_pedal", 1.5, "[0, 1]"),
-    ("steering_wheel", [[0, 0], [1, -1.2]], "[-1, 1]"),
-    ("manual_gear_stick", 7, "[-1, 6]"),
-    ("target_speed_mps", -1.0, "[0, 100]"),
-])
+@pytest.mark.parametrize(
+    "key, value, allowed",
+    [
+        ("throttle_pedal", 1.5, "[0, 1]"),
+        ("steering_wheel", [[0, 0], [1, -1.2]], "[-1, 1]"),
+        ("manual_gear_stick", 7, "[-1, 6]"),
+        ("target_speed_mps", -1.0, "[0, 100]"),
+    ],
+)
 def test_values_out_of_range_are_named(key, value, allowed):
     msg = _err(_base(**{key: value}))
     assert f"inputs.{key}" in msg and allowed in msg
@@ -164,7 +168,10 @@ def test_rows_are_duration_over_dt_plus_one():
 def test_automatic_mode_ignores_clutch_pedal_and_manual_stick():
     base = {"gear_type_switch": 1, "automatic_gear": 6, "throttle_pedal": 0.5}
     a = singletrack.simulate(scenario_from_dict({"name": "a", "duration_s": 3.0, "inputs": dict(base)}))
-    b = singletrack.simulate(scenario_from_dict({"name": "b", "duration_s": 3.0,
-                                                 "inputs": dict(base, clutch_pedal=1.0, manual_gear_stick=-1)}))
+    b = singletrack.simulate(
+        scenario_from_dict(
+            {"name": "b", "duration_s": 3.0, "inputs": dict(base, clutch_pedal=1.0, manual_gear_stick=-1)}
+        )
+    )
     assert np.array_equal(a.data, b.data)
     assert a["vx_mps"][-1] > 1.0

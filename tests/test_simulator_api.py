@@ -1,4 +1,5 @@
 """Simulator's array API: peeking at outputs does not advance the car; restarting from a state."""
+
 import numpy as np
 import pytest
 

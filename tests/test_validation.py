@@ -1,4 +1,5 @@
 """The validation battery (``singletrack validate --quick``), its references, and the path driver."""
+
 import math
 
 import numpy as np
@@ -22,13 +23,28 @@ def quick_battery():
 
 # ---- the battery -------------------------------------------------------------------------------
 
+
 def test_quick_battery_passes_on_the_default_car(quick_battery):
-    failed = [f"{c.key}: {m.name} ref {m.reference_text()} measured {m.measured_text()} tol {m.tolerance_text()}"
-              for c in quick_battery for m in c.metrics if not m.advisory and not m.passed]
+    failed = [
+        f"{c.key}: {m.name} ref {m.reference_text()} measured {m.measured_text()} tol {m.tolerance_text()}"
+        for c in quick_battery
+        for m in c.metrics
+        if not m.advisory and not m.passed
+    ]
     assert not failed, "\n".join(failed)
     keys = {c.key for c in quick_battery}
-    assert keys == {"steady_state", "understeer", "step_steer", "coast_down", "acceleration", "braking",
-                    "low_speed", "lane_change", "report_drives", "step_size"}
+    assert keys == {
+        "steady_state",
+        "understeer",
+        "step_steer",
+        "coast_down",
+        "acceleration",
+        "braking",
+        "low_speed",
+        "lane_change",
+        "report_drives",
+        "step_size",
+    }
 
 
 def test_every_check_has_a_reference_a_justified_tolerance_and_numbers(quick_battery):
@@ -74,34 +90,53 @@ def test_command_rejects_bad_input_with_exit_2(tmp_path, capsys):
     assert main(["validate", "--only", "no_such_check", "--out", str(tmp_path)]) == 2
 
 
-@pytest.mark.parametrize("kind,ref,measured,tol,ok", [
-    ("rel", 2.0, 2.01, 0.006, True), ("rel", 2.0, 2.02, 0.006, False),
-    ("abs", 1.0, 1.3, 0.2, False), ("max", 0.0, 0.0, 0.0, True), ("max", 0.0, 1e-12, 0.0, False),
-    ("min", 0.0, -0.1, 0.0, False), ("band", (1.0, 2.0), 1.5, 0.0, True), ("band", (1.0, 2.0), 2.5, 0.0, False),
-    ("abs", 1.0, float("nan"), 1.0, False),
-])
+@pytest.mark.parametrize(
+    "kind,ref,measured,tol,ok",
+    [
+        ("rel", 2.0, 2.01, 0.006, True),
+        ("rel", 2.0, 2.02, 0.006, False),
+        ("abs", 1.0, 1.3, 0.2, False),
+        ("max", 0.0, 0.0, 0.0, True),
+        ("max", 0.0, 1e-12, 0.0, False),
+        ("min", 0.0, -0.1, 0.0, False),
+        ("band", (1.0, 2.0), 1.5, 0.0, True),
+        ("band", (1.0, 2.0), 2.5, 0.0, False),
+        ("abs", 1.0, float("nan"), 1.0, False),
+    ],
+)
 def test_metric_verdicts(kind, ref, measured, tol, ok):
     assert Metric("x", ref, measured, tol, "", kind).passed is ok
 
 
 # ---- the references themselves, against closed forms ---------------------------------------------
 
+
 def test_coast_down_reference_is_linear_without_speed_terms():
-    car = theory.Car.from_vehicle(load_vehicle().with_values(
-        {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "rolling_resistance.k_s2pm2": 0.0}))
+    car = theory.Car.from_vehicle(
+        load_vehicle().with_values(
+            {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "rolling_resistance.k_s2pm2": 0.0}
+        )
+    )
     t = np.linspace(0.0, 10.0, 11)
     v = theory.coast_down(car, 20.0, 10.0, t)
-    a = car.f0 * car.g * car.m / (car.m + car.j_w / car.r ** 2)
+    a = car.f0 * car.g * car.m / (car.m + car.j_w / car.r**2)
     assert np.allclose(v, 20.0 - a * t, rtol=0, atol=1e-8)
 
 
 def test_stopping_distance_reference_is_v2_over_2a_without_resistance():
-    car = theory.Car.from_vehicle(load_vehicle().with_values(
-        {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "rolling_resistance.k_s2pm2": 0.0,
-         "rolling_resistance.f0": 0.0}))
+    car = theory.Car.from_vehicle(
+        load_vehicle().with_values(
+            {
+                "aero.drag_coefficient": 0.0,
+                "aero.lift_coefficient": 0.0,
+                "rolling_resistance.k_s2pm2": 0.0,
+                "rolling_resistance.f0": 0.0,
+            }
+        )
+    )
     s, simple = theory.stopping_distance(car, 25.0)
     assert s == pytest.approx(simple, rel=1e-9)
-    assert simple == pytest.approx(25.0 ** 2 / (2 * 0.9 * 9.81 * 1400 / (1400 + 4.8 / 0.308 ** 2)), rel=1e-12)
+    assert simple == pytest.approx(25.0**2 / (2 * 0.9 * 9.81 * 1400 / (1400 + 4.8 / 0.308**2)), rel=1e-12)
 
 
 def test_linear_single_track_reference_matches_the_textbook_forms():
@@ -109,7 +144,7 @@ def test_linear_single_track_reference_matches_the_textbook_forms():
     c1, c2 = car.cornering_stiffness()
     assert c1 == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76)
     k = car.understeer_gradient()
-    assert math.degrees(k) * 9.81 == pytest.approx(0.916, abs=0.001)   # deg/g, vehicle-data.md says ~0.9
+    assert math.degrees(k) * 9.81 == pytest.approx(0.916, abs=0.001)  # deg/g, vehicle-data.md says ~0.9
     u = 25.0
     so = car.second_order(u)
     t = np.linspace(0.0, 5.0, 5001)
@@ -126,6 +161,7 @@ def test_top_speed_reference_is_a_power_balance():
 
 # ---- the path-following driver -------------------------------------------------------------------
 
+
 def circle_path(radius, n=800):
     a = np.linspace(0.0, 2.0 * np.pi, n)
     return [[float(radius * np.sin(x)), float(radius * (1.0 - np.cos(x)))] for x in a]
@@ -133,9 +169,15 @@ def circle_path(radius, n=800):
 
 def test_driver_follows_a_circle_at_its_geometric_radius():
     radius = 30.0
-    sc = scenario_from_dict({"name": "circle", "duration_s": 16.0, "path": circle_path(radius),
-                             "initial": {"vx_mps": 10.0, "gear": 2},
-                             "inputs": {"target_speed_mps": 10.0, "gear_type_switch": 1, "automatic_gear": 6}})
+    sc = scenario_from_dict(
+        {
+            "name": "circle",
+            "duration_s": 16.0,
+            "path": circle_path(radius),
+            "initial": {"vx_mps": 10.0, "gear": 2},
+            "inputs": {"target_speed_mps": 10.0, "gear_type_switch": 1, "automatic_gear": 6},
+        }
+    )
     res = singletrack.simulate(sc)
     t = res["time_s"]
     sel = (t > 4.0) & (t < 16.0)
@@ -161,44 +203,57 @@ def test_double_lane_change_geometry_and_cone_hits():
 
 def test_path_in_a_scenario_file(tmp_path):
     f = tmp_path / "p.toml"
-    f.write_text('name = "p"\nduration_s = 3.0\npath = [[0, 0], [50, 0], [100, 5]]\n'
-                 '[initial]\nvx_mps = 10.0\ngear = 2\n'
-                 '[inputs]\ntarget_speed_mps = 10.0\ngear_type_switch = 1\nautomatic_gear = 6\n', encoding="utf-8")
+    f.write_text(
+        'name = "p"\nduration_s = 3.0\npath = [[0, 0], [50, 0], [100, 5]]\n'
+        "[initial]\nvx_mps = 10.0\ngear = 2\n"
+        "[inputs]\ntarget_speed_mps = 10.0\ngear_type_switch = 1\nautomatic_gear = 6\n",
+        encoding="utf-8",
+    )
     sc = load_scenario(f)
     assert sc.uses_path and sc.path[-1] == (100.0, 5.0)
     res = singletrack.simulate(sc)
-    assert np.max(np.abs(res["y_m"])) < 0.05                 # straight section: stays on the line
+    assert np.max(np.abs(res["y_m"])) < 0.05  # straight section: stays on the line
     g = tmp_path / "q.toml"
-    g.write_text('name = "q"\nduration_s = 1.0\n[inputs]\npath = [[0, 0], [10, 0]]\ntarget_speed_mps = 5.0\n',
-                 encoding="utf-8")
+    g.write_text(
+        'name = "q"\nduration_s = 1.0\n[inputs]\npath = [[0, 0], [10, 0]]\ntarget_speed_mps = 5.0\n', encoding="utf-8"
+    )
     assert load_scenario(g).uses_path
 
 
-@pytest.mark.parametrize("data,message", [
-    ({"path": [[0, 0], [1, 0]]}, "target_speed_mps"),
-    ({"path": [[0, 0], [1, 0]], "inputs": {"target_speed_mps": 3, "steer_deg": 1}}, "inputs.steer_deg"),
-    ({"path": [[0, 0], [1, 0]], "inputs": {"target_speed_mps": 3, "steering_wheel": 0.1}}, "inputs.steering_wheel"),
-    ({"path": [[0, 0], [0, 0]], "inputs": {"target_speed_mps": 3}}, "path[1]"),
-    ({"path": [[0, 0]], "inputs": {"target_speed_mps": 3}}, "at least two"),
-    ({"path": [[0, 0], [1, "a"]], "inputs": {"target_speed_mps": 3}}, "path[1] y_m"),
-    ({"path": [[0, 0], [1, 0]], "inputs": {"target_speed_mps": 3, "path": [[0, 0], [2, 0]]}}, "once"),
-])
+@pytest.mark.parametrize(
+    "data,message",
+    [
+        ({"path": [[0, 0], [1, 0]]}, "target_speed_mps"),
+        ({"path": [[0, 0], [1, 0]], "inputs": {"target_speed_mps": 3, "steer_deg": 1}}, "inputs.steer_deg"),
+        ({"path": [[0, 0], [1, 0]], "inputs": {"target_speed_mps": 3, "steering_wheel": 0.1}}, "inputs.steering_wheel"),
+        ({"path": [[0, 0], [0, 0]], "inputs": {"target_speed_mps": 3}}, "path[1]"),
+        ({"path": [[0, 0]], "inputs": {"target_speed_mps": 3}}, "at least two"),
+        ({"path": [[0, 0], [1, "a"]], "inputs": {"target_speed_mps": 3}}, "path[1] y_m"),
+        ({"path": [[0, 0], [1, 0]], "inputs": {"target_speed_mps": 3, "path": [[0, 0], [2, 0]]}}, "once"),
+    ],
+)
 def test_bad_paths_are_rejected_naming_the_key(data, message):
     with pytest.raises(ScenarioError, match=message.replace("[", r"\[").replace("]", r"\]")):
         scenario_from_dict({"name": "bad", "duration_s": 1.0, **data})
 
 
 def test_locked_wheel_stopping_reference_is_v2_over_2_mu_g():
-    car = theory.Car.from_vehicle(load_vehicle().with_values(
-        {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "environment.road_friction": 0.5}))
+    car = theory.Car.from_vehicle(
+        load_vehicle().with_values(
+            {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "environment.road_friction": 0.5}
+        )
+    )
     s, _ = theory.stopping_distance(car, 20.0)
-    assert s == pytest.approx(20.0 ** 2 / (2 * 0.5 * 9.81), rel=1e-9)   # both axles slide: no inertia, no rolling
+    assert s == pytest.approx(20.0**2 / (2 * 0.5 * 9.81), rel=1e-9)  # both axles slide: no inertia, no rolling
 
 
-@pytest.mark.parametrize("overrides", [
-    {"environment.road_friction": 0.6},                                   # both axles lock under full braking
-    {"final_drive.driven_axle": "front", "body.cg_to_front_axle_m": 1.1},  # drive force on the steered axle
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"environment.road_friction": 0.6},  # both axles lock under full braking
+        {"final_drive.driven_axle": "front", "body.cg_to_front_axle_m": 1.1},  # drive force on the steered axle
+    ],
+)
 def test_other_cars_pass_the_steady_state_and_braking_checks(overrides):
     checks = run_battery(load_vehicle().with_values(overrides), quick=True, only=("steady_state", "braking"))
     assert len(checks) == 2

@@ -15,6 +15,7 @@ gives a fresh folder. The folder lies under ``$NUMBA_CACHE_DIR`` if set, else un
 folder is writable, or caching fails anyway, we compile without a cache:
 importing never fails because of it.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -42,6 +43,7 @@ def source_digest() -> str:
         h.update(text)
     try:
         import numba
+
         h.update(numba.__version__.encode())
     except ImportError:  # pragma: no cover
         pass

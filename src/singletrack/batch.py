@@ -20,6 +20,7 @@ Sweep files (``load_sweep``) name a scenario and vehicle-parameter keys with
 values, as a full grid or a seeded random sample; ``run_sweep`` turns one into
 a table with a row per job, written as Parquet or CSV by ``write_table``.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,18 +28,19 @@ import os
 import sys
 import time
 import tomllib
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from ._jit import JIT_ENABLED, jit, jit_parallel, prange
-from .path_driver import driver_params
 from .errors import ScenarioError, SingletrackError
 from .params import SCHEMA, load_vehicle
+from .path_driver import driver_params
 from .results import Result
 from .scenario import load_scenario
 from .signals import N_INPUTS, N_OUTPUTS, Y
@@ -51,31 +53,48 @@ CHUNK_ROWS = 1024
 if JIT_ENABLED:
     from numba import get_thread_id
 else:
+
     def get_thread_id():
         return 0
 
+
 #: Per-job summary columns, computed inside the compiled loop (edge units).
 SUMMARY_NAMES = (
-    "peak_ay_mps2",          # max |a_y| over the run
-    "peak_ax_mps2",          # max a_x (strongest acceleration)
-    "min_ax_mps2",           # min a_x (strongest deceleration, negative)
-    "max_speed_mps",         # max sqrt(vx^2 + vy^2)
-    "final_speed_mps",       # vx of the last row
-    "final_distance_m",      # roll-out distance of the last row
+    "peak_ay_mps2",  # max |a_y| over the run
+    "peak_ax_mps2",  # max a_x (strongest acceleration)
+    "min_ax_mps2",  # min a_x (strongest deceleration, negative)
+    "max_speed_mps",  # max sqrt(vx^2 + vy^2)
+    "final_speed_mps",  # vx of the last row
+    "final_distance_m",  # roll-out distance of the last row
     "final_x_m",
     "final_y_m",
-    "peak_yaw_rate_dps",     # max |yaw rate|
-    "peak_beta_deg",         # max |body slip angle| while moving (> MOVING_MPS; undefined at rest)
+    "peak_yaw_rate_dps",  # max |yaw rate|
+    "peak_beta_deg",  # max |body slip angle| while moving (> MOVING_MPS; undefined at rest)
     "max_engine_speed_rpm",
-    "brake_start_s",         # first row where the brakes apply a force while moving; NaN if none
+    "brake_start_s",  # first row where the brakes apply a force while moving; NaN if none
     "brake_start_speed_mps",  # |vx| at that row (moving: |vx| > MOVING_MPS)
-    "stop_time_s",           # first row after brake_start_s with vx == 0; NaN if it never stops
-    "stopping_distance_m",   # distance from brake_start_s to stop_time_s; NaN if it never stops
+    "stop_time_s",  # first row after brake_start_s with vx == 0; NaN if it never stops
+    "stopping_distance_m",  # distance from brake_start_s to stop_time_s; NaN if it never stops
 )
 N_SUMMARY = len(SUMMARY_NAMES)
 M = {n: i for i, n in enumerate(SUMMARY_NAMES)}
-M_PEAK_AY, M_PEAK_AX, M_MIN_AX, M_MAX_SPEED, M_FINAL_SPEED, M_FINAL_DIST, M_FINAL_X, M_FINAL_Y, \
-    M_PEAK_YAW, M_PEAK_BETA, M_MAX_RPM, M_BRAKE_T, M_BRAKE_V, M_STOP_T, M_STOP_D = range(N_SUMMARY)
+(
+    M_PEAK_AY,
+    M_PEAK_AX,
+    M_MIN_AX,
+    M_MAX_SPEED,
+    M_FINAL_SPEED,
+    M_FINAL_DIST,
+    M_FINAL_X,
+    M_FINAL_Y,
+    M_PEAK_YAW,
+    M_PEAK_BETA,
+    M_MAX_RPM,
+    M_BRAKE_T,
+    M_BRAKE_V,
+    M_STOP_T,
+    M_STOP_D,
+) = range(N_SUMMARY)
 
 #: Speed above which a car counts as moving when the brake goes on [m/s].
 MOVING_MPS = 0.5
@@ -84,6 +103,7 @@ MOVING_MPS = 0.5
 # --------------------------------------------------------------------------------------------
 # The compiled kernels
 # --------------------------------------------------------------------------------------------
+
 
 @jit
 def summarize_rows(out, k0, k1, summary, state):
@@ -126,8 +146,26 @@ def summarize_rows(out, k0, k1, summary, state):
 
 
 @jit
-def job_loop(p, tab, x0, x, times, values, offsets, hold, driver, n_rows, dt, scale, out, summary,
-             path_x, path_y, path_params, path_state):
+def job_loop(
+    p,
+    tab,
+    x0,
+    x,
+    times,
+    values,
+    offsets,
+    hold,
+    driver,
+    n_rows,
+    dt,
+    scale,
+    out,
+    summary,
+    path_x,
+    path_y,
+    path_params,
+    path_state,
+):
     """One job, all rows: ``simulation.run_loop_path`` itself (so the trace is
     bit-identical to ``simulate()``), called in chunks of ``CHUNK_ROWS`` rows,
     each folded into the summary while it is still in cache. ``out`` has
@@ -146,8 +184,28 @@ def job_loop(p, tab, x0, x, times, values, offsets, hold, driver, n_rows, dt, sc
     k0 = 0
     while k0 < n_rows:
         k1 = min(n_rows, k0 + CHUNK_ROWS)
-        run_loop_path(p, tab, x0, x, times, values, offsets, hold, driver, k0, k1, dt, scale, out, cursors,
-                      driver_state, path_x, path_y, path_params, path_state)
+        run_loop_path(
+            p,
+            tab,
+            x0,
+            x,
+            times,
+            values,
+            offsets,
+            hold,
+            driver,
+            k0,
+            k1,
+            dt,
+            scale,
+            out,
+            cursors,
+            driver_state,
+            path_x,
+            path_y,
+            path_params,
+            path_state,
+        )
         summarize_rows(out, k0, k1, summary, state)
         k0 = k1
     last = n_rows - 1
@@ -158,39 +216,117 @@ def job_loop(p, tab, x0, x, times, values, offsets, hold, driver, n_rows, dt, sc
 
 
 @jit_parallel
-def batch_parallel(P, TAB, X0, X, times, values, OFFSETS, HOLD, DRIVER, n_rows, dt, scale, OUT, record, SCRATCH,
-                   SUMMARY, path_x, path_y, PATH_OFFSETS, PATH_PARAMS, PATH_STATE):
+def batch_parallel(
+    P,
+    TAB,
+    X0,
+    X,
+    times,
+    values,
+    OFFSETS,
+    HOLD,
+    DRIVER,
+    n_rows,
+    dt,
+    scale,
+    OUT,
+    record,
+    SCRATCH,
+    SUMMARY,
+    path_x,
+    path_y,
+    PATH_OFFSETS,
+    PATH_PARAMS,
+    PATH_STATE,
+):
     """All jobs of a batch, ``prange`` over the jobs; without traces each
     thread reuses its own scratch trace (``SCRATCH[thread id]``)."""
     for j in prange(P.shape[0]):
         buf = OUT[j] if record else SCRATCH[get_thread_id()]
-        job_loop(P[j], TAB[j], X0[j], X[j], times, values, OFFSETS[j], HOLD[j], DRIVER[j] != 0, n_rows, dt,
-                 scale, buf, SUMMARY[j], path_x[PATH_OFFSETS[j]:PATH_OFFSETS[j + 1]],
-                 path_y[PATH_OFFSETS[j]:PATH_OFFSETS[j + 1]], PATH_PARAMS[j], PATH_STATE[j])
+        job_loop(
+            P[j],
+            TAB[j],
+            X0[j],
+            X[j],
+            times,
+            values,
+            OFFSETS[j],
+            HOLD[j],
+            DRIVER[j] != 0,
+            n_rows,
+            dt,
+            scale,
+            buf,
+            SUMMARY[j],
+            path_x[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
+            path_y[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
+            PATH_PARAMS[j],
+            PATH_STATE[j],
+        )
 
 
 @jit
-def batch_serial(P, TAB, X0, X, times, values, OFFSETS, HOLD, DRIVER, n_rows, dt, scale, OUT, record, SCRATCH,
-                 SUMMARY, path_x, path_y, PATH_OFFSETS, PATH_PARAMS, PATH_STATE):
+def batch_serial(
+    P,
+    TAB,
+    X0,
+    X,
+    times,
+    values,
+    OFFSETS,
+    HOLD,
+    DRIVER,
+    n_rows,
+    dt,
+    scale,
+    OUT,
+    record,
+    SCRATCH,
+    SUMMARY,
+    path_x,
+    path_y,
+    PATH_OFFSETS,
+    PATH_PARAMS,
+    PATH_STATE,
+):
     """The same batch on one thread: safe where many threads of one process
     call it at once (a multi-threaded Dask worker), which numba's default
     threading layer does not allow for a parallel kernel."""
     for j in range(P.shape[0]):
         buf = OUT[j] if record else SCRATCH[0]
-        job_loop(P[j], TAB[j], X0[j], X[j], times, values, OFFSETS[j], HOLD[j], DRIVER[j] != 0, n_rows, dt,
-                 scale, buf, SUMMARY[j], path_x[PATH_OFFSETS[j]:PATH_OFFSETS[j + 1]],
-                 path_y[PATH_OFFSETS[j]:PATH_OFFSETS[j + 1]], PATH_PARAMS[j], PATH_STATE[j])
+        job_loop(
+            P[j],
+            TAB[j],
+            X0[j],
+            X[j],
+            times,
+            values,
+            OFFSETS[j],
+            HOLD[j],
+            DRIVER[j] != 0,
+            n_rows,
+            dt,
+            scale,
+            buf,
+            SUMMARY[j],
+            path_x[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
+            path_y[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
+            PATH_PARAMS[j],
+            PATH_STATE[j],
+        )
 
 
 # --------------------------------------------------------------------------------------------
 # Jobs
 # --------------------------------------------------------------------------------------------
 
+
 @dataclass
 class Job:
     """One run: a scenario, a vehicle (name, path or :class:`Vehicle`), and
     optionally parameter overrides in file units (``{"body.mass_kg": 1500}``),
     a variant and a step. ``tag`` travels with the job untouched."""
+
     scenario: Any
     vehicle: Any = None
     overrides: dict[str, Any] = field(default_factory=dict)
@@ -203,6 +339,7 @@ class Job:
 class JobResult:
     """What a job gives back: its summary (``SUMMARY_NAMES``) and, when traces
     were asked for, the full :class:`Result`."""
+
     job: Job
     summary: dict[str, float]
     result: Result | None = None
@@ -216,8 +353,10 @@ def as_job(item: Any) -> Job:
     if isinstance(item, Mapping):
         unknown = set(item) - {"scenario", "vehicle", "overrides", "variant", "dt", "tag"}
         if unknown:
-            raise ScenarioError(f"job {dict(item)!r}: unknown field(s) {', '.join(sorted(unknown))} "
-                                "(allowed: scenario, vehicle, overrides, variant, dt, tag)")
+            raise ScenarioError(
+                f"job {dict(item)!r}: unknown field(s) {', '.join(sorted(unknown))} "
+                "(allowed: scenario, vehicle, overrides, variant, dt, tag)"
+            )
         if "scenario" not in item:
             raise ScenarioError(f"job {dict(item)!r}: 'scenario' is required")
         return Job(**item)
@@ -236,7 +375,7 @@ def _prepare(job: Job, cache: dict | None = None) -> PreparedRun:
 
     def cached(kind, key, load):
         if not isinstance(key, (str, Path)) and key is not None:
-            return load(key)            # already a Scenario / Vehicle object
+            return load(key)  # already a Scenario / Vehicle object
         k = (kind, str(key))
         if k not in cache:
             cache[k] = load(key)
@@ -250,7 +389,9 @@ def _prepare(job: Job, cache: dict | None = None) -> PreparedRun:
     return PreparedRun(scenario, vehicle, job.variant, job.dt)
 
 
-def _run_prepared(runs: Sequence[PreparedRun], traces: bool, parallel: bool) -> list[tuple[np.ndarray, np.ndarray | None]]:
+def _run_prepared(
+    runs: Sequence[PreparedRun], traces: bool, parallel: bool
+) -> list[tuple[np.ndarray, np.ndarray | None]]:
     """Run prepared jobs that share dt and n_rows as one compiled batch."""
     n = len(runs)
     n_rows = runs[0].n_rows
@@ -277,6 +418,7 @@ def _run_prepared(runs: Sequence[PreparedRun], traces: bool, parallel: bool) -> 
         n_scratch = 1
         if parallel and JIT_ENABLED:
             import numba
+
             n_scratch = numba.get_num_threads()
         # one trace per thread (thread ids are 0 ... threads - 1); pages are touched only where used
         SCRATCH = np.empty((n_scratch, n_rows, N_OUTPUTS))
@@ -289,10 +431,32 @@ def _run_prepared(runs: Sequence[PreparedRun], traces: bool, parallel: bool) -> 
     PATH_PARAMS = np.stack([np.asarray(driver_params(r.p), dtype=np.float64) for r in runs])
     PATH_STATE = np.zeros((n, 1))
     kernel = batch_parallel if parallel else batch_serial
-    args = (P, TAB, X0, X, times, values, OFFSETS, HOLD, DRIVER, n_rows, dt, OUTPUT_SCALE, OUT,
-            1 if traces else 0, SCRATCH, SUMMARY, path_x, path_y, PATH_OFFSETS, PATH_PARAMS, PATH_STATE)
+    args = (
+        P,
+        TAB,
+        X0,
+        X,
+        times,
+        values,
+        OFFSETS,
+        HOLD,
+        DRIVER,
+        n_rows,
+        dt,
+        OUTPUT_SCALE,
+        OUT,
+        1 if traces else 0,
+        SCRATCH,
+        SUMMARY,
+        path_x,
+        path_y,
+        PATH_OFFSETS,
+        PATH_PARAMS,
+        PATH_STATE,
+    )
     if parallel and JIT_ENABLED:
         import numba
+
         # one job per grab: jobs differ in cost (modes, stops), static halves would leave cores idle
         old = numba.set_parallel_chunksize(1)
         try:
@@ -308,8 +472,9 @@ def _group_key(run: PreparedRun) -> tuple[float, int]:
     return (run.dt, run.n_rows)
 
 
-def run_jobs_here(jobs: Sequence[Job], traces: bool = False, parallel: bool = True,
-                  threads: int | None = None) -> list[JobResult]:
+def run_jobs_here(
+    jobs: Sequence[Job], traces: bool = False, parallel: bool = True, threads: int | None = None
+) -> list[JobResult]:
     """Run jobs in this process: grouped by (dt, rows), each group one compiled
     batch (``prange`` over the jobs when ``parallel``). ``threads`` caps numba's
     threads for this call (1 inside pool workers, so cores are not oversubscribed)."""
@@ -323,6 +488,7 @@ def run_jobs_here(jobs: Sequence[Job], traces: bool = False, parallel: bool = Tr
     old_threads = None
     if JIT_ENABLED and threads is not None and parallel:
         import numba
+
         old_threads = numba.get_num_threads()
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     try:
@@ -332,12 +498,16 @@ def run_jobs_here(jobs: Sequence[Job], traces: bool = False, parallel: bool = Tr
                 r = runs[i]
                 res = None
                 if trace is not None:
-                    res = Result(trace, r.scenario.name, {"vehicle": r.vehicle.name, "variant": r.variant,
-                                                          "dt_s": r.dt, "scenario": r.scenario.source})
+                    res = Result(
+                        trace,
+                        r.scenario.name,
+                        {"vehicle": r.vehicle.name, "variant": r.variant, "dt_s": r.dt, "scenario": r.scenario.source},
+                    )
                 results[i] = JobResult(jobs[i], dict(zip(SUMMARY_NAMES, summ.tolist())), res)
     finally:
         if old_threads is not None:
             import numba
+
             numba.set_num_threads(old_threads)
     return results  # type: ignore[return-value]
 
@@ -367,13 +537,19 @@ def _is_dask_client(obj: Any) -> bool:
 
 
 def _chunks(items: list, size: int) -> list[list]:
-    return [items[i:i + size] for i in range(0, len(items), size)]
+    return [items[i : i + size] for i in range(0, len(items), size)]
 
 
-def simulate_many(jobs: Iterable[Any], executor: Any = None, *, traces: bool = True,
-                  chunk_size: int | None = None, workers: int | None = None,
-                  progress: Callable[[int, int], None] | None = None,
-                  on_result: Callable[[int, JobResult], None] | None = None) -> list[JobResult]:
+def simulate_many(
+    jobs: Iterable[Any],
+    executor: Any = None,
+    *,
+    traces: bool = True,
+    chunk_size: int | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_result: Callable[[int, JobResult], None] | None = None,
+) -> list[JobResult]:
     """Run many jobs; returns one :class:`JobResult` per job, in job order.
 
     ``jobs``: :class:`Job` objects, ``(scenario, vehicle[, overrides])`` tuples,
@@ -401,7 +577,7 @@ def simulate_many(jobs: Iterable[Any], executor: Any = None, *, traces: bool = T
         step = total if not (traces and on_result) else max(1, chunk_size or 16)
         out: list[JobResult] = []
         for start in range(0, total, step):
-            part = run_jobs_here(job_list[start:start + step], traces=traces, parallel=True)
+            part = run_jobs_here(job_list[start : start + step], traces=traces, parallel=True)
             for i, res in enumerate(part):
                 if on_result:
                     on_result(start + i, res)
@@ -410,14 +586,17 @@ def simulate_many(jobs: Iterable[Any], executor: Any = None, *, traces: bool = T
                 progress(len(out), total)
         return out
     if isinstance(executor, str):
-        raise SingletrackError(f"executor = {executor!r}: allowed None, 'local', a concurrent.futures "
-                               "Executor or a dask.distributed Client")
+        raise SingletrackError(
+            f"executor = {executor!r}: allowed None, 'local', a concurrent.futures "
+            "Executor or a dask.distributed Client"
+        )
     own = None
     if executor is None or isinstance(executor, ProcessPoolExecutor):
         warm_up()
     if executor is None:
         n_workers = workers or os.cpu_count() or 1
         import multiprocessing
+
         # spawn: a fork of a process whose numba threads are running is not safe
         own = ProcessPoolExecutor(max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"))
         pool: Executor = own
@@ -428,8 +607,10 @@ def simulate_many(jobs: Iterable[Any], executor: Any = None, *, traces: bool = T
         n_workers = workers or getattr(executor, "_max_workers", None) or os.cpu_count() or 1
         pool = executor
     else:
-        raise SingletrackError(f"executor = {executor!r}: allowed None, 'local', a concurrent.futures "
-                               "Executor or a dask.distributed Client")
+        raise SingletrackError(
+            f"executor = {executor!r}: allowed None, 'local', a concurrent.futures "
+            "Executor or a dask.distributed Client"
+        )
     if chunk_size is None:
         # a few chunks per worker: balances the load, keeps per-task overhead small
         chunk_size = max(1, math.ceil(total / (4 * n_workers)))
@@ -467,6 +648,7 @@ _SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 class Sweep:
     """A scenario plus parameter keys with values: ``points`` is the list of
     parameter dicts (file units), one per job."""
+
     name: str
     scenario: Any
     vehicle: Any
@@ -479,16 +661,19 @@ class Sweep:
     source: str = "<dict>"
 
     def jobs(self) -> list[Job]:
-        return [Job(self.scenario, self.vehicle, dict(pt), self.variant, self.dt, tag=i)
-                for i, pt in enumerate(self.points)]
+        return [
+            Job(self.scenario, self.vehicle, dict(pt), self.variant, self.dt, tag=i) for i, pt in enumerate(self.points)
+        ]
 
 
 def _sweep_key(label: str, key: str) -> None:
     k = _SCHEMA_BY_PATH.get(key)
     if k is None or k.kind not in ("float", "int"):
         numeric = [p for p, s in _SCHEMA_BY_PATH.items() if s.kind in ("float", "int") and p != "schema_version"]
-        raise ScenarioError(f"{label}: parameter key '{key}' is not a numeric vehicle parameter "
-                            f"(for example: {', '.join(numeric[:6])}, ...)")
+        raise ScenarioError(
+            f"{label}: parameter key '{key}' is not a numeric vehicle parameter "
+            f"(for example: {', '.join(numeric[:6])}, ...)"
+        )
 
 
 def _sweep_number(label: str, key: str, v: Any, param: str | None = None) -> float:
@@ -573,13 +758,15 @@ def sweep_from_dict(data: Mapping[str, Any], label: str = "<dict>", base: Path |
                 raise ScenarioError(f"{label}: random.{key}: low = {lo:g} must not exceed high = {hi:g}")
             columns[key] = rng.uniform(lo, hi, size=n)
         else:
-            raise ScenarioError(f"{label}: random.{key} = {spec!r}: must be {{low = .., high = ..}} "
-                                "(uniform) or a list of values to choose from")
+            raise ScenarioError(
+                f"{label}: random.{key} = {spec!r}: must be {{low = .., high = ..}} "
+                "(uniform) or a list of values to choose from"
+            )
     points = [{k: float(columns[k][i]) for k in keys} for i in range(n)]
     return Sweep(name, scenario, vehicle, variant, dt, keys, points, "random", seed, label)
 
 
-def load_sweep(path: "str | Path") -> Sweep:
+def load_sweep(path: str | Path) -> Sweep:
     """Read a sweep TOML file (paths inside it are relative to the file)."""
     path = Path(path)
     if not path.is_file():
@@ -601,17 +788,22 @@ def sweep_table(sweep: Sweep, results: Sequence[JobResult]) -> dict[str, np.ndar
     return cols
 
 
-def run_sweep(sweep: Sweep, executor: Any = None, traces: bool = False, workers: int | None = None,
-              progress: Callable[[int, int], None] | None = None,
-              on_result: Callable[[int, JobResult], None] | None = None
-              ) -> tuple[dict[str, np.ndarray], list[JobResult]]:
+def run_sweep(
+    sweep: Sweep,
+    executor: Any = None,
+    traces: bool = False,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_result: Callable[[int, JobResult], None] | None = None,
+) -> tuple[dict[str, np.ndarray], list[JobResult]]:
     """Run all jobs of a sweep; returns (table columns, job results)."""
-    results = simulate_many(sweep.jobs(), executor, traces=traces, workers=workers, progress=progress,
-                            on_result=on_result)
+    results = simulate_many(
+        sweep.jobs(), executor, traces=traces, workers=workers, progress=progress, on_result=on_result
+    )
     return sweep_table(sweep, results), results
 
 
-def write_table(columns: Mapping[str, np.ndarray], path: "str | Path") -> Path:
+def write_table(columns: Mapping[str, np.ndarray], path: str | Path) -> Path:
     """Write columns as Parquet (``.parquet``, needs pyarrow) or CSV (``.csv``, 17 digits)."""
     path = Path(path)
     suffix = path.suffix.lower()
@@ -623,8 +815,9 @@ def write_table(columns: Mapping[str, np.ndarray], path: "str | Path") -> Path:
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
-            raise ScenarioError(f"--out {path}: writing Parquet needs pyarrow "
-                                "(pip install singletrack[dask]); or write a .csv file") from None
+            raise ScenarioError(
+                f"--out {path}: writing Parquet needs pyarrow (pip install singletrack[dask]); or write a .csv file"
+            ) from None
         pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
         return path
     names = list(columns)
@@ -642,11 +835,12 @@ def _fmt(v: Any) -> str:
     return "%.17g" % float(v)
 
 
-def read_table(path: "str | Path") -> dict[str, np.ndarray]:
+def read_table(path: str | Path) -> dict[str, np.ndarray]:
     """Read back a table written by ``write_table``."""
     path = Path(path)
     if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
+
         t = pq.read_table(path)
         return {name: t.column(name).to_numpy() for name in t.column_names}
     with open(path) as f:
@@ -667,12 +861,27 @@ class ProgressBar:
     def __call__(self, done: int, total: int) -> None:
         filled = int(self.width * done / max(total, 1))
         elapsed = time.perf_counter() - self.t0
-        self.stream.write(f"\r{self.label}: [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{done}/{total} jobs  {elapsed:6.1f} s")
+        self.stream.write(
+            f"\r{self.label}: [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} jobs  {elapsed:6.1f} s"
+        )
         if done >= total:
             self.stream.write("\n")
         self.stream.flush()
 
 
-__all__ = ["simulate_many", "Job", "JobResult", "SUMMARY_NAMES", "run_jobs_here", "warm_up", "Sweep", "load_sweep",
-           "sweep_from_dict", "run_sweep", "sweep_table", "write_table", "read_table", "ProgressBar"]
+__all__ = [
+    "simulate_many",
+    "Job",
+    "JobResult",
+    "SUMMARY_NAMES",
+    "run_jobs_here",
+    "warm_up",
+    "Sweep",
+    "load_sweep",
+    "sweep_from_dict",
+    "run_sweep",
+    "sweep_table",
+    "write_table",
+    "read_table",
+    "ProgressBar",
+]

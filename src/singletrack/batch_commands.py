@@ -5,6 +5,7 @@ scheduler, on a plain process pool or in this process, and writes one table
 with a row per job (parameter values and summary metrics) as Parquet or CSV.
 Every backend gives the same numbers, bit for bit: each job is computed alone.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,20 +35,34 @@ def _workers(text: str) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "sweep", help="run a parameter sweep (grid or seeded random sample) and write a table, a row per job",
+        "sweep",
+        help="run a parameter sweep (grid or seeded random sample) and write a table, a row per job",
         description="Run a sweep file: a scenario plus vehicle parameter keys with values, as a [grid] or a "
-                    "[random] sample with a seed. Writes one Parquet or CSV file with a row per job.")
+        "[random] sample with a seed. Writes one Parquet or CSV file with a row per job.",
+    )
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--out", required=True, help="result table, .parquet or .csv")
-    p.add_argument("--workers", type=_workers, default=None,
-                   help="worker processes of the local cluster or pool (default: all cores)")
+    p.add_argument(
+        "--workers",
+        type=_workers,
+        default=None,
+        help="worker processes of the local cluster or pool (default: all cores)",
+    )
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler, e.g. tcp://HOST:8786")
-    p.add_argument("--executor", choices=EXECUTORS, default=None,
-                   help="dask (default: a local cluster, or --scheduler), pool (concurrent.futures process pool), "
-                        "local (this process, compiled batch over all cores)")
-    p.add_argument("--traces", metavar="DIR", default=None,
-                   help="also write each job's full trace to DIR/job_NNNNN.(parquet|csv), "
-                        "as each job arrives (same format as --out)")
+    p.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default=None,
+        help="dask (default: a local cluster, or --scheduler), pool (concurrent.futures process pool), "
+        "local (this process, compiled batch over all cores)",
+    )
+    p.add_argument(
+        "--traces",
+        metavar="DIR",
+        default=None,
+        help="also write each job's full trace to DIR/job_NNNNN.(parquet|csv), "
+        "as each job arrives (same format as --out)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
 
@@ -59,8 +74,14 @@ def _dask_client(scheduler: str | None, workers: int | None):
         return None, None
     if scheduler:
         return Client(scheduler, timeout="10s"), None
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+    cluster = LocalCluster(
+        n_workers=workers or os.cpu_count() or 1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
     return Client(cluster), cluster
 
 
@@ -79,6 +100,7 @@ def cmd_sweep(args) -> int:
     executor = None
     if executor_kind == "dask" and not args.scheduler:
         from .batch import warm_up
+
         warm_up()  # the local workers then load the kernel from the cache instead of compiling it each
     if executor_kind == "dask":
         if args.scheduler:
@@ -91,8 +113,9 @@ def cmd_sweep(args) -> int:
         except OSError as exc:
             raise SweepError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
         if client is None:
-            sys.stderr.write("singletrack: Dask is not installed (pip install singletrack[dask]); "
-                             "using a process pool\n")
+            sys.stderr.write(
+                "singletrack: Dask is not installed (pip install singletrack[dask]); using a process pool\n"
+            )
             executor_kind = "pool"
         else:
             executor = client
@@ -100,8 +123,10 @@ def cmd_sweep(args) -> int:
         executor = "local"
     where = {"dask": args.scheduler or "local Dask cluster", "pool": "process pool", "local": "this process"}
     if not args.quiet:
-        sys.stderr.write(f"sweep {sweep.name}: {len(sweep.points)} jobs ({sweep.mode} over "
-                         f"{', '.join(sweep.keys)}) on {where[executor_kind]}\n")
+        sys.stderr.write(
+            f"sweep {sweep.name}: {len(sweep.points)} jobs ({sweep.mode} over "
+            f"{', '.join(sweep.keys)}) on {where[executor_kind]}\n"
+        )
     progress = None if args.quiet else ProgressBar(sweep.name)
     suffix = out.suffix.lower()
     folder = Path(args.traces) if args.traces is not None else None
@@ -118,8 +143,14 @@ def cmd_sweep(args) -> int:
         res.result = None
 
     try:
-        table, results = run_sweep(sweep, executor, traces=folder is not None, workers=args.workers,
-                                   progress=progress, on_result=write_trace if folder is not None else None)
+        table, results = run_sweep(
+            sweep,
+            executor,
+            traces=folder is not None,
+            workers=args.workers,
+            progress=progress,
+            on_result=write_trace if folder is not None else None,
+        )
     finally:
         if client is not None:
             client.close()

@@ -4,6 +4,7 @@ which registers itself from its own module.
 
 Bad input ends with exit status 2 and one clear line on stderr, never a traceback.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -11,6 +12,7 @@ import importlib
 import sys
 from pathlib import Path
 
+from .argtypes import add_model_options, positive_float  # noqa: F401  (re-exported)
 from .errors import SingletrackError
 
 #: Modules that add sub-commands: each has ``register(subparsers)``; a module
@@ -33,34 +35,18 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a number > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
-    return v
-
-
-def add_model_options(parser: argparse.ArgumentParser, dt: bool = True) -> None:
-    """--vehicle, --variant (and --dt): shared by every command that builds a car."""
-    parser.add_argument("--vehicle", help="built-in vehicle name or path to a vehicle TOML file")
-    parser.add_argument("--variant", choices=("default", "thesis"), help="model variant (default: default)")
-    if dt:
-        parser.add_argument("--dt", type=positive_float, help="fixed step in seconds (default 0.001)")
-
-
 def cmd_run(args) -> int:
     from .simulation import simulate_with_progress
-    result = simulate_with_progress(args.scenario, vehicle=args.vehicle, variant=args.variant, dt=args.dt,
-                                    progress=not args.quiet)
+
+    result = simulate_with_progress(
+        args.scenario, vehicle=args.vehicle, variant=args.variant, dt=args.dt, progress=not args.quiet
+    )
     out = Path(args.out)
     csv = result.to_csv(out / f"{result.name}.csv")
     print(f"wrote {csv} ({len(result)} rows)")
     if args.plot:
         from .plots import plot_result
+
         for path in plot_result(result, out):
             print(f"wrote {path}")
     return 0
@@ -68,6 +54,7 @@ def cmd_run(args) -> int:
 
 def cmd_scenarios(args) -> int:
     from .scenario import builtin_scenario_descriptions
+
     for name, desc in builtin_scenario_descriptions().items():
         print(f"{name:14s} {desc}")
     return 0
@@ -76,6 +63,7 @@ def cmd_scenarios(args) -> int:
 def cmd_vehicle(args) -> int:
     from .derived import format_derived
     from .params import load_vehicle
+
     print(format_derived(load_vehicle(args.vehicle)))
     return 0
 
@@ -83,6 +71,7 @@ def cmd_vehicle(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="singletrack", description="Single-track car model for driving simulators")
     from . import __version__
+
     parser.add_argument("--version", action="version", version=f"singletrack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 

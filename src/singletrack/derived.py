@@ -2,6 +2,7 @@
 
 They use the same physics functions as the simulation, evaluated at steady state.
 """
+
 from __future__ import annotations
 
 import math
@@ -20,14 +21,14 @@ class Derived:
     static_load_rear_n: float
     cornering_stiffness_front_npr: float
     cornering_stiffness_rear_npr: float
-    understeer_gradient_radpmps2: float   # K of r/delta = u / (L + K u^2)
+    understeer_gradient_radpmps2: float  # K of r/delta = u / (L + K u^2)
     understeer_gradient_degpg: float
-    characteristic_speed_mps: float       # sqrt(L/K); NaN when K <= 0 (oversteer: critical speed)
+    characteristic_speed_mps: float  # sqrt(L/K); NaN when K <= 0 (oversteer: critical speed)
     forward_ratios: list[float]
-    reverse_ratio: float                  # signed
+    reverse_ratio: float  # signed
     geometric_ratios: list[float]
     top_speed_per_gear_mps: list[float]
-    top_speed_limit_per_gear: list[str]   # "rev limit" or "power"
+    top_speed_limit_per_gear: list[str]  # "rev limit" or "power"
 
 
 def static_axle_loads(p: np.ndarray) -> tuple[float, float]:
@@ -52,8 +53,16 @@ def traction_surplus(p: np.ndarray, tab: np.ndarray, gear: int, speed: float) ->
     """Full-load traction force minus driving resistance on the level [N] at ``speed`` in ``gear``."""
     ratio = p[P.RATIO_R + gear + 1] * p[P.FINAL_DRIVE]
     omega_e = abs(speed / p[P.WHEEL_RADIUS] * ratio)
-    t_max = engine.full_load_torque(omega_e, tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE,
-                                    int(p[P.N_FULL_LOAD]), p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED], p[P.FADE_WIDTH])
+    t_max = engine.full_load_torque(
+        omega_e,
+        tab,
+        T.FULL_LOAD_SPEED,
+        T.FULL_LOAD_TORQUE,
+        int(p[P.N_FULL_LOAD]),
+        p[P.ZERO_SPEED_TORQUE],
+        p[P.MAX_SPEED],
+        p[P.FADE_WIDTH],
+    )
     force = p[P.ETA] * abs(ratio) * t_max / p[P.WHEEL_RADIUS]
     lift = resistance.aero_lift(p[P.AIR_DENSITY], p[P.FRONTAL_AREA], p[P.CZ], speed)
     fz = resistance.total_normal_load(p[P.MASS], p[P.GRAVITY], 0.0, lift)
@@ -91,37 +100,61 @@ def derive(vehicle: Vehicle) -> Derived:
     k = understeer_gradient(p)
     top = [top_speed_in_gear(p, tab, g) for g in range(1, 7)]
     v = vehicle.values
-    geo = geometric_ratios(float(v.get("gearbox.geometric_top_ratio", vehicle.forward_ratios[-1])),
-                           float(v.get("gearbox.geometric_step", 1.0)))
-    return Derived(fz1, fz2, c1, c2, k, math.degrees(k * p[P.GRAVITY]),
-                   math.sqrt(p[P.WHEELBASE] / k) if k > 0 else float("nan"),
-                   list(vehicle.forward_ratios), float(p[P.RATIO_R]), geo,
-                   [t[0] for t in top], [t[1] for t in top])
+    geo = geometric_ratios(
+        float(v.get("gearbox.geometric_top_ratio", vehicle.forward_ratios[-1])),
+        float(v.get("gearbox.geometric_step", 1.0)),
+    )
+    return Derived(
+        fz1,
+        fz2,
+        c1,
+        c2,
+        k,
+        math.degrees(k * p[P.GRAVITY]),
+        math.sqrt(p[P.WHEELBASE] / k) if k > 0 else float("nan"),
+        list(vehicle.forward_ratios),
+        float(p[P.RATIO_R]),
+        geo,
+        [t[0] for t in top],
+        [t[1] for t in top],
+    )
 
 
 def format_derived(vehicle: Vehicle) -> str:
     d = derive(vehicle)
     p, _ = pack(vehicle, "default")
     lines = [f"{vehicle.name}  ({vehicle.path})", ""]
-    lines.append(f"static axle loads          front {d.static_load_front_n:9.1f} N   rear {d.static_load_rear_n:9.1f} N")
-    lines.append(f"axle cornering stiffness   front {d.cornering_stiffness_front_npr / 1e3:9.2f} kN/rad"
-                 f"   rear {d.cornering_stiffness_rear_npr / 1e3:9.2f} kN/rad   (B C mu F_z,static)")
-    lines.append(f"understeer gradient        {d.understeer_gradient_degpg:9.3f} deg/g"
-                 f"   (K = {d.understeer_gradient_radpmps2:.4e} rad s^2/m)")
+    lines.append(
+        f"static axle loads          front {d.static_load_front_n:9.1f} N   rear {d.static_load_rear_n:9.1f} N"
+    )
+    lines.append(
+        f"axle cornering stiffness   front {d.cornering_stiffness_front_npr / 1e3:9.2f} kN/rad"
+        f"   rear {d.cornering_stiffness_rear_npr / 1e3:9.2f} kN/rad   (B C mu F_z,static)"
+    )
+    lines.append(
+        f"understeer gradient        {d.understeer_gradient_degpg:9.3f} deg/g"
+        f"   (K = {d.understeer_gradient_radpmps2:.4e} rad s^2/m)"
+    )
     if d.understeer_gradient_radpmps2 > 0:
-        lines.append(f"characteristic speed       {d.characteristic_speed_mps:9.2f} m/s"
-                     f" = {d.characteristic_speed_mps * 3.6:.1f} km/h")
+        lines.append(
+            f"characteristic speed       {d.characteristic_speed_mps:9.2f} m/s"
+            f" = {d.characteristic_speed_mps * 3.6:.1f} km/h"
+        )
     elif d.understeer_gradient_radpmps2 < 0:
         vcrit = math.sqrt(-p[P.WHEELBASE] / d.understeer_gradient_radpmps2)
         lines.append(f"oversteer: critical speed  {vcrit:9.2f} m/s = {vcrit * 3.6:.1f} km/h")
     method = vehicle.get("gearbox.ratio_method")
     lines.append("")
-    lines.append(f"gear ratios ({method})    " + "  ".join(f"{g}: {r:.4g}" for g, r in
-                                                          zip(range(1, 7), d.forward_ratios))
-                 + f"   R: {d.reverse_ratio:.4g}   final drive {p[P.FINAL_DRIVE]:.4g}")
-    lines.append("geometric calculator    " + "  ".join(f"{g}: {r:.6g}" for g, r in
-                                                     zip(range(1, 7), d.geometric_ratios))
-                 + f"   (i_6 = {d.geometric_ratios[-1]:g}, eq. 1-2 ... 1-4)")
+    lines.append(
+        f"gear ratios ({method})    "
+        + "  ".join(f"{g}: {r:.4g}" for g, r in zip(range(1, 7), d.forward_ratios))
+        + f"   R: {d.reverse_ratio:.4g}   final drive {p[P.FINAL_DRIVE]:.4g}"
+    )
+    lines.append(
+        "geometric calculator    "
+        + "  ".join(f"{g}: {r:.6g}" for g, r in zip(range(1, 7), d.geometric_ratios))
+        + f"   (i_6 = {d.geometric_ratios[-1]:g}, eq. 1-2 ... 1-4)"
+    )
     lines.append("")
     lines.append("top speed per gear (full load, level road)")
     for g, (v, why) in enumerate(zip(d.top_speed_per_gear_mps, d.top_speed_limit_per_gear), start=1):

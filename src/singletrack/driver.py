@@ -4,6 +4,7 @@ A PI controller on the longitudinal speed that sets throttle and brake; it sits
 outside the car (it only produces cockpit inputs) and keeps its integral in a
 state of its own.
 """
+
 from ._jit import jit
 
 #: Throttle per m/s of speed error, and per m s of integrated error.

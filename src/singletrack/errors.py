@@ -1,4 +1,5 @@
 """Errors that name the field, the value and what is allowed."""
+
 from __future__ import annotations
 
 
@@ -11,8 +12,11 @@ class ParameterError(SingletrackError, ValueError):
 
     def __init__(self, problems: list[str]):
         self.problems = list(problems)
-        super().__init__("; ".join(self.problems) if len(self.problems) == 1 else
-                         f"{len(self.problems)} problems: " + "; ".join(self.problems))
+        super().__init__(
+            "; ".join(self.problems)
+            if len(self.problems) == 1
+            else f"{len(self.problems)} problems: " + "; ".join(self.problems)
+        )
 
 
 class ScenarioError(SingletrackError, ValueError):

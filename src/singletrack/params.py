@@ -6,6 +6,7 @@ collects *all* problems into one :class:`ParameterError`. ``pack`` turns the
 validated values into the flat SI arrays the compiled core reads, indexed by
 the enum ``P`` (scalars) and ``T`` (tables).
 """
+
 from __future__ import annotations
 
 import math
@@ -21,11 +22,11 @@ import numpy as np
 from .errors import ParameterError
 from .signals import RADPS_TO_RPM
 
-RPM = 1.0 / RADPS_TO_RPM          # rpm -> rad/s
-DEG = math.pi / 180.0             # deg -> rad
+RPM = 1.0 / RADPS_TO_RPM  # rpm -> rad/s
+DEG = math.pi / 180.0  # deg -> rad
 N_FORWARD_GEARS = 6
-TABLE_WIDTH = 64                  # longest engine table accepted
-FUEL_CUT_FADE_RPM = 100.0         # SPEC 4.1: full-load torque fades to 0 over the last 100 rpm
+TABLE_WIDTH = 64  # longest engine table accepted
+FUEL_CUT_FADE_RPM = 100.0  # SPEC 4.1: full-load torque fades to 0 over the last 100 rpm
 
 VARIANTS = ("default", "thesis")
 
@@ -34,7 +35,7 @@ VARIANTS = ("default", "thesis")
 class Key:
     section: str
     key: str
-    kind: str            # "float", "int", "str", "list"
+    kind: str  # "float", "int", "str", "list"
     lo: float | None = None
     hi: float | None = None
     required: bool = True
@@ -126,6 +127,7 @@ SECTIONS = sorted({k.section for k in SCHEMA if k.section})
 
 class P(IntEnum):
     """Indices of the scalar parameter vector (all SI)."""
+
     GRAVITY = 0
     AIR_DENSITY = 1
     MU = 2
@@ -156,7 +158,7 @@ class P(IntEnum):
     N_DRAG = 27
     FADE_WIDTH = 28
     CLUTCH_MAX_TORQUE = 29
-    RATIO_R = 30            # signed (negative); RATIO_R + gear + 1 indexes gears -1..6
+    RATIO_R = 30  # signed (negative); RATIO_R + gear + 1 indexes gears -1..6
     RATIO_N = 31
     RATIO_1 = 32
     RATIO_2 = 33
@@ -190,24 +192,25 @@ class P(IntEnum):
     FLOOR_MIN = 61
     FLOOR_END = 62
     # variant switches (1.0 = on): SPEC 7, every [beyond] item of the default model
-    F_ENGINE_DYNAMIC = 63   # engine inertia, friction clutch, drag torque, idle governor, stall
+    F_ENGINE_DYNAMIC = 63  # engine inertia, friction clutch, drag torque, idle governor, stall
     F_ROT_INERTIA = 64
     F_TRACTION_LIMIT = 65
-    F_LOAD_TYRE = 66        # Magic Formula D from the dynamic axle load
+    F_LOAD_TYRE = 66  # Magic Formula D from the dynamic axle load
     F_EXACT_SLIP = 67
-    F_KIN_BLEND = 68        # kinematic blend at low speed instead of the velocity floor
-    F_COUPLED = 69          # longitudinal single-track coupling
+    F_KIN_BLEND = 68  # kinematic blend at low speed instead of the velocity floor
+    F_COUPLED = 69  # longitudinal single-track coupling
     F_BANK = 70
     F_ELLIPSE = 71
     F_TRAIL_FALLOFF = 72
-    F_FULL_LOADS = 73       # grade, bank and lift in the axle loads
+    F_FULL_LOADS = 73  # grade, bank and lift in the axle loads
     F_EFFICIENCY_BOTH_WAYS = 74
-    LAUNCH_TORQUE = 75      # derived: T_max at the automatic clutch's launch speed [N m]
+    LAUNCH_TORQUE = 75  # derived: T_max at the automatic clutch's launch speed [N m]
     N = 76
 
 
 class T(IntEnum):
     """Rows of the table array (SI: rad/s and N m)."""
+
     FULL_LOAD_SPEED = 0
     FULL_LOAD_TORQUE = 1
     DRAG_SPEED = 2
@@ -232,6 +235,7 @@ def geometric_ratios(top_ratio: float, step: float, n: int = N_FORWARD_GEARS) ->
 @dataclass
 class Vehicle:
     """A validated vehicle file. ``values`` maps 'section.key' to file values."""
+
     name: str
     source: str
     path: str
@@ -242,7 +246,7 @@ class Vehicle:
     def get(self, path: str) -> Any:
         return self.values[path]
 
-    def with_values(self, overrides: dict[str, Any]) -> "Vehicle":
+    def with_values(self, overrides: dict[str, Any]) -> Vehicle:
         """A copy with some keys replaced (file units), validated again."""
         data = _nest(self.values)
         for k, v in overrides.items():
@@ -266,7 +270,7 @@ def builtin_vehicle_names() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
-def load_vehicle(vehicle: "str | Path | Vehicle | None" = None) -> Vehicle:
+def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
     """Load a vehicle by built-in name or path; ``None`` is ``bmw_e90_320i``."""
     if isinstance(vehicle, Vehicle):
         return vehicle
@@ -280,8 +284,12 @@ def load_vehicle(vehicle: "str | Path | Vehicle | None" = None) -> Vehicle:
     else:
         path = Path(text_name)
         if not path.is_file():
-            raise ParameterError([f"vehicle '{text_name}': not a built-in vehicle "
-                                  f"({', '.join(builtin_vehicle_names())}) and no such file"])
+            raise ParameterError(
+                [
+                    f"vehicle '{text_name}': not a built-in vehicle "
+                    f"({', '.join(builtin_vehicle_names())}) and no such file"
+                ]
+            )
         text = path.read_text(encoding="utf-8")
         label = str(path)
     try:
@@ -346,8 +354,12 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>") -> Vehicle:
             if len(v) > TABLE_WIDTH:
                 problems.append(f"{label}: {k.path}: {len(v)} points, at most {TABLE_WIDTH} allowed")
             for i, x in enumerate(v):
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) \
-                        or not (k.lo <= x <= k.hi):
+                if (
+                    isinstance(x, bool)
+                    or not isinstance(x, (int, float))
+                    or not math.isfinite(x)
+                    or not (k.lo <= x <= k.hi)
+                ):
                     problems.append(f"{label}: {k.path}[{i}] = {x!r}: must be a number in [{k.lo:g}, {k.hi:g}]")
         if len(problems) > n_before:
             bad.add(k.path)
@@ -358,43 +370,51 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>") -> Vehicle:
     if method == "manual":
         forward = [float(x) for x in values["gearbox.forward_ratios"]]
     else:
-        forward = geometric_ratios(float(values["gearbox.geometric_top_ratio"]),
-                                   float(values["gearbox.geometric_step"]))
+        forward = geometric_ratios(
+            float(values["gearbox.geometric_top_ratio"]), float(values["gearbox.geometric_step"])
+        )
     reverse = float(values.get("gearbox.reverse_ratio", forward[0]))
     return Vehicle(str(values["name"]), str(values.get("source", "")), label, values, forward, reverse)
 
 
 def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: set[str]) -> None:
     """Checks between keys; each runs only when the keys it reads passed their own checks."""
+
     def has(*keys):
         return all(k in v for k in keys)
 
-    if has("body.wheelbase_m", "body.cg_to_front_axle_m") and \
-            not v["body.cg_to_front_axle_m"] < v["body.wheelbase_m"]:
-        problems.append(f"{label}: body.cg_to_front_axle_m = {v['body.cg_to_front_axle_m']!r}: "
-                        f"must be less than body.wheelbase_m = {v['body.wheelbase_m']!r}")
+    if has("body.wheelbase_m", "body.cg_to_front_axle_m") and not v["body.cg_to_front_axle_m"] < v["body.wheelbase_m"]:
+        problems.append(
+            f"{label}: body.cg_to_front_axle_m = {v['body.cg_to_front_axle_m']!r}: "
+            f"must be less than body.wheelbase_m = {v['body.wheelbase_m']!r}"
+        )
     if has("engine.idle_speed_rpm", "engine.max_speed_rpm", "engine.stall_speed_rpm"):
         idle, vmax, stall = v["engine.idle_speed_rpm"], v["engine.max_speed_rpm"], v["engine.stall_speed_rpm"]
         if not stall < idle < vmax:
-            problems.append(f"{label}: engine speeds must satisfy stall_speed_rpm < idle_speed_rpm < max_speed_rpm "
-                            f"(got {stall!r}, {idle!r}, {vmax!r})")
+            problems.append(
+                f"{label}: engine speeds must satisfy stall_speed_rpm < idle_speed_rpm < max_speed_rpm "
+                f"(got {stall!r}, {idle!r}, {vmax!r})"
+            )
     for sp, tq in (("full_load_speed_rpm", "full_load_torque_nm"), ("drag_speed_rpm", "drag_torque_nm")):
         if has(f"engine.{sp}", f"engine.{tq}") and len(v[f"engine.{sp}"]) != len(v[f"engine.{tq}"]):
-            problems.append(f"{label}: engine.{sp} has {len(v[f'engine.{sp}'])} points but engine.{tq} has "
-                            f"{len(v[f'engine.{tq}'])}: tables must have the same length")
+            problems.append(
+                f"{label}: engine.{sp} has {len(v[f'engine.{sp}'])} points but engine.{tq} has "
+                f"{len(v[f'engine.{tq}'])}: tables must have the same length"
+            )
         if has(f"engine.{sp}"):
             xs = v[f"engine.{sp}"]
             bad = [i for i in range(1, len(xs)) if not xs[i] > xs[i - 1]]
             if bad:
-                problems.append(f"{label}: engine.{sp} = {xs!r}: must increase strictly "
-                                f"(point {bad[0]} = {xs[bad[0]]!r} after {xs[bad[0] - 1]!r})")
+                problems.append(
+                    f"{label}: engine.{sp} = {xs!r}: must increase strictly "
+                    f"(point {bad[0]} = {xs[bad[0]]!r} after {xs[bad[0] - 1]!r})"
+                )
     method = v.get("gearbox.ratio_method")
     if method == "manual":
         fr = v.get("gearbox.forward_ratios")
         if fr is None:
             if "gearbox.forward_ratios" not in present:
-                problems.append(f"{label}: missing key gearbox.forward_ratios "
-                                "(needed for ratio_method = \"manual\")")
+                problems.append(f'{label}: missing key gearbox.forward_ratios (needed for ratio_method = "manual")')
         elif len(fr) != N_FORWARD_GEARS:
             problems.append(f"{label}: gearbox.forward_ratios has {len(fr)} ratios: exactly {N_FORWARD_GEARS} allowed")
         elif any(not fr[i] < fr[i - 1] for i in range(1, len(fr))):
@@ -402,17 +422,23 @@ def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: s
     elif method == "geometric":
         for key in ("geometric_top_ratio", "geometric_step"):
             if f"gearbox.{key}" not in present:
-                problems.append(f"{label}: missing key gearbox.{key} (needed for ratio_method = \"geometric\")")
+                problems.append(f'{label}: missing key gearbox.{key} (needed for ratio_method = "geometric")')
     for kind in ("light", "full"):
         dn, up = f"automatic.downshift_speed_{kind}_rpm", f"automatic.upshift_speed_{kind}_rpm"
         if has(dn, up) and not v[dn] < v[up]:
             problems.append(f"{label}: {dn} = {v[dn]!r}: must be below {up} = {v[up]!r}")
-    if has("automatic.upshift_speed_full_rpm", "engine.max_speed_rpm") and \
-            not v["automatic.upshift_speed_full_rpm"] <= v["engine.max_speed_rpm"]:
-        problems.append(f"{label}: automatic.upshift_speed_full_rpm = {v['automatic.upshift_speed_full_rpm']!r}: "
-                        f"must not exceed engine.max_speed_rpm = {v['engine.max_speed_rpm']!r}")
-    for lo, hi in (("low_speed.kinematic_below_mps", "low_speed.dynamic_above_mps"),
-                   ("thesis.velocity_floor_min_mps", "thesis.velocity_floor_end_mps")):
+    if (
+        has("automatic.upshift_speed_full_rpm", "engine.max_speed_rpm")
+        and not v["automatic.upshift_speed_full_rpm"] <= v["engine.max_speed_rpm"]
+    ):
+        problems.append(
+            f"{label}: automatic.upshift_speed_full_rpm = {v['automatic.upshift_speed_full_rpm']!r}: "
+            f"must not exceed engine.max_speed_rpm = {v['engine.max_speed_rpm']!r}"
+        )
+    for lo, hi in (
+        ("low_speed.kinematic_below_mps", "low_speed.dynamic_above_mps"),
+        ("thesis.velocity_floor_min_mps", "thesis.velocity_floor_end_mps"),
+    ):
         if has(lo, hi) and not v[lo] < v[hi]:
             problems.append(f"{label}: {lo} = {v[lo]!r}: must be below {hi} = {v[hi]!r}")
 
@@ -485,14 +511,24 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
     for flag, on in VARIANT_FLAGS[variant].items():
         p[P[flag]] = on
     tab = np.zeros((T.N, TABLE_WIDTH), dtype=np.float64)
-    for row, key, scale in ((T.FULL_LOAD_SPEED, "engine.full_load_speed_rpm", RPM),
-                            (T.FULL_LOAD_TORQUE, "engine.full_load_torque_nm", 1.0),
-                            (T.DRAG_SPEED, "engine.drag_speed_rpm", RPM),
-                            (T.DRAG_TORQUE, "engine.drag_torque_nm", 1.0)):
+    for row, key, scale in (
+        (T.FULL_LOAD_SPEED, "engine.full_load_speed_rpm", RPM),
+        (T.FULL_LOAD_TORQUE, "engine.full_load_torque_nm", 1.0),
+        (T.DRAG_SPEED, "engine.drag_speed_rpm", RPM),
+        (T.DRAG_TORQUE, "engine.drag_torque_nm", 1.0),
+    ):
         vals = v[key]
-        tab[row, :len(vals)] = np.asarray(vals, dtype=np.float64) * scale
+        tab[row, : len(vals)] = np.asarray(vals, dtype=np.float64) * scale
     from .physics.engine import full_load_torque  # the curve itself, evaluated once per vehicle
-    p[P.LAUNCH_TORQUE] = full_load_torque(p[P.LAUNCH_SPEED], tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE,
-                                          int(p[P.N_FULL_LOAD]), p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED],
-                                          p[P.FADE_WIDTH])
+
+    p[P.LAUNCH_TORQUE] = full_load_torque(
+        p[P.LAUNCH_SPEED],
+        tab,
+        T.FULL_LOAD_SPEED,
+        T.FULL_LOAD_TORQUE,
+        int(p[P.N_FULL_LOAD]),
+        p[P.ZERO_SPEED_TORQUE],
+        p[P.MAX_SPEED],
+        p[P.FADE_WIDTH],
+    )
     return p, tab

@@ -14,6 +14,7 @@ and driver parameters as a small float64 array (see :func:`driver_params`).
 Beyond the last point the path continues straight along its last segment.
 Forward driving only (a reversing car is steered as if driving forwards).
 """
+
 import math
 
 import numpy as np
@@ -34,10 +35,10 @@ SEARCH_DISTANCE_M = 30.0
 PD_WHEELBASE = 0
 PD_CG_TO_REAR = 1
 PD_DELTA_MAX = 2
-PD_UNDERSTEER = 3     # K_us [rad / (m/s^2)]
+PD_UNDERSTEER = 3  # K_us [rad / (m/s^2)]
 PD_LOOKAHEAD_TIME = 4
 PD_LOOKAHEAD_MIN = 5
-PD_YAW_FEEDBACK = 6   # share of the steady-state yaw-rate error fed back (speeds up the yaw response)
+PD_YAW_FEEDBACK = 6  # share of the steady-state yaw-rate error fed back (speeds up the yaw response)
 PD_N = 7
 
 
@@ -50,8 +51,12 @@ def understeer_gradient(p: np.ndarray) -> float:
     return float(m / L * (b / c1 - a / c2))
 
 
-def driver_params(p: np.ndarray, lookahead_time_s: float = LOOKAHEAD_TIME_S,
-                  lookahead_min_m: float = LOOKAHEAD_MIN_M, yaw_feedback: float = YAW_FEEDBACK) -> np.ndarray:
+def driver_params(
+    p: np.ndarray,
+    lookahead_time_s: float = LOOKAHEAD_TIME_S,
+    lookahead_min_m: float = LOOKAHEAD_MIN_M,
+    yaw_feedback: float = YAW_FEEDBACK,
+) -> np.ndarray:
     """The driver's parameter array for a packed vehicle ``p``."""
     q = np.zeros(PD_N)
     q[PD_WHEELBASE] = p[P.WHEELBASE]

@@ -1,4 +1,5 @@
 """Figures like the report's chapter 3, from a result table (edge units)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,31 +8,55 @@ from .results import Result
 
 #: (file suffix, title, [(column, label)], y label) — one figure per group, time on x.
 TIME_FIGURES = (
-    ("speeds", "Velocities of the CoG", [("vx_mps", "$V_x$"), ("vy_mps", "$V_y$"), ("vz_mps", "$V_z$")],
-     "velocity [m/s]"),
-    ("accelerations", "Accelerations of the CoG", [("ax_mps2", "$a_x$"), ("ay_mps2", "$a_y$")],
-     "acceleration [m/s²]"),
-    ("yaw_rate", "Yaw rate and steering angle", [("yaw_rate_dps", "yaw rate [deg/s]"),
-                                                  ("steer_deg", "road-wheel angle δ [deg]")], "[deg/s], [deg]"),
+    (
+        "speeds",
+        "Velocities of the CoG",
+        [("vx_mps", "$V_x$"), ("vy_mps", "$V_y$"), ("vz_mps", "$V_z$")],
+        "velocity [m/s]",
+    ),
+    ("accelerations", "Accelerations of the CoG", [("ax_mps2", "$a_x$"), ("ay_mps2", "$a_y$")], "acceleration [m/s²]"),
+    (
+        "yaw_rate",
+        "Yaw rate and steering angle",
+        [("yaw_rate_dps", "yaw rate [deg/s]"), ("steer_deg", "road-wheel angle δ [deg]")],
+        "[deg/s], [deg]",
+    ),
     ("brake_force", "Brake force (service + handbrake)", [("brake_force_n", "brake force")], "force [N]"),
-    ("tyre_forces", "Axle tyre forces", [("fx_front_n", "$F_{x1}$"), ("fx_rear_n", "$F_{x2}$"),
-                                         ("fy_front_n", "$F_{y1}$"), ("fy_rear_n", "$F_{y2}$")], "force [N]"),
-    ("slip_angles", "Slip angles", [("alpha_front_deg", "front α₁"), ("alpha_rear_deg", "rear α₂"),
-                                    ("beta_deg", "body slip β")], "angle [deg]"),
-    ("aligning_torques", "Aligning torques", [("yaw_moment_nm", "yaw moment $M_z$ (eq. 1-31)"),
-                                              ("front_aligning_torque_nm", "front self-aligning $M_{z1}$"),
-                                              ("steering_torque_nm", "steering-wheel torque")], "torque [N m]"),
+    (
+        "tyre_forces",
+        "Axle tyre forces",
+        [("fx_front_n", "$F_{x1}$"), ("fx_rear_n", "$F_{x2}$"), ("fy_front_n", "$F_{y1}$"), ("fy_rear_n", "$F_{y2}$")],
+        "force [N]",
+    ),
+    (
+        "slip_angles",
+        "Slip angles",
+        [("alpha_front_deg", "front α₁"), ("alpha_rear_deg", "rear α₂"), ("beta_deg", "body slip β")],
+        "angle [deg]",
+    ),
+    (
+        "aligning_torques",
+        "Aligning torques",
+        [
+            ("yaw_moment_nm", "yaw moment $M_z$ (eq. 1-31)"),
+            ("front_aligning_torque_nm", "front self-aligning $M_{z1}$"),
+            ("steering_torque_nm", "steering-wheel torque"),
+        ],
+        "torque [N m]",
+    ),
 )
 
 
 def _mpl():
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     return plt
 
 
-def plot_result(result: Result, out_dir: "str | Path") -> list[Path]:
+def plot_result(result: Result, out_dir: str | Path) -> list[Path]:
     """Write the figure set for ``result`` into ``out_dir``; returns the paths."""
     plt = _mpl()
     out = Path(out_dir)
@@ -77,8 +102,14 @@ def _engine_figure(result: Result, plt):
     a1.legend(h1 + h2, l1 + l2, loc="upper right")
     a1.grid(True, alpha=0.3)
     a2.plot(t, result["engine_torque_nm"], label="engine torque", color="C1")
-    a2.step(t, result["clutch_state"] * 50.0, where="post", label="clutch state × 50 (0 open, 1 slip, 2 locked)",
-            color="C4", lw=0.8)
+    a2.step(
+        t,
+        result["clutch_state"] * 50.0,
+        where="post",
+        label="clutch state × 50 (0 open, 1 slip, 2 locked)",
+        color="C4",
+        lw=0.8,
+    )
     a2.set_ylabel("torque [N m]")
     a2.set_xlabel("time [s]")
     a2.grid(True, alpha=0.3)

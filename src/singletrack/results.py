@@ -1,4 +1,5 @@
 """The result table: one row per step, the SPEC 3 columns (edge units as named)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -37,7 +38,7 @@ class Result:
     def row(self, k: int) -> dict[str, float]:
         return {n: float(v) for n, v in zip(OUTPUT_NAMES, self.data[k])}
 
-    def to_csv(self, path: "str | Path") -> Path:
+    def to_csv(self, path: str | Path) -> Path:
         """Write the table with full float precision (repr-exact, 17 significant digits)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -46,10 +47,11 @@ class Result:
 
     def to_pandas(self):
         import pandas as pd  # optional dependency
+
         return pd.DataFrame(self.data, columns=list(OUTPUT_NAMES))
 
     @classmethod
-    def from_csv(cls, path: "str | Path") -> "Result":
+    def from_csv(cls, path: str | Path) -> Result:
         path = Path(path)
         with path.open() as f:
             header = f.readline().strip().split(",")

@@ -3,6 +3,7 @@
 A channel is a constant or a list of [time_s, value] points; continuous inputs
 are interpolated linearly, discrete ones (key, reset, switches, gears) held.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,7 +17,7 @@ import numpy as np
 
 from .errors import ScenarioError
 from .params import VARIANTS, Vehicle
-from .signals import INPUTS, INTEGER_INPUTS, INPUT_NAMES, U
+from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U
 
 TOP_KEYS = {"name", "description", "duration_s", "dt_s", "vehicle", "variant", "initial", "inputs", "path"}
 INITIAL_KEYS = {"vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "gear"}
@@ -58,7 +59,7 @@ def builtin_scenario_descriptions() -> dict[str, str]:
     return {n: load_scenario(n).description for n in builtin_scenario_names()}
 
 
-def load_scenario(scenario: "str | Path | Scenario") -> Scenario:
+def load_scenario(scenario: str | Path | Scenario) -> Scenario:
     """A scenario by built-in name (``test1`` ...) or path to a TOML file."""
     if isinstance(scenario, Scenario):
         return scenario
@@ -69,8 +70,9 @@ def load_scenario(scenario: "str | Path | Scenario") -> Scenario:
     else:
         path = Path(name)
         if not path.is_file():
-            raise ScenarioError(f"scenario '{name}': not a built-in scenario "
-                                f"({', '.join(builtin_scenario_names())}) and no such file")
+            raise ScenarioError(
+                f"scenario '{name}': not a built-in scenario ({', '.join(builtin_scenario_names())}) and no such file"
+            )
         text = path.read_text(encoding="utf-8")
         label = str(path)
     try:
@@ -105,8 +107,7 @@ def _parse_path(label: str, key: str, raw: Any) -> list[tuple[float, float]]:
     for i, pt in enumerate(raw):
         if not isinstance(pt, list) or len(pt) != 2:
             raise ScenarioError(f"{label}: {key}[{i}] = {pt!r}: must be an [x_m, y_m] pair")
-        xy = (_number(label, f"{key}[{i}] x_m", pt[0], -1e7, 1e7),
-              _number(label, f"{key}[{i}] y_m", pt[1], -1e7, 1e7))
+        xy = (_number(label, f"{key}[{i}] x_m", pt[0], -1e7, 1e7), _number(label, f"{key}[{i}] y_m", pt[1], -1e7, 1e7))
         if points and xy == points[-1]:
             raise ScenarioError(f"{label}: {key}[{i}] = {pt!r}: repeats the point before it")
         points.append(xy)
@@ -159,8 +160,7 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
             path = _parse_path(label, "inputs.path", v)
             continue
         if k not in _BY_NAME and k not in EXTRA_CHANNELS:
-            raise ScenarioError(f"{label}: unknown key inputs.{k} (allowed: "
-                                f"{', '.join(INPUT_NAMES + EXTRA_CHANNELS)})")
+            raise ScenarioError(f"{label}: unknown key inputs.{k} (allowed: {', '.join(INPUT_NAMES + EXTRA_CHANNELS)})")
         lo, hi, integer = _channel_range(k)
         key = f"inputs.{k}"
         if isinstance(v, list):
@@ -190,17 +190,27 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
     if "target_speed_mps" in inputs:
         both = [k for k in ("throttle_pedal", "brake_pedal") if k in inputs]
         if both:
-            raise ScenarioError(f"{label}: inputs.target_speed_mps sets throttle and brake itself: "
-                                f"remove inputs.{both[0]}")
+            raise ScenarioError(
+                f"{label}: inputs.target_speed_mps sets throttle and brake itself: remove inputs.{both[0]}"
+            )
     if path:
         steer = [k for k in ("steering_wheel", "steer_deg") if k in inputs]
         if steer:
             raise ScenarioError(f"{label}: path sets steering_wheel itself: remove inputs.{steer[0]}")
         if "target_speed_mps" not in inputs:
             raise ScenarioError(f"{label}: path needs inputs.target_speed_mps (the speed to follow it at)")
-    return Scenario(name=data["name"], duration_s=duration, dt_s=dt, vehicle=vehicle, variant=variant,
-                    description=str(data.get("description", "")), initial=initial, inputs=inputs, source=label,
-                    path=path)
+    return Scenario(
+        name=data["name"],
+        duration_s=duration,
+        dt_s=dt,
+        vehicle=vehicle,
+        variant=variant,
+        description=str(data.get("description", "")),
+        initial=initial,
+        inputs=inputs,
+        source=label,
+        path=path,
+    )
 
 
 @dataclass
@@ -211,6 +221,7 @@ class Channels:
     has points ``times[offsets[c]:offsets[c+1]]`` / ``values[...]``; ``hold[c]``
     is 1 for zero-order hold.
     """
+
     times: np.ndarray
     values: np.ndarray
     offsets: np.ndarray
@@ -233,9 +244,11 @@ def compile_channels(scenario: Scenario, vehicle: Vehicle) -> Channels:
             pts = []
             for i, (t, v) in enumerate(scenario.inputs["steer_deg"]):
                 if abs(v) > delta_max_deg:
-                    raise ScenarioError(f"{scenario.source}: inputs.steer_deg[{i}] value = {v!r}: out of range, "
-                                        f"allowed [-{delta_max_deg:g}, {delta_max_deg:g}] "
-                                        f"(steering.max_road_wheel_angle_deg of the vehicle)")
+                    raise ScenarioError(
+                        f"{scenario.source}: inputs.steer_deg[{i}] value = {v!r}: out of range, "
+                        f"allowed [-{delta_max_deg:g}, {delta_max_deg:g}] "
+                        f"(steering.max_road_wheel_angle_deg of the vehicle)"
+                    )
                 pts.append((t, v / delta_max_deg))
         if pts is None:
             pts = [(0.0, INPUT_DEFAULTS.get(name, 0.0))]
@@ -246,9 +259,14 @@ def compile_channels(scenario: Scenario, vehicle: Vehicle) -> Channels:
         discrete = name in INTEGER_INPUTS
         hold.append(1 if discrete else 0)
     path = np.asarray(scenario.path, dtype=np.float64).reshape(-1, 2) if scenario.uses_path else np.zeros((0, 2))
-    return Channels(np.asarray(times, dtype=np.float64), np.asarray(values, dtype=np.float64),
-                    np.asarray(offsets, dtype=np.int64), np.asarray(hold, dtype=np.int64),
-                    scenario.uses_driver, path)
+    return Channels(
+        np.asarray(times, dtype=np.float64),
+        np.asarray(values, dtype=np.float64),
+        np.asarray(offsets, dtype=np.int64),
+        np.asarray(hold, dtype=np.int64),
+        scenario.uses_driver,
+        path,
+    )
 
 
 def inputs_at_start(ch: Channels) -> np.ndarray:

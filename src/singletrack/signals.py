@@ -5,6 +5,7 @@ packet layout, the FMU variables) is built from these tuples, so their order
 and names are defined once. Index enums (``U``, ``Y``, ``S``) address the flat
 float64 arrays the compiled core works on.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,7 +37,9 @@ class OutputSignal:
 INPUTS: tuple[InputSignal, ...] = (
     InputSignal("contact_key", 0, 1, True, "1", "ignition; 0 = engine off"),
     InputSignal("reset_button", 0, 1, True, "1", "rising edge resets the vehicle"),
-    InputSignal("steering_wheel", -1, 1, False, "1", "normalised steering wheel; road wheel = value * max_road_wheel_angle"),
+    InputSignal(
+        "steering_wheel", -1, 1, False, "1", "normalised steering wheel; road wheel = value * max_road_wheel_angle"
+    ),
     InputSignal("brake_pedal", 0, 1, False, "1", "service brake"),
     InputSignal("throttle_pedal", 0, 1, False, "1", "accelerator"),
     InputSignal("gear_type_switch", 0, 1, True, "1", "0 = manual, 1 = automatic"),
@@ -93,19 +96,31 @@ OUTPUTS: tuple[OutputSignal, ...] = (
 )
 
 STATE_NAMES: tuple[str, ...] = (
-    "step_count",      # number of steps taken; time = step_count * dt
-    "vx", "vy", "yaw_rate", "heading", "x", "y", "distance",
-    "engine_speed",    # rad/s
-    "engine_mode",     # 0 off, 1 cranking, 2 running
-    "crank_time",      # s since the starter engaged
-    "gear",            # gear engaged
-    "clutch_mode",     # 0 open, 1 slipping, 2 locked, 3 locked with the driven tyres spinning
-    "stuck",           # 1 = held at rest by static friction
-    "ax_prev",         # a_x of the previous step, for the load transfer (SPEC 4.6)
-    "key_prev", "reset_prev",
-    "shift_timer",     # s left of an automatic shift's torque interruption
-    "road_init",       # 0 until the first road heights have been seen
-    "zcg_f", "dzcg_f", "pitch_f", "dpitch_f", "roll_f", "droll_f",
+    "step_count",  # number of steps taken; time = step_count * dt
+    "vx",
+    "vy",
+    "yaw_rate",
+    "heading",
+    "x",
+    "y",
+    "distance",
+    "engine_speed",  # rad/s
+    "engine_mode",  # 0 off, 1 cranking, 2 running
+    "crank_time",  # s since the starter engaged
+    "gear",  # gear engaged
+    "clutch_mode",  # 0 open, 1 slipping, 2 locked, 3 locked with the driven tyres spinning
+    "stuck",  # 1 = held at rest by static friction
+    "ax_prev",  # a_x of the previous step, for the load transfer (SPEC 4.6)
+    "key_prev",
+    "reset_prev",
+    "shift_timer",  # s left of an automatic shift's torque interruption
+    "road_init",  # 0 until the first road heights have been seen
+    "zcg_f",
+    "dzcg_f",
+    "pitch_f",
+    "dpitch_f",
+    "roll_f",
+    "droll_f",
 )
 
 INPUT_NAMES = tuple(s.name for s in INPUTS)

@@ -1,4 +1,5 @@
 """Running the car: the compiled scenario loop, ``simulate`` and ``Simulator``."""
+
 from __future__ import annotations
 
 import math
@@ -8,14 +9,28 @@ import numpy as np
 
 from ._jit import jit
 from .driver import speed_hold
-from .path_driver import driver_params, pure_pursuit
 from .errors import InputError, ScenarioError
 from .params import P, Vehicle, load_vehicle, pack
+from .path_driver import driver_params, pure_pursuit
 from .results import Result
 from .scenario import INPUT_DEFAULTS, Scenario, compile_channels, inputs_at_start, load_scenario
-from .signals import (CLUTCH_LOCKED, CLUTCH_OPEN, CLUTCH_SLIPPING, ENGINE_OFF, ENGINE_RUNNING, INPUTS,
-                      INTEGER_INPUTS, INPUT_NAMES, N_INPUTS, N_OUTPUTS, N_STATE, OUTPUT_EDGE_SCALE,
-                      OUTPUT_NAMES, S, U)
+from .signals import (
+    CLUTCH_LOCKED,
+    CLUTCH_OPEN,
+    CLUTCH_SLIPPING,
+    ENGINE_OFF,
+    ENGINE_RUNNING,
+    INPUT_NAMES,
+    INPUTS,
+    INTEGER_INPUTS,
+    N_INPUTS,
+    N_OUTPUTS,
+    N_STATE,
+    OUTPUT_EDGE_SCALE,
+    OUTPUT_NAMES,
+    S,
+    U,
+)
 from .vehicle import vehicle_step
 
 DEFAULT_DT = 0.001
@@ -40,8 +55,9 @@ def sample_channel(times, values, start, end, hold, t, cursor):
 
 
 @jit
-def run_loop(p, tab, x0, x, times, values, offsets, hold, driver, k_start, k_end, dt, scale, out,
-             cursors, driver_state):
+def run_loop(
+    p, tab, x0, x, times, values, offsets, hold, driver, k_start, k_end, dt, scale, out, cursors, driver_state
+):
     """Rows k_start ... k_end - 1 of a scenario, compiled: sample the inputs,
     (optionally) run the speed-holding driver, step, record in edge units.
 
@@ -50,13 +66,53 @@ def run_loop(p, tab, x0, x, times, values, offsets, hold, driver, k_start, k_end
     run split into chunks is bit-identical to one call.
     """
     no_path = np.zeros(0)
-    run_loop_path(p, tab, x0, x, times, values, offsets, hold, driver, k_start, k_end, dt, scale, out,
-                  cursors, driver_state, no_path, no_path, np.zeros(6), np.zeros(1))
+    run_loop_path(
+        p,
+        tab,
+        x0,
+        x,
+        times,
+        values,
+        offsets,
+        hold,
+        driver,
+        k_start,
+        k_end,
+        dt,
+        scale,
+        out,
+        cursors,
+        driver_state,
+        no_path,
+        no_path,
+        np.zeros(6),
+        np.zeros(1),
+    )
 
 
 @jit
-def run_loop_path(p, tab, x0, x, times, values, offsets, hold, driver, k_start, k_end, dt, scale, out,
-                  cursors, driver_state, path_x, path_y, path_params, path_state):
+def run_loop_path(
+    p,
+    tab,
+    x0,
+    x,
+    times,
+    values,
+    offsets,
+    hold,
+    driver,
+    k_start,
+    k_end,
+    dt,
+    scale,
+    out,
+    cursors,
+    driver_state,
+    path_x,
+    path_y,
+    path_params,
+    path_state,
+):
     """``run_loop`` with the path-following driver: when ``path_x`` has two or
     more points, ``steering_wheel`` comes from :func:`path_driver.pure_pursuit`
     (parameters ``path_params``, its place on the path in ``path_state``)."""
@@ -68,12 +124,19 @@ def run_loop_path(p, tab, x0, x, times, values, offsets, hold, driver, k_start, 
         for c in range(N_INPUTS):
             u[c], cursors[c] = sample_channel(times, values, offsets[c], offsets[c + 1], hold[c], t, cursors[c])
         if follow:
-            u[U.STEERING_WHEEL] = pure_pursuit(path_x, path_y, path_params, x[S.X], x[S.Y], x[S.HEADING],
-                                               x[S.VX], x[S.YAW_RATE], path_state)
+            u[U.STEERING_WHEEL] = pure_pursuit(
+                path_x, path_y, path_params, x[S.X], x[S.Y], x[S.HEADING], x[S.VX], x[S.YAW_RATE], path_state
+            )
         if driver:
-            target, cursors[TARGET_CHANNEL] = sample_channel(times, values, offsets[TARGET_CHANNEL],
-                                                             offsets[TARGET_CHANNEL + 1], hold[TARGET_CHANNEL],
-                                                             t, cursors[TARGET_CHANNEL])
+            target, cursors[TARGET_CHANNEL] = sample_channel(
+                times,
+                values,
+                offsets[TARGET_CHANNEL],
+                offsets[TARGET_CHANNEL + 1],
+                hold[TARGET_CHANNEL],
+                t,
+                cursors[TARGET_CHANNEL],
+            )
             thr, brk, driver_state[0] = speed_hold(target, x[S.VX], driver_state[0], dt)
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
@@ -135,8 +198,10 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     w_in = abs(vx / p[P.WHEEL_RADIUS] * ratio * p[P.FINAL_DRIVE])
     if gear != 0:
         if (gear < 0 and vx > 1.0) or (gear > 0 and vx < -1.0) or w_in > p[P.MAX_SPEED]:
-            raise ScenarioError(f"initial.gear = {gear}: cannot be engaged at initial.vx_mps = {vx:g} "
-                                "(wrong direction or above the engine's maximum speed)")
+            raise ScenarioError(
+                f"initial.gear = {gear}: cannot be engaged at initial.vx_mps = {vx:g} "
+                "(wrong direction or above the engine's maximum speed)"
+            )
     key = u0[U.CONTACT_KEY] > 0.5
     x[S.GEAR] = gear
     x[S.KEY_PREV] = 1.0 if key else 0.0
@@ -198,18 +263,44 @@ class PreparedRun:
         k = 0
         while k < self.n_rows:
             k_end = min(self.n_rows, k + chunk)
-            run_loop_path(self.p, self.tab, self.x0, x, ch.times, ch.values, ch.offsets, ch.hold, ch.driver,
-                          k, k_end, self.dt, OUTPUT_SCALE, out, cursors, driver_state,
-                          path_x, path_y, path_params, path_state)
+            run_loop_path(
+                self.p,
+                self.tab,
+                self.x0,
+                x,
+                ch.times,
+                ch.values,
+                ch.offsets,
+                ch.hold,
+                ch.driver,
+                k,
+                k_end,
+                self.dt,
+                OUTPUT_SCALE,
+                out,
+                cursors,
+                driver_state,
+                path_x,
+                path_y,
+                path_params,
+                path_state,
+            )
             k = k_end
             if progress is not None:
                 progress(k, self.n_rows)
-        return Result(out, self.scenario.name, {"vehicle": self.vehicle.name, "variant": self.variant,
-                                                "dt_s": self.dt, "scenario": self.scenario.source})
+        return Result(
+            out,
+            self.scenario.name,
+            {"vehicle": self.vehicle.name, "variant": self.variant, "dt_s": self.dt, "scenario": self.scenario.source},
+        )
 
 
-def simulate(scenario: "str | Scenario", vehicle: "str | Vehicle | None" = None, variant: str | None = None,
-             dt: float | None = None) -> Result:
+def simulate(
+    scenario: str | Scenario,
+    vehicle: str | Vehicle | None = None,
+    variant: str | None = None,
+    dt: float | None = None,
+) -> Result:
     """Run a scenario (built-in name, path or :class:`Scenario`) and return the result table.
 
     ``vehicle``, ``variant`` and ``dt`` override the scenario's own.
@@ -235,8 +326,10 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
         shown[0] = True
         width = 30
         filled = int(width * done / total)
-        sys.stderr.write(f"\r{run.scenario.name}: [{'#' * filled}{'.' * (width - filled)}] "
-                         f"{100.0 * done / total:5.1f}%  {elapsed:5.1f} s")
+        sys.stderr.write(
+            f"\r{run.scenario.name}: [{'#' * filled}{'.' * (width - filled)}] "
+            f"{100.0 * done / total:5.1f}%  {elapsed:5.1f} s"
+        )
         if done >= total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -255,8 +348,13 @@ class Simulator:
     Bad inputs raise :class:`InputError` and leave the state untouched.
     """
 
-    def __init__(self, vehicle: "str | Vehicle" = "bmw_e90_320i", dt: float = DEFAULT_DT,
-                 variant: str = "default", initial: Mapping[str, float] | None = None):
+    def __init__(
+        self,
+        vehicle: str | Vehicle = "bmw_e90_320i",
+        dt: float = DEFAULT_DT,
+        variant: str = "default",
+        initial: Mapping[str, float] | None = None,
+    ):
         if not (isinstance(dt, (int, float)) and 1e-5 <= dt <= 0.05):
             raise ScenarioError(f"dt = {dt!r}: allowed [1e-05, 0.05] s")
         self.vehicle = load_vehicle(vehicle)
@@ -300,8 +398,9 @@ class Simulator:
         return float(self.x[S.STEP_COUNT] * self.dt)
 
     def step_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
-        bad = checked_step(self.p, self.tab, self.x0, self.x, u, self.dt, self._y, OUTPUT_SCALE, out,
-                           INPUT_LO, INPUT_HI, INPUT_INTEGER)
+        bad = checked_step(
+            self.p, self.tab, self.x0, self.x, u, self.dt, self._y, OUTPUT_SCALE, out, INPUT_LO, INPUT_HI, INPUT_INTEGER
+        )
         if bad >= 0:
             raise input_error(bad, float(u[bad]))
         return out
@@ -310,13 +409,25 @@ class Simulator:
         """The outputs row of the current state with inputs ``u``, without advancing
         (a scratch copy of the state takes the step); raises InputError like ``step_array``."""
         self._scratch[:] = self.x
-        bad = checked_step(self.p, self.tab, self.x0, self._scratch, u, self.dt, self._y, OUTPUT_SCALE, out,
-                           INPUT_LO, INPUT_HI, INPUT_INTEGER)
+        bad = checked_step(
+            self.p,
+            self.tab,
+            self.x0,
+            self._scratch,
+            u,
+            self.dt,
+            self._y,
+            OUTPUT_SCALE,
+            out,
+            INPUT_LO,
+            INPUT_HI,
+            INPUT_INTEGER,
+        )
         if bad >= 0:
             raise input_error(bad, float(u[bad]))
         return out
 
-    def step(self, inputs: Mapping[str, float]) -> "Outputs":
+    def step(self, inputs: Mapping[str, float]) -> Outputs:
         """One step; returns an :class:`Outputs` snapshot (a read-only mapping of the SPEC 3 columns)."""
         u = self._u.copy()
         for name, value in inputs.items():

@@ -17,13 +17,24 @@ are advanced with the forces at t_k, then positions with the new velocities
 step boundary by trying them in a fixed order and keeping the first
 consistent one.
 """
+
 import math
 
 from ._jit import jit
 from .params import P, T
 from .physics import brakes, clutch, engine, final_drive, gearbox, lateral, position, resistance, road, tyre
-from .signals import (CLUTCH_LOCKED, CLUTCH_OPEN, CLUTCH_SLIPPING, CLUTCH_TYRE_SLIP, ENGINE_CRANKING,
-                      ENGINE_OFF, ENGINE_RUNNING, S, U, Y)
+from .signals import (
+    CLUTCH_LOCKED,
+    CLUTCH_OPEN,
+    CLUTCH_SLIPPING,
+    CLUTCH_TYRE_SLIP,
+    ENGINE_CRANKING,
+    ENGINE_OFF,
+    ENGINE_RUNNING,
+    S,
+    U,
+    Y,
+)
 
 #: The starter brings the engine to idle within this time or the start fails [s].
 CRANK_TIME_LIMIT = 0.5
@@ -160,8 +171,18 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     lift = resistance.aero_lift(rho, area, p[P.CZ], vx)
     drag = resistance.aero_drag(rho, area, p[P.CX], vx)
     if full_loads:
-        fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], x[S.AX_PREV], grade, bank, lift,
-                                     resistance.aero_pitch_moment(rho, area, L, p[P.CMY], vx))
+        fz1, fz2 = brakes.axle_loads(
+            mass,
+            g,
+            a,
+            b,
+            p[P.CG_H],
+            x[S.AX_PREV],
+            grade,
+            bank,
+            lift,
+            resistance.aero_pitch_moment(rho, area, L, p[P.CMY], vx),
+        )
     else:
         fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], x[S.AX_PREV], 0.0, 0.0, 0.0, 0.0)
     fz1 = max(fz1, 0.0)
@@ -180,8 +201,9 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
         w_e = x[S.ENGINE_SPEED]
     else:
         w_e = abs(w_in)
-    t_max = engine.full_load_torque(w_e, tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE, n_fl,
-                                    p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED], p[P.FADE_WIDTH])
+    t_max = engine.full_load_torque(
+        w_e, tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE, n_fl, p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED], p[P.FADE_WIDTH]
+    )
     gov_at_limit = False
     if dynamic:
         t_drag = engine.drag_torque(w_e, tab, T.DRAG_SPEED, T.DRAG_TORQUE, n_dr)
@@ -196,8 +218,9 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     # ---- brakes ---------------------------------------------------------------------
     brake_pedal = u[U.BRAKE_PEDAL]
     demand1 = brakes.service_brake_demand(p[P.BRAKE_F], fz1, brake_pedal)
-    demand2 = (brakes.service_brake_demand(p[P.BRAKE_R], fz2, brake_pedal)
-               + brakes.handbrake_demand(p[P.HANDBRAKE], fz2, u[U.HANDBRAKE]))
+    demand2 = brakes.service_brake_demand(p[P.BRAKE_R], fz2, brake_pedal) + brakes.handbrake_demand(
+        p[P.HANDBRAKE], fz2, u[U.HANDBRAKE]
+    )
     fb1, locked1 = brakes.saturate(demand1, limit1)
     fb2, locked2 = brakes.saturate(demand2, limit2)
     locked1 = locked1 and demand1 > 0.0
@@ -210,8 +233,14 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
             cap = 0.0
             pedal_eff = 1.0
         else:
-            cap = clutch.automatic_capacity(w_e, clutch_mode == CLUTCH_LOCKED, p[P.IDLE_SPEED],
-                                            p[P.LAUNCH_SPEED], p[P.LAUNCH_TORQUE], p[P.CLUTCH_MAX_TORQUE])
+            cap = clutch.automatic_capacity(
+                w_e,
+                clutch_mode == CLUTCH_LOCKED,
+                p[P.IDLE_SPEED],
+                p[P.LAUNCH_SPEED],
+                p[P.LAUNCH_TORQUE],
+                p[P.CLUTCH_MAX_TORQUE],
+            )
             pedal_eff = 0.0
     else:
         cap = clutch.capacity(clutch_pedal, p[P.CLUTCH_MAX_TORQUE])
@@ -293,8 +322,8 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     d2_max = mu * (fz2 if load_tyre else fz2_static)
 
     fb_driven = fb2 if driven_rear else fb1
-    brake_dir = -sgn_u          # the way the service brake pulls while the car moves
-    fbe1 = fb1                  # brake force each rolling axle can pass, wheel frame
+    brake_dir = -sgn_u  # the way the service brake pulls while the car moves
+    fbe1 = fb1  # brake force each rolling axle can pass, wheel frame
     fbe2 = fb2
     t_cl = 0.0
     t_load = 0.0
@@ -314,11 +343,16 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
         if gear == 0 or driven_locked:
             f_trac = 0.0
         elif not dynamic:
-            f_trac = final_drive.traction_force(final_drive.wheel_torque(gearbox.output_torque(
-                clutch.thesis_torque(pedal_eff, t_e), ratio, eta, False), i_fd), radius)
+            f_trac = final_drive.traction_force(
+                final_drive.wheel_torque(
+                    gearbox.output_torque(clutch.thesis_torque(pedal_eff, t_e), ratio, eta, False), i_fd
+                ),
+                radius,
+            )
         elif clutch_mode == CLUTCH_LOCKED:
-            f_trac = final_drive.traction_force(final_drive.wheel_torque(gearbox.output_torque(
-                t_e, ratio, eta, both_ways), i_fd), radius)
+            f_trac = final_drive.traction_force(
+                final_drive.wheel_torque(gearbox.output_torque(t_e, ratio, eta, both_ways), i_fd), radius
+            )
             locked_mass = True
         elif clutch_mode == CLUTCH_TYRE_SLIP:
             v_wheel = w_e / wheel_to_engine / ratio
@@ -332,10 +366,14 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
                 continue
         else:
             t_cl = clutch.slipping_torque(cap, w_e, w_in)
-            f_trac = final_drive.traction_force(final_drive.wheel_torque(gearbox.output_torque(
-                t_cl, ratio, eta, both_ways), i_fd), radius)
-            if traction_limited and attempt < 3 and abs(f_trac) > final_drive.traction_capacity(
-                    limit_driven, fb_driven, brake_dir, _sign(f_trac)):
+            f_trac = final_drive.traction_force(
+                final_drive.wheel_torque(gearbox.output_torque(t_cl, ratio, eta, both_ways), i_fd), radius
+            )
+            if (
+                traction_limited
+                and attempt < 3
+                and abs(f_trac) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_trac))
+            ):
                 clutch_mode = CLUTCH_TYRE_SLIP
                 spin_hint = _sign(f_trac)
                 continue
@@ -371,8 +409,7 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
             fy2, _ = tyre.magic_formula(alpha2, p[P.TR_B], p[P.TR_C], dy2, p[P.TR_E])
 
         # non-friction forces along x (SPEC 4.7: m_app u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R)
-        f_nonfric = (f_trac if driven_rear else f_trac * cos_d) - resistance.grade_force(mass, g, grade) \
-            - sgn_u * drag
+        f_nonfric = (f_trac if driven_rear else f_trac * cos_d) - resistance.grade_force(mass, g, grade) - sgn_u * drag
         if coupled:
             f_nonfric += w_blend * (mass * vy * yaw_rate - fy1 * sin_d)
         if stuck:
@@ -412,10 +449,14 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
             if (not clutch.stays_locked(t_needed, cap) or w_in_new < 0.0) and attempt < 3:
                 clutch_mode = CLUTCH_SLIPPING
                 continue
-            f_tyre = final_drive.traction_force(final_drive.wheel_torque(gearbox.output_torque(
-                t_needed, ratio, eta, both_ways), i_fd), radius)
-            if traction_limited and attempt < 3 and abs(f_tyre) > final_drive.traction_capacity(
-                    limit_driven, fb_driven, brake_dir, _sign(f_tyre)):
+            f_tyre = final_drive.traction_force(
+                final_drive.wheel_torque(gearbox.output_torque(t_needed, ratio, eta, both_ways), i_fd), radius
+            )
+            if (
+                traction_limited
+                and attempt < 3
+                and abs(f_tyre) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_tyre))
+            ):
                 clutch_mode = CLUTCH_TYRE_SLIP
                 spin_hint = _sign(f_tyre)
                 continue
@@ -501,21 +542,26 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
         kin_v = (1.0 - w_blend) * lateral.relax_rate(vy_kin, vy, tau_kin)
         kin_r = (1.0 - w_blend) * lateral.relax_rate(r_kin, yaw_rate, tau_kin)
         # the kinematic pull may ask no more of an axle than its friction mu F_z
-        f1_0, f2_0 = lateral.axle_forces_from_rates(mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, dyn_v, dyn_r,
-                                                    gravity_lat)
-        f1_1, f2_1 = lateral.axle_forces_from_rates(mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, dyn_v + kin_v,
-                                                    dyn_r + kin_r, gravity_lat)
+        f1_0, f2_0 = lateral.axle_forces_from_rates(
+            mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, dyn_v, dyn_r, gravity_lat
+        )
+        f1_1, f2_1 = lateral.axle_forces_from_rates(
+            mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, dyn_v + kin_v, dyn_r + kin_r, gravity_lat
+        )
         # front in its wheel frame: |F_y1| = |F_front,y - F_x1 sin d| / cos d within the ellipse
         off1 = fx1 * math.sin(delta)
         lim1 = tyre.ellipse_lateral_capacity(limit1, fx1) * math.cos(delta)
-        share_kin = min(lateral.friction_limited_share(f1_0 - off1, f1_1 - off1, lim1),
-                        lateral.friction_limited_share(f2_0, f2_1, tyre.ellipse_lateral_capacity(limit2, fx2)))
+        share_kin = min(
+            lateral.friction_limited_share(f1_0 - off1, f1_1 - off1, lim1),
+            lateral.friction_limited_share(f2_0, f2_1, tyre.ellipse_lateral_capacity(limit2, fx2)),
+        )
         vy_dot = dyn_v + share_kin * kin_v
         r_dot = dyn_r + share_kin * kin_r
         # Outputs: the lateral forces the blended motion implies (w = 1 gives the tyre forces
         # back), not the tyre model's forces at slip angles that the kinematic part ignores.
-        fyb1, fy2 = lateral.axle_forces_from_rates(mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, vy_dot, r_dot,
-                                                   gravity_lat)
+        fyb1, fy2 = lateral.axle_forces_from_rates(
+            mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, vy_dot, r_dot, gravity_lat
+        )
         fy1 = (fyb1 - fx1 * math.sin(delta)) / math.cos(delta)
         fxb1, fyb1 = lateral.front_force_body(fx1, fy1, delta)
     vy_new = vy + dt * vy_dot

@@ -6,6 +6,7 @@ masters and FMPy.
 ``fmpy_inputs(scenario)`` turns a scenario into FMPy's structured input
 array. The FMU runs the ``singletrack`` installed in the host's Python.
 """
+
 from .build import FmuBuildError, build_fmu
 
 __all__ = ["build_fmu", "FmuBuildError"]

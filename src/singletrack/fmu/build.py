@@ -7,6 +7,7 @@ writes ``ModelStructure/InitialUnknowns`` (``fmpy validate`` then fails) and
 has no min/max. Builds are reproducible: the same inputs give the same bytes
 (the GUID is a hash of the content, zip entries carry a fixed date).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -23,14 +24,20 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 import singletrack
 from singletrack.errors import SingletrackError
 from singletrack.params import SCHEMA, VARIANTS, Vehicle, load_vehicle, pack
-from singletrack.signals import INPUTS, INPUT_NAMES, OUTPUT_NAMES
+from singletrack.signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES
 
 VEHICLE_FILE = "vehicle.toml"
 ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 #: Ranges of the [initial] parameters, as the scenario loader checks them.
-INITIAL_RANGES = {"initial.vx_mps": (-100.0, 100.0), "initial.vy_mps": (-100.0, 100.0),
-                  "initial.yaw_rate_dps": (-1e4, 1e4), "initial.x_m": (-1e7, 1e7), "initial.y_m": (-1e7, 1e7),
-                  "initial.heading_deg": (-1e4, 1e4), "initial.gear": (-1, 6)}
+INITIAL_RANGES = {
+    "initial.vx_mps": (-100.0, 100.0),
+    "initial.vy_mps": (-100.0, 100.0),
+    "initial.yaw_rate_dps": (-1e4, 1e4),
+    "initial.x_m": (-1e7, 1e7),
+    "initial.y_m": (-1e7, 1e7),
+    "initial.heading_deg": (-1e4, 1e4),
+    "initial.gear": (-1, 6),
+}
 
 
 class FmuBuildError(SingletrackError):
@@ -40,6 +47,7 @@ class FmuBuildError(SingletrackError):
 def _vehicle_text(vehicle) -> tuple[Vehicle, str]:
     """The vehicle and the TOML text to embed: the file itself where there is one."""
     from singletrack.params import builtin_vehicle_names
+
     if vehicle is None:
         vehicle = "bmw_e90_320i"
     if isinstance(vehicle, Vehicle):
@@ -143,9 +151,11 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
     try:
         if fmi == 2:
             import pythonfmu as pythonfmu_pkg
+
             from singletrack.fmu import slave as slave_module
         else:
             import pythonfmu3 as pythonfmu_pkg
+
             from singletrack.fmu import slave3 as slave_module
     except ImportError as exc:
         raise FmuBuildError(f"FMI {fmi}.0 export needs {exc.name}: pip install 'singletrack[fmu]'") from None
@@ -161,6 +171,7 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
         "outputs": list(OUTPUT_NAMES),
     }
     from singletrack.fmu.core import CONFIG_NAME, MODEL_NAME
+
     slave_src = Path(slave_module.__file__).read_text(encoding="utf-8")
     # FMUs loaded into one process share sys.modules: a name per wrapper
     # source keeps an FMI 2 and an FMI 3 FMU (or two versions) apart.
@@ -186,10 +197,16 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
         # would number them differently refuses the FMU instead of mis-wiring it.
         config["variables"] = [v.name for v in instance.car.variables]
         (res / CONFIG_NAME).write_text(json.dumps(config, indent=2) + "\n", encoding="utf-8")
-        options = {"needsExecutionTool": True, "canHandleVariableCommunicationStepSize": True,
-                   "canInterpolateInputs": False, "canBeInstantiatedOnlyOncePerProcess": False,
-                   "canGetAndSetFMUstate": False, "canSerializeFMUstate": False,
-                   "canGetAndSetFMUState": False, "canSerializeFMUState": False}
+        options = {
+            "needsExecutionTool": True,
+            "canHandleVariableCommunicationStepSize": True,
+            "canInterpolateInputs": False,
+            "canBeInstantiatedOnlyOncePerProcess": False,
+            "canGetAndSetFMUstate": False,
+            "canSerializeFMUstate": False,
+            "canGetAndSetFMUState": False,
+            "canSerializeFMUState": False,
+        }
         root = instance.to_xml(options)
         digest = hashlib.sha256()
         for f in sorted(p for p in res.rglob("*") if p.is_file()):
@@ -202,8 +219,7 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
         files: list[tuple[str, bytes]] = [("modelDescription.xml", xml)]
         for lib in sorted(binaries.rglob("*")):
             if lib.suffix in (".so", ".dll", ".dylib"):
-                files.append((f"binaries/{lib.parent.name}/{MODEL_NAME}{lib.suffix}",
-                              lib.read_bytes()))
+                files.append((f"binaries/{lib.parent.name}/{MODEL_NAME}{lib.suffix}", lib.read_bytes()))
         for f in sorted(p for p in res.rglob("*") if p.is_file()):
             files.append(("resources/" + f.relative_to(res).as_posix(), f.read_bytes()))
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -5,13 +5,14 @@ The pythonfmu (FMI 2) and pythonfmu3 (FMI 3) slaves are thin shells around
 ``CarFmu``; it imports no pythonfmu, so both share every rule. Nothing here
 raises into the FMI layer: a problem the host can fix comes back as a message.
 """
+
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -19,13 +20,15 @@ import singletrack
 from singletrack.errors import InputError, SingletrackError
 from singletrack.params import load_vehicle, pack
 from singletrack.scenario import INPUT_DEFAULTS, scenario_from_dict
-from singletrack.signals import INPUTS, INPUT_NAMES, INTEGER_INPUTS, OUTPUTS, OUTPUT_NAMES, S, Y
+from singletrack.signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, OUTPUT_NAMES, OUTPUTS, S, Y
 from singletrack.simulation import Simulator, initial_state
 
 CONFIG_NAME = "singletrack_fmu.json"
 MODEL_NAME = "Singletrack"
-DESCRIPTION = ("Single-track (bicycle) passenger-car model with powertrain; "
-               "needs a Python with the singletrack package on the host")
+DESCRIPTION = (
+    "Single-track (bicycle) passenger-car model with powertrain; "
+    "needs a Python with the singletrack package on the host"
+)
 
 #: Vehicle-file keys exposed as tunable FMU parameters (name = key path, file units).
 TUNABLE_PARAMETERS: tuple[tuple[str, str], ...] = (
@@ -49,6 +52,7 @@ INITIAL_GEAR = "initial.gear"
 @dataclass(frozen=True)
 class Variable:
     """One FMU variable; ``kind`` is input, output, tunable or fixed."""
+
     name: str
     kind: str
     integer: bool
@@ -100,7 +104,7 @@ class CarFmu:
         self.vehicle = load_vehicle(Path(resources) / cfg["vehicle_file"])
         self.sim = Simulator(self.vehicle, dt=self.dt, variant=self.variant)
         self.u = np.array([float(INPUT_DEFAULTS.get(n, 0.0)) for n in INPUT_NAMES])
-        self.y = np.zeros(len(OUTPUTS))        # outputs for the current state and inputs
+        self.y = np.zeros(len(OUTPUTS))  # outputs for the current state and inputs
         self._y_new = np.zeros(len(OUTPUTS))
         self._y_step = np.zeros(len(OUTPUTS))
         self._y_fresh = False
@@ -108,7 +112,7 @@ class CarFmu:
         #: take the start time from the first doStep (pythonfmu3 0.3.4 drops
         #: the one given to fmi3EnterInitializationMode)
         self.start_time_from_first_step = False
-        self.at_start = True                   # no step taken yet: x0 follows the inputs
+        self.at_start = True  # no step taken yet: x0 follows the inputs
         self.params = {k: float(self.vehicle.get(k)) for k, _ in TUNABLE_PARAMETERS}
         self._params_dirty = False
         self.param_problem: str | None = None
@@ -120,29 +124,63 @@ class CarFmu:
         # singletrack's lists; a host whose lists differ would mis-wire them.
         names = [v.name for v in self.variables]
         if cfg.get("variables", names) != names or cfg["outputs"] != list(OUTPUT_NAMES):
-            raise RuntimeError(f"this FMU was built with singletrack {cfg['singletrack_version']} whose variables "
-                               f"differ from the host's singletrack {singletrack.__version__}; rebuild the FMU")
+            raise RuntimeError(
+                f"this FMU was built with singletrack {cfg['singletrack_version']} whose variables "
+                f"differ from the host's singletrack {singletrack.__version__}; rebuild the FMU"
+            )
         if cfg["singletrack_version"] != singletrack.__version__:
-            log(f"built with singletrack {cfg['singletrack_version']}, host has {singletrack.__version__}",
-                warning=True)
+            log(
+                f"built with singletrack {cfg['singletrack_version']}, host has {singletrack.__version__}", warning=True
+            )
 
     def _variables(self) -> list[Variable]:
         out = []
         for i, s in enumerate(INPUTS):
             integer = s.name in INTEGER_INPUTS
-            out.append(Variable(s.name, "input", integer, f"{s.doc} [{s.unit}], range {s.lo:g} ... {s.hi:g}",
-                                (lambda i=i: int(self.u[i])) if integer else (lambda i=i: float(self.u[i])),
-                                lambda v, i=i: self._set_input(i, v)))
+            out.append(
+                Variable(
+                    s.name,
+                    "input",
+                    integer,
+                    f"{s.doc} [{s.unit}], range {s.lo:g} ... {s.hi:g}",
+                    (lambda i=i: int(self.u[i])) if integer else (lambda i=i: float(self.u[i])),
+                    lambda v, i=i: self._set_input(i, v),
+                )
+            )
         for j, o in enumerate(OUTPUTS):
             out.append(Variable(o.name, "output", False, o.doc, lambda j=j: self.output(j), None))
         for key, doc in TUNABLE_PARAMETERS:
-            out.append(Variable(key, "tunable", False, doc, lambda key=key: self.params[key],
-                                lambda v, key=key: self._set_param(key, v)))
+            out.append(
+                Variable(
+                    key,
+                    "tunable",
+                    False,
+                    doc,
+                    lambda key=key: self.params[key],
+                    lambda v, key=key: self._set_param(key, v),
+                )
+            )
         for key, doc in INITIAL_PARAMETERS:
-            out.append(Variable(key, "fixed", False, doc, lambda key=key: float(self.initial[key]),
-                                lambda v, key=key: self._set_initial(key, v)))
-        out.append(Variable(INITIAL_GEAR, "fixed", True, "initial gear engaged (-1, 0, 1 ... 6)",
-                            lambda: int(self.initial[INITIAL_GEAR]), lambda v: self._set_initial(INITIAL_GEAR, v)))
+            out.append(
+                Variable(
+                    key,
+                    "fixed",
+                    False,
+                    doc,
+                    lambda key=key: float(self.initial[key]),
+                    lambda v, key=key: self._set_initial(key, v),
+                )
+            )
+        out.append(
+            Variable(
+                INITIAL_GEAR,
+                "fixed",
+                True,
+                "initial gear engaged (-1, 0, 1 ... 6)",
+                lambda: int(self.initial[INITIAL_GEAR]),
+                lambda v: self._set_initial(INITIAL_GEAR, v),
+            )
+        )
         return out
 
     # ---- setters: store only, never raise -------------------------------------------------
@@ -208,14 +246,15 @@ class CarFmu:
             self.param_problem = f"parameter {exc}"
 
     def _initial_table(self) -> dict:
-        values = {k[len("initial."):]: v for k, v in self.initial.items()}
+        values = {k[len("initial.") :]: v for k, v in self.initial.items()}
         values["gear"] = int(values["gear"])
         return values
 
     def _check_initial(self) -> None:
         try:
-            sc = scenario_from_dict({"name": "fmu", "duration_s": 0.0, "initial": self._initial_table()},
-                                    "FMU parameters")
+            sc = scenario_from_dict(
+                {"name": "fmu", "duration_s": 0.0, "initial": self._initial_table()}, "FMU parameters"
+            )
             initial_state(self.sim.p, sc.initial, self.u)  # gear/speed consistency
             self.initial_problem = None
         except SingletrackError as exc:
@@ -243,8 +282,10 @@ class CarFmu:
     def _substeps(self, step_size: float) -> int | str:
         n = round(step_size / self.dt) if math.isfinite(step_size) else 0
         if n < 1 or abs(n * self.dt - step_size) > 1e-6 * self.dt:
-            return (f"communication step size {step_size!r} s is not a whole multiple of the model step "
-                    f"dt = {self.dt!r} s; use n * {self.dt!r} s (n = 1, 2, ...)")
+            return (
+                f"communication step size {step_size!r} s is not a whole multiple of the model step "
+                f"dt = {self.dt!r} s; use n * {self.dt!r} s (n = 1, 2, ...)"
+            )
         return n
 
     def _step(self, t: float, h: float) -> str | None:
@@ -261,8 +302,10 @@ class CarFmu:
         if isinstance(n, str):
             return n
         if abs(t - self.model_time) > 0.5 * self.dt:
-            return (f"doStep at t = {t!r} s, but the FMU is at t = {self.model_time!r} s: "
-                    "communication points must follow each other (no rollback)")
+            return (
+                f"doStep at t = {t!r} s, but the FMU is at t = {self.model_time!r} s: "
+                "communication points must follow each other (no rollback)"
+            )
         try:
             # The inputs hold for the whole step, so the first substep checks them for all.
             for _ in range(n):

@@ -6,6 +6,7 @@ sampler the offline run uses, so the FMU sees bit-for-bit the inputs that
 treats a repeated time stamp as a step: where a held (discrete) channel
 changes, a second row at the same time carries the old value before the new.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -38,8 +39,10 @@ def fmpy_inputs(scenario, vehicle=None, dt: float | None = None) -> np.ndarray:
     """
     sc = load_scenario(scenario)
     if sc.uses_driver:
-        raise ScenarioError(f"scenario {sc.name}: inputs.target_speed_mps is a closed-loop driver, which the FMU "
-                            "does not contain; give throttle_pedal and brake_pedal instead")
+        raise ScenarioError(
+            f"scenario {sc.name}: inputs.target_speed_mps is a closed-loop driver, which the FMU "
+            "does not contain; give throttle_pedal and brake_pedal instead"
+        )
     veh = load_vehicle(vehicle if vehicle is not None else sc.vehicle)
     step = float(dt if dt is not None else (sc.dt_s or DEFAULT_DT))
     n_rows = n_rows_for(sc.duration_s, step)

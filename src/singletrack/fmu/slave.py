@@ -12,6 +12,7 @@ other non-OK status (``fmi2Discard``). So nothing here raises: a problem the
 host can fix is logged with status ``fmi2Error`` naming the variable, and the
 step is refused with Discard, state untouched.
 """
+
 from __future__ import annotations
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -21,8 +22,12 @@ from pythonfmu.enums import Fmi2Status
 import singletrack
 from singletrack.fmu.core import CONFIG_NAME, DESCRIPTION, MODEL_NAME, CarFmu  # noqa: F401 (used by build)
 
-CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
-             "tunable": Fmi2Causality.parameter, "fixed": Fmi2Causality.parameter}
+CAUSALITY = {
+    "input": Fmi2Causality.input,
+    "output": Fmi2Causality.output,
+    "tunable": Fmi2Causality.parameter,
+    "fixed": Fmi2Causality.parameter,
+}
 
 
 class Singletrack(Fmi2Slave):
@@ -42,8 +47,16 @@ class Singletrack(Fmi2Slave):
             else:
                 variability = Fmi2Variability.tunable if v.kind == "tunable" else Fmi2Variability.fixed
             cls = Integer if v.integer else Real
-            self.register_variable(cls(v.name, causality=CAUSALITY[v.kind], variability=variability,
-                                       description=v.description, getter=v.getter, setter=v.setter))
+            self.register_variable(
+                cls(
+                    v.name,
+                    causality=CAUSALITY[v.kind],
+                    variability=variability,
+                    description=v.description,
+                    getter=v.getter,
+                    setter=v.setter,
+                )
+            )
 
     def _log(self, message: str, warning: bool = False) -> None:
         """The C layer hands the text to the host's logger as a printf format."""

@@ -6,16 +6,29 @@ Copied into the FMU as ``resources/singletrack_fmi3_slave_<hash>.py``
 the real ``fmi3Error``, with a message naming the variable; the state is left
 untouched. FMI 3 needs one independent variable: ``time``.
 """
+
 from __future__ import annotations
 
-from pythonfmu3 import (DefaultExperiment, Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3StepResult,
-                        Fmi3Variability, Int32)
+from pythonfmu3 import (
+    DefaultExperiment,
+    Float64,
+    Fmi3Causality,
+    Fmi3Slave,
+    Fmi3Status,
+    Fmi3StepResult,
+    Fmi3Variability,
+    Int32,
+)
 
 import singletrack
 from singletrack.fmu.core import DESCRIPTION, CarFmu
 
-CAUSALITY = {"input": Fmi3Causality.input, "output": Fmi3Causality.output,
-             "tunable": Fmi3Causality.parameter, "fixed": Fmi3Causality.parameter}
+CAUSALITY = {
+    "input": Fmi3Causality.input,
+    "output": Fmi3Causality.output,
+    "tunable": Fmi3Causality.parameter,
+    "fixed": Fmi3Causality.parameter,
+}
 
 
 class Singletrack(Fmi3Slave):
@@ -27,9 +40,15 @@ class Singletrack(Fmi3Slave):
         self.description = DESCRIPTION
         self.version = singletrack.__version__
         self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.car.dt)
-        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
-                                       variability=Fmi3Variability.continuous, description="simulation time [s]",
-                                       getter=lambda: self.car.model_time))
+        self.register_variable(
+            Float64(
+                "time",
+                causality=Fmi3Causality.independent,
+                variability=Fmi3Variability.continuous,
+                description="simulation time [s]",
+                getter=lambda: self.car.model_time,
+            )
+        )
         for v in self.car.variables:
             if v.kind == "input":
                 variability = Fmi3Variability.discrete if v.integer else Fmi3Variability.continuous
@@ -38,8 +57,16 @@ class Singletrack(Fmi3Slave):
             else:
                 variability = Fmi3Variability.tunable if v.kind == "tunable" else Fmi3Variability.fixed
             cls = Int32 if v.integer else Float64
-            self.register_variable(cls(v.name, causality=CAUSALITY[v.kind], variability=variability,
-                                       description=v.description, getter=v.getter, setter=v.setter))
+            self.register_variable(
+                cls(
+                    v.name,
+                    causality=CAUSALITY[v.kind],
+                    variability=variability,
+                    description=v.description,
+                    getter=v.getter,
+                    setter=v.setter,
+                )
+            )
 
     def _log(self, message: str, warning: bool = False) -> None:
         """The C layer hands the text to the host's logger as a printf format."""

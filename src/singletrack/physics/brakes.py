@@ -1,4 +1,5 @@
 """Dynamic axle loads, service brake, handbrake, saturation. SPEC 4.6, eq. 1-23 ... 1-27."""
+
 import math
 
 from .._jit import jit
@@ -14,10 +15,12 @@ def axle_loads(mass, gravity, a, b, h, ax, grade, bank, lift, pitch_moment):
     """
     L = a + b
     cb = math.cos(bank)
-    fz1 = (mass * gravity * (b * math.cos(grade) - h * math.sin(grade)) * cb
-           - mass * ax * h - lift * b - pitch_moment) / L
-    fz2 = (mass * gravity * (a * math.cos(grade) + h * math.sin(grade)) * cb
-           + mass * ax * h - lift * a + pitch_moment) / L
+    fz1 = (
+        mass * gravity * (b * math.cos(grade) - h * math.sin(grade)) * cb - mass * ax * h - lift * b - pitch_moment
+    ) / L
+    fz2 = (
+        mass * gravity * (a * math.cos(grade) + h * math.sin(grade)) * cb + mass * ax * h - lift * a + pitch_moment
+    ) / L
     return fz1, fz2
 
 

@@ -1,4 +1,5 @@
 """Clutch: pedal to torque capacity, slipping torque, lock and unlock. SPEC 4.2, eq. 1-1."""
+
 from .._jit import jit
 
 #: Static over kinetic friction: a locked clutch opens only above this times its capacity.

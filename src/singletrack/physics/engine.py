@@ -2,6 +2,7 @@
 
 Speeds in rad/s, torques in N m.
 """
+
 from .._jit import jit
 
 

@@ -1,4 +1,5 @@
 """Final drive and the driven axle's traction. SPEC 4.4, eq. 1-9 ... 1-11."""
+
 from .._jit import jit
 
 

@@ -2,6 +2,7 @@
 
 SPEC 4.3, eq. 1-2 ... 1-8. Ratios are signed (reverse negative), i = omega_in / omega_out.
 """
+
 from .._jit import jit
 
 #: Reverse (forward) engages only below this forward (backward) speed [m/s].
@@ -42,13 +43,11 @@ def gear_admissible(gear, vx, input_speed_abs, omega_max):
 @jit
 def shift_speeds(throttle, up_light, up_full, down_light, down_full):
     """Upshift and downshift engine speeds [rad/s] of the shift map, linear in throttle."""
-    return (up_light + throttle * (up_full - up_light),
-            down_light + throttle * (down_full - down_light))
+    return (up_light + throttle * (up_full - up_light), down_light + throttle * (down_full - down_light))
 
 
 @jit
-def automatic_gear_choice(gear, highest, omega_in_now, omega_in_up, omega_in_down,
-                          omega_up, omega_down, omega_max):
+def automatic_gear_choice(gear, highest, omega_in_now, omega_in_up, omega_in_down, omega_up, omega_down, omega_max):
     """Next gear of the automatic gearbox (1 ... highest) from the shift map.
 
     ``omega_in_*`` are engine-side speeds in the current, next higher and next

@@ -3,6 +3,7 @@
 Equations of motion (eq. 1-32, 1-33): m (v' + u r) = F_y,front + F_y2 - m g sin(phi),
 J_z r' = a F_y,front - b F_y2, with F_y,front = F_y1 cos(delta) + F_x1 sin(delta).
 """
+
 import math
 
 from .._jit import jit

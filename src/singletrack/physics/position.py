@@ -1,4 +1,5 @@
 """Position, heading and roll-out distance. SPEC 5.5, eq. 2-1 ... 2-6."""
+
 import math
 
 from .._jit import jit

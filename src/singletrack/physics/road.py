@@ -1,4 +1,5 @@
 """Road heights to grade, bank and the CoG's vertical motion. SPEC 2."""
+
 import math
 
 from .._jit import jit

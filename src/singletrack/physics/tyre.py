@@ -3,6 +3,7 @@
 Angles in rad, forces in N. Sign: alpha > 0 gives F_y > 0 (to the left), the
 report's convention (-alpha of ISO 8855).
 """
+
 import math
 
 from .._jit import jit

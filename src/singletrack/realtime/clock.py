@@ -6,6 +6,7 @@ loop is back on its grid. Sleeping alone wakes 50-500 us late on Linux
 (timer slack, vCPU wake-up); spinning alone burns a core. So we sleep until
 ``spin_s`` before the deadline and spin the rest.
 """
+
 from __future__ import annotations
 
 import time
@@ -18,6 +19,7 @@ def reduce_timer_slack() -> bool:
     their target; harmless where unsupported. Returns whether it worked."""
     try:
         import ctypes
+
         libc = ctypes.CDLL(None, use_errno=True)
         PR_SET_TIMERSLACK = 29
         return libc.prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0) == 0
@@ -74,7 +76,7 @@ class LatenessStats:
             self.overruns += 1
 
     def values_us(self, start: int = 0) -> np.ndarray:
-        return self._data[start:self.n]
+        return self._data[start : self.n]
 
     def summary(self, start: int = 0) -> dict[str, float]:
         """p50, p99, p99.9 and max lateness [us], ticks and overruns (from tick ``start``)."""
@@ -82,8 +84,14 @@ class LatenessStats:
         if v.size == 0:
             return {"ticks": 0, "p50_us": 0.0, "p99_us": 0.0, "p999_us": 0.0, "max_us": 0.0, "overruns": 0}
         p50, p99, p999 = np.percentile(v, [50.0, 99.0, 99.9])
-        return {"ticks": int(v.size), "p50_us": float(p50), "p99_us": float(p99), "p999_us": float(p999),
-                "max_us": float(v.max()), "overruns": int(np.count_nonzero(v > self.dt * 1e6))}
+        return {
+            "ticks": int(v.size),
+            "p50_us": float(p50),
+            "p99_us": float(p99),
+            "p999_us": float(p999),
+            "max_us": float(v.max()),
+            "overruns": int(np.count_nonzero(v > self.dt * 1e6)),
+        }
 
     def worst(self, n: int = 3) -> list[tuple[float, float]]:
         """(time of the tick [s], lateness [us]) of the n latest wake-ups, worst first."""
@@ -93,8 +101,10 @@ class LatenessStats:
 
     def format(self, start: int = 0) -> str:
         s = self.summary(start)
-        text = (f"lateness p50 {s['p50_us']:.1f} us, p99 {s['p99_us']:.1f} us, p99.9 {s['p999_us']:.1f} us, "
-                f"max {s['max_us']:.1f} us; {s['overruns']} overruns (> dt) in {s['ticks']} ticks")
+        text = (
+            f"lateness p50 {s['p50_us']:.1f} us, p99 {s['p99_us']:.1f} us, p99.9 {s['p999_us']:.1f} us, "
+            f"max {s['max_us']:.1f} us; {s['overruns']} overruns (> dt) in {s['ticks']} ticks"
+        )
         if start == 0 and s["ticks"]:
             text += "; worst at " + ", ".join(f"t={t:.3f} s ({us / 1000:.2f} ms)" for t, us in self.worst())
         return text

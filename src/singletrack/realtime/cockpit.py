@@ -17,6 +17,7 @@ Scenarios with ``target_speed_mps`` are refused: their speed-holding driver
 reads the car's state inside the loop before each step, which a client that
 only sees the previous row cannot do without changing the inputs.
 """
+
 from __future__ import annotations
 
 import logging
@@ -33,7 +34,6 @@ from ..scenario import inputs_at_start
 from ..signals import N_INPUTS
 from ..simulation import PreparedRun, sample_channel
 from . import protocol as pr
-
 
 logger = logging.getLogger("singletrack.realtime")
 
@@ -95,7 +95,7 @@ class Link:
             while True:
                 try:
                     n = self.sock.recv_into(self.rx)
-                except socket.timeout:
+                except TimeoutError:
                     break
                 except ConnectionRefusedError:
                     refused = True
@@ -108,12 +108,22 @@ class Link:
                     break
             self.resends += 1
         why = " (connection refused: is 'singletrack serve' running there?)" if refused else ""
-        raise CockpitError(f"server {self.server[0]}:{self.server[1]}: no {pr.KIND_NAMES[kind]} answer for "
-                           f"seq {seq} after {tries} tries{why}")
+        raise CockpitError(
+            f"server {self.server[0]}:{self.server[1]}: no {pr.KIND_NAMES[kind]} answer for "
+            f"seq {seq} after {tries} tries{why}"
+        )
 
 
-def run_cockpit(scenario, server: tuple[str, int], vehicle=None, variant=None, dt=None,
-                timeout_s: float = 0.5, progress=None, patience_s: float = 30.0) -> Result:
+def run_cockpit(
+    scenario,
+    server: tuple[str, int],
+    vehicle=None,
+    variant=None,
+    dt=None,
+    timeout_s: float = 0.5,
+    progress=None,
+    patience_s: float = 30.0,
+) -> Result:
     """Play ``scenario`` to ``server`` (an external-clock server steps once per
     datagram) and return the answered rows as a :class:`Result`.
 
@@ -122,34 +132,56 @@ def run_cockpit(scenario, server: tuple[str, int], vehicle=None, variant=None, d
     compiling)."""
     run = PreparedRun(scenario, vehicle, variant, dt)
     if run.channels.driver or getattr(run.scenario, "uses_path", False):
-        raise ScenarioError(f"scenario {run.scenario.name}: uses target_speed_mps (the speed-holding driver "
-                            "reads the car's state inside the loop); a remote cockpit cannot reproduce it. "
-                            "Give throttle_pedal/brake_pedal channels instead")
+        raise ScenarioError(
+            f"scenario {run.scenario.name}: uses target_speed_mps (the speed-holding driver "
+            "reads the car's state inside the loop); a remote cockpit cannot reproduce it. "
+            "Give throttle_pedal/brake_pedal channels instead"
+        )
     inputs = scenario_inputs(run)
     link = Link(server, timeout_s)
     try:
         seq = 1
-        n = link.request(pr.encode_init(seq, inputs_at_start(run.channels), run.scenario.initial),
-                         pr.KIND_INIT_ACK, seq, retries=max(1, int(patience_s / timeout_s)))
+        n = link.request(
+            pr.encode_init(seq, inputs_at_start(run.channels), run.scenario.initial),
+            pr.KIND_INIT_ACK,
+            seq,
+            retries=max(1, int(patience_s / timeout_s)),
+        )
         head = pr.decode_header(link.rx)
         server_dt, digest, code = pr.decode_init_ack(link.rx)
         if head.flags & pr.FLAG_REJECTED:
             raise CockpitError(f"server refused the initial state of scenario {run.scenario.name} (see its log)")
         if server_dt != run.dt:
-            raise CockpitError(f"server steps dt = {server_dt:g} s, the scenario here dt = {run.dt:g} s: "
-                               "start the server with the same --dt (or pass --dt here)")
+            raise CockpitError(
+                f"server steps dt = {server_dt:g} s, the scenario here dt = {run.dt:g} s: "
+                "start the server with the same --dt (or pass --dt here)"
+            )
         if digest != pr.parameter_digest(run.p, run.tab):
-            raise CockpitError("server runs a different vehicle or variant than this cockpit "
-                               f"(vehicle {run.vehicle.name}, variant {run.variant}): start both with the same "
-                               "--vehicle and --variant")
+            raise CockpitError(
+                "server runs a different vehicle or variant than this cockpit "
+                f"(vehicle {run.vehicle.name}, variant {run.variant}): start both with the same "
+                "--vehicle and --variant"
+            )
         if code != pr.model_digest():
-            logger.warning("server %s:%s runs other model code than this cockpit (another singletrack version "
-                           "or local edits): its rows may differ from 'singletrack run' here", *server)
+            logger.warning(
+                "server %s:%s runs other model code than this cockpit (another singletrack version "
+                "or local edits): its rows may differ from 'singletrack run' here",
+                *server,
+            )
         if head.flags & pr.FLAG_INTERNAL_CLOCK:
             rows = _stream(link, inputs, run.dt)
-            return Result(rows, run.scenario.name, {"vehicle": run.vehicle.name, "variant": run.variant,
-                                                    "dt_s": run.dt, "scenario": run.scenario.source,
-                                                    "server": f"{server[0]}:{server[1]}", "clock": "internal"})
+            return Result(
+                rows,
+                run.scenario.name,
+                {
+                    "vehicle": run.vehicle.name,
+                    "variant": run.variant,
+                    "dt_s": run.dt,
+                    "scenario": run.scenario.source,
+                    "server": f"{server[0]}:{server[1]}",
+                    "clock": "internal",
+                },
+            )
         rows = np.empty((run.n_rows, pr.N_OUT))
         buf = bytearray(pr.INPUT_SIZE)
         payload = np.frombuffer(buf, dtype=np.float64, count=pr.N_IN, offset=pr.HEADER_SIZE)
@@ -166,15 +198,25 @@ def run_cockpit(scenario, server: tuple[str, int], vehicle=None, variant=None, d
                 progress(k, run.n_rows)
     finally:
         link.close()
-    return Result(rows, run.scenario.name, {"vehicle": run.vehicle.name, "variant": run.variant, "dt_s": run.dt,
-                                            "scenario": run.scenario.source, "server": f"{server[0]}:{server[1]}",
-                                            "resends": link.resends})
+    return Result(
+        rows,
+        run.scenario.name,
+        {
+            "vehicle": run.vehicle.name,
+            "variant": run.variant,
+            "dt_s": run.dt,
+            "scenario": run.scenario.source,
+            "server": f"{server[0]}:{server[1]}",
+            "resends": link.resends,
+        },
+    )
 
 
 def _stream(link: Link, inputs: np.ndarray, dt: float, spin_s: float = 200e-6) -> np.ndarray:
     """Internal-clock server: send row k at t0 + k dt (paced like the server), record
     every output that answers one of ours, until the answer to the last one."""
     from .clock import Pacer
+
     sock = link.sock
     sock.setblocking(False)
     rx = link.rx
@@ -215,6 +257,6 @@ def _stream(link: Link, inputs: np.ndarray, dt: float, spin_s: float = 200e-6) -
     return np.array(got).reshape(-1, pr.N_OUT)
 
 
-def cockpit_to_csv(scenario, server, out: "str | Path", **kw) -> Path:
+def cockpit_to_csv(scenario, server, out: str | Path, **kw) -> Path:
     result = run_cockpit(scenario, server, **kw)
     return result.to_csv(Path(out) / f"{result.name}.csv")

@@ -1,4 +1,5 @@
 """``singletrack serve | cockpit | replay``."""
+
 from __future__ import annotations
 
 import argparse
@@ -9,6 +10,7 @@ from pathlib import Path
 
 def _address(text: str) -> tuple[str, int]:
     from .protocol import AddressError, parse_address
+
     try:
         return parse_address(text)
     except AddressError as exc:
@@ -26,41 +28,70 @@ def _non_negative(text: str) -> float:
 
 
 def _setup_logging(verbose: bool) -> None:
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        stream=sys.stderr,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
 
 
 def cmd_serve(args) -> int:
     from .server import ServerConfig, serve
+
     _setup_logging(args.verbose)
-    cfg = ServerConfig(vehicle=args.vehicle, variant=args.variant or "default", dt=args.dt or 0.001,
-                       listen=args.listen, send=args.send, clock=args.clock, timeout_ms=args.timeout_ms,
-                       log=args.log, outsim=args.outsim, outgauge=args.outgauge, outsim_hz=args.outsim_hz,
-                       outgauge_hz=args.outgauge_hz, outsim_id=args.outsim_id, outgauge_id=args.outgauge_id,
-                       duration=args.duration, spin_us=args.spin_us, rt_priority=args.rt_priority,
-                       status=not args.quiet)
+    cfg = ServerConfig(
+        vehicle=args.vehicle,
+        variant=args.variant or "default",
+        dt=args.dt or 0.001,
+        listen=args.listen,
+        send=args.send,
+        clock=args.clock,
+        timeout_ms=args.timeout_ms,
+        log=args.log,
+        outsim=args.outsim,
+        outgauge=args.outgauge,
+        outsim_hz=args.outsim_hz,
+        outgauge_hz=args.outgauge_hz,
+        outsim_id=args.outsim_id,
+        outgauge_id=args.outgauge_id,
+        duration=args.duration,
+        spin_us=args.spin_us,
+        rt_priority=args.rt_priority,
+        status=not args.quiet,
+    )
     serve(cfg)
     return 0
 
 
 def cmd_cockpit(args) -> int:
     from .cockpit import cockpit_to_csv
-    path = cockpit_to_csv(args.scenario, args.server, args.out, vehicle=args.vehicle, variant=args.variant,
-                          dt=args.dt, timeout_s=args.timeout_ms * 1e-3)
+
+    path = cockpit_to_csv(
+        args.scenario,
+        args.server,
+        args.out,
+        vehicle=args.vehicle,
+        variant=args.variant,
+        dt=args.dt,
+        timeout_s=args.timeout_ms * 1e-3,
+    )
     print(f"wrote {path}")
     return 0
 
 
 def cmd_replay(args) -> int:
     from .replay import replay
+
     report = replay(args.file, vehicle=args.vehicle)
     out = Path(args.out)
     path = report.result.to_csv(out / f"{report.result.name}.csv")
     torn = " (a torn last line was ignored)" if report.torn_tail else ""
     print(f"wrote {path} ({report.rows} rows){torn}")
     if report.code_changed:
-        print("note: this singletrack's model code differs from the code that wrote the log "
-              "(another version or local edits)")
+        print(
+            "note: this singletrack's model code differs from the code that wrote the log "
+            "(another version or local edits)"
+        )
     if report.identical:
         print(f"replay identical to the log: {report.rows} rows, every output bit for bit")
         return 0
@@ -69,41 +100,92 @@ def cmd_replay(args) -> int:
 
 
 def register(subparsers) -> None:
-    from ..cli import add_model_options, positive_float
+    from ..argtypes import add_model_options, positive_float
 
     p = subparsers.add_parser("serve", help="real-time cockpit server over UDP (see docs/protocol.md)")
     add_model_options(p)
-    p.add_argument("--listen", type=_address, metavar="HOST:PORT", default=("127.0.0.1", 5005),
-                   help="HOST:PORT to receive inputs on (default 127.0.0.1:5005; port 0 = any free port)")
-    p.add_argument("--send", type=_address, metavar="HOST:PORT", help="HOST:PORT for the outputs (default: the sender of the inputs)")
-    p.add_argument("--clock", choices=("internal", "external"), default="internal",
-                   help="internal: step at 1/dt in real time; external: one step per input datagram (lockstep)")
-    p.add_argument("--timeout-ms", type=positive_float, default=100.0, metavar="N",
-                   help="internal clock: no valid input for this long starts the safe stop (default 100)")
-    p.add_argument("--log", metavar="FILE", help="log every applied input and output row to FILE (.csv, or .parquet folder)")
-    p.add_argument("--outsim", type=_address, metavar="HOST:PORT", help="HOST:PORT to send Live for Speed OutSim motion datagrams to")
-    p.add_argument("--outgauge", type=_address, metavar="HOST:PORT", help="HOST:PORT to send Live for Speed OutGauge dashboard datagrams to")
-    p.add_argument("--outsim-hz", type=positive_float, metavar="HZ", default=100.0, help="OutSim rate in sim time (default 100)")
-    p.add_argument("--outgauge-hz", type=positive_float, metavar="HZ", default=20.0, help="OutGauge rate in sim time (default 20)")
+    p.add_argument(
+        "--listen",
+        type=_address,
+        metavar="HOST:PORT",
+        default=("127.0.0.1", 5005),
+        help="HOST:PORT to receive inputs on (default 127.0.0.1:5005; port 0 = any free port)",
+    )
+    p.add_argument(
+        "--send",
+        type=_address,
+        metavar="HOST:PORT",
+        help="HOST:PORT for the outputs (default: the sender of the inputs)",
+    )
+    p.add_argument(
+        "--clock",
+        choices=("internal", "external"),
+        default="internal",
+        help="internal: step at 1/dt in real time; external: one step per input datagram (lockstep)",
+    )
+    p.add_argument(
+        "--timeout-ms",
+        type=positive_float,
+        default=100.0,
+        metavar="N",
+        help="internal clock: no valid input for this long starts the safe stop (default 100)",
+    )
+    p.add_argument(
+        "--log", metavar="FILE", help="log every applied input and output row to FILE (.csv, or .parquet folder)"
+    )
+    p.add_argument(
+        "--outsim",
+        type=_address,
+        metavar="HOST:PORT",
+        help="HOST:PORT to send Live for Speed OutSim motion datagrams to",
+    )
+    p.add_argument(
+        "--outgauge",
+        type=_address,
+        metavar="HOST:PORT",
+        help="HOST:PORT to send Live for Speed OutGauge dashboard datagrams to",
+    )
+    p.add_argument(
+        "--outsim-hz", type=positive_float, metavar="HZ", default=100.0, help="OutSim rate in sim time (default 100)"
+    )
+    p.add_argument(
+        "--outgauge-hz", type=positive_float, metavar="HZ", default=20.0, help="OutGauge rate in sim time (default 20)"
+    )
     p.add_argument("--outsim-id", type=int, metavar="N", help="append this OutSim ID (as LFS's 'OutSim ID' setting)")
     p.add_argument("--outgauge-id", type=int, metavar="N", help="append this OutGauge ID")
     p.add_argument("--duration", type=_non_negative, metavar="S", help="stop after this much sim time [s]")
-    p.add_argument("--spin-us", type=_non_negative, metavar="US",
-                   help="internal clock: spin this long before each deadline instead of sleeping "
-                        "(default 300, or 0 with --rt-priority)")
-    p.add_argument("--rt-priority", type=int, metavar="N",
-                   help="internal clock: run the loop as SCHED_FIFO with this priority (1-99; Linux, root or "
-                        "CAP_SYS_NICE): far smaller lateness on a busy machine")
+    p.add_argument(
+        "--spin-us",
+        type=_non_negative,
+        metavar="US",
+        help="internal clock: spin this long before each deadline instead of sleeping "
+        "(default 300, or 0 with --rt-priority)",
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="internal clock: run the loop as SCHED_FIFO with this priority (1-99; Linux, root or "
+        "CAP_SYS_NICE): far smaller lateness on a busy machine",
+    )
     p.add_argument("--quiet", action="store_true", help="no status lines")
     p.add_argument("--verbose", action="store_true", help="debug logging")
     p.set_defaults(func=cmd_serve)
 
     p = subparsers.add_parser("cockpit", help="play a scenario to a server and record DIR/<name>.csv")
     p.add_argument("scenario", help="built-in scenario name or path")
-    p.add_argument("--server", type=_address, metavar="HOST:PORT", default=("127.0.0.1", 5005), help="HOST:PORT (default 127.0.0.1:5005)")
+    p.add_argument(
+        "--server",
+        type=_address,
+        metavar="HOST:PORT",
+        default=("127.0.0.1", 5005),
+        help="HOST:PORT (default 127.0.0.1:5005)",
+    )
     add_model_options(p)
     p.add_argument("--out", default="results", help="output folder (default: results)")
-    p.add_argument("--timeout-ms", type=positive_float, default=500.0, help="resend a datagram after this long (default 500)")
+    p.add_argument(
+        "--timeout-ms", type=positive_float, default=500.0, help="resend a datagram after this long (default 500)"
+    )
     p.set_defaults(func=cmd_cockpit)
 
     p = subparsers.add_parser("replay", help="re-run a server log offline and compare with the logged outputs")

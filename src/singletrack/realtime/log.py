@@ -21,6 +21,7 @@ per flush (``part-000001.parquet`` ...), so a kill loses only the part being
 collected; ``pyarrow`` reads the folder as one table. The meta and each x0
 event are stored in every part's schema metadata.
 """
+
 from __future__ import annotations
 
 import json
@@ -51,14 +52,19 @@ def _fmt_vector(v) -> str:
 
 
 class CsvLogWriter:
-    def __init__(self, path: "str | Path", meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # unbuffered binary file: each flush is one write() of the collected rows (about 0.1 ms for
         # half a second of rows), done in the loop, so nothing waits in a user-space buffer
         self._f = open(self.path, "wb", buffering=0)
-        self._f.write((f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
-                       + ",".join(LOG_COLUMNS) + "\n").encode("utf-8"))
+        self._f.write(
+            (
+                f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
+                + ",".join(LOG_COLUMNS)
+                + "\n"
+            ).encode("utf-8")
+        )
         self._pending: list[str] = []
         self.flush_s = flush_s
         self._last_flush = time.perf_counter()
@@ -81,7 +87,7 @@ class CsvLogWriter:
             self._pending.clear()
             view = memoryview(data)
             while view:  # a raw write may be partial
-                view = view[self._f.write(view):]
+                view = view[self._f.write(view) :]
         self._last_flush = time.perf_counter() if now is None else now
 
     def close(self) -> None:
@@ -93,11 +99,12 @@ class ParquetLogWriter:
     """Parts are built and written by a background thread (pyarrow works outside
     the GIL), so a flush costs the real-time loop only a list hand-over."""
 
-    def __init__(self, path: "str | Path", meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
         import queue
         import threading
 
         import pyarrow  # noqa: F401  (fail early, with the name of what is missing)
+
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=True)
         for old in self.path.glob("part-*.parquet"):
@@ -110,7 +117,7 @@ class ParquetLogWriter:
         self._last_flush = time.perf_counter()
         self.rows = 0
         self._error: BaseException | None = None
-        self._queue: "queue.Queue" = queue.Queue()
+        self._queue: queue.Queue = queue.Queue()
         self._thread = threading.Thread(target=self._writer, name="singletrack-parquet-log", daemon=True)
         self._thread.start()
         self.flush()  # part 1 holds the meta and the first x0 even if no row ever comes
@@ -144,6 +151,7 @@ class ParquetLogWriter:
     def _writer(self) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
+
         while True:
             job = self._queue.get()
             if job is None:
@@ -154,9 +162,11 @@ class ParquetLogWriter:
                 cols = {name: pa.array(data[:, i]) for i, name in enumerate(LOG_COLUMNS)}
                 cols["seq"] = pa.array(data[:, 1].astype(np.uint32))
                 cols["flags"] = pa.array(data[:, 2].astype(np.uint32))
-                meta = {"singletrack_meta": json.dumps(self.meta, sort_keys=True),
-                        "singletrack_first_row": str(first_row),
-                        "singletrack_x0_events": json.dumps(events)}
+                meta = {
+                    "singletrack_meta": json.dumps(self.meta, sort_keys=True),
+                    "singletrack_first_row": str(first_row),
+                    "singletrack_x0_events": json.dumps(events),
+                }
                 table = pa.table(cols).replace_schema_metadata(meta)
                 final = self.path / f"part-{part:06d}.parquet"
                 tmp = final.with_suffix(".tmp")
@@ -173,7 +183,7 @@ class ParquetLogWriter:
             raise LogError(f"{self.path}: writing the Parquet log failed: {self._error}")
 
 
-def open_log(path: "str | Path", meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
     """A CSV or (``.parquet``) Parquet log writer."""
     if str(path).endswith(".parquet"):
         return ParquetLogWriter(path, meta, x0, flush_s)
@@ -183,6 +193,7 @@ def open_log(path: "str | Path", meta: dict, x0: np.ndarray, flush_s: float = 0.
 @dataclass
 class Segment:
     """Rows that start from one initial state: ``data`` has the LOG_COLUMNS."""
+
     x0: np.ndarray
     data: np.ndarray
 
@@ -216,7 +227,7 @@ def _parse_x0(text: str, where: str) -> np.ndarray:
     return x0
 
 
-def read_log(path: "str | Path") -> RunLog:
+def read_log(path: str | Path) -> RunLog:
     """Read a CSV log file or a Parquet log folder."""
     path = Path(path)
     if path.is_dir() or str(path).endswith(".parquet"):
@@ -272,6 +283,7 @@ def read_log(path: "str | Path") -> RunLog:
 
 def _read_parquet(path: Path) -> RunLog:
     import pyarrow.parquet as pq
+
     parts = sorted(path.glob("part-*.parquet"))
     if not parts:
         raise LogError(f"log {str(path)!r}: no part-*.parquet files")
@@ -294,4 +306,3 @@ def _read_parquet(path: Path) -> RunLog:
         end = starts[j + 1] if j + 1 < len(starts) else data.shape[0]
         log.segments.append(Segment(np.array(events[start]), data[start:end]))
     return log
-

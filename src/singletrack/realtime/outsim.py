@@ -30,6 +30,7 @@ down +). Our world x, y map to LFS X, Y (both z-up, right-handed), so
 Heading = psi - pi/2, Pitch = -pitch_ISO = grade, Roll = bank (ISO roll).
 Vectors are given in world axes, as LFS does; see docs/protocol.md.
 """
+
 from __future__ import annotations
 
 import math
@@ -39,19 +40,19 @@ import numpy as np
 
 from ..params import P
 from ..physics import road
-from ..signals import S, U, Y, ENGINE_RUNNING
+from ..signals import ENGINE_RUNNING, S, U, Y
 
 OUTSIM = struct.Struct("<I3fff f3f3f3i")
 OUTSIM_ID = struct.Struct("<I3fff f3f3f3ii")
 OUTGAUGE = struct.Struct("<I4sHBBfffffffIIfff16s16s")
 OUTGAUGE_ID = struct.Struct("<I4sHBBfffffffIIfff16s16si")
 
-OG_KM = 16384          # user prefers km/h
-DL_SHIFT = 0           # bit numbers of the dash lights
+OG_KM = 16384  # user prefers km/h
+DL_SHIFT = 0  # bit numbers of the dash lights
 DL_HANDBRAKE = 2
 DL_BATTERY = 9
 POS_SCALE = 65536.0
-INT32_MAX = 2 ** 31 - 1
+INT32_MAX = 2**31 - 1
 
 DEG_TO_RAD = math.pi / 180.0
 RPM_TO_RADPS = math.pi / 30.0
@@ -105,8 +106,9 @@ def car_code(name: str) -> bytes:
     return code.encode("ascii").ljust(4, b"\0")
 
 
-def encode_outgauge(p: np.ndarray, u: np.ndarray, y: np.ndarray, x: np.ndarray, car: bytes = b"E90\0",
-                    ident: int | None = None) -> bytes:
+def encode_outgauge(
+    p: np.ndarray, u: np.ndarray, y: np.ndarray, x: np.ndarray, car: bytes = b"E90\0", ident: int | None = None
+) -> bytes:
     """Dashboard: gear, speed, rpm, pedals, handbrake and ignition lights.
 
     Quantities the model does not have (turbo, temperatures, fuel, oil) are 0.
@@ -127,9 +129,27 @@ def encode_outgauge(p: np.ndarray, u: np.ndarray, y: np.ndarray, x: np.ndarray, 
     clutch = u[U.CLUTCH_PEDAL]
     if u[U.GEAR_TYPE_SWITCH] > 0.5:  # automatic: the pedal is ignored; show the automatic clutch
         clutch = min(1.0, max(0.0, 1.0 - 0.5 * y[Y.CLUTCH_STATE]))
-    fields = (int(round(y[Y.TIME_S] * 1000.0)) & 0xFFFFFFFF, car, OG_KM, gear, 0,
-              abs(y[Y.VX_MPS]), rpm, 0.0, 0.0, 0.0, 0.0, 0.0, dash, show,
-              throttle, u[U.BRAKE_PEDAL], clutch, b"", b"")
+    fields = (
+        int(round(y[Y.TIME_S] * 1000.0)) & 0xFFFFFFFF,
+        car,
+        OG_KM,
+        gear,
+        0,
+        abs(y[Y.VX_MPS]),
+        rpm,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        dash,
+        show,
+        throttle,
+        u[U.BRAKE_PEDAL],
+        clutch,
+        b"",
+        b"",
+    )
     if ident is None:
         return OUTGAUGE.pack(*fields)
     return OUTGAUGE_ID.pack(*fields, ident)

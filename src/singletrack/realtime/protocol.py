@@ -16,6 +16,7 @@ tables themselves (``INPUTS`` for inputs, ``OUTPUTS`` for outputs, in table
 order), so the packet, the CSV columns and the FMU variables cannot disagree.
 ``docs/protocol.md`` lists every byte offset; ``layout_table()`` prints them.
 """
+
 from __future__ import annotations
 
 import functools
@@ -40,15 +41,15 @@ KIND_INIT_ACK = 4
 KIND_NAMES = {KIND_INPUT: "input", KIND_OUTPUT: "output", KIND_INIT: "init", KIND_INIT_ACK: "init-ack"}
 
 # Input flags
-FLAG_SEQUENCED = 1 << 0      # lockstep client: the server steps only seq = last + 1, answers a repeat of last again
+FLAG_SEQUENCED = 1 << 0  # lockstep client: the server steps only seq = last + 1, answers a repeat of last again
 # Output flags
-FLAG_INPUT_LOST = 1 << 0     # watchdog active: the safe-stop inputs were applied, not the cockpit's
-FLAG_BAD_INPUT = 1 << 1      # at least one bad datagram arrived since the previous output
-FLAG_REPEAT = 1 << 2         # an answer sent again for a repeated sequenced input (no step taken)
-FLAG_NO_NEW_INPUT = 1 << 3   # internal clock: no new input since the previous step (last one held)
-FLAG_LATE = 1 << 4           # internal clock: this step started more than one dt after its deadline
+FLAG_INPUT_LOST = 1 << 0  # watchdog active: the safe-stop inputs were applied, not the cockpit's
+FLAG_BAD_INPUT = 1 << 1  # at least one bad datagram arrived since the previous output
+FLAG_REPEAT = 1 << 2  # an answer sent again for a repeated sequenced input (no step taken)
+FLAG_NO_NEW_INPUT = 1 << 3  # internal clock: no new input since the previous step (last one held)
+FLAG_LATE = 1 << 4  # internal clock: this step started more than one dt after its deadline
 # Init-ack flags
-FLAG_REJECTED = 1 << 0       # the init datagram could not be used (see the server's log)
+FLAG_REJECTED = 1 << 0  # the init datagram could not be used (see the server's log)
 FLAG_INTERNAL_CLOCK = 1 << 1  # the server steps on its own clock (a cockpit must stream in real time)
 
 HEADER = struct.Struct("<4sHHIIII")
@@ -72,8 +73,11 @@ MAX_DATAGRAM = 2048
 def _layout_crc() -> int:
     """CRC-32 over the names and units of both signal tables, so that a client
     built from a different signal list is told apart instead of misread."""
-    text = ";".join(f"{s.name}:{s.unit}" for s in INPUTS) + "|" + ";".join(f"{s.name}:{s.si_unit}:{s.edge_scale!r}"
-                                                                         for s in OUTPUTS)
+    text = (
+        ";".join(f"{s.name}:{s.unit}" for s in INPUTS)
+        + "|"
+        + ";".join(f"{s.name}:{s.si_unit}:{s.edge_scale!r}" for s in OUTPUTS)
+    )
     return zlib.crc32(text.encode("utf-8")) & 0xFFFFFFFF
 
 
@@ -92,8 +96,7 @@ class Header:
 
 
 def pack_header(buf, kind: int, seq: int, flags: int = 0, count: int = 0) -> None:
-    HEADER.pack_into(buf, 0, MAGIC, PROTOCOL_VERSION, kind, seq & 0xFFFFFFFF, flags, LAYOUT_CRC,
-                     count & 0xFFFFFFFF)
+    HEADER.pack_into(buf, 0, MAGIC, PROTOCOL_VERSION, kind, seq & 0xFFFFFFFF, flags, LAYOUT_CRC, count & 0xFFFFFFFF)
 
 
 def check_header(buf, n: int) -> tuple[int, int, int, str | None]:
@@ -158,8 +161,9 @@ def check_initial(initial: dict[str, float]) -> str | None:
     return None
 
 
-def encode_init_ack(seq: int, dt: float, digest: bytes, code: bytes, rejected: bool = False,
-                    internal: bool = False) -> bytes:
+def encode_init_ack(
+    seq: int, dt: float, digest: bytes, code: bytes, rejected: bool = False, internal: bool = False
+) -> bytes:
     buf = bytearray(INIT_ACK_SIZE)
     pack_header(buf, KIND_INIT_ACK, seq, (FLAG_REJECTED if rejected else 0) | (FLAG_INTERNAL_CLOCK if internal else 0))
     INIT_ACK.pack_into(buf, HEADER_SIZE, dt, digest[:8], code[:8])
@@ -188,6 +192,7 @@ def output_values(buf) -> np.ndarray:
 def parameter_digest(p: np.ndarray, tab: np.ndarray) -> bytes:
     """8 bytes that identify the packed vehicle + variant (the client compares them)."""
     import hashlib
+
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(p, dtype="<f8").tobytes())
     h.update(np.ascontiguousarray(tab, dtype="<f8").tobytes())
@@ -206,6 +211,7 @@ def model_digest() -> bytes:
     cockpit or a replay can say so instead of reporting a mystery difference."""
     import hashlib
     from pathlib import Path
+
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
     for pattern in MODEL_SOURCES:
@@ -218,11 +224,16 @@ def model_digest() -> bytes:
 def layout_table() -> list[tuple[str, int, int, str, str]]:
     """(datagram, offset, size, type, field) rows for docs and tests."""
     rows = []
-    head = [(0, 4, "char[4]", "magic"), (4, 2, "uint16", "version"), (6, 2, "uint16", "kind"),
-            (8, 4, "uint32", "seq"), (12, 4, "uint32", "flags"), (16, 4, "uint32", "layout"),
-            (20, 4, "uint32", "count")]
-    for kind, names in (("input", INPUT_NAMES), ("output", OUTPUT_NAMES),
-                        ("init", INPUT_NAMES + INIT_FIELDS)):
+    head = [
+        (0, 4, "char[4]", "magic"),
+        (4, 2, "uint16", "version"),
+        (6, 2, "uint16", "kind"),
+        (8, 4, "uint32", "seq"),
+        (12, 4, "uint32", "flags"),
+        (16, 4, "uint32", "layout"),
+        (20, 4, "uint32", "count"),
+    ]
+    for kind, names in (("input", INPUT_NAMES), ("output", OUTPUT_NAMES), ("init", INPUT_NAMES + INIT_FIELDS)):
         for off, size, typ, name in head:
             rows.append((kind, off, size, typ, name))
         for i, name in enumerate(names):

@@ -1,5 +1,6 @@
 """Re-run a server log offline: the logged inputs through a fresh ``Simulator``,
 from the logged initial state(s), compared with the logged outputs bit for bit."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -33,16 +34,18 @@ class ReplayReport:
         return self.mismatches == 0
 
 
-def replay(path: "str | Path", vehicle=None) -> ReplayReport:
+def replay(path: str | Path, vehicle=None) -> ReplayReport:
     """Replay a CSV log file or Parquet log folder; ``vehicle`` overrides the logged one."""
     log = read_log(path)
     meta = log.meta
     sim = Simulator(vehicle=vehicle or meta["vehicle"], dt=float(meta["dt_s"]), variant=meta["variant"])
     digest = pr.parameter_digest(sim.p, sim.tab).hex()
     if digest != meta.get("digest"):
-        raise ReplayError(f"{path}: vehicle {meta['vehicle']!r} / variant {meta['variant']!r} here packs to "
-                          f"digest {digest}, the log was written with {meta.get('digest')}: the vehicle file "
-                          "changed (pass --vehicle with the file the server used)")
+        raise ReplayError(
+            f"{path}: vehicle {meta['vehicle']!r} / variant {meta['variant']!r} here packs to "
+            f"digest {digest}, the log was written with {meta.get('digest')}: the vehicle file "
+            "changed (pass --vehicle with the file the server used)"
+        )
     outputs = []
     mismatches = 0
     first = None
@@ -61,11 +64,10 @@ def replay(path: "str | Path", vehicle=None) -> ReplayReport:
             if first is None:
                 k = int(bad_rows[0])
                 j = int(np.flatnonzero(diff[k])[0])
-                first = (f"row {row0 + k}: {OUTPUT_NAMES[j]} logged {seg.outputs[k, j]!r}, replayed {got[k, j]!r}")
+                first = f"row {row0 + k}: {OUTPUT_NAMES[j]} logged {seg.outputs[k, j]!r}, replayed {got[k, j]!r}"
         outputs.append(got)
         row0 += seg.data.shape[0]
     data = np.vstack(outputs) if outputs else np.empty((0, len(OUTPUT_NAMES)))
     name = Path(path).stem or "replay"
     code_changed = meta.get("code") not in (None, pr.model_digest().hex())
-    return ReplayReport(Result(data, name, {"log": str(path)}), row0, mismatches, first, log.torn_tail,
-                        code_changed)
+    return ReplayReport(Result(data, name, {"log": str(path)}), row0, mismatches, first, log.torn_tail, code_changed)

@@ -19,6 +19,7 @@ Bad datagrams (size, magic, version, layout, kind, NaN/inf/out-of-range
 inputs) are dropped, counted by reason and logged; the loop never stops for
 them. Wall-clock time exists only in this package.
 """
+
 from __future__ import annotations
 
 import gc
@@ -37,8 +38,16 @@ import numpy as np
 
 from ..errors import ScenarioError, SingletrackError
 from ..signals import N_INPUTS, U
-from ..simulation import (INPUT_HI, INPUT_INTEGER, INPUT_LO, Simulator, first_bad_input, initial_state,
-                          input_error, n_rows_for)
+from ..simulation import (
+    INPUT_HI,
+    INPUT_INTEGER,
+    INPUT_LO,
+    Simulator,
+    first_bad_input,
+    initial_state,
+    input_error,
+    n_rows_for,
+)
 from . import protocol as pr
 from .clock import LatenessStats, Pacer, reduce_timer_slack
 from .log import open_log
@@ -71,7 +80,7 @@ class ServerConfig:
     outsim_id: int | None = None
     outgauge_id: int | None = None
     duration: float | None = None
-    spin_us: float | None = None   # None: 300 us, or 0 (sleep only) under --rt-priority
+    spin_us: float | None = None  # None: 300 us, or 0 (sleep only) under --rt-priority
     rt_priority: int | None = None  # SCHED_FIFO priority 1..99 for the loop thread (Linux, needs privileges)
     status: bool = True
     max_per_tick: int = 256
@@ -101,21 +110,23 @@ class ServerConfig:
         if self.rt_priority and self.spin_us > 200.0:
             # a real-time thread that spins most of each period starves the machine and
             # runs into the kernel's RT throttling (a ~50 ms stall every second)
-            raise ServerError(f"spin_us = {self.spin_us!r} with rt_priority: allowed [0, 200] (never spin long "
-                              "under a real-time policy)")
+            raise ServerError(
+                f"spin_us = {self.spin_us!r} with rt_priority: allowed [0, 200] (never spin long "
+                "under a real-time policy)"
+            )
 
 
 @dataclass
 class Stats:
-    packets_in: int = 0       # every datagram received, good or bad
-    packets_out: int = 0      # output datagrams sent
+    packets_in: int = 0  # every datagram received, good or bad
+    packets_out: int = 0  # output datagrams sent
     steps: int = 0
     bad: int = 0
     bad_by_reason: Counter = field(default_factory=Counter)
-    repeats: int = 0          # sequenced inputs answered again without a step
+    repeats: int = 0  # sequenced inputs answered again without a step
     inits: int = 0
-    lost_events: int = 0      # times the watchdog took over
-    lost_steps: int = 0       # steps run on the safe-stop inputs
+    lost_events: int = 0  # times the watchdog took over
+    lost_steps: int = 0  # steps run on the safe-stop inputs
     send_errors: int = 0
 
     def as_dict(self) -> dict:
@@ -155,7 +166,7 @@ class Server:
         self._rx = bytearray(pr.MAX_DATAGRAM)
         self._tx = bytearray(pr.OUTPUT_SIZE)
         self._y = np.frombuffer(self._tx, dtype=np.float64, count=pr.N_OUT, offset=pr.HEADER_SIZE)
-        self._u = self.sim._u.copy()          # last good cockpit inputs (SPEC defaults at first)
+        self._u = self.sim._u.copy()  # last good cockpit inputs (SPEC defaults at first)
         self._cand = np.empty(N_INPUTS)
         first_bad_input(self._u, INPUT_LO, INPUT_HI, INPUT_INTEGER)  # load it before real time, not at datagram 1
         self._applied = np.empty(N_INPUTS)
@@ -176,11 +187,18 @@ class Server:
         self._max_rows = n_rows_for(config.duration, self.dt) if config.duration is not None else None
         self.log = None
         if config.log:
-            meta = {"vehicle": config.vehicle or "bmw_e90_320i", "vehicle_name": self.sim.vehicle.name,
-                    "variant": config.variant, "dt_s": self.dt, "digest": self.digest.hex(), "code": self.code.hex(),
-                    "clock": config.clock,
-                    "protocol_version": pr.PROTOCOL_VERSION, "layout": f"{pr.LAYOUT_CRC:#010x}",
-                    "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            meta = {
+                "vehicle": config.vehicle or "bmw_e90_320i",
+                "vehicle_name": self.sim.vehicle.name,
+                "variant": config.variant,
+                "dt_s": self.dt,
+                "digest": self.digest.hex(),
+                "code": self.code.hex(),
+                "clock": config.clock,
+                "protocol_version": pr.PROTOCOL_VERSION,
+                "layout": f"{pr.LAYOUT_CRC:#010x}",
+                "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            }
             self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s)
 
     # ------------------------------------------------------------------ control
@@ -253,8 +271,12 @@ class Server:
                 reason = str(exc)
         if x0 is None:
             self._bad(f"init {reason}", addr)
-            self._sendto(pr.encode_init_ack(seq, self.dt, self.digest, self.code, rejected=True,
-                                            internal=self.cfg.clock == "internal"), addr)
+            self._sendto(
+                pr.encode_init_ack(
+                    seq, self.dt, self.digest, self.code, rejected=True, internal=self.cfg.clock == "internal"
+                ),
+                addr,
+            )
             return
         self.sim.restart_from(x0)
         self._u[:] = u0
@@ -266,8 +288,9 @@ class Server:
         if self.log is not None:
             self.log.x0(x0)
         logger.info("init from %s:%s: state reset to the given initial conditions", addr[0], addr[1])
-        self._sendto(pr.encode_init_ack(seq, self.dt, self.digest, self.code,
-                                        internal=self.cfg.clock == "internal"), addr)
+        self._sendto(
+            pr.encode_init_ack(seq, self.dt, self.digest, self.code, internal=self.cfg.clock == "internal"), addr
+        )
 
     def _sendto(self, data, addr) -> bool:
         try:
@@ -299,8 +322,10 @@ class Server:
             if self.cfg.outsim and self._outsim_every.due(k):
                 self.aux.sendto(encode_outsim(self.sim.p, u, self._y, self.cfg.outsim_id), self.cfg.outsim)
             if self.cfg.outgauge and self._outgauge_every.due(k):
-                self.aux.sendto(encode_outgauge(self.sim.p, u, self._y, self.sim.x, self._car, self.cfg.outgauge_id),
-                                self.cfg.outgauge)
+                self.aux.sendto(
+                    encode_outgauge(self.sim.p, u, self._y, self.sim.x, self._car, self.cfg.outgauge_id),
+                    self.cfg.outgauge,
+                )
         except OSError:
             self.stats.send_errors += 1
 
@@ -319,9 +344,12 @@ class Server:
         self._outsim_every = Every(self.cfg.outsim_hz, self.dt)
         self._outgauge_every = Every(self.cfg.outgauge_hz, self.dt)
         host, port = self.address
-        self._print(f"singletrack serve: listening on {host}:{port} (clock {self.cfg.clock}, dt {self.dt:g} s, "
-                    f"vehicle {self.sim.vehicle.name}, variant {self.cfg.variant}, protocol {pr.PROTOCOL_VERSION}, "
-                    f"layout {pr.LAYOUT_CRC:#010x})", always=True)
+        self._print(
+            f"singletrack serve: listening on {host}:{port} (clock {self.cfg.clock}, dt {self.dt:g} s, "
+            f"vehicle {self.sim.vehicle.name}, variant {self.cfg.variant}, protocol {pr.PROTOCOL_VERSION}, "
+            f"layout {pr.LAYOUT_CRC:#010x})",
+            always=True,
+        )
         self._t_start = time.perf_counter()
         try:
             if self.cfg.clock == "internal":
@@ -356,8 +384,9 @@ class Server:
             last["tick"] = self.service.n
         st = self.stats
         lost = "  INPUT LOST" if self._lost else ""
-        self._print(f"t {sim_t:9.3f} s  rtf {rtf:5.3f}  {late}  in {st.packets_in} out {st.packets_out} "
-                    f"bad {st.bad}{lost}")
+        self._print(
+            f"t {sim_t:9.3f} s  rtf {rtf:5.3f}  {late}  in {st.packets_in} out {st.packets_out} bad {st.bad}{lost}"
+        )
         last["wall"] = now
         last["sim"] = sim_t
 
@@ -371,8 +400,10 @@ class Server:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
         except (OSError, AttributeError) as exc:
-            raise ServerError(f"rt_priority = {prio}: cannot switch the loop to SCHED_FIFO ({exc}); "
-                              "it needs Linux and root or CAP_SYS_NICE") from None
+            raise ServerError(
+                f"rt_priority = {prio}: cannot switch the loop to SCHED_FIFO ({exc}); "
+                "it needs Linux and root or CAP_SYS_NICE"
+            ) from None
 
     def _run_internal(self) -> None:
         self._realtime_priority()
@@ -415,8 +446,10 @@ class Server:
                     self._brake0 = float(self._u[U.BRAKE_PEDAL])
                     if self.stats.steps > 0 or self._last_valid > -math.inf:
                         self.stats.lost_events += 1
-                        logger.warning("no valid input for %.0f ms: safe stop (throttle 0, clutch pressed, "
-                                       "brake ramped in)", self.cfg.timeout_ms)
+                        logger.warning(
+                            "no valid input for %.0f ms: safe stop (throttle 0, clutch pressed, brake ramped in)",
+                            self.cfg.timeout_ms,
+                        )
                 u = self._safe_inputs(k)
                 flags |= pr.FLAG_INPUT_LOST
                 self.stats.lost_steps += 1
@@ -450,7 +483,7 @@ class Server:
         while not self._done():
             try:
                 n, addr = recv(rx)
-            except socket.timeout:
+            except TimeoutError:
                 n = -1
             except OSError:
                 n = -1
@@ -465,8 +498,9 @@ class Server:
                             self.stats.packets_out += 1
                         self.stats.repeats += 1
                     else:
-                        self._bad(f"sequence {seq}: expected {(self._seq + 1) & 0xFFFFFFFF} "
-                                  f"(or {self._seq} again)", addr)
+                        self._bad(
+                            f"sequence {seq}: expected {(self._seq + 1) & 0xFFFFFFFF} (or {self._seq} again)", addr
+                        )
                 else:
                     self._u[:] = self._cand
                     self._seq = seq
@@ -497,15 +531,19 @@ class Server:
         reasons = ""
         if d["bad_by_reason"]:
             reasons = " (" + ", ".join(f"{k} {v}" for k, v in sorted(d["bad_by_reason"].items())) + ")"
-        lines = [f"singletrack serve: stopped at sim time {d['sim_time_s']:.3f} s after {d['wall_s']:.3f} s wall; "
-                 f"{d['steps']} steps, {d['packets_in']} datagrams in, {d['packets_out']} out, {d['bad']} bad{reasons}, "
-                 f"{d['lost_events']} input-loss events"]
+        lines = [
+            f"singletrack serve: stopped at sim time {d['sim_time_s']:.3f} s after {d['wall_s']:.3f} s wall; "
+            f"{d['steps']} steps, {d['packets_in']} datagrams in, {d['packets_out']} out, {d['bad']} bad{reasons}, "
+            f"{d['lost_events']} input-loss events"
+        ]
         if d["clock"] == "internal":
             lines.append("internal clock: " + self.lateness.format())
         else:
             s = d["answer"]
-            lines.append(f"external clock: answer time p50 {s['p50_us']:.1f} us, p99 {s['p99_us']:.1f} us, "
-                         f"max {s['max_us']:.1f} us; {d['repeats']} repeated answers")
+            lines.append(
+                f"external clock: answer time p50 {s['p50_us']:.1f} us, p99 {s['p99_us']:.1f} us, "
+                f"max {s['max_us']:.1f} us; {d['repeats']} repeated answers"
+            )
         return "\n".join(lines)
 
 

@@ -5,6 +5,7 @@ returns their results; :func:`.report.write_report` writes ``report.md``,
 ``report.html`` and one figure per check. Every reference is computed in
 :mod:`.theory` from the vehicle file and SPEC.md, never from the model code.
 """
+
 from __future__ import annotations
 
 import time
@@ -15,13 +16,19 @@ from .core import CheckResult, Context, Metric
 __all__ = ["run_battery", "CheckResult", "Metric", "Context"]
 
 
-def run_battery(vehicle: "str | Vehicle | None" = None, variant: str = "default", quick: bool = False,
-                only: "tuple[str, ...] | None" = None, progress=None) -> list[CheckResult]:
+def run_battery(
+    vehicle: str | Vehicle | None = None,
+    variant: str = "default",
+    quick: bool = False,
+    only: tuple[str, ...] | None = None,
+    progress=None,
+) -> list[CheckResult]:
     """Run the checks (all, or those whose name contains one of ``only``) and return their results.
 
     ``quick`` runs every check with fewer speeds, gears and steps (the pytest subset).
     """
     from .checks import ALL_CHECKS
+
     ctx = Context(load_vehicle(vehicle), variant, 0.001, quick)
     results = []
     for fn in ALL_CHECKS:

@@ -5,6 +5,7 @@ Every check returns a :class:`CheckResult`; tolerances are computed where the
 physics gives a number (Magic Formula curvature, step size) and each one is
 explained in the check's ``justification``.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,7 +37,7 @@ def _gear_for(car: theory.Car, v: float) -> int:
 def _last(res, column: str, seconds: float, dt: float) -> float:
     n = len(res)
     k = max(1, int(round(seconds / dt)))
-    return float(np.mean(res[column][n - k:]))
+    return float(np.mean(res[column][n - k :]))
 
 
 def _cruise_inputs(v: float) -> dict:
@@ -61,8 +62,12 @@ def check_steady_state(ctx: Context) -> CheckResult:
     for u in speeds:
         k = car.understeer_gradient(u, car.resistance(u))
         delta = (car.L + k * u * u) * AY_LINEAR / (u * u)
-        res = ctx.run(f"steady_{u:g}", 30.0, {**_cruise_inputs(u), "steer_deg": math.degrees(delta)},
-                      {"vx_mps": u, "gear": _gear_for(car, u)})
+        res = ctx.run(
+            f"steady_{u:g}",
+            30.0,
+            {**_cruise_inputs(u), "steer_deg": math.degrees(delta)},
+            {"vx_mps": u, "gear": _gear_for(car, u)},
+        )
         vx = _last(res, "vx_mps", 1.0, ctx.dt)
         r = math.radians(_last(res, "yaw_rate_dps", 1.0, ctx.dt))
         ay = _last(res, "ay_mps2", 1.0, ctx.dt)
@@ -74,8 +79,16 @@ def check_steady_state(ctx: Context) -> CheckResult:
     metrics = []
     for gain, unit, col in (("r/δ", "1/s", 2), ("a_y/δ", "m/s²/rad", 4)):
         for row in rows:
-            metrics.append(Metric(f"{gain} at {row[0]:g} m/s", row[col + 1], row[col],
-                                  _gain_tolerance(car, row[1], deficit), unit, "rel"))
+            metrics.append(
+                Metric(
+                    f"{gain} at {row[0]:g} m/s",
+                    row[col + 1],
+                    row[col],
+                    _gain_tolerance(car, row[1], deficit),
+                    unit,
+                    "rel",
+                )
+            )
 
     def plot(plt):
         fig, axs = plt.subplots(1, 2, figsize=(10, 4))
@@ -96,17 +109,22 @@ def check_steady_state(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "steady_state", "Linear single track: steady-state gains over speed (ISO 4138)",
+        "steady_state",
+        "Linear single track: steady-state gains over speed (ISO 4138)",
         "u/(L + K u²) with K = m/L (b/C_α1 − a/C_α2), C_α = B·C·μ·F_z from the vehicle file at the axle "
         "loads at that speed (aerodynamic lift, eq. 1-13) and the rear capacity left by the drive force "
         "that balances the resistance (friction ellipse, SPEC 5.2)",
-        [f"ε · K u²/(L + K u²) + 0.1 % ({100 * _gain_tolerance(car, min(speeds), deficit):.2f} … "
-         f"{100 * _gain_tolerance(car, max(speeds), deficit):.2f} %): the Magic Formula is ε = "
-         f"{100 * deficit:.2f} % below its linearisation at the slip angles of a_y = {AY_LINEAR:g} m/s² "
-         f"({math.degrees(alpha_f):.2f}° front; B α is the same on both axles), which scales only the "
-         "understeer term K u² of the gain; 0.1 % covers the speed hold's residual drift and the drive force "
-         "taken as R (the cornering drag F_y1 sin δ adds a little)."],
-        metrics, plot)
+        [
+            f"ε · K u²/(L + K u²) + 0.1 % ({100 * _gain_tolerance(car, min(speeds), deficit):.2f} … "
+            f"{100 * _gain_tolerance(car, max(speeds), deficit):.2f} %): the Magic Formula is ε = "
+            f"{100 * deficit:.2f} % below its linearisation at the slip angles of a_y = {AY_LINEAR:g} m/s² "
+            f"({math.degrees(alpha_f):.2f}° front; B α is the same on both axles), which scales only the "
+            "understeer term K u² of the gain; 0.1 % covers the speed hold's residual drift and the drive force "
+            "taken as R (the cornering drag F_y1 sin δ adds a little)."
+        ],
+        metrics,
+        plot,
+    )
 
 
 def check_understeer_ramp(ctx: Context) -> CheckResult:
@@ -116,9 +134,12 @@ def check_understeer_ramp(ctx: Context) -> CheckResult:
     ay_end = 1.3
     delta_end = (car.L / (u * u) + k_ref) * ay_end
     t0, t1 = 20.0, 50.0
-    res = ctx.run("steer_ramp", t1, {**_cruise_inputs(u), "steer_deg": [[0.0, 0.0], [t0, 0.0],
-                                                                          [t1, math.degrees(delta_end)]]},
-                  {"vx_mps": u, "gear": _gear_for(car, u)})
+    res = ctx.run(
+        "steer_ramp",
+        t1,
+        {**_cruise_inputs(u), "steer_deg": [[0.0, 0.0], [t0, 0.0], [t1, math.degrees(delta_end)]]},
+        {"vx_mps": u, "gear": _gear_for(car, u)},
+    )
     t = res["time_s"]
     sel = t > t0 + 1.0
     delta = np.radians(res["steer_deg"][sel])
@@ -140,8 +161,12 @@ def check_understeer_ramp(ctx: Context) -> CheckResult:
         sw = np.degrees(delta) * car.steering_ratio
         ax.plot(ay, sw, "-", label="model (slow steer ramp at 100 km/h)")
         aa = np.linspace(0.0, ay.max(), 50)
-        ax.plot(aa, np.degrees((car.L / (u * u) + k_ref) * aa) * car.steering_ratio, "--",
-                label=f"linear theory δ = L/R + K a_y, K = {k_ref * to_deg_g:.3f} deg/g")
+        ax.plot(
+            aa,
+            np.degrees((car.L / (u * u) + k_ref) * aa) * car.steering_ratio,
+            "--",
+            label=f"linear theory δ = L/R + K a_y, K = {k_ref * to_deg_g:.3f} deg/g",
+        )
         ax.axvspan(0.2, 1.0, color="0.9", label="fit range")
         ax.set_xlabel("lateral acceleration a_y [m/s²]")
         ax.set_ylabel("steering-wheel angle [deg]")
@@ -151,12 +176,17 @@ def check_understeer_ramp(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "understeer", "Understeer gradient from a slow steer ramp",
+        "understeer",
+        "Understeer gradient from a slow steer ramp",
         "K = m/L (b/C_α1 − a/C_α2) from the axle cornering stiffnesses at the loads at 100 km/h",
-        [f"±{100 * tol:.2f} %: the fitted slope of δ − L r/u over a_y = 0.2 … 1.0 m/s² includes the Magic "
-         f"Formula's curvature, whose local slope excess is 3 × {100 * deficit:.2f} % at 1 m/s² (the "
-         "deficit grows with α²), plus 0.1 % for the fit."],
-        metrics, plot)
+        [
+            f"±{100 * tol:.2f} %: the fitted slope of δ − L r/u over a_y = 0.2 … 1.0 m/s² includes the Magic "
+            f"Formula's curvature, whose local slope excess is 3 × {100 * deficit:.2f} % at 1 m/s² (the "
+            "deficit grows with α²), plus 0.1 % for the fit."
+        ],
+        metrics,
+        plot,
+    )
 
 
 # ---- 2. ISO 7401 step steer ------------------------------------------------------------------
@@ -190,9 +220,12 @@ def check_step_steer(ctx: Context) -> CheckResult:
     _, a_gain = car.steady_gains(u, fx)
     delta = AY_LINEAR / a_gain
     t0, ramp, t_end = 30.0, 0.02, 36.0  # 30 s of cruising first: the speed hold settles
-    res = ctx.run("step_steer", t_end, {**_cruise_inputs(u), "steer_deg": [[0.0, 0.0], [t0, 0.0],
-                                                                          [t0 + ramp, math.degrees(delta)]]},
-                  {"vx_mps": u, "gear": _gear_for(car, u)})
+    res = ctx.run(
+        "step_steer",
+        t_end,
+        {**_cruise_inputs(u), "steer_deg": [[0.0, 0.0], [t0, 0.0], [t0 + ramp, math.degrees(delta)]]},
+        {"vx_mps": u, "gear": _gear_for(car, u)},
+    )
     t = res["time_s"]
     r = np.radians(res["yaw_rate_dps"])
     r_ss = _last(res, "yaw_rate_dps", 1.0, ctx.dt) * math.pi / 180.0
@@ -221,8 +254,12 @@ def check_step_steer(ctx: Context) -> CheckResult:
         sel = (t >= t0 - 0.2) & (t <= t0 + 1.5)
         ax.plot(t[sel] - t50, np.degrees(r[sel]), "-", label="model")
         sr = (tt >= t0 - 0.2) & (tt <= t0 + 1.5)
-        ax.plot(tt[sr] - t50, np.degrees(rr[sr]), "--", label=(
-            f"linear single track: ω_n = {so['wn']:.2f} rad/s, ζ = {so['zeta']:.3f}, T_z = {so['tz']:.3f} s"))
+        ax.plot(
+            tt[sr] - t50,
+            np.degrees(rr[sr]),
+            "--",
+            label=(f"linear single track: ω_n = {so['wn']:.2f} rad/s, ζ = {so['zeta']:.3f}, T_z = {so['tz']:.3f} s"),
+        )
         ax.axhline(0.9 * math.degrees(g_ref * delta), color="0.6", lw=0.8, label="90 % of steady state")
         ax.set_xlabel("time from 50 % steer [s]")
         ax.set_ylabel("yaw rate [deg/s]")
@@ -232,17 +269,22 @@ def check_step_steer(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "step_steer", "ISO 7401 step steer: yaw-rate response",
+        "step_steer",
+        "ISO 7401 step steer: yaw-rate response",
         "analytic response of the linear single track (second-order transfer function r/δ = "
         "G (1 + T_z s)/(1 + 2ζ s/ω_n + s²/ω_n²), solved exactly with scipy.signal.lsim for the same "
         f"{1000 * ramp:.0f} ms steer ramp)",
-        [f"gain ±{100 * g_tol:.2f} %: Magic Formula curvature at a_y = {AY_LINEAR:g} m/s², on the understeer "
-         "term only, as in the steady-state check; "
-         f"times ±{1000 * t_tol:.0f} ms (peak ±{2000 * t_tol:.0f} ms): the fixed step shifts a response by at "
-         "most 1.5 steps (the steer is sampled, the state is advanced once per step) and the peak is flat; "
-         "overshoot ±0.25 points: the transient's peak is where the tyres are least linear and the speed "
-         "dips by 0.05 %."],
-        metrics, plot)
+        [
+            f"gain ±{100 * g_tol:.2f} %: Magic Formula curvature at a_y = {AY_LINEAR:g} m/s², on the understeer "
+            "term only, as in the steady-state check; "
+            f"times ±{1000 * t_tol:.0f} ms (peak ±{2000 * t_tol:.0f} ms): the fixed step shifts a response by at "
+            "most 1.5 steps (the steer is sampled, the state is advanced once per step) and the peak is flat; "
+            "overshoot ±0.25 points: the transient's peak is where the tyres are least linear and the speed "
+            "dips by 0.05 %."
+        ],
+        metrics,
+        plot,
+    )
 
 
 # ---- 3. coast-down -----------------------------------------------------------------------------
@@ -282,13 +324,18 @@ def check_coast_down(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "coast_down", "Coast-down in neutral",
+        "coast_down",
+        "Coast-down in neutral",
         "m_app dV/dt = −R(V), R of eq. 1-17 (rolling f0 + K V² on the lift-reduced load, aerodynamic drag), "
         "m_app = m + J_w/r² (SPEC 4.4), integrated with scipy DOP853 (rtol 1e-11)",
-        ["times ±0.01 %, speed within 1 mm/s: the fixed 1 ms step's O(dt) error is about dt/2 · |dV/dt| ≤ "
-         "0.25 mm/s at the start and shrinks; a wrong coefficient or a missing inertia term (3.5 %) moves the "
-         "times by percent."],
-        metrics, plot)
+        [
+            "times ±0.01 %, speed within 1 mm/s: the fixed 1 ms step's O(dt) error is about dt/2 · |dV/dt| ≤ "
+            "0.25 mm/s at the start and shrinks; a wrong coefficient or a missing inertia term (3.5 %) moves the "
+            "times by percent."
+        ],
+        metrics,
+        plot,
+    )
 
 
 # ---- 4. acceleration and top speed ---------------------------------------------------------
@@ -304,9 +351,12 @@ def check_acceleration(ctx: Context) -> CheckResult:
     tol_0100 = n_events * ctx.dt + 5e-4 * t_r
     metrics.append(Metric("0–100 km/h, automatic, full throttle", t_r, t_m, tol_0100, "s"))
     # launch at the traction limit: manual, engine revved, clutch dropped
-    launch = ctx.run("launch", 4.0, {"manual_gear_stick": 1, "throttle_pedal": 1.0,
-                                     "clutch_pedal": [[0.0, 1.0], [1.5, 1.0], [1.55, 0.0]]},
-                     {"gear": 1})
+    launch = ctx.run(
+        "launch",
+        4.0,
+        {"manual_gear_stick": 1, "throttle_pedal": 1.0, "clutch_pedal": [[0.0, 1.0], [1.5, 1.0], [1.55, 0.0]]},
+        {"gear": 1},
+    )
     vx = launch["vx_mps"]
     wheel = launch["wheel_speed_rpm"] * theory.RPM * car.r
     spin = (wheel > vx * 1.02 + 0.1) & (vx > 0.5) & (launch["time_s"] > 1.6)
@@ -315,16 +365,18 @@ def check_acceleration(ctx: Context) -> CheckResult:
         dev = float(np.max(np.abs(launch["ax_mps2"][spin] / a_ref - 1.0)))
         a_mean_ref = float(np.mean(a_ref))
         a_mean = float(np.mean(launch["ax_mps2"][spin]))
-        metrics.append(Metric("launch acceleration at the traction limit (mean)", a_mean_ref, a_mean, 1e-4,
-                              "m/s²", "rel"))
+        metrics.append(
+            Metric("launch acceleration at the traction limit (mean)", a_mean_ref, a_mean, 1e-4, "m/s²", "rel")
+        )
         metrics.append(Metric("largest deviation while the tyres spin", 0.0, dev * 100.0, 0.01, "%", "max"))
     elif not car.thesis:
         metrics.append(Metric("launch: driven tyres reach their limit", 1.0, 0.0, 0.0, "", "abs"))
     # 80-120 km/h in 4th and 5th
     in_gear = {}
     for g in (4, 5):
-        r = ctx.run(f"in_gear_{g}", 20.0, {"manual_gear_stick": g, "throttle_pedal": 1.0},
-                    {"vx_mps": 80.0 * KMH, "gear": g})
+        r = ctx.run(
+            f"in_gear_{g}", 20.0, {"manual_gear_stick": g, "throttle_pedal": 1.0}, {"vx_mps": 80.0 * KMH, "gear": g}
+        )
         tm = theory.time_to(r["time_s"], r["vx_mps"], 120.0 * KMH)
         tr, tt, vv = theory.gear_acceleration(car, g, 80.0 * KMH, 120.0 * KMH)
         in_gear[g] = (r, tt, vv)
@@ -334,14 +386,20 @@ def check_acceleration(ctx: Context) -> CheckResult:
     tops = []
     for g in gears:
         v_top = theory.top_speed(car, g)
-        r = ctx.run(f"top_speed_{g}", 200.0, {"manual_gear_stick": g, "throttle_pedal": 1.0},
-                    {"vx_mps": 0.97 * v_top, "gear": g})
+        r = ctx.run(
+            f"top_speed_{g}",
+            200.0,
+            {"manual_gear_stick": g, "throttle_pedal": 1.0},
+            {"vx_mps": 0.97 * v_top, "gear": g},
+        )
         v_end = _last(r, "vx_mps", 1.0, ctx.dt)
         tops.append((g, v_top, v_end, r))
         metrics.append(Metric(f"top speed in gear {g}", v_top * 3.6, v_end * 3.6, 1e-4, "km/h", "rel"))
     best = max(tops, key=lambda x: x[1])
-    notes = ["0–100 km/h reference phases: " + ", ".join(f"{m} {g} at {t:.2f} s" for t, m, g in events),
-             f"top speed {best[1] * 3.6:.1f} km/h in gear {best[0]} (power balance)"]
+    notes = [
+        "0–100 km/h reference phases: " + ", ".join(f"{m} {g} at {t:.2f} s" for t, m, g in events),
+        f"top speed {best[1] * 3.6:.1f} km/h in gear {best[0]} (power balance)",
+    ]
 
     def plot(plt):
         fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
@@ -352,7 +410,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
         axs[0].set_ylabel("speed [km/h]")
         axs[0].set_title("full throttle from rest")
         for g, (r, tt, vv) in in_gear.items():
-            line, = axs[1].plot(r["time_s"], r["vx_mps"] * 3.6, "-", label=f"model, gear {g}")
+            (line,) = axs[1].plot(r["time_s"], r["vx_mps"] * 3.6, "-", label=f"model, gear {g}")
             axs[1].plot(tt, vv * 3.6, "--", color=line.get_color(), label=f"reference, gear {g}")
         axs[1].set_xlim(0, 14)
         axs[1].set_ylim(75, 125)
@@ -376,20 +434,26 @@ def check_acceleration(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "acceleration", "Acceleration and top speed",
+        "acceleration",
+        "Acceleration and top speed",
         "power balance from the parameter file: m_app dV/dt = η T_max(ω) i_g i_fd / r − R(V) with m_app of "
         "SPEC 4.4, the automatic's shift speed and interruption and its launch clutch, the driven axle limited "
         "to μ F_z with load transfer (rear-driven wheelspin: a = (μ m g a/L − R)/(m_spin − μ m h/L), m_spin = "
         "m + J_w,front/r², the spinning wheels turning with the engine, J_e + J_w,rear/(η i²)), integrated with "
         "scipy; top speed where η T_max i/r = R (brentq)",
-        [f"0–100 km/h ±{tol_0100:.3f} s: each of the {n_events} mode changes (lock, shift, resume) happens at a "
-         "step boundary, up to one step late, plus 0.05 % for the O(dt) integration error;",
-         "wheelspin acceleration ±0.01 %: the load transfer uses the previous step's a_x (SPEC 4.6), which "
-         "changes by less than that per step;",
-         "80–120 km/h ±0.02 %: one locked gear, smooth torque curve, only the O(dt) integration error "
-         "(dt/2 over a 9 s run ≈ 0.006 %);",
-         "top speed ±0.01 %: an equilibrium, no integration error; 200 s are > 10 time constants of the approach."],
-        metrics, plot, notes)
+        [
+            f"0–100 km/h ±{tol_0100:.3f} s: each of the {n_events} mode changes (lock, shift, resume) happens at a "
+            "step boundary, up to one step late, plus 0.05 % for the O(dt) integration error;",
+            "wheelspin acceleration ±0.01 %: the load transfer uses the previous step's a_x (SPEC 4.6), which "
+            "changes by less than that per step;",
+            "80–120 km/h ±0.02 %: one locked gear, smooth torque curve, only the O(dt) integration error "
+            "(dt/2 over a 9 s run ≈ 0.006 %);",
+            "top speed ±0.01 %: an equilibrium, no integration error; 200 s are > 10 time constants of the approach.",
+        ],
+        metrics,
+        plot,
+        notes,
+    )
 
 
 # ---- 5. braking and the handbrake --------------------------------------------------------------
@@ -408,22 +472,39 @@ def check_braking(ctx: Context) -> CheckResult:
     else:
         s_meas = t_stop = float("nan")
     s_ref, s_simple = theory.stopping_distance(car, v0)
-    metrics = [Metric("stopping distance from 100 km/h, full pedal", s_ref, s_meas, 5e-4, "m", "rel"),
-               Metric("stays stopped (min speed after the stop)", 0.0,
-                      float(np.min(res["vx_mps"][k_b:])) if stopped.size else -1.0, 0.0, "m/s", "min")]
+    metrics = [
+        Metric("stopping distance from 100 km/h, full pedal", s_ref, s_meas, 5e-4, "m", "rel"),
+        Metric(
+            "stays stopped (min speed after the stop)",
+            0.0,
+            float(np.min(res["vx_mps"][k_b:])) if stopped.size else -1.0,
+            0.0,
+            "m/s",
+            "min",
+        ),
+    ]
     # handbrake turn: the locked rear axle slides on its friction circle
     v1 = 60.0 * KMH
-    hb = ctx.run("handbrake_turn", 4.0, {"steer_deg": 3.0, "handbrake": [[0.0, 0.0], [1.0, 0.0], [1.2, 1.0]]},
-                 {"vx_mps": v1})
+    hb = ctx.run(
+        "handbrake_turn", 4.0, {"steer_deg": 3.0, "handbrake": [[0.0, 0.0], [1.0, 0.0], [1.2, 1.0]]}, {"vx_mps": v1}
+    )
     th = hb["time_s"]
     locked = (th >= 1.2) & (np.hypot(hb["vx_mps"], hb["vy_mps"]) > 2.0)
     ratio = np.hypot(hb["fx_rear_n"], hb["fy_rear_n"]) / (car.mu * hb["fz_rear_n"])
     before = (th > 0.5) & (th < 1.0)
-    metrics.append(Metric("rear force / (μ F_z2) while the handbrake locks the rear", 1.0,
-                          float(np.max(np.abs(ratio[locked] - 1.0))) + 1.0 if locked.any() else 0.0,
-                          1e-6, "", "abs"))
-    metrics.append(Metric("rear friction use before the pull (below the limit)", 1.0,
-                          float(np.max(ratio[before])), 0.0, "", "max"))
+    metrics.append(
+        Metric(
+            "rear force / (μ F_z2) while the handbrake locks the rear",
+            1.0,
+            float(np.max(np.abs(ratio[locked] - 1.0))) + 1.0 if locked.any() else 0.0,
+            1e-6,
+            "",
+            "abs",
+        )
+    )
+    metrics.append(
+        Metric("rear friction use before the pull (below the limit)", 1.0, float(np.max(ratio[before])), 0.0, "", "max")
+    )
 
     def plot(plt):
         fig, axs = plt.subplots(1, 2, figsize=(12, 4.5))
@@ -431,8 +512,12 @@ def check_braking(ctx: Context) -> CheckResult:
         axs[0].plot(res["distance_m"][sel] - res["distance_m"][k_b], res["vx_mps"][sel] * 3.6, "-", label="model")
         vv = np.linspace(0.0, v0, 200)
         a0 = v0 * v0 / (2 * s_simple)
-        axs[0].plot((v0 ** 2 - vv ** 2) / (2 * a0), vv * 3.6, "--",
-                    label=f"v²/(2a), a = μ_b g m/m_app = {a0:.2f} m/s² → {s_simple:.2f} m")
+        axs[0].plot(
+            (v0**2 - vv**2) / (2 * a0),
+            vv * 3.6,
+            "--",
+            label=f"v²/(2a), a = μ_b g m/m_app = {a0:.2f} m/s² → {s_simple:.2f} m",
+        )
         axs[0].axvline(s_ref, color="0.5", ls=":", label=f"with resistance and lift (scipy): {s_ref:.2f} m")
         axs[0].set_xlabel("distance from brake application [m]")
         axs[0].set_ylabel("speed [km/h]")
@@ -441,10 +526,19 @@ def check_braking(ctx: Context) -> CheckResult:
         lim = car.mu * hb["fz_rear_n"]
         axs[1].plot(np.cos(phi), np.sin(phi), "--", label="friction circle |F| = μ F_z2")
         show = th < 1.2
-        axs[1].plot(hb["fx_rear_n"][show] / lim[show], hb["fy_rear_n"][show] / lim[show], "-",
-                    label="model rear axle, rolling (t < 1.2 s)")
-        axs[1].plot(hb["fx_rear_n"][locked] / lim[locked], hb["fy_rear_n"][locked] / lim[locked], "-", lw=3,
-                    label="model rear axle, handbrake locked")
+        axs[1].plot(
+            hb["fx_rear_n"][show] / lim[show],
+            hb["fy_rear_n"][show] / lim[show],
+            "-",
+            label="model rear axle, rolling (t < 1.2 s)",
+        )
+        axs[1].plot(
+            hb["fx_rear_n"][locked] / lim[locked],
+            hb["fy_rear_n"][locked] / lim[locked],
+            "-",
+            lw=3,
+            label="model rear axle, handbrake locked",
+        )
         axs[1].set_aspect("equal")
         axs[1].set_xlabel("F_x rear / (μ F_z2)")
         axs[1].set_ylabel("F_y rear / (μ F_z2)")
@@ -455,16 +549,21 @@ def check_braking(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "braking", "Braking: stopping distance and the handbrake turn",
+        "braking",
+        "Braking: stopping distance and the handbrake turn",
         "s = ∫ m_app V dV / (F_b + R) with F_b = μ_b1 F_z1 + μ_b2 F_z2 (eq. 1-23) at the loads of eq. 1-24, 1-25, "
         "each axle saturated at μ F_z (a locked axle slides at μ F_z, without wheel inertia or rolling resistance), "
         "scipy quad; v²/(2a) shown for scale. Handbrake: F_hb = μ_hb F_z2 > μ F_z2 "
         "locks the rear, whose force is then μ F_z2 against the sliding (SPEC 4.6)",
-        ["stopping distance ±0.05 %: the only difference is the fixed step's O(dt) error, v0·dt/2 ≈ 14 mm "
-         "= 0.03 %;",
-         "friction circle ±1e-6: a sliding axle's force is exactly μ F_z by the law of SPEC 4.6, so any slack "
-         "is a defect."],
-        metrics, plot, [f"simple v²/(2a) with a = μ_b g m/m_app: {s_simple:.2f} m; stop after {t_stop:.3f} s"])
+        [
+            "stopping distance ±0.05 %: the only difference is the fixed step's O(dt) error, v0·dt/2 ≈ 14 mm = 0.03 %;",
+            "friction circle ±1e-6: a sliding axle's force is exactly μ F_z by the law of SPEC 4.6, so any slack "
+            "is a defect.",
+        ],
+        metrics,
+        plot,
+        [f"simple v²/(2a) with a = μ_b g m/m_app: {s_simple:.2f} m; stop after {t_stop:.3f} s"],
+    )
 
 
 # ---- 6. low speed -------------------------------------------------------------------------------
@@ -485,36 +584,63 @@ def check_low_speed(ctx: Context) -> CheckResult:
     still = ctx.run("standstill_full_lock", 10.0, {"steering_wheel": 1.0})
     disp = float(np.max(np.hypot(still["x_m"], still["y_m"])))
     metrics.append(Metric("standstill at full lock: largest displacement in 10 s", 0.0, disp, 1e-9, "m", "max"))
-    metrics.append(Metric("standstill at full lock: largest |yaw rate|", 0.0,
-                          float(np.max(np.abs(still["yaw_rate_dps"]))), 1e-9, "deg/s", "max"))
+    metrics.append(
+        Metric(
+            "standstill at full lock: largest |yaw rate|",
+            0.0,
+            float(np.max(np.abs(still["yaw_rate_dps"]))),
+            1e-9,
+            "deg/s",
+            "max",
+        )
+    )
     # walking-pace kinematic circles, forwards and in reverse
     r_kin = math.hypot(car.b, car.L / math.tan(car.delta_max))
     # the dynamic share of the blend differs from the kinematic model by K u^2 / L, and a drive
     # force on the steered axle adds F_x1 / C_a1 (tractive-force steer)
     c1, _ = car.cornering_stiffness(1.0)
-    circle_tol = abs(car.understeer_gradient(1.0)) / car.L + (0.0 if car.driven_rear else
-                                                                 car.resistance(1.0) / c1) + 5e-4
+    circle_tol = (
+        abs(car.understeer_gradient(1.0)) / car.L + (0.0 if car.driven_rear else car.resistance(1.0) / c1) + 5e-4
+    )
     duration = 30.0 if ctx.quick else 45.0
     circles = {}
     for label, sel in (("forward", 1), ("reverse", -1)):
-        res = ctx.run(f"circle_{label}", duration, {"target_speed_mps": 1.0, "gear_type_switch": 1,
-                                                     "automatic_gear": sel, "steering_wheel": 1.0})
+        res = ctx.run(
+            f"circle_{label}",
+            duration,
+            {"target_speed_mps": 1.0, "gear_type_switch": 1, "automatic_gear": sel, "steering_wheel": 1.0},
+        )
         keep = res["time_s"] > duration - 15.0
         xc, yc, radius = _circle_fit(res["x_m"][keep], res["y_m"][keep])
         u = _last(res, "vx_mps", 5.0, ctx.dt)
         r = math.radians(_last(res, "yaw_rate_dps", 5.0, ctx.dt))
         circles[label] = (res, keep, xc, yc, radius)
         metrics.append(Metric(f"walking-pace circle radius, {label}", r_kin, radius, circle_tol, "m", "rel"))
-        metrics.append(Metric(f"yaw rate at walking pace, {label} (u tan δ / L)",
-                              math.degrees(u * math.tan(car.delta_max) / car.L), math.degrees(r), circle_tol,
-                              "deg/s", "rel"))
+        metrics.append(
+            Metric(
+                f"yaw rate at walking pace, {label} (u tan δ / L)",
+                math.degrees(u * math.tan(car.delta_max) / car.L),
+                math.degrees(r),
+                circle_tol,
+                "deg/s",
+                "rel",
+            )
+        )
     # hill hold and roll-back on 20 %
     grade = math.atan(0.2)
     zf = 0.2 * car.L
     slope = {"z_fr": zf, "z_fl": zf}
     hold = ctx.run("hill_hold", 10.0, {**slope, "handbrake": 1.0})
-    metrics.append(Metric("hill hold on 20 % with the handbrake: largest displacement", 0.0,
-                          float(np.max(np.hypot(hold["x_m"], hold["y_m"]))), 1e-9, "m", "max"))
+    metrics.append(
+        Metric(
+            "hill hold on 20 % with the handbrake: largest displacement",
+            0.0,
+            float(np.max(np.hypot(hold["x_m"], hold["y_m"]))),
+            1e-9,
+            "m",
+            "max",
+        )
+    )
     roll = ctx.run("roll_back", 3.0, dict(slope))
     v = roll["vx_mps"]
     moving = (v < -0.05) & (roll["time_s"] > 0.05)
@@ -522,26 +648,39 @@ def check_low_speed(ctx: Context) -> CheckResult:
 
     def a_ref(vv):
         s = abs(vv)
-        resist = (car.f0 + car.k_roll * s * s) * (car.m * car.g * math.cos(grade) - car.lift(s)) \
-            + 0.5 * car.rho * car.area * car.cx * s * s
+        resist = (car.f0 + car.k_roll * s * s) * (
+            car.m * car.g * math.cos(grade) - car.lift(s)
+        ) + 0.5 * car.rho * car.area * car.cx * s * s
         return (-car.m * car.g * math.sin(grade) + resist) / m_app
+
     a_r = np.array([a_ref(x) for x in v[moving]])
     a_m = roll["ax_mps2"][moving]
     a_static = -car.g * (math.sin(grade) - car.f0 * math.cos(grade)) * car.m / m_app
     a_at = float(np.interp(0.5, -v[moving], a_m)) if moving.any() else float("nan")
-    metrics.append(Metric("roll-back acceleration on 20 % at 0.5 m/s, neutral", a_static, a_at, 1e-4, "m/s²",
-                          "rel"))
-    metrics.append(Metric("roll-back: largest deviation from g(sin α − f cos α)·m/m_app", 0.0,
-                          float(np.max(np.abs(a_m / a_r - 1.0))) * 100 if moving.any() else float("nan"),
-                          0.01, "%", "max"))
+    metrics.append(Metric("roll-back acceleration on 20 % at 0.5 m/s, neutral", a_static, a_at, 1e-4, "m/s²", "rel"))
+    metrics.append(
+        Metric(
+            "roll-back: largest deviation from g(sin α − f cos α)·m/m_app",
+            0.0,
+            float(np.max(np.abs(a_m / a_r - 1.0))) * 100 if moving.any() else float("nan"),
+            0.01,
+            "%",
+            "max",
+        )
+    )
 
     def plot(plt):
         fig, axs = plt.subplots(1, 2, figsize=(12, 5))
         phi = np.linspace(0, 2 * np.pi, 200)
         for label, (res, keep, xc, yc, radius) in circles.items():
-            line, = axs[0].plot(res["x_m"], res["y_m"], "-", label=f"model, {label} at 1 m/s, full lock")
-            axs[0].plot(xc + r_kin * np.cos(phi), yc + r_kin * np.sin(phi), "--", color=line.get_color(),
-                        label=f"kinematic circle √(b² + (L/tan δ)²) = {r_kin:.3f} m")
+            (line,) = axs[0].plot(res["x_m"], res["y_m"], "-", label=f"model, {label} at 1 m/s, full lock")
+            axs[0].plot(
+                xc + r_kin * np.cos(phi),
+                yc + r_kin * np.sin(phi),
+                "--",
+                color=line.get_color(),
+                label=f"kinematic circle √(b² + (L/tan δ)²) = {r_kin:.3f} m",
+            )
         axs[0].plot(still["x_m"], still["y_m"], "k+", ms=12, label="standstill at full lock (10 s)")
         axs[0].set_aspect("equal")
         axs[0].set_xlabel("x [m]")
@@ -549,10 +688,13 @@ def check_low_speed(ctx: Context) -> CheckResult:
         axs[0].set_title("low speed at full lock")
         tr = roll["time_s"]
         axs[1].plot(tr, roll["vx_mps"], "-", label="model roll-back speed (neutral, no brake)")
-        axs[1].plot(tr, np.minimum(a_static * (tr - tr[0]), 0.0), "--",
-                    label="a t, a = −g(sin α − f0 cos α) m/m_app")
-        axs[1].plot(hold["time_s"][hold["time_s"] <= 3.0], hold["vx_mps"][hold["time_s"] <= 3.0], "-",
-                    label="model with the handbrake: held")
+        axs[1].plot(tr, np.minimum(a_static * (tr - tr[0]), 0.0), "--", label="a t, a = −g(sin α − f0 cos α) m/m_app")
+        axs[1].plot(
+            hold["time_s"][hold["time_s"] <= 3.0],
+            hold["vx_mps"][hold["time_s"] <= 3.0],
+            "-",
+            label="model with the handbrake: held",
+        )
         axs[1].set_xlabel("time [s]")
         axs[1].set_ylabel("speed [m/s]")
         axs[1].set_title("20 % slope, facing uphill")
@@ -562,16 +704,22 @@ def check_low_speed(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "low_speed", "Low speed: standstill, kinematic circles, hill hold, roll-back",
+        "low_speed",
+        "Low speed: standstill, kinematic circles, hill hold, roll-back",
         "kinematic single track (r = u tan δ / L, CoG radius √(b² + (L/tan δ)²)); static friction holds the car "
         "(SPEC 4.7); roll-back a = −g (sin α − f cos α) · m / m_app (eq. 1-15, 1-16, SPEC 4.4)",
-        ["standstill and hold 1e-9 m: SPEC 5.6/4.7 require exact rest, so anything above rounding is a defect;",
-         f"circles ±{100 * circle_tol:.2f} %: at 1 m/s the blend of SPEC 5.6 still gives the dynamic model a "
-         "share, but the dynamic single track differs from the kinematic one there only by K u²/L (plus "
-         "F_x1/C_α1 with front drive), plus 0.05 % for the circle fit;",
-         "roll-back ±0.01 %: the reference includes the speed terms (at 0.5 m/s they are 1e-4 of a); the "
-         "remainder is rounding."],
-        metrics, plot, notes)
+        [
+            "standstill and hold 1e-9 m: SPEC 5.6/4.7 require exact rest, so anything above rounding is a defect;",
+            f"circles ±{100 * circle_tol:.2f} %: at 1 m/s the blend of SPEC 5.6 still gives the dynamic model a "
+            "share, but the dynamic single track differs from the kinematic one there only by K u²/L (plus "
+            "F_x1/C_α1 with front drive), plus 0.05 % for the circle fit;",
+            "roll-back ±0.01 %: the reference includes the speed terms (at 0.5 m/s they are 1e-4 of a); the "
+            "remainder is rounding.",
+        ],
+        metrics,
+        plot,
+        notes,
+    )
 
 
 # ---- 7. ISO 3888-1 double lane change, closed loop ------------------------------------------------
@@ -584,9 +732,13 @@ def check_lane_change(ctx: Context) -> CheckResult:
         v = kmh * KMH
         x0 = -60.0
         duration = round((dlc.length - x0 + 40.0) / v, 1)
-        res = ctx.run(f"iso3888_{kmh:g}", duration, _cruise_inputs(v), {"vx_mps": v, "x_m": x0,
-                                                                       "gear": _gear_for(car, v)},
-                      path=dlc.path())
+        res = ctx.run(
+            f"iso3888_{kmh:g}",
+            duration,
+            _cruise_inputs(v),
+            {"vx_mps": v, "x_m": x0, "gear": _gear_for(car, v)},
+            path=dlc.path(),
+        )
         hits = dlc.cones_hit(res["x_m"], res["y_m"], np.radians(res["heading_deg"]), car.a, car.b)
         through = (res["x_m"] > -5.0) & (res["x_m"] < dlc.length + 5.0)
         ay_peak = float(np.max(np.abs(res["ay_mps2"][through])))
@@ -594,8 +746,9 @@ def check_lane_change(ctx: Context) -> CheckResult:
         clear = dlc.clearance(res["x_m"][::10], res["y_m"][::10], np.radians(res["heading_deg"][::10]), car.a, car.b)
         metrics.append(Metric(f"cones hit at {kmh:g} km/h", 0.0, float(len(hits)), 0.0, "", "max"))
         metrics.append(Metric(f"smallest clearance body–cone at {kmh:g} km/h", 0.0, clear, 0.0, "m", "min"))
-        metrics.append(Metric(f"peak lateral acceleration at {kmh:g} km/h (≤ μ g)", car.mu * car.g, ay_peak, 0.0,
-                              "m/s²", "max"))
+        metrics.append(
+            Metric(f"peak lateral acceleration at {kmh:g} km/h (≤ μ g)", car.mu * car.g, ay_peak, 0.0, "m/s²", "max")
+        )
 
     def plot(plt):
         fig, axs = plt.subplots(2, 1, figsize=(12, 7))
@@ -620,13 +773,18 @@ def check_lane_change(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "lane_change", "ISO 3888-1 double lane change, closed loop",
+        "lane_change",
+        "ISO 3888-1 double lane change, closed loop",
         f"cone layout of ISO 3888-1 for a {dlc.width:.2f} m wide car (lanes {dlc.width_a:.2f} / {dlc.width_b:.2f} / "
         f"{dlc.width_c:.2f} m, 3.5 m offset); the car's body ({dlc.overhang:.2f} m overhangs) must not touch a cone; "
         "lateral acceleration within the friction limit",
-        ["zero cones: the standard's pass criterion; peak a_y ≤ μ g: a single-track car cannot exceed its "
-         "friction (a higher value would be a force error)."],
-        metrics, plot)
+        [
+            "zero cones: the standard's pass criterion; peak a_y ≤ μ g: a single-track car cannot exceed its "
+            "friction (a higher value would be a force error)."
+        ],
+        metrics,
+        plot,
+    )
 
 
 # ---- 8. the report's test drives (SPEC 9) -----------------------------------------------------
@@ -646,19 +804,56 @@ def _report_rows(name: str, res, car: theory.Car, tag: str) -> list[tuple[Metric
         v21 = _speed_at(res, 21.0)
         est60 = float(theory.coast_down(car, v21, 39.0, np.array([39.0]))[0])
         ay_est = math.radians(2.0) * car.steady_gains(_speed_at(res, 31.0))[1]
-        rows += [(Metric(f"{tag}: speed at 20 s (report ≈ 18 m/s)", (16.2, 19.8), _speed_at(res, 20.0), 0, "m/s",
-                         "band"), None),
-                 (Metric(f"{tag}: speed at 60 s (report ≈ 8.7 m/s)", (7.83, 9.57), _speed_at(res, 60.0), 0, "m/s",
-                         "band"), est60),
-                 (Metric(f"{tag}: stopped at (report ≈ 65 s)", (63.0, 67.0),
-                         float(t[stop[0]]) if stop.size else float("nan"), 0, "s", "band"), None),
-                 (Metric(f"{tag}: peak |a_y| after the 2° step (report < 2.5 m/s²)", 2.5,
-                         float(np.max(np.abs(res["ay_mps2"]))), 0.0, "m/s²", "max"), ay_est)]
+        rows += [
+            (
+                Metric(f"{tag}: speed at 20 s (report ≈ 18 m/s)", (16.2, 19.8), _speed_at(res, 20.0), 0, "m/s", "band"),
+                None,
+            ),
+            (
+                Metric(
+                    f"{tag}: speed at 60 s (report ≈ 8.7 m/s)", (7.83, 9.57), _speed_at(res, 60.0), 0, "m/s", "band"
+                ),
+                est60,
+            ),
+            (
+                Metric(
+                    f"{tag}: stopped at (report ≈ 65 s)",
+                    (63.0, 67.0),
+                    float(t[stop[0]]) if stop.size else float("nan"),
+                    0,
+                    "s",
+                    "band",
+                ),
+                None,
+            ),
+            (
+                Metric(
+                    f"{tag}: peak |a_y| after the 2° step (report < 2.5 m/s²)",
+                    2.5,
+                    float(np.max(np.abs(res["ay_mps2"]))),
+                    0.0,
+                    "m/s²",
+                    "max",
+                ),
+                ay_est,
+            ),
+        ]
     elif name == "test2":
         amp = math.radians(5.0 / car.steering_ratio)
         ay_est = amp * car.steady_gains(_speed_at(res, 31.0))[1]
-        rows.append((Metric(f"{tag}: peak |a_y| of the sine steer (report ±0.7 m/s²)", (0.63, 0.77),
-                            float(np.max(np.abs(res["ay_mps2"][(t > 30) & (t < 60)]))), 0, "m/s²", "band"), ay_est))
+        rows.append(
+            (
+                Metric(
+                    f"{tag}: peak |a_y| of the sine steer (report ±0.7 m/s²)",
+                    (0.63, 0.77),
+                    float(np.max(np.abs(res["ay_mps2"][(t > 30) & (t < 60)]))),
+                    0,
+                    "m/s²",
+                    "band",
+                ),
+                ay_est,
+            )
+        )
     else:
         # at the report's own stop (65 s) the pedal ramp (60 -> 70 s) is at 0.5: rear brake = 0.5 mu_b2 F_z2
         pedal = 0.5
@@ -667,15 +862,36 @@ def _report_rows(name: str, res, car: theory.Car, tag: str) -> list[tuple[Metric
         fx_min_est = -pedal * car.brake_r * fz2 / 1000.0
         w = np.linspace(car.fl_speed[0], car.w_max, 400)
         fx_max_est = max(0.85 * car.full_load(x) for x in w) * car.ratios[0] * car.i_fd * car.eta / car.r / 1000.0
-        rows += [(Metric(f"{tag}: lowest rear F_x (report ≈ −4.5 kN)", (-4.95, -4.05),
-                         float(np.min(res["fx_rear_n"])) / 1000.0, 0, "kN", "band"), fx_min_est),
-                 (Metric(f"{tag}: highest rear F_x (report ≈ +8 kN)", (7.2, 8.8),
-                         float(np.max(res["fx_rear_n"])) / 1000.0, 0, "kN", "band"), fx_max_est)]
+        rows += [
+            (
+                Metric(
+                    f"{tag}: lowest rear F_x (report ≈ −4.5 kN)",
+                    (-4.95, -4.05),
+                    float(np.min(res["fx_rear_n"])) / 1000.0,
+                    0,
+                    "kN",
+                    "band",
+                ),
+                fx_min_est,
+            ),
+            (
+                Metric(
+                    f"{tag}: highest rear F_x (report ≈ +8 kN)",
+                    (7.2, 8.8),
+                    float(np.max(res["fx_rear_n"])) / 1000.0,
+                    0,
+                    "kN",
+                    "band",
+                ),
+                fx_max_est,
+            ),
+        ]
     return rows
 
 
 def check_report_drives(ctx: Context) -> CheckResult:
     from ..simulation import simulate
+
     names = ("test1",) if ctx.quick else ("test1", "test2", "test3")
     thesis = theory.Car.from_vehicle(ctx.vehicle, "thesis")
     runs = {}
@@ -690,8 +906,16 @@ def check_report_drives(ctx: Context) -> CheckResult:
     t_roll = np.linspace(0.0, 9.0, 10)
     est = theory.coast_down(thesis, v21, 9.0, t_roll)
     meas = np.array([_speed_at(th1, 21.0 + x) for x in t_roll])
-    metrics.append(Metric("test1, thesis: roll-out 21 → 30 s against eq. 1-17 (m_app = m)", float(est[-1]),
-                          float(meas[-1]), 1e-3, "m/s", "rel"))
+    metrics.append(
+        Metric(
+            "test1, thesis: roll-out 21 → 30 s against eq. 1-17 (m_app = m)",
+            float(est[-1]),
+            float(meas[-1]),
+            1e-3,
+            "m/s",
+            "rel",
+        )
+    )
     v40 = _speed_at(th1, 40.0)
     _, a_gain = thesis.steady_gains(v40)
     ay_ref = math.radians(2.0) * a_gain
@@ -700,8 +924,9 @@ def check_report_drives(ctx: Context) -> CheckResult:
     deficit = thesis.mf_linear_deficit(True, alpha)
     ay40 = float(np.interp(40.0, th1["time_s"], th1["ay_mps2"]))
     ay_tol = _gain_tolerance(thesis, v40, deficit) + 1e-3
-    metrics.append(Metric("test1, thesis: a_y at 40 s (2° steer) against u²δ/(L + K u²)", ay_ref, ay40,
-                          ay_tol, "m/s²", "rel"))
+    metrics.append(
+        Metric("test1, thesis: a_y at 40 s (2° steer) against u²δ/(L + K u²)", ay_ref, ay40, ay_tol, "m/s²", "rel")
+    )
     # advisory: the report's figures
     for name in names:
         for variant in ("thesis", "default"):
@@ -710,18 +935,27 @@ def check_report_drives(ctx: Context) -> CheckResult:
                 m.advisory = True
                 metrics.append(m)
                 if estimate is not None:
-                    inside = (m.reference[0] <= estimate <= m.reference[1]) if m.kind == "band" else \
-                        estimate <= m.reference
-                    notes.append(f"{m.name}: estimate from the parameters alone {estimate:.3g} {m.unit} — "
-                                 f"{'consistent with' if inside else 'itself outside'} the report's figure")
+                    inside = (
+                        (m.reference[0] <= estimate <= m.reference[1]) if m.kind == "band" else estimate <= m.reference
+                    )
+                    notes.append(
+                        f"{m.name}: estimate from the parameters alone {estimate:.3g} {m.unit} — "
+                        f"{'consistent with' if inside else 'itself outside'} the report's figure"
+                    )
 
     def plot(plt):
-        panels = (("vx_mps", "speed [m/s]"), ("ay_mps2", "lateral acceleration [m/s²]"),
-                  ("yaw_rate_dps", "yaw rate [deg/s]"), ("fx_rear_n", "rear longitudinal force [N]"))
+        panels = (
+            ("vx_mps", "speed [m/s]"),
+            ("ay_mps2", "lateral acceleration [m/s²]"),
+            ("yaw_rate_dps", "yaw rate [deg/s]"),
+            ("fx_rear_n", "rear longitudinal force [N]"),
+        )
         fig, axs = plt.subplots(len(panels), len(names), figsize=(5.5 * len(names), 11), squeeze=False)
-        bands = {("test1", "vx_mps"): [(20.0, 16.2, 19.8), (60.0, 7.83, 9.57)],
-                 ("test2", "ay_mps2"): [(45.0, 0.63, 0.77), (45.0, -0.77, -0.63)],
-                 ("test3", "fx_rear_n"): [(15.0, 7200.0, 8800.0), (65.0, -4950.0, -4050.0)]}
+        bands = {
+            ("test1", "vx_mps"): [(20.0, 16.2, 19.8), (60.0, 7.83, 9.57)],
+            ("test2", "ay_mps2"): [(45.0, 0.63, 0.77), (45.0, -0.77, -0.63)],
+            ("test3", "fx_rear_n"): [(15.0, 7200.0, 8800.0), (65.0, -4950.0, -4050.0)],
+        }
         for j, name in enumerate(names):
             for i, (col, label) in enumerate(panels):
                 ax = axs[i][j]
@@ -729,8 +963,15 @@ def check_report_drives(ctx: Context) -> CheckResult:
                     res = runs[(name, variant)]
                     ax.plot(res["time_s"], res[col], style, lw=1.0, label=f"{variant} variant")
                 for k, (tc, lo, hi) in enumerate(bands.get((name, col), [])):
-                    ax.errorbar([tc], [(lo + hi) / 2], yerr=[[(hi - lo) / 2], [(hi - lo) / 2]], fmt="s", color="k",
-                                capsize=4, label="report (SPEC 9), ±10 %" if k == 0 else None)
+                    ax.errorbar(
+                        [tc],
+                        [(lo + hi) / 2],
+                        yerr=[[(hi - lo) / 2], [(hi - lo) / 2]],
+                        fmt="s",
+                        color="k",
+                        capsize=4,
+                        label="report (SPEC 9), ±10 %" if k == 0 else None,
+                    )
                 ax.set_ylabel(label)
                 ax.grid(True)
                 if i == 0:
@@ -743,17 +984,23 @@ def check_report_drives(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "report_drives", "The report's test drives (thesis variant vs the report, SPEC 9)",
+        "report_drives",
+        "The report's test drives (thesis variant vs the report, SPEC 9)",
         "what the report's figures show (SPEC 9): test 1 ≈ 18 m/s by 20 s, ≈ 8.7 m/s at 60 s, stopped ≈ 65 s, "
         "a_y < 2.5 m/s²; test 2 a_y within ±0.7 m/s²; test 3 rear F_x between ≈ −4.5 kN and +8 kN. Binding: "
         "the thesis variant on test 1 against eq. 1-17 and the linear single track",
-        ["report bands ±10 % (±2 s for the stop) around the values read off its figures; they are advisory "
-         "(shown, not counted): SPEC 9 calls them plausibility bands, and each note gives an estimate from the "
-         "parameters alone that shows whether the report's figure can be met at all;",
-         f"roll-out ±0.1 %: O(dt) only; a_y ±{100 * ay_tol:.2f} %: the Magic Formula is "
-         f"{100 * deficit:.1f} % below its linearisation at this slip angle ({math.degrees(alpha):.2f}°), which "
-         "acts on the understeer term K u²/(L + K u²) of the gain, plus 0.2 % for the slowly falling speed."],
-        metrics, plot, notes)
+        [
+            "report bands ±10 % (±2 s for the stop) around the values read off its figures; they are advisory "
+            "(shown, not counted): SPEC 9 calls them plausibility bands, and each note gives an estimate from the "
+            "parameters alone that shows whether the report's figure can be met at all;",
+            f"roll-out ±0.1 %: O(dt) only; a_y ±{100 * ay_tol:.2f} %: the Magic Formula is "
+            f"{100 * deficit:.1f} % below its linearisation at this slip angle ({math.degrees(alpha):.2f}°), which "
+            "acts on the understeer term K u²/(L + K u²) of the gain, plus 0.2 % for the slowly falling speed.",
+        ],
+        metrics,
+        plot,
+        notes,
+    )
 
 
 # ---- 9. step size --------------------------------------------------------------------------------
@@ -792,18 +1039,28 @@ def check_step_size(ctx: Context) -> CheckResult:
             ms = 1000 * dt
             diffs[dt] = (dv, dr, dpos)
             metrics.append(Metric(f"{name} at {ms:g} ms: largest speed difference", 0.0, dv, mu_g * lag, "m/s", "max"))
-            metrics.append(Metric(f"{name} at {ms:g} ms: largest yaw-rate difference", 0.0, dr, r_acc * lag, "deg/s",
-                                  "max"))
-            metrics.append(Metric(f"{name} at {ms:g} ms: final position difference", 0.0, dpos, v_max * lag * n_ev,
-                                  "m", "max"))
+            metrics.append(
+                Metric(f"{name} at {ms:g} ms: largest yaw-rate difference", 0.0, dr, r_acc * lag, "deg/s", "max")
+            )
+            metrics.append(
+                Metric(f"{name} at {ms:g} ms: final position difference", 0.0, dpos, v_max * lag * n_ev, "m", "max")
+            )
         if len(steps) >= 3:
             lo, hi = steps[1], steps[-1]
             ratio = math.log((hi - steps[0]) / (lo - steps[0]))
             for i, what in ((1, "yaw rate"),):
                 a_, b_ = diffs[lo][i], diffs[hi][i]
                 order = math.log(b_ / a_) / ratio if a_ > 0 and b_ > 0 else float("nan")
-                metrics.append(Metric(f"{name}: order of convergence of the {what} difference "
-                                      f"({1000 * lo:g} → {1000 * hi:g} ms)", 1.0, order, 0.1, "", "abs"))
+                metrics.append(
+                    Metric(
+                        f"{name}: order of convergence of the {what} difference ({1000 * lo:g} → {1000 * hi:g} ms)",
+                        1.0,
+                        order,
+                        0.1,
+                        "",
+                        "abs",
+                    )
+                )
 
     def plot(plt):
         fig, axs = plt.subplots(2, len(names), figsize=(7 * len(names), 7), squeeze=False)
@@ -814,9 +1071,13 @@ def check_step_size(ctx: Context) -> CheckResult:
                 style = "--" if dt == steps[0] else "-"
                 axs[0][j].plot(res["time_s"], res["vx_mps"], style, lw=1.0, label=f"dt = {1000 * dt:g} ms")
                 if dt != steps[0]:
-                    axs[1][j].plot(res["time_s"], res["yaw_rate_dps"] - np.interp(res["time_s"], base["time_s"],
-                                                                                  base["yaw_rate_dps"]),
-                                   "-", lw=1.0, label=f"dt = {1000 * dt:g} ms − 1 ms")
+                    axs[1][j].plot(
+                        res["time_s"],
+                        res["yaw_rate_dps"] - np.interp(res["time_s"], base["time_s"], base["yaw_rate_dps"]),
+                        "-",
+                        lw=1.0,
+                        label=f"dt = {1000 * dt:g} ms − 1 ms",
+                    )
             axs[0][j].set_ylabel("speed [m/s]")
             axs[1][j].set_ylabel("yaw-rate difference to 1 ms [deg/s]")
             axs[1][j].set_xlabel("time [s]")
@@ -827,18 +1088,32 @@ def check_step_size(ctx: Context) -> CheckResult:
         return fig
 
     return CheckResult(
-        "step_size", "Step size: the same drives at 1, 2, 5 and 10 ms",
+        "step_size",
+        "Step size: the same drives at 1, 2, 5 and 10 ms",
         "the same drive at dt = 1 ms",
-        ["bounds from the step itself, growing with (dt − 1 ms): the speed can differ by what the largest "
-         "acceleration (μ g) does in that time, the yaw rate by the largest yaw acceleration of the 1 ms run "
-         "times that time (an input or event sampled one step later), the final position by the top speed times "
-         "that time for each discrete event (gear, clutch, stop) of the drive; the order of convergence of the "
-         "yaw rate (smooth steer inputs: how its difference grows from 2 to 10 ms) must be that of "
-         "semi-implicit Euler, 1 ± 0.1 (speed and position are dominated by events that move by whole steps, "
-         "so their order is not a property of the integrator)."],
-        metrics, plot)
+        [
+            "bounds from the step itself, growing with (dt − 1 ms): the speed can differ by what the largest "
+            "acceleration (μ g) does in that time, the yaw rate by the largest yaw acceleration of the 1 ms run "
+            "times that time (an input or event sampled one step later), the final position by the top speed times "
+            "that time for each discrete event (gear, clutch, stop) of the drive; the order of convergence of the "
+            "yaw rate (smooth steer inputs: how its difference grows from 2 to 10 ms) must be that of "
+            "semi-implicit Euler, 1 ± 0.1 (speed and position are dominated by events that move by whole steps, "
+            "so their order is not a property of the integrator)."
+        ],
+        metrics,
+        plot,
+    )
 
 
-ALL_CHECKS = (check_steady_state, check_understeer_ramp, check_step_steer, check_coast_down,
-              check_acceleration, check_braking, check_low_speed, check_lane_change, check_report_drives,
-              check_step_size)
+ALL_CHECKS = (
+    check_steady_state,
+    check_understeer_ramp,
+    check_step_steer,
+    check_coast_down,
+    check_acceleration,
+    check_braking,
+    check_low_speed,
+    check_lane_change,
+    check_report_drives,
+    check_step_size,
+)

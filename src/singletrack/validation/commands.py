@@ -1,4 +1,5 @@
 """``singletrack validate [--vehicle V] [--variant thesis] [--out DIR] [--quick]``."""
+
 from __future__ import annotations
 
 import sys
@@ -30,9 +31,13 @@ def cmd_validate(args) -> int:
     checks = run_battery(vehicle, variant, quick=args.quick, only=only, progress=progress)
     if not checks:
         raise ValidationInputError(f"--only {args.only!r}: matches no check")
-    header = {"vehicle": f"{vehicle.name} ({vehicle.path})", "variant": variant,
-              "battery": "quick subset" if args.quick else "full", "step": "1 ms",
-              "run time": f"{time.perf_counter() - t0:.1f} s"}
+    header = {
+        "vehicle": f"{vehicle.name} ({vehicle.path})",
+        "variant": variant,
+        "battery": "quick subset" if args.quick else "full",
+        "step": "1 ms",
+        "run time": f"{time.perf_counter() - t0:.1f} s",
+    }
     md, ht = write_report(checks, Path(args.out), header, figures=not args.no_figures)
     n_fail = sum(not c.passed for c in checks)
     print(f"wrote {md} and {ht}")
@@ -42,7 +47,8 @@ def cmd_validate(args) -> int:
 
 
 def register(subparsers) -> None:
-    from ..cli import add_model_options
+    from ..argtypes import add_model_options
+
     p = subparsers.add_parser("validate", help="run the validation battery and write DIR/report.html and report.md")
     add_model_options(p, dt=False)
     p.add_argument("--out", default="validation", help="output folder (default: validation)")

@@ -1,9 +1,10 @@
 """What a check produces: metrics (reference, measured, tolerance, pass) and a figure."""
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from ..params import Vehicle
 from ..results import Result
@@ -15,6 +16,7 @@ from ..simulation import simulate
 class Metric:
     """One compared number. ``kind``: 'rel' |m/r - 1| <= tol, 'abs' |m - r| <= tol,
     'max' m <= r + tol, 'min' m >= r - tol, 'band' lo <= m <= hi with ref = (lo, hi)."""
+
     name: str
     reference: float | tuple[float, float]
     measured: float
@@ -84,6 +86,7 @@ def _fmt(x: float) -> str:
 class CheckResult:
     """A check: what it compares with, why its tolerances are what they are, the
     numbers, and a figure function ``plot(plt) -> Figure`` (model solid, reference dashed)."""
+
     key: str
     title: str
     reference: str
@@ -100,13 +103,22 @@ class CheckResult:
 @dataclass
 class Context:
     """What every check needs: the car, the variant, the step, quick or full."""
+
     vehicle: Vehicle
     variant: str = "default"
     dt: float = 0.001
     quick: bool = False
 
-    def run(self, name: str, duration: float, inputs: dict, initial: dict | None = None,
-            dt: float | None = None, path=None, variant: str | None = None) -> Result:
+    def run(
+        self,
+        name: str,
+        duration: float,
+        inputs: dict,
+        initial: dict | None = None,
+        dt: float | None = None,
+        path=None,
+        variant: str | None = None,
+    ) -> Result:
         """Run a scenario given as a dict, on this context's car and variant."""
         data = {"name": name, "duration_s": duration, "inputs": inputs}
         if initial:

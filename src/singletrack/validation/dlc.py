@@ -22,6 +22,7 @@ Cones stand on both edges of lanes 1, 3 and 5, at most 2.5 m apart. A cone is
 hit when it lies inside the car's body outline (wheelbase plus overhangs, width
 w) at any recorded instant.
 """
+
 from __future__ import annotations
 
 import math
@@ -60,19 +61,21 @@ class DoubleLaneChange:
                 ys += [yr, yl]
         return np.asarray(xs), np.asarray(ys)
 
-    def path(self, step: float = 0.5, lead: float = 1.0, lead2: float = 0.0, bias_b: float = 0.25,
-             bias_c: float = 0.7) -> list[tuple[float, float]]:
+    def path(
+        self, step: float = 0.5, lead: float = 1.0, lead2: float = 0.0, bias_b: float = 0.25, bias_c: float = 0.7
+    ) -> list[tuple[float, float]]:
         """The driver's reference path for the CoG: lane centres joined by
         smooth (cosine) transitions that use the whole free sections."""
         (a0, a1, ar, al), (b0, b1, br, bl), (c0, c1, cr, cl) = self.lanes
         half = self.width / 2.0
         y_a = 0.5 * (ar + al)
-        y_b = br + half + bias_b * (self.width_b - self.width)   # the lane's right half: less to travel
+        y_b = br + half + bias_b * (self.width_b - self.width)  # the lane's right half: less to travel
         y_c = cr + half + bias_c * (self.width_c - self.width)
 
         def blend(x, xs, xe, ys, ye):
             s = np.clip((x - xs) / (xe - xs), 0.0, 1.0)
             return ys + (ye - ys) * 0.5 * (1.0 - np.cos(np.pi * s))
+
         x = np.arange(-120.0, self.length + 120.0 + step / 2, step)
         y = np.where(x < b0, blend(x, a1 - lead, b0 + lead, y_a, y_b), blend(x, b1 - lead2, c0 + lead2, y_b, y_c))
         return list(zip(x.tolist(), y.tolist()))

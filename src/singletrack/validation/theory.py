@@ -5,6 +5,7 @@ SPEC.md (equation numbers given) and textbook vehicle dynamics, from the
 vehicle file's values in file units (converted here), and integrated with
 scipy. If the model and these agree, two separate derivations agree.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,14 +27,17 @@ def _scipy():
         import scipy.signal  # noqa: F401
     except ImportError as exc:  # pragma: no cover - scipy is in the test and validate extras
         from ..errors import SingletrackError
-        raise SingletrackError('singletrack validate needs scipy for its references: '
-                               'pip install "singletrack[validate]"') from exc
+
+        raise SingletrackError(
+            'singletrack validate needs scipy for its references: pip install "singletrack[validate]"'
+        ) from exc
     return scipy
 
 
 @dataclass
 class Car:
     """The vehicle file's numbers in SI, for the reference calculations."""
+
     m: float
     g: float
     rho: float
@@ -86,35 +90,59 @@ class Car:
     driven_rear: bool = True
 
     @classmethod
-    def from_vehicle(cls, v: Vehicle, variant: str = "default") -> "Car":
+    def from_vehicle(cls, v: Vehicle, variant: str = "default") -> Car:
         g = v.get
         L = g("body.wheelbase_m")
         a = g("body.cg_to_front_axle_m")
         return cls(
-            m=g("body.mass_kg"), g=g("environment.gravity_mps2"), rho=g("environment.air_density_kgpm3"),
-            mu=g("environment.road_friction"), jz=g("body.yaw_inertia_kgm2"), L=L, a=a, b=L - a,
-            h=g("body.cg_height_m"), track=max(g("body.track_front_m"), g("body.track_rear_m")),
-            area=g("aero.frontal_area_m2"), cx=g("aero.drag_coefficient"), cz=g("aero.lift_coefficient"),
-            f0=g("rolling_resistance.f0"), k_roll=g("rolling_resistance.k_s2pm2"),
-            delta_max=g("steering.max_road_wheel_angle_deg") * DEG, steering_ratio=g("steering.steering_ratio"),
-            idle=g("engine.idle_speed_rpm") * RPM, w_max=g("engine.max_speed_rpm") * RPM,
+            m=g("body.mass_kg"),
+            g=g("environment.gravity_mps2"),
+            rho=g("environment.air_density_kgpm3"),
+            mu=g("environment.road_friction"),
+            jz=g("body.yaw_inertia_kgm2"),
+            L=L,
+            a=a,
+            b=L - a,
+            h=g("body.cg_height_m"),
+            track=max(g("body.track_front_m"), g("body.track_rear_m")),
+            area=g("aero.frontal_area_m2"),
+            cx=g("aero.drag_coefficient"),
+            cz=g("aero.lift_coefficient"),
+            f0=g("rolling_resistance.f0"),
+            k_roll=g("rolling_resistance.k_s2pm2"),
+            delta_max=g("steering.max_road_wheel_angle_deg") * DEG,
+            steering_ratio=g("steering.steering_ratio"),
+            idle=g("engine.idle_speed_rpm") * RPM,
+            w_max=g("engine.max_speed_rpm") * RPM,
             j_e=g("engine.inertia_kgm2"),
             fl_speed=np.asarray(g("engine.full_load_speed_rpm"), float) * RPM,
             fl_torque=np.asarray(g("engine.full_load_torque_nm"), float),
             zero_torque=g("engine.zero_speed_torque_nm"),
             dr_speed=np.asarray(g("engine.drag_speed_rpm"), float) * RPM,
             dr_torque=np.asarray(g("engine.drag_torque_nm"), float),
-            ratios=tuple(float(x) for x in v.forward_ratios), reverse_ratio=float(v.reverse_ratio),
-            eta=g("gearbox.efficiency"), i_fd=g("final_drive.ratio"), r=g("wheels.dynamic_radius_m"),
+            ratios=tuple(float(x) for x in v.forward_ratios),
+            reverse_ratio=float(v.reverse_ratio),
+            eta=g("gearbox.efficiency"),
+            i_fd=g("final_drive.ratio"),
+            r=g("wheels.dynamic_radius_m"),
             j_w=4.0 * g("wheels.inertia_each_kgm2"),
-            bf=g("tyre_front.b_per_rad"), cf=g("tyre_front.c_shape"), ef=g("tyre_front.e_curvature"),
-            br=g("tyre_rear.b_per_rad"), cr=g("tyre_rear.c_shape"), er=g("tyre_rear.e_curvature"),
-            brake_f=g("brakes.front_coefficient"), brake_r=g("brakes.rear_coefficient"),
+            bf=g("tyre_front.b_per_rad"),
+            cf=g("tyre_front.c_shape"),
+            ef=g("tyre_front.e_curvature"),
+            br=g("tyre_rear.b_per_rad"),
+            cr=g("tyre_rear.c_shape"),
+            er=g("tyre_rear.e_curvature"),
+            brake_f=g("brakes.front_coefficient"),
+            brake_r=g("brakes.rear_coefficient"),
             handbrake=g("brakes.handbrake_coefficient"),
-            up_full=g("automatic.upshift_speed_full_rpm") * RPM, shift_time=g("automatic.shift_time_s"),
-            launch=g("automatic.launch_speed_rpm") * RPM, clutch_max=g("clutch.max_torque_nm"),
-            kin_below=g("low_speed.kinematic_below_mps"), dyn_above=g("low_speed.dynamic_above_mps"),
-            thesis=(variant == "thesis"), driven_rear=(g("final_drive.driven_axle") == "rear"),
+            up_full=g("automatic.upshift_speed_full_rpm") * RPM,
+            shift_time=g("automatic.shift_time_s"),
+            launch=g("automatic.launch_speed_rpm") * RPM,
+            clutch_max=g("clutch.max_torque_nm"),
+            kin_below=g("low_speed.kinematic_below_mps"),
+            dyn_above=g("low_speed.dynamic_above_mps"),
+            thesis=(variant == "thesis"),
+            driven_rear=(g("final_drive.driven_axle") == "rear"),
         )
 
     # ---- loads and resistance (SPEC 4.5, 4.6) ---------------------------------------
@@ -125,8 +153,11 @@ class Car:
     def resistance(self, v: float, grade: float = 0.0) -> float:
         """Driving resistance R of eq. 1-17 for forward motion at speed v [N]."""
         q = 0.5 * self.rho * self.area * v * v
-        return ((self.f0 + self.k_roll * v * v) * (self.m * self.g * math.cos(grade) - q * self.cz)
-                + q * self.cx + self.m * self.g * math.sin(grade))
+        return (
+            (self.f0 + self.k_roll * v * v) * (self.m * self.g * math.cos(grade) - q * self.cz)
+            + q * self.cx
+            + self.m * self.g * math.sin(grade)
+        )
 
     def static_loads(self, v: float = 0.0) -> tuple[float, float]:
         """Axle loads at constant speed on a level road, lift at the CoG (eq. 1-24, 1-25)."""
@@ -137,9 +168,9 @@ class Car:
         """Apparent mass of SPEC 4.4: wheels always, the engine with the clutch locked in ``gear``."""
         if self.thesis:
             return self.m
-        m = self.m + self.j_w / self.r ** 2
+        m = self.m + self.j_w / self.r**2
         if gear:
-            m += self.j_e * (self.ratios[gear - 1] * self.i_fd) ** 2 / self.r ** 2
+            m += self.j_e * (self.ratios[gear - 1] * self.i_fd) ** 2 / self.r**2
         return m
 
     # ---- tyres and the linear single track (SPEC 5) -------------------------------------
@@ -151,9 +182,9 @@ class Car:
         d2 = self.mu * fz2
         if not self.thesis:
             if self.driven_rear:
-                d2 = math.sqrt(max(d2 ** 2 - fx_drive ** 2, 0.0))
+                d2 = math.sqrt(max(d2**2 - fx_drive**2, 0.0))
             else:
-                d1 = math.sqrt(max(d1 ** 2 - fx_drive ** 2, 0.0))
+                d1 = math.sqrt(max(d1**2 - fx_drive**2, 0.0))
         return self.bf * self.cf * d1, self.br * self.cr * d2
 
     def understeer_gradient(self, v: float = 0.0, fx_drive: float = 0.0) -> float:
@@ -187,8 +218,12 @@ class Car:
         c1, c2 = self.cornering_stiffness(v, fx_drive)
         cd = self.steer_stiffness(v, fx_drive)
         m, jz, a, b = self.m, self.jz, self.a, self.b
-        A = np.array([[-(c1 + c2) / (m * v), -v - (a * c1 - b * c2) / (m * v)],
-                      [-(a * c1 - b * c2) / (jz * v), -(a * a * c1 + b * b * c2) / (jz * v)]])
+        A = np.array(
+            [
+                [-(c1 + c2) / (m * v), -v - (a * c1 - b * c2) / (m * v)],
+                [-(a * c1 - b * c2) / (jz * v), -(a * a * c1 + b * b * c2) / (jz * v)],
+            ]
+        )
         B = np.array([cd / m, a * cd / jz])
         return A, B
 
@@ -208,7 +243,7 @@ class Car:
         zeta = -np.trace(A) / (2.0 * wn)
         # numerator of r/delta: s B2 + (A21 B1 - A11 B2)
         n1, n0 = B[1], A[1, 0] * B[0] - A[0, 0] * B[1]
-        return {"wn": wn, "zeta": zeta, "gain": n0 / wn ** 2, "tz": n1 / n0}
+        return {"wn": wn, "zeta": zeta, "gain": n0 / wn**2, "tz": n1 / n0}
 
     # ---- engine and driveline (SPEC 4.1 ... 4.4) -----------------------------------------
     def full_load(self, w: float) -> float:
@@ -243,7 +278,7 @@ class Car:
     def m_spin(self) -> float:
         """Apparent mass while the driven (rear) wheels spin: they turn with the
         driveline, not with the road, so only the front wheels' inertia adds to the body."""
-        return self.m if self.thesis else self.m + 0.5 * self.j_w / self.r ** 2
+        return self.m if self.thesis else self.m + 0.5 * self.j_w / self.r**2
 
     def j_driveline(self, gear: int) -> float:
         """Inertia on the engine side while the driven wheels spin: the engine plus the
@@ -274,9 +309,18 @@ def coast_down(car: Car, v0: float, t_end: float, t_eval: np.ndarray) -> np.ndar
 
     def stopped(t, y):
         return y[0] - 1e-3
+
     stopped.terminal = True
-    sol = sp.integrate.solve_ivp(lambda t, y: [-car.resistance(max(y[0], 0.0)) / m], (0.0, t_end), [v0],
-                                 method="DOP853", rtol=1e-11, atol=1e-11, dense_output=True, events=stopped)
+    sol = sp.integrate.solve_ivp(
+        lambda t, y: [-car.resistance(max(y[0], 0.0)) / m],
+        (0.0, t_end),
+        [v0],
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        dense_output=True,
+        events=stopped,
+    )
     out = sol.sol(np.clip(t_eval, 0.0, sol.t[-1]))[0]
     out[t_eval > sol.t[-1]] = 0.0
     return out
@@ -289,10 +333,18 @@ def gear_acceleration(car: Car, gear: int, v0: float, v1: float) -> tuple[float,
 
     def reached(t, y):
         return y[0] - v1
+
     reached.terminal = True
-    sol = sp.integrate.solve_ivp(lambda t, y: [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m],
-                                 (0.0, 200.0), [v0], method="DOP853", rtol=1e-10, atol=1e-10,
-                                 events=reached, max_step=0.05)
+    sol = sp.integrate.solve_ivp(
+        lambda t, y: [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m],
+        (0.0, 200.0),
+        [v0],
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-10,
+        events=reached,
+        max_step=0.05,
+    )
     if not sol.t_events[0].size:
         return math.inf, sol.t, sol.y[0]
     return float(sol.t_events[0][0]), sol.t, sol.y[0]
@@ -306,6 +358,7 @@ def top_speed(car: Car, gear: int) -> float:
 
     def surplus(v):
         return car.drive_force(v, gear) - car.resistance(v)
+
     return float(sp.optimize.brentq(surplus, 1.0, v_rev, xtol=1e-10))
 
 
@@ -318,8 +371,11 @@ def stopping_distance(car: Car, v0: float) -> tuple[float, float]:
     sp = _scipy()
     lock1 = car.brake_f >= car.mu
     lock2 = car.brake_r >= car.mu
-    m = car.m if car.thesis else car.m + (0.0 if lock1 else 0.5) * car.j_w / car.r ** 2 \
-        + (0.0 if lock2 else 0.5) * car.j_w / car.r ** 2
+    m = (
+        car.m
+        if car.thesis
+        else car.m + (0.0 if lock1 else 0.5) * car.j_w / car.r**2 + (0.0 if lock2 else 0.5) * car.j_w / car.r**2
+    )
 
     def forces(v, ax):
         lift = 0.0 if car.thesis else car.lift(v)
@@ -341,7 +397,7 @@ def stopping_distance(car: Car, v0: float) -> tuple[float, float]:
 
     s, _ = sp.integrate.quad(lambda v: v / decel(v), 0.0, v0, epsabs=1e-10, epsrel=1e-12, limit=200)
     fb = min(car.brake_f, car.mu) * car.b / car.L + min(car.brake_r, car.mu) * car.a / car.L
-    a0 = fb * car.m * car.g / m   # at rest loads; with mu_b1 = mu_b2 load transfer does not matter
+    a0 = fb * car.m * car.g / m  # at rest loads; with mu_b1 = mu_b2 load transfer does not matter
     return s, v0 * v0 / (2.0 * a0)
 
 
@@ -374,6 +430,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
     while t < t_end and v < v_target + 1.0 and gear <= len(car.ratios):
         ig = car.ratios[gear - 1] * car.i_fd
         if mode == "slip":
+
             def rhs(_t, y):
                 vv, we = y
                 t_cl = cap(we)
@@ -390,6 +447,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
 
             def synced(_t, y):
                 return y[1] - y[0] * ig / car.r
+
             synced.terminal = True
             synced.direction = -1
             sol = sp.integrate.solve_ivp(rhs, (t, t_end), [v, w_e], events=synced, **opts)
@@ -402,6 +460,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
 
             def upshift(_t, y):
                 return y[0] * ig / car.r - car.up_full
+
             upshift.terminal = True
             upshift.direction = 1
 
@@ -409,14 +468,17 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
                 # force the tyres must pass to keep the engine locked vs. the axle's grip
                 a_l = rhs(_t, y)[0]
                 return m_free * a_l + car.resistance(y[0]) - f_limit(y[0], a_l)
+
             overload.terminal = True
             overload.direction = 1
             evs = [upshift] if car.thesis else [upshift, overload]
             sol = sp.integrate.solve_ivp(rhs, (t, t_end), [v], events=evs, **opts)
             mode = "slip" if len(evs) > 1 and sol.t_events[1].size else "shift"
         else:  # shift: clutch open, throttle cut, engine dragging
+
             def rhs(_t, y):
                 return [-car.resistance(y[0]) / m_free, -car.drag(y[1]) / car.j_e]
+
             sol = sp.integrate.solve_ivp(rhs, (t, t + car.shift_time), [v, w_e], **opts)
             gear += 1
             mode = "locked" if car.thesis else "slip"

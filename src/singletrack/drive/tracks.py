@@ -1,0 +1,302 @@
+"""Tracks: a centre line, a width, cones and a start pose, read from TOML.
+
+The drive page draws them, the gym environments follow them, and both count progress and
+cones with the same functions. A track file (``docs/tracks.md`` gives the format)::
+
+    schema_version = 1
+    name = "skidpad"
+    description = "..."
+    closed = true                 # the centre line is a loop (last point joins the first)
+    width_m = 6.0                 # road width, centred on the centre line
+    centre_line_m = [[x, y], ...] # metres, the global frame of the model's x_m, y_m
+    cones_m = [[x, y], ...]       # optional
+    [start]
+    x_m = 0.0
+    y_m = 0.0
+    heading_deg = 0.0
+
+Geometry is plain numpy: the centre line is a polyline; arc length ``s`` runs from its first
+point (for a closed track through the closing segment back to it, then wraps); the lateral
+offset is positive to the left of the direction of travel (ISO 8855, like ``y``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import SingletrackError
+
+SCHEMA_VERSION = 1
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
+MAX_POINTS = 100_000
+#: Coordinates beyond this are refused [m] (a typo, not a track).
+MAX_COORDINATE_M = 1e6
+TOP_KEYS = {"schema_version", "name", "description", "closed", "width_m", "centre_line_m", "cones_m", "start"}
+START_KEYS = {"x_m", "y_m", "heading_deg"}
+
+
+class TrackError(SingletrackError, ValueError):
+    """A track file or track value that cannot be used."""
+
+
+@dataclass(frozen=True)
+class Projection:
+    """Where a point lies relative to the centre line."""
+
+    s_m: float  # arc length of the nearest centre-line point
+    lateral_m: float  # signed offset, + left of the direction of travel
+    heading_rad: float  # direction of the centre line there
+    segment: int  # index of the nearest segment
+
+
+@dataclass(frozen=True)
+class Track:
+    """A validated track with its derived geometry (arc length, headings, curvature)."""
+
+    name: str
+    description: str
+    closed: bool
+    width_m: float
+    x_m: np.ndarray
+    y_m: np.ndarray
+    cones_m: np.ndarray
+    start_x_m: float
+    start_y_m: float
+    start_heading_rad: float
+    seg_x_m: np.ndarray = field(repr=False)  # segment start points (closed: includes the closing one)
+    seg_y_m: np.ndarray = field(repr=False)
+    seg_dx_m: np.ndarray = field(repr=False)
+    seg_dy_m: np.ndarray = field(repr=False)
+    seg_len_m: np.ndarray = field(repr=False)
+    s_m: np.ndarray = field(repr=False)  # arc length at each segment start
+    curvature_1pm: np.ndarray = field(repr=False)  # at each segment start (signed, + left turn)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s_m[-1] + self.seg_len_m[-1])
+
+    @property
+    def half_width_m(self) -> float:
+        return 0.5 * self.width_m
+
+    def wrap(self, s_m: float) -> float:
+        """Arc length folded into [0, length) on a closed track, clipped on an open one."""
+        if self.closed:
+            return float(s_m % self.length_m)
+        return float(min(max(s_m, 0.0), self.length_m))
+
+    def project(self, x_m: float, y_m: float) -> Projection:
+        """Nearest point of the centre line to (x, y)."""
+        px = x_m - self.seg_x_m
+        py = y_m - self.seg_y_m
+        t = np.clip((px * self.seg_dx_m + py * self.seg_dy_m) / self.seg_len_m**2, 0.0, 1.0)
+        ex = px - t * self.seg_dx_m
+        ey = py - t * self.seg_dy_m
+        i = int(np.argmin(ex * ex + ey * ey))
+        ux = self.seg_dx_m[i] / self.seg_len_m[i]
+        uy = self.seg_dy_m[i] / self.seg_len_m[i]
+        lateral = ux * py[i] - uy * px[i]
+        return Projection(float(self.s_m[i] + t[i] * self.seg_len_m[i]), float(lateral), float(math.atan2(uy, ux)), i)
+
+    def point_at(self, s_m: float) -> tuple[float, float, float]:
+        """(x, y, heading) of the centre line at arc length s."""
+        s = self.wrap(s_m)
+        i = int(np.clip(np.searchsorted(self.s_m, s, side="right") - 1, 0, len(self.s_m) - 1))
+        t = (s - self.s_m[i]) / self.seg_len_m[i]
+        return (
+            float(self.seg_x_m[i] + t * self.seg_dx_m[i]),
+            float(self.seg_y_m[i] + t * self.seg_dy_m[i]),
+            float(math.atan2(self.seg_dy_m[i], self.seg_dx_m[i])),
+        )
+
+    def curvature_at(self, s_m: float) -> float:
+        """Curvature of the centre line at arc length s [1/m], linear between points."""
+        s = self.wrap(s_m)
+        if self.closed:
+            knots = np.append(self.s_m, self.length_m)
+            values = np.append(self.curvature_1pm, self.curvature_1pm[0])
+        else:
+            knots = self.s_m
+            values = self.curvature_1pm
+        return float(np.interp(s, knots, values))
+
+    def on_road(self, x_m: float, y_m: float) -> bool:
+        return abs(self.project(x_m, y_m).lateral_m) <= self.half_width_m
+
+    def cones_inside(
+        self, x_m: float, y_m: float, heading_rad: float, front_m: float, rear_m: float, half_width_m: float
+    ) -> np.ndarray:
+        """Indices of the cones inside a rectangular body outline at one pose."""
+        if len(self.cones_m) == 0:
+            return np.zeros(0, dtype=np.int64)
+        dx = self.cones_m[:, 0] - x_m
+        dy = self.cones_m[:, 1] - y_m
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        lon = dx * c + dy * s
+        lat = -dx * s + dy * c
+        inside = (lon <= front_m) & (lon >= -rear_m) & (np.abs(lat) <= half_width_m)
+        return np.nonzero(inside)[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (for the drive page)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "closed": self.closed,
+            "width_m": self.width_m,
+            "length_m": self.length_m,
+            "centre_line_m": np.column_stack([self.x_m, self.y_m]).tolist(),
+            "cones_m": self.cones_m.tolist(),
+            "start": {
+                "x_m": self.start_x_m,
+                "y_m": self.start_y_m,
+                "heading_deg": math.degrees(self.start_heading_rad),
+            },
+        }
+
+
+def builtin_track_names() -> list[str]:
+    folder = resources.files("singletrack") / "data" / "tracks"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_track_descriptions() -> dict[str, str]:
+    return {name: load_track(name).description for name in builtin_track_names()}
+
+
+def load_track(track: str | Path | Track) -> Track:
+    """A track by built-in name or path (one-line :class:`TrackError` on any problem)."""
+    if isinstance(track, Track):
+        return track
+    name = str(track)
+    if name in builtin_track_names():
+        text = (resources.files("singletrack") / "data" / "tracks" / f"{name}.toml").read_text(encoding="utf-8")
+        label = f"<built-in track {name}>"
+    else:
+        path = Path(name)
+        if not path.is_file():
+            raise TrackError(
+                f"track '{name}': not a built-in track ({', '.join(builtin_track_names())}) and no such file"
+            )
+        label = str(path)
+        try:
+            text = path.read_bytes().decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise TrackError(f"{label}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
+        raise TrackError(
+            f"{label}: not valid TOML: {str(exc).splitlines()[0] if str(exc) else 'too deeply nested'}"
+        ) from None
+    return track_from_dict(data, label)
+
+
+def _points(data: dict[str, Any], key: str, label: str, minimum: int) -> np.ndarray:
+    raw = data.get(key, [])
+    if not isinstance(raw, list) or len(raw) > MAX_POINTS:
+        raise TrackError(f"{label}: {key} must be a list of at most {MAX_POINTS} [x, y] points")
+    out = np.zeros((len(raw), 2))
+    for i, point in enumerate(raw):
+        ok = isinstance(point, list) and len(point) == 2
+        ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in point)
+        if not ok or not all(math.isfinite(v) and abs(v) <= MAX_COORDINATE_M for v in point):
+            raise TrackError(
+                f"{label}: {key}[{i}] = {point!r}: must be [x, y] with finite numbers within ±{MAX_COORDINATE_M:g} m"
+            )
+        out[i] = point
+    if len(out) < minimum:
+        raise TrackError(f"{label}: {key} has {len(out)} points, needs at least {minimum}")
+    return out
+
+
+def _number(data: dict[str, Any], key: str, label: str, lo: float, hi: float, default: float | None = None) -> float:
+    if key not in data:
+        if default is None:
+            raise TrackError(f"{label}: {key} is missing")
+        return default
+    v = data[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+        raise TrackError(f"{label}: {key} = {v!r}: must be a number in [{lo:g}, {hi:g}]")
+    return float(v)
+
+
+def track_from_dict(data: dict[str, Any], label: str = "<dict>") -> Track:
+    """Validate a parsed track file and derive its geometry."""
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        raise TrackError(f"{label}: unknown key '{unknown[0]}' (allowed: {', '.join(sorted(TOP_KEYS))})")
+    if data.get("schema_version") != SCHEMA_VERSION:
+        raise TrackError(f"{label}: schema_version = {data.get('schema_version')!r}: must be {SCHEMA_VERSION}")
+    name = data.get("name")
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise TrackError(
+            f"{label}: name = {name!r}: must be 1-64 of letters, digits, '_', '-', '.', not starting with '.'"
+        )
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise TrackError(f"{label}: description must be a string")
+    closed = data.get("closed", False)
+    if not isinstance(closed, bool):
+        raise TrackError(f"{label}: closed = {closed!r}: must be true or false")
+    width = _number(data, "width_m", label, 0.5, 100.0)
+    centre = _points(data, "centre_line_m", label, 3 if closed else 2)
+    cones = _points(data, "cones_m", label, 0)
+    start = data.get("start", {})
+    if not isinstance(start, dict):
+        raise TrackError(f"{label}: start must be a table with {', '.join(sorted(START_KEYS))}")
+    bad = sorted(set(start) - START_KEYS)
+    if bad:
+        raise TrackError(f"{label}: unknown key 'start.{bad[0]}' (allowed: {', '.join(sorted(START_KEYS))})")
+    sx = _number(start, "x_m", f"{label}: start", -MAX_COORDINATE_M, MAX_COORDINATE_M, float(centre[0, 0]))
+    sy = _number(start, "y_m", f"{label}: start", -MAX_COORDINATE_M, MAX_COORDINATE_M, float(centre[0, 1]))
+    first = math.degrees(math.atan2(centre[1, 1] - centre[0, 1], centre[1, 0] - centre[0, 0]))
+    sh = _number(start, "heading_deg", f"{label}: start", -360.0, 360.0, first)
+    return _build(name, description, closed, width, centre, cones, sx, sy, math.radians(sh), label)
+
+
+def _build(name, description, closed, width, centre, cones, sx, sy, heading, label) -> Track:
+    pts = np.vstack([centre, centre[:1]]) if closed else centre
+    dx = np.diff(pts[:, 0])
+    dy = np.diff(pts[:, 1])
+    length = np.hypot(dx, dy)
+    if np.any(length < 1e-6):
+        i = int(np.argmin(length))
+        raise TrackError(f"{label}: centre_line_m[{i}] and the next point coincide: points must be distinct")
+    s = np.concatenate([[0.0], np.cumsum(length)[:-1]])
+    heading_seg = np.arctan2(dy, dx)
+    curvature = np.zeros(len(length))
+    turn = np.angle(np.exp(1j * np.diff(heading_seg)))
+    curvature[1:] = turn / (0.5 * (length[:-1] + length[1:]))
+    if closed:
+        turn0 = math.remainder(heading_seg[0] - heading_seg[-1], 2 * math.pi)
+        curvature[0] = turn0 / (0.5 * (length[-1] + length[0]))
+    else:
+        curvature[0] = curvature[1] if len(curvature) > 1 else 0.0
+    return Track(
+        name=name,
+        description=description,
+        closed=closed,
+        width_m=width,
+        x_m=centre[:, 0].copy(),
+        y_m=centre[:, 1].copy(),
+        cones_m=cones.reshape(-1, 2),
+        start_x_m=sx,
+        start_y_m=sy,
+        start_heading_rad=heading,
+        seg_x_m=pts[:-1, 0].copy(),
+        seg_y_m=pts[:-1, 1].copy(),
+        seg_dx_m=dx,
+        seg_dy_m=dy,
+        seg_len_m=length,
+        s_m=s,
+        curvature_1pm=curvature,
+    )

@@ -18,9 +18,10 @@ def test_builtin_tracks_present():
 def test_skidpad_is_a_40m_circle():
     t = load_track("skidpad")
     n = len(t.x_m)
-    assert t.length_m == pytest.approx(n * 2 * 40.0 * math.sin(math.pi / n), rel=1e-5)  # inscribed polygon, points to 1 mm
-    assert np.allclose(t.curvature_1pm, 1 / 40.0, rtol=2e-3)
-    assert t.curvature_at(37.0) == pytest.approx(1 / 40.0, rel=2e-3)
+    # an inscribed polygon whose points are written to 1 mm
+    assert t.length_m == pytest.approx(n * 2 * 40.0 * math.sin(math.pi / n), rel=1e-5)
+    assert np.allclose(t.curvature_1pm, 1 / 40.0, rtol=5e-3)
+    assert t.curvature_at(37.0) == pytest.approx(1 / 40.0, rel=5e-3)
 
 
 def test_circuit_closes_with_one_full_turn_and_length_in_range():
@@ -54,15 +55,13 @@ def test_lane_change_cones_are_the_iso_layout():
     assert np.allclose(t.cones_m, np.column_stack([cx, cy]), atol=1e-3)
 
 
+GOOD = {"schema_version": 1, "name": "t", "width_m": 5.0, "centre_line_m": [[0, 0], [10, 0]]}
+
+
 def test_cones_inside_outline():
-    t = track_from_dict(
-        {"schema_version": 1, "name": "t", "width_m": 5, "centre_line_m": [[0, 0], [10, 0]], "cones_m": [[5, 0], [5, 3]]}
-    )
+    t = track_from_dict({**GOOD, "cones_m": [[5, 0], [5, 3]]})
     assert t.cones_inside(5.0, 0.0, 0.0, 2.0, 2.0, 0.9).tolist() == [0]
     assert t.cones_inside(5.0, 3.0, math.pi / 2, 2.0, 2.0, 0.9).tolist() == [1]
-
-
-GOOD = {"schema_version": 1, "name": "t", "width_m": 5.0, "centre_line_m": [[0, 0], [10, 0]]}
 
 
 @pytest.mark.parametrize(

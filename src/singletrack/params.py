@@ -19,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from . import tyre_data
 from .errors import ParameterError
 from .signals import RADPS_TO_RPM
+from .tyre_data import TyreModel
 
 RPM = 1.0 / RADPS_TO_RPM  # rpm -> rad/s
 DEG = math.pi / 180.0  # deg -> rad
@@ -56,7 +58,7 @@ def _l(section, key, lo, hi, doc=""):
 
 
 SCHEMA: tuple[Key, ...] = (
-    Key("", "schema_version", "int", 1, 1),
+    Key("", "schema_version", "int", 1, 2),  # 2 adds [tyre_model]; 1 still loads
     Key("", "name", "str"),
     Key("", "source", "str", required=False),
     _f("environment", "gravity_mps2", 0.1, 30.0),
@@ -242,6 +244,9 @@ class Vehicle:
     values: dict[str, Any]
     forward_ratios: list[float] = field(default_factory=list)
     reverse_ratio: float = 0.0  # magnitude
+    tyre_model: TyreModel | None = None  # PAC2002 tyres of both axles (docs/tyres.md)
+    tyre_table: dict[str, Any] | None = None  # the file's [tyre_model] as written
+    base_dir: Path | None = None  # folder a relative tyre_file is read from
 
     def get(self, path: str) -> Any:
         return self.values[path]
@@ -254,7 +259,9 @@ class Vehicle:
                 raise ParameterError([f"{self.path}: unknown key '{k}' (known: see the vehicle file schema)"])
             sec, _, key = k.rpartition(".")
             (data.setdefault(sec, {}) if sec else data)[key] = v
-        return vehicle_from_dict(data, self.path)
+        if self.tyre_table is not None:
+            data["tyre_model"] = self.tyre_table
+        return vehicle_from_dict(data, self.path, self.base_dir)
 
 
 def _nest(flat: dict[str, Any]) -> dict[str, Any]:
@@ -281,6 +288,7 @@ def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
         ref = resources.files("singletrack") / "data" / "vehicles" / f"{text_name}.toml"
         text = ref.read_text(encoding="utf-8")
         label = f"<built-in {text_name}>"
+        base_dir = None
     else:
         path = Path(text_name)
         if not path.is_file():
@@ -292,11 +300,12 @@ def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
             )
         text = path.read_text(encoding="utf-8")
         label = str(path)
+        base_dir = path.parent
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError([f"{label}: not valid TOML: {exc}"]) from None
-    return vehicle_from_dict(data, label)
+    return vehicle_from_dict(data, label, base_dir)
 
 
 def _check_number(label, k: Key, value, problems) -> bool:  # noqa: D401
@@ -309,10 +318,12 @@ def _check_number(label, k: Key, value, problems) -> bool:  # noqa: D401
     return True
 
 
-def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>") -> Vehicle:
+def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Path | None = None) -> Vehicle:
     """Validate a parsed vehicle file; raise one ParameterError listing all problems."""
     problems: list[str] = []
     values: dict[str, Any] = {}
+    tyre_table = data.get("tyre_model")
+    data = {k: v for k, v in data.items() if k != "tyre_model"}
     for top, val in data.items():
         if isinstance(val, dict):
             if top not in SECTIONS:
@@ -340,7 +351,7 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>") -> Vehicle:
             _check_number(label, k, v, problems)
         elif k.kind == "int":
             if isinstance(v, bool) or not isinstance(v, int) or not (k.lo <= v <= k.hi):
-                problems.append(f"{label}: {k.path} = {v!r}: must be the integer {k.lo}")
+                problems.append(f"{label}: {k.path} = {v!r}: must be an integer in [{k.lo}, {k.hi}]")
         elif k.kind == "str":
             if not isinstance(v, str):
                 problems.append(f"{label}: {k.path} = {v!r}: must be a string")
@@ -364,6 +375,7 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>") -> Vehicle:
         if len(problems) > n_before:
             bad.add(k.path)
     _cross_checks(label, {k: x for k, x in values.items() if k not in bad}, problems, set(values))
+    tyres = _tyre_model(tyre_table, values, label, base_dir, problems)
     if problems:
         raise ParameterError(problems)
     method = values["gearbox.ratio_method"]
@@ -374,7 +386,29 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>") -> Vehicle:
             float(values["gearbox.geometric_top_ratio"]), float(values["gearbox.geometric_step"])
         )
     reverse = float(values.get("gearbox.reverse_ratio", forward[0]))
-    return Vehicle(str(values["name"]), str(values.get("source", "")), label, values, forward, reverse)
+    return Vehicle(
+        str(values["name"]), str(values.get("source", "")), label, values, forward, reverse, tyres, tyre_table, base_dir
+    )
+
+
+def _tyre_model(table, values, label, base_dir, problems) -> TyreModel | None:
+    """The vehicle's PAC2002 tyres: its [tyre_model] table (schema 2), or for a file without
+    one the reference tyre with LKY matched to its [tyre_front]/[tyre_rear] B C F_z
+    (``tyre_data.legacy_tyre_model``). Problems are appended, nothing raised."""
+    if table is not None and not isinstance(table, dict):
+        problems.append(f"{label}: tyre_model = {table!r}: must be a table")
+        return None
+    if table is not None and values.get("schema_version") == 1:
+        problems.append(f"{label}: [tyre_model] needs schema_version = 2")
+        return None
+    try:
+        if table is not None:
+            return tyre_data.tyre_model_from_table(table, label, base_dir)
+        if not problems:
+            return tyre_data.legacy_tyre_model(values)
+    except ParameterError as exc:
+        problems.extend(exc.problems)
+    return None
 
 
 def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: set[str]) -> None:

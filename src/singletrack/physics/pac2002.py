@@ -30,6 +30,15 @@ the asymmetric shifts cancel and a straight car pulls neither way. The kappa-ind
 force S_Vyk is even in alpha and cancels in the pair's Fy exactly (it stays in the SSZ2
 moment arm). Road friction scales the peak only: lambda_mu = mu_road * LMU, slip stiffness
 unchanged. The combined-slip weights are clipped at 0.
+
+Two additions to MF 5.2, both inactive in pure slip (docs/tyres.md):
+- similarity of the combined-slip weights: G_xa, G_yk and S_Vyk are evaluated at the
+  slips divided by mu_road (on a road of friction mu the peak slips shrink by mu, and so
+  does the slip range of the interaction; MF already scales the trail this way, B_t ~
+  LKY / lambda_mu). At mu_road = 1 the formulas are PAC2002's exactly.
+- the friction bound: where the data's combined weights would give a resultant above
+  mu_peak F_z (up to 3 % for the reference tyre), F_x and F_y of the axle are scaled
+  together onto it, so |F| <= axle_peak_mu * F_z holds for every slip.
 """
 
 from __future__ import annotations
@@ -257,7 +266,8 @@ def _fy0(a_star, by, cy, dy, ey0, shy, svy, c, o):
 
 @jit
 def _g_ky(kappa, a_star, dfz, c, o):
-    """G_yk (eq. 4.E58-4.E63) at one tyre's alpha*, clipped at 0."""
+    """G_yk (eq. 4.E58-4.E63) at one tyre's alpha*, clipped at 0 (slips already divided
+    by mu_road)."""
     byk = c[o + TC.RBY1] * c[o + TC.LYKA] / math.sqrt(1.0 + _sq(c[o + TC.RBY2] * (a_star - c[o + TC.RBY3])))
     cyk = c[o + TC.RCY1]
     eyk = min(c[o + TC.REY1] + c[o + TC.REY2] * dfz, 1.0)
@@ -268,7 +278,7 @@ def _g_ky(kappa, a_star, dfz, c, o):
 
 @jit
 def _svyk(kappa, a_star, fz, dfz, muy, c, o):
-    """S_Vyk: kappa-induced side force of one tyre (eq. 4.E64-4.E65)."""
+    """S_Vyk: kappa-induced side force of one tyre (eq. 4.E64-4.E65), slips divided by mu_road."""
     dvyk = muy * fz * (c[o + TC.RVY1] + c[o + TC.RVY2] * dfz) / math.sqrt(1.0 + _sq(c[o + TC.RVY4] * a_star))
     return dvyk * math.sin(c[o + TC.RVY5] * math.atan(c[o + TC.RVY6] * kappa)) * c[o + TC.LVYKA]
 
@@ -291,7 +301,7 @@ def _align_terms(fz, fz0p, dfz, lmuy, by, cy, c, o):
 
 @jit
 def _g_xa(a_star, bxa, cxa, exa, shxa, gxa0):
-    """G_xa (eq. 4.E50-4.E57) at one tyre's alpha*, clipped at 0."""
+    """G_xa (eq. 4.E50-4.E57) at one tyre's alpha* / mu_road, clipped at 0."""
     g = _mf_cos(bxa, cxa, exa, a_star + shxa) / gxa0
     return g if g > 0.0 else 0.0
 
@@ -313,7 +323,8 @@ def _mz(a_star, cos_a, kk, fy_prime, fy, fx, bt, ct, dt, et0, sht, br, dr, shf, 
 
 @jit
 def _combined_x_terms(kappa, dfz, c, o):
-    """(B_xa, C_xa, E_xa, S_Hxa, G_xa0): the kappa-only part of G_xa, shared by the pair."""
+    """(B_xa, C_xa, E_xa, S_Hxa, G_xa0): the kappa-only part of G_xa, shared by the pair
+    (kappa already divided by mu_road)."""
     bxa = c[o + TC.RBX1] * c[o + TC.LXAL] / math.sqrt(1.0 + _sq(c[o + TC.RBX2] * kappa))
     cxa = c[o + TC.RCX1]
     exa = min(c[o + TC.REX1] + c[o + TC.REX2] * dfz, 1.0)
@@ -350,25 +361,47 @@ def axle_forces_tan(kappa, tan_alpha, fz_axle, mu_road, c, o):
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, lmux, c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, lmuy, c, o)
     fx0 = _fx0(kappa, bx, cx, dx, ex0, shx, svx, c, o)
-    bxa, cxa, exa, shxa, gxa0 = _combined_x_terms(kappa, dfz, c, o)
     t = tan_alpha
-    fx_l = _g_xa(-t, bxa, cxa, exa, shxa, gxa0) * fx0
-    fx_r = _g_xa(t, bxa, cxa, exa, shxa, gxa0) * fx0
+    kn = kappa / mu_road
+    tn = t / mu_road
+    bxa, cxa, exa, shxa, gxa0 = _combined_x_terms(kn, dfz, c, o)
+    fx_l = _g_xa(-tn, bxa, cxa, exa, shxa, gxa0) * fx0
+    fx_r = _g_xa(tn, bxa, cxa, exa, shxa, gxa0) * fx0
     fy_l = _fy0(-t, by, cy, dy, ey0, shy, svy, c, o)
     fy_r = _fy0(t, by, cy, dy, ey0, shy, svy, c, o)
     if kappa != 0.0:  # G_yk = 1 exactly at kappa = 0
-        fy_l *= _g_ky(kappa, -t, dfz, c, o)
-        fy_r *= _g_ky(kappa, t, dfz, c, o)
+        fy_l *= _g_ky(kn, -tn, dfz, c, o)
+        fy_r *= _g_ky(kn, tn, dfz, c, o)
+    fx, fy = _friction_bound(fx_l + fx_r, fy_l - fy_r, 2.0 * _peak_force(cx, dx, svx, cy, dy, svy))
     if not _has_mz(c, o):
-        return fx_l + fx_r, fy_l - fy_r, 0.0
-    svk = _svyk(kappa, t, fz, dfz, muy, c, o) if c[o + TC.SSZ2] != 0.0 else 0.0
+        return fx, fy, 0.0
+    svk = _svyk(kn, tn, fz, dfz, muy, c, o) if c[o + TC.SSZ2] != 0.0 else 0.0
     bt, ct, dt, et0, sht, br, dr = _align_terms(fz, fz0p, dfz, lmuy, by, cy, c, o)
     kk = _sq(kx / ky * kappa)
     cos_a = 1.0 / math.sqrt(1.0 + t * t)
     shf = shy + svy / ky
     mz_l = _mz(-t, cos_a, kk, fy_l, fy_l + svk, fx_l, bt, ct, dt, et0, sht, br, dr, shf, fz0p, c, o)
     mz_r = _mz(t, cos_a, kk, fy_r, fy_r + svk, fx_r, bt, ct, dt, et0, sht, br, dr, shf, fz0p, c, o)
-    return fx_l + fx_r, fy_l - fy_r, mz_l - mz_r
+    return fx, fy, mz_l - mz_r
+
+
+@jit
+def _peak_force(cx, dx, svx, cy, dy, svy):
+    """max(peak |F_x0|, peak |F_y0|) of one tyre [N]: D + |S_V|, D sin(C pi/2) where C < 1."""
+    px = (dx if cx >= 1.0 else dx * math.sin(cx * 0.5 * math.pi)) + abs(svx)
+    py = (dy if cy >= 1.0 else dy * math.sin(cy * 0.5 * math.pi)) + abs(svy)
+    return max(px, py)
+
+
+@jit
+def _friction_bound(fx, fy, f_max):
+    """(F_x, F_y) scaled together onto |F| = f_max where they exceed it (a part in 1e15
+    inside, so that rounding never puts the result above the bound)."""
+    f2 = fx * fx + fy * fy
+    if f2 <= f_max * f_max:
+        return fx, fy
+    k = f_max / math.sqrt(f2) * (1.0 - 1e-15)
+    return fx * k, fy * k
 
 
 @jit
@@ -380,7 +413,7 @@ def axle_forces(kappa, alpha, fz_axle, mu_road, c, o):
 @jit
 def tyre_forces_iso(kappa, alpha_star, fz, mu_road, c, o):
     """(F_x, F_y, M_z) of one tyre as the file describes it: ISO signs, alpha_star = tan
-    of the ISO slip angle, F_z of the tyre [N]. Includes S_Vyk."""
+    of the ISO slip angle, F_z of the tyre [N]. Includes S_Vyk; no friction bound."""
     if fz <= 0.0 or mu_road <= 0.0:
         return 0.0, 0.0, 0.0
     fz0p, dfz = _load(fz, c, o)
@@ -388,10 +421,12 @@ def tyre_forces_iso(kappa, alpha_star, fz, mu_road, c, o):
     lmuy = mu_road * c[o + TC.LMUY]
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, lmux, c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, lmuy, c, o)
-    bxa, cxa, exa, shxa, gxa0 = _combined_x_terms(kappa, dfz, c, o)
-    fx = _g_xa(alpha_star, bxa, cxa, exa, shxa, gxa0) * _fx0(kappa, bx, cx, dx, ex0, shx, svx, c, o)
-    fy_prime = _g_ky(kappa, alpha_star, dfz, c, o) * _fy0(alpha_star, by, cy, dy, ey0, shy, svy, c, o)
-    fy = fy_prime + _svyk(kappa, alpha_star, fz, dfz, muy, c, o)
+    kn = kappa / mu_road
+    an = alpha_star / mu_road
+    bxa, cxa, exa, shxa, gxa0 = _combined_x_terms(kn, dfz, c, o)
+    fx = _g_xa(an, bxa, cxa, exa, shxa, gxa0) * _fx0(kappa, bx, cx, dx, ex0, shx, svx, c, o)
+    fy_prime = _g_ky(kn, an, dfz, c, o) * _fy0(alpha_star, by, cy, dy, ey0, shy, svy, c, o)
+    fy = fy_prime + _svyk(kn, an, fz, dfz, muy, c, o)
     bt, ct, dt, et0, sht, br, dr = _align_terms(fz, fz0p, dfz, lmuy, by, cy, c, o)
     kk = _sq(kx / ky * kappa)
     cos_a = 1.0 / math.sqrt(1.0 + alpha_star * alpha_star)
@@ -448,9 +483,7 @@ def axle_peak_mu(fz_axle, mu_road, c, o):
     fz0p, dfz = _load(fz, c, o)
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, mu_road * c[o + TC.LMUX], c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, mu_road * c[o + TC.LMUY], c, o)
-    px = (dx if cx >= 1.0 else dx * math.sin(cx * 0.5 * math.pi)) + abs(svx)
-    py = (dy if cy >= 1.0 else dy * math.sin(cy * 0.5 * math.pi)) + abs(svy)
-    return max(px, py) / fz
+    return _peak_force(cx, dx, svx, cy, dy, svy) / fz
 
 
 @jit

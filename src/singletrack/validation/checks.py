@@ -1105,6 +1105,100 @@ def check_step_size(ctx: Context) -> CheckResult:
     )
 
 
+# ---- PAC2002 tyre forces against an independent evaluation -----------------------------------
+TYRE_TOL = 1e-9  # of mu F_z: the same equations in two arrangements agree to rounding (~1e-15)
+
+
+def _tyre_grid(quick: bool):
+    kappa = np.array(
+        [-1.0, -0.15, -0.02, 0.0, 1e-5, 0.02, 0.1, 0.5]
+        if quick
+        else [-1.0, -0.3, -0.15, -0.05, -0.01, -1e-5, 0.0, 1e-5, 0.005, 0.02, 0.1, 0.2, 0.5, 1.0]
+    )
+    alpha_deg = np.array(
+        [-80.0, -8.0, -0.5, 0.0, 1e-4, 2.0, 12.0, 30.0]
+        if quick
+        else [-85, -60, -20, -8, -3, -0.5, -1e-4, 0, 1e-4, 0.3, 2, 5, 12, 30, 60, 89]
+    )
+    fz_scale = np.array([0.1, 1.0, 2.0] if quick else [0.07, 0.6, 1.0, 1.5, 2.3])
+    mus = (0.1, 1.0) if quick else (0.1, 0.3, 0.6, 1.0, 1.3)
+    return kappa, np.radians(alpha_deg), fz_scale, mus
+
+
+def check_tyre_forces(ctx: Context) -> CheckResult:
+    from ..physics import pac2002 as pk
+    from . import pac2002_reference as ref
+
+    tm = ctx.vehicle.tyre_model
+    car = _car(ctx)
+    static = {"front": car.m * car.g * car.b / car.L, "rear": car.m * car.g * car.a / car.L}
+    kappa, alpha, fz_scale, mus = _tyre_grid(ctx.quick)
+    kk, aa = np.meshgrid(kappa, alpha)
+    metrics = []
+    for axle, coeffs in (("front", tm.front), ("rear", tm.rear)):
+        c = np.array([coeffs[n] for n in pk.NAMES])
+        worst = np.zeros(6)
+        for fz in fz_scale * static[axle]:
+            for mu in mus:
+                r = ref.axle(coeffs, kk, aa, fz, mu)
+                for idx in np.ndindex(kk.shape):
+                    k, a = float(kk[idx]), float(aa[idx])
+                    fx, fy, mz = pk.axle_forces(k, a, fz, mu, c, 0)
+                    s = mu * fz
+                    err = (
+                        abs(pk.axle_fx0(k, fz, mu, c, 0) - r[3][idx]) / s,
+                        abs(pk.axle_fy0(a, fz, mu, c, 0) - r[4][idx]) / s,
+                        abs(fx - r[0][idx]) / s,
+                        abs(fy - r[1][idx]) / s,
+                        abs(mz - r[2][idx]) / (s * coeffs["UNLOADED_RADIUS"]),
+                        math.hypot(fx, fy) / (r[5][idx] * fz),
+                    )
+                    worst = np.maximum(worst, err)
+        for i, what in enumerate(("pure F_x0", "pure F_y0", "combined F_x", "combined F_y")):
+            metrics.append(Metric(f"{axle}: {what}, largest difference / (mu F_z)", 0.0, worst[i], TYRE_TOL, "", "max"))
+        metrics.append(Metric(f"{axle}: M_z, largest difference / (mu F_z R_0)", 0.0, worst[4], TYRE_TOL, "", "max"))
+        metrics.append(Metric(f"{axle}: largest |F| / (mu_peak F_z) on the grid", 1.0, worst[5], 1e-12, "", "max"))
+
+    def plot(plt):
+        c = np.array([tm.front[n] for n in pk.NAMES])
+        fz = static["front"]
+        fig, axs = plt.subplots(1, 2, figsize=(12, 4.5))
+        al = np.radians(np.linspace(-30, 30, 241))
+        for k in (0.0, 0.05, 0.15):
+            axs[0].plot(np.degrees(al), [pk.axle_forces(k, a, fz, 1.0, c, 0)[1] for a in al], "-", label=f"kappa {k:g}")
+            axs[0].plot(np.degrees(al), ref.axle(tm.front, k, al, fz, 1.0)[1], "--", color="k", lw=0.8)
+        ks = np.linspace(-0.5, 0.5, 241)
+        for a_deg in (0.0, 4.0, 10.0):
+            a = math.radians(a_deg)
+            axs[1].plot(ks, [pk.axle_forces(k, a, fz, 1.0, c, 0)[0] for k in ks], "-", label=f"alpha {a_deg:g} deg")
+            axs[1].plot(ks, ref.axle(tm.front, ks, a, fz, 1.0)[0], "--", color="k", lw=0.8)
+        axs[0].set_xlabel("slip angle [deg]")
+        axs[0].set_ylabel("front axle F_y [N]")
+        axs[1].set_xlabel("slip ratio kappa")
+        axs[1].set_ylabel("front axle F_x [N]")
+        for ax in axs:
+            ax.grid(True)
+            ax.legend(fontsize=7)
+        fig.suptitle("PAC2002 front axle at the static load, mu = 1 (model solid, reference dashed)")
+        return fig
+
+    return CheckResult(
+        "tyre_forces",
+        "Tyres: PAC2002 pure and combined slip against an independent evaluation",
+        "the PAC2002 (MF 5.2) equations written again in numpy, one tyre plus its explicit mirror image",
+        [
+            "both sides evaluate the same equations from the same coefficients in different arrangements "
+            "(series and trigonometric identities in the model, plain atan/sin/cos here), so they agree to "
+            f"rounding, about 1e-15 of mu F_z; {TYRE_TOL:g} leaves room for libm differences. The grid covers "
+            "kappa from -1 to 1, slip angles to about 90 deg, 0.07 to 2.3 times the static axle load and road "
+            "friction 0.1 to 1.3; the force bound mu_peak F_z uses the reference's own peak D + |S_V|."
+        ],
+        metrics,
+        plot,
+        [f"tyres: {tm.source}"],
+    )
+
+
 ALL_CHECKS = (
     check_steady_state,
     check_understeer_ramp,
@@ -1116,4 +1210,5 @@ ALL_CHECKS = (
     check_lane_change,
     check_report_drives,
     check_step_size,
+    check_tyre_forces,
 )

@@ -31,6 +31,15 @@ def _loop_forces(kappa, alpha, fz, c):
 
 
 @jit
+def _loop_xy(kappa, alpha, fz, c):
+    s = 0.0
+    for i in range(kappa.size):
+        fx, fy = pk.axle_forces_xy(kappa[i], alpha[i], fz[i], 1.0, c, 0)
+        s += fx + fy
+    return s
+
+
+@jit
 def _loop_fx0(kappa, alpha, fz, c):
     s = 0.0
     for i in range(kappa.size):
@@ -77,6 +86,7 @@ def main(argv=None) -> None:
     for label, f in (
         ("loop overhead", _loop_empty),
         ("axle_forces (combined, with M_z)", _loop_forces),
+        ("axle_forces_xy (combined, no M_z)", _loop_xy),
         ("axle_fx0 (pure)", _loop_fx0),
         ("axle_fy0 (pure)", _loop_fy0),
         ("relaxation_lengths + axle_peak_mu", _loop_aux),

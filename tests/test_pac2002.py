@@ -239,3 +239,10 @@ def test_e90_understeer_gradient_stays_as_documented(tyres):
     c2 = pk.axle_slip_stiffness(FZ_STATIC, r, 0)[1]
     k = 1400.0 / 2.76 * (1.38 / c1 - 1.38 / c2)
     assert math.degrees(k * 9.81) == pytest.approx(0.916, abs=0.002)
+
+
+def test_forces_without_mz_are_the_same_forces(tyres):
+    _, f, _ = tyres
+    for k, a in ((0.05, 0.04), (-0.3, -0.2), (0.0, 0.1)):
+        fx, fy, _ = pk.axle_forces(k, a, FZ_STATIC, 0.7, f, 0)
+        assert pk.axle_forces_xy(k, a, FZ_STATIC, 0.7, f, 0) == (fx, fy)

@@ -10,6 +10,8 @@ offset ``o``, so a standalone array (o = 0) and a slice of a larger table both w
   combined slip of the axle's mirrored pair [N, N, N m], model signs; 0 for fz_axle <= 0
   or mu_road <= 0.
 - ``axle_forces_tan(kappa, tan_alpha, fz_axle, mu_road, c, o)``: the same with tan(alpha).
+- ``axle_forces_xy(kappa, alpha, fz_axle, mu_road, c, o) -> (fx_axle, fy_axle)``: the same
+  without M_z (cheaper, e.g. for the rear axle).
 - ``axle_fx0(kappa, fz_axle, mu_road, c, o)``, ``axle_fy0(alpha, fz_axle, mu_road, c, o)``:
   pure slip [N].
 - ``axle_slip_stiffness(fz_axle, c, o) -> (c_kappa_n, c_alpha_n_per_rad)``: dFx/dkappa and
@@ -352,6 +354,20 @@ def axle_forces_tan(kappa, tan_alpha, fz_axle, mu_road, c, o):
     ``tan_alpha`` = tan of the model slip angle (alpha* of eq. 4.E3 with the sign flipped:
     the left tyre sees alpha* = -tan_alpha, the mirrored right one +tan_alpha).
     """
+    return _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, True)
+
+
+@jit
+def axle_forces_xy(kappa, alpha, fz_axle, mu_road, c, o):
+    """(F_x, F_y) of an axle [N], as ``axle_forces`` without the aligning torque (cheaper:
+    for an axle whose M_z nothing uses)."""
+    fx, fy, _ = _axle(kappa, math.tan(alpha), fz_axle, mu_road, c, o, False)
+    return fx, fy
+
+
+@jit
+def _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, with_mz):
+    """The mirrored pair's (F_x, F_y, M_z); M_z = 0 unless ``with_mz``."""
     if fz_axle <= 0.0 or mu_road <= 0.0:
         return 0.0, 0.0, 0.0
     fz = 0.5 * fz_axle
@@ -373,7 +389,7 @@ def axle_forces_tan(kappa, tan_alpha, fz_axle, mu_road, c, o):
         fy_l *= _g_ky(kn, -tn, dfz, c, o)
         fy_r *= _g_ky(kn, tn, dfz, c, o)
     fx, fy = _friction_bound(fx_l + fx_r, fy_l - fy_r, 2.0 * _peak_force(cx, dx, svx, cy, dy, svy))
-    if not _has_mz(c, o):
+    if not with_mz or not _has_mz(c, o):
         return fx, fy, 0.0
     svk = _svyk(kn, tn, fz, dfz, muy, c, o) if c[o + TC.SSZ2] != 0.0 else 0.0
     bt, ct, dt, et0, sht, br, dr = _align_terms(fz, fz0p, dfz, lmuy, by, cy, c, o)

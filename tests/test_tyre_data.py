@@ -216,3 +216,24 @@ def test_shipped_tyre_says_where_it_comes_from():
     text = REFERENCE_TIR.read_text(encoding="utf-8")
     assert "Project Chrono" in text and "BSD-3-Clause" in text and "CommonRoad" in text
     assert "sedan_pac02" in td.builtin_tyre_names()
+
+
+def test_fmu_embeds_the_tyres_of_a_vehicle_object(tmp_path):
+    """A Vehicle object (or a file whose .tir would not travel) is embedded with its tyres
+    written out in full, so the FMU's copy reads back the same coefficients."""
+    from singletrack.fmu.build import _vehicle_text
+
+    sub = tmp_path / "t"
+    sub.mkdir()
+    (sub / "own.tir").write_text(
+        REFERENCE_TIR.read_text(encoding="utf-8").replace("= 1.3507", "= 1.4"), encoding="utf-8"
+    )
+    data = _e90()
+    data["tyre_model"]["tyre_file"] = "t/own.tir"
+    own = _write(tmp_path, data)
+    for vehicle in (load_vehicle().with_values({"body.mass_kg": 1500.0}), str(own)):
+        veh, text = _vehicle_text(vehicle)
+        back = vehicle_from_dict(tomllib.loads(text), "embedded")
+        assert back.values == veh.values
+        assert back.tyre_model.front == veh.tyre_model.front and back.tyre_model.rear == veh.tyre_model.rear
+    assert load_vehicle(str(own)).tyre_model.front["PCY1"] == 1.4

@@ -51,9 +51,11 @@ def _vehicle_text(vehicle) -> tuple[Vehicle, str]:
     if vehicle is None:
         vehicle = "bmw_e90_320i"
     if isinstance(vehicle, Vehicle):
-        return vehicle, _dump_toml(vehicle.values)
+        return vehicle, _dump_toml(vehicle.values) + _tyre_toml(vehicle)
     name = str(vehicle)
     veh = load_vehicle(name)
+    if veh.tyre_model is not None and not veh.tyre_model.source.startswith("<built-in"):
+        return veh, _dump_toml(veh.values) + _tyre_toml(veh)  # its .tir file does not travel
     if name in builtin_vehicle_names():
         text = (ir.files("singletrack") / "data" / "vehicles" / f"{name}.toml").read_text(encoding="utf-8")
     else:
@@ -71,6 +73,21 @@ def _toml_value(v) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise FmuBuildError(f"cannot write vehicle value {v!r} as TOML")
+
+
+def _tyre_toml(vehicle: Vehicle) -> str:
+    """The vehicle's PAC2002 tyres as self-contained [tyre_model.front]/[tyre_model.rear]
+    tables (no file reference), when its file had a [tyre_model]; without one, loading the
+    dumped values gives the same tyres by the schema-1 rule."""
+    if vehicle.tyre_table is None or vehicle.tyre_model is None:
+        return ""
+    from singletrack.tyre_data import tyre_model_toml
+
+    parts = [
+        f"[tyre_model.{axle}]\n" + "\n".join(f"{k} = {_toml_value(v)}" for k, v in table.items())
+        for axle, table in tyre_model_toml(vehicle.tyre_model).items()
+    ]
+    return "\n" + "\n\n".join(parts) + "\n"
 
 
 def _dump_toml(flat: dict) -> str:
@@ -189,7 +206,12 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
         for f in sorted(pythonfmu_dir.glob("*.py")):
             shutil.copyfile(f, res / pythonfmu_pkg.__name__ / f.name)
         embedded = load_vehicle(res / VEHICLE_FILE)
-        if embedded.values != veh.values:
+        tyres = (embedded.tyre_model, veh.tyre_model)
+        if (
+            embedded.values != veh.values
+            or (None not in tyres and tyres[0].front != tyres[1].front)
+            or (None not in tyres and tyres[0].rear != tyres[1].rear)
+        ):
             raise FmuBuildError(f"vehicle {veh.path}: the embedded copy does not read back the same")
 
         instance = slave_module.Singletrack(instance_name="build", resources=str(res))

@@ -246,3 +246,21 @@ def test_forces_without_mz_are_the_same_forces(tyres):
     for k, a in ((0.05, 0.04), (-0.3, -0.2), (0.0, 0.1)):
         fx, fy, _ = pk.axle_forces(k, a, FZ_STATIC, 0.7, f, 0)
         assert pk.axle_forces_xy(k, a, FZ_STATIC, 0.7, f, 0) == (fx, fy)
+
+
+def test_loads_beyond_the_data_range_are_held_at_fzmax(tyres):
+    """The file's FZMAX = 10125 N per tyre: above it the formulas see FZMAX (the load terms
+    would otherwise extrapolate towards negative friction near 30 kN)."""
+    tm, f, _ = tyres
+    assert tm.front["FZMAX"] == 10125.0
+    at_limit = pk.axle_forces(0.05, 0.05, 2 * 10125.0, 1.0, f, 0)
+    assert pk.axle_forces(0.05, 0.05, 2 * 30000.0, 1.0, f, 0) == at_limit
+    assert pk.axle_peak_mu(2 * 30000.0, 1.0, f, 0) == pytest.approx(
+        pk.axle_peak_mu(2 * 10125.0, 1.0, f, 0) * 10125 / 30000
+    )
+    unlimited = f.copy()
+    unlimited[pk.TC.FZMAX] = math.inf
+    assert pk.axle_forces(0.05, 0.05, 2 * 9000.0, 1.0, unlimited, 0) == pk.axle_forces(
+        0.05, 0.05, 2 * 9000.0, 1.0, f, 0
+    )
+    assert pk.axle_peak_mu(2 * 60000.0, 1.0, unlimited, 0) < 0.0  # what the limit prevents: mu < 0

@@ -84,7 +84,7 @@ def test_e90_tyres_come_from_the_reference_file_and_its_combined_coefficients():
     for k, x in td.REFERENCE_COMBINED.items():
         assert tm.front[k] == x and tm.rear[k] == x
     assert (tm.front["LKY"], tm.rear["LKY"]) == (0.7925, 1.034)
-    assert tm.front["QBZ10"] == 0.0 and tm.front["LMUY"] == 1.0
+    assert tm.front["QBZ10"] == 0.0 and tm.front["LMUY"] == 1.0 and tm.front["FZMAX"] == 10125.0
     front, rear = td.tyre_arrays(v)
     assert front.dtype == np.float64 and front.shape == (TC.N,)
     assert front[TC.LKY] == 0.7925 and rear[TC.LKY] == 1.034 and front[TC.PCY1] == 1.3507

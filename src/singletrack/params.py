@@ -327,7 +327,7 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Pat
     for top, val in data.items():
         if isinstance(val, dict):
             if top not in SECTIONS:
-                problems.append(f"{label}: unknown section [{top}] (allowed: {', '.join(SECTIONS)})")
+                problems.append(f"{label}: unknown section [{top}] (allowed: {', '.join(SECTIONS + ['tyre_model'])})")
                 continue
             for key, v in val.items():
                 if f"{top}.{key}" not in SCHEMA_BY_PATH:

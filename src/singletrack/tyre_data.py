@@ -11,7 +11,7 @@ A vehicle file names its tyre and may add to or override the file's coefficients
 
 Precedence: the .tir file, then ``[tyre_model]``, then ``[tyre_model.front]`` /
 ``[tyre_model.rear]``. Scaling factors (L*) absent everywhere are 1 (the MF-Tyre
-convention); QBZ10, SSZ1 and SSZ2 absent are 0; the aligning-torque coefficients (QBZ*,
+convention); QBZ10, SSZ1 and SSZ2 absent are 0; FZMAX absent is no load limit; the aligning-torque coefficients (QBZ*,
 QCZ1, QDZ*, QEZ*, QHZ*) come as a group or not at all (then M_z = 0); every other
 coefficient ``physics.pac2002.TC`` lists must be given. ``tyre_arrays`` packs a model
 into the flat float64 arrays the compiled functions read.
@@ -37,6 +37,7 @@ TIR_SECTIONS = (
     "MODEL",
     "DIMENSION",
     "VERTICAL",
+    "VERTICAL_FORCE_RANGE",
     "SCALING_COEFFICIENTS",
     "LONGITUDINAL_COEFFICIENTS",
     "LATERAL_COEFFICIENTS",
@@ -46,9 +47,10 @@ FORMATS = ("PAC2002", "MF_05")
 SI_UNITS = {"LENGTH": ("meter", "m"), "FORCE": ("newton", "n"), "ANGLE": ("radian", "rad")}
 SCALING = tuple(n for n in NAMES if n.startswith("L"))
 ZERO_IF_ABSENT = ("QBZ10", "SSZ1", "SSZ2")
+INF_IF_ABSENT = ("FZMAX",)
 ALIGNING = tuple(n for n in NAMES if n[0] == "Q" and n not in ZERO_IF_ABSENT)
-REQUIRED = tuple(n for n in NAMES if n not in SCALING and n not in ZERO_IF_ABSENT and n not in ALIGNING)
-POSITIVE = ("UNLOADED_RADIUS", "FNOMIN", "LFZO", "PCX1", "PCY1", "PKY2", "PTY2")
+REQUIRED = tuple(n for n in NAMES if n not in SCALING + ZERO_IF_ABSENT + INF_IF_ABSENT and n not in ALIGNING)
+POSITIVE = ("UNLOADED_RADIUS", "FNOMIN", "LFZO", "PCX1", "PCY1", "PKY2", "PTY2", "FZMAX")
 
 #: Combined-slip coefficients of the reference tyre (not in its .tir; see the file's header).
 REFERENCE_TYRE = "sedan_pac02"
@@ -190,7 +192,7 @@ def complete_coefficients(
         return None, missing
     for name in NAMES:
         if name not in out:
-            out[name] = 1.0 if name in SCALING else 0.0
+            out[name] = 1.0 if name in SCALING else math.inf if name in INF_IF_ABSENT else 0.0
     return out, missing
 
 

@@ -33,11 +33,13 @@ force S_Vyk is even in alpha and cancels in the pair's Fy exactly (it stays in t
 moment arm). Road friction scales the peak only: lambda_mu = mu_road * LMU, slip stiffness
 unchanged. The combined-slip weights are clipped at 0.
 
-Two additions to MF 5.2, both inactive in pure slip (docs/tyres.md):
-- similarity of the combined-slip weights: G_xa, G_yk and S_Vyk are evaluated at the
+Additions to MF 5.2 (docs/tyres.md):
+- similarity of the combined-slip weights (inactive in pure slip): G_xa, G_yk and S_Vyk are evaluated at the
   slips divided by mu_road (on a road of friction mu the peak slips shrink by mu, and so
   does the slip range of the interaction; MF already scales the trail this way, B_t ~
   LKY / lambda_mu). At mu_road = 1 the formulas are PAC2002's exactly.
+- the load range: the formulas see at most the file's FZMAX per tyre (as MF-Tyre limits its
+  inputs to the data's range); above it the forces stop growing with the load.
 - the friction bound: where the data's combined weights would give a resultant above
   mu_peak F_z (up to 3 % for the reference tyre), F_x and F_y of the axle are scaled
   together onto it, so |F| <= axle_peak_mu * F_z holds for every slip.
@@ -145,7 +147,8 @@ class TC(IntEnum):
     QHZ2 = 88
     SSZ1 = 89
     SSZ2 = 90
-    N = 91
+    FZMAX = 91  # [VERTICAL_FORCE_RANGE]: the load the formulas see is at most this (inf: none)
+    N = 92
 
 
 #: Coefficient names in ``TC`` order (the .tir spelling).
@@ -212,6 +215,13 @@ def _mf_slope(b, c, d, e, x):
     th = bx - e * (bx - math.atan(bx))
     dth = b * (1.0 - e) + e * b / (1.0 + bx * bx)
     return d * math.cos(c * math.atan(th)) * c * dth / (1.0 + th * th)
+
+
+@jit
+def _tyre_load(fz_axle, c, o):
+    """Load of one tyre of the pair [N] as the formulas see it: half the axle's, at most
+    FZMAX (beyond the data's range the load terms would extrapolate to negative friction)."""
+    return min(0.5 * fz_axle, c[o + TC.FZMAX])
 
 
 @jit
@@ -370,7 +380,7 @@ def _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, with_mz):
     """The mirrored pair's (F_x, F_y, M_z); M_z = 0 unless ``with_mz``."""
     if fz_axle <= 0.0 or mu_road <= 0.0:
         return 0.0, 0.0, 0.0
-    fz = 0.5 * fz_axle
+    fz = _tyre_load(fz_axle, c, o)
     fz0p, dfz = _load(fz, c, o)
     lmux = mu_road * c[o + TC.LMUX]
     lmuy = mu_road * c[o + TC.LMUY]
@@ -432,6 +442,7 @@ def tyre_forces_iso(kappa, alpha_star, fz, mu_road, c, o):
     of the ISO slip angle, F_z of the tyre [N]. Includes S_Vyk; no friction bound."""
     if fz <= 0.0 or mu_road <= 0.0:
         return 0.0, 0.0, 0.0
+    fz = min(fz, c[o + TC.FZMAX])
     fz0p, dfz = _load(fz, c, o)
     lmux = mu_road * c[o + TC.LMUX]
     lmuy = mu_road * c[o + TC.LMUY]
@@ -455,7 +466,7 @@ def axle_fx0(kappa, fz_axle, mu_road, c, o):
     """Pure longitudinal force of the axle [N]: 2 F_x0(kappa, F_z/2)."""
     if fz_axle <= 0.0 or mu_road <= 0.0:
         return 0.0
-    fz = 0.5 * fz_axle
+    fz = _tyre_load(fz_axle, c, o)
     fz0p, dfz = _load(fz, c, o)
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, mu_road * c[o + TC.LMUX], c, o)
     return 2.0 * _fx0(kappa, bx, cx, dx, ex0, shx, svx, c, o)
@@ -466,7 +477,7 @@ def axle_fy0(alpha, fz_axle, mu_road, c, o):
     """Pure lateral force of the axle [N], model signs: F_y0(-tan a) - F_y0(tan a)."""
     if fz_axle <= 0.0 or mu_road <= 0.0:
         return 0.0
-    fz = 0.5 * fz_axle
+    fz = _tyre_load(fz_axle, c, o)
     fz0p, dfz = _load(fz, c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, mu_road * c[o + TC.LMUY], c, o)
     t = math.tan(alpha)
@@ -480,7 +491,7 @@ def axle_slip_stiffness(fz_axle, c, o):
     only to second order in B S_H)."""
     if fz_axle <= 0.0:
         return 0.0, 0.0
-    fz = 0.5 * fz_axle
+    fz = _tyre_load(fz_axle, c, o)
     fz0p, dfz = _load(fz, c, o)
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, c[o + TC.LMUX], c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, c[o + TC.LMUY], c, o)
@@ -495,11 +506,11 @@ def axle_peak_mu(fz_axle, mu_road, c, o):
     sin(C pi/2) where C < 1 (the curve then peaks at infinite slip)."""
     if fz_axle <= 0.0 or mu_road <= 0.0:
         return 0.0
-    fz = 0.5 * fz_axle
+    fz = _tyre_load(fz_axle, c, o)
     fz0p, dfz = _load(fz, c, o)
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, mu_road * c[o + TC.LMUX], c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, mu_road * c[o + TC.LMUY], c, o)
-    return _peak_force(cx, dx, svx, cy, dy, svy) / fz
+    return _peak_force(cx, dx, svx, cy, dy, svy) / (0.5 * fz_axle)
 
 
 @jit
@@ -509,7 +520,7 @@ def relaxation_lengths(fz_axle, c, o):
     sigma_a = PTY1 sin(2 atan(F_z / (PTY2 F_z0'))) R0 LFZO LSGAL."""
     if fz_axle <= 0.0:
         return 0.0, 0.0
-    fz = 0.5 * fz_axle
+    fz = _tyre_load(fz_axle, c, o)
     fz0p, dfz = _load(fz, c, o)
     r0 = c[o + TC.UNLOADED_RADIUS]
     sk = (

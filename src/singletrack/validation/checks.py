@@ -1120,7 +1120,7 @@ def _tyre_grid(quick: bool):
         if quick
         else [-85, -60, -20, -8, -3, -0.5, -1e-4, 0, 1e-4, 0.3, 2, 5, 12, 30, 60, 89]
     )
-    fz_scale = np.array([0.1, 1.0, 2.0] if quick else [0.07, 0.6, 1.0, 1.5, 2.3])
+    fz_scale = np.array([0.1, 1.0, 3.5] if quick else [0.07, 0.6, 1.0, 1.5, 2.3, 3.5])
     mus = (0.1, 1.0) if quick else (0.1, 0.3, 0.6, 1.0, 1.3)
     return kappa, np.radians(alpha_deg), fz_scale, mus
 
@@ -1190,7 +1190,7 @@ def check_tyre_forces(ctx: Context) -> CheckResult:
             "both sides evaluate the same equations from the same coefficients in different arrangements "
             "(series and trigonometric identities in the model, plain atan/sin/cos here), so they agree to "
             f"rounding, about 1e-15 of mu F_z; {TYRE_TOL:g} leaves room for libm differences. The grid covers "
-            "kappa from -1 to 1, slip angles to about 90 deg, 0.07 to 2.3 times the static axle load and road "
+            "kappa from -1 to 1, slip angles to about 90 deg, 0.07 to 3.5 times the static axle load (past FZMAX) and road "
             "friction 0.1 to 1.3; the force bound mu_peak F_z uses the reference's own peak D + |S_V|."
         ],
         metrics,

@@ -8,7 +8,8 @@ shown here, not assumed. No series, no shortcuts: plain atan/sin/cos everywhere.
 
 The model's two additions (docs/tyres.md) are written here too: the combined-slip weights
 at the slips divided by the road friction, and the axle's resultant bounded by
-mu_peak F_z, with mu_peak the larger pure-slip peak D + |S_V| per unit load.
+mu_peak F_z, with mu_peak the larger pure-slip peak D + |S_V| per unit load, and the load
+the formulas see limited to the file's FZMAX.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ def _mf(b, c, e, x):
 def tyre_iso(p: dict[str, float], kappa, alpha_iso, fz, mu_road):
     """(F_x, F_y, M_z, F_x0, F_y0, peak force) of one tyre: ISO slip angle, load fz [N]."""
     kappa, alpha_iso, fz = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (kappa, alpha_iso, fz)))
+    fz = np.minimum(fz, p["FZMAX"])  # the data's load range
     a = np.tan(alpha_iso)  # alpha*
     cos_a = np.cos(alpha_iso)
     fz0 = p["FNOMIN"] * p["LFZO"]
@@ -109,4 +111,4 @@ def axle(p: dict[str, float], kappa, alpha, fz_axle, mu_road):
     rx, ry, rm, rx0, ry0, _ = tyre_iso(p, kappa, alpha, fz, mu_road)
     fx, fy = lx + rx, ly - ry
     scale = np.minimum(1.0, 2 * peak / np.maximum(np.hypot(fx, fy), 1e-300))
-    return fx * scale, fy * scale, lm - rm, lx0 + rx0, ly0 - ry0, peak / fz
+    return fx * scale, fy * scale, lm - rm, lx0 + rx0, ly0 - ry0, peak / fz  # fz: the real half load

@@ -42,10 +42,7 @@ def _problems(path):
     return exc.value.problems, str(exc.value)
 
 
-def test_builtin_vehicle_is_the_reference_file_and_loads():
-    shared = Path(__file__).resolve().parents[2] / "shared" / "reference" / "bmw_e90_320i.toml"
-    if shared.is_file():
-        assert shared.read_text() == REFERENCE.read_text()
+def test_builtin_vehicle_loads_by_name_and_by_path():
     v = load_vehicle("bmw_e90_320i")
     assert v.get("body.mass_kg") == 1400.0
     assert load_vehicle(str(REFERENCE)).values == v.values

@@ -300,3 +300,89 @@ def _build(name, description, closed, width, centre, cones, sx, sy, heading, lab
         s_m=s,
         curvature_1pm=curvature,
     )
+
+
+@dataclass
+class LapTimer:
+    """Lap times on a closed track, the run time on an open one, from the car's positions.
+
+    The start line is where the start pose projects on the centre line. The clock starts
+    when the car first moves; a lap counts when the car crosses the line forwards after it
+    has been on the far half of the track (so rocking back and forth over the line is no
+    lap). On an open track the run ends at the end of the centre line.
+    """
+
+    track: Track
+    moving_mps: float = 0.1
+    start_s_m: float = 0.0
+    laps: list[float] = field(default_factory=list)
+    t_start_s: float | None = None
+    finished: bool = False
+    _s_prev: float | None = None
+    _halfway: bool = False
+
+    def __post_init__(self) -> None:
+        self.start_s_m = self.track.project(self.track.start_x_m, self.track.start_y_m).s_m
+
+    def reset(self) -> None:
+        self.laps = []
+        self.t_start_s = None
+        self.finished = False
+        self._s_prev = None
+        self._halfway = False
+
+    def rel_s(self, x_m: float, y_m: float) -> float:
+        """Arc length from the start line (wrapped on a closed track)."""
+        s = self.track.project(x_m, y_m).s_m - self.start_s_m
+        return s % self.track.length_m if self.track.closed else s
+
+    def update(self, time_s: float, x_m: float, y_m: float, speed_mps: float) -> float | None:
+        """Feed one position; returns a lap (or run) time when one has just ended."""
+        if self.finished:
+            return None
+        if self.t_start_s is None:
+            if abs(speed_mps) < self.moving_mps:
+                return None
+            self.t_start_s = time_s
+        s = self.rel_s(x_m, y_m)
+        length = self.track.length_m
+        done = None
+        if self.track.closed:
+            if 0.35 * length < s < 0.65 * length:
+                self._halfway = True
+            if self._s_prev is not None and self._halfway and self._s_prev > 0.75 * length and s < 0.25 * length:
+                done = time_s - self.t_start_s
+                self.laps.append(done)
+                self.t_start_s = time_s
+                self._halfway = False
+        elif s >= length - self.start_s_m - 1.0:
+            done = time_s - self.t_start_s
+            self.laps.append(done)
+            self.finished = True
+        self._s_prev = s
+        return done
+
+    def current_s(self, time_s: float) -> float:
+        """Time of the lap (or run) under way, 0 before the car moves."""
+        return 0.0 if self.t_start_s is None or self.finished else time_s - self.t_start_s
+
+
+@dataclass
+class ConeCounter:
+    """Cones touched by the car's body outline, each counted once until ``reset``."""
+
+    track: Track
+    front_m: float
+    rear_m: float
+    half_width_m: float
+    hit: set[int] = field(default_factory=set)
+
+    def reset(self) -> None:
+        self.hit = set()
+
+    def update(self, x_m: float, y_m: float, heading_rad: float) -> list[int]:
+        """New cones hit at this pose."""
+        inside = self.track.cones_inside(x_m, y_m, heading_rad, self.front_m, self.rear_m, self.half_width_m)
+        new = [int(i) for i in inside if int(i) not in self.hit]
+        self.hit.update(new)
+        return new

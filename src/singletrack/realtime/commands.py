@@ -45,6 +45,7 @@ def cmd_serve(args) -> int:
         dt=args.dt or 0.001,
         listen=args.listen,
         send=args.send,
+        send_to_sender_too=args.send_to_sender_too,
         clock=args.clock,
         timeout_ms=args.timeout_ms,
         log=args.log,
@@ -116,6 +117,11 @@ def register(subparsers) -> None:
         type=_address,
         metavar="HOST:PORT",
         help="HOST:PORT for the outputs (default: the sender of the inputs)",
+    )
+    p.add_argument(
+        "--send-to-sender-too",
+        action="store_true",
+        help="with --send: the outputs also go back to the sender of the inputs (as 'singletrack drive' needs)",
     )
     p.add_argument(
         "--clock",

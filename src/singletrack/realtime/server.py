@@ -70,6 +70,7 @@ class ServerConfig:
     dt: float = 0.001
     listen: tuple[str, int] = ("127.0.0.1", 5005)
     send: tuple[str, int] | None = None
+    send_to_sender_too: bool = False  # with send: outputs also go back to the client (singletrack drive)
     clock: str = "internal"
     timeout_ms: float = 100.0
     log: str | None = None
@@ -311,6 +312,8 @@ class Server:
         dest = self.cfg.send or self._peer
         if dest is not None and self._sendto(self._tx, dest):
             self.stats.packets_out += 1
+        if self.cfg.send_to_sender_too and self.cfg.send and self._peer not in (None, self.cfg.send):
+            self._sendto(self._tx, self._peer)
         k = self.stats.steps - 1
         if self.aux is not None:
             self._aux_out(u, k)

@@ -1,0 +1,103 @@
+"""``singletrack drive``: the browser cockpit (docs/drive.md)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+
+def _address(text: str) -> tuple[str, int]:
+    from ..realtime.protocol import AddressError, parse_address
+
+    try:
+        return parse_address(text)
+    except AddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"port {v} outside 0-65535")
+    return v
+
+
+def cmd_drive(args) -> int:
+    from .app import Drive, DriveConfig
+
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        stream=sys.stderr,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    passthrough: list[str] = []
+    for opt in ("outsim", "outgauge"):
+        addr = getattr(args, opt)
+        if addr is not None:
+            passthrough += [f"--{opt}", f"{addr[0]}:{addr[1]}"]
+    cfg = DriveConfig(
+        vehicle=args.vehicle,
+        variant=args.variant or "default",
+        track=args.track,
+        host=args.host,
+        port=args.port,
+        log=args.log,
+        send=args.send,
+        server_args=passthrough,
+        device_file=args.device_file,
+    )
+    print("singletrack drive: starting the realtime server (the first start compiles the model) ...", flush=True)
+    drive = Drive(cfg)
+    stop = threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    drive.start()
+    print(f"singletrack drive: open {drive.url}  (Ctrl-C to stop)", flush=True)
+    if not args.no_browser:
+        import webbrowser
+
+        webbrowser.open(drive.url)
+    try:
+        while not stop.wait(0.5):
+            if drive.child is not None and drive.child.proc.poll() is not None:
+                print("singletrack drive: the realtime server stopped", file=sys.stderr)
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        drive.close()
+    return 0
+
+
+def register(subparsers) -> None:
+    from ..argtypes import add_model_options
+
+    p = subparsers.add_parser("drive", help="drive the car in a browser: keyboard, gamepad or wheel (docs/drive.md)")
+    add_model_options(p, dt=False)
+    p.add_argument(
+        "--track", default="handling_circuit", help="built-in track name or path to a track TOML (docs/tracks.md)"
+    )
+    p.add_argument("--port", type=_port, default=8765, help="HTTP port of the page (default 8765; 0 = any free port)")
+    p.add_argument(
+        "--host", default="127.0.0.1", help="address to serve the page on (default 127.0.0.1: this machine only)"
+    )
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--log", metavar="FILE", help="log the drive as 'singletrack serve --log' does (replayable)")
+    p.add_argument(
+        "--send", type=_address, metavar="HOST:PORT", help="also stream the output datagrams to HOST:PORT while driving"
+    )
+    p.add_argument("--outsim", type=_address, metavar="HOST:PORT", help="stream OutSim motion datagrams to HOST:PORT")
+    p.add_argument("--outgauge", type=_address, metavar="HOST:PORT", help="stream OutGauge datagrams to HOST:PORT")
+    p.add_argument(
+        "--device-file",
+        metavar="FILE",
+        help="device calibrations and settings (default: devices.json in the user's config folder)",
+    )
+    p.add_argument("--verbose", action="store_true", help="debug logging")
+    p.set_defaults(func=cmd_drive)

@@ -43,7 +43,7 @@ from ..errors import SingletrackError
 from ..params import load_vehicle
 from ..realtime import protocol as pr
 from ..realtime.cockpit import CockpitError, Link
-from ..signals import INPUT_NAMES, OUTPUT_NAMES, Y
+from ..signals import INPUT_NAMES, OUTPUT_NAMES, U, Y
 from . import devices as dev
 from .tracks import ConeCounter, LapTimer, load_track
 
@@ -166,8 +166,10 @@ def _die_with_parent() -> None:  # pragma: no cover (runs in the child)
 class Session:
     """The car as this process sees it: the UDP link, the owner tab, the newest frame."""
 
-    def __init__(self, cfg: DriveConfig, server: tuple[str, int]):
+    def __init__(self, cfg: DriveConfig, server: tuple[str, int], pad_source=None, ffb=None):
         self.cfg = cfg
+        self.pad_source = pad_source  # () -> list[devices.Pad]: the SDL route's controllers
+        self.ffb = ffb  # ffb.ForceFeedback or None
         self.vehicle = load_vehicle(cfg.vehicle)
         self.track = load_track(cfg.track)
         self.store = dev.DeviceStore(cfg.device_file)
@@ -279,6 +281,7 @@ class Session:
             self._wake.wait(period)
             self._wake.clear()
             now = time.monotonic()
+            extra = self._poll_pads()
             with self.lock:
                 snap = self.snapshot
                 fresh = (
@@ -289,11 +292,14 @@ class Session:
                     and now - self.snapshot_wall <= STALE_S
                 )
                 if fresh:
+                    if extra:
+                        snap = dev.Snapshot(snap.seq, snap.active, snap.keys, snap.pads + extra, snap.os_name)
                     u = self.mapper.map(snap, now)
                     self.applied[:] = u
                 elif self.forwarding:
                     self.mapper.released()
                 self.forwarding = fresh
+            self._feedback(fresh, now)
             if not fresh:
                 continue  # the server's watchdog brings the car to rest
             self.seq = (self.seq + 1) & 0xFFFFFFFF
@@ -302,6 +308,26 @@ class Session:
                 self.datagrams_out += 1
             except OSError:
                 pass
+
+    def _poll_pads(self) -> list:
+        if self.pad_source is None:
+            return []
+        try:
+            return self.pad_source()
+        except Exception as exc:  # a device unplugged mid-poll must not end the drive
+            logger.warning("SDL controllers: %s", exc)
+            return []
+
+    def _feedback(self, fresh: bool, now: float) -> None:
+        if self.ffb is None:
+            return
+        if not fresh or self.frame is None:
+            if self.ffb.level != 0:
+                self.ffb.release()
+            return
+        lock = self.mapper.limits.max_road_wheel_angle_deg * self.mapper.limits.steering_ratio
+        angle = math.radians(float(self.applied[U.STEERING_WHEEL]) * lock)
+        self.ffb.update(float(self.frame[Y.STEERING_TORQUE_NM]), angle, now)
 
     # ----------------------------------------------------------------- tabs
     def claim(self, tab: str) -> bool:
@@ -587,7 +613,7 @@ def make_http_server(session: Session, host: str, port: int) -> DriveHTTPServer:
 class Drive:
     """Server child + session + HTTP server; ``url`` is the page."""
 
-    def __init__(self, cfg: DriveConfig, out=None):
+    def __init__(self, cfg: DriveConfig, out=None, pad_source=None, ffb=None):
         self.cfg = cfg
         self.out = out if out is not None else sys.stdout
         load_track(cfg.track)  # a bad track or vehicle fails before anything starts
@@ -599,7 +625,7 @@ class Drive:
         else:
             server = cfg.server
         try:
-            self.session = Session(cfg, server)
+            self.session = Session(cfg, server, pad_source, ffb)
             self.http = make_http_server(self.session, cfg.host, cfg.port)
         except (CockpitError, DriveError, OSError, SingletrackError):
             self.shutdown_child()
@@ -632,6 +658,8 @@ class Drive:
             self._thread.join(5.0)
         self.http.server_close()
         self.session.close()
+        if self.session.ffb is not None:
+            self.session.ffb.close()
         self.shutdown_child()
 
 

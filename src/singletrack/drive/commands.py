@@ -18,6 +18,16 @@ def _address(text: str) -> tuple[str, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _non_negative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (v >= 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return v
+
+
 def _port(text: str) -> int:
     try:
         v = int(text)
@@ -52,8 +62,21 @@ def cmd_drive(args) -> int:
         server_args=passthrough,
         device_file=args.device_file,
     )
+    pad_source = ffb = None
+    if args.sdl:
+        from .devices import SdlPads
+        from .ffb import FfbSettings, ForceFeedback, open_backend
+
+        pads = SdlPads()
+        pad_source = pads.poll
+        names = ", ".join(js.get_name() for js in pads.joysticks) or "none yet"
+        print(f"singletrack drive: SDL controllers: {names}", flush=True)
+        settings = FfbSettings(gain=args.ffb_gain, damping_nms_per_rad=args.ffb_damping, torque_limit_nm=args.ffb_limit)
+        backend = open_backend(pads.sdl)
+        print(f"singletrack drive: force feedback: {backend.name}", flush=True)
+        ffb = ForceFeedback(backend, settings)
     print("singletrack drive: starting the realtime server (the first start compiles the model) ...", flush=True)
-    drive = Drive(cfg)
+    drive = Drive(cfg, pad_source=pad_source, ffb=ffb)
     stop = threading.Event()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -98,6 +121,18 @@ def register(subparsers) -> None:
         "--device-file",
         metavar="FILE",
         help="device calibrations and settings (default: devices.json in the user's config folder)",
+    )
+    p.add_argument(
+        "--sdl",
+        action="store_true",
+        help="also read game controllers through SDL (PySDL2, the 'sdl' extra) and drive a wheel's force feedback",
+    )
+    p.add_argument("--ffb-gain", type=_non_negative, default=1.0, help="force feedback: gain on the model's torque")
+    p.add_argument(
+        "--ffb-damping", type=_non_negative, default=0.05, help="force feedback: damping [N m s/rad] (default 0.05)"
+    )
+    p.add_argument(
+        "--ffb-limit", type=_non_negative, default=2.0, help="force feedback: rim torque limit [N m] (default 2)"
     )
     p.add_argument("--verbose", action="store_true", help="debug logging")
     p.set_defaults(func=cmd_drive)

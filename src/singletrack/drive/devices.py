@@ -676,3 +676,72 @@ def sdl_snapshot(joysticks, keys: frozenset[str] = frozenset(), seq: int = 0, os
         buttons = [1.0 if js.get_button(i) else 0.0 for i in range(min(MAX_BUTTONS, js.get_numbuttons()))]
         pads.append(Pad(f"{js.get_name()} ({guid})"[:MAX_ID_CHARS], "", axes, buttons))
     return Snapshot(seq, True, keys, pads, os_name or sys.platform)
+
+
+class Sdl2Joystick:
+    """One PySDL2 joystick with the pygame-ce ``Joystick`` methods :func:`sdl_snapshot` reads."""
+
+    def __init__(self, sdl: Any, index: int):
+        self.sdl = sdl
+        self.js = sdl.SDL_JoystickOpen(index)
+        if not self.js:
+            raise DeviceError(f"SDL joystick {index}: cannot be opened")
+
+    def get_name(self) -> str:
+        name = self.sdl.SDL_JoystickName(self.js)
+        return name.decode("utf-8", "replace") if isinstance(name, bytes) else str(name or "")
+
+    def get_guid(self) -> str:
+        guid = self.sdl.SDL_JoystickGetGUID(self.js)
+        return bytes(guid.data).hex()
+
+    def get_numaxes(self) -> int:
+        return int(self.sdl.SDL_JoystickNumAxes(self.js))
+
+    def get_axis(self, i: int) -> float:
+        return max(-1.0, self.sdl.SDL_JoystickGetAxis(self.js, i) / 32767.0)
+
+    def get_numbuttons(self) -> int:
+        return int(self.sdl.SDL_JoystickNumButtons(self.js))
+
+    def get_button(self, i: int) -> int:
+        return int(self.sdl.SDL_JoystickGetButton(self.js, i))
+
+    def close(self) -> None:
+        if self.js:
+            self.sdl.SDL_JoystickClose(self.js)
+            self.js = None
+
+
+class SdlPads:
+    """Every joystick SDL sees, polled for :class:`ControlMapper` (the desktop route).
+
+    ``sdl`` is PySDL2's ``sdl2`` module (or a stand-in for tests); joysticks plugged in
+    later are picked up on the next :meth:`rescan`.
+    """
+
+    def __init__(self, sdl: Any = None):
+        if sdl is None:
+            try:
+                import sdl2 as sdl  # type: ignore[import-not-found, no-redef]
+            except ImportError:
+                raise DeviceError("the SDL route needs PySDL2: pip install 'singletrack[sdl]'") from None
+        self.sdl = sdl
+        if sdl.SDL_Init(sdl.SDL_INIT_JOYSTICK) != 0:
+            raise DeviceError("SDL could not start its joystick part")
+        self.joysticks: list[Sdl2Joystick] = []
+        self.rescan()
+
+    def rescan(self) -> None:
+        for js in self.joysticks:
+            js.close()
+        self.joysticks = [Sdl2Joystick(self.sdl, i) for i in range(max(0, self.sdl.SDL_NumJoysticks()))]
+
+    def poll(self) -> list[Pad]:
+        self.sdl.SDL_JoystickUpdate()
+        return sdl_snapshot(self.joysticks).pads
+
+    def close(self) -> None:
+        for js in self.joysticks:
+            js.close()
+        self.joysticks = []

@@ -650,6 +650,8 @@ class Drive:
         return None
 
     def close(self) -> None:
+        if self.http.stopping.is_set():
+            return
         self.http.stopping.set()
         with self.session.frame_ready:
             self.session.frame_ready.notify_all()

@@ -1,0 +1,192 @@
+"""The drive's web process without a browser: endpoints, one owner, stale controls, the log.
+
+A real ``singletrack serve`` child runs the car on its 1 kHz clock; this test talks HTTP to
+the web side as the page would.
+"""
+
+import http.client
+import json
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from singletrack.drive.app import STALE_S, Drive, DriveConfig
+from singletrack.realtime import protocol as pr
+from singletrack.realtime.log import read_log
+from singletrack.realtime.replay import replay
+from singletrack.signals import OUTPUT_NAMES, Y
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("drive")
+    cfg = DriveConfig(port=0, track="skidpad", log=str(tmp / "drive.csv"), device_file=str(tmp / "devices.json"))
+    d = Drive(cfg)
+    d.start()
+    d.log_path = tmp / "drive.csv"
+    yield d
+    d.close()
+
+
+def request(drive, method, path, body=None):
+    host, port = drive.http.server_address[:2]
+    conn = http.client.HTTPConnection(host, port, timeout=10)
+    conn.request(method, path, body=None if body is None else json.dumps(body).encode())
+    r = conn.getresponse()
+    data = r.read()
+    conn.close()
+    return r.status, data
+
+
+class Stream:
+    """An SSE client holding a tab's stream open (a plain socket, so closing it is closing the tab)."""
+
+    def __init__(self, drive, tab):
+        self.sock = socket.create_connection(drive.http.server_address[:2], timeout=10)
+        self.sock.sendall(f"GET /api/stream?tab={tab} HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+        self.f = self.sock.makefile("rb")
+        assert self.f.readline().split()[1] == b"200"
+        while self.f.readline() not in (b"\r\n", b""):
+            pass
+        assert self.f.readline() == b"event: hello\n"
+        self.hello = json.loads(self.f.readline()[len("data: ") :])
+
+    def frame(self):
+        while True:
+            line = self.f.readline()
+            if line.startswith(b"data: "):
+                return json.loads(line[6:])
+
+    def close(self):
+        self.f.close()
+        self.sock.close()
+
+
+def wait_until(pred, timeout_s=15.0, what="condition"):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def vx(drive):
+    return float(drive.session.frame[Y.VX_MPS])
+
+
+def test_page_and_config(drive):
+    status, html = request(drive, "GET", "/")
+    assert status == 200 and b"drive.js" in html
+    for name in ("drive.js", "drive.css"):
+        assert request(drive, "GET", f"/static/{name}")[0] == 200
+    assert request(drive, "GET", "/static/..%2Fapp.py")[0] == 404
+    assert request(drive, "GET", "/static/../app.py")[0] == 404
+    status, data = request(drive, "GET", "/api/config")
+    cfg = json.loads(data)
+    assert cfg["outputs"] == list(OUTPUT_NAMES)
+    assert cfg["track"]["name"] == "skidpad"
+    assert cfg["stale_s"] == STALE_S
+
+
+def test_bad_requests_get_one_line_errors(drive):
+    status, data = request(drive, "POST", "/api/controls", {"tab": "x", "seq": -3})
+    assert status in (400, 409)
+    host, port = drive.http.server_address[:2]
+    conn = http.client.HTTPConnection(host, port, timeout=10)
+    conn.request("POST", "/api/controls", body=b"{not json")
+    r = conn.getresponse()
+    assert r.status == 400 and "not JSON" in json.loads(r.read())["error"]
+    conn.close()
+    status, data = request(drive, "POST", "/api/calibrate", {"id": "pad", "samples": {"rest": [0.0]}})
+    assert status == 200  # nothing to find but rest: an empty calibration
+    status, data = request(drive, "POST", "/api/calibrate", {"id": "pad", "samples": {"throttle": [1.0]}})
+    assert status == 400 and "rest" in json.loads(data)["error"]
+
+
+def drive_keys(drive, tab, keys, seconds, seq0):
+    """Post snapshots at 50 Hz as the page does; returns the next seq."""
+    seq = seq0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        status, _ = request(drive, "POST", "/api/controls", {"tab": tab, "seq": seq, "keys": keys, "active": True})
+        assert status == 204
+        seq += 1
+        time.sleep(0.02)
+    return seq
+
+
+def test_one_owner_stale_controls_and_a_closed_stream(drive):
+    a = Stream(drive, "tab-a")
+    assert a.hello == {"owner": True, "role": "driver"}
+    b = Stream(drive, "tab-b")
+    assert b.hello["owner"] is False and b.hello["role"] == "spectator"
+    status, data = request(drive, "POST", "/api/controls", {"tab": "tab-b", "seq": 1, "keys": ["ArrowUp"]})
+    assert status == 409 and "already driven" in json.loads(data)["error"]
+    frame = b.frame()  # a spectator still sees the car
+    assert len(frame["y"]) == len(OUTPUT_NAMES) and frame["spectator"] is True
+
+    seq = drive_keys(drive, "tab-a", ["ArrowUp"], 2.0, 1)
+    assert vx(drive) > 1.0
+    assert drive.session.forwarding
+    # stale: no snapshot for longer than STALE_S -> nothing forwarded -> the server's watchdog
+    t_last = time.monotonic()
+    wait_until(lambda: not drive.session.forwarding, 2.0, "the forwarder to stop")
+    assert time.monotonic() - t_last >= STALE_S - 0.02
+    wait_until(lambda: drive.session.frame_flags & pr.FLAG_INPUT_LOST, 2.0, "the server's watchdog")
+    wait_until(lambda: abs(vx(drive)) < 0.01, 20.0, "the car at rest")
+
+    drive_keys(drive, "tab-a", ["ArrowUp"], 0.5, seq)  # control returns at once
+    assert not drive.session.frame_flags & pr.FLAG_INPUT_LOST
+    assert vx(drive) > 0.1
+    a.close()  # the driving tab goes away: released at once, braked to rest
+    wait_until(lambda: drive.session.owner is None, 5.0, "the owner to be released")
+    wait_until(lambda: drive.session.frame_flags & pr.FLAG_INPUT_LOST, 2.0, "the server's watchdog")
+    wait_until(lambda: abs(vx(drive)) < 0.01, 20.0, "the car at rest")
+    b.close()
+    c = Stream(drive, "tab-c")  # the car is free again
+    assert c.hello["owner"] is True
+    c.close()
+    wait_until(lambda: drive.session.owner is None, 5.0, "the owner to be released")
+
+
+def test_hidden_page_releases_at_once(drive):
+    s = Stream(drive, "tab-h")
+    seq = drive_keys(drive, "tab-h", ["ArrowUp"], 1.0, 1)
+    status, _ = request(drive, "POST", "/api/controls", {"tab": "tab-h", "seq": seq, "keys": [], "active": False})
+    assert status == 204
+    wait_until(lambda: not drive.session.forwarding, 0.15, "the forwarder to stop for an inactive page")
+    wait_until(lambda: drive.session.frame_flags & pr.FLAG_INPUT_LOST, 1.0, "the server's watchdog")
+    s.close()
+
+
+def test_calibration_is_stored_in_the_device_file(drive):
+    samples = {"rest": [0.0, 1.0], "throttle": [0.0, -1.0], "left": [-1.0, 1.0], "right": [1.0, 1.0]}
+    status, data = request(drive, "POST", "/api/calibrate", {"id": "Wheel X", "samples": samples})
+    assert status == 200
+    stored = json.loads(drive.session.store.path.read_text())
+    assert stored["devices"]["Wheel X"]["calibration"]["throttle"] == {
+        "source": "axis",
+        "index": 1,
+        "rest": 1.0,
+        "full": -1.0,
+    }
+    status, data = request(drive, "POST", "/api/settings", {"id": "Wheel X", "settings": {"lock_deg": 5}})
+    assert status == 400 and "lock_deg" in json.loads(data)["error"]
+
+
+def test_zz_log_replays_bit_for_bit(drive):
+    drive.close()  # the server child writes the rest of its log and stops
+    report = replay(drive.log_path)
+    assert report.rows > 1000
+    assert report.identical, report.first_mismatch
+    vx_logged = np.concatenate([seg.outputs[:, Y.VX_MPS] for seg in read_log(drive.log_path).segments])
+    assert vx_logged.max() > 1.0  # the log holds the drive, not only a car at rest
+
+
+def test_threads_are_gone_after_close(drive):
+    names = {t.name for t in threading.enumerate()}
+    assert not {"singletrack-drive-rx", "singletrack-drive-tx", "singletrack-drive-http"} & names

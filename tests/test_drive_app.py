@@ -190,3 +190,34 @@ def test_zz_log_replays_bit_for_bit(drive):
 def test_threads_are_gone_after_close(drive):
     names = {t.name for t in threading.enumerate()}
     assert not {"singletrack-drive-rx", "singletrack-drive-tx", "singletrack-drive-http"} & names
+
+
+def test_server_sends_to_the_send_address_and_back_to_the_sender_too():
+    """``serve --send X --send-to-sender-too`` (what ``drive --send`` uses): both get every output."""
+    from singletrack.realtime.server import Server, ServerConfig
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(5)
+    cockpit = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    cockpit.bind(("127.0.0.1", 0))
+    cockpit.settimeout(5)
+    cfg = ServerConfig(
+        listen=("127.0.0.1", 0), clock="external", status=False, send=listener.getsockname(), send_to_sender_too=True
+    )
+    srv = Server(cfg)
+    th = threading.Thread(target=srv.run, daemon=True)
+    th.start()
+    try:
+        u = np.zeros(pr.N_IN)
+        u[0] = 1.0
+        for seq in (1, 2, 3):
+            cockpit.sendto(pr.encode_input(seq, u), srv.address)
+            a, b = listener.recv(4096), cockpit.recv(4096)
+            assert a == b and pr.decode_header(a).seq == seq and pr.decode_header(a).kind == pr.KIND_OUTPUT
+    finally:
+        srv.stop()
+        th.join(10)
+        srv.close()
+        listener.close()
+        cockpit.close()

@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from singletrack.cli import main
 from singletrack.drive.app import STALE_S, Drive, DriveConfig
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.log import read_log
@@ -178,11 +179,14 @@ def test_calibration_is_stored_in_the_device_file(drive):
     assert status == 400 and "lock_deg" in json.loads(data)["error"]
 
 
-def test_zz_log_replays_bit_for_bit(drive):
+def test_zz_log_replays_bit_for_bit(drive, capsys):
     drive.close()  # the server child writes the rest of its log and stops
     report = replay(drive.log_path)
     assert report.rows > 1000
     assert report.identical, report.first_mismatch
+    out = drive.log_path.parent / "replayed"
+    assert main(["replay", str(drive.log_path), "--out", str(out)]) == 0  # the command says the same
+    assert "identical" in capsys.readouterr().out
     vx_logged = np.concatenate([seg.outputs[:, Y.VX_MPS] for seg in read_log(drive.log_path).segments])
     assert vx_logged.max() > 1.0  # the log holds the drive, not only a car at rest
 
@@ -221,3 +225,32 @@ def test_server_sends_to_the_send_address_and_back_to_the_sender_too():
         srv.close()
         listener.close()
         cockpit.close()
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--track", "nowhere"], "track 'nowhere'"),
+        (["--vehicle", "nocar"], "vehicle 'nocar'"),
+        (["--port", "70000"], "port 70000"),
+        (["--send", "host:x"], "address 'host:x'"),
+        (["--ffb-gain", "-1"], "'-1'"),
+    ],
+)
+def test_bad_drive_arguments_exit_2_with_one_line(args, words, capsys):
+    with pytest.raises(SystemExit) as e:
+        code = main(["drive", "--no-browser", *args])
+        raise SystemExit(code)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
+
+
+def test_a_taken_port_is_one_line_before_the_server_starts(capsys):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        assert main(["drive", "--no-browser", "--port", str(port)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"127.0.0.1:{port}: cannot bind" in err[-1]

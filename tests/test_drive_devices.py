@@ -56,13 +56,13 @@ def test_keyboard_steering_is_rate_limited_and_self_centres():
 
 def test_keyboard_steering_limit_shrinks_with_speed():
     m = mapper()
-    m.speed_mps = 20.0
+    m.speed_mps = 15.0
     t = 0.0
     for _ in range(200):
         t += 0.01
         u = m.map(snap(["ArrowRight"]), t)
-    # 2.5 * L * 9 m/s^2 / v^2 of road-wheel angle, as a fraction of the 33 deg lock
-    expected = 2.5 * 2.76 * 9.0 / 20.0**2 / math.radians(33.0)
+    # 1.4 * L * 9 m/s^2 / v^2 of road-wheel angle, as a fraction of the 33 deg lock
+    expected = 1.4 * 2.76 * 9.0 / 15.0**2 / math.radians(33.0)
     assert u[U.STEERING_WHEEL] == pytest.approx(-expected, rel=1e-12)
 
 

@@ -42,7 +42,7 @@ import numpy as np
 from ..errors import SingletrackError
 from ..params import load_vehicle
 from ..realtime import protocol as pr
-from ..realtime.cockpit import CockpitError, Link
+from ..realtime.cockpit import Link
 from ..signals import INPUT_NAMES, OUTPUT_NAMES, U, Y
 from . import devices as dev
 from .tracks import ConeCounter, LapTimer, load_track
@@ -599,8 +599,10 @@ class DriveHTTPServer(ThreadingHTTPServer):
         super().__init__(address, handler)
 
 
-def make_http_server(session: Session, host: str, port: int) -> DriveHTTPServer:
-    handler = type("BoundHandler", (Handler,), {"session": session})
+def make_http_server(host: str, port: int) -> DriveHTTPServer:
+    """Bound at once (a taken port fails before the server child starts); the handler's
+    session is set when there is one."""
+    handler = type("BoundHandler", (Handler,), {})
     try:
         return DriveHTTPServer((host, port), handler)
     except OSError as exc:
@@ -618,18 +620,20 @@ class Drive:
         self.out = out if out is not None else sys.stdout
         load_track(cfg.track)  # a bad track or vehicle fails before anything starts
         load_vehicle(cfg.vehicle)
+        self.http = make_http_server(cfg.host, cfg.port)
         self.child: ServerProcess | None = None
-        if cfg.server is None:
-            self.child = ServerProcess(cfg, self.out)
-            server = self.child.address
-        else:
-            server = cfg.server
         try:
+            if cfg.server is None:
+                self.child = ServerProcess(cfg, self.out)
+                server = self.child.address
+            else:
+                server = cfg.server
             self.session = Session(cfg, server, pad_source, ffb)
-            self.http = make_http_server(self.session, cfg.host, cfg.port)
-        except (CockpitError, DriveError, OSError, SingletrackError):
+        except BaseException:
+            self.http.server_close()
             self.shutdown_child()
             raise
+        self.http.RequestHandlerClass.session = self.session
         host, port = self.http.server_address[:2]
         self.url = f"http://{'127.0.0.1' if host == '0.0.0.0' else host}:{port}/"
         self._thread: threading.Thread | None = None

@@ -496,7 +496,7 @@ class KeyboardSteering:
     rate_per_s: float = 1.6
     centring_per_s: float = 3.0
     lateral_limit_mps2: float = 9.0
-    margin: float = 2.5
+    margin: float = 1.4
 
 
 def _dead_zone(v: float, dz: float) -> float:

@@ -87,10 +87,11 @@ def main() -> int:
                 fps.append(page.evaluate("window.singletrack.fps"))
             if args.screenshot:
                 page.keyboard.down("ArrowUp")
-                page.wait_for_function("window.singletrack.telemetry.vx_mps > 12", timeout=60_000)
-                page.keyboard.down("ArrowLeft")
-                page.wait_for_function("window.singletrack.telemetry.yaw_rate_dps > 8", timeout=60_000)
-                time.sleep(1.0)
+                page.wait_for_function("window.singletrack.telemetry.vx_mps > 15", timeout=60_000)
+                page.keyboard.up("ArrowUp")  # a lift-off turn-in: the tyres squeal, the car stays pointing on
+                page.keyboard.down("ArrowRight")  # the circuit's first corner turns right
+                page.wait_for_function("window.singletrack.telemetry.yaw_rate_dps < -8", timeout=60_000)
+                time.sleep(0.4)
                 page.screenshot(path=args.screenshot)
                 print(f"wrote {args.screenshot}")
             browser.close()

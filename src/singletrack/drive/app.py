@@ -255,7 +255,7 @@ class Session:
                 self.bad_count = count
                 self.frame_count += 1
                 self.frame_ready.notify_all()
-            self.mapper.speed_mps = float(y[Y.VX_MPS])
+            self.mapper.speed_mps = math.hypot(float(y[Y.VX_MPS]), float(y[Y.VY_MPS]))
             self.mapper.engaged_gear = int(y[Y.GEAR])
 
     def _track_bookkeeping(self, y: np.ndarray) -> None:

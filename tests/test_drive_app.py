@@ -18,7 +18,7 @@ from singletrack.drive.app import STALE_S, Drive, DriveConfig
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.log import read_log
 from singletrack.realtime.replay import replay
-from singletrack.signals import OUTPUT_NAMES, Y
+from singletrack.signals import OUTPUT_NAMES, U, Y
 
 
 @pytest.fixture(scope="module")
@@ -177,6 +177,40 @@ def test_calibration_is_stored_in_the_device_file(drive):
     }
     status, data = request(drive, "POST", "/api/settings", {"id": "Wheel X", "settings": {"lock_deg": 5}})
     assert status == 400 and "lock_deg" in json.loads(data)["error"]
+
+
+def test_sdl_controllers_and_force_feedback_through_the_session(drive):
+    """The SDL route: pads from a polled source join the page's snapshot; feedback follows the frames."""
+    from singletrack.drive import devices as dev
+    from singletrack.drive.ffb import FfbSettings, ForceFeedback, NullBackend
+
+    wheel = dev.Pad("Logitech G29 Driving Force Racing Wheel (030000006d0400004fc2)", "", [0.0, 1.0, -1.0, 1.0], [])
+    levels = []
+
+    class Recorder(NullBackend):
+        def set_level(self, level):
+            levels.append(level)
+
+    polls = []
+    drive.session.pad_source = lambda: polls.append(1) or [wheel]
+    drive.session.ffb = ForceFeedback(Recorder(), FfbSettings(damping_nms_per_rad=0.0))
+    try:
+        s = Stream(drive, "tab-sdl")
+        seq = drive_keys(drive, "tab-sdl", [], 1.5, 1)  # the page sends no keys: the wheel's throttle drives
+        assert vx(drive) > 0.5
+        assert drive.session.applied[U.THROTTLE_PEDAL] == 1.0
+        assert drive.session.mapper.devices[0]["profile"] == "logitech_wheel_linux"
+        wheel.axes[0] = -0.5  # turn left: the aligning torque pulls the wheel back (clockwise, negative)
+        drive_keys(drive, "tab-sdl", [], 1.0, seq)
+        assert float(drive.session.frame[Y.STEER_DEG]) > 0
+        assert min(levels) < 0
+        s.close()
+        wait_until(lambda: drive.session.owner is None, 5.0, "the owner to be released")
+        wait_until(lambda: drive.session.ffb.level == 0, 2.0, "no torque without a driver")
+        assert len(polls) > 100
+    finally:
+        drive.session.pad_source = None
+        drive.session.ffb = None
 
 
 def test_zz_log_replays_bit_for_bit(drive, capsys):

@@ -108,6 +108,14 @@ def test_bad_requests_get_one_line_errors(drive):
     assert status == 400 and "rest" in json.loads(data)["error"]
 
 
+def owner_stream(drive, tab):
+    """A stream that owns the car, once the previous owner's closed stream has been noticed."""
+    wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
+    s = Stream(drive, tab)
+    assert s.hello["owner"] is True
+    return s
+
+
 def drive_keys(drive, tab, keys, seconds, seq0):
     """Post snapshots at 50 Hz as the page does; returns the next seq."""
     seq = seq0
@@ -121,7 +129,7 @@ def drive_keys(drive, tab, keys, seconds, seq0):
 
 
 def test_one_owner_stale_controls_and_a_closed_stream(drive):
-    a = Stream(drive, "tab-a")
+    a = owner_stream(drive, "tab-a")
     assert a.hello == {"owner": True, "role": "driver"}
     b = Stream(drive, "tab-b")
     assert b.hello["owner"] is False and b.hello["role"] == "spectator"
@@ -155,7 +163,7 @@ def test_one_owner_stale_controls_and_a_closed_stream(drive):
 
 
 def test_hidden_page_releases_at_once(drive):
-    s = Stream(drive, "tab-h")
+    s = owner_stream(drive, "tab-h")
     seq = drive_keys(drive, "tab-h", ["ArrowUp"], 1.0, 1)
     status, _ = request(drive, "POST", "/api/controls", {"tab": "tab-h", "seq": seq, "keys": [], "active": False})
     assert status == 204
@@ -195,7 +203,7 @@ def test_sdl_controllers_and_force_feedback_through_the_session(drive):
     drive.session.pad_source = lambda: polls.append(1) or [wheel]
     drive.session.ffb = ForceFeedback(Recorder(), FfbSettings(damping_nms_per_rad=0.0))
     try:
-        s = Stream(drive, "tab-sdl")
+        s = owner_stream(drive, "tab-sdl")
         seq = drive_keys(drive, "tab-sdl", [], 1.5, 1)  # the page sends no keys: the wheel's throttle drives
         assert vx(drive) > 0.5
         assert drive.session.applied[U.THROTTLE_PEDAL] == 1.0

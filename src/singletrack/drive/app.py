@@ -291,7 +291,7 @@ class Session:
                     and self.owner_streams > 0
                     and now - self.snapshot_wall <= STALE_S
                 )
-                if fresh:
+                if fresh and snap is not None:
                     if extra:
                         snap = dev.Snapshot(snap.seq, snap.active, snap.keys, snap.pads + extra, snap.os_name)
                     u = self.mapper.map(snap, now)
@@ -563,8 +563,13 @@ class Handler(BaseHTTPRequestHandler):
         last_push = 0.0
         stop = self.server.stopping  # type: ignore[attr-defined]
         while not stop.is_set():
+            prev = last_n
+
+            def news(prev: int = prev) -> bool:
+                return s.frame_count != prev or stop.is_set()
+
             with s.frame_ready:
-                s.frame_ready.wait_for(lambda prev=last_n: s.frame_count != prev or stop.is_set(), timeout=1.0)
+                s.frame_ready.wait_for(news, timeout=1.0)
                 n = s.frame_count
             if n == last_n:
                 self.wfile.write(b": idle\n\n")
@@ -633,8 +638,8 @@ class Drive:
             self.http.server_close()
             self.shutdown_child()
             raise
-        self.http.RequestHandlerClass.session = self.session
-        host, port = self.http.server_address[:2]
+        setattr(self.http.RequestHandlerClass, "session", self.session)  # noqa: B010 (a class made for it)
+        host, port = str(self.http.server_address[0]), int(self.http.server_address[1])
         self.url = f"http://{'127.0.0.1' if host == '0.0.0.0' else host}:{port}/"
         self._thread: threading.Thread | None = None
 

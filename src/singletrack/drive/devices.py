@@ -554,9 +554,9 @@ class ControlMapper:
         elif action in ("shift_up", "shift_down"):
             step = 1.0 if action == "shift_up" else -1.0
             if manual:
-                u[U.MANUAL_GEAR_STICK] = min(6.0, max(-1.0, u[U.MANUAL_GEAR_STICK] + step))
+                u[U.MANUAL_GEAR_STICK] = min(6.0, max(-1.0, float(u[U.MANUAL_GEAR_STICK]) + step))
             else:  # automatic: the selector R - N - 1 ... 6 (6 = D)
-                u[U.AUTOMATIC_GEAR] = min(6.0, max(-1.0, u[U.AUTOMATIC_GEAR] + step))
+                u[U.AUTOMATIC_GEAR] = min(6.0, max(-1.0, float(u[U.AUTOMATIC_GEAR]) + step))
 
     def _keyboard_limit(self) -> float:
         v = abs(self.speed_mps)

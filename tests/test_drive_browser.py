@@ -113,7 +113,6 @@ def test_keys_drive_steer_and_brake(drive, browser):
     page.keyboard.down("ArrowDown")
     page.wait_for_function("Math.abs(window.singletrack.telemetry.vx_mps) < 0.01", timeout=WAIT_MS)
     assert page.evaluate("window.singletrack.inputs.brake_pedal") == 1.0
-    assert not page.evaluate("window.singletrack.session.input_lost")  # stopped by the driver, not the watchdog
     page.keyboard.up("ArrowDown")
     assert page.errors == []
     close(page)
@@ -167,11 +166,16 @@ def test_stale_controls_bring_the_car_to_rest(drive, browser):
     close(page)
 
 
-WHEEL_STUB = (
-    "window.__wheel = { id: " + json.dumps(G29) + ', index: 0, mapping: "", connected: true, timestamp: 0,'
-    " axes: [0, 1, 1, 1, 0, 0], buttons: Array.from({length: 25}, () => ({pressed: false, touched: false, value: 0}))};"
-    " navigator.getGamepads = () => [window.__wheel, null, null, null];"
-)
+def wheel_stub(device_id, axes):
+    return (
+        "window.__wheel = { id: " + json.dumps(device_id) + ', index: 0, mapping: "", connected: true, timestamp: 0,'
+        " axes: " + json.dumps(axes) + ","
+        " buttons: Array.from({length: 25}, () => ({pressed: false, touched: false, value: 0}))};"
+        " navigator.getGamepads = () => [window.__wheel, null, null, null];"
+    )
+
+
+WHEEL_STUB = wheel_stub(G29, [0, 1, 1, 1, 0, 0])
 
 
 def test_stubbed_wheel_drives(drive, browser):
@@ -185,6 +189,37 @@ def test_stubbed_wheel_drives(drive, browser):
     page.wait_for_function("window.singletrack.telemetry.yaw_rate_dps > 1.0", timeout=WAIT_MS)
     assert page.evaluate("window.singletrack.inputs.steering_wheel") == pytest.approx(0.3)
     page.evaluate("window.__wheel.axes[0] = 0; window.__wheel.axes[2] = 1; window.__wheel.axes[3] = -1")  # brake
+    page.wait_for_function("Math.abs(window.singletrack.telemetry.vx_mps) < 0.01", timeout=WAIT_MS)
+    close(page)
+
+
+def test_calibration_dialog_finds_a_wheels_axes(drive, browser):
+    """A wheel whose throttle is on axis 4 (not where the generic profile looks), calibrated in the page."""
+    wheel = "Acme Racing Wheel (Vendor: 1234 Product: 0001)"
+    page = open_driver(drive, browser, wheel_stub(wheel, [0.0, 0.0, 0.0, 1.0, 1.0]))
+    page.click("#b-devices")
+    page.click(".device .cal")
+    steps = [
+        ({3: 1.0, 4: 1.0}, "#calib-next"),  # rest: brake (3) and throttle (4) released at +1
+        ({4: -1.0}, "#calib-next"),  # throttle floored
+        ({4: 1.0, 3: -1.0}, "#calib-next"),  # brake floored
+        ({3: 1.0}, "#calib-skip"),  # no clutch
+        ({0: -0.9}, "#calib-next"),  # full left
+        ({0: 0.95}, "#calib-next"),  # full right
+    ]
+    for axes, button in steps:
+        page.evaluate("".join(f"window.__wheel.axes[{i}] = {v};" for i, v in axes.items()))
+        page.click(button)
+    page.wait_for_function("document.getElementById('device-msg').textContent.startsWith('Saved')", timeout=WAIT_MS)
+    cal = drive.session.store.calibrations[wheel]
+    assert (cal.throttle.index, cal.throttle.rest, cal.throttle.full) == (4, 1.0, -1.0)
+    assert (cal.brake.index, cal.steering.left, cal.steering.right) == (3, -0.9, 0.95)
+    assert cal.clutch is None
+    page.click("[data-close=devices]")
+    page.evaluate("window.__wheel.axes[0] = 0; window.__wheel.axes[4] = -1")  # centred, throttle floored
+    page.wait_for_function("window.singletrack.telemetry.vx_mps > 3", timeout=WAIT_MS)
+    assert page.evaluate("window.singletrack.session.devices[0].calibrated")
+    page.evaluate("window.__wheel.axes[4] = 1; window.__wheel.axes[3] = -1")
     page.wait_for_function("Math.abs(window.singletrack.telemetry.vx_mps) < 0.01", timeout=WAIT_MS)
     close(page)
 

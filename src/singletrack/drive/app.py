@@ -603,6 +603,14 @@ class DriveHTTPServer(ThreadingHTTPServer):
         self.stopping = threading.Event()
         super().__init__(address, handler)
 
+    def handle_error(self, request, client_address) -> None:
+        """A tab that goes away mid-request is normal; anything else is one log line."""
+        exc = sys.exc_info()[1]
+        if isinstance(exc, (ConnectionError, TimeoutError)):
+            logger.debug("client %s:%s went away: %s", client_address[0], client_address[1], exc)
+        else:
+            logger.warning("request from %s:%s failed: %r", client_address[0], client_address[1], exc)
+
 
 def make_http_server(host: str, port: int) -> DriveHTTPServer:
     """Bound at once (a taken port fails before the server child starts); the handler's

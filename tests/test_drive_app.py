@@ -296,3 +296,23 @@ def test_a_taken_port_is_one_line_before_the_server_starts(capsys):
         assert main(["drive", "--no-browser", "--port", str(port)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"127.0.0.1:{port}: cannot bind" in err[-1]
+
+
+def test_every_page_file_is_package_data():
+    """The page's files must ship in the wheel: pyproject's package-data globs cover each one."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    globs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["singletrack"]
+    pkg = root / "src" / "singletrack"
+    files = [p.relative_to(pkg).as_posix() for p in (pkg / "drive" / "static").iterdir()]
+    assert {"drive/static/index.html", "drive/static/drive.js", "drive/static/drive.css"} <= set(files)
+    for f in files:
+        assert any(fnmatch.fnmatch(f, g) for g in globs), f"{f} is not package data"
+    for name in ("drive.js", "drive.css"):
+        assert f"/static/{name}" in (pkg / "drive" / "static" / "index.html").read_text()
+    for f in files:  # nothing is fetched from elsewhere
+        text = (pkg / f).read_text()
+        assert "http://" not in text and "https://" not in text and "//cdn" not in text, f

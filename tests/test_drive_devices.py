@@ -85,12 +85,16 @@ def test_gear_keys_and_edges():
     assert u[U.MANUAL_GEAR_STICK] == 5.0
     u = m.map(snap(["KeyC"]), 0.21)
     assert u[U.CLUTCH_PEDAL] == 1.0
-    u = m.map(snap(["KeyK"]), 0.22)
+    u = m.map(snap([]), 0.31)  # let go: the pedal comes up at 2 /s
+    assert u[U.CLUTCH_PEDAL] == pytest.approx(0.8)
+    u = m.map(snap(["KeyC"]), 0.32)
+    u = m.map(snap(["KeyK"]), 0.33)
     assert u[U.CONTACT_KEY] == 0.0
-    u = m.map(snap(["Backspace"]), 0.23)
+    u = m.map(snap(["Backspace"]), 0.34)
     assert u[U.RESET_BUTTON] == 1.0
-    u = m.map(snap([]), 0.24)
+    u = m.map(snap([]), 0.35)
     assert u[U.RESET_BUTTON] == 0.0 and u[U.CONTACT_KEY] == 0.0
+    assert u[U.CLUTCH_PEDAL] == pytest.approx(1.0 - 2.0 * 0.03)
 
 
 def test_standard_gamepad():

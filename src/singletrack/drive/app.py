@@ -336,6 +336,8 @@ class Session:
             if self.owner is None:
                 self.owner = tab
                 self.owner_streams = 0
+                self.snapshot = None
+                self.snapshot_seq = -1
             if self.owner == tab:
                 self.owner_streams += 1
                 return True

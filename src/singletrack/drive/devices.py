@@ -497,6 +497,7 @@ class KeyboardSteering:
     centring_per_s: float = 3.0
     lateral_limit_mps2: float = 9.0
     margin: float = 1.4
+    clutch_release_per_s: float = 2.0  # C pressed is the pedal down at once; let go, it comes up in 0.5 s
 
 
 def _dead_zone(v: float, dz: float) -> float:
@@ -525,6 +526,7 @@ class ControlMapper:
         self.u[U.GEAR_TYPE_SWITCH] = 1.0
         self.u[U.AUTOMATIC_GEAR] = 6.0
         self.kb_steer = 0.0
+        self.kb_clutch = 0.0
         self._prev_actions: set[str] = set()
         self._last_t: float | None = None
         self.speed_mps = 0.0
@@ -638,7 +640,11 @@ class ControlMapper:
         u[U.STEERING_WHEEL] = kb if kb != 0.0 or "steer" not in pad_vals else pad_vals["steer"]
         u[U.THROTTLE_PEDAL] = max(1.0 if "throttle" in actions else 0.0, pad_vals.get("throttle", 0.0))
         u[U.BRAKE_PEDAL] = max(1.0 if "brake" in actions else 0.0, pad_vals.get("brake", 0.0))
-        u[U.CLUTCH_PEDAL] = max(1.0 if "clutch" in actions else 0.0, pad_vals.get("clutch", 0.0))
+        if "clutch" in actions:
+            self.kb_clutch = 1.0
+        else:
+            self.kb_clutch = max(0.0, self.kb_clutch - self.kb.clutch_release_per_s * dt)
+        u[U.CLUTCH_PEDAL] = max(self.kb_clutch, pad_vals.get("clutch", 0.0))
         u[U.HANDBRAKE] = 1.0 if "handbrake" in actions else 0.0
         u[U.RESET_BUTTON] = 1.0 if "reset" in actions else 0.0
         if u[U.RESET_BUTTON]:
@@ -653,6 +659,7 @@ class ControlMapper:
         u[U.HANDBRAKE] = 0.0
         u[U.RESET_BUTTON] = 0.0
         self.kb_steer = 0.0
+        self.kb_clutch = 0.0
         self._prev_actions = set()
         return u
 

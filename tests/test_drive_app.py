@@ -316,3 +316,23 @@ def test_every_page_file_is_package_data():
     for f in files:  # nothing is fetched from elsewhere
         text = (pkg / f).read_text()
         assert "http://" not in text and "https://" not in text and "//cdn" not in text, f
+
+
+def test_drive_send_streams_the_outputs_while_the_page_drives(tmp_path):
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(10)
+    d = Drive(DriveConfig(port=0, send=listener.getsockname(), device_file=str(tmp_path / "devices.json")))
+    d.start()
+    try:
+        s = owner_stream(d, "tab-send")
+        drive_keys(d, "tab-send", ["ArrowUp"], 0.5, 1)
+        got = [listener.recv(4096) for _ in range(200)]
+        assert all(pr.decode_header(g).kind == pr.KIND_OUTPUT and len(g) == pr.OUTPUT_SIZE for g in got)
+        times = [float(pr.output_values(g)[Y.TIME_S]) for g in got]
+        assert times == sorted(times) and len(set(times)) == len(times)  # one datagram per step, in order
+        assert d.session.frame_count > 200  # and the page's own copy still arrives
+        s.close()
+    finally:
+        d.close()
+        listener.close()

@@ -7,6 +7,7 @@ the web side as the page would.
 import http.client
 import json
 import socket
+import sys
 import threading
 import time
 
@@ -336,3 +337,10 @@ def test_drive_send_streams_the_outputs_while_the_page_drives(tmp_path):
     finally:
         d.close()
         listener.close()
+
+
+def test_sdl_route_without_pysdl2_is_one_line(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "sdl2", None)
+    assert main(["drive", "--no-browser", "--sdl", "--port", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "PySDL2" in err[0] and "singletrack[sdl]" in err[0]

@@ -127,12 +127,26 @@ def register(subparsers) -> None:
         action="store_true",
         help="also read game controllers through SDL (PySDL2, the 'sdl' extra) and drive a wheel's force feedback",
     )
-    p.add_argument("--ffb-gain", type=_non_negative, default=1.0, help="force feedback: gain on the model's torque")
     p.add_argument(
-        "--ffb-damping", type=_non_negative, default=0.05, help="force feedback: damping [N m s/rad] (default 0.05)"
+        "--ffb-gain",
+        type=_non_negative,
+        default=1.0,
+        metavar="G",
+        help="force feedback: gain on the model's steering torque (default 1)",
     )
     p.add_argument(
-        "--ffb-limit", type=_non_negative, default=2.0, help="force feedback: rim torque limit [N m] (default 2)"
+        "--ffb-damping",
+        type=_non_negative,
+        default=0.05,
+        metavar="NMS",
+        help="force feedback: damping [N m s/rad] (default 0.05)",
+    )
+    p.add_argument(
+        "--ffb-limit",
+        type=_non_negative,
+        default=2.0,
+        metavar="NM",
+        help="force feedback: rim torque limit [N m] (default 2)",
     )
     p.add_argument("--verbose", action="store_true", help="debug logging")
     p.set_defaults(func=cmd_drive)

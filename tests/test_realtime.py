@@ -250,8 +250,8 @@ def test_cockpit_names_a_server_that_is_not_there():
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()  # nothing listens on this port now
-    with pytest.raises(CockpitError, match=rf"127.0.0.1:{port}: no init-ack answer .*connection refused"):
-        run_cockpit("stop_and_go", ("127.0.0.1", port), timeout_s=0.05, patience_s=0.2)
+    with pytest.raises(CockpitError, match=rf"127.0.0.1:{port}: connection refused, nothing listens there"):
+        run_cockpit("stop_and_go", ("127.0.0.1", port), timeout_s=0.05, patience_s=30.0)
 
 
 def test_cockpit_refuses_the_speed_holding_driver():

@@ -70,6 +70,16 @@ def cache_folder() -> Path | None:
     return folder
 
 
+def is_cached(function_name: str) -> bool:
+    """Whether ``function_name`` (e.g. ``"run_loop_path"``) has compiled code in this source's cache,
+    so that its first call loads it (under a second) instead of compiling it (several seconds)."""
+    if not JIT_ENABLED:
+        return True
+    if CACHE_FOLDER is None:
+        return False
+    return any(CACHE_FOLDER.rglob(f"*.{function_name}-*.nbi"))
+
+
 if JIT_ENABLED:
     import numba
 

@@ -1,4 +1,4 @@
-"""Command line: ``singletrack run | scenarios | vehicle`` and the commands of
+"""Command line: ``singletrack run | scenarios | scenario show | plot | vehicle`` and the commands of
 the optional parts (validate, sweep, serve, cockpit, replay, fmu), each of
 which registers itself from its own module.
 
@@ -12,7 +12,7 @@ import importlib
 import sys
 from pathlib import Path
 
-from .argtypes import add_model_options, positive_float  # noqa: F401  (re-exported)
+from .argtypes import add_model_options, non_negative_float, positive_float  # noqa: F401  (re-exported)
 from .errors import SingletrackError
 
 #: Modules that add sub-commands: each has ``register(subparsers)``; a module
@@ -38,8 +38,15 @@ class _Parser(argparse.ArgumentParser):
 def cmd_run(args) -> int:
     from .simulation import simulate_with_progress
 
+    scenario = args.scenario
+    if args.duration is not None:
+        import dataclasses
+
+        from .scenario import load_scenario
+
+        scenario = dataclasses.replace(load_scenario(scenario), duration_s=args.duration)
     result = simulate_with_progress(
-        args.scenario, vehicle=args.vehicle, variant=args.variant, dt=args.dt, progress=not args.quiet
+        scenario, vehicle=args.vehicle, variant=args.variant, dt=args.dt, progress=not args.quiet
     )
     out = Path(args.out)
     csv = result.to_csv(out / f"{result.name}.csv")
@@ -57,6 +64,33 @@ def cmd_scenarios(args) -> int:
 
     for name, desc in builtin_scenario_descriptions().items():
         print(f"{name:14s} {desc}")
+    return 0
+
+
+def cmd_scenario_show(args) -> int:
+    from importlib import resources
+
+    from .errors import ScenarioError
+    from .scenario import builtin_scenario_names
+
+    names = builtin_scenario_names()
+    if args.name not in names:
+        raise ScenarioError(f"scenario show {args.name!r}: not a built-in scenario (built in: {', '.join(names)})")
+    text = (resources.files("singletrack") / "data" / "scenarios" / f"{args.name}.toml").read_text(encoding="utf-8")
+    sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .plots import load_run, plot_result
+
+    result = load_run(args.csv)
+    other = load_run(args.compare) if args.compare else None
+    if other is not None and other.name == result.name:  # two runs of one scenario: tell them apart
+        other.name = f"{Path(args.compare).parent.name or '.'}/{other.name}"
+    out = Path(args.out) if args.out else Path(args.csv).parent
+    for path in plot_result(result, out, compare=other):
+        print(f"wrote {path}")
     return 0
 
 
@@ -80,8 +114,26 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_options(p)
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--plot", action="store_true", help="also write PNG figures")
+    p.add_argument(
+        "--duration",
+        type=non_negative_float,
+        metavar="S",
+        help="run for S seconds instead of the scenario's duration_s",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("scenario", help="built-in scenarios: 'scenario show NAME' prints one as a template")
+    scen = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
+    q = scen.add_parser("show", help="print a built-in scenario's TOML file (redirect it to a file to edit it)")
+    q.add_argument("name", help="built-in scenario name (see 'singletrack scenarios')")
+    q.set_defaults(func=cmd_scenario_show)
+
+    p = sub.add_parser("plot", help="draw the report's figures from a run CSV (or a server log)")
+    p.add_argument("csv", help="CSV written by 'singletrack run' or 'cockpit', or a 'serve --log' CSV")
+    p.add_argument("--compare", metavar="OTHER.csv", help="draw this run too, dashed, in the same figures")
+    p.add_argument("--out", help="output folder (default: the CSV's folder)")
+    p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("scenarios", help="list the built-in scenarios")
     p.set_defaults(func=cmd_scenarios)

@@ -1,10 +1,46 @@
-"""Figures like the report's chapter 3, from a result table (edge units)."""
+"""Figures like the report's chapter 3, from a result table (edge units), or from a CSV with ``load_run``."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
+from .errors import SingletrackError
 from .results import Result
+from .signals import OUTPUT_NAMES
+
+
+class RunFileError(SingletrackError):
+    """A CSV that does not hold a singletrack run."""
+
+
+def load_run(path: str | Path) -> Result:
+    """A run from a CSV: one written by ``singletrack run``/``cockpit``/``Result.to_csv``, or a
+    ``serve --log`` CSV (its ``#`` lines skipped, the output columns picked out of its wider rows)."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise RunFileError(f"{path}: cannot read ({exc.strerror})") from None
+    body = [line for line in lines if line and not line.startswith("#")]
+    if not body:
+        raise RunFileError(f"{path}: empty, no header line")
+    header = body[0].split(",")
+    missing = [n for n in OUTPUT_NAMES if n not in header]
+    if missing:
+        raise RunFileError(f"{path}: not a singletrack run: no column {missing[0]!r} ({len(missing)} columns missing)")
+    cols = [header.index(n) for n in OUTPUT_NAMES]
+    try:
+        rows = np.array([[float(f) for f in line.split(",")] for line in body[1:]], dtype=np.float64)
+    except ValueError as exc:
+        raise RunFileError(f"{path}: a row that is not numbers ({exc})") from None
+    if rows.size == 0:
+        raise RunFileError(f"{path}: no rows")
+    if rows.ndim != 2 or rows.shape[1] != len(header):
+        raise RunFileError(f"{path}: rows have a different number of fields than the header")
+    return Result(np.ascontiguousarray(rows[:, cols]), path.stem, {"source": str(path)})
+
 
 #: (file suffix, title, [(column, label)], y label) — one figure per group, time on x.
 TIME_FIGURES = (
@@ -47,6 +83,20 @@ TIME_FIGURES = (
 )
 
 
+#: Below this CoG speed the slip figure leaves β out: at a stop u reaches 0 a moment before the
+#: last mm/s of v dies away, and atan(v/|u|) then reads 90° for a car that is all but still.
+BETA_MIN_SPEED_MPS = 0.1
+SLIP_NOTE = f"β = atan(v/|u|) not drawn below {BETA_MIN_SPEED_MPS:g} m/s, where it is the direction of a creep of mm/s"
+
+
+def _column(result: Result, col: str) -> np.ndarray:
+    """A column as drawn: β masked at walking-pace-and-below speeds (see ``BETA_MIN_SPEED_MPS``)."""
+    if col != "beta_deg":
+        return result[col]
+    speed = np.hypot(result["vx_mps"], result["vy_mps"])
+    return np.where(speed < BETA_MIN_SPEED_MPS, np.nan, result[col])
+
+
 def _mpl():
     import matplotlib
 
@@ -56,8 +106,10 @@ def _mpl():
     return plt
 
 
-def plot_result(result: Result, out_dir: str | Path) -> list[Path]:
-    """Write the figure set for ``result`` into ``out_dir``; returns the paths."""
+def plot_result(result: Result, out_dir: str | Path, compare: Result | None = None) -> list[Path]:
+    """Write the figure set for ``result`` into ``out_dir``; returns the paths.
+
+    With ``compare``, the time figures also draw that run, dashed, in the same colours."""
     plt = _mpl()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -65,8 +117,26 @@ def plot_result(result: Result, out_dir: str | Path) -> list[Path]:
     paths = []
     for suffix, title, cols, ylabel in TIME_FIGURES:
         fig, ax = plt.subplots(figsize=(8, 4.2))
-        for col, label in cols:
-            ax.plot(t, result[col], label=label, lw=1.2)
+        for i, (col, label) in enumerate(cols):
+            ax.plot(
+                t,
+                _column(result, col),
+                label=label if compare is None else f"{label}, {result.name}",
+                lw=1.2,
+                color=f"C{i}",
+            )
+            if compare is not None:
+                ax.plot(
+                    compare["time_s"],
+                    _column(compare, col),
+                    "--",
+                    lw=1.0,
+                    color=f"C{i}",
+                    label=f"{label}, {compare.name}",
+                )
+        if suffix == "slip_angles":
+            ax.text(0.01, 0.02, SLIP_NOTE, transform=ax.transAxes, fontsize=7, color="0.35")
+        title = title if compare is None else f"{title} (dashed: {compare.name})"
         ax.set_title(f"{result.name}: {title}")
         ax.set_xlabel("time [s]")
         ax.set_ylabel(ylabel)
@@ -74,7 +144,7 @@ def plot_result(result: Result, out_dir: str | Path) -> list[Path]:
         ax.legend(loc="best")
         paths.append(_save(fig, out / f"{result.name}_{suffix}.png", plt))
     paths.append(_save(_engine_figure(result, plt), out / f"{result.name}_engine.png", plt))
-    paths.append(_save(_path_figure(result, plt), out / f"{result.name}_path.png", plt))
+    paths.append(_save(_path_figure(result, plt, compare), out / f"{result.name}_path.png", plt))
     paths.append(_save(overview_figure(result, plt), out / f"{result.name}_overview.png", plt))
     return paths
 
@@ -117,9 +187,11 @@ def _engine_figure(result: Result, plt):
     return fig
 
 
-def _path_figure(result: Result, plt):
+def _path_figure(result: Result, plt, compare: Result | None = None):
     fig, ax = plt.subplots(figsize=(7, 6))
-    ax.plot(result["x_m"], result["y_m"], label="CoG path")
+    ax.plot(result["x_m"], result["y_m"], label="CoG path" if compare is None else f"CoG path, {result.name}")
+    if compare is not None:
+        ax.plot(compare["x_m"], compare["y_m"], "--", label=f"CoG path, {compare.name}")
     ax.plot(result["x_m"][:1], result["y_m"][:1], "go", label="start")
     ax.plot(result["x_m"][-1:], result["y_m"][-1:], "rs", label="end")
     ax.set_aspect("equal", adjustable="datalim")
@@ -165,5 +237,6 @@ def overview_figure(result: Result, plt=None):
     a.set_title("path")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    fig.suptitle(f"singletrack {result.name} ({result.meta.get('variant', 'default')} variant)")
+    variant = result.meta.get("variant")
+    fig.suptitle(f"singletrack {result.name}" + (f" ({variant} variant)" if variant else ""))
     return fig

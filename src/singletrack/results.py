@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +40,7 @@ class Result:
         return {n: float(v) for n, v in zip(OUTPUT_NAMES, self.data[k])}
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the table with full float precision (repr-exact, 17 significant digits)."""
+        """Write the table: each number in the shortest form that reads back to the same float."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         write_csv(path, self.data)
@@ -61,7 +62,21 @@ class Result:
         return cls(data, path.stem)
 
 
+_TRAILING_POINT_ZERO = re.compile(r"\.0(?=[,\n])")
+_ROWS_PER_BLOCK = 4096
+
+
+def format_rows(data: np.ndarray) -> str:
+    """CSV lines for ``data``: Python's shortest round-trip ``repr`` of each float, without a
+    trailing ``.0`` (``3`` not ``3.0``) and without negative zero, so ``float(text)`` gives the
+    value back bit for bit (-0.0 reads back as 0.0, which compares equal)."""
+    clean = data + 0.0  # -0.0 + 0.0 is +0.0 in round-to-nearest
+    text = "\n".join(",".join(map(repr, row)) for row in clean.tolist()) + "\n"
+    return _TRAILING_POINT_ZERO.sub("", text)
+
+
 def write_csv(path: Path, data: np.ndarray) -> None:
     with open(path, "w", newline="\n") as f:
         f.write(",".join(OUTPUT_NAMES) + "\n")
-        np.savetxt(f, data, delimiter=",", fmt="%.17g")
+        for k in range(0, data.shape[0], _ROWS_PER_BLOCK):
+            f.write(format_rows(data[k : k + _ROWS_PER_BLOCK]))

@@ -259,10 +259,11 @@ class PreparedRun:
         path_y = np.ascontiguousarray(ch.path[:, 1])
         path_params = driver_params(self.p)
         path_state = np.zeros(1)
-        chunk = self.n_rows if progress is None else max(1, min(self.n_rows, 20000))
+        # With a progress bar: the first row alone (it compiles or loads the loop), then 1 % at a time.
+        chunk = self.n_rows if progress is None else max(1000, self.n_rows // 100)
         k = 0
         while k < self.n_rows:
-            k_end = min(self.n_rows, k + chunk)
+            k_end = min(self.n_rows, k + (1 if k == 0 and progress is not None else chunk))
             run_loop_path(
                 self.p,
                 self.tab,
@@ -309,18 +310,28 @@ def simulate(
 
 
 def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progress=True) -> Result:
-    """``simulate`` with a progress bar on stderr for runs that take more than about a second."""
+    """``simulate`` with a progress bar on stderr for runs that take more than about a second,
+    and a note when the compiled loop must first be compiled (the first run after an install or an edit)."""
     import sys
     import time
+
+    from ._jit import is_cached
 
     run = PreparedRun(scenario, vehicle, variant, dt)
     if not progress:
         return run.run()
-    t0 = time.perf_counter()
+    if not is_cached("run_loop_path"):
+        sys.stderr.write("compiling the model (first run after an install or an edit, about 10 s; cached afterwards)\n")
+        sys.stderr.flush()
+    t0 = [0.0]
     shown = [False]
 
     def report(done, total):
-        elapsed = time.perf_counter() - t0
+        now = time.perf_counter()
+        if done <= 1:  # the first row also compiled or loaded the loop: time the bar from here
+            t0[0] = now
+            return
+        elapsed = now - t0[0]
         if not shown[0] and elapsed < 1.0:
             return
         shown[0] = True

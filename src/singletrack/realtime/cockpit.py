@@ -80,37 +80,31 @@ class Link:
     def request(self, data: bytes, kind: int, seq: int, retries: int | None = None) -> int:
         """Send ``data`` until an answer of ``kind`` for ``seq`` arrives; returns its size.
 
-        "Connection refused" (nothing listening yet, e.g. a server still compiling on
-        its first start) counts as one unanswered try."""
-        refused = False
+        A "connection refused" (the host says nothing listens on that port) ends the
+        request at once: the server binds its port only once it is ready to answer."""
         tries = (self.retries if retries is None else retries) + 1
         for _attempt in range(tries):
             try:
                 self.sock.send(data)
+                deadline = time.monotonic() + self.sock.gettimeout()
+                while True:
+                    try:
+                        n = self.sock.recv_into(self.rx)
+                    except TimeoutError:
+                        break
+                    k, s, _flags, reason = pr.check_header(self.rx, n)
+                    if reason is None and k == kind and s == seq:
+                        return n
+                    if time.monotonic() > deadline:
+                        break
             except ConnectionRefusedError:
-                refused = True
-                time.sleep(self.sock.gettimeout())
-                continue
-            deadline = time.monotonic() + self.sock.gettimeout()
-            while True:
-                try:
-                    n = self.sock.recv_into(self.rx)
-                except TimeoutError:
-                    break
-                except ConnectionRefusedError:
-                    refused = True
-                    time.sleep(max(0.0, deadline - time.monotonic()))
-                    break
-                k, s, _flags, reason = pr.check_header(self.rx, n)
-                if reason is None and k == kind and s == seq:
-                    return n
-                if time.monotonic() > deadline:
-                    break
+                raise CockpitError(
+                    f"server {self.server[0]}:{self.server[1]}: connection refused, nothing listens there "
+                    "(is 'singletrack serve' running, on that port?)"
+                ) from None
             self.resends += 1
-        why = " (connection refused: is 'singletrack serve' running there?)" if refused else ""
         raise CockpitError(
-            f"server {self.server[0]}:{self.server[1]}: no {pr.KIND_NAMES[kind]} answer for "
-            f"seq {seq} after {tries} tries{why}"
+            f"server {self.server[0]}:{self.server[1]}: no {pr.KIND_NAMES[kind]} answer for seq {seq} after {tries} tries"
         )
 
 
@@ -128,8 +122,8 @@ def run_cockpit(
     datagram) and return the answered rows as a :class:`Result`.
 
     ``timeout_s``: resend a datagram after this long; ``patience_s``: how long
-    to wait for the first answer (a server started just before may still be
-    compiling)."""
+    to wait for the first answer from a host that drops datagrams silently. A host
+    that refuses them (nothing listens on the port) ends the run at once."""
     run = PreparedRun(scenario, vehicle, variant, dt)
     if run.channels.driver or getattr(run.scenario, "uses_path", False):
         raise ScenarioError(

@@ -153,7 +153,12 @@ def register(subparsers) -> None:
     )
     p.add_argument("--outsim-id", type=int, metavar="N", help="append this OutSim ID (as LFS's 'OutSim ID' setting)")
     p.add_argument("--outgauge-id", type=int, metavar="N", help="append this OutGauge ID")
-    p.add_argument("--duration", type=_non_negative, metavar="S", help="stop after this much sim time [s]")
+    p.add_argument(
+        "--duration",
+        type=_non_negative,
+        metavar="S",
+        help="stop after S seconds of simulated time (steps x dt), not wall-clock time",
+    )
     p.add_argument(
         "--spin-us",
         type=_non_negative,

@@ -18,9 +18,22 @@ def cmd_validate(args) -> int:
     from . import run_battery
     from .report import write_report
 
+    from .checks import ALL_CHECKS
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValidationInputError(f"--out {args.out}: is a file, not a folder (the report is DIR/report.html)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValidationInputError(f"--out {args.out}: cannot create the folder ({exc.strerror})") from None
     vehicle = load_vehicle(args.vehicle)
     variant = args.variant or "default"
     only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only else None
+    names = [fn.__name__.removeprefix("check_") for fn in ALL_CHECKS]
+    for term in only or ():
+        if not any(n.startswith(term) or term in n for n in names):
+            raise ValidationInputError(f"--only {term!r}: no such check; the checks are {', '.join(names)}")
     t0 = time.perf_counter()
 
     def progress(c, seconds):
@@ -30,7 +43,7 @@ def cmd_validate(args) -> int:
 
     checks = run_battery(vehicle, variant, quick=args.quick, only=only, progress=progress)
     if not checks:
-        raise ValidationInputError(f"--only {args.only!r}: matches no check")
+        raise ValidationInputError(f"--only {args.only!r}: matches no check; the checks are {', '.join(names)}")
     header = {
         "vehicle": f"{vehicle.name} ({vehicle.path})",
         "variant": variant,
@@ -38,7 +51,7 @@ def cmd_validate(args) -> int:
         "step": "1 ms",
         "run time": f"{time.perf_counter() - t0:.1f} s",
     }
-    md, ht = write_report(checks, Path(args.out), header, figures=not args.no_figures)
+    md, ht = write_report(checks, out, header, figures=not args.no_figures)
     n_fail = sum(not c.passed for c in checks)
     print(f"wrote {md} and {ht}")
     print(f"{len(checks) - n_fail} of {len(checks)} checks pass" + ("" if n_fail == 0 else f", {n_fail} FAIL"))
@@ -53,6 +66,10 @@ def register(subparsers) -> None:
     add_model_options(p, dt=False)
     p.add_argument("--out", default="validation", help="output folder (default: validation)")
     p.add_argument("--quick", action="store_true", help="the quick subset (fewer speeds, gears and steps)")
-    p.add_argument("--only", help="comma-separated names of checks to run (e.g. coast_down,braking)")
+    p.add_argument(
+        "--only",
+        help="comma-separated names (or parts of names) of checks to run: steady_state, understeer_ramp, "
+        "step_steer, coast_down, acceleration, braking, low_speed, lane_change, report_drives, step_size",
+    )
     p.add_argument("--no-figures", action="store_true", help="write the tables without figures")
     p.set_defaults(func=cmd_validate)

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 FMI3_CAVEAT = (
-    "note: FMI 3.0 (pythonfmu3 0.3.4) is experimental: in a Python host that had not imported "
-    "numba before instantiating the FMU, the process can abort at exit (heap corruption reported in "
-    "an exit handler); results are correct. See docs/fmu.md."
+    "note: FMI 3.0 (pythonfmu3 0.3.4) is experimental: time_s reads 0 until the first step, "
+    "and it is tested less than FMI 2.0. See docs/fmu.md."
 )
 
 

@@ -15,6 +15,18 @@ step is refused with Discard, state untouched.
 
 from __future__ import annotations
 
+import sys
+
+if "numba" not in sys.modules and "scipy" not in sys.modules:
+    # numba's import only checks scipy's version, but importing scipy loads its bundled
+    # libgfortran, whose exit handler then aborts an FMU host on a heap that pythonfmu's C
+    # layer leaves damaged (docs/fmu.md). Import numba with scipy hidden, then unhide it.
+    sys.modules["scipy"] = None  # type: ignore[assignment]
+    try:
+        import numba  # noqa: F401
+    finally:
+        del sys.modules["scipy"]
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status

@@ -9,6 +9,17 @@ untouched. FMI 3 needs one independent variable: ``time``.
 
 from __future__ import annotations
 
+import sys
+
+if "numba" not in sys.modules and "scipy" not in sys.modules:
+    # As in the FMI 2 slave: import numba with scipy hidden, so scipy's libgfortran is not
+    # loaded into the host by the FMU (its exit handler aborts the host; docs/fmu.md).
+    sys.modules["scipy"] = None  # type: ignore[assignment]
+    try:
+        import numba  # noqa: F401
+    finally:
+        del sys.modules["scipy"]
+
 from pythonfmu3 import (
     DefaultExperiment,
     Float64,

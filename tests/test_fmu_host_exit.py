@@ -1,0 +1,67 @@
+"""The documented FMU path (docs/fmu.md, "From a fresh clone") in the environment the README
+sets up, which has scipy (the test extra): ``fmpy simulate`` of the built FMU must exit 0.
+
+Before the FMU's slave imported numba with scipy hidden, this aborted at exit with a corrupted
+heap (rc 134) in 3 of 3 runs: scipy's libgfortran exit handler meets the heap pythonfmu's C layer
+leaves behind."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _env(tmp_path: Path) -> dict[str, str]:
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "singletrack").write_text(f'#!/bin/sh\nexec "{sys.executable}" -m singletrack.cli "$@"\n')
+    (bin_dir / "singletrack").chmod(0o755)
+    env = dict(os.environ)
+    # FMPy's own console script, from the environment running the tests
+    env["PATH"] = os.pathsep.join([str(bin_dir), str(Path(sys.executable).parent), env.get("PATH", "")])
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def _sh(cmd: str, cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
+    assert importlib.util.find_spec("scipy") is not None, "the point is a host environment with scipy"
+    env = _env(tmp_path)
+    r = _sh(
+        f"singletrack fmu build --fmi {fmi} --dt 0.01 -o car.fmu && "
+        "singletrack fmu inputs test1 --dt 0.01 -o test1_inputs.csv && "
+        "singletrack run test1 --dt 0.01 --out results --quiet",
+        tmp_path,
+        env,
+    )
+    assert r.returncode == 0, r.stderr
+    for k in range(3):  # the abort came in every run; three clean exits in a row
+        r = _sh(
+            "fmpy simulate car.fmu --input-file test1_inputs.csv --output-interval 0.01 "
+            f"--stop-time 100 --output-file out{k}.csv",
+            tmp_path,
+            env,
+        )
+        assert r.returncode == 0, f"run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
+    from fmpy.util import read_csv
+
+    from singletrack import Result
+
+    fmu, offline = read_csv(str(tmp_path / "out2.csv")), Result.from_csv(tmp_path / "results" / "test1.csv")
+    for col in ("vx_mps", "x_m", "y_m", "heading_deg", "distance_m"):
+        assert np.array_equal(fmu[col], offline[col]), col

@@ -47,6 +47,15 @@ def test_scenario_show_prints_the_built_in_file(name, capsys, tmp_path):
     assert tomllib.loads(text)["name"] == name
 
 
+def test_scenario_show_renames_the_template(capsys, tmp_path):
+    assert main(["scenario", "show", "test2", "--name", "my_drive"]) == 0
+    copy = tmp_path / "x.toml"
+    copy.write_text(capsys.readouterr().out)
+    mine, builtin = load_scenario(str(copy)), load_scenario("test2")
+    assert mine.name == "my_drive" and mine.inputs == builtin.inputs
+    assert main(["scenario", "show", "test2", "--name", "a b"]) == 2
+
+
 def test_scenario_show_of_an_unknown_name_lists_the_built_in_ones(capsys):
     assert main(["scenario", "show", "test9"]) == 2
     line = _one_error_line(capsys)

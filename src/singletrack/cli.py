@@ -77,6 +77,13 @@ def cmd_scenario_show(args) -> int:
     if args.name not in names:
         raise ScenarioError(f"scenario show {args.name!r}: not a built-in scenario (built in: {', '.join(names)})")
     text = (resources.files("singletrack") / "data" / "scenarios" / f"{args.name}.toml").read_text(encoding="utf-8")
+    if args.rename:
+        import json
+        import re
+
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.rename):
+            raise ScenarioError(f"--name {args.rename!r}: use letters, digits, '_', '-' and '.' (it names the CSV)")
+        text = re.sub(r"(?m)^name = .*$", lambda m: f"name = {json.dumps(args.rename)}", text, count=1)
     sys.stdout.write(text if text.endswith("\n") else text + "\n")
     return 0
 
@@ -127,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     scen = p.add_subparsers(dest="scenario_command", required=True, parser_class=_Parser)
     q = scen.add_parser("show", help="print a built-in scenario's TOML file (redirect it to a file to edit it)")
     q.add_argument("name", help="built-in scenario name (see 'singletrack scenarios')")
+    q.add_argument("--name", dest="rename", metavar="NEW", help="write NEW as the scenario's name (it names the CSV)")
     q.set_defaults(func=cmd_scenario_show)
 
     p = sub.add_parser("plot", help="draw the report's figures from a run CSV (or a server log)")

@@ -486,6 +486,10 @@ class Outputs(Mapping):
     def __repr__(self) -> str:
         return f"Outputs({dict(self)!r})"
 
+    def to_dict(self) -> dict[str, float]:
+        """A plain ``dict`` of the column names to Python floats (for JSON, logging, pandas rows)."""
+        return {name: float(v) for name, v in zip(OUTPUT_NAMES, self._values.tolist(), strict=True)}
+
     @property
     def array(self) -> np.ndarray:
         """The 36 values in column order (a read-only view)."""

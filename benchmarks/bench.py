@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -218,7 +219,7 @@ def _piecewise(points, t):
     """Linear interpolation in [(t, v), ...], held at the ends."""
     if t <= points[0][0]:
         return points[0][1]
-    for (t0, v0), (t1, v1) in zip(points, points[1:]):
+    for (t0, v0), (t1, v1) in pairwise(points):
         if t <= t1:
             return v0 if t1 == t0 else v0 + (v1 - v0) * (t - t0) / (t1 - t0)
     return points[-1][1]
@@ -261,10 +262,10 @@ def bench_commonroad(duration_s: float = 100.0, dt: float = 0.001):
             u = [u[0], 0.0]
             x[3] = 0.0
         k1 = f(x, u, p)
-        k2 = f([a + 0.5 * h * b for a, b in zip(x, k1)], u, p)
-        k3 = f([a + 0.5 * h * b for a, b in zip(x, k2)], u, p)
-        k4 = f([a + h * b for a, b in zip(x, k3)], u, p)
-        x = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        k2 = f([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)], u, p)
+        k3 = f([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)], u, p)
+        k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], u, p)
+        x = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)]
         record.append(x)
     el = time.perf_counter() - t
     return el / n * 1e6, n, x

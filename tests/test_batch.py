@@ -78,7 +78,7 @@ def test_batch_traces_are_bit_identical_to_simulate_on_every_builtin_scenario():
     jobs = [Job(n, dt=0.01) for n in names] + [Job(path_scenario(), dt=0.01), Job("stop_and_go", dt=0.002)]
     res = simulate_many(jobs, executor="local")
     assert len(res) == len(jobs)
-    for job, r in zip(jobs, res):
+    for job, r in zip(jobs, res, strict=True):
         ref = singletrack.simulate(job.scenario, dt=job.dt)
         assert r.job is job
         assert r.result.data.shape == ref.data.shape
@@ -94,7 +94,7 @@ def test_overrides_and_variant_reach_the_run_and_batching_does_not_change_a_job(
         for var in ("default", "thesis")
     ]
     together = run_jobs_here(jobs, traces=True)
-    for job, r in zip(jobs, together):
+    for job, r in zip(jobs, together, strict=True):
         alone = run_jobs_here([job], traces=True, parallel=False)[0]
         assert np.array_equal(alone.result.data, r.result.data)
         veh = singletrack.load_vehicle().with_values(job.overrides)
@@ -189,7 +189,7 @@ def _grid_jobs(n_mass=4, n_mu=3):
 
 def _same(a, b):
     assert len(a) == len(b)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         assert x.job.overrides == y.job.overrides
         assert np.array_equal(
             np.asarray(list(x.summary.values())), np.asarray(list(y.summary.values())), equal_nan=True

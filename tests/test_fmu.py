@@ -400,7 +400,7 @@ def test_fmu_built_for_other_signals_refuses_to_instantiate(fmu_path, md, tmp_pa
     cfg["outputs"] = cfg["outputs"][:-1]
     cfg_path.write_text(json.dumps(cfg))
     log = []
-    with pytest.raises(Exception):
+    with pytest.raises(Exception, match="Failed to instantiate"):  # FMPy raises a bare Exception
         Instance(d, md, log=log)
     assert any("rebuild the FMU" in m for _, m in log)
 
@@ -419,7 +419,7 @@ def test_fmi2_and_fmi3_fmus_of_different_cars_side_by_side(tmp_path, test1_input
         )
     n = round(25.0 / DT) + 1  # drive-off, gear changes, roll-out
     rows, _ = run_lockstep([inst for inst, _ in runs], n, DT)
-    for (inst, offline), got in zip(runs, rows):
+    for (inst, offline), got in zip(runs, rows, strict=True):
         inst.close()
         assert rel_diff(got, offline.data[:n]) <= 1e-9
     assert rel_diff(rows[0], rows[1]) > 1e-3  # the variants differ

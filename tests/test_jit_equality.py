@@ -111,7 +111,7 @@ def _readonly_copy(root: Path) -> Path:
     """A copy of the package (no __pycache__) with every folder and file read-only."""
     pkg = root / "pkg" / "singletrack"
     shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
-    for dirpath, dirnames, filenames in os.walk(root / "pkg"):
+    for dirpath, _dirnames, filenames in os.walk(root / "pkg"):
         for f in filenames:
             os.chmod(os.path.join(dirpath, f), 0o444)
         os.chmod(dirpath, 0o555)
@@ -178,6 +178,6 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
         assert procs[1].returncode == 0, err2[-2000:]
         assert out2 == out1  # same rows and final speed, bit for bit
     finally:
-        for dirpath, dirnames, filenames in os.walk(root):
+        for dirpath, _dirnames, _filenames in os.walk(root):
             os.chmod(dirpath, stat.S_IRWXU)
         shutil.rmtree(root, ignore_errors=True)

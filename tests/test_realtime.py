@@ -664,8 +664,8 @@ def test_internal_clock_loop_keeps_running_through_malformed_datagrams():
     with server_process("--clock", "internal", "--quiet") as proc:
         s = client()
         n = 0
-        for burst in range(100):
-            for i in range(50):
+        for _burst in range(100):
+            for _ in range(50):
                 s.sendto(bad[n % len(bad)][1], proc.address)
                 n += 1
             time.sleep(0.002)

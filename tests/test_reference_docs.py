@@ -33,3 +33,13 @@ def test_edge_units_follow_the_name_suffix():
     assert tool.edge_unit("vx_mps", "m/s") == "m/s"
     assert tool.edge_unit("brake_force_n", "N") == "N"
     assert tool.edge_unit("gear", "1") == "–"
+
+
+def test_the_typed_enums_match_the_signal_lists():
+    from singletrack import _signal_enums, signals
+
+    tool = _tool()
+    assert tool.ENUMS.read_text(encoding="utf-8") == tool.enum_module(), "run python tools/signal_tables.py"
+    for name in ("U", "Y", "S"):
+        typed, runtime = getattr(_signal_enums, name), getattr(signals, name)
+        assert [(m.name, int(m)) for m in typed] == [(m.name, int(m)) for m in runtime]

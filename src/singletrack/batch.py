@@ -494,7 +494,7 @@ def run_jobs_here(
     try:
         for idx in groups.values():
             outs = _run_prepared([runs[i] for i in idx], traces, parallel and (threads is None or threads > 1))
-            for i, (summ, trace) in zip(idx, outs):
+            for i, (summ, trace) in zip(idx, outs, strict=True):
                 r = runs[i]
                 res = None
                 if trace is not None:
@@ -503,7 +503,7 @@ def run_jobs_here(
                         r.scenario.name,
                         {"vehicle": r.vehicle.name, "variant": r.variant, "dt_s": r.dt, "scenario": r.scenario.source},
                     )
-                results[i] = JobResult(jobs[i], dict(zip(SUMMARY_NAMES, summ.tolist())), res)
+                results[i] = JobResult(jobs[i], dict(zip(SUMMARY_NAMES, summ.tolist(), strict=True)), res)
     finally:
         if old_threads is not None:
             import numba
@@ -622,7 +622,7 @@ def simulate_many(
         futures = {pool.submit(_worker_chunk, [j for _, j in ch], traces, 1): ch for ch in chunks}
         for fut in as_completed(futures):
             ch = futures[fut]
-            for (i, _), res in zip(ch, fut.result()):
+            for (i, _), res in zip(ch, fut.result(), strict=True):
                 res.job = job_list[i]
                 results[i] = res
                 if on_result:
@@ -727,7 +727,7 @@ def sweep_from_dict(data: Mapping[str, Any], label: str = "<dict>", base: Path |
             if not isinstance(vals, list) or not vals:
                 raise ScenarioError(f"{label}: grid.{key} = {vals!r}: must be a non-empty list of values")
             axes.append([_sweep_number(label, f"grid.{key}[{i}]", v, key) for i, v in enumerate(vals)])
-        points = [dict(zip(keys, combo)) for combo in product(*axes)]
+        points = [dict(zip(keys, combo, strict=True)) for combo in product(*axes)]
         return Sweep(name, scenario, vehicle, variant, dt, keys, points, "grid", None, label)
     rnd = data["random"]
     if not isinstance(rnd, Mapping):
@@ -832,7 +832,7 @@ def write_table(columns: Mapping[str, np.ndarray], path: str | Path) -> Path:
 def _fmt(v: Any) -> str:
     if isinstance(v, (np.integer, int)):
         return str(int(v))
-    return "%.17g" % float(v)
+    return f"{float(v):.17g}"
 
 
 def read_table(path: str | Path) -> dict[str, np.ndarray]:

@@ -147,17 +147,17 @@ def format_derived(vehicle: Vehicle) -> str:
     lines.append("")
     lines.append(
         f"gear ratios ({method})    "
-        + "  ".join(f"{g}: {r:.4g}" for g, r in zip(range(1, 7), d.forward_ratios))
+        + "  ".join(f"{g}: {r:.4g}" for g, r in enumerate(d.forward_ratios, start=1))
         + f"   R: {d.reverse_ratio:.4g}   final drive {p[P.FINAL_DRIVE]:.4g}"
     )
     lines.append(
         "geometric calculator    "
-        + "  ".join(f"{g}: {r:.6g}" for g, r in zip(range(1, 7), d.geometric_ratios))
+        + "  ".join(f"{g}: {r:.6g}" for g, r in enumerate(d.geometric_ratios, start=1))
         + f"   (i_6 = {d.geometric_ratios[-1]:g}, eq. 1-2 ... 1-4)"
     )
     lines.append("")
     lines.append("top speed per gear (full load, level road)")
-    for g, (v, why) in enumerate(zip(d.top_speed_per_gear_mps, d.top_speed_limit_per_gear), start=1):
+    for g, (v, why) in enumerate(zip(d.top_speed_per_gear_mps, d.top_speed_limit_per_gear, strict=True), start=1):
         rpm = v / p[P.WHEEL_RADIUS] * abs(p[P.RATIO_R + g + 1] * p[P.FINAL_DRIVE]) * RADPS_TO_RPM
         lines.append(f"  gear {g}: {v:7.2f} m/s = {v * 3.6:6.1f} km/h at {rpm:6.0f} rpm  ({why})")
     lines.append(f"  max road-wheel angle {p[P.DELTA_MAX] / DEG:.1f} deg, steering ratio {p[P.STEER_RATIO]:g}")

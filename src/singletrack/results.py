@@ -37,7 +37,7 @@ class Result:
         return column in self._index
 
     def row(self, k: int) -> dict[str, float]:
-        return {n: float(v) for n, v in zip(OUTPUT_NAMES, self.data[k])}
+        return {n: float(v) for n, v in zip(OUTPUT_NAMES, self.data[k], strict=True)}
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the table: each number in the shortest form that reads back to the same float."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 RAD_TO_DEG = 180.0 / math.pi
 RADPS_TO_RPM = 30.0 / math.pi
@@ -126,9 +127,12 @@ STATE_NAMES: tuple[str, ...] = (
 INPUT_NAMES = tuple(s.name for s in INPUTS)
 OUTPUT_NAMES = tuple(s.name for s in OUTPUTS)
 
-U = IntEnum("U", [n.upper() for n in INPUT_NAMES], start=0)
-Y = IntEnum("Y", [n.upper() for n in OUTPUT_NAMES], start=0)
-S = IntEnum("S", [n.upper() for n in STATE_NAMES], start=0)
+if TYPE_CHECKING:  # the same enums written out (tools/signal_tables.py), so attribute access is checked
+    from ._signal_enums import S, U, Y
+else:
+    U = IntEnum("U", [n.upper() for n in INPUT_NAMES], start=0)
+    Y = IntEnum("Y", [n.upper() for n in OUTPUT_NAMES], start=0)
+    S = IntEnum("S", [n.upper() for n in STATE_NAMES], start=0)
 
 N_INPUTS = len(INPUTS)
 N_OUTPUTS = len(OUTPUTS)

@@ -104,7 +104,8 @@ class Link:
                 ) from None
             self.resends += 1
         raise CockpitError(
-            f"server {self.server[0]}:{self.server[1]}: no {pr.KIND_NAMES[kind]} answer for seq {seq} after {tries} tries"
+            f"server {self.server[0]}:{self.server[1]}: no {pr.KIND_NAMES[kind]} answer "
+            f"for seq {seq} after {tries} tries"
         )
 
 

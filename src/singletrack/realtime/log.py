@@ -48,7 +48,7 @@ class LogError(SingletrackError, ValueError):
 
 
 def _fmt_vector(v) -> str:
-    return ",".join("%.17g" % float(a) for a in v)
+    return ",".join(f"{float(a):.17g}" for a in v)
 
 
 class CsvLogWriter:

@@ -144,7 +144,7 @@ def encode_init(seq: int, u0, initial: dict[str, float] | None = None) -> bytes:
 
 def decode_init(buf) -> tuple[np.ndarray, dict[str, float]]:
     vals = np.frombuffer(buf, dtype="<f8", count=N_IN + len(INIT_FIELDS), offset=HEADER_SIZE).copy()
-    return vals[:N_IN], {k: float(v) for k, v in zip(INIT_FIELDS, vals[N_IN:])}
+    return vals[:N_IN], {k: float(v) for k, v in zip(INIT_FIELDS, vals[N_IN:], strict=True)}
 
 
 def check_initial(initial: dict[str, float]) -> str | None:

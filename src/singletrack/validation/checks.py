@@ -422,7 +422,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
         for g in range(1, len(car.ratios) + 1):
             vg = vv[[car.engine_speed(v, g) <= car.w_max for v in vv]]
             axs[2].plot(vg * 3.6, [car.drive_force(v, g) for v in vg], "--", lw=0.8)
-        for g, v_top, v_end, _ in tops:
+        for g, _v_top, v_end, _ in tops:
             axs[2].plot([v_end * 3.6], [car.resistance(v_end)], "o", label=f"model top speed, gear {g}")
         axs[2].set_xlabel("speed [km/h]")
         axs[2].set_ylabel("force [N]")
@@ -672,7 +672,7 @@ def check_low_speed(ctx: Context) -> CheckResult:
     def plot(plt):
         fig, axs = plt.subplots(1, 2, figsize=(12, 5))
         phi = np.linspace(0, 2 * np.pi, 200)
-        for label, (res, keep, xc, yc, radius) in circles.items():
+        for label, (res, _keep, xc, yc, _radius) in circles.items():
             (line,) = axs[0].plot(res["x_m"], res["y_m"], "-", label=f"model, {label} at 1 m/s, full lock")
             axs[0].plot(
                 xc + r_kin * np.cos(phi),

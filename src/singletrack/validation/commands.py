@@ -16,9 +16,8 @@ class ValidationInputError(SingletrackError):
 def cmd_validate(args) -> int:
     from ..params import load_vehicle
     from . import run_battery
-    from .report import write_report
-
     from .checks import ALL_CHECKS
+    from .report import write_report
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -78,7 +78,7 @@ class DoubleLaneChange:
 
         x = np.arange(-120.0, self.length + 120.0 + step / 2, step)
         y = np.where(x < b0, blend(x, a1 - lead, b0 + lead, y_a, y_b), blend(x, b1 - lead2, c0 + lead2, y_b, y_c))
-        return list(zip(x.tolist(), y.tolist()))
+        return list(zip(x.tolist(), y.tolist(), strict=True))
 
     def _cones_in_body_frame(self, x, y, heading, a, b):
         """Every cone's position in the body frame at every sample, and the outline's extents."""

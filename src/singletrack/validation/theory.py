@@ -431,7 +431,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
         ig = car.ratios[gear - 1] * car.i_fd
         if mode == "slip":
 
-            def rhs(_t, y):
+            def rhs(_t, y, ig=ig, gear=gear):
                 vv, we = y
                 t_cl = cap(we)
                 f = car.eta * t_cl * ig / car.r
@@ -445,7 +445,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
                     j = car.j_driveline(gear)
                 return [a_free, (car.full_load(we) - t_cl) / j]
 
-            def synced(_t, y):
+            def synced(_t, y, ig=ig):
                 return y[1] - y[0] * ig / car.r
 
             synced.terminal = True
@@ -455,10 +455,10 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
         elif mode == "locked":
             m_l = car.m_app(gear)
 
-            def rhs(_t, y):
+            def rhs(_t, y, gear=gear, m_l=m_l):
                 return [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m_l]
 
-            def upshift(_t, y):
+            def upshift(_t, y, ig=ig):
                 return y[0] * ig / car.r - car.up_full
 
             upshift.terminal = True

@@ -211,3 +211,22 @@ def test_csv_round_trips_a_whole_run(tmp_path):
     assert np.array_equal(back.data, run.data)
     assert "-0," not in path.read_text() and ".0," not in path.read_text()
     assert not any(math.copysign(1.0, v) < 0 for v in back.data.ravel() if v == 0.0)
+
+
+@pytest.mark.parametrize("text", ["", "# only a comment\n\n"])
+def test_an_empty_vehicle_file_says_it_is_empty(tmp_path, capsys, text):
+    empty = tmp_path / "car.toml"
+    empty.write_text(text)
+    assert main(["vehicle", str(empty)]) == 2
+    line = _one_error_line(capsys)
+    assert "the file is empty" in line and "problems" not in line
+
+
+def test_outputs_convert_to_a_plain_dict_for_json():
+    import json
+
+    out = singletrack.Simulator().step({"throttle_pedal": 0.2})
+    plain = out.to_dict()
+    assert type(plain) is dict and list(plain) == list(OUTPUT_NAMES)
+    assert all(type(v) is float for v in plain.values())
+    assert json.loads(json.dumps(plain)) == dict(out)

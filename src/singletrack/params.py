@@ -296,6 +296,10 @@ def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError([f"{label}: not valid TOML: {exc}"]) from None
+    if not data:
+        raise ParameterError(
+            [f"{label}: the file is empty (no keys): a vehicle file needs every key of the built-in bmw_e90_320i"]
+        )
     return vehicle_from_dict(data, label)
 
 

@@ -99,6 +99,14 @@ def _set_range(typed: Element, lo, hi) -> None:
     typed.set("max", repr(hi) if isinstance(hi, float) else str(hi))
 
 
+def _child(parent: Element, tag: str) -> Element:
+    """The element ``tag`` under ``parent``; pythonfmu always writes it, so a missing one is a bug there."""
+    found = parent.find(tag)
+    if found is None:
+        raise FmuBuildError(f"modelDescription.xml: no <{tag}> element (pythonfmu changed its output?)")
+    return found
+
+
 def complete_model_description(root: Element, guid: str) -> Element:
     """Add what pythonfmu leaves out: FMI 2 InitialUnknowns (every output is
     calculated from the start values), min/max, a content GUID, no date."""
@@ -107,10 +115,10 @@ def complete_model_description(root: Element, guid: str) -> Element:
     root.attrib.pop("generationDateAndTime", None)
     root.set("generationTool", f"singletrack {singletrack.__version__} via {root.get('generationTool')}")
     if fmi3:  # pythonfmu3 0.3.4 writes this option with the value of another one
-        root.find("CoSimulation").set("canHandleVariableCommunicationStepSize", "true")
+        _child(root, "CoSimulation").set("canHandleVariableCommunicationStepSize", "true")
     by_name = {}
     outputs = []
-    for index, sv in enumerate(root.find("ModelVariables"), start=1):
+    for index, sv in enumerate(_child(root, "ModelVariables"), start=1):
         typed = sv if fmi3 else sv[0]  # FMI 3: <Float64 .../>; FMI 2: <ScalarVariable><Real/></...>
         by_name[sv.get("name")] = typed
         if sv.get("causality") == "output" and sv.get("initial") in (None, "approx", "calculated"):
@@ -121,11 +129,12 @@ def complete_model_description(root: Element, guid: str) -> Element:
         _set_range(typed, *((int(s.lo), int(s.hi)) if integer else (float(s.lo), float(s.hi))))
     keys = {k.path: k for k in SCHEMA}
     for name, typed in by_name.items():
-        if name in keys and keys[name].lo is not None:
-            _set_range(typed, float(keys[name].lo), float(keys[name].hi))
+        lo, hi = (keys[name].lo, keys[name].hi) if name in keys else (None, None)
+        if lo is not None and hi is not None:
+            _set_range(typed, float(lo), float(hi))
         elif name in INITIAL_RANGES:
             _set_range(typed, *INITIAL_RANGES[name])
-    structure = root.find("ModelStructure")
+    structure = _child(root, "ModelStructure")
     if not fmi3 and structure.find("InitialUnknowns") is None and outputs:
         initial = SubElement(structure, "InitialUnknowns")
         for index in outputs:
@@ -156,7 +165,7 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
         else:
             import pythonfmu3 as pythonfmu_pkg
 
-            from singletrack.fmu import slave3 as slave_module
+            from singletrack.fmu import slave3 as slave_module  # type: ignore[no-redef]
     except ImportError as exc:
         raise FmuBuildError(f"FMI {fmi}.0 export needs {exc.name}: pip install 'singletrack[fmu]'") from None
     config = {

@@ -76,6 +76,8 @@ def write_inputs_csv(signals: np.ndarray, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     names = signals.dtype.names
+    if names is None:
+        raise TypeError("fmu inputs: expected a structured array with named fields")
     with open(path, "w", encoding="utf-8") as f:
         f.write(",".join(names) + "\n")
         cols = [signals[n] for n in names]

@@ -70,6 +70,7 @@ class Link:
         self.sock.bind(("127.0.0.1" if server[0] in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
         self.sock.connect(server)
         self.sock.settimeout(timeout_s)
+        self.timeout_s = timeout_s
         self.retries = retries
         self.rx = bytearray(pr.MAX_DATAGRAM)
         self.resends = 0
@@ -77,7 +78,7 @@ class Link:
     def close(self) -> None:
         self.sock.close()
 
-    def request(self, data: bytes, kind: int, seq: int, retries: int | None = None) -> int:
+    def request(self, data: bytes | bytearray, kind: int, seq: int, retries: int | None = None) -> int:
         """Send ``data`` until an answer of ``kind`` for ``seq`` arrives; returns its size.
 
         A "connection refused" (the host says nothing listens on that port) ends the
@@ -86,7 +87,7 @@ class Link:
         for _attempt in range(tries):
             try:
                 self.sock.send(data)
-                deadline = time.monotonic() + self.sock.gettimeout()
+                deadline = time.monotonic() + self.timeout_s
                 while True:
                     try:
                         n = self.sock.recv_into(self.rx)

@@ -579,7 +579,7 @@ def _circle_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
 def check_low_speed(ctx: Context) -> CheckResult:
     car = _car(ctx)
     metrics = []
-    notes = []
+    notes: list[str] = []
     # standstill at full lock
     still = ctx.run("standstill_full_lock", 10.0, {"steering_wheel": 1.0})
     disp = float(np.max(np.hypot(still["x_m"], still["y_m"])))
@@ -935,9 +935,7 @@ def check_report_drives(ctx: Context) -> CheckResult:
                 m.advisory = True
                 metrics.append(m)
                 if estimate is not None:
-                    inside = (
-                        (m.reference[0] <= estimate <= m.reference[1]) if m.kind == "band" else estimate <= m.reference
-                    )
+                    inside = (m.band[0] <= estimate <= m.band[1]) if m.kind == "band" else estimate <= m.value
                     notes.append(
                         f"{m.name}: estimate from the parameters alone {estimate:.3g} {m.unit} — "
                         f"{'consistent with' if inside else 'itself outside'} the report's figure"

@@ -28,14 +28,28 @@ class Metric:
     advisory: bool = False
 
     @property
+    def band(self) -> tuple[float, float]:
+        """The (lo, hi) reference of a 'band' metric."""
+        if not isinstance(self.reference, tuple):
+            raise TypeError(f"{self.name}: reference {self.reference!r} is not a (lo, hi) band")
+        return self.reference
+
+    @property
+    def value(self) -> float:
+        """The single reference value of a metric that is not a band."""
+        if isinstance(self.reference, tuple):
+            raise TypeError(f"{self.name}: reference {self.reference!r} is a band, not one value")
+        return self.reference
+
+    @property
     def passed(self) -> bool:
         m = self.measured
         if not isinstance(m, (int, float)) or math.isnan(m):
             return False
         if self.kind == "band":
-            lo, hi = self.reference
+            lo, hi = self.band
             return lo <= m <= hi
-        r = self.reference
+        r = self.value
         if self.kind == "rel":
             return abs(m / r - 1.0) <= self.tolerance if r != 0 else abs(m) <= self.tolerance
         if self.kind == "max":
@@ -46,11 +60,12 @@ class Metric:
 
     @property
     def deviation(self) -> str:
-        if self.kind == "band" or not isinstance(self.reference, (int, float)):
+        if self.kind == "band" or isinstance(self.reference, tuple):
             return ""
-        if self.kind == "rel" and self.reference != 0:
-            return f"{100.0 * (self.measured / self.reference - 1.0):+.3f} %"
-        return f"{self.measured - self.reference:+.4g} {self.unit}".strip()
+        r = self.value
+        if self.kind == "rel" and r != 0:
+            return f"{100.0 * (self.measured / r - 1.0):+.3f} %"
+        return f"{self.measured - r:+.4g} {self.unit}".strip()
 
     def tolerance_text(self) -> str:
         u = f" {self.unit}" if self.unit else ""
@@ -67,9 +82,9 @@ class Metric:
     def reference_text(self) -> str:
         u = f" {self.unit}" if self.unit else ""
         if self.kind == "band":
-            lo, hi = self.reference
+            lo, hi = self.band
             return f"[{_fmt(lo)}, {_fmt(hi)}]{u}"
-        return f"{_fmt(self.reference)}{u}"
+        return f"{_fmt(self.value)}{u}"
 
     def measured_text(self) -> str:
         u = f" {self.unit}" if self.unit else ""

@@ -9,7 +9,9 @@ scipy. If the model and these agree, two separate derivations agree.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -302,15 +304,27 @@ class Car:
 
 
 # ---- integrations -------------------------------------------------------------------------
+def _terminal_event(direction: float = 0.0) -> Callable[[Callable[..., Any]], Any]:
+    """Decorator: make a function a solve_ivp event that stops the integration where it crosses
+    zero (in ``direction``: +1 rising, -1 falling, 0 either)."""
+
+    def mark(fn: Any) -> Any:
+        fn.terminal = True
+        fn.direction = direction
+        return fn
+
+    return mark
+
+
 def coast_down(car: Car, v0: float, t_end: float, t_eval: np.ndarray) -> np.ndarray:
     """V(t) in neutral: m_app dV/dt = -R(V) (eq. 1-17, SPEC 4.4), integrated with scipy."""
     sp = _scipy()
     m = car.m_app(None)
 
+    @_terminal_event()
     def stopped(t, y):
         return y[0] - 1e-3
 
-    stopped.terminal = True
     sol = sp.integrate.solve_ivp(
         lambda t, y: [-car.resistance(max(y[0], 0.0)) / m],
         (0.0, t_end),
@@ -331,10 +345,10 @@ def gear_acceleration(car: Car, gear: int, v0: float, v1: float) -> tuple[float,
     sp = _scipy()
     m = car.m_app(gear)
 
+    @_terminal_event()
     def reached(t, y):
         return y[0] - v1
 
-    reached.terminal = True
     sol = sp.integrate.solve_ivp(
         lambda t, y: [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m],
         (0.0, 200.0),
@@ -431,7 +445,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
         ig = car.ratios[gear - 1] * car.i_fd
         if mode == "slip":
 
-            def rhs(_t, y, ig=ig, gear=gear):
+            def rhs_slip(_t, y, ig=ig, gear=gear):
                 vv, we = y
                 t_cl = cap(we)
                 f = car.eta * t_cl * ig / car.r
@@ -445,41 +459,37 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
                     j = car.j_driveline(gear)
                 return [a_free, (car.full_load(we) - t_cl) / j]
 
+            @_terminal_event(-1)
             def synced(_t, y, ig=ig):
                 return y[1] - y[0] * ig / car.r
 
-            synced.terminal = True
-            synced.direction = -1
-            sol = sp.integrate.solve_ivp(rhs, (t, t_end), [v, w_e], events=synced, **opts)
+            sol = sp.integrate.solve_ivp(rhs_slip, (t, t_end), [v, w_e], events=synced, **opts)
             mode = "locked"
         elif mode == "locked":
             m_l = car.m_app(gear)
 
-            def rhs(_t, y, gear=gear, m_l=m_l):
+            def rhs_locked(_t, y, gear=gear, m_l=m_l):
                 return [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m_l]
 
+            @_terminal_event(1)
             def upshift(_t, y, ig=ig):
                 return y[0] * ig / car.r - car.up_full
 
-            upshift.terminal = True
-            upshift.direction = 1
-
-            def overload(_t, y):
+            @_terminal_event(1)
+            def overload(_t, y, rhs_locked=rhs_locked):
                 # force the tyres must pass to keep the engine locked vs. the axle's grip
-                a_l = rhs(_t, y)[0]
+                a_l = rhs_locked(_t, y)[0]
                 return m_free * a_l + car.resistance(y[0]) - f_limit(y[0], a_l)
 
-            overload.terminal = True
-            overload.direction = 1
             evs = [upshift] if car.thesis else [upshift, overload]
-            sol = sp.integrate.solve_ivp(rhs, (t, t_end), [v], events=evs, **opts)
+            sol = sp.integrate.solve_ivp(rhs_locked, (t, t_end), [v], events=evs, **opts)
             mode = "slip" if len(evs) > 1 and sol.t_events[1].size else "shift"
         else:  # shift: clutch open, throttle cut, engine dragging
 
-            def rhs(_t, y):
+            def rhs_shift(_t, y):
                 return [-car.resistance(y[0]) / m_free, -car.drag(y[1]) / car.j_e]
 
-            sol = sp.integrate.solve_ivp(rhs, (t, t + car.shift_time), [v, w_e], **opts)
+            sol = sp.integrate.solve_ivp(rhs_shift, (t, t + car.shift_time), [v, w_e], **opts)
             gear += 1
             mode = "locked" if car.thesis else "slip"
         ts.append(sol.t[1:])

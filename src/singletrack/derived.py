@@ -229,12 +229,12 @@ def format_derived(vehicle: Vehicle) -> str:
     lines.append("")
     lines.append(
         f"gear ratios ({method})    "
-        + "  ".join(f"{g}: {r:.4g}" for g, r in zip(range(1, 7), d.forward_ratios, strict=True))
+        + "  ".join(f"{g}: {r:.4g}" for g, r in enumerate(d.forward_ratios, start=1))
         + f"   R: {d.reverse_ratio:.4g}   final drive {p[P.FINAL_DRIVE]:.4g}"
     )
     lines.append(
         "geometric calculator    "
-        + "  ".join(f"{g}: {r:.6g}" for g, r in zip(range(1, 7), d.geometric_ratios, strict=True))
+        + "  ".join(f"{g}: {r:.6g}" for g, r in enumerate(d.geometric_ratios, start=1))
         + f"   (i_6 = {d.geometric_ratios[-1]:g}, eq. 1-2 ... 1-4)"
     )
     lines.append("")

@@ -422,7 +422,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
         for g in range(1, len(car.ratios) + 1):
             vg = vv[[car.engine_speed(v, g) <= car.w_max for v in vv]]
             axs[2].plot(vg * 3.6, [car.drive_force(v, g) for v in vg], "--", lw=0.8)
-        for g, v_top, v_end, _ in tops:
+        for g, _v_top, v_end, _ in tops:
             axs[2].plot([v_end * 3.6], [car.resistance(v_end)], "o", label=f"model top speed, gear {g}")
         axs[2].set_xlabel("speed [km/h]")
         axs[2].set_ylabel("force [N]")
@@ -579,7 +579,7 @@ def _circle_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
 def check_low_speed(ctx: Context) -> CheckResult:
     car = _car(ctx)
     metrics = []
-    notes = []
+    notes: list[str] = []
     # standstill at full lock
     still = ctx.run("standstill_full_lock", 10.0, {"steering_wheel": 1.0})
     disp = float(np.max(np.hypot(still["x_m"], still["y_m"])))
@@ -672,7 +672,7 @@ def check_low_speed(ctx: Context) -> CheckResult:
     def plot(plt):
         fig, axs = plt.subplots(1, 2, figsize=(12, 5))
         phi = np.linspace(0, 2 * np.pi, 200)
-        for label, (res, keep, xc, yc, radius) in circles.items():
+        for label, (res, _keep, xc, yc, _radius) in circles.items():
             (line,) = axs[0].plot(res["x_m"], res["y_m"], "-", label=f"model, {label} at 1 m/s, full lock")
             axs[0].plot(
                 xc + r_kin * np.cos(phi),
@@ -935,9 +935,7 @@ def check_report_drives(ctx: Context) -> CheckResult:
                 m.advisory = True
                 metrics.append(m)
                 if estimate is not None:
-                    inside = (
-                        (m.reference[0] <= estimate <= m.reference[1]) if m.kind == "band" else estimate <= m.reference
-                    )
+                    inside = (m.band[0] <= estimate <= m.band[1]) if m.kind == "band" else estimate <= m.value
                     notes.append(
                         f"{m.name}: estimate from the parameters alone {estimate:.3g} {m.unit} — "
                         f"{'consistent with' if inside else 'itself outside'} the report's figure"

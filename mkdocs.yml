@@ -22,6 +22,9 @@ nav:
       - Scenarios: reference/scenarios.md
   - Guides:
       - Model choices: model.md
+      - Tyres: tyres.md
+      - Driving it in a browser: drive.md
+      - Tracks: tracks.md
       - Performance: performance.md
       - Real-time protocol: protocol.md
       - FMU: fmu.md

@@ -1,0 +1,278 @@
+"""6-DOF hexapod (Stewart platform): platform files, inverse kinematics and the
+stroke limiter.
+
+Frames (z up, x forward, y left, as the car): the base frame has its origin at
+the centre of the base joints; the platform frame has its origin at the centre
+of the upper joints and, in the neutral pose, lies ``neutral_height_m`` above
+the base origin. Leg i joins base joint b_i to platform joint p_i; its length
+for a platform origin O and attitude R is ``|O + R p_i - b_i|`` (the closed-form
+inverse kinematics of a Stewart platform). The cue commands the driver's head:
+the platform rotates about the head and the head moves by the washout's
+displacement, so ``O = (0, 0, h0) + h + d - R h`` with h the head in the platform
+frame.
+
+Limiter: the commanded pose (displacement and angles) is scaled towards neutral
+by the largest factor lambda in [0, 1] whose legs use at most a soft-limited share
+of the stroke: below ``knee`` the pose passes unchanged; above, the share used
+follows ``knee + (1 - knee) tanh((u - knee) / (1 - knee))``, which is continuous
+with a continuous slope and never reaches 1, so no leg ever reaches its end and
+the commanded legs never jump.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._jit import jit
+from ..errors import ParameterError
+
+N_LEGS = 6
+BUILTIN_PLATFORM = "generic_hexapod"
+
+# geometry vector layout (G_*): base joints 18, platform joints 18, then scalars
+G_BASE = 0
+G_PLAT = 18
+G_NEUTRAL_HEIGHT = 36
+G_LEG_MIN = 37
+G_LEG_MAX = 38
+G_HEAD = 39  # 3 values: head in the platform frame
+G_KNEE = 42
+G_LEG_NEUTRAL = 43  # 6 values
+G_N = 49
+
+#: (section, key, kind, lo, hi, required): kind "joints" = 6 points [x, y, z] in metres.
+PLATFORM_SCHEMA: tuple[tuple[str, str, str, float, float, bool], ...] = (
+    ("", "schema_version", "int", 1, 1, True),
+    ("", "name", "str", 0, 0, True),
+    ("", "source", "str", 0, 0, False),
+    ("base", "joints_m", "joints", -20.0, 20.0, True),
+    ("platform", "joints_m", "joints", -20.0, 20.0, True),
+    ("platform", "neutral_height_m", "float", 0.05, 20.0, True),
+    ("platform", "head_position_m", "point", -10.0, 10.0, True),
+    ("actuators", "min_length_m", "float", 0.01, 50.0, True),
+    ("actuators", "max_length_m", "float", 0.01, 50.0, True),
+    ("limiter", "knee", "float", 0.1, 0.99, False),
+)
+DEFAULT_KNEE = 0.8
+
+
+@dataclass(frozen=True)
+class Platform:
+    name: str
+    source: str
+    path: str
+    base_joints_m: np.ndarray  # (6, 3)
+    platform_joints_m: np.ndarray  # (6, 3)
+    neutral_height_m: float
+    head_position_m: np.ndarray  # (3,) head in the platform frame
+    leg_min_m: float
+    leg_max_m: float
+    knee: float
+
+    def geometry(self) -> np.ndarray:
+        """The flat vector the compiled inverse kinematics reads (layout G_*)."""
+        g = np.zeros(G_N)
+        g[G_BASE : G_BASE + 18] = self.base_joints_m.ravel()
+        g[G_PLAT : G_PLAT + 18] = self.platform_joints_m.ravel()
+        g[G_NEUTRAL_HEIGHT] = self.neutral_height_m
+        g[G_LEG_MIN] = self.leg_min_m
+        g[G_LEG_MAX] = self.leg_max_m
+        g[G_HEAD : G_HEAD + 3] = self.head_position_m
+        g[G_KNEE] = self.knee
+        g[G_LEG_NEUTRAL : G_LEG_NEUTRAL + 6] = self.neutral_legs()
+        return g
+
+    def neutral_legs(self) -> np.ndarray:
+        origin = np.array([0.0, 0.0, self.neutral_height_m])
+        return np.linalg.norm(origin + self.platform_joints_m - self.base_joints_m, axis=1)
+
+
+def builtin_platform_names() -> list[str]:
+    folder = resources.files("singletrack") / "data" / "platforms"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_platform(platform: str | Path | Platform | None = None) -> Platform:
+    """A platform by built-in name or path; ``None`` is the built-in generic hexapod."""
+    if isinstance(platform, Platform):
+        return platform
+    name = BUILTIN_PLATFORM if platform is None else str(platform)
+    if name in builtin_platform_names():
+        text = (resources.files("singletrack") / "data" / "platforms" / f"{name}.toml").read_text(encoding="utf-8")
+        label = f"<built-in {name}>"
+    else:
+        path = Path(name)
+        if not path.is_file():
+            raise ParameterError(
+                [f"platform '{name}': not a built-in platform ({', '.join(builtin_platform_names())}) and no such file"]
+            )
+        text = path.read_text(encoding="utf-8")
+        label = str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError([f"{label}: not valid TOML: {exc}"]) from None
+    return platform_from_dict(data, label)
+
+
+def _check_value(label: str, path: str, kind: str, lo: float, hi: float, v: Any, problems: list[str]) -> None:
+    def number_ok(x):
+        return not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and lo <= x <= hi
+
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            problems.append(f"{label}: {path} = {v!r}: must be the integer {lo:g}")
+    elif kind == "str":
+        if not isinstance(v, str):
+            problems.append(f"{label}: {path} = {v!r}: must be a string")
+    elif kind == "float":
+        if not number_ok(v):
+            problems.append(f"{label}: {path} = {v!r}: out of range, allowed [{lo:g}, {hi:g}]")
+    elif kind == "point":
+        if not (isinstance(v, list) and len(v) == 3 and all(number_ok(x) for x in v)):
+            problems.append(f"{label}: {path} = {v!r}: must be [x, y, z] with each in [{lo:g}, {hi:g}] m")
+    elif kind == "joints":
+        if not (isinstance(v, list) and len(v) == N_LEGS):
+            problems.append(f"{label}: {path}: must be a list of {N_LEGS} points [x, y, z] in metres")
+            return
+        for i, pt in enumerate(v):
+            if not (isinstance(pt, list) and len(pt) == 3 and all(number_ok(x) for x in pt)):
+                problems.append(f"{label}: {path}[{i}] = {pt!r}: must be [x, y, z] with each in [{lo:g}, {hi:g}] m")
+
+
+def _read_values(data: dict[str, Any], label: str, problems: list[str]) -> dict[str, Any]:
+    known = {f"{s}.{k}" if s else k: (s, k, kind, lo, hi, req) for s, k, kind, lo, hi, req in PLATFORM_SCHEMA}
+    sections = sorted({s for s, *_ in PLATFORM_SCHEMA if s})
+    values: dict[str, Any] = {}
+    for top, val in data.items():
+        if isinstance(val, dict):
+            if top not in sections:
+                problems.append(f"{label}: unknown section [{top}] (allowed: {', '.join(sections)})")
+                continue
+            for key, v in val.items():
+                if f"{top}.{key}" in known:
+                    values[f"{top}.{key}"] = v
+                else:
+                    allowed = ", ".join(k for s, k, *_ in PLATFORM_SCHEMA if s == top)
+                    problems.append(f"{label}: unknown key {top}.{key} (allowed in [{top}]: {allowed})")
+        elif top in known:
+            values[top] = val
+        else:
+            problems.append(f"{label}: unknown key '{top}'")
+    for path, (_s, _k, kind, lo, hi, req) in known.items():
+        if path not in values:
+            if req:
+                problems.append(f"{label}: missing key {path}")
+            continue
+        _check_value(label, path, kind, lo, hi, values[path], problems)
+    return values
+
+
+def platform_from_dict(data: dict[str, Any], label: str = "<dict>") -> Platform:
+    """Validate a parsed platform file; one ParameterError lists every problem."""
+    problems: list[str] = []
+    v = _read_values(data, label, problems)
+    if problems:
+        raise ParameterError(problems)
+    lo, hi = float(v["actuators.min_length_m"]), float(v["actuators.max_length_m"])
+    if not lo < hi:
+        raise ParameterError(
+            [f"{label}: actuators.min_length_m = {lo!r}: must be less than actuators.max_length_m = {hi!r}"]
+        )
+    plat = Platform(
+        name=str(v["name"]),
+        source=str(v.get("source", "")),
+        path=label,
+        base_joints_m=np.asarray(v["base.joints_m"], dtype=np.float64),
+        platform_joints_m=np.asarray(v["platform.joints_m"], dtype=np.float64),
+        neutral_height_m=float(v["platform.neutral_height_m"]),
+        head_position_m=np.asarray(v["platform.head_position_m"], dtype=np.float64),
+        leg_min_m=lo,
+        leg_max_m=hi,
+        knee=float(v.get("limiter.knee", DEFAULT_KNEE)),
+    )
+    for i, length in enumerate(plat.neutral_legs()):
+        if not lo < length < hi:
+            problems.append(
+                f"{label}: leg {i + 1} is {length:.4g} m long in the neutral pose (platform.neutral_height_m = "
+                f"{plat.neutral_height_m!r}): must lie inside actuators [{lo:g}, {hi:g}] m"
+            )
+    if problems:
+        raise ParameterError(problems)
+    return plat
+
+
+@jit
+def rotation(roll: float, pitch: float, yaw: float, R: np.ndarray) -> None:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (platform to base frame; ISO pitch, nose down +)."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    cp, sp = math.cos(yaw), math.sin(yaw)
+    R[0, 0] = cp * ct
+    R[0, 1] = cp * st * sf - sp * cf
+    R[0, 2] = cp * st * cf + sp * sf
+    R[1, 0] = sp * ct
+    R[1, 1] = sp * st * sf + cp * cf
+    R[1, 2] = sp * st * cf - cp * sf
+    R[2, 0] = -st
+    R[2, 1] = ct * sf
+    R[2, 2] = ct * cf
+
+
+@jit
+def leg_lengths(g: np.ndarray, pose: np.ndarray, scale: float, R: np.ndarray, legs: np.ndarray) -> None:
+    """Six leg lengths [m] for the head displacement pose[0:3] and angles pose[3:6]
+    (roll, pitch, yaw [rad]), all scaled by ``scale``."""
+    rotation(scale * pose[3], scale * pose[4], scale * pose[5], R)
+    hx, hy, hz = g[G_HEAD], g[G_HEAD + 1], g[G_HEAD + 2]
+    ox = hx + scale * pose[0] - (R[0, 0] * hx + R[0, 1] * hy + R[0, 2] * hz)
+    oy = hy + scale * pose[1] - (R[1, 0] * hx + R[1, 1] * hy + R[1, 2] * hz)
+    oz = g[G_NEUTRAL_HEIGHT] + hz + scale * pose[2] - (R[2, 0] * hx + R[2, 1] * hy + R[2, 2] * hz)
+    for i in range(6):
+        px, py, pz = g[G_PLAT + 3 * i], g[G_PLAT + 3 * i + 1], g[G_PLAT + 3 * i + 2]
+        lx = ox + R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz - g[G_BASE + 3 * i]
+        ly = oy + R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz - g[G_BASE + 3 * i + 1]
+        lz = oz + R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz - g[G_BASE + 3 * i + 2]
+        legs[i] = math.sqrt(lx * lx + ly * ly + lz * lz)
+
+
+@jit
+def stroke_used(g: np.ndarray, legs: np.ndarray) -> float:
+    """Largest share of the way from the neutral length to a leg's end, over the legs."""
+    u = 0.0
+    for i in range(6):
+        n = g[G_LEG_NEUTRAL + i]
+        d = legs[i] - n
+        s = d / (g[G_LEG_MAX] - n) if d >= 0.0 else -d / (n - g[G_LEG_MIN])
+        if s > u:
+            u = s
+    return u
+
+
+@jit
+def limit_pose(g: np.ndarray, pose: np.ndarray, R: np.ndarray, legs: np.ndarray) -> float:
+    """Scale factor lambda in (0, 1] for the pose (see the module docstring); leaves
+    the limited pose's legs in ``legs``."""
+    leg_lengths(g, pose, 1.0, R, legs)
+    u = stroke_used(g, legs)
+    knee = g[G_KNEE]
+    if u <= knee:
+        return 1.0
+    target = knee + (1.0 - knee) * math.tanh((u - knee) / (1.0 - knee))
+    lo, hi = 0.0, 1.0
+    for _ in range(48):
+        mid = 0.5 * (lo + hi)
+        leg_lengths(g, pose, mid, R, legs)
+        if stroke_used(g, legs) <= target:
+            lo = mid
+        else:
+            hi = mid
+    leg_lengths(g, pose, lo, R, legs)
+    return lo

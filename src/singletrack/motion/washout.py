@@ -1,0 +1,217 @@
+"""Classical washout filter (Reid & Nahon, UTIAS Report 296, 1985; Nahon & Reid,
+J. Guidance 13(2), 1990): the continuous filters, their exact discretisation and
+the tuned defaults for car driving.
+
+Channels (each SISO, continuous transfer function, SI units):
+
+- translational, per axis i = x, y, z: head position of the platform
+  ``X_i(s) = k_i s / ((s^2 + 2 zeta_i w_i s + w_i^2)(s + wb_i)) F_i(s)``, i.e. the
+  3rd-order high-pass ``s^3 / D(s)`` of the scaled specific force, integrated
+  twice. The extra first-order term ``s / (s + wb)`` brings the position back to
+  neutral under a sustained force (a 2nd-order high-pass leaves an offset
+  ``k F / w^2``).
+- tilt coordination, x and y: low-pass ``w^2 / (s^2 + 2 zeta w s + w^2)`` of the
+  scaled specific force, turned into an attitude (``cue.py``: pitch
+  ``theta = -asin(f_x,lp / g)``, roll ``phi = +asin(f_y,lp / g)``) with an angle and a
+  rate limit.
+- rotational, roll, pitch, yaw: angle ``k s / (s^2 + 2 zeta w s + w^2)`` of the
+  angular rate (a 2nd-order high-pass of the rate, integrated once), which
+  returns to zero under a sustained rate.
+
+Every filter is a state-space model ``x' = A x + B u``, ``y = C x + D u``
+discretised by zero-order hold (``Ad = e^(A dt)``, ``Bd = int_0^dt e^(A t) dt B``,
+exact for an input held over each step), so its samples are the continuous
+filter's samples. The discrete matrices are padded to 3 states and 3 outputs,
+so one compiled loop runs every filter at about 30 flops each.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..errors import ParameterError
+
+N_STATES = 3  # every filter is padded to 3 states and 3 outputs
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """Continuous SISO state-space model with up to 3 outputs (rows of C)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    num: tuple[float, ...] = ()  # transfer function of output 0, highest power first (for the docs and checks)
+    den: tuple[float, ...] = ()
+
+
+def translational_highpass(gain: float, w: float, zeta: float, wb: float) -> StateSpace:
+    """Outputs: head position [m], velocity [m/s], acceleration [m/s^2] of the
+    3rd-order channel ``k s^3 / ((s^2 + 2 zeta w s + w^2)(s + wb))`` integrated twice.
+
+    Controllable form: z = k U / D(s); position z', velocity z'', acceleration z'''."""
+    d2 = 2.0 * zeta * w + wb
+    d1 = w * w + 2.0 * zeta * w * wb
+    d0 = w * w * wb
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-d0, -d1, -d2]])
+    B = np.array([0.0, 0.0, gain])
+    C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-d0, -d1, -d2]])
+    D = np.array([0.0, 0.0, gain])
+    return StateSpace(A, B, C, D, (gain, 0.0), (1.0, d2, d1, d0))
+
+
+def lowpass2(w: float, zeta: float) -> StateSpace:
+    """Tilt low-pass ``w^2 / (s^2 + 2 zeta w s + w^2)``; output 0 is the filtered input."""
+    A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    B = np.array([0.0, w * w])
+    C = np.array([[1.0, 0.0]])
+    D = np.array([0.0])
+    return StateSpace(A, B, C, D, (w * w,), (1.0, 2.0 * zeta * w, w * w))
+
+
+def rotational_highpass(gain: float, w: float, zeta: float) -> StateSpace:
+    """Outputs: angle [rad] ``k s / (s^2 + 2 zeta w s + w^2)`` of the rate, and its
+    derivative (the high-passed rate)."""
+    A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    B = np.array([0.0, gain])
+    C = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    D = np.array([0.0, gain])
+    return StateSpace(A, B, C, D, (gain, 0.0), (1.0, 2.0 * zeta * w, w * w))
+
+
+def expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a 24-term Taylor series
+    (exact to rounding for the small, well-conditioned matrices here)."""
+    norm = float(np.max(np.sum(np.abs(M), axis=1))) if M.size else 0.0
+    squarings = max(0, int(math.ceil(math.log2(norm / 0.25)))) if norm > 0.25 else 0
+    X = M / (2.0**squarings)
+    n = M.shape[0]
+    E = np.eye(n)
+    term = np.eye(n)
+    for j in range(1, 25):
+        term = term @ X / j
+        E = E + term
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
+@dataclass(frozen=True)
+class Discrete:
+    """Zero-order-hold discretisation, padded to 3 states / 3 outputs.
+    ``ss_gain``: the state a constant input u holds forever is ``ss_gain * u``."""
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Cd: np.ndarray
+    Dd: np.ndarray
+    ss_gain: np.ndarray
+    n: int
+
+
+def discretise(ss: StateSpace, dt: float) -> Discrete:
+    """``x[k+1] = Ad x[k] + Bd u[k]``, ``y[k] = C x[k] + D u[k]`` (ZOH, exact samples)."""
+    n = ss.A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = ss.A * dt
+    M[:n, n] = ss.B * dt
+    E = expm(M)
+    Ad = np.zeros((N_STATES, N_STATES))
+    Bd = np.zeros(N_STATES)
+    Cd = np.zeros((N_STATES, N_STATES))
+    Dd = np.zeros(N_STATES)
+    Ad[:n, :n] = E[:n, :n]
+    Bd[:n] = E[:n, n]
+    m = ss.C.shape[0]
+    Cd[:m, :n] = ss.C
+    Dd[:m] = ss.D
+    g = np.zeros(N_STATES)
+    g[:n] = np.linalg.solve(np.eye(n) - E[:n, :n], E[:n, n])
+    return Discrete(Ad, Bd, Cd, Dd, g, n)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One translational axis: gain, high-pass natural frequency and damping, and
+    the 3rd-order break frequency wb [rad/s]."""
+
+    gain: float
+    w_rad_s: float
+    zeta: float
+    wb_rad_s: float
+
+
+@dataclass(frozen=True)
+class Rotation:
+    gain: float
+    w_rad_s: float
+    zeta: float
+
+
+@dataclass(frozen=True)
+class WashoutParams:
+    """Washout settings; every default and its source is listed in docs/motion.md.
+
+    Surge: Reid & Nahon's high-pass (w = 2.5 rad/s, zeta = 1) with a 3rd-order
+    term wb = 0.2 rad/s. Sway: the lower break w = 1 rad/s (zeta = 1), because a
+    lane change's lateral force sits at 1 to 3 rad/s and a 2.5 rad/s break removes
+    it. Tilt low-pass w = 0.5 rad/s on both axes (Nahon & Reid's range for a slow,
+    below-threshold tilt), tilt rate 3 deg/s (below the canals' 3.0 / 3.6 deg/s
+    roll / pitch thresholds, Telban & Cardullo 2005), tilt angle 10 deg.
+    """
+
+    surge: Axis = Axis(0.6, 2.5, 1.0, 0.2)
+    sway: Axis = Axis(0.5, 1.0, 1.0, 0.2)
+    heave: Axis = Axis(0.5, 4.0, 1.0, 0.5)
+    tilt_gain_x: float = 0.6
+    tilt_gain_y: float = 0.5
+    tilt_w_rad_s: float = 0.5
+    tilt_zeta: float = 1.0
+    tilt_rate_limit_dps: float = 3.0
+    tilt_angle_limit_deg: float = 10.0
+    roll: Rotation = Rotation(0.5, 1.0, 1.0)
+    pitch: Rotation = Rotation(0.5, 1.0, 1.0)
+    yaw: Rotation = Rotation(0.7, 0.4, 1.0)
+
+    def check(self) -> None:
+        """One-line errors naming the setting, the value and the allowed range."""
+        problems = []
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, (Axis, Rotation)):
+                for sub in fields(v):
+                    x = getattr(v, sub.name)
+                    lo, hi = (0.0, 10.0) if sub.name == "gain" else (1e-3, 100.0)
+                    if not (isinstance(x, (int, float)) and math.isfinite(x) and lo <= x <= hi):
+                        problems.append(f"washout {f.name}.{sub.name} = {x!r}: out of range, allowed [{lo:g}, {hi:g}]")
+        limits = {
+            "tilt_gain_x": (0.0, 10.0),
+            "tilt_gain_y": (0.0, 10.0),
+            "tilt_w_rad_s": (1e-3, 100.0),
+            "tilt_zeta": (1e-3, 100.0),
+            "tilt_rate_limit_dps": (0.0, 90.0),
+            "tilt_angle_limit_deg": (0.0, 45.0),
+        }
+        for name, (lo, hi) in limits.items():
+            x = getattr(self, name)
+            if not (isinstance(x, (int, float)) and math.isfinite(x) and lo <= x <= hi):
+                problems.append(f"washout {name} = {x!r}: out of range, allowed [{lo:g}, {hi:g}]")
+        if problems:
+            raise ParameterError(problems)
+
+    def filters(self) -> list[StateSpace]:
+        """The continuous filters in the order the cue step runs them (see cue.F)."""
+        return [
+            translational_highpass(self.surge.gain, self.surge.w_rad_s, self.surge.zeta, self.surge.wb_rad_s),
+            translational_highpass(self.sway.gain, self.sway.w_rad_s, self.sway.zeta, self.sway.wb_rad_s),
+            translational_highpass(self.heave.gain, self.heave.w_rad_s, self.heave.zeta, self.heave.wb_rad_s),
+            lowpass2(self.tilt_w_rad_s, self.tilt_zeta),
+            lowpass2(self.tilt_w_rad_s, self.tilt_zeta),
+            rotational_highpass(self.roll.gain, self.roll.w_rad_s, self.roll.zeta),
+            rotational_highpass(self.pitch.gain, self.pitch.w_rad_s, self.pitch.zeta),
+            rotational_highpass(self.yaw.gain, self.yaw.w_rad_s, self.yaw.zeta),
+        ]

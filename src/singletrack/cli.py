@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "singletrack.batch_commands",
     "singletrack.realtime.commands",
     "singletrack.fmu.commands",
+    "singletrack.motion.commands",
 )
 
 

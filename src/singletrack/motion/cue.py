@@ -33,7 +33,7 @@ from .._jit import jit
 from ..errors import ParameterError
 from ..signals import Y
 from .perception import PerceptionParams
-from .platform import Platform, leg_lengths, limit_pose, load_platform
+from .platform import Platform, limit_pose, load_platform
 from .washout import N_STATES, WashoutParams, discretise
 
 DEG = math.pi / 180.0
@@ -227,11 +227,12 @@ def cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, y, out) -> None:
     for j in range(3):
         filter_step(F_ROLL + j, y[_P + j] * DEG, Ad, Bd, Cd, Dd, G, s, started, o)
         pose[3 + j] = o[0]
-    pose[3] += s[S_TILT_ROLL]
-    pose[4] += s[S_TILT_PITCH]
-    scale = limit_pose(geo, pose, R, legs)
+    tilt = np.zeros(6)
+    tilt[3] = s[S_TILT_ROLL]
+    tilt[4] = s[S_TILT_PITCH]
+    scale = limit_pose(geo, tilt, pose, R, legs)
     for j in range(6):
-        pose[j] *= scale
+        pose[j] = tilt[j] + scale * pose[j]
     out[0] = y[_T]
     for j in range(3):
         out[1 + j] = pose[j]

@@ -96,41 +96,54 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else 0.0
 
 
-#: (axis, perceived car column, perceived platform column, unit)
+#: (axis, perceived car column, perceived platform column, unit, threshold field)
 AXES = (
-    ("surge", "perceived_car_fx_mps2", "perceived_platform_fx_mps2", "m/s^2"),
-    ("sway", "perceived_car_fy_mps2", "perceived_platform_fy_mps2", "m/s^2"),
-    ("heave", "perceived_car_fz_mps2", "perceived_platform_fz_mps2", "m/s^2"),
-    ("roll", "perceived_car_roll_rate_dps", "perceived_platform_roll_rate_dps", "deg/s"),
-    ("pitch", "perceived_car_pitch_rate_dps", "perceived_platform_pitch_rate_dps", "deg/s"),
-    ("yaw", "perceived_car_yaw_rate_dps", "perceived_platform_yaw_rate_dps", "deg/s"),
+    ("surge", "perceived_car_fx_mps2", "perceived_platform_fx_mps2", "m/s^2", "threshold_fx_mps2"),
+    ("sway", "perceived_car_fy_mps2", "perceived_platform_fy_mps2", "m/s^2", "threshold_fy_mps2"),
+    ("heave", "perceived_car_fz_mps2", "perceived_platform_fz_mps2", "m/s^2", "threshold_fz_mps2"),
+    ("roll", "perceived_car_roll_rate_dps", "perceived_platform_roll_rate_dps", "deg/s", "threshold_roll_dps"),
+    ("pitch", "perceived_car_pitch_rate_dps", "perceived_platform_pitch_rate_dps", "deg/s", "threshold_pitch_dps"),
+    ("yaw", "perceived_car_yaw_rate_dps", "perceived_platform_yaw_rate_dps", "deg/s", "threshold_yaw_dps"),
 )
 #: Axes a car on a flat road excites: the cue must beat "no motion" on these.
 EXCITED_AXES = ("surge", "sway", "yaw")
+#: A drive excites an axis when the car's perceived signal has an RMS of at least
+#: this share of the axis's threshold (else both cue and no motion are ~ imperceptible).
+EXCITED_SHARE = 0.25
 #: Relative slack on the tilt-rate comparison: a rate-limited step lands on the limit to rounding.
 RATE_SLACK = 1e-9
 
 
-def perception_figures(table: np.ndarray, columns: tuple[str, ...], tilt_rate_limit_dps: float) -> dict:
+def perception_figures(
+    table: np.ndarray, columns: tuple[str, ...], tilt_rate_limit_dps: float, perception: PerceptionParams
+) -> dict:
     """Per-axis RMS perceived errors of the cue and of "no motion" (a still
-    platform perceives nothing, so its error is the car's perceived signal), the
-    largest tilt rate and the share of time over the tilt-rate limit."""
+    platform perceives nothing, so its error is the car's perceived signal); which
+    axes the drive excites and whether the cue beats no motion there; the largest
+    tilt rate (rate of the platform's roll and pitch angles) and the share of time
+    over the tilt-rate limit."""
     ix = {n: i for i, n in enumerate(columns)}
     errors = {}
-    for axis, car, plat, unit in AXES:
-        e = table[:, ix[car]] - table[:, ix[plat]]
-        errors[axis] = {
-            "rms_error": rms(e),
-            "rms_error_no_motion": rms(table[:, ix[car]]),
-            "unit": unit,
-        }
-    roll_rate = table[:, ix["platform_roll_rate_dps"]]
-    pitch_rate = table[:, ix["platform_pitch_rate_dps"]]
-    tilt = np.maximum(np.abs(roll_rate), np.abs(pitch_rate))
+    beats = {}
+    for axis, car, plat, unit, thr in AXES:
+        base = rms(table[:, ix[car]])
+        e = rms(table[:, ix[car]] - table[:, ix[plat]])
+        excited = axis in EXCITED_AXES and base >= EXCITED_SHARE * getattr(perception, thr)
+        errors[axis] = {"rms_error": e, "rms_error_no_motion": base, "unit": unit, "excited": bool(excited)}
+        if excited:
+            beats[axis] = bool(e < base)
+    t = table[:, ix["time_s"]]
+    if t.size > 1:
+        dt = np.diff(t)
+        roll = np.abs(np.diff(table[:, ix["roll_deg"]])) / dt
+        pitch = np.abs(np.diff(table[:, ix["pitch_deg"]])) / dt
+        tilt = np.maximum(roll, pitch)
+    else:
+        tilt = np.zeros(0)
     over = tilt > tilt_rate_limit_dps * (1.0 + RATE_SLACK)
     return {
         "axes": errors,
-        "beats_no_motion": {a: errors[a]["rms_error"] < errors[a]["rms_error_no_motion"] for a in EXCITED_AXES},
+        "beats_no_motion": beats,
         "tilt_rate_max_dps": float(tilt.max()) if tilt.size else 0.0,
         "tilt_rate_limit_dps": tilt_rate_limit_dps,
         "share_over_tilt_rate_limit": float(np.mean(over)) if over.size else 0.0,

@@ -227,14 +227,16 @@ def rotation(roll: float, pitch: float, yaw: float, R: np.ndarray) -> None:
 
 
 @jit
-def leg_lengths(g: np.ndarray, pose: np.ndarray, scale: float, R: np.ndarray, legs: np.ndarray) -> None:
-    """Six leg lengths [m] for the head displacement pose[0:3] and angles pose[3:6]
-    (roll, pitch, yaw [rad]), all scaled by ``scale``."""
-    rotation(scale * pose[3], scale * pose[4], scale * pose[5], R)
+def leg_lengths(
+    g: np.ndarray, fixed: np.ndarray, var: np.ndarray, scale: float, R: np.ndarray, legs: np.ndarray
+) -> None:
+    """Six leg lengths [m] for the pose ``fixed + scale * var``: head displacement [0:3]
+    [m] and roll, pitch, yaw [3:6] [rad]; R is left holding the pose's rotation."""
+    rotation(fixed[3] + scale * var[3], fixed[4] + scale * var[4], fixed[5] + scale * var[5], R)
     hx, hy, hz = g[G_HEAD], g[G_HEAD + 1], g[G_HEAD + 2]
-    ox = hx + scale * pose[0] - (R[0, 0] * hx + R[0, 1] * hy + R[0, 2] * hz)
-    oy = hy + scale * pose[1] - (R[1, 0] * hx + R[1, 1] * hy + R[1, 2] * hz)
-    oz = g[G_NEUTRAL_HEIGHT] + hz + scale * pose[2] - (R[2, 0] * hx + R[2, 1] * hy + R[2, 2] * hz)
+    ox = hx + fixed[0] + scale * var[0] - (R[0, 0] * hx + R[0, 1] * hy + R[0, 2] * hz)
+    oy = hy + fixed[1] + scale * var[1] - (R[1, 0] * hx + R[1, 1] * hy + R[1, 2] * hz)
+    oz = g[G_NEUTRAL_HEIGHT] + hz + fixed[2] + scale * var[2] - (R[2, 0] * hx + R[2, 1] * hy + R[2, 2] * hz)
     for i in range(6):
         px, py, pz = g[G_PLAT + 3 * i], g[G_PLAT + 3 * i + 1], g[G_PLAT + 3 * i + 2]
         lx = ox + R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz - g[G_BASE + 3 * i]
@@ -257,22 +259,40 @@ def stroke_used(g: np.ndarray, legs: np.ndarray) -> float:
 
 
 @jit
-def limit_pose(g: np.ndarray, pose: np.ndarray, R: np.ndarray, legs: np.ndarray) -> float:
-    """Scale factor lambda in (0, 1] for the pose (see the module docstring); leaves
-    the limited pose's legs in ``legs``."""
-    leg_lengths(g, pose, 1.0, R, legs)
+def _largest_scale(g, fixed, var, target: float, R, legs) -> float:
+    """Largest s in [0, 1] (bisection to 2^-48) with the legs of fixed + s var using <= target."""
+    lo, hi = 0.0, 1.0
+    for _ in range(48):
+        mid = 0.5 * (lo + hi)
+        leg_lengths(g, fixed, var, mid, R, legs)
+        if stroke_used(g, legs) <= target:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def limit_pose(g: np.ndarray, tilt: np.ndarray, rest: np.ndarray, R: np.ndarray, legs: np.ndarray) -> float:
+    """Scale the pose ``tilt + rest`` so its legs use at most the soft-limited share of the
+    stroke (module docstring). The translational and high-passed part ``rest`` goes
+    first, so the tilt keeps its rate limit; only if the tilt alone is too much is it
+    scaled too (then ``tilt`` is scaled in place). Returns the factor of ``rest``;
+    leaves the limited pose's legs in ``legs`` and its rotation in R."""
+    leg_lengths(g, tilt, rest, 1.0, R, legs)
     u = stroke_used(g, legs)
     knee = g[G_KNEE]
     if u <= knee:
         return 1.0
     target = knee + (1.0 - knee) * math.tanh((u - knee) / (1.0 - knee))
-    lo, hi = 0.0, 1.0
-    for _ in range(48):
-        mid = 0.5 * (lo + hi)
-        leg_lengths(g, pose, mid, R, legs)
-        if stroke_used(g, legs) <= target:
-            lo = mid
-        else:
-            hi = mid
-    leg_lengths(g, pose, lo, R, legs)
-    return lo
+    leg_lengths(g, tilt, rest, 0.0, R, legs)
+    scale = 0.0
+    if stroke_used(g, legs) <= target:
+        scale = _largest_scale(g, tilt, rest, target, R, legs)
+    else:
+        zero = np.zeros(6)
+        k = _largest_scale(g, zero, tilt, target, R, legs)
+        for j in range(6):
+            tilt[j] *= k
+    leg_lengths(g, tilt, rest, scale, R, legs)
+    return scale

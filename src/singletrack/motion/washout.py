@@ -164,18 +164,19 @@ class WashoutParams:
     roll / pitch thresholds, Telban & Cardullo 2005), tilt angle 10 deg.
     """
 
-    surge: Axis = Axis(0.6, 2.5, 1.0, 0.2)
+    surge: Axis = Axis(0.3, 1.5, 1.0, 0.2)
     sway: Axis = Axis(0.5, 1.0, 1.0, 0.2)
     heave: Axis = Axis(0.5, 4.0, 1.0, 0.5)
-    tilt_gain_x: float = 0.6
-    tilt_gain_y: float = 0.5
-    tilt_w_rad_s: float = 0.5
+    tilt_gain_x: float = 0.8
+    tilt_gain_y: float = 0.3
+    tilt_x_w_rad_s: float = 4.0
+    tilt_y_w_rad_s: float = 1.0
     tilt_zeta: float = 1.0
     tilt_rate_limit_dps: float = 3.0
     tilt_angle_limit_deg: float = 10.0
     roll: Rotation = Rotation(0.5, 1.0, 1.0)
     pitch: Rotation = Rotation(0.5, 1.0, 1.0)
-    yaw: Rotation = Rotation(0.7, 0.4, 1.0)
+    yaw: Rotation = Rotation(0.9, 0.4, 1.0)
 
     def check(self) -> None:
         """One-line errors naming the setting, the value and the allowed range."""
@@ -191,7 +192,8 @@ class WashoutParams:
         limits = {
             "tilt_gain_x": (0.0, 10.0),
             "tilt_gain_y": (0.0, 10.0),
-            "tilt_w_rad_s": (1e-3, 100.0),
+            "tilt_x_w_rad_s": (1e-3, 100.0),
+            "tilt_y_w_rad_s": (1e-3, 100.0),
             "tilt_zeta": (1e-3, 100.0),
             "tilt_rate_limit_dps": (0.0, 90.0),
             "tilt_angle_limit_deg": (0.0, 45.0),
@@ -209,8 +211,8 @@ class WashoutParams:
             translational_highpass(self.surge.gain, self.surge.w_rad_s, self.surge.zeta, self.surge.wb_rad_s),
             translational_highpass(self.sway.gain, self.sway.w_rad_s, self.sway.zeta, self.sway.wb_rad_s),
             translational_highpass(self.heave.gain, self.heave.w_rad_s, self.heave.zeta, self.heave.wb_rad_s),
-            lowpass2(self.tilt_w_rad_s, self.tilt_zeta),
-            lowpass2(self.tilt_w_rad_s, self.tilt_zeta),
+            lowpass2(self.tilt_x_w_rad_s, self.tilt_zeta),
+            lowpass2(self.tilt_y_w_rad_s, self.tilt_zeta),
             rotational_highpass(self.roll.gain, self.roll.w_rad_s, self.roll.zeta),
             rotational_highpass(self.pitch.gain, self.pitch.w_rad_s, self.pitch.zeta),
             rotational_highpass(self.yaw.gain, self.yaw.w_rad_s, self.yaw.zeta),

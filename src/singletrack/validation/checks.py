@@ -15,6 +15,7 @@ import numpy as np
 from . import theory
 from .core import CheckResult, Context, Metric
 from .dlc import DoubleLaneChange
+from .motion_checks import MOTION_CHECKS
 
 KMH = 1.0 / 3.6
 
@@ -1116,4 +1117,4 @@ ALL_CHECKS = (
     check_lane_change,
     check_report_drives,
     check_step_size,
-)
+) + MOTION_CHECKS

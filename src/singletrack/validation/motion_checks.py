@@ -1,0 +1,227 @@
+"""Motion-cueing checks: the discrete filters against their continuous transfer
+functions (scipy.signal, independent of the code under test), tilt coordination
+under a sustained force, and the cue of every built-in drive plus an ISO 3888-1
+lane change, a full-throttle launch and a full-brake stop from 100 km/h
+(legs inside the stroke, tilt rate within its limit, perceived error below "no
+motion" on the axes the car excites)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..motion.cue import CUE_COLUMNS, Cue, head_position
+from ..motion.perception import EXCITED_AXES, PerceptionParams, perception_figures
+from ..motion.washout import WashoutParams
+from ..scenario import builtin_scenario_names
+from ..signals import OUTPUT_NAMES
+from .core import CheckResult, Context, Metric
+from .dlc import DoubleLaneChange
+
+KMH = 1.0 / 3.6
+COL = {n: i for i, n in enumerate(CUE_COLUMNS)}
+
+
+def _continuous_filters() -> list[tuple[str, tuple[float, ...], tuple[float, ...]]]:
+    """(name, numerator, denominator) of every filter's main output, written out here
+    from the default parameters (powers of s, highest first), not taken from the code."""
+    w, p = WashoutParams(), PerceptionParams()
+    out = []
+    for name, ax in (("surge", w.surge), ("sway", w.sway), ("heave", w.heave)):
+        quad = [1.0, 2.0 * ax.zeta * ax.w_rad_s, ax.w_rad_s**2]
+        out.append((f"{name} position", (ax.gain, 0.0), tuple(np.polymul(quad, [1.0, ax.wb_rad_s]))))
+    for name, wl in (("x", w.tilt_x_w_rad_s), ("y", w.tilt_y_w_rad_s)):
+        out.append((f"tilt low-pass {name}", (wl * wl,), (1.0, 2.0 * w.tilt_zeta * wl, wl * wl)))
+    for name, r in (("roll", w.roll), ("pitch", w.pitch), ("yaw", w.yaw)):
+        out.append((f"{name} angle", (r.gain, 0.0), (1.0, 2.0 * r.zeta * r.w_rad_s, r.w_rad_s**2)))
+    ta, tl, ts, k = p.otolith_tau_a_s, p.otolith_tau_l_s, p.otolith_tau_s_s, p.otolith_gain
+    out.append(("otolith", (k * ta, k), tuple(np.polymul([tl, 1.0], [ts, 1.0]))))
+    ta, tl, ts = p.canal_tau_a_s, p.canal_tau_l_s, p.canal_tau_s_s
+    out.append(("canal", (ta * tl, 0.0, 0.0), tuple(np.polymul(np.polymul([ta, 1.0], [tl, 1.0]), [ts, 1.0]))))
+    return out
+
+
+#: filter index in Cue (washout.py / cue.py order) of each row of _continuous_filters()
+_FILTER_INDEX = (0, 1, 2, 3, 4, 5, 6, 7, 8, 11)
+
+
+def filter_errors(dt: float = 0.001) -> list[tuple[str, float, float, float]]:
+    """Per filter: (name, largest step-response error relative to its peak, largest
+    relative frequency-response error at 0.01 ... 10 rad/s, and the bound a
+    zero-order hold allows there: its half-step delay w dt / 2 plus second-order
+    terms ((w dt)^2 + (p dt)^2) / 8, p the fastest pole)."""
+    import warnings
+
+    from scipy import signal
+
+    cue = Cue(dt)
+    rows = []
+    t = np.arange(0.0, 40.0, dt)
+    w = np.logspace(-2, 1, 60)
+    for (name, num, den), i in zip(_continuous_filters(), _FILTER_INDEX, strict=True):
+        d = cue.discrete[i]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", signal.BadCoefficients)
+            _, y_ref = signal.step(signal.lti(num, den), T=t)
+            _, h_ref = signal.freqs(num, den, worN=w)
+        x = np.zeros(3)
+        y = np.empty(t.size)
+        for k in range(t.size):  # the discrete filter as the cue step runs it
+            y[k] = d.Cd[0] @ x + d.Dd[0] * 1.0
+            x = d.Ad @ x + d.Bd * 1.0
+        step_err = float(np.max(np.abs(y - y_ref)) / max(np.max(np.abs(y_ref)), 1e-12))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", signal.BadCoefficients)
+            sysd = signal.dlti(d.Ad, d.Bd.reshape(-1, 1), d.Cd[:1], d.Dd[:1].reshape(1, 1), dt=dt)
+            _, h = signal.dfreqresp(sysd, w=w * dt)
+        freq_err = float(np.max(np.abs(h.ravel() - h_ref) / np.abs(h_ref)))
+        p_max = float(np.max(np.abs(np.roots(den))))
+        rows.append((name, step_err, freq_err, dt * w[-1] / 2.0 + ((w[-1] * dt) ** 2 + (p_max * dt) ** 2) / 8.0))
+    return rows
+
+
+def check_motion_filters(ctx: Context) -> CheckResult:
+    rows = filter_errors(ctx.dt)
+    metrics = []
+    for name, step_err, freq_err, bound in rows:
+        metrics.append(Metric(f"{name}: step response, largest error / peak", 0.0, step_err, 1e-9, "", "max"))
+        metrics.append(
+            Metric(f"{name}: frequency response 0.01–10 rad/s, relative error", 0.0, freq_err, bound, "", "max")
+        )
+    return CheckResult(
+        "motion_filters",
+        "Motion cueing: discrete filters vs their continuous transfer functions",
+        "scipy.signal step() and freqs() of each continuous transfer function, written out from the parameters",
+        [
+            "zero-order hold samples the continuous step response exactly: only rounding remains (1e-9 of the peak);",
+            "its frequency response differs from the continuous one by the hold's half-step delay, "
+            "|1 - e^(-j w dt / 2)| <= w dt / 2 at the highest frequency compared, plus second-order terms "
+            "((w dt)^2 + (p dt)^2) / 8 with p the fastest pole (the canals' 200 rad/s).",
+        ],
+        metrics,
+    )
+
+
+def sustained_force_cue(f_x: float = -3.0, duration: float = 40.0, dt: float = 0.001) -> np.ndarray:
+    """Cue rows for a car that holds a constant longitudinal specific force f_x from t = 1 s."""
+    cue = Cue(dt)
+    n = int(round(duration / dt)) + 1
+    rows = np.zeros((n, len(OUTPUT_NAMES)))
+    rows[:, OUTPUT_NAMES.index("time_s")] = np.arange(n) * dt
+    rows[:, OUTPUT_NAMES.index("ax_mps2")] = np.where(np.arange(n) * dt >= 1.0, f_x, 0.0)
+    return cue.run(rows)
+
+
+def check_motion_tilt(ctx: Context) -> CheckResult:
+    w = WashoutParams()
+    f_x, g = -3.0, 9.81
+    tab = sustained_force_cue(f_x, dt=ctx.dt)
+    pitch = tab[:, COL["pitch_deg"]]
+    rate = np.abs(np.diff(pitch)) / ctx.dt
+    expect = math.degrees(-math.asin(max(-math.sin(math.radians(w.tilt_angle_limit_deg)), w.tilt_gain_x * f_x / g)))
+    metrics = [
+        Metric("pitch after 40 s, deg (-asin(k f_x / g))", expect, float(pitch[-1]), 1e-3 * abs(expect), "deg"),
+        Metric("largest pitch rate, deg/s", w.tilt_rate_limit_dps, float(rate.max()), 1e-6, "deg/s", "max"),
+        Metric(
+            "largest |pitch|, deg (angle limit)", w.tilt_angle_limit_deg, float(np.abs(pitch).max()), 1e-9, "deg", "max"
+        ),
+        Metric("surge after 40 s, m (washed back)", 0.0, float(tab[-1, COL["surge_m"]]), 2e-3, "m"),
+    ]
+    return CheckResult(
+        "motion_tilt",
+        "Motion cueing: tilt coordination under a sustained braking force",
+        "asin of the scaled low-passed specific force; the rate and angle limits",
+        [
+            "a constant -3 m/s^2 from t = 1 s, cued for 40 s: the 3rd-order surge channel returns to neutral, "
+            "the tilt settles at the coordinated angle, never faster than the rate limit"
+        ],
+        metrics,
+    )
+
+
+def motion_drives(ctx: Context) -> dict:
+    """The drives the cue is checked on: every built-in scenario, an ISO 3888-1
+    lane change at 80 km/h, a full-throttle launch and a full-brake stop from 100 km/h."""
+    drives = {name: ctx.run_builtin(name) for name in builtin_scenario_names()}
+    dlc = DoubleLaneChange(1.5 + 0.30)
+    v = 80.0 * KMH
+    drives["iso3888_80"] = ctx.run(
+        "iso3888_80",
+        round((dlc.length + 100.0) / v, 1),
+        {"target_speed_mps": v, "gear_type_switch": 1, "automatic_gear": 6},
+        {"vx_mps": v, "x_m": -60.0, "gear": 4},
+        path=dlc.path(),
+    )
+    drives["full_throttle"] = ctx.run(
+        "full_throttle", 15.0, {"gear_type_switch": 1, "automatic_gear": 6, "throttle_pedal": 1.0}
+    )
+    drives["full_brake_100"] = ctx.run(
+        "full_brake_100", 20.0, {"brake_pedal": [[0, 0], [1, 0], [1.05, 1]]}, {"vx_mps": 100.0 * KMH, "gear": 0}
+    )
+    return drives
+
+
+def cue_result(ctx: Context, result) -> dict:
+    """Perception figures and leg use of one drive's cue."""
+    cue = Cue(ctx.dt, None, head_position(ctx.vehicle), float(ctx.vehicle.get("environment.gravity_mps2")))
+    tab = cue.run(np.ascontiguousarray(result.data))
+    legs = tab[:, COL["leg1_m"] : COL["leg6_m"] + 1]
+    fig = perception_figures(tab, CUE_COLUMNS, cue.settings.washout.tilt_rate_limit_dps, cue.settings.perception)
+    fig["leg_min_m"], fig["leg_max_m"] = cue.platform.leg_min_m, cue.platform.leg_max_m
+    fig["legs_min_m"], fig["legs_max_m"] = float(legs.min()), float(legs.max())
+    return fig
+
+
+def check_motion_drives(ctx: Context) -> CheckResult:
+    metrics = []
+    table = {}
+    for name, res in motion_drives(ctx).items():
+        f = cue_result(ctx, res)
+        table[name] = f
+        metrics.append(Metric(f"{name}: shortest leg, m", f["leg_min_m"], f["legs_min_m"], 0.0, "m", "min"))
+        metrics.append(Metric(f"{name}: longest leg, m", f["leg_max_m"], f["legs_max_m"], 0.0, "m", "max"))
+        metrics.append(
+            Metric(
+                f"{name}: largest tilt rate, deg/s",
+                f["tilt_rate_limit_dps"],
+                f["tilt_rate_max_dps"],
+                1e-6,
+                "deg/s",
+                "max",
+            )
+        )
+        for axis in EXCITED_AXES:
+            e = f["axes"][axis]
+            if e["excited"]:
+                metrics.append(
+                    Metric(
+                        f"{name}: RMS perceived {axis} error vs no motion",
+                        e["rms_error_no_motion"],
+                        e["rms_error"],
+                        0.0,
+                        e["unit"],
+                        "max",
+                    )
+                )
+    return CheckResult(
+        "motion_drives",
+        "Motion cueing: legs in stroke, tilt rate and perceived error on the drives",
+        "the platform's leg limits; the tilt-rate limit; the perceived error of a platform that does not move",
+        [
+            "a cue must never command a leg outside its stroke; on a flat road the car neither rolls nor pitches, "
+            "so tilt can only add rotation and its criterion is the rate limit; on surge, sway and yaw the perceived "
+            "error must be below that of no motion (axes a drive does not excite, with zero baseline, are left out)"
+        ],
+        metrics,
+        notes=[
+            f"{k}: "
+            + ", ".join(
+                f"{a} {v['axes'][a]['rms_error']:.4f}/{v['axes'][a]['rms_error_no_motion']:.4f}" for a in EXCITED_AXES
+            )
+            for k, v in table.items()
+        ],
+    )
+
+
+MOTION_CHECKS = (check_motion_filters, check_motion_tilt, check_motion_drives)

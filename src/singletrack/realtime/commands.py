@@ -58,6 +58,8 @@ def cmd_serve(args) -> int:
         spin_us=args.spin_us,
         rt_priority=args.rt_priority,
         status=not args.quiet,
+        motion=args.motion,
+        cue_send=args.cue_send,
     )
     serve(cfg)
     return 0
@@ -167,6 +169,20 @@ def register(subparsers) -> None:
         metavar="N",
         help="internal clock: run the loop as SCHED_FIFO with this priority (1-99; Linux, root or "
         "CAP_SYS_NICE): far smaller lateness on a busy machine",
+    )
+    p.add_argument(
+        "--motion",
+        nargs="?",
+        const="",
+        metavar="PLATFORM.toml",
+        help="compute the motion cue each step and send it (docs/motion.md); "
+        "without a file: the built-in generic hexapod",
+    )
+    p.add_argument(
+        "--cue-send",
+        type=_address,
+        metavar="HOST:PORT",
+        help="HOST:PORT for the cue datagrams (default: where the outputs go)",
     )
     p.add_argument("--quiet", action="store_true", help="no status lines")
     p.add_argument("--verbose", action="store_true", help="debug logging")

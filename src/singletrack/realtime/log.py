@@ -5,7 +5,7 @@ CSV (any FILE not ending in ``.parquet``)::
     # singletrack realtime log 1
     # meta {"vehicle": ..., "variant": ..., "dt_s": ..., "digest": ..., ...}
     # x0 <the state the next rows start from, %.17g>
-    wall_s,seq,flags,<14 SPEC 2 inputs>,<36 SPEC 3 outputs>
+    wall_s,seq,flags,<14 SPEC 2 inputs>,<36 SPEC 3 outputs>[,<extra columns>]
     ...rows...
     # x0 ...            (again after every init datagram)
 
@@ -14,7 +14,8 @@ float64, so ``singletrack replay`` can re-run the inputs and compare the
 outputs bit for bit. Rows are formatted as they happen and written and flushed
 at least every ``flush_s`` (0.5 s): a process killed with SIGKILL loses at most
 the rows of the last half second (the page cache keeps what was written). A
-torn last line is ignored when reading.
+torn last line is ignored when reading. Extra columns after the outputs
+(``serve --motion`` logs the cue, docs/motion.md) are read into ``extra``.
 
 Parquet (FILE ending in ``.parquet``): a folder of complete Parquet files, one
 per flush (``part-000001.parquet`` ...), so a kill loses only the part being
@@ -52,8 +53,9 @@ def _fmt_vector(v) -> str:
 
 
 class CsvLogWriter:
-    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=()):
         self.path = Path(path)
+        self._fmt = _ROW_FMT[:-1] + ",%.17g" * len(extra_columns) + "\n"
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # unbuffered binary file: each flush is one write() of the collected rows (about 0.1 ms for
         # half a second of rows), done in the loop, so nothing waits in a user-space buffer
@@ -61,7 +63,7 @@ class CsvLogWriter:
         self._f.write(
             (
                 f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
-                + ",".join(LOG_COLUMNS)
+                + ",".join(LOG_COLUMNS + tuple(extra_columns))
                 + "\n"
             ).encode("utf-8")
         )
@@ -70,8 +72,11 @@ class CsvLogWriter:
         self._last_flush = time.perf_counter()
         self.rows = 0
 
-    def row(self, wall_s: float, seq: int, flags: int, u: np.ndarray, out: np.ndarray) -> None:
-        self._pending.append(_ROW_FMT % (wall_s, seq, flags, *u.tolist(), *out.tolist()))
+    def row(self, wall_s: float, seq: int, flags: int, u: np.ndarray, out: np.ndarray, extra=None) -> None:
+        if extra is None:
+            self._pending.append(_ROW_FMT % (wall_s, seq, flags, *u.tolist(), *out.tolist()))
+        else:
+            self._pending.append(self._fmt % (wall_s, seq, flags, *u.tolist(), *out.tolist(), *extra.tolist()))
         self.rows += 1
 
     def x0(self, x0: np.ndarray) -> None:
@@ -99,7 +104,7 @@ class ParquetLogWriter:
     """Parts are built and written by a background thread (pyarrow works outside
     the GIL), so a flush costs the real-time loop only a list hand-over."""
 
-    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=()):
         import queue
         import threading
 
@@ -110,6 +115,7 @@ class ParquetLogWriter:
         for old in self.path.glob("part-*.parquet"):
             old.unlink()
         self.meta = meta
+        self.columns = LOG_COLUMNS + tuple(extra_columns)
         self._events: list[tuple[int, list[float]]] = [(0, [float(a) for a in x0])]
         self._rows: list[np.ndarray] = []
         self._part = 0
@@ -122,11 +128,13 @@ class ParquetLogWriter:
         self._thread.start()
         self.flush()  # part 1 holds the meta and the first x0 even if no row ever comes
 
-    def row(self, wall_s, seq, flags, u, out) -> None:
-        r = np.empty(N_LOG)
+    def row(self, wall_s, seq, flags, u, out, extra=None) -> None:
+        r = np.empty(len(self.columns))
         r[0], r[1], r[2] = wall_s, seq, flags
         r[IN0:OUT0] = u
-        r[OUT0:] = out
+        r[OUT0:N_LOG] = out
+        if extra is not None:
+            r[N_LOG:] = extra
         self._rows.append(r)
         self.rows += 1
 
@@ -158,8 +166,8 @@ class ParquetLogWriter:
                 return
             part, first_row, rows, events = job
             try:
-                data = np.vstack(rows) if rows else np.empty((0, N_LOG))
-                cols = {name: pa.array(data[:, i]) for i, name in enumerate(LOG_COLUMNS)}
+                data = np.vstack(rows) if rows else np.empty((0, len(self.columns)))
+                cols = {name: pa.array(data[:, i]) for i, name in enumerate(self.columns)}
                 cols["seq"] = pa.array(data[:, 1].astype(np.uint32))
                 cols["flags"] = pa.array(data[:, 2].astype(np.uint32))
                 meta = {
@@ -183,11 +191,11 @@ class ParquetLogWriter:
             raise LogError(f"{self.path}: writing the Parquet log failed: {self._error}")
 
 
-def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
-    """A CSV or (``.parquet``) Parquet log writer."""
+def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=()):
+    """A CSV or (``.parquet``) Parquet log writer; ``extra_columns`` follow the outputs."""
     if str(path).endswith(".parquet"):
-        return ParquetLogWriter(path, meta, x0, flush_s)
-    return CsvLogWriter(path, meta, x0, flush_s)
+        return ParquetLogWriter(path, meta, x0, flush_s, extra_columns)
+    return CsvLogWriter(path, meta, x0, flush_s, extra_columns)
 
 
 @dataclass
@@ -203,7 +211,11 @@ class Segment:
 
     @property
     def outputs(self) -> np.ndarray:
-        return self.data[:, OUT0:]
+        return self.data[:, OUT0:N_LOG]
+
+    @property
+    def extra(self) -> np.ndarray:
+        return self.data[:, N_LOG:]
 
 
 @dataclass
@@ -211,6 +223,7 @@ class RunLog:
     meta: dict
     segments: list[Segment] = field(default_factory=list)
     torn_tail: bool = False
+    extra_columns: tuple[str, ...] = ()
 
     @property
     def n_rows(self) -> int:
@@ -251,8 +264,9 @@ def read_log(path: str | Path) -> RunLog:
 
     def close_segment():
         if x0 is not None:
-            data = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.empty((0, N_LOG))
-            log.segments.append(Segment(x0, data.reshape(-1, N_LOG)))
+            width = N_LOG + len(log.extra_columns)
+            data = np.loadtxt(rows, delimiter=",", ndmin=2) if rows else np.empty((0, width))
+            log.segments.append(Segment(x0, data.reshape(-1, width)))
 
     for i, line in enumerate(lines[1:], start=2):
         if line.startswith("# meta "):
@@ -264,15 +278,18 @@ def read_log(path: str | Path) -> RunLog:
         elif line.startswith("#"):
             continue
         elif not header_seen:
-            if tuple(line.split(",")) != LOG_COLUMNS:
+            names = tuple(line.split(","))
+            if names[:N_LOG] != LOG_COLUMNS:
                 raise LogError(f"{path}:{i}: the column header does not match this singletrack's signals")
+            log.extra_columns = names[N_LOG:]
             header_seen = True
         else:
-            if line.count(",") != N_LOG - 1:
+            width = N_LOG + len(log.extra_columns)
+            if line.count(",") != width - 1:
                 if i == len(lines):
                     log.torn_tail = True
                     continue
-                raise LogError(f"{path}:{i}: {line.count(',') + 1} fields, expected {N_LOG}")
+                raise LogError(f"{path}:{i}: {line.count(',') + 1} fields, expected {width}")
             rows.append(line)
     close_segment()
     if meta is None:
@@ -297,11 +314,13 @@ def _read_parquet(path: Path) -> RunLog:
             meta = json.loads(md["singletrack_meta"])
         for row, x0 in json.loads(md["singletrack_x0_events"]):
             events[int(row)] = x0
-        cols = [np.asarray(table.column(name).to_numpy(), dtype=np.float64) for name in LOG_COLUMNS]
-        chunks.append(np.column_stack(cols) if cols[0].size else np.empty((0, N_LOG)))
+        extra = tuple(table.column_names[N_LOG:])
+        names = LOG_COLUMNS + extra
+        cols = [np.asarray(table.column(name).to_numpy(), dtype=np.float64) for name in names]
+        chunks.append(np.column_stack(cols) if cols[0].size else np.empty((0, len(names))))
     data = np.vstack(chunks)
     starts = sorted(events)
-    log = RunLog(meta=meta or {})
+    log = RunLog(meta=meta or {}, extra_columns=extra)
     for j, start in enumerate(starts):
         end = starts[j + 1] if j + 1 < len(starts) else data.shape[0]
         log.segments.append(Segment(np.array(events[start]), data[start:end]))

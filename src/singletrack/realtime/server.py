@@ -51,6 +51,7 @@ from ..simulation import (
 from . import protocol as pr
 from .clock import LatenessStats, Pacer, reduce_timer_slack
 from .log import open_log
+from .motion_hook import make_cue_hook
 from .outsim import Every, car_code, encode_outgauge, encode_outsim
 
 logger = logging.getLogger("singletrack.realtime")
@@ -87,6 +88,8 @@ class ServerConfig:
     brake_ramp_per_s: float = 1.0
     brake_hold: float = 0.8
     log_flush_s: float = 0.5
+    motion: str | None = None  # None: no cue; "" the built-in platform; else a platform file
+    cue_send: tuple[str, int] | None = None  # where cue datagrams go (default: the outputs' destination)
 
     def check(self) -> None:
         if self.clock not in ("internal", "external"):
@@ -185,6 +188,7 @@ class Server:
         self._logged_reasons: Counter = Counter()
         self._car = car_code(self.sim.vehicle.name)
         self._max_rows = n_rows_for(config.duration, self.dt) if config.duration is not None else None
+        self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt)
         self.log = None
         if config.log:
             meta = {
@@ -199,7 +203,10 @@ class Server:
                 "layout": f"{pr.LAYOUT_CRC:#010x}",
                 "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             }
-            self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s)
+            if self.cue is not None:
+                meta["motion_platform"] = self.cue.platform.name
+            cue_columns = self.cue.columns if self.cue is not None else ()
+            self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s, cue_columns)
 
     # ------------------------------------------------------------------ control
     def stop(self) -> None:
@@ -279,6 +286,8 @@ class Server:
             )
             return
         self.sim.restart_from(x0)
+        if self.cue is not None:
+            self.cue.reset()
         self._u[:] = u0
         self._seq = seq  # outputs name the init until the first input after it arrives
         self._have_seq = False
@@ -314,8 +323,14 @@ class Server:
         k = self.stats.steps - 1
         if self.aux is not None:
             self._aux_out(u, k)
+        cue_row = None
+        if self.cue is not None:
+            cue_row = self.cue.step(self._y, seq, flags)
+            cue_dest = self.cfg.cue_send or dest
+            if cue_dest is not None:
+                self._sendto(self.cue.packet, cue_dest)
         if self.log is not None:
-            self.log.row(wall, seq, flags, u, self._y)
+            self.log.row(wall, seq, flags, u, self._y, cue_row)
 
     def _aux_out(self, u, k) -> None:
         try:

@@ -1,0 +1,109 @@
+"""The live cue (``serve --motion``) against the offline cue (``singletrack cue``) of
+the server's own log: the same numbers, bit for bit, over real UDP on 127.0.0.1."""
+
+from __future__ import annotations
+
+import re
+import socket
+import struct
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from singletrack.motion.commands import cue_drive
+from singletrack.realtime.cockpit import run_cockpit
+from singletrack.realtime.log import read_log
+from singletrack.scenario import scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+# docs/protocol.md, "Motion cue datagram": the common header, then 13 float64
+CUE_FMT = struct.Struct("<4sHHIIII13d")
+CUE_FIELDS = ("time_s", "surge_m", "sway_m", "heave_m", "roll_deg", "pitch_deg", "yaw_deg") + tuple(
+    f"leg{i}_m" for i in range(1, 7)
+)
+KIND_CUE = 8
+
+DRIVE = {
+    "name": "cue_live",
+    "duration_s": 3.0,
+    "initial": {"vx_mps": 20.0, "gear": 4},
+    "inputs": {
+        "manual_gear_stick": 4,
+        "throttle_pedal": [[0, 0.3], [1.0, 0.3], [1.1, 0.0]],
+        "brake_pedal": [[0, 0], [1.5, 0], [1.6, 0.6]],
+        "steer_deg": [[0, 0], [0.3, 2.0], [0.9, -2.0], [1.4, 0.0]],
+    },
+}
+
+
+class Receiver:
+    """Collects every datagram sent to a 127.0.0.1 port until stopped."""
+
+    def __init__(self):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.address = self.sock.getsockname()
+        self.datagrams: list[bytes] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            try:
+                self.datagrams.append(self.sock.recv(2048))
+            except TimeoutError:
+                continue
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5)
+        self.sock.close()
+
+
+def _bits(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def test_live_cue_equals_offline_cue_of_the_log(tmp_path):
+    log = tmp_path / "live.csv"
+    rx = Receiver()
+    cmd = [
+        sys.executable, "-m", "singletrack.cli", "serve", "--listen", "127.0.0.1:0", "--clock", "external",
+        "--motion", "--cue-send", f"{rx.address[0]}:{rx.address[1]}", "--log", str(log), "--quiet",
+    ]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"listening on ([\d.]+):(\d+)", line)
+        assert m, f"no listening line: {line!r}"
+        sc = scenario_from_dict(DRIVE, "<test>")
+        run_cockpit(sc, (m.group(1), int(m.group(2))), timeout_s=2.0)
+    finally:
+        proc.terminate()
+        proc.wait(20)
+        rx.stop()
+    packets = [CUE_FMT.unpack(d) for d in rx.datagrams if len(d) == CUE_FMT.size]
+    assert all(p[0] == b"STRK" and p[2] == KIND_CUE for p in packets)
+    live = np.array([p[7:] for p in packets])
+    n_rows = int(round(DRIVE["duration_s"] / 0.001)) + 1
+    assert live.shape == (n_rows, 13)
+    assert [p[6] for p in packets] == list(range(1, n_rows + 1))  # count: steps since the reset
+
+    paths = cue_drive(log, out=tmp_path / "cue", plot=False)
+    offline = np.loadtxt(paths[0], delimiter=",", skiprows=1)
+    header = paths[0].read_text().split("\n", 1)[0].split(",")
+    assert tuple(header[:13]) == CUE_FIELDS
+    assert np.array_equal(_bits(live), _bits(offline[:, :13]))
+    logged = read_log(log)
+    assert logged.extra_columns == tuple(header)
+    extra = np.vstack([s.extra for s in logged.segments])
+    assert np.array_equal(_bits(extra), _bits(offline))
+    # the cue moved: a braking, steering drive gives pitch and sway
+    assert np.abs(offline[:, header.index("pitch_deg")]).max() > 0.5
+    assert np.abs(offline[:, header.index("sway_m")]).max() > 0.01

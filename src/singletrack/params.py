@@ -119,6 +119,8 @@ SCHEMA: tuple[Key, ...] = (
     _f("low_speed", "dynamic_above_mps", 0.02, 60.0),
     _f("thesis", "velocity_floor_min_mps", 0.1, 30.0),
     _f("thesis", "velocity_floor_end_mps", 0.1, 60.0),
+    # [x, y, z] of the driver's head from the CoG, for the motion cue; absent: the E90's (docs/motion.md)
+    Key("driver", "head_position_m", "list", -10.0, 10.0, required=False),
 )
 
 SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}

@@ -107,9 +107,10 @@ AXES = (
 )
 #: Axes a car on a flat road excites: the cue must beat "no motion" on these.
 EXCITED_AXES = ("surge", "sway", "yaw")
-#: A drive excites an axis when the car's perceived signal has an RMS of at least
-#: this share of the axis's threshold (else both cue and no motion are ~ imperceptible).
-EXCITED_SHARE = 0.25
+#: A drive excites an axis when the car's perceived signal, after the threshold's dead
+#: zone, peaks at this many thresholds or more (the motion is clearly felt, twice the
+#: threshold); below that both the cue and no motion are about imperceptible.
+EXCITED_PEAK = 1.0
 #: Relative slack on the tilt-rate comparison: a rate-limited step lands on the limit to rounding.
 RATE_SLACK = 1e-9
 
@@ -128,7 +129,8 @@ def perception_figures(
     for axis, car, plat, unit, thr in AXES:
         base = rms(table[:, ix[car]])
         e = rms(table[:, ix[car]] - table[:, ix[plat]])
-        excited = axis in EXCITED_AXES and base >= EXCITED_SHARE * getattr(perception, thr)
+        peak = float(np.abs(table[:, ix[car]]).max()) if table.shape[0] else 0.0
+        excited = axis in EXCITED_AXES and peak >= EXCITED_PEAK * getattr(perception, thr)
         errors[axis] = {"rms_error": e, "rms_error_no_motion": base, "unit": unit, "excited": bool(excited)}
         if excited:
             beats[axis] = bool(e < base)

@@ -14,9 +14,10 @@ frame.
 Limiter: the commanded pose (displacement and angles) is scaled towards neutral
 by the largest factor lambda in [0, 1] whose legs use at most a soft-limited share
 of the stroke: below ``knee`` the pose passes unchanged; above, the share used
-follows ``knee + (1 - knee) tanh((u - knee) / (1 - knee))``, which is continuous
-with a continuous slope and never reaches 1, so no leg ever reaches its end and
-the commanded legs never jump.
+follows ``knee + (m - knee) tanh((u - knee) / (m - knee))`` with m = 0.995, which
+is continuous with a continuous slope and stays below m even for a pose far
+outside, so no leg ever goes beyond 99.5 % of the way to its end and the
+commanded legs never jump.
 """
 
 from __future__ import annotations
@@ -58,9 +59,11 @@ PLATFORM_SCHEMA: tuple[tuple[str, str, str, float, float, bool], ...] = (
     ("platform", "head_position_m", "point", -10.0, 10.0, True),
     ("actuators", "min_length_m", "float", 0.01, 50.0, True),
     ("actuators", "max_length_m", "float", 0.01, 50.0, True),
-    ("limiter", "knee", "float", 0.1, 0.99, False),
+    ("limiter", "knee", "float", 0.1, 0.99, False),  # below STROKE_ASYMPTOTE
 )
 DEFAULT_KNEE = 0.8
+#: The soft limit's asymptote: no leg goes more than this share of the way from neutral to its end.
+STROKE_ASYMPTOTE = 0.995
 
 
 @dataclass(frozen=True)
@@ -284,7 +287,8 @@ def limit_pose(g: np.ndarray, tilt: np.ndarray, rest: np.ndarray, R: np.ndarray,
     knee = g[G_KNEE]
     if u <= knee:
         return 1.0
-    target = knee + (1.0 - knee) * math.tanh((u - knee) / (1.0 - knee))
+    top = STROKE_ASYMPTOTE
+    target = knee + (top - knee) * math.tanh((u - knee) / (top - knee))
     leg_lengths(g, tilt, rest, 0.0, R, legs)
     scale = 0.0
     if stroke_used(g, legs) <= target:

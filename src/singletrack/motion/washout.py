@@ -164,7 +164,7 @@ class WashoutParams:
     roll / pitch thresholds, Telban & Cardullo 2005), tilt angle 10 deg.
     """
 
-    surge: Axis = Axis(0.3, 1.5, 1.0, 0.2)
+    surge: Axis = Axis(0.3, 1.5, 1.0, 0.5)
     sway: Axis = Axis(0.5, 1.0, 1.0, 0.2)
     heave: Axis = Axis(0.5, 4.0, 1.0, 0.5)
     tilt_gain_x: float = 0.8

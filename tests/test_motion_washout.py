@@ -1,0 +1,115 @@
+"""Washout filters: the discrete filters against the continuous transfer functions
+(scipy.signal, with the polynomials written out here from the equations), the
+matrix exponential against scipy's, and the washout/tilt behaviour against hand
+calculations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+signal = pytest.importorskip("scipy.signal")
+linalg = pytest.importorskip("scipy.linalg")
+
+from singletrack.errors import ParameterError  # noqa: E402
+from singletrack.motion import washout as wo  # noqa: E402
+from singletrack.motion.cue import CUE_COLUMNS  # noqa: E402
+from singletrack.validation.motion_checks import filter_errors, sustained_force_cue  # noqa: E402
+
+DT = 0.001
+COL = {n: i for i, n in enumerate(CUE_COLUMNS)}
+
+
+def run_discrete(d: wo.Discrete, u: np.ndarray, output: int = 0) -> np.ndarray:
+    x = np.zeros(3)
+    y = np.empty(u.size)
+    for k in range(u.size):
+        y[k] = d.Cd[output] @ x + d.Dd[output] * u[k]
+        x = d.Ad @ x + d.Bd * u[k]
+    return y
+
+
+def test_expm_matches_scipy():
+    rng = np.random.default_rng(1)
+    for scale in (1e-3, 0.3, 5.0, 40.0):
+        M = rng.normal(size=(4, 4)) * scale
+        assert np.allclose(wo.expm(M), linalg.expm(M), rtol=1e-12, atol=1e-14 * np.abs(linalg.expm(M)).max())
+
+
+@pytest.mark.parametrize(
+    "make, num, den, output",
+    [
+        # 3rd-order translational channel: position k s / ((s^2 + 2 z w s + w^2)(s + wb))
+        (
+            lambda: wo.translational_highpass(0.5, 2.0, 0.7, 0.3),
+            [0.5, 0],
+            np.polymul([1, 2 * 0.7 * 2.0, 4.0], [1, 0.3]),
+            0,
+        ),
+        # its acceleration: k s^3 / D(s)
+        (lambda: wo.translational_highpass(0.5, 2.0, 0.7, 0.3), [0.5, 0, 0, 0], np.polymul([1, 2.8, 4.0], [1, 0.3]), 2),
+        (lambda: wo.lowpass2(0.8, 1.0), [0.64], [1, 1.6, 0.64], 0),
+        (lambda: wo.rotational_highpass(0.6, 1.2, 0.9), [0.6, 0], [1, 2 * 0.9 * 1.2, 1.44], 0),
+    ],
+)
+def test_discrete_step_equals_continuous(make, num, den, output):
+    d = wo.discretise(make(), DT)
+    t = np.arange(0.0, 20.0, DT)
+    _, ref = signal.step(signal.lti(num, den), T=t)
+    y = run_discrete(d, np.ones(t.size), output)
+    if output == 2:  # a biproper filter: compare after the initial jump, where lsim samples at t = 0+
+        ref[0] = y[0]
+    assert np.max(np.abs(y - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_every_default_filter_within_the_zero_order_hold_bound():
+    for name, step_err, freq_err, bound in filter_errors(DT):
+        assert step_err < 1e-9, name
+        assert freq_err <= bound, name
+        assert freq_err > 0.3 * bound, name  # the check can fail: the hold's delay is really there
+
+
+def test_third_order_channel_washes_back_second_order_does_not():
+    """Position under a sustained unit force: the 3rd-order channel returns to 0; a
+    2nd-order high-pass, k s^2 / (s^2 + 2 z w s + w^2) integrated twice, ends at k / w^2."""
+    t = np.arange(0.0, 80.0, DT)
+    u = np.ones(t.size)
+    third = run_discrete(wo.discretise(wo.translational_highpass(0.5, 2.0, 1.0, 0.3), DT), u)
+    assert abs(third[-1]) < 1e-6
+    second = wo.StateSpace(
+        np.array([[0.0, 1.0], [-4.0, -4.0]]), np.array([0.0, 0.5]), np.array([[1.0, 0.0]]), np.array([0.0])
+    )
+    pos2 = run_discrete(wo.discretise(second, DT), u)
+    assert pos2[-1] == pytest.approx(0.5 / 4.0, rel=1e-6)
+
+
+def test_sustained_force_tilts_to_asin_within_rate_and_angle_limit_and_surge_returns():
+    w = wo.WashoutParams()
+    g = 9.81
+    for f_x in (-1.0, -3.0, 2.0):
+        tab = sustained_force_cue(f_x, 40.0, DT)
+        pitch = np.radians(tab[:, COL["pitch_deg"]])
+        target = -math.asin(
+            max(
+                -math.sin(math.radians(w.tilt_angle_limit_deg)),
+                min(math.sin(math.radians(w.tilt_angle_limit_deg)), w.tilt_gain_x * f_x / g),
+            )
+        )
+        assert pitch[-1] == pytest.approx(target, rel=1e-6)
+        rate = np.abs(np.diff(np.degrees(pitch))) / DT
+        assert rate.max() <= w.tilt_rate_limit_dps * (1 + 1e-9)
+        assert rate.max() >= 0.999 * w.tilt_rate_limit_dps  # the limit was reached: the check can fail
+        assert np.abs(np.degrees(pitch)).max() <= w.tilt_angle_limit_deg + 1e-9
+        assert abs(tab[-1, COL["surge_m"]]) < 2e-3
+        assert np.abs(tab[:, COL["surge_m"]]).max() > 0.01  # it moved first
+        # braking (f_x < 0) pitches the nose down: ISO pitch > 0
+        assert np.sign(pitch[-1]) == -np.sign(f_x)
+
+
+def test_bad_washout_setting_is_one_line_naming_it():
+    with pytest.raises(ParameterError, match=r"washout tilt_rate_limit_dps = -1: out of range, allowed \[0, 90\]"):
+        wo.WashoutParams(tilt_rate_limit_dps=-1).check()
+    with pytest.raises(ParameterError, match=r"washout sway.w_rad_s = 0"):
+        wo.WashoutParams(sway=wo.Axis(0.5, 0.0, 1.0, 0.2)).check()

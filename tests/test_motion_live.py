@@ -107,3 +107,16 @@ def test_live_cue_equals_offline_cue_of_the_log(tmp_path):
     # the cue moved: a braking, steering drive gives pitch and sway
     assert np.abs(offline[:, header.index("pitch_deg")]).max() > 0.5
     assert np.abs(offline[:, header.index("sway_m")]).max() > 0.01
+
+
+def test_protocol_doc_lists_the_cue_datagram():
+    from singletrack.realtime.motion_hook import CUE_FIELDS as fields
+    from singletrack.realtime.motion_hook import CUE_LAYOUT_CRC, CUE_SIZE
+    from singletrack.realtime.motion_hook import KIND_CUE as kind
+
+    text = (ROOT / "docs" / "protocol.md").read_text()
+    section = text[text.index("## Motion cue datagram") :]
+    assert fields == CUE_FIELDS and kind == KIND_CUE and CUE_SIZE == CUE_FMT.size == 128
+    for i, name in enumerate(fields):
+        assert re.search(rf"\|\s*{24 + 8 * i}\s*\|\s*8\s*\|\s*float64\s*\|\s*`{name}`", section), name
+    assert f"{CUE_LAYOUT_CRC:#010x}" in section and "kind **8**" in section

@@ -263,9 +263,9 @@ def stroke_used(g: np.ndarray, legs: np.ndarray) -> float:
 
 @jit
 def _largest_scale(g, fixed, var, target: float, R, legs) -> float:
-    """Largest s in [0, 1] (bisection to 2^-48) with the legs of fixed + s var using <= target."""
+    """Largest s in [0, 1] (bisection to 2^-32) with the legs of fixed + s var using <= target."""
     lo, hi = 0.0, 1.0
-    for _ in range(48):
+    for _ in range(32):
         mid = 0.5 * (lo + hi)
         leg_lengths(g, fixed, var, mid, R, legs)
         if stroke_used(g, legs) <= target:

@@ -101,6 +101,8 @@ def test_sustained_force_tilts_to_asin_within_rate_and_angle_limit_and_surge_ret
         rate = np.abs(np.diff(np.degrees(pitch))) / DT
         assert rate.max() <= w.tilt_rate_limit_dps * (1 + 1e-9)
         assert rate.max() >= 0.999 * w.tilt_rate_limit_dps  # the limit was reached: the check can fail
+        acc = np.abs(np.diff(np.degrees(pitch), 2)) / DT**2
+        assert acc.max() <= 1.25 * w.tilt_acc_limit_dps2  # the rate ramps, never jumps
         assert np.abs(np.degrees(pitch)).max() <= w.tilt_angle_limit_deg + 1e-9
         assert abs(tab[-1, COL["surge_m"]]) < 2e-3
         assert np.abs(tab[:, COL["surge_m"]]).max() > 0.01  # it moved first

@@ -44,6 +44,9 @@ def test_quick_battery_passes_on_the_default_car(quick_battery):
         "lane_change",
         "report_drives",
         "step_size",
+        "motion_filters",
+        "motion_tilt",
+        "motion_drives",
     }
 
 

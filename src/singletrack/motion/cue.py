@@ -9,7 +9,7 @@ server's output datagram have it):
    car's roll and pitch integrated from its rates; a flat road gives zero);
 2. the washout (``washout.py``): translational channels on ``f - (0, 0, g)``, tilt
    coordination ``theta = -asin(k_x f_x,lp / g)``, ``phi = +asin(k_y f_y,lp / g)``
-   limited in angle and in rate, rotational channels on p, q, r;
+   limited in angle, rate and rate of change, rotational channels on p, q, r;
 3. the pose of the head (displacement; roll = high-passed roll + tilt, pitch
    likewise, yaw) through the stroke limiter and the inverse kinematics
    (``platform.py``) to six absolute leg lengths;
@@ -54,14 +54,15 @@ N_FILTERS = 20
 
 # parameter vector
 C_DT, C_G, C_HEAD, C_TILT_GAIN_X, C_TILT_GAIN_Y, C_TILT_RATE, C_TILT_MAX, C_THR = 0, 1, 2, 5, 6, 7, 8, 9
-C_N = 15
+C_TILT_ACC = 15
+C_N = 16
 
 # state vector: filter states, then the rest
-S_TILT_ROLL = 3 * N_FILTERS
-S_TILT_PITCH = S_TILT_ROLL + 1
-S_CAR_ROLL = S_TILT_ROLL + 2
-S_CAR_PITCH = S_TILT_ROLL + 3
-S_POS1 = S_TILT_ROLL + 4  # limited head displacement one step back (3), then two steps back (3)
+S_TILT_ROLL = 3 * N_FILTERS  # tilt roll angle, then its rate
+S_TILT_PITCH = S_TILT_ROLL + 2  # tilt pitch angle, then its rate
+S_CAR_ROLL = S_TILT_ROLL + 4
+S_CAR_PITCH = S_TILT_ROLL + 5
+S_POS1 = S_TILT_ROLL + 6  # limited head displacement one step back (3), then two steps back (3)
 S_POS2 = S_POS1 + 3
 S_ANG1 = S_POS2 + 3  # limited angles one step back (3)
 S_STARTED = S_ANG1 + 3
@@ -136,15 +137,36 @@ def head_specific_force(c, s, y, f) -> None:
 
 
 @jit
+def tilt_axis(c, s, k: int, target: float) -> None:
+    """One tilt angle s[k] (its rate in s[k + 1]) towards ``target``: the fastest
+    approach whose rate stays within the rate limit and changes by at most the
+    acceleration limit per step, so the tilt rate never jumps. The approach rate
+    is the discrete braking curve: from rate r, steps that each take a dt off it
+    cover r^2 / (2 a) + r dt / 2, so r = a (sqrt(dt^2 / 4 + 2 |e| / a) - dt / 2).
+    The angle never leaves the angle limit."""
+    dt, rmax, amax, lim = c[C_DT], c[C_TILT_RATE], c[C_TILT_ACC], c[C_TILT_MAX]
+    e = target - s[k]
+    rc = min(rmax, amax * (math.sqrt(0.25 * dt * dt + 2.0 * abs(e) / amax) - 0.5 * dt))
+    if e < 0.0:
+        rc = -rc
+    r = s[k + 1]
+    r += min(max(rc - r, -amax * dt), amax * dt)
+    new = min(max(s[k] + r * dt, -lim), lim)
+    s[k + 1] = (new - s[k]) / dt
+    s[k] = new
+
+
+@jit
 def tilt_step(c, s, target_roll: float, target_pitch: float, started: bool) -> None:
-    """Rate-limited tilt towards the (angle-limited) targets."""
+    """Rate- and acceleration-limited tilt towards the (angle-limited) targets."""
     if not started:
         s[S_TILT_ROLL] = target_roll
         s[S_TILT_PITCH] = target_pitch
+        s[S_TILT_ROLL + 1] = 0.0
+        s[S_TILT_PITCH + 1] = 0.0
         return
-    dmax = c[C_TILT_RATE] * c[C_DT]
-    s[S_TILT_ROLL] += min(max(target_roll - s[S_TILT_ROLL], -dmax), dmax)
-    s[S_TILT_PITCH] += min(max(target_pitch - s[S_TILT_PITCH], -dmax), dmax)
+    tilt_axis(c, s, S_TILT_ROLL, target_roll)
+    tilt_axis(c, s, S_TILT_PITCH, target_pitch)
 
 
 @jit
@@ -295,6 +317,7 @@ class Cue:
         self.c[C_TILT_GAIN_Y] = w.tilt_gain_y
         self.c[C_TILT_RATE] = w.tilt_rate_limit_dps * DEG
         self.c[C_TILT_MAX] = w.tilt_angle_limit_deg * DEG
+        self.c[C_TILT_ACC] = w.tilt_acc_limit_dps2 * DEG
         self.c[C_THR : C_THR + 6] = per.thresholds_si()
         self.geo = self.platform.geometry()
         filters = w.filters() + per.filters() + per.filters()

@@ -173,6 +173,7 @@ class WashoutParams:
     tilt_y_w_rad_s: float = 1.0
     tilt_zeta: float = 1.0
     tilt_rate_limit_dps: float = 3.0
+    tilt_acc_limit_dps2: float = 20.0
     tilt_angle_limit_deg: float = 10.0
     roll: Rotation = Rotation(0.5, 1.0, 1.0)
     pitch: Rotation = Rotation(0.5, 1.0, 1.0)
@@ -196,6 +197,7 @@ class WashoutParams:
             "tilt_y_w_rad_s": (1e-3, 100.0),
             "tilt_zeta": (1e-3, 100.0),
             "tilt_rate_limit_dps": (0.0, 90.0),
+            "tilt_acc_limit_dps2": (1e-3, 1000.0),
             "tilt_angle_limit_deg": (0.0, 45.0),
         }
         for name, (lo, hi) in limits.items():

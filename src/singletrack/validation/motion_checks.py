@@ -100,7 +100,36 @@ def check_motion_filters(ctx: Context) -> CheckResult:
             "((w dt)^2 + (p dt)^2) / 8 with p the fastest pole (the canals' 200 rad/s).",
         ],
         metrics,
+        _filters_plot(ctx.dt),
     )
+
+
+def _filters_plot(dt: float):
+    def plot(plt):
+        import warnings
+
+        from scipy import signal
+
+        cue = Cue(dt)
+        w = np.logspace(-2, 1.5, 200)
+        fig, ax = plt.subplots(figsize=(8, 5))
+        for (name, num, den), i in zip(_continuous_filters(), _FILTER_INDEX, strict=True):
+            d = cue.discrete[i]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", signal.BadCoefficients)
+                _, h_ref = signal.freqs(num, den, worN=w)
+                sysd = signal.dlti(d.Ad, d.Bd.reshape(-1, 1), d.Cd[:1], d.Dd[:1].reshape(1, 1), dt=dt)
+                _, h = signal.dfreqresp(sysd, w=w * dt)
+            (line,) = ax.loglog(w, np.abs(h.ravel()), "-", lw=1.2, label=f"{name} (ZOH, 1 ms)")
+            ax.loglog(w, np.abs(h_ref), "--", color=line.get_color(), lw=0.9)
+        ax.set_xlabel("angular frequency [rad/s]")
+        ax.set_ylabel("|H| (solid: discrete, dashed: continuous)")
+        ax.set_title("Washout and perception filters: discrete vs continuous")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+        return fig
+
+    return plot
 
 
 def sustained_force_cue(f_x: float = -3.0, duration: float = 40.0, dt: float = 0.001) -> np.ndarray:
@@ -128,6 +157,25 @@ def check_motion_tilt(ctx: Context) -> CheckResult:
         ),
         Metric("surge after 40 s, m (washed back)", 0.0, float(tab[-1, COL["surge_m"]]), 2e-3, "m"),
     ]
+
+    def plot(plt):
+        t = tab[:, COL["time_s"]]
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        a1.plot(t, pitch, label="platform pitch")
+        a1.axhline(expect, ls="--", color="k", lw=0.9, label="-asin(k f_x / g)")
+        a1.plot(t, np.minimum(w.tilt_rate_limit_dps * np.maximum(t - 1.0, 0.0), expect), ":", label="rate limit")
+        a1.set_ylabel("pitch [deg]")
+        a1.legend(loc="best")
+        a2.plot(t, tab[:, COL["surge_m"]], label="surge (head displacement)")
+        a2.axhline(0.0, ls="--", color="k", lw=0.9)
+        a2.set_ylabel("surge [m]")
+        a2.set_xlabel("time [s]")
+        a2.legend(loc="best")
+        a1.set_title(f"Sustained f_x = {f_x:g} m/s² from t = 1 s")
+        for ax in (a1, a2):
+            ax.grid(True, alpha=0.3)
+        return fig
+
     return CheckResult(
         "motion_tilt",
         "Motion cueing: tilt coordination under a sustained braking force",
@@ -137,6 +185,7 @@ def check_motion_tilt(ctx: Context) -> CheckResult:
             "the tilt settles at the coordinated angle, never faster than the rate limit"
         ],
         metrics,
+        plot,
     )
 
 
@@ -204,6 +253,27 @@ def check_motion_drives(ctx: Context) -> CheckResult:
                         "max",
                     )
                 )
+
+    def plot(plt):
+        names = list(table)
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        x = np.arange(len(names))
+        for k, axis in enumerate(EXCITED_AXES):
+            ratio = [
+                table[n]["axes"][axis]["rms_error"] / table[n]["axes"][axis]["rms_error_no_motion"]
+                if table[n]["axes"][axis]["excited"]
+                else np.nan
+                for n in names
+            ]
+            ax.bar(x + (k - 1) * 0.27, ratio, 0.27, label=axis)
+        ax.axhline(1.0, color="k", ls="--", lw=0.9, label="no motion")
+        ax.set_xticks(x, names, rotation=30, ha="right")
+        ax.set_ylabel("RMS perceived error / no motion")
+        ax.set_title("Perceived error of the cue relative to no motion (excited axes)")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(loc="lower right")
+        return fig
+
     return CheckResult(
         "motion_drives",
         "Motion cueing: legs in stroke, tilt rate and perceived error on the drives",
@@ -214,6 +284,7 @@ def check_motion_drives(ctx: Context) -> CheckResult:
             "error must be below that of no motion (axes a drive does not excite, with zero baseline, are left out)"
         ],
         metrics,
+        plot,
         notes=[
             f"{k}: "
             + ", ".join(

@@ -3,6 +3,7 @@ the server's own log: the same numbers, bit for bit, over real UDP on 127.0.0.1.
 
 from __future__ import annotations
 
+import math
 import re
 import socket
 import struct
@@ -12,6 +13,7 @@ import threading
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from singletrack.motion.commands import cue_drive
 from singletrack.realtime.cockpit import run_cockpit
@@ -101,7 +103,7 @@ def test_live_cue_equals_offline_cue_of_the_log(tmp_path):
     assert tuple(header[:13]) == CUE_FIELDS
     assert np.array_equal(_bits(live), _bits(offline[:, :13]))
     logged = read_log(log)
-    assert logged.extra_columns == tuple(header)
+    assert logged.extra_columns == tuple(f"cue_{n}" for n in header)
     extra = np.vstack([s.extra for s in logged.segments])
     assert np.array_equal(_bits(extra), _bits(offline))
     # the cue moved: a braking, steering drive gives pitch and sway
@@ -120,3 +122,52 @@ def test_protocol_doc_lists_the_cue_datagram():
     for i, name in enumerate(fields):
         assert re.search(rf"\|\s*{24 + 8 * i}\s*\|\s*8\s*\|\s*float64\s*\|\s*`{name}`", section), name
     assert f"{CUE_LAYOUT_CRC:#010x}" in section and "kind **8**" in section
+
+
+def test_cue_goes_to_the_sender_by_default_and_into_a_parquet_log(tmp_path):
+    """No --send, no --cue-send: output and cue datagrams both go back to the client;
+    a Parquet log carries the cue columns, and cue of that log gives the same numbers."""
+    pytest.importorskip("pyarrow")
+    from singletrack.realtime import protocol as pr
+    from singletrack.realtime.server import Server, ServerConfig
+    from singletrack.signals import INPUT_NAMES
+
+    log = tmp_path / "drive.parquet"
+    srv = Server(ServerConfig(listen=("127.0.0.1", 0), clock="external", status=False, motion="", log=str(log)))
+    th = threading.Thread(target=srv.run, daemon=True)
+    th.start()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(5.0)
+    u = np.zeros(len(INPUT_NAMES))
+    u[INPUT_NAMES.index("contact_key")] = 1.0
+    u[INPUT_NAMES.index("manual_gear_stick")] = 3.0
+    cues, outputs = [], 0
+    try:
+        sock.sendto(pr.encode_init(1, u, {"vx_mps": 15.0, "gear": 3}), srv.address)
+        assert pr.decode_header(sock.recv(2048)).kind == pr.KIND_INIT_ACK
+        for k in range(400):
+            u[INPUT_NAMES.index("steering_wheel")] = 0.3 * math.sin(k * 0.01)
+            u[INPUT_NAMES.index("brake_pedal")] = 0.5 if k > 200 else 0.0
+            sock.sendto(pr.encode_input(k + 2, u, pr.FLAG_SEQUENCED), srv.address)
+            for _ in range(2):  # the output, then the cue of the same step
+                d = sock.recv(2048)
+                kind = pr.decode_header(d).kind
+                if kind == pr.KIND_OUTPUT:
+                    outputs += 1
+                else:
+                    assert kind == KIND_CUE and len(d) == CUE_FMT.size
+                    cues.append(CUE_FMT.unpack(d))
+    finally:
+        sock.close()
+        srv.stop()
+        th.join(10)
+        srv.close()
+    assert outputs == len(cues) == 400
+    assert [c[3] for c in cues] == list(range(2, 402))  # seq of the input the step answers
+    live = np.array([c[7:] for c in cues])
+    logged = read_log(log)
+    extra = np.vstack([s.extra for s in logged.segments])
+    offline = np.loadtxt(cue_drive(log, out=tmp_path / "cue", plot=False)[0], delimiter=",", skiprows=1)
+    assert np.array_equal(_bits(extra), _bits(offline))
+    assert np.array_equal(_bits(live), _bits(offline[:, :13]))
+    assert np.abs(offline[:, CUE_FIELDS.index("pitch_deg")]).max() > 0.1

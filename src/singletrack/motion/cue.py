@@ -31,7 +31,7 @@ import numpy as np
 
 from .._jit import jit
 from ..errors import ParameterError
-from ..signals import Y
+from ..signals import OUTPUT_NAMES
 from .perception import PerceptionParams
 from .platform import Platform, limit_pose, load_platform
 from .washout import N_STATES, WashoutParams, discretise
@@ -93,10 +93,11 @@ O_CAR_F, O_PLAT_F, O_PLAT_W, O_PERC_CAR_F, O_PERC_PLAT_F, O_PERC_CAR_W, O_PERC_P
     34,
 )
 
-_AX, _AY, _AZ = int(Y.AX_MPS2), int(Y.AY_MPS2), int(Y.AZ_MPS2)
-_P, _Q, _R = int(Y.ROLL_RATE_DPS), int(Y.PITCH_RATE_DPS), int(Y.YAW_RATE_DPS)
-_PD, _QD, _RD = int(Y.ROLL_ACC_DPS2), int(Y.PITCH_ACC_DPS2), int(Y.YAW_ACC_DPS2)
-_T = int(Y.TIME_S)
+_AX, _AY, _AZ = (OUTPUT_NAMES.index(n) for n in ("ax_mps2", "ay_mps2", "az_mps2"))
+_P, _Q, _R = (OUTPUT_NAMES.index(n) for n in ("roll_rate_dps", "pitch_rate_dps", "yaw_rate_dps"))
+_PD, _QD, _RD = (OUTPUT_NAMES.index(n) for n in ("roll_acc_dps2", "pitch_acc_dps2", "yaw_acc_dps2"))
+_T = OUTPUT_NAMES.index("time_s")
+assert _Q == _P + 1 and _R == _P + 2, "the rates are consecutive outputs"
 
 
 @jit

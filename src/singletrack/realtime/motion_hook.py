@@ -32,7 +32,8 @@ CUE_SIZE = pr.HEADER_SIZE + 8 * len(CUE_FIELDS)
 class CueHook:
     """A live cue for one server: ``columns`` are logged, ``packet`` is sent."""
 
-    columns = CUE_COLUMNS
+    #: the log's names for the cue row (prefixed: the log already has an output ``time_s``)
+    columns = tuple(f"cue_{name}" for name in CUE_COLUMNS)
 
     def __init__(self, platform, vehicle, dt: float):
         self.cue = Cue(dt, platform, head_position(vehicle), float(vehicle.get("environment.gravity_mps2")))

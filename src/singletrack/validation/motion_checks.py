@@ -27,7 +27,7 @@ def _continuous_filters() -> list[tuple[str, tuple[float, ...], tuple[float, ...
     """(name, numerator, denominator) of every filter's main output, written out here
     from the default parameters (powers of s, highest first), not taken from the code."""
     w, p = WashoutParams(), PerceptionParams()
-    out = []
+    out: list[tuple[str, tuple[float, ...], tuple[float, ...]]] = []
     for name, ax in (("surge", w.surge), ("sway", w.sway), ("heave", w.heave)):
         quad = [1.0, 2.0 * ax.zeta * ax.w_rad_s, ax.w_rad_s**2]
         out.append((f"{name} position", (ax.gain, 0.0), tuple(np.polymul(quad, [1.0, ax.wb_rad_s]))))

@@ -171,3 +171,13 @@ def test_cue_goes_to_the_sender_by_default_and_into_a_parquet_log(tmp_path):
     assert np.array_equal(_bits(extra), _bits(offline))
     assert np.array_equal(_bits(live), _bits(offline[:, :13]))
     assert np.abs(offline[:, CUE_FIELDS.index("pitch_deg")]).max() > 0.1
+
+
+def test_serve_with_a_bad_platform_file_is_one_line(tmp_path, capsys):
+    from singletrack.cli import main
+
+    bad = tmp_path / "rig.toml"
+    bad.write_text('schema_version = 1\nname = "x"\n')
+    assert main(["serve", "--listen", "127.0.0.1:0", "--motion", str(bad), "--duration", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "missing key base.joints_m" in err and str(bad) in err

@@ -154,6 +154,7 @@ class Server:
         self.dt = self.sim.dt
         self.digest = pr.parameter_digest(self.sim.p, self.sim.tab)
         self.code = pr.model_digest()
+        self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt)  # a bad platform file fails here
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -188,7 +189,6 @@ class Server:
         self._logged_reasons: Counter = Counter()
         self._car = car_code(self.sim.vehicle.name)
         self._max_rows = n_rows_for(config.duration, self.dt) if config.duration is not None else None
-        self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt)
         self.log = None
         if config.log:
             meta = {

@@ -135,7 +135,7 @@ def _step_of(rows: np.ndarray, path) -> float:
     t = rows[:, OUTPUT_NAMES.index("time_s")]
     if t.size < 2:
         raise CueInputError(f"{path}: fewer than two rows, no step size")
-    return float(np.median(np.diff(t)))
+    return round(float(np.median(np.diff(t))), 9)  # the run's dt, not its rounding in the time column
 
 
 def cue_summary(cue, table: np.ndarray, figures) -> dict:

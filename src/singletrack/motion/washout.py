@@ -156,12 +156,13 @@ class Rotation:
 class WashoutParams:
     """Washout settings; every default and its source is listed in docs/motion.md.
 
-    Surge: Reid & Nahon's high-pass (w = 2.5 rad/s, zeta = 1) with a 3rd-order
-    term wb = 0.2 rad/s. Sway: the lower break w = 1 rad/s (zeta = 1), because a
-    lane change's lateral force sits at 1 to 3 rad/s and a 2.5 rad/s break removes
-    it. Tilt low-pass w = 0.5 rad/s on both axes (Nahon & Reid's range for a slow,
-    below-threshold tilt), tilt rate 3 deg/s (below the canals' 3.0 / 3.6 deg/s
-    roll / pitch thresholds, Telban & Cardullo 2005), tilt angle 10 deg.
+    The structure and damping are Reid & Nahon's; the break frequencies and
+    gains are tuned for car driving on a 0.4 m-stroke hexapod: surge
+    w = 1.5 rad/s (wb = 0.5), sway w = 1 rad/s (a lane change's lateral force lies at
+    1 to 3 rad/s, which Reid & Nahon's 2.5 rad/s would remove), tilt low-pass 4 rad/s
+    (x) and 1 rad/s (y); tilt rate 3 deg/s, below the rotation thresholds (Groen &
+    Bles 2004; Telban & Cardullo 2005), reached with at most 20 deg/s^2; tilt angle
+    10 deg.
     """
 
     surge: Axis = Axis(0.3, 1.5, 1.0, 0.5)

@@ -106,6 +106,9 @@ def test_sustained_force_tilts_to_asin_within_rate_and_angle_limit_and_surge_ret
         assert np.abs(np.degrees(pitch)).max() <= w.tilt_angle_limit_deg + 1e-9
         assert abs(tab[-1, COL["surge_m"]]) < 2e-3
         assert np.abs(tab[:, COL["surge_m"]]).max() > 0.01  # it moved first
+        # the tilted, resting platform reproduces g sin(theta) = k f_x (inside the angle limit)
+        if abs(w.tilt_gain_x * f_x) < g * math.sin(math.radians(w.tilt_angle_limit_deg)):
+            assert tab[-1, COL["platform_fx_mps2"]] == pytest.approx(w.tilt_gain_x * f_x, rel=1e-5)
         # braking (f_x < 0) pitches the nose down: ISO pitch > 0
         assert np.sign(pitch[-1]) == -np.sign(f_x)
 

@@ -16,6 +16,7 @@ from ..motion.perception import EXCITED_AXES, PerceptionParams, perception_figur
 from ..motion.washout import WashoutParams
 from ..scenario import builtin_scenario_names
 from ..signals import OUTPUT_NAMES
+from . import theory
 from .core import CheckResult, Context, Metric
 from .dlc import DoubleLaneChange
 
@@ -193,7 +194,7 @@ def motion_drives(ctx: Context) -> dict:
     """The drives the cue is checked on: every built-in scenario, an ISO 3888-1
     lane change at 80 km/h, a full-throttle launch and a full-brake stop from 100 km/h."""
     drives = {name: ctx.run_builtin(name) for name in builtin_scenario_names()}
-    dlc = DoubleLaneChange(1.5 + 0.30)
+    dlc = DoubleLaneChange(theory.Car.from_vehicle(ctx.vehicle, ctx.variant).track + 0.30)  # as the lane-change check
     v = 80.0 * KMH
     drives["iso3888_80"] = ctx.run(
         "iso3888_80",

@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "singletrack.realtime.commands",
     "singletrack.fmu.commands",
     "singletrack.drive.commands",
+    "singletrack.motion.commands",
 )
 
 

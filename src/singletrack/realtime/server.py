@@ -51,6 +51,7 @@ from ..simulation import (
 from . import protocol as pr
 from .clock import LatenessStats, Pacer, reduce_timer_slack
 from .log import open_log
+from .motion_hook import make_cue_hook
 from .outsim import Every, car_code, encode_outgauge, encode_outsim
 
 logger = logging.getLogger("singletrack.realtime")
@@ -88,6 +89,8 @@ class ServerConfig:
     brake_ramp_per_s: float = 1.0
     brake_hold: float = 0.8
     log_flush_s: float = 0.5
+    motion: str | None = None  # None: no cue; "" the built-in platform; else a platform file
+    cue_send: tuple[str, int] | None = None  # where cue datagrams go (default: the outputs' destination)
 
     def check(self) -> None:
         if self.clock not in ("internal", "external"):
@@ -152,6 +155,7 @@ class Server:
         self.dt = self.sim.dt
         self.digest = pr.parameter_digest(self.sim.p, self.sim.tab)
         self.code = pr.model_digest()
+        self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt)  # a bad platform file fails here
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -200,7 +204,10 @@ class Server:
                 "layout": f"{pr.LAYOUT_CRC:#010x}",
                 "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             }
-            self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s)
+            if self.cue is not None:
+                meta["motion_platform"] = self.cue.platform.name
+            cue_columns = self.cue.columns if self.cue is not None else ()
+            self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s, cue_columns)
 
     # ------------------------------------------------------------------ control
     def stop(self) -> None:
@@ -280,6 +287,8 @@ class Server:
             )
             return
         self.sim.restart_from(x0)
+        if self.cue is not None:
+            self.cue.reset()
         self._u[:] = u0
         self._seq = seq  # outputs name the init until the first input after it arrives
         self._have_seq = False
@@ -317,8 +326,14 @@ class Server:
         k = self.stats.steps - 1
         if self.aux is not None:
             self._aux_out(u, k)
+        cue_row = None
+        if self.cue is not None:
+            cue_row = self.cue.step(self._y, seq, flags)
+            cue_dest = self.cfg.cue_send or dest
+            if cue_dest is not None:
+                self._sendto(self.cue.packet, cue_dest)
         if self.log is not None:
-            self.log.row(wall, seq, flags, u, self._y)
+            self.log.row(wall, seq, flags, u, self._y, cue_row)
 
     def _aux_out(self, u, k) -> None:
         try:

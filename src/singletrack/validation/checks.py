@@ -15,6 +15,7 @@ import numpy as np
 from . import theory
 from .core import CheckResult, Context, Metric
 from .dlc import DoubleLaneChange
+from .motion_checks import MOTION_CHECKS
 
 KMH = 1.0 / 3.6
 
@@ -1209,4 +1210,4 @@ ALL_CHECKS = (
     check_report_drives,
     check_step_size,
     check_tyre_forces,
-)
+) + MOTION_CHECKS

@@ -25,6 +25,7 @@ nav:
       - Tyres: tyres.md
       - Driving it in a browser: drive.md
       - Tracks: tracks.md
+      - Motion cueing: motion.md
       - Performance: performance.md
       - Real-time protocol: protocol.md
       - FMU: fmu.md

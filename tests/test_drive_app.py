@@ -344,3 +344,17 @@ def test_sdl_route_without_pysdl2_is_one_line(monkeypatch, capsys):
     assert main(["drive", "--no-browser", "--sdl", "--port", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "PySDL2" in err[0] and "singletrack[sdl]" in err[0]
+
+
+def test_drive_passes_outsim_and_the_motion_cue_through_to_serve():
+    from singletrack.cli import build_parser
+    from singletrack.drive.commands import server_passthrough
+
+    parser = build_parser()
+    args = parser.parse_args(["drive", "--motion", "--cue-send", "127.0.0.1:9100", "--outsim", "127.0.0.1:9101"])
+    extra = server_passthrough(args)
+    assert extra == ["--outsim", "127.0.0.1:9101", "--motion", "--cue-send", "127.0.0.1:9100"]
+    served = parser.parse_args(["serve", *extra])
+    assert served.motion == "" and served.cue_send == ("127.0.0.1", 9100)
+    with_file = server_passthrough(parser.parse_args(["drive", "--motion", "my_platform.toml"]))
+    assert parser.parse_args(["serve", *with_file]).motion == "my_platform.toml"

@@ -38,6 +38,20 @@ def _port(text: str) -> int:
     return v
 
 
+def server_passthrough(args) -> list[str]:
+    """The options of ``drive`` that the serve child takes as they are (OutSim, OutGauge, the cue)."""
+    passthrough: list[str] = []
+    for opt in ("outsim", "outgauge"):
+        addr = getattr(args, opt)
+        if addr is not None:
+            passthrough += [f"--{opt}", f"{addr[0]}:{addr[1]}"]
+    if args.motion is not None:
+        passthrough += ["--motion", args.motion] if args.motion else ["--motion"]
+    if args.cue_send is not None:
+        passthrough += ["--cue-send", f"{args.cue_send[0]}:{args.cue_send[1]}"]
+    return passthrough
+
+
 def cmd_drive(args) -> int:
     from .app import Drive, DriveConfig
 
@@ -46,11 +60,7 @@ def cmd_drive(args) -> int:
         stream=sys.stderr,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
-    passthrough: list[str] = []
-    for opt in ("outsim", "outgauge"):
-        addr = getattr(args, opt)
-        if addr is not None:
-            passthrough += [f"--{opt}", f"{addr[0]}:{addr[1]}"]
+    passthrough = server_passthrough(args)
     cfg = DriveConfig(
         vehicle=args.vehicle,
         variant=args.variant or "default",
@@ -117,6 +127,17 @@ def register(subparsers) -> None:
     )
     p.add_argument("--outsim", type=_address, metavar="HOST:PORT", help="stream OutSim motion datagrams to HOST:PORT")
     p.add_argument("--outgauge", type=_address, metavar="HOST:PORT", help="stream OutGauge datagrams to HOST:PORT")
+    p.add_argument(
+        "--motion",
+        nargs="?",
+        const="",
+        metavar="PLATFORM.toml",
+        help="compute the motion cue live, as 'singletrack serve --motion' (docs/motion.md); "
+        "without a file: the built-in generic hexapod",
+    )
+    p.add_argument(
+        "--cue-send", type=_address, metavar="HOST:PORT", help="HOST:PORT for the cue datagrams (default: --send)"
+    )
     p.add_argument(
         "--device-file",
         metavar="FILE",

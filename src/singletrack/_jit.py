@@ -91,6 +91,11 @@ if JIT_ENABLED:
     def jit_parallel(func):
         return _compile(func, parallel=True)
 
+    def freeze(dispatcher) -> None:
+        """No new specialisations from now on: a call with other argument types
+        (dtype, dimensions, layout) raises TypeError instead of compiling them."""
+        dispatcher.disable_compile()
+
     prange = numba.prange
 else:
     CACHE_FOLDER = None
@@ -100,3 +105,6 @@ else:
 
     jit_parallel = jit
     prange = range
+
+    def freeze(dispatcher) -> None:
+        pass

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ScenarioError
 from .params import P, Vehicle, load_vehicle, pack
@@ -160,7 +160,12 @@ def first_bad_input(u, lo, hi, integer):
 @jit
 def checked_step(p, tab, x0, x, u, dt, y, scale, out, lo, hi, integer):
     """Validate the inputs, step once and write edge-unit outputs; returns the
-    index of a bad input (state untouched) or -1."""
+    index of a bad input (state untouched), -1 when done, -2 for a ``u`` or -3 for
+    an ``out`` of the wrong length."""
+    if u.shape[0] != lo.shape[0]:
+        return -2
+    if out.shape[0] != y.shape[0]:
+        return -3
     bad = first_bad_input(u, lo, hi, integer)
     if bad >= 0:
         return bad
@@ -174,6 +179,29 @@ def input_error(index: int, value: float) -> InputError:
     s = INPUTS[index]
     kind = "a whole number in" if s.name in INTEGER_INPUTS else "a finite value in"
     return InputError(f"input {s.name} = {value!r}: must be {kind} [{s.lo:g}, {s.hi:g}]")
+
+
+_F8 = np.dtype(np.float64)
+
+
+def array_problem(u, out) -> str | None:
+    """Why ``u`` or ``out`` cannot go to ``step_array`` (one line), or None.
+
+    Both must be one-dimensional, C-contiguous, native float64 numpy arrays of
+    14 (``u``) and 36 (``out``) values; ``out`` must be writable."""
+    for name, a, n in (("u", u, N_INPUTS), ("out", out, N_OUTPUTS)):
+        what = f"must be a one-dimensional, C-contiguous float64 numpy array of {n} values"
+        if not isinstance(a, np.ndarray):
+            return f"{name}: a {type(a).__name__} was given; {what}"
+        if a.dtype != _F8:
+            return f"{name}: dtype {a.dtype} was given; {what}"
+        if a.ndim != 1 or a.shape[0] != n:
+            return f"{name}: shape {a.shape} was given; {what}"
+        if not a.flags.c_contiguous:
+            return f"{name}: a strided (not contiguous) view was given; {what}"
+        if name == "out" and not a.flags.writeable:
+            return f"{name}: a read-only array was given; {what} that can be written"
+    return None
 
 
 def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.ndarray) -> np.ndarray:
@@ -371,6 +399,7 @@ class Simulator:
         self._scratch = np.zeros(N_STATE)
         self._index = {n: i for i, n in enumerate(INPUT_NAMES)}
         self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
+        freeze(checked_step)  # other array types are refused, never compiled in the loop
         self.reset()
 
     def reset(self) -> None:
@@ -398,33 +427,62 @@ class Simulator:
         return float(self.x[S.STEP_COUNT] * self.dt)
 
     def step_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
-        bad = checked_step(
-            self.p, self.tab, self.x0, self.x, u, self.dt, self._y, OUTPUT_SCALE, out, INPUT_LO, INPUT_HI, INPUT_INTEGER
-        )
-        if bad >= 0:
-            raise input_error(bad, float(u[bad]))
+        """One step with the 14 inputs ``u`` (table order), the 36 outputs written to ``out``.
+
+        Both are one-dimensional, C-contiguous float64 numpy arrays (``out`` writable; a
+        read-only ``u`` costs a copy). Anything else, and a bad input value, raises
+        :class:`InputError` with the state untouched. The compiled step refuses other
+        dtypes and layouts itself (it is never recompiled for them) and checks the
+        lengths, so the check costs the hot path nothing."""
+        if not JIT_ENABLED:
+            _raise_array_problem(u, out)
+        try:
+            bad = checked_step(
+                self.p,
+                self.tab,
+                self.x0,
+                self.x,
+                u,
+                self.dt,
+                self._y,
+                OUTPUT_SCALE,
+                out,
+                INPUT_LO,
+                INPUT_HI,
+                INPUT_INTEGER,
+            )
+        except TypeError:
+            u = _usable_u(u, out)
+            return self.step_array(u, out)
+        if bad != -1:
+            _raise_step_problem(bad, u, out)
         return out
 
     def outputs_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The outputs row of the current state with inputs ``u``, without advancing
-        (a scratch copy of the state takes the step); raises InputError like ``step_array``."""
+        (a scratch copy of the state takes the step); checks and raises like ``step_array``."""
+        if not JIT_ENABLED:
+            _raise_array_problem(u, out)
         self._scratch[:] = self.x
-        bad = checked_step(
-            self.p,
-            self.tab,
-            self.x0,
-            self._scratch,
-            u,
-            self.dt,
-            self._y,
-            OUTPUT_SCALE,
-            out,
-            INPUT_LO,
-            INPUT_HI,
-            INPUT_INTEGER,
-        )
-        if bad >= 0:
-            raise input_error(bad, float(u[bad]))
+        try:
+            bad = checked_step(
+                self.p,
+                self.tab,
+                self.x0,
+                self._scratch,
+                u,
+                self.dt,
+                self._y,
+                OUTPUT_SCALE,
+                out,
+                INPUT_LO,
+                INPUT_HI,
+                INPUT_INTEGER,
+            )
+        except TypeError:
+            return self.outputs_array(_usable_u(u, out), out)
+        if bad != -1:
+            _raise_step_problem(bad, u, out)
         return out
 
     def step(self, inputs: Mapping[str, float]) -> Outputs:
@@ -442,6 +500,28 @@ class Simulator:
         self.step_array(u, out)
         self._u = u
         return Outputs(out)
+
+
+def _raise_array_problem(u, out) -> None:
+    problem = array_problem(u, out)
+    if problem is not None:
+        raise InputError(problem)
+
+
+def _usable_u(u, out) -> np.ndarray:
+    """After the compiled step refused the argument types: the one-line error, or
+    a writable copy of a read-only ``u`` that is otherwise right."""
+    _raise_array_problem(u, out)
+    if u.flags.writeable:  # pragma: no cover - types the compiled step should have taken
+        raise InputError("u, out: argument types the compiled step does not take")
+    return u.copy()
+
+
+def _raise_step_problem(bad: int, u, out) -> None:
+    if bad >= 0:
+        raise input_error(bad, float(u[bad]))
+    _raise_array_problem(u, out)
+    raise InputError(f"{'u' if bad == -2 else 'out'}: wrong length")  # pragma: no cover
 
 
 _OUTPUT_INDEX = {n: i for i, n in enumerate(OUTPUT_NAMES)}

@@ -39,6 +39,7 @@ import numpy as np
 
 from ._jit import JIT_ENABLED, jit, jit_parallel, prange
 from .errors import ScenarioError, SingletrackError
+from .names import check_name, name_problem
 from .params import SCHEMA, load_vehicle
 from .path_driver import driver_params
 from .results import Result
@@ -714,7 +715,9 @@ def sweep_from_dict(data: Mapping[str, Any], label: str = "<dict>", base: Path |
     has_random = "random" in data
     if has_grid == has_random:
         raise ScenarioError(f"{label}: give exactly one of [grid] or [random]")
-    name = str(data.get("name", Path(label).stem if label != "<dict>" else "sweep"))
+    name = check_name(label, "name", data["name"]) if "name" in data else "sweep"
+    if "name" not in data and label != "<dict>" and name_problem(Path(label).stem) is None:
+        name = Path(label).stem
     if has_grid:
         grid = data["grid"]
         if not isinstance(grid, Mapping) or not grid:

@@ -42,7 +42,7 @@ def cmd_run(args) -> int:
         args.scenario, vehicle=args.vehicle, variant=args.variant, dt=args.dt, progress=not args.quiet
     )
     out = Path(args.out)
-    csv = result.to_csv(out / f"{result.name}.csv")
+    csv = result.to_csv_in(out)
     print(f"wrote {csv} ({len(result)} rows)")
     if args.plot:
         from .plots import plot_result

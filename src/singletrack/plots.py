@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .names import check_name, output_path
 from .results import Result
 
 #: (file suffix, title, [(column, label)], y label) — one figure per group, time on x.
@@ -58,6 +59,7 @@ def _mpl():
 
 def plot_result(result: Result, out_dir: str | Path) -> list[Path]:
     """Write the figure set for ``result`` into ``out_dir``; returns the paths."""
+    check_name("output", "name", result.name)
     plt = _mpl()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -72,10 +74,10 @@ def plot_result(result: Result, out_dir: str | Path) -> list[Path]:
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best")
-        paths.append(_save(fig, out / f"{result.name}_{suffix}.png", plt))
-    paths.append(_save(_engine_figure(result, plt), out / f"{result.name}_engine.png", plt))
-    paths.append(_save(_path_figure(result, plt), out / f"{result.name}_path.png", plt))
-    paths.append(_save(overview_figure(result, plt), out / f"{result.name}_overview.png", plt))
+        paths.append(_save(fig, output_path(out, result.name, f"_{suffix}.png"), plt))
+    paths.append(_save(_engine_figure(result, plt), output_path(out, result.name, "_engine.png"), plt))
+    paths.append(_save(_path_figure(result, plt), output_path(out, result.name, "_path.png"), plt))
+    paths.append(_save(overview_figure(result, plt), output_path(out, result.name, "_overview.png"), plt))
     return paths
 
 

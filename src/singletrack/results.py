@@ -45,6 +45,12 @@ class Result:
         write_csv(path, self.data)
         return path
 
+    def to_csv_in(self, folder: str | Path) -> Path:
+        """Write ``folder/<name>.csv`` (the name checked: never a path outside ``folder``)."""
+        from .names import output_path
+
+        return self.to_csv(output_path(folder, self.name, ".csv"))
+
     def to_pandas(self):
         import pandas as pd  # optional dependency
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
+from .names import check_name
 from .params import VARIANTS, Vehicle
 from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U
 
@@ -118,8 +119,9 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
     for k in data:
         if k not in TOP_KEYS:
             raise ScenarioError(f"{label}: unknown key '{k}' (allowed: {', '.join(sorted(TOP_KEYS))})")
-    if "name" not in data or not isinstance(data["name"], str) or not data["name"]:
-        raise ScenarioError(f"{label}: name: a non-empty string is required")
+    if "name" not in data:
+        raise ScenarioError(f"{label}: name: required")
+    check_name(label, "name", data["name"])
     if "duration_s" not in data:
         raise ScenarioError(f"{label}: duration_s: required")
     duration = _number(label, "duration_s", data["duration_s"], 0.0, MAX_DURATION_S)

@@ -29,8 +29,9 @@ import numpy as np
 
 from .._jit import jit
 from ..errors import ScenarioError, SingletrackError
+from ..names import output_path
 from ..results import Result
-from ..scenario import inputs_at_start
+from ..scenario import inputs_at_start, load_scenario
 from ..signals import N_INPUTS
 from ..simulation import PreparedRun, sample_channel
 from . import protocol as pr
@@ -258,5 +259,6 @@ def _stream(link: Link, inputs: np.ndarray, dt: float, spin_s: float = 200e-6) -
 
 
 def cockpit_to_csv(scenario, server, out: str | Path, **kw) -> Path:
+    output_path(out, load_scenario(scenario).name, ".csv")  # refuse a bad name before driving
     result = run_cockpit(scenario, server, **kw)
-    return result.to_csv(Path(out) / f"{result.name}.csv")
+    return result.to_csv_in(out)

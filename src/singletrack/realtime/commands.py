@@ -84,7 +84,7 @@ def cmd_replay(args) -> int:
 
     report = replay(args.file, vehicle=args.vehicle)
     out = Path(args.out)
-    path = report.result.to_csv(out / f"{report.result.name}.csv")
+    path = report.result.to_csv_in(out)
     torn = " (a torn last line was ignored)" if report.torn_tail else ""
     print(f"wrote {path} ({report.rows} rows){torn}")
     if report.code_changed:

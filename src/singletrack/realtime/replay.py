@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SingletrackError
+from ..names import name_problem
 from ..results import Result
 from ..signals import OUTPUT_NAMES
 from ..simulation import Simulator
@@ -68,6 +69,8 @@ def replay(path: str | Path, vehicle=None) -> ReplayReport:
         outputs.append(got)
         row0 += seg.data.shape[0]
     data = np.vstack(outputs) if outputs else np.empty((0, len(OUTPUT_NAMES)))
-    name = Path(path).stem or "replay"
+    name = Path(path).stem
+    if name_problem(name) is not None:  # the log's file name is not a safe output name
+        name = "replay"
     code_changed = meta.get("code") not in (None, pr.model_digest().hex())
     return ReplayReport(Result(data, name, {"log": str(path)}), row0, mismatches, first, log.torn_tail, code_changed)

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
+from .inputs import INITIAL_KEYS, check_initial
 from .names import check_name
 from .params import VARIANTS, Vehicle
 from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U
 
 TOP_KEYS = {"name", "description", "duration_s", "dt_s", "vehicle", "variant", "initial", "inputs", "path"}
-INITIAL_KEYS = {"vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "gear"}
 EXTRA_CHANNELS = ("steer_deg", "target_speed_mps")
 INPUT_DEFAULTS = {"contact_key": 1.0}
 _BY_NAME = {s.name: s for s in INPUTS}
@@ -137,17 +137,7 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
     initial_raw = data.get("initial", {})
     if not isinstance(initial_raw, dict):
         raise ScenarioError(f"{label}: [initial] must be a table")
-    initial: dict[str, float] = {}
-    for k, v in initial_raw.items():
-        if k not in INITIAL_KEYS:
-            raise ScenarioError(f"{label}: unknown key initial.{k} (allowed: {', '.join(sorted(INITIAL_KEYS))})")
-        if k == "gear":
-            if isinstance(v, bool) or not isinstance(v, int) or not -1 <= v <= 6:
-                raise ScenarioError(f"{label}: initial.gear = {v!r}: must be an integer in -1 ... 6")
-            initial[k] = float(v)
-        else:
-            lim = 100.0 if k in ("vx_mps", "vy_mps") else (1e7 if k in ("x_m", "y_m") else 1e4)
-            initial[k] = _number(label, f"initial.{k}", v, -lim, lim)
+    initial = check_initial(initial_raw, label, toml_int=True)
     inputs_raw = data.get("inputs", {})
     if not isinstance(inputs_raw, dict):
         raise ScenarioError(f"{label}: [inputs] must be a table")

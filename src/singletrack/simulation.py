@@ -10,6 +10,7 @@ import numpy as np
 from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ScenarioError
+from .inputs import check_initial, check_state
 from .params import P, Vehicle, load_vehicle, pack
 from .path_driver import driver_params, pure_pursuit
 from .results import Result
@@ -212,7 +213,7 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     omega_e = |u| / r * |i_g i_fd|; otherwise the engine idles (0 with the key
     off) and a gear engaged starts with the clutch slipping.
     """
-    initial = dict(initial or {})
+    initial = check_initial(initial)
     x = np.zeros(N_STATE)
     vx = float(initial.get("vx_mps", 0.0))
     x[S.VX] = vx
@@ -415,9 +416,7 @@ class Simulator:
 
     def restart_from(self, state: np.ndarray) -> np.ndarray:
         """Make ``state`` (a full state array, e.g. from a log) the start state and go there."""
-        state = np.asarray(state, dtype=np.float64)
-        if state.shape != self.x0.shape:
-            raise ScenarioError(f"state has {state.size} values, the model has {self.x0.size}")
+        state = check_state(np.asarray(state, dtype=np.float64), N_STATE)
         self.x0[:] = state
         self.x[:] = state
         return self.x0

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SingletrackError
-from ..scenario import INITIAL_KEYS
+from ..inputs import INITIAL_KEYS, INITIAL_RANGES, initial_value_problem
 from ..signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES, OUTPUTS
 
 MAGIC = b"STRK"
@@ -148,16 +148,12 @@ def decode_init(buf) -> tuple[np.ndarray, dict[str, float]]:
 
 
 def check_initial(initial: dict[str, float]) -> str | None:
-    """Why an init datagram's initial conditions cannot be used, or None."""
-    for k, v in initial.items():
-        if not math.isfinite(v):
-            return f"initial {k} = {v!r}: must be finite"
-    gear = initial["gear"]
-    if gear != math.floor(gear) or not -1 <= gear <= 6:
-        return f"initial gear = {gear!r}: must be a whole number in [-1, 6]"
-    for k in ("vx_mps", "vy_mps"):
-        if abs(initial[k]) > 100.0:
-            return f"initial {k} = {initial[k]!r}: allowed [-100, 100]"
+    """Why an init datagram's initial conditions cannot be used, or None (the
+    ranges of a scenario's [initial] table, ``inputs.INITIAL_RANGES``)."""
+    for k in INITIAL_RANGES:
+        problem = initial_value_problem(k, initial[k])
+        if problem is not None:
+            return f"initial {k} = {initial[k]!r}: {problem}"
     return None
 
 

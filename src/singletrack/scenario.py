@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
-from .inputs import INITIAL_KEYS, check_initial
+from .inputs import INITIAL_KEYS, check_initial  # noqa: F401  (INITIAL_KEYS re-exported)
 from .names import check_name
 from .params import VARIANTS, Vehicle
 from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U

@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+import warnings
 from pathlib import Path
 
 JIT_ENABLED = os.environ.get("SINGLETRACK_JIT", "1") != "0"
@@ -51,23 +52,63 @@ def source_digest() -> str:
     return h.hexdigest()[:16]
 
 
+def _private_folder(folder: Path) -> None:
+    """Create ``folder`` (and parents) and make it 0700 when it is ours."""
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    st = folder.stat()
+    if hasattr(os, "getuid") and st.st_uid == os.getuid() and st.st_mode & 0o077:
+        folder.chmod(0o700)
+
+
 def cache_folder() -> Path | None:
-    """The writable cache folder for this exact source, or None."""
+    """The writable cache folder for this exact source, or None.
+
+    The default root (``$XDG_CACHE_HOME`` or ``~/.cache``)/singletrack is made
+    private (0700); one owned by another user is not used at all. A root named by
+    ``$SINGLETRACK_CACHE_DIR`` or ``$NUMBA_CACHE_DIR`` is trusted as given (see
+    docs/performance.md): whoever can write there can run code in this process."""
     base = os.environ.get("NUMBA_CACHE_DIR") or os.environ.get("SINGLETRACK_CACHE_DIR")
-    if base:
-        root = Path(base)
-    else:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        root = (Path(xdg) if xdg else Path.home() / ".cache") / "singletrack"
-    folder = root / f"numba-{source_digest()}"
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        if base:
+            root = Path(base)
+        else:
+            xdg = os.environ.get("XDG_CACHE_HOME")
+            root = (Path(xdg) if xdg else Path.home() / ".cache") / "singletrack"
+            _private_folder(root)
+            if hasattr(os, "getuid") and root.stat().st_uid != os.getuid():
+                return None
+        folder = root / f"numba-{source_digest()}"
+        _private_folder(folder)
         probe = folder / ".write-test"
         probe.write_bytes(b"")
         probe.unlink()
     except OSError:
         return None
     return folder
+
+
+_WARNED = [False]
+
+
+def _discard_cache_files(cache, exc: BaseException) -> None:
+    """Remove one function's index and data files after they failed to load (a
+    truncated or corrupted file); warn once per process."""
+    files = cache._cache_file  # numba's IndexDataCacheFile: the one place we reach inside
+    folder = Path(files._cache_path)
+    stem = files._index_name[: -len(".nbi")]
+    for path in [Path(files._index_path), *folder.glob(f"{stem}.*.nbc")]:
+        try:
+            path.unlink()
+        except OSError:
+            pass
+    if not _WARNED[0]:
+        _WARNED[0] = True
+        warnings.warn(
+            f"singletrack: an unreadable file in the compiled-code cache {folder} "
+            f"({exc.__class__.__name__}: {str(exc)[:80]}) was discarded; the code is compiled again",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 if JIT_ENABLED:
@@ -77,10 +118,36 @@ if JIT_ENABLED:
     if CACHE_FOLDER is not None:
         numba.config.CACHE_DIR = str(CACHE_FOLDER)
 
+    from numba.core.caching import FunctionCache
+
+    class RecoveringCache(FunctionCache):
+        """numba's on-disk cache, except that a file that cannot be loaded (truncated,
+        corrupted, written by something else) is a miss: it is deleted, the function
+        compiled again and the cache rewritten, with one warning per process."""
+
+        def load_overload(self, sig, target_context):
+            try:
+                return super().load_overload(sig, target_context)
+            except Exception as exc:
+                _discard_cache_files(self, exc)
+                return None
+
+        def save_overload(self, sig, data):
+            try:
+                super().save_overload(sig, data)
+            except Exception as exc:  # e.g. an unreadable index found while saving
+                _discard_cache_files(self, exc)
+                try:
+                    super().save_overload(sig, data)
+                except Exception:  # pragma: no cover - compiled fine, just not cached
+                    pass
+
     def _compile(func, **options):
         if CACHE_FOLDER is not None:
             try:
-                return numba.njit(cache=True, error_model="numpy", **options)(func)
+                dispatcher = numba.njit(cache=False, error_model="numpy", **options)(func)
+                dispatcher._cache = RecoveringCache(dispatcher.py_func)
+                return dispatcher
             except Exception:  # pragma: no cover - cache locator problems
                 pass
         return numba.njit(cache=False, error_model="numpy", **options)(func)

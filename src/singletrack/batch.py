@@ -39,6 +39,7 @@ import numpy as np
 
 from ._jit import JIT_ENABLED, jit, jit_parallel, prange
 from .errors import ScenarioError, SingletrackError
+from .files import replaced_when_complete
 from .names import check_name, name_problem
 from .params import SCHEMA, load_vehicle
 from .path_driver import driver_params
@@ -821,11 +822,12 @@ def write_table(columns: Mapping[str, np.ndarray], path: str | Path) -> Path:
             raise ScenarioError(
                 f"--out {path}: writing Parquet needs pyarrow (pip install singletrack[dask]); or write a .csv file"
             ) from None
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
+        with replaced_when_complete(path) as tmp:
+            pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), tmp)
         return path
     names = list(columns)
     n = len(next(iter(columns.values()))) if names else 0
-    with open(path, "w", newline="\n") as f:
+    with replaced_when_complete(path) as tmp, open(tmp, "w", newline="\n") as f:
         f.write(",".join(names) + "\n")
         for i in range(n):
             f.write(",".join(_fmt(columns[k][i]) for k in names) + "\n")

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import replaced_when_complete
 from .signals import OUTPUT_NAMES
 
 
@@ -68,6 +69,6 @@ class Result:
 
 
 def write_csv(path: Path, data: np.ndarray) -> None:
-    with open(path, "w", newline="\n") as f:
+    with replaced_when_complete(path) as tmp, open(tmp, "w", newline="\n") as f:
         f.write(",".join(OUTPUT_NAMES) + "\n")
         np.savetxt(f, data, delimiter=",", fmt="%.17g")

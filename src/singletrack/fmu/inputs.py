@@ -15,6 +15,7 @@ import numpy as np
 
 from singletrack._jit import jit
 from singletrack.errors import ScenarioError
+from singletrack.files import replaced_when_complete
 from singletrack.params import load_vehicle
 from singletrack.scenario import compile_channels, load_scenario
 from singletrack.signals import INPUT_NAMES, INTEGER_INPUTS, N_INPUTS
@@ -76,7 +77,7 @@ def write_inputs_csv(signals: np.ndarray, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     names = signals.dtype.names
-    with open(path, "w", encoding="utf-8") as f:
+    with replaced_when_complete(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
         f.write(",".join(names) + "\n")
         cols = [signals[n] for n in names]
         for i in range(len(signals)):

@@ -59,7 +59,12 @@ def cmd_serve(args) -> int:
         rt_priority=args.rt_priority,
         status=not args.quiet,
     )
-    serve(cfg)
+    summary = serve(cfg)
+    if summary.get("log_error"):
+        from .server import format_log_failure
+
+        sys.stderr.write(f"singletrack: error: {format_log_failure(summary)}\n")
+        return 1
     return 0
 
 

@@ -57,14 +57,16 @@ class CsvLogWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # unbuffered binary file: each flush is one write() of the collected rows (about 0.1 ms for
         # half a second of rows), done in the loop, so nothing waits in a user-space buffer
-        self._f = open(self.path, "wb", buffering=0)
-        self._f.write(
-            (
-                f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
-                + ",".join(LOG_COLUMNS)
-                + "\n"
-            ).encode("utf-8")
-        )
+        head = (
+            f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
+            + ",".join(LOG_COLUMNS)
+            + "\n"
+        ).encode("utf-8")
+        try:
+            self._f = open(self.path, "wb", buffering=0)
+            self._write(head)
+        except OSError as exc:
+            raise LogError(f"log {self.path}: cannot write it ({exc.strerror or exc})") from None
         self._pending: list[str] = []
         self.flush_s = flush_s
         self._last_flush = time.perf_counter()
@@ -85,14 +87,25 @@ class CsvLogWriter:
         if self._pending:
             data = "".join(self._pending).encode("utf-8")
             self._pending.clear()
-            view = memoryview(data)
-            while view:  # a raw write may be partial
-                view = view[self._f.write(view) :]
+            self._write(data)
         self._last_flush = time.perf_counter() if now is None else now
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:  # a raw write may be partial
+            view = view[self._f.write(view) :]
 
     def close(self) -> None:
         self.flush()
         self._f.close()
+
+    def abandon(self) -> None:
+        """After a failed write: drop what is pending and close (what was written stays)."""
+        self._pending.clear()
+        try:
+            self._f.close()
+        except OSError:
+            pass
 
 
 class ParquetLogWriter:
@@ -174,6 +187,13 @@ class ParquetLogWriter:
                 tmp.replace(final)  # a part is there complete or not at all
             except BaseException as exc:  # reported by the next flush / close
                 self._error = exc
+
+    def abandon(self) -> None:
+        """After a failed write: drop the rows not yet handed over and stop the writer."""
+        self._rows = []
+        self._events = []
+        self._queue.put(None)
+        self._thread.join(5.0)
 
     def close(self) -> None:
         self.flush()

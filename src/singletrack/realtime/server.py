@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScenarioError, SingletrackError
-from ..signals import N_INPUTS, U
+from ..signals import N_INPUTS, U, Y
 from ..simulation import (
     INPUT_HI,
     INPUT_INTEGER,
@@ -183,6 +183,8 @@ class Server:
         self._lost_k = 0
         self._brake0 = 0.0
         self._logged_reasons: Counter = Counter()
+        self.log_error: str | None = None  # why the log stopped (a full disk ...), if it did
+        self._log_failed_at: float | None = None  # sim time of that
         self._car = car_code(self.sim.vehicle.name)
         self._max_rows = n_rows_for(config.duration, self.dt) if config.duration is not None else None
         self.log = None
@@ -207,7 +209,10 @@ class Server:
 
     def close(self) -> None:
         if self.log is not None:
-            self.log.close()
+            try:
+                self.log.close()
+            except (OSError, SingletrackError) as exc:
+                self._log_failed(exc)
             self.log = None
         self.sock.close()
         if self.aux is not None:
@@ -217,6 +222,39 @@ class Server:
         if self.cfg.status or always:
             self.out.write(text + "\n")
             self.out.flush()
+
+    # ------------------------------------------------------------------ the log
+    def _flush_log(self, now: float | None = None, force: bool = False) -> None:
+        try:
+            if force:
+                self.log.flush()
+            else:
+                self.log.maybe_flush(now)
+        except (OSError, SingletrackError) as exc:
+            self._log_failed(exc)
+
+    def _log_failed(self, exc: BaseException) -> None:
+        """A write failed (full disk, I/O error): report once, stop logging, stop taking
+        inputs; the internal clock brings the car to a safe stop and then ends the
+        session, the external clock ends it at once (its car moves only when asked)."""
+        log, self.log = self.log, None
+        if self.log_error is None:
+            self.log_error = f"log {self.cfg.log}: {exc}"
+            self._log_failed_at = self.sim.time_s
+            logger.error(
+                "%s; rows from sim time %.3f s on are not logged: inputs are no longer taken, "
+                "safe stop, then the server ends",
+                self.log_error,
+                self._log_failed_at,
+            )
+        if log is not None:
+            try:
+                log.abandon()
+            except Exception:  # pragma: no cover - already failing
+                pass
+        self._last_valid = -math.inf
+        if self.cfg.clock != "internal":
+            self._stop.set()
 
     # ------------------------------------------------------------------ datagrams
     def _bad(self, reason: str, addr) -> None:
@@ -360,7 +398,7 @@ class Server:
             pass
         finally:
             if self.log is not None:
-                self.log.flush()
+                self._flush_log(force=True)
         if self.cfg.rt_priority:
             try:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
@@ -432,7 +470,7 @@ class Server:
                     break
                 except OSError:
                     continue
-                if self._receive(n, addr):
+                if self._receive(n, addr) and self.log_error is None:
                     self._u[:] = self._cand
                     self._seq = self._in_seq
                     self._peer = addr
@@ -464,13 +502,15 @@ class Server:
                 flags |= pr.FLAG_LATE
             self._step(u, self._seq, flags, now - pacer.t0)
             k += 1
+            if self.log_error is not None and self._at_rest_after_failure():
+                self._stop.set()
             if now >= next_status:
                 self._status(now, last)
                 next_status += 1.0
                 if now > next_status:
                     next_status = now + 1.0
             if self.log is not None:
-                self.log.maybe_flush(now)
+                self._flush_log(now)
 
     def _run_external(self) -> None:
         self.sock.settimeout(0.1)
@@ -513,11 +553,18 @@ class Server:
                 self._status(now, last)
                 next_status = max(next_status + 1.0, now + 0.5)
             if self.log is not None:
-                self.log.maybe_flush(now)
+                self._flush_log(now)
+
+    def _at_rest_after_failure(self) -> bool:
+        """The safe stop after a log failure is done: the car stands (or 60 s have passed)."""
+        return abs(float(self._y[Y.VX_MPS])) < 1e-3 or self.sim.time_s - self._log_failed_at > 60.0
 
     # ------------------------------------------------------------------ reporting
     def summary(self) -> dict:
         d = self.stats.as_dict()
+        if self.log_error is not None:
+            d["log_error"] = self.log_error
+            d["log_failed_at_s"] = self._log_failed_at
         d["sim_time_s"] = self.sim.time_s
         d["wall_s"] = time.perf_counter() - self._t_start
         d["clock"] = self.cfg.clock
@@ -536,6 +583,8 @@ class Server:
             f"{d['steps']} steps, {d['packets_in']} datagrams in, {d['packets_out']} out, {d['bad']} bad{reasons}, "
             f"{d['lost_events']} input-loss events"
         ]
+        if d.get("log_error"):
+            lines.append(format_log_failure(d))
         if d["clock"] == "internal":
             lines.append("internal clock: " + self.lateness.format())
         else:
@@ -545,6 +594,12 @@ class Server:
                 f"max {s['max_us']:.1f} us; {d['repeats']} repeated answers"
             )
         return "\n".join(lines)
+
+
+def format_log_failure(d: dict) -> str:
+    """One line for a session whose log failed."""
+    at = d.get("log_failed_at_s", d.get("sim_time_s", 0.0))
+    return f"{d['log_error']} (at sim time {at:.3f} s; the car was brought to a safe stop and the session ended)"
 
 
 def serve(config: ServerConfig) -> dict:

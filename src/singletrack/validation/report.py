@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
+from ..files import replaced_when_complete
 from .core import CheckResult, Metric
 
 
@@ -141,7 +142,9 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     figs = write_figures(checks, out) if figures else {}
     md = out / "report.md"
-    md.write_text(markdown(checks, header, figs), encoding="utf-8")
+    with replaced_when_complete(md) as tmp:
+        tmp.write_text(markdown(checks, header, figs), encoding="utf-8")
     ht = out / "report.html"
-    ht.write_text(to_html(checks, header, figs), encoding="utf-8")
+    with replaced_when_complete(ht) as tmp:
+        tmp.write_text(to_html(checks, header, figs), encoding="utf-8")
     return md, ht

@@ -27,7 +27,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -39,14 +38,14 @@ import numpy as np
 
 from ._jit import JIT_ENABLED, jit, jit_parallel, prange
 from .errors import ScenarioError, SingletrackError
-from .files import replaced_when_complete
+from .files import parse_toml, read_text, replaced_when_complete
 from .names import check_name, name_problem
 from .params import SCHEMA, load_vehicle
 from .path_driver import driver_params
 from .results import Result
 from .scenario import load_scenario
 from .signals import N_INPUTS, N_OUTPUTS, Y
-from .simulation import OUTPUT_SCALE, PreparedRun, run_loop_path
+from .simulation import OUTPUT_SCALE, PreparedRun, check_run_size, run_loop_path
 
 N_CHANNELS = N_INPUTS + 1
 #: Rows per call of the simulation loop; a chunk (about 300 kB) is summarised while in cache.
@@ -398,6 +397,8 @@ def _run_prepared(
     n = len(runs)
     n_rows = runs[0].n_rows
     dt = runs[0].dt
+    if traces:
+        check_run_size(n_rows, f"{n} jobs of {runs[0].scenario.source}", tables=n)
     P = np.stack([r.p for r in runs])
     TAB = np.stack([r.tab for r in runs])
     X0 = np.stack([r.x0 for r in runs])
@@ -775,10 +776,7 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"sweep file '{path}': no such file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    data = parse_toml(read_text(path, str(path), ScenarioError), str(path), ScenarioError)
     return sweep_from_dict(data, str(path), path.parent)
 
 

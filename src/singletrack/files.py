@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import os
+import tomllib
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -26,3 +27,27 @@ def replaced_when_complete(path: str | Path) -> Iterator[Path]:
         except OSError:
             pass
         raise
+
+
+def read_text(path: Path, label: str, error: Callable[[str], Exception]) -> str:
+    """A text file as UTF-8 (a leading byte-order mark is accepted); ``error(message)``
+    names the file and the first byte that is not UTF-8."""
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise error(
+            f"{label}: not UTF-8 text (byte {data[exc.start : exc.start + 1]!r} at offset {exc.start}, line {line}); "
+            "save the file as UTF-8"
+        ) from None
+
+
+def parse_toml(text: str, label: str, error: Callable[[str], Exception]) -> dict:
+    """``tomllib.loads`` whose every failure is ``error(one line naming label)``."""
+    try:
+        return tomllib.loads(text.removeprefix("\ufeff"))
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{label}: not valid TOML here: arrays or tables nested too deeply") from None

@@ -10,7 +10,6 @@ the enum ``P`` (scalars) and ``T`` (tables).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from enum import IntEnum
 from importlib import resources
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ParameterError
+from .files import parse_toml, read_text
 from .signals import RADPS_TO_RPM
 
 RPM = 1.0 / RADPS_TO_RPM  # rpm -> rad/s
@@ -290,13 +290,13 @@ def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
                     f"({', '.join(builtin_vehicle_names())}) and no such file"
                 ]
             )
-        text = path.read_text(encoding="utf-8")
         label = str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError([f"{label}: not valid TOML: {exc}"]) from None
-    return vehicle_from_dict(data, label)
+        text = read_text(path, label, _parameter_error)
+    return vehicle_from_dict(parse_toml(text, label, _parameter_error), label)
+
+
+def _parameter_error(message: str) -> ParameterError:
+    return ParameterError([message])
 
 
 def _check_number(label, k: Key, value, problems) -> bool:  # noqa: D401

@@ -7,7 +7,6 @@ are interpolated linearly, discrete ones (key, reset, switches, gears) held.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
+from .files import parse_toml, read_text
 from .inputs import INITIAL_KEYS, check_initial  # noqa: F401  (INITIAL_KEYS re-exported)
 from .names import check_name
 from .params import VARIANTS, Vehicle
@@ -74,13 +74,9 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
             raise ScenarioError(
                 f"scenario '{name}': not a built-in scenario ({', '.join(builtin_scenario_names())}) and no such file"
             )
-        text = path.read_text(encoding="utf-8")
         label = str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
-    return scenario_from_dict(data, label)
+        text = read_text(path, label, ScenarioError)
+    return scenario_from_dict(parse_toml(text, label, ScenarioError), label)
 
 
 def _number(label, key, v, lo=-math.inf, hi=math.inf) -> float:

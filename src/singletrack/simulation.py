@@ -260,6 +260,24 @@ def _resolve(scenario, vehicle, variant, dt):
     return sc, veh, var, step
 
 
+#: The most memory the result table of one run may take. Longer runs: split the
+#: scenario into shorter pieces (``Simulator.restart_from`` carries the state on), or
+#: step a ``Simulator`` and keep only what is needed.
+MAX_RESULT_BYTES = 4 << 30
+
+
+def check_run_size(n_rows: int, label: str, tables: int = 1, width: int = N_OUTPUTS) -> None:
+    """Refuse, before allocating, a run whose tables would exceed MAX_RESULT_BYTES."""
+    need = n_rows * width * 8 * tables
+    if need > MAX_RESULT_BYTES:
+        what = f"{tables} runs of " if tables > 1 else ""
+        raise ScenarioError(
+            f"{label}: {what}duration_s / dt = {n_rows - 1} steps would need {need / 2**30:.1f} GiB of result "
+            f"table (limit {MAX_RESULT_BYTES / 2**30:g} GiB): run it in shorter pieces, or step a "
+            "singletrack.Simulator and keep only what you need"
+        )
+
+
 def n_rows_for(duration_s: float, dt: float) -> int:
     """T / dt + 1 rows; T must be a whole number of steps (to 1e-9)."""
     n = round(duration_s / dt)
@@ -277,6 +295,7 @@ class PreparedRun:
         self.channels = compile_channels(self.scenario, self.vehicle)
         self.x0 = initial_state(self.p, self.scenario.initial, inputs_at_start(self.channels))
         self.n_rows = n_rows_for(self.scenario.duration_s, self.dt)
+        check_run_size(self.n_rows, self.scenario.source)
 
     def run(self, progress=None) -> Result:
         ch = self.channels

@@ -19,7 +19,7 @@ from singletrack.files import replaced_when_complete
 from singletrack.params import load_vehicle
 from singletrack.scenario import compile_channels, load_scenario
 from singletrack.signals import INPUT_NAMES, INTEGER_INPUTS, N_INPUTS
-from singletrack.simulation import DEFAULT_DT, n_rows_for, sample_channel
+from singletrack.simulation import DEFAULT_DT, check_run_size, n_rows_for, sample_channel
 
 
 @jit
@@ -47,6 +47,7 @@ def fmpy_inputs(scenario, vehicle=None, dt: float | None = None) -> np.ndarray:
     veh = load_vehicle(vehicle if vehicle is not None else sc.vehicle)
     step = float(dt if dt is not None else (sc.dt_s or DEFAULT_DT))
     n_rows = n_rows_for(sc.duration_s, step)
+    check_run_size(n_rows, sc.source, width=2 * N_INPUTS + 1)
     ch = compile_channels(sc, veh)
     grid = np.empty((n_rows, N_INPUTS))
     _sample_grid(ch.times, ch.values, ch.offsets, ch.hold, n_rows, step, grid)

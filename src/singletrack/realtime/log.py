@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SingletrackError
+from ..files import read_text
 from ..signals import INPUT_NAMES, N_STATE, OUTPUT_NAMES
 
 MAGIC_LINE = "# singletrack realtime log 1"
@@ -116,7 +117,12 @@ class ParquetLogWriter:
         import queue
         import threading
 
-        import pyarrow  # noqa: F401  (fail early, with the name of what is missing)
+        try:
+            import pyarrow  # noqa: F401  (fail early, with the name of what is missing)
+        except ImportError:
+            raise LogError(
+                f"log {path}: a Parquet log needs pyarrow (pip install 'singletrack[dask]'); or log to a .csv file"
+            ) from None
 
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=True)
@@ -254,7 +260,7 @@ def read_log(path: str | Path) -> RunLog:
         return _read_parquet(path)
     if not path.is_file():
         raise LogError(f"log {str(path)!r}: no such file")
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path, str(path), LogError)
     lines = text.split("\n")
     torn = bool(lines and lines[-1] != "")
     if torn:

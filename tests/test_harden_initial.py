@@ -121,7 +121,9 @@ def test_udp_init_poison_is_refused_and_outputs_stay_finite(field, value):
         head = pr.decode_header(ack)
         assert head.kind == pr.KIND_INIT_ACK and head.flags & pr.FLAG_REJECTED
         assert srv.stats.bad_by_reason["init"] == 1
-        s.sendto(pr.encode_input(2, u0), srv.address)
+        s.sendto(pr.encode_init(2, u0, {}), srv.address)  # a good init: the session starts
+        assert pr.decode_header(s.recv(4096)).kind == pr.KIND_INIT_ACK
+        s.sendto(pr.encode_input(3, u0), srv.address)
         y = pr.output_values(bytearray(s.recv(4096)))
         s.close()
     assert np.all(np.isfinite(y)) and y.shape == (N_OUTPUTS,)

@@ -90,8 +90,11 @@ def client(timeout=2.0):
     return s
 
 
+VERSION = 2  # docs/protocol.md: version 2 has sessions (init first)
+
+
 def make_input(seq, u, flags=0):
-    return IN_FMT.pack(b"STRK", 1, 1, seq, flags, pr.LAYOUT_CRC, 0, *u)
+    return IN_FMT.pack(b"STRK", VERSION, 1, seq, flags, pr.LAYOUT_CRC, 0, *u)
 
 
 def default_inputs(**values):
@@ -122,7 +125,15 @@ def init_datagram(seq, u0, **initial):
     vals = [
         float(initial.get(k, 0.0)) for k in ("vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "gear")
     ]
-    return struct.pack("<4sHHIIII21d", b"STRK", 1, 3, seq, 0, pr.LAYOUT_CRC, 0, *u0, *vals)
+    return struct.pack("<4sHHIIII21d", b"STRK", VERSION, 3, seq, 0, pr.LAYOUT_CRC, 0, *u0, *vals)
+
+
+def handshake(sock, address, seq=1, **initial):
+    """Init datagram (the session's handshake) and its ack; returns the ack."""
+    sock.sendto(init_datagram(seq, default_inputs(), **initial), address)
+    ack = sock.recv(4096)
+    assert HEAD.unpack_from(ack)[2] == 4 and not HEAD.unpack_from(ack)[4] & 1, ack
+    return ack
 
 
 ROLLING = {
@@ -285,6 +296,7 @@ def test_cockpit_warns_about_other_model_code_and_replay_notes_it(tmp_path, capl
 def test_sequenced_repeat_is_answered_without_a_second_step():
     with server_thread() as srv:
         s = client()
+        handshake(s, srv.address)
         u = default_inputs(throttle_pedal=0.3)
         for seq in (5, 6):
             s.sendto(make_input(seq, u, pr.FLAG_SEQUENCED), srv.address)
@@ -315,10 +327,10 @@ def _bad_datagrams():
         ("size", b"\x00" * 7),  # shorter than a header
         ("size", make_input(1, good)[:-8]),  # one value missing
         ("magic", b"XXXX" + make_input(1, good)[4:]),
-        ("version", struct.pack("<4sHHIIII14d", b"STRK", 2, 1, 1, 0, pr.LAYOUT_CRC, 0, *good)),
-        ("layout", struct.pack("<4sHHIIII14d", b"STRK", 1, 1, 1, 0, pr.LAYOUT_CRC ^ 1, 0, *good)),
-        ("kind", struct.pack("<4sHHIIII14d", b"STRK", 1, 9, 1, 0, pr.LAYOUT_CRC, 0, *good)),
-        ("kind", struct.pack("<4sHHIIII36d", b"STRK", 1, 2, 1, 0, pr.LAYOUT_CRC, 0, *([0.0] * 36))),
+        ("version", struct.pack("<4sHHIIII14d", b"STRK", 1, 1, 1, 0, pr.LAYOUT_CRC, 0, *good)),  # a v1 client
+        ("layout", struct.pack("<4sHHIIII14d", b"STRK", VERSION, 1, 1, 0, pr.LAYOUT_CRC ^ 1, 0, *good)),
+        ("kind", struct.pack("<4sHHIIII14d", b"STRK", VERSION, 9, 1, 0, pr.LAYOUT_CRC, 0, *good)),
+        ("kind", struct.pack("<4sHHIIII36d", b"STRK", VERSION, 2, 1, 0, pr.LAYOUT_CRC, 0, *([0.0] * 36))),
         ("value", with_value(U.THROTTLE_PEDAL, math.nan)),
         ("value", with_value(U.STEERING_WHEEL, math.inf)),
         ("value", with_value(U.BRAKE_PEDAL, 1.5)),
@@ -334,6 +346,7 @@ def test_1e5_malformed_datagrams_are_dropped_and_counted_exactly():
     with server_thread() as srv:
         s = client()
         s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+        handshake(s, srv.address)
         good = default_inputs(throttle_pedal=0.2)
         total = 0
         for r in range(n_rounds):
@@ -433,6 +446,9 @@ def test_flood_of_valid_datagrams_for_10_s():
         s = client()
         s.setblocking(False)
         outs = []
+        s.settimeout(30)
+        handshake(s, proc.address)
+        s.setblocking(False)
         u = default_inputs(throttle_pedal=0.1)
         sent = 0
         t_end = time.monotonic() + FLOOD_S
@@ -459,7 +475,7 @@ def test_flood_of_valid_datagrams_for_10_s():
     assert got_final is not None and not got_final[1] & pr.FLAG_INPUT_LOST
     m = re.search(r"(\d+) steps, (\d+) datagrams in, (\d+) out, (\d+) bad", out)
     steps, n_in, n_out, n_bad = map(int, m.groups())
-    assert n_bad == 0 and 0 < n_in <= sent + 200 and n_out == steps
+    assert n_bad == 0 and 0 < n_in <= sent + 201 and 0 < n_out <= steps  # outputs from the handshake on
     seqs = np.array([o[0] for o in outs])
     assert np.all(np.diff(seqs) >= 0)  # the newest input wins, never an older one
     times = np.array([o[3][Y.TIME_S] for o in outs])
@@ -663,6 +679,7 @@ def test_internal_clock_loop_keeps_running_through_malformed_datagrams():
     bad = _bad_datagrams()
     with server_process("--clock", "internal", "--quiet") as proc:
         s = client()
+        handshake(s, proc.address)
         n = 0
         for burst in range(100):
             for i in range(50):
@@ -670,7 +687,7 @@ def test_internal_clock_loop_keeps_running_through_malformed_datagrams():
                 n += 1
             time.sleep(0.002)
         good = None
-        for seq in range(1, 200):  # the loop is alive and answers valid input with the exact count
+        for seq in range(2, 200):  # the loop is alive and answers valid input with the exact count
             s.sendto(make_input(seq, default_inputs(throttle_pedal=0.1)), proc.address)
             out = read_output(s)
             while out["seq"] != seq:

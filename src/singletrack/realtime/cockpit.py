@@ -78,6 +78,25 @@ class Link:
     def close(self) -> None:
         self.sock.close()
 
+    def bye(self, seq: int) -> None:
+        """End the session, so that the server is free for the next client at once."""
+        try:
+            self.sock.send(pr.encode_bye(seq))
+        except OSError:
+            pass
+
+    def _refused(self) -> None:
+        code, retry = pr.decode_refusal(self.rx)
+        if code == pr.REFUSED_BUSY:
+            raise CockpitError(
+                f"server {self.server[0]}:{self.server[1]} is busy: another client owns its session "
+                f"(free in {retry:.1f} s if that client stays quiet)"
+            )
+        raise CockpitError(
+            f"server {self.server[0]}:{self.server[1]} refused: {pr.REFUSAL_NAMES.get(code, code)} "
+            "(the session ended, e.g. after a long pause: start again)"
+        )
+
     def request(self, data: bytes, kind: int, seq: int, retries: int | None = None) -> int:
         """Send ``data`` until an answer of ``kind`` for ``seq`` arrives; returns its size.
 
@@ -105,6 +124,8 @@ class Link:
                 k, s, _flags, reason = pr.check_header(self.rx, n)
                 if reason is None and k == kind and s == seq:
                     return n
+                if reason is None and k == pr.KIND_REFUSED and s == seq:
+                    self._refused()
                 if time.monotonic() > deadline:
                     break
             self.resends += 1
@@ -171,6 +192,7 @@ def run_cockpit(
             )
         if head.flags & pr.FLAG_INTERNAL_CLOCK:
             rows = _stream(link, inputs, run.dt)
+            link.bye(inputs.shape[0] + 2)
             return Result(
                 rows,
                 run.scenario.name,
@@ -197,6 +219,7 @@ def run_cockpit(
             rows[k] = values
             if progress is not None and (k & 0x3FFF) == 0:
                 progress(k, run.n_rows)
+        link.bye((run.n_rows + 2) & 0xFFFFFFFF)
     finally:
         link.close()
     return Result(

@@ -32,13 +32,30 @@ from ..inputs import INITIAL_KEYS, INITIAL_RANGES, initial_value_problem
 from ..signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES, OUTPUTS
 
 MAGIC = b"STRK"
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: sessions (the init datagram is the handshake), refusal and bye datagrams
 
 KIND_INPUT = 1
 KIND_OUTPUT = 2
 KIND_INIT = 3
 KIND_INIT_ACK = 4
-KIND_NAMES = {KIND_INPUT: "input", KIND_OUTPUT: "output", KIND_INIT: "init", KIND_INIT_ACK: "init-ack"}
+KIND_REFUSED = 5
+KIND_BYE = 6
+KIND_NAMES = {
+    KIND_INPUT: "input",
+    KIND_OUTPUT: "output",
+    KIND_INIT: "init",
+    KIND_INIT_ACK: "init-ack",
+    KIND_REFUSED: "refusal",
+    KIND_BYE: "bye",
+}
+
+# Refusal reasons (the refusal datagram's ``reason``)
+REFUSED_BUSY = 1  # another client owns the session
+REFUSED_NO_SESSION = 2  # no session: send an init datagram first
+REFUSAL_NAMES = {REFUSED_BUSY: "busy", REFUSED_NO_SESSION: "no-session"}
+#: Refusal datagrams the server sends at most: REFUSAL_BURST at once, then REFUSALS_PER_S a second.
+REFUSALS_PER_S = 20
+REFUSAL_BURST = 20
 
 # Input flags
 FLAG_SEQUENCED = 1 << 0  # lockstep client: the server steps only seq = last + 1, answers a repeat of last again
@@ -66,7 +83,17 @@ OUTPUT_SIZE = HEADER_SIZE + 8 * N_OUT
 INIT_SIZE = HEADER_SIZE + 8 * (N_IN + len(INIT_FIELDS))
 INIT_ACK = struct.Struct("<d8s8s")  # dt [s], parameter digest (vehicle + variant), model-code digest
 INIT_ACK_SIZE = HEADER_SIZE + INIT_ACK.size
-SIZE_OF_KIND = {KIND_INPUT: INPUT_SIZE, KIND_OUTPUT: OUTPUT_SIZE, KIND_INIT: INIT_SIZE, KIND_INIT_ACK: INIT_ACK_SIZE}
+REFUSAL = struct.Struct("<IId")  # reason, 0 (padding), retry_after_s
+REFUSAL_SIZE = HEADER_SIZE + REFUSAL.size
+BYE_SIZE = HEADER_SIZE
+SIZE_OF_KIND = {
+    KIND_INPUT: INPUT_SIZE,
+    KIND_OUTPUT: OUTPUT_SIZE,
+    KIND_INIT: INIT_SIZE,
+    KIND_INIT_ACK: INIT_ACK_SIZE,
+    KIND_REFUSED: REFUSAL_SIZE,
+    KIND_BYE: BYE_SIZE,
+}
 MAX_DATAGRAM = 2048
 
 
@@ -171,6 +198,28 @@ def decode_init_ack(buf) -> tuple[float, bytes, bytes]:
     return INIT_ACK.unpack_from(buf, HEADER_SIZE)
 
 
+def encode_refusal(seq: int, reason: int, retry_after_s: float = 0.0) -> bytes:
+    """Why a datagram of ``seq`` was not taken (REFUSED_*), and for REFUSED_BUSY in how many
+    seconds the current session times out if its owner stays quiet."""
+    buf = bytearray(REFUSAL_SIZE)
+    pack_header(buf, KIND_REFUSED, seq)
+    REFUSAL.pack_into(buf, HEADER_SIZE, reason, 0, retry_after_s)
+    return bytes(buf)
+
+
+def decode_refusal(buf) -> tuple[int, float]:
+    """(reason, retry_after_s) of a refusal datagram."""
+    reason, _pad, retry = REFUSAL.unpack_from(buf, HEADER_SIZE)
+    return reason, retry
+
+
+def encode_bye(seq: int) -> bytes:
+    """The owner ends its session (header only)."""
+    buf = bytearray(BYE_SIZE)
+    pack_header(buf, KIND_BYE, seq)
+    return bytes(buf)
+
+
 def decode_header(buf) -> Header:
     return Header(*HEADER.unpack_from(buf, 0))
 
@@ -239,6 +288,13 @@ def layout_table() -> list[tuple[str, int, int, str, str]]:
     rows.append(("init-ack", HEADER_SIZE, 8, "float64", "dt_s"))
     rows.append(("init-ack", HEADER_SIZE + 8, 8, "uint8[8]", "parameter_digest"))
     rows.append(("init-ack", HEADER_SIZE + 16, 8, "uint8[8]", "model_digest"))
+    for off, size, typ, name in head:
+        rows.append(("refusal", off, size, typ, name))
+    rows.append(("refusal", HEADER_SIZE, 4, "uint32", "reason"))
+    rows.append(("refusal", HEADER_SIZE + 4, 4, "uint32", "padding"))
+    rows.append(("refusal", HEADER_SIZE + 8, 8, "float64", "retry_after_s"))
+    for off, size, typ, name in head:
+        rows.append(("bye", off, size, typ, name))
     return rows
 
 

@@ -87,6 +87,7 @@ class ServerConfig:
     brake_ramp_per_s: float = 1.0
     brake_hold: float = 0.8
     log_flush_s: float = 0.5
+    session_timeout_s: float = 5.0  # the owner quiet this long ends its session
 
     def check(self) -> None:
         if self.clock not in ("internal", "external"):
@@ -97,6 +98,8 @@ class ServerConfig:
             hz = getattr(self, name)
             if not (0 < hz <= 1.0 / self.dt):
                 raise ServerError(f"{name} = {hz!r}: allowed (0, {1.0 / self.dt:g}] (at most one per step)")
+        if not (self.session_timeout_s > 0 and math.isfinite(self.session_timeout_s)):
+            raise ServerError(f"session_timeout_s = {self.session_timeout_s!r}: must be a positive number of seconds")
         if self.duration is not None and not self.duration >= 0:
             raise ServerError(f"duration = {self.duration!r}: must be >= 0 s")
         if not 0.0 <= self.brake_hold <= 1.0 or not self.brake_ramp_per_s > 0:
@@ -128,10 +131,16 @@ class Stats:
     lost_events: int = 0  # times the watchdog took over
     lost_steps: int = 0  # steps run on the safe-stop inputs
     send_errors: int = 0
+    sessions: int = 0  # clients that became the owner (an accepted init from a new address)
+    session_timeouts: int = 0  # sessions ended because the owner went quiet
+    refused: int = 0  # datagrams refused by the session rules (busy, no session)
+    refused_by_reason: Counter = field(default_factory=Counter)
+    refusals_sent: int = 0  # refusal datagrams sent (rate-limited)
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
         d["bad_by_reason"] = dict(self.bad_by_reason)
+        d["refused_by_reason"] = dict(self.refused_by_reason)
         return d
 
 
@@ -174,7 +183,11 @@ class Server:
         self.stats = Stats()
         self.lateness = LatenessStats(self.dt)
         self.service = LatenessStats(self.dt)  # external clock: receive -> answer sent
-        self._peer = None
+        self._peer = None  # where outputs go without --send: the session's owner, else nowhere
+        self._owner = None  # the address that completed the handshake (an accepted init)
+        self._owner_seen = -math.inf
+        self._tokens = float(pr.REFUSAL_BURST)
+        self._tokens_t = time.perf_counter()
         self._seq = 0
         self._have_seq = False
         self._bad_since_out = False
@@ -270,27 +283,80 @@ class Server:
         self._logged_reasons[key] = n + 1
 
     def _receive(self, n: int, addr) -> int:
-        """Classify one datagram: returns 1 for a valid input (now in ``_cand``),
-        0 for anything else (bad, or an init handled here)."""
+        """Classify one datagram: returns 1 for a valid input of the session's owner (now
+        in ``_cand``), 0 for anything else (bad, refused, or an init/bye handled here)."""
         self.stats.packets_in += 1
         kind, seq, flags, reason = pr.check_header(self._rx, n)
         if reason is not None:
             self._bad(reason, addr)
             return 0
-        if kind == pr.KIND_INPUT:
-            self._cand[:] = pr.input_values(self._rx)
-            bad = first_bad_input(self._cand, INPUT_LO, INPUT_HI, INPUT_INTEGER)
-            if bad >= 0:
-                self._bad(str(input_error(bad, float(self._cand[bad]))), addr)
-                return 0
-            self._in_seq = seq
-            self._in_flags = flags
-            return 1
+        now = time.perf_counter()
+        self._expire_session(now)
+        owner = addr == self._owner
         if kind == pr.KIND_INIT:
+            if self._owner is not None and not owner:
+                self._refuse(seq, addr, pr.REFUSED_BUSY, now)
+                return 0
             self._init(seq, addr)
             return 0
-        self._bad(f"kind {kind} ({pr.KIND_NAMES[kind]}): a server only takes input and init datagrams", addr)
-        return 0
+        if kind not in (pr.KIND_INPUT, pr.KIND_BYE):
+            self._bad(f"kind {kind} ({pr.KIND_NAMES[kind]}): a server only takes input, init and bye datagrams", addr)
+            return 0
+        if not owner:
+            self._refuse(seq, addr, pr.REFUSED_BUSY if self._owner is not None else pr.REFUSED_NO_SESSION, now)
+            return 0
+        self._owner_seen = now
+        if kind == pr.KIND_BYE:
+            self._end_session("ended by the client")
+            return 0
+        self._cand[:] = pr.input_values(self._rx)
+        bad = first_bad_input(self._cand, INPUT_LO, INPUT_HI, INPUT_INTEGER)
+        if bad >= 0:
+            self._bad(str(input_error(bad, float(self._cand[bad]))), addr)
+            return 0
+        self._in_seq = seq
+        self._in_flags = flags
+        return 1
+
+    # ------------------------------------------------------------------ the session
+    def _expire_session(self, now: float) -> None:
+        if self._owner is not None and now - self._owner_seen > self.cfg.session_timeout_s:
+            self.stats.session_timeouts += 1
+            self._end_session(f"no datagram for {self.cfg.session_timeout_s:g} s")
+
+    def _end_session(self, why: str) -> None:
+        logger.info("session of %s:%s ended (%s)", self._owner[0], self._owner[1], why)
+        self._owner = None
+        self._peer = None
+        self._last_valid = -math.inf  # internal clock: the watchdog holds the car until the next owner
+
+    def _refuse(self, seq: int, addr, reason: int, now: float) -> None:
+        """Count and log a datagram the session rules do not take; answer with a refusal
+        datagram while the rate limit allows (never more bytes than came in)."""
+        name = pr.REFUSAL_NAMES[reason]
+        self.stats.refused += 1
+        self.stats.refused_by_reason[name] += 1
+        key = f"refused-{name}"
+        n = self._logged_reasons[key]
+        if n < LOG_FIRST_PER_REASON:
+            who = f"{self._owner[0]}:{self._owner[1]} owns the session" if self._owner else "no session (init first)"
+            logger.warning("datagram from %s:%s refused: %s", addr[0], addr[1], who)
+        elif n == LOG_FIRST_PER_REASON:
+            logger.warning("more refused datagrams (%s); counted, no longer logged one by one", name)
+        self._logged_reasons[key] = n + 1
+        if self._take_token(now):
+            retry = max(0.0, self.cfg.session_timeout_s - (now - self._owner_seen)) if self._owner else 0.0
+            if self._sendto(pr.encode_refusal(seq, reason, retry), addr):
+                self.stats.refusals_sent += 1
+
+    def _take_token(self, now: float) -> bool:
+        """Token bucket of the refusals: REFUSAL_BURST at once, REFUSALS_PER_S after that."""
+        self._tokens = min(float(pr.REFUSAL_BURST), self._tokens + (now - self._tokens_t) * pr.REFUSALS_PER_S)
+        self._tokens_t = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        return False
 
     def _init(self, seq: int, addr) -> None:
         u0, initial = pr.decode_init(self._rx)
@@ -309,18 +375,24 @@ class Server:
                 reason = str(exc)
         if x0 is None:
             self._bad(f"init {reason}", addr)
-            self._sendto(
-                pr.encode_init_ack(
-                    seq, self.dt, self.digest, self.code, rejected=True, internal=self.cfg.clock == "internal"
-                ),
-                addr,
-            )
+            if self._take_token(time.perf_counter()):
+                self._sendto(
+                    pr.encode_init_ack(
+                        seq, self.dt, self.digest, self.code, rejected=True, internal=self.cfg.clock == "internal"
+                    ),
+                    addr,
+                )
             return
         self.sim.restart_from(x0)
         self._u[:] = u0
         self._seq = seq  # outputs name the init until the first input after it arrives
         self._have_seq = False
         self._last_valid = time.perf_counter()
+        if addr != self._owner:
+            self.stats.sessions += 1
+            logger.info("session of %s:%s started", addr[0], addr[1])
+        self._owner = addr
+        self._owner_seen = self._last_valid
         self._peer = addr
         self.stats.inits += 1
         if self.log is not None:
@@ -462,6 +534,8 @@ class Server:
             late = pacer.wait(k)
             self.lateness.add(late)
             now = pacer.t0 + k * dt + late
+            if self._owner is not None:
+                self._expire_session(now)
             fresh = False
             for _ in range(self.cfg.max_per_tick):
                 try:
@@ -528,6 +602,8 @@ class Server:
             except OSError:
                 n = -1
             now = clock()
+            if n < 0 and self._owner is not None:
+                self._expire_session(now)
             if n >= 0 and self._receive(n, addr):
                 seq, flags = self._in_seq, self._in_flags
                 sequenced = flags & pr.FLAG_SEQUENCED
@@ -581,7 +657,7 @@ class Server:
         lines = [
             f"singletrack serve: stopped at sim time {d['sim_time_s']:.3f} s after {d['wall_s']:.3f} s wall; "
             f"{d['steps']} steps, {d['packets_in']} datagrams in, {d['packets_out']} out, {d['bad']} bad{reasons}, "
-            f"{d['lost_events']} input-loss events"
+            f"{d['lost_events']} input-loss events; {d['sessions']} sessions, {d['refused']} datagrams refused"
         ]
         if d.get("log_error"):
             lines.append(format_log_failure(d))

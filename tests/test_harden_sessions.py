@@ -2,10 +2,10 @@
 refused with a refusal datagram (counted, logged, rate-limited); outputs go only to
 the owner (or --send) and stop when it goes quiet."""
 
+import socket
 import threading
 import time
 from contextlib import contextmanager
-import socket
 
 import numpy as np
 import pytest

@@ -441,3 +441,59 @@ def test_vehicle_file_or_object_is_embedded(tmp_path):
         start = {v.name: v.start for v in read_model_description(str(path)).modelVariables}
         assert float(start["body.mass_kg"]) == mass
     assert float(start["steering.steering_ratio"]) == 14.0
+
+
+FMU_MISUSE = r"""
+import sys
+sys.path.insert(0, {tests!r})
+import singletrack  # numba before the FMU (docs/fmu.md: the exit crash with scipy)
+from fmpy import read_model_description
+from test_fmu import DT, Instance
+md = read_model_description({unzipped!r})
+inst = Instance({unzipped!r}, md)
+real_set = inst.fmu.setFloat64 if inst.fmi3 else inst.fmu.setReal
+int_set = inst.fmu.setInt32 if inst.fmi3 else inst.fmu.setInteger
+real_set([inst.vr["manual_gear_stick"]], [2.0])  # an Integer variable through setReal
+print("LOGGED", [m for s, m in inst.log if s == 3 and "manual_gear_stick" in m][-1:])
+try:
+    inst.do_step(0.0, DT)
+    print("STEP-ACCEPTED")
+except Exception as exc:
+    print("STEP-REFUSED", getattr(exc, "status", None))
+int_set([inst.vr["throttle_pedal"]], [1])  # a Real variable through setInteger
+real_set([inst.vr["vx_mps"]], [3.0])  # an output
+real_set([987654], [1.0])  # no such value reference
+print("LOGGED3", sum(1 for s, m in inst.log if s == 3 and ("throttle_pedal" in m or "vx_mps" in m or "987654" in m)))
+for _ in range(3):
+    try:
+        inst.do_step(0.0, DT)
+        print("STEP-OK")
+        break
+    except Exception:
+        pass
+try:
+    inst.do_step(float("nan"), DT)
+    print("NAN-ACCEPTED")
+except Exception as exc:
+    print("NAN-REFUSED", inst.log[-1][1])
+inst.close()
+print("CLOSED")
+"""
+
+
+def test_wrong_type_access_and_nan_time_are_errors_not_fatal(unzipped, md):
+    """setReal on an Integer variable (and the like) logs an error naming it and refuses the
+    next step, never fmi2Fatal; a NaN communication point is refused; the host exits cleanly."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tests = str(Path(__file__).resolve().parent)
+    code = FMU_MISUSE.format(tests=tests, unzipped=str(unzipped))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "LOGGED ['" in r.stdout and ("type Integer" in r.stdout or "type Int32" in r.stdout)
+    assert "STEP-REFUSED" in r.stdout and "LOGGED3 3" in r.stdout
+    assert "STEP-OK" in r.stdout
+    assert "NAN-REFUSED" in r.stdout and "finite" in r.stdout
+    assert "CLOSED" in r.stdout

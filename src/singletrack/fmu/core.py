@@ -119,6 +119,7 @@ class CarFmu:
         self.initial: dict[str, float] = {k: 0.0 for k, _ in INITIAL_PARAMETERS}
         self.initial[INITIAL_GEAR] = 0
         self.initial_problem: str | None = None
+        self.access_problem: str | None = None  # a get/set the variable did not take
         self.variables = self._variables()
         # The value references were numbered at build time from that
         # singletrack's lists; a host whose lists differ would mis-wire them.
@@ -196,6 +197,38 @@ class CarFmu:
     def _set_initial(self, key: str, value) -> None:
         self.initial[key] = int(value) if key == INITIAL_GEAR else float(value)
         self._y_fresh = False
+
+    # ---- get/set of the wrong kind: an error message, never an exception --------------------
+    def refuse_access(self, call: str, vr: int, name: str | None, why: str) -> None:
+        """A get or set the variable cannot take (wrong type, an output, no such value
+        reference): logged with status error, and the next step is refused with it."""
+        what = f"valueReference {vr}" + (f" ({name})" if name else "")
+        message = f"{call}: {what} {why}; the call was ignored"
+        self.log(message)
+        self.access_problem = message
+
+    def checked_set(self, variables: dict, vrs, values, cls: type, call: str) -> None:
+        """The slave's set_<type>: each value to its variable's setter, or refused."""
+        for vr, value in zip(vrs, values):
+            var = variables.get(vr)
+            why = _access_problem(var, cls, call, setting=True)
+            if why is not None:
+                self.refuse_access(call, vr, getattr(var, "name", None), why)
+                continue
+            var.setter(value)
+
+    def checked_get(self, variables: dict, vrs, cls: type, call: str, convert, missing) -> list:
+        """The slave's get_<type>: each variable's value, or ``missing`` when refused."""
+        out = []
+        for vr in vrs:
+            var = variables.get(vr)
+            why = _access_problem(var, cls, call, setting=False)
+            if why is not None:
+                self.refuse_access(call, vr, getattr(var, "name", None), why)
+                out.append(missing)
+            else:
+                out.append(convert(var.getter()))
+        return out
 
     # ---- life cycle -----------------------------------------------------------------------
     def setup(self, start_time) -> None:
@@ -289,6 +322,11 @@ class CarFmu:
         return n
 
     def _step(self, t: float, h: float) -> str | None:
+        if not math.isfinite(t):
+            return f"doStep: currentCommunicationPoint = {t!r}: must be a finite time"
+        if self.access_problem is not None:  # the host was told; refused once
+            problem, self.access_problem = self.access_problem, None
+            return f"doStep refused after an earlier error: {problem}"
         if self.at_start and self.start_time_from_first_step:
             self.start_time = t
         self._apply_params()
@@ -315,3 +353,16 @@ class CarFmu:
         self.at_start = False
         self._y_fresh = False
         return None
+
+
+def _access_problem(var, cls: type, call: str, setting: bool) -> str | None:
+    """Why ``call`` cannot get or set ``var`` (None when it can)."""
+    if var is None:
+        return "does not exist"
+    if not isinstance(var, cls):
+        return f"is of type {type(var).__name__}, not {cls.__name__}: use the {type(var).__name__} call"
+    if setting and getattr(var, "setter", None) is None:
+        return "cannot be set (an output or the independent variable)"
+    if not setting and getattr(var, "getter", None) is None:  # pragma: no cover - every variable has one
+        return "cannot be read"
+    return None

@@ -15,6 +15,8 @@ step is refused with Discard, state untouched.
 
 from __future__ import annotations
 
+import math
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -28,6 +30,10 @@ CAUSALITY = {
     "tunable": Fmi2Causality.parameter,
     "fixed": Fmi2Causality.parameter,
 }
+
+
+class _NoSuchType:
+    """This FMU has no Boolean or String variables."""
 
 
 class Singletrack(Fmi2Slave):
@@ -68,6 +74,31 @@ class Singletrack(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self.car.exit_initialization()
+
+    # pythonfmu's own get/set raise on a wrong type, which its C layer turns into fmi2Fatal
+    def set_real(self, vrs, values):
+        self.car.checked_set(self.vars, vrs, values, Real, "setReal")
+
+    def set_integer(self, vrs, values):
+        self.car.checked_set(self.vars, vrs, values, Integer, "setInteger")
+
+    def set_boolean(self, vrs, values):
+        self.car.checked_set(self.vars, vrs, values, _NoSuchType, "setBoolean")
+
+    def set_string(self, vrs, values):
+        self.car.checked_set(self.vars, vrs, values, _NoSuchType, "setString")
+
+    def get_real(self, vrs):
+        return self.car.checked_get(self.vars, vrs, Real, "getReal", float, math.nan)
+
+    def get_integer(self, vrs):
+        return self.car.checked_get(self.vars, vrs, Integer, "getInteger", int, 0)
+
+    def get_boolean(self, vrs):
+        return self.car.checked_get(self.vars, vrs, _NoSuchType, "getBoolean", bool, False)
+
+    def get_string(self, vrs):
+        return self.car.checked_get(self.vars, vrs, _NoSuchType, "getString", str, "")
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         problem = self.car.step(current_time, step_size)

@@ -9,6 +9,8 @@ untouched. FMI 3 needs one independent variable: ``time``.
 
 from __future__ import annotations
 
+import math
+
 from pythonfmu3 import (
     DefaultExperiment,
     Float64,
@@ -77,6 +79,19 @@ class Singletrack(Fmi3Slave):
 
     def exit_initialization_mode(self):
         self.car.exit_initialization()
+
+    # pythonfmu3's own get/set raise on a wrong type, which its C layer turns into fmi3Fatal
+    def set_float64(self, vrs, values):
+        self.car.checked_set(self.vars, vrs, values, Float64, "setFloat64")
+
+    def set_int32(self, vrs, values):
+        self.car.checked_set(self.vars, vrs, values, Int32, "setInt32")
+
+    def get_float64(self, vrs):
+        return self.car.checked_get(self.vars, vrs, Float64, "getFloat64", float, math.nan)
+
+    def get_int32(self, vrs):
+        return self.car.checked_get(self.vars, vrs, Int32, "getInt32", int, 0)
 
     def do_step(self, current_time: float, step_size: float):
         problem = self.car.step(current_time, step_size)

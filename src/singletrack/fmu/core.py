@@ -209,7 +209,7 @@ class CarFmu:
 
     def checked_set(self, variables: dict, vrs, values, cls: type, call: str) -> None:
         """The slave's set_<type>: each value to its variable's setter, or refused."""
-        for vr, value in zip(vrs, values):
+        for vr, value in zip(vrs, values, strict=False):
             var = variables.get(vr)
             why = _access_problem(var, cls, call, setting=True)
             if why is not None:

@@ -9,6 +9,7 @@ loop is back on its grid. Sleeping alone wakes 50-500 us late on Linux
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -54,50 +55,131 @@ class Pacer:
         return now - deadline
 
 
-class LatenessStats:
-    """Every tick's lateness kept (float32 us, grows as needed) for exact
-    percentiles at the end, plus the overrun count (ticks later than one dt)."""
+#: Histogram bins: 1 us wide up to LINEAR_US, then each LOG_RATIO times wider, up to about 2000 s.
+LINEAR_US = 2000
+LOG_RATIO = 1.01
+N_LOG_BINS = 1400
 
-    def __init__(self, dt: float, capacity: int = 1 << 16):
+
+class LatenessStats:
+    """Lateness of every tick in a fixed-bin histogram (1 us bins up to 2 ms, then
+    bins 1 % wide): constant memory however long the server runs, and percentiles
+    within one bin of the exact ones. Ticks, maximum, overruns (ticks later than one
+    dt) and the few worst ticks are kept exactly."""
+
+    def __init__(self, dt: float, keep_worst: int = 8):
         self.dt = dt
-        self._data = np.empty(capacity, dtype=np.float32)
+        n_bins = LINEAR_US + N_LOG_BINS + 1
+        self._n_bins = n_bins
+        # plain lists: incrementing a list item costs a tenth of a numpy element's
+        self._counts = [0] * n_bins
+        self._window = [0] * n_bins
+        self._window_max_us = 0.0
+        self._window_overruns = 0
+        self._ln_ratio = math.log(LOG_RATIO)
         self.n = 0
         self.overruns = 0
         self.max_s = 0.0
+        self._keep = keep_worst
+        self._worst: list[tuple[float, int]] = []  # (lateness us, tick), worst first
+
+    @property
+    def memory_bytes(self) -> int:
+        """An upper bound of the histograms' memory (two lists of ``n_bins`` counts, each
+        a pointer and an int object), fixed at construction."""
+        return 2 * self._n_bins * (8 + 32)
+
+    def _bin(self, us: float) -> int:
+        if us < LINEAR_US:
+            return int(us) if us > 0.0 else 0
+        return min(LINEAR_US + 1 + int(math.log(us / LINEAR_US) / self._ln_ratio), self._n_bins - 1)
+
+    def _edges(self, i: int) -> tuple[float, float]:
+        if i < LINEAR_US:
+            return float(i), float(i + 1)
+        j = i - LINEAR_US - 1
+        return LINEAR_US * LOG_RATIO**j, LINEAR_US * LOG_RATIO ** (j + 1)
+
+    def bin_width_us(self, us: float) -> float:
+        """Width of the bin that holds ``us``: how far a percentile may be from the exact one."""
+        lo, hi = self._edges(self._bin(us))
+        return hi - lo
 
     def add(self, lateness_s: float) -> None:
-        if self.n == self._data.shape[0]:
-            self._data = np.concatenate([self._data, np.empty_like(self._data)])
-        self._data[self.n] = lateness_s * 1e6
-        self.n += 1
+        us = lateness_s * 1e6
+        if 0.0 < us < LINEAR_US:
+            i = int(us)
+        else:
+            i = self._bin(us)
+        self._counts[i] += 1
+        self._window[i] += 1
+        if us > self._window_max_us:
+            self._window_max_us = us
         if lateness_s > self.max_s:
             self.max_s = lateness_s
         if lateness_s > self.dt:
             self.overruns += 1
+            self._window_overruns += 1
+        if len(self._worst) < self._keep or us > self._worst[-1][0]:
+            self._worst.append((us, self.n))
+            self._worst.sort(reverse=True)
+            del self._worst[self._keep :]
+        self.n += 1
 
-    def values_us(self, start: int = 0) -> np.ndarray:
-        return self._data[start : self.n]
+    def mark(self) -> None:
+        """Start a new window (the server's once-a-second status line)."""
+        self._window = [0] * self._n_bins
+        self._window_max_us = 0.0
+        self._window_overruns = 0
 
-    def summary(self, start: int = 0) -> dict[str, float]:
-        """p50, p99, p99.9 and max lateness [us], ticks and overruns (from tick ``start``)."""
-        v = self.values_us(start)
-        if v.size == 0:
+    def _percentiles(self, counts, qs) -> list[float]:
+        """Percentiles by numpy's linear rule between the two order statistics around
+        each rank; an order statistic is placed inside its bin by its place among the
+        bin's count, so each is within one bin of the exact one."""
+        counts = np.asarray(counts, dtype=np.int64)
+        cum = np.cumsum(counts)
+        total = int(cum[-1])
+
+        def order_stat(r: int) -> float:  # the r-th smallest value (0-based)
+            i = int(np.searchsorted(cum, r + 1, side="left"))
+            lo, hi = self._edges(i)
+            before = int(cum[i] - counts[i])
+            return lo + (hi - lo) * (r - before + 0.5) / int(counts[i])
+
+        out = []
+        for q in qs:
+            rank = q / 100.0 * (total - 1)
+            r0 = int(math.floor(rank))
+            r1 = min(r0 + 1, total - 1)
+            v0 = order_stat(r0)
+            out.append(v0 + (order_stat(r1) - v0) * (rank - r0))
+        return out
+
+    def _summary(self, counts, max_us: float, overruns: int) -> dict[str, float]:
+        ticks = int(sum(counts))
+        if ticks == 0:
             return {"ticks": 0, "p50_us": 0.0, "p99_us": 0.0, "p999_us": 0.0, "max_us": 0.0, "overruns": 0}
-        p50, p99, p999 = np.percentile(v, [50.0, 99.0, 99.9])
+        p50, p99, p999 = (min(p, max_us) for p in self._percentiles(counts, (50.0, 99.0, 99.9)))
         return {
-            "ticks": int(v.size),
+            "ticks": ticks,
             "p50_us": float(p50),
             "p99_us": float(p99),
             "p999_us": float(p999),
-            "max_us": float(v.max()),
-            "overruns": int(np.count_nonzero(v > self.dt * 1e6)),
+            "max_us": float(max_us),
+            "overruns": int(overruns),
         }
+
+    def summary(self, start: int = 0) -> dict[str, float]:
+        """p50, p99, p99.9 and max lateness [us], ticks and overruns of the whole run."""
+        return self._summary(self._counts, self.max_s * 1e6, self.overruns)
+
+    def summary_since_mark(self) -> dict[str, float]:
+        """The same for the ticks since the last :meth:`mark`."""
+        return self._summary(self._window, self._window_max_us, self._window_overruns)
 
     def worst(self, n: int = 3) -> list[tuple[float, float]]:
         """(time of the tick [s], lateness [us]) of the n latest wake-ups, worst first."""
-        v = self.values_us()
-        idx = np.argsort(v)[::-1][:n]
-        return [(float(i * self.dt), float(v[i])) for i in idx]
+        return [(float(k * self.dt), float(us)) for us, k in self._worst[:n]]
 
     def format(self, start: int = 0) -> str:
         s = self.summary(start)

@@ -485,13 +485,13 @@ class Server:
         wall = now - last["wall"]
         rtf = (sim_t - last["sim"]) / wall if wall > 0 else 0.0
         if self.cfg.clock == "internal":
-            s = self.lateness.summary(last["tick"])
+            s = self.lateness.summary_since_mark()
             late = f"late p50 {s['p50_us']:.0f} p99 {s['p99_us']:.0f} max {s['max_us']:.0f} us"
-            last["tick"] = self.lateness.n
+            self.lateness.mark()
         else:
-            s = self.service.summary(last["tick"])
+            s = self.service.summary_since_mark()
             late = f"answer p50 {s['p50_us']:.0f} p99 {s['p99_us']:.0f} us"
-            last["tick"] = self.service.n
+            self.service.mark()
         st = self.stats
         lost = "  INPUT LOST" if self._lost else ""
         self._print(

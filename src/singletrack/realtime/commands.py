@@ -48,6 +48,7 @@ def cmd_serve(args) -> int:
         clock=args.clock,
         timeout_ms=args.timeout_ms,
         log=args.log,
+        log_force=args.force,
         outsim=args.outsim,
         outgauge=args.outgauge,
         outsim_hz=args.outsim_hz,
@@ -138,6 +139,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--log", metavar="FILE", help="log every applied input and output row to FILE (.csv, or .parquet folder)"
     )
+    p.add_argument("--force", action="store_true", help="overwrite an existing --log file (or its Parquet parts)")
     p.add_argument(
         "--outsim",
         type=_address,

@@ -53,8 +53,10 @@ def _fmt_vector(v) -> str:
 
 
 class CsvLogWriter:
-    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, force: bool = False):
         self.path = Path(path)
+        if self.path.is_file() and not force:
+            raise LogError(f"log {self.path}: the file exists; give another name, or --force to overwrite it")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # unbuffered binary file: each flush is one write() of the collected rows (about 0.1 ms for
         # half a second of rows), done in the loop, so nothing waits in a user-space buffer
@@ -113,7 +115,7 @@ class ParquetLogWriter:
     """Parts are built and written by a background thread (pyarrow works outside
     the GIL), so a flush costs the real-time loop only a list hand-over."""
 
-    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
+    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, force: bool = False):
         import queue
         import threading
 
@@ -125,9 +127,15 @@ class ParquetLogWriter:
             ) from None
 
         self.path = Path(path)
+        old = sorted(self.path.glob("part-*.parquet")) if self.path.is_dir() else []
+        if old and not force:
+            raise LogError(
+                f"log {self.path}: the folder holds {len(old)} parts of an earlier log; give another name, "
+                "or --force to replace them"
+            )
         self.path.mkdir(parents=True, exist_ok=True)
-        for old in self.path.glob("part-*.parquet"):
-            old.unlink()
+        for part in [*old, *self.path.glob(".part-*.tmp")]:
+            part.unlink()
         self.meta = meta
         self._events: list[tuple[int, list[float]]] = [(0, [float(a) for a in x0])]
         self._rows: list[np.ndarray] = []
@@ -188,7 +196,7 @@ class ParquetLogWriter:
                 }
                 table = pa.table(cols).replace_schema_metadata(meta)
                 final = self.path / f"part-{part:06d}.parquet"
-                tmp = final.with_suffix(".tmp")
+                tmp = self.path / f".{final.name}.tmp"  # hidden: Parquet readers skip it
                 pq.write_table(table, tmp)
                 tmp.replace(final)  # a part is there complete or not at all
             except BaseException as exc:  # reported by the next flush / close
@@ -209,11 +217,11 @@ class ParquetLogWriter:
             raise LogError(f"{self.path}: writing the Parquet log failed: {self._error}")
 
 
-def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5):
-    """A CSV or (``.parquet``) Parquet log writer."""
+def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, force: bool = False):
+    """A CSV or (``.parquet``) Parquet log writer; an existing log is kept unless ``force``."""
     if str(path).endswith(".parquet"):
-        return ParquetLogWriter(path, meta, x0, flush_s)
-    return CsvLogWriter(path, meta, x0, flush_s)
+        return ParquetLogWriter(path, meta, x0, flush_s, force)
+    return CsvLogWriter(path, meta, x0, flush_s, force)
 
 
 @dataclass

@@ -87,6 +87,7 @@ class ServerConfig:
     brake_ramp_per_s: float = 1.0
     brake_hold: float = 0.8
     log_flush_s: float = 0.5
+    log_force: bool = False  # overwrite an existing log (else refused)
     session_timeout_s: float = 5.0  # the owner quiet this long ends its session
 
     def check(self) -> None:
@@ -214,7 +215,11 @@ class Server:
                 "layout": f"{pr.LAYOUT_CRC:#010x}",
                 "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             }
-            self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s)
+            try:
+                self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s, config.log_force)
+            except SingletrackError:
+                self.sock.close()
+                raise
 
     # ------------------------------------------------------------------ control
     def stop(self) -> None:
@@ -682,7 +687,9 @@ def serve(config: ServerConfig) -> dict:
     """Run a server in this thread until its duration, SIGTERM or Ctrl-C."""
     server = Server(config)
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: server.stop())
+        for name in ("SIGTERM", "SIGHUP"):  # a closed terminal stops (and flushes) like a kill
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), lambda *_: server.stop())
     try:
         return server.run()
     finally:

@@ -40,12 +40,12 @@ from ._jit import JIT_ENABLED, jit, jit_parallel, prange
 from .errors import ScenarioError, SingletrackError
 from .files import parse_toml, read_text, replaced_when_complete
 from .names import check_name, name_problem
-from .params import SCHEMA, load_vehicle
+from .params import SCHEMA, VARIANTS, load_vehicle
 from .path_driver import driver_params
 from .results import Result
 from .scenario import load_scenario
 from .signals import N_INPUTS, N_OUTPUTS, Y
-from .simulation import OUTPUT_SCALE, PreparedRun, check_run_size, run_loop_path
+from .simulation import OUTPUT_SCALE, PreparedRun, check_run_size, n_rows_for, resolve_run, run_loop_path
 
 N_CHANNELS = N_INPUTS + 1
 #: Rows per call of the simulation loop; a chunk (about 300 kB) is summarised while in cache.
@@ -390,6 +390,34 @@ def _prepare(job: Job, cache: dict | None = None) -> PreparedRun:
     return PreparedRun(scenario, vehicle, job.variant, job.dt)
 
 
+def check_job(job: Job, cache: dict) -> None:
+    """Everything about a job that can be wrong before it runs (the scenario and
+    vehicle files, the overrides, variant, dt and size), checked in this process:
+    a typo is one line here instead of a traceback from a worker. Cheaper than
+    preparing the run (no packing)."""
+    scenario = load_scenario(job.scenario) if not isinstance(job.scenario, (str, Path)) else None
+    if scenario is None:
+        key = ("scenario", str(job.scenario))
+        if key not in cache:
+            cache[key] = load_scenario(job.scenario)
+        scenario = cache[key]
+    vehicle = job.vehicle if job.vehicle is not None else scenario.vehicle
+    if isinstance(vehicle, (str, Path)) or vehicle is None:
+        key = ("vehicle", str(vehicle))
+        if key not in cache:
+            cache[key] = load_vehicle(vehicle)
+        vehicle = cache[key]
+    else:
+        vehicle = load_vehicle(vehicle)
+    if job.overrides:
+        vehicle = vehicle.with_values(dict(job.overrides))
+    variant = job.variant if job.variant is not None else (scenario.variant or "default")
+    if variant not in VARIANTS:
+        raise ScenarioError(f"variant = {variant!r}: allowed values are {', '.join(VARIANTS)}")
+    _sc, _veh, _var, dt = resolve_run(scenario, vehicle, variant, job.dt)
+    check_run_size(n_rows_for(scenario.duration_s, dt), scenario.source)
+
+
 def _run_prepared(
     runs: Sequence[PreparedRun], traces: bool, parallel: bool
 ) -> list[tuple[np.ndarray, np.ndarray | None]]:
@@ -575,6 +603,10 @@ def simulate_many(
     total = len(job_list)
     if total == 0:
         return []
+    if executor != "local":  # in this process, before anything is sent to a worker
+        cache: dict = {}
+        for job in job_list:
+            check_job(job, cache)
     if executor == "local":
         # with traces, in slices, so that on_result can free them as it goes
         step = total if not (traces and on_result) else max(1, chunk_size or 16)

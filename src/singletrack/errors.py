@@ -4,7 +4,21 @@ from __future__ import annotations
 
 
 class SingletrackError(Exception):
-    """Base class: anything the user can fix by changing an input."""
+    """Base class: anything the user can fix by changing an input.
+
+    Pickles with its message (``args``) and fields (``__dict__``) intact whatever a
+    subclass's ``__init__`` takes, so an error raised in a worker process arrives
+    in the main process as it was raised."""
+
+    def __reduce__(self):
+        return (_restore_error, (type(self), self.args, dict(self.__dict__)))
+
+
+def _restore_error(cls: type, args: tuple, state: dict) -> SingletrackError:
+    exc = cls.__new__(cls)
+    Exception.__init__(exc, *args)
+    exc.__dict__.update(state)
+    return exc
 
 
 class ParameterError(SingletrackError, ValueError):

@@ -250,6 +250,11 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     return x
 
 
+def resolve_run(scenario, vehicle, variant, dt):
+    """(scenario, vehicle, variant, dt) of a run, loaded and the step checked."""
+    return _resolve(scenario, vehicle, variant, dt)
+
+
 def _resolve(scenario, vehicle, variant, dt):
     sc = load_scenario(scenario)
     veh = load_vehicle(vehicle if vehicle is not None else sc.vehicle)

@@ -14,7 +14,7 @@ class SingletrackError(Exception):
         return (_restore_error, (type(self), self.args, dict(self.__dict__)))
 
 
-def _restore_error(cls: type, args: tuple, state: dict) -> SingletrackError:
+def _restore_error(cls: type[SingletrackError], args: tuple, state: dict) -> SingletrackError:
     exc = cls.__new__(cls)
     Exception.__init__(exc, *args)
     exc.__dict__.update(state)

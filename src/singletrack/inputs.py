@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -39,11 +40,11 @@ STATE_RANGES: dict[int, tuple[str, float, float, bool]] = {
 }
 
 
-def _is_number(v: object) -> bool:
+def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
-def initial_value_problem(key: str, value: object, toml_int: bool = False) -> str | None:
+def initial_value_problem(key: str, value: Any, toml_int: bool = False) -> str | None:
     """Why ``value`` cannot be ``initial.<key>`` (the key must be known), or None.
     ``toml_int``: a scenario file must write the gear as an integer (``2``, not ``2.0``)."""
     lo, hi, whole = INITIAL_RANGES[key]

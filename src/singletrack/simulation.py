@@ -423,9 +423,19 @@ class Simulator:
         self._out = np.zeros(N_OUTPUTS)
         self._scratch = np.zeros(N_STATE)
         self._index = {n: i for i, n in enumerate(INPUT_NAMES)}
+        if not JIT_ENABLED:  # plain Python indexes anything: check the arrays on every call
+            self.step_array = self._plain(Simulator.step_array)  # type: ignore[method-assign]
+            self.outputs_array = self._plain(Simulator.outputs_array)  # type: ignore[method-assign]
         self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
         freeze(checked_step)  # other array types are refused, never compiled in the loop
         self.reset()
+
+    def _plain(self, method):
+        def checked(u, out):
+            _raise_array_problem(u, out)
+            return method(self, u, out)
+
+        return checked
 
     def reset(self) -> None:
         """Back to the initial state (position, velocities, gear, engine)."""
@@ -457,8 +467,6 @@ class Simulator:
         :class:`InputError` with the state untouched. The compiled step refuses other
         dtypes and layouts itself (it is never recompiled for them) and checks the
         lengths, so the check costs the hot path nothing."""
-        if not JIT_ENABLED:
-            _raise_array_problem(u, out)
         try:
             bad = checked_step(
                 self.p,
@@ -484,8 +492,6 @@ class Simulator:
     def outputs_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The outputs row of the current state with inputs ``u``, without advancing
         (a scratch copy of the state takes the step); checks and raises like ``step_array``."""
-        if not JIT_ENABLED:
-            _raise_array_problem(u, out)
         self._scratch[:] = self.x
         try:
             bad = checked_step(

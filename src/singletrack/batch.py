@@ -27,7 +27,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -39,12 +38,14 @@ import numpy as np
 
 from ._jit import JIT_ENABLED, jit, jit_parallel, prange
 from .errors import ScenarioError, SingletrackError
-from .params import SCHEMA, load_vehicle
+from .files import parse_toml, read_text, replaced_when_complete
+from .names import check_name, name_problem
+from .params import SCHEMA, VARIANTS, load_vehicle
 from .path_driver import driver_params
 from .results import Result
 from .scenario import load_scenario
 from .signals import N_INPUTS, N_OUTPUTS, Y
-from .simulation import OUTPUT_SCALE, PreparedRun, run_loop_path
+from .simulation import OUTPUT_SCALE, PreparedRun, check_run_size, n_rows_for, resolve_run, run_loop_path
 
 N_CHANNELS = N_INPUTS + 1
 #: Rows per call of the simulation loop; a chunk (about 300 kB) is summarised while in cache.
@@ -389,6 +390,34 @@ def _prepare(job: Job, cache: dict | None = None) -> PreparedRun:
     return PreparedRun(scenario, vehicle, job.variant, job.dt)
 
 
+def check_job(job: Job, cache: dict) -> None:
+    """Everything about a job that can be wrong before it runs (the scenario and
+    vehicle files, the overrides, variant, dt and size), checked in this process:
+    a typo is one line here instead of a traceback from a worker. Cheaper than
+    preparing the run (no packing)."""
+    scenario = load_scenario(job.scenario) if not isinstance(job.scenario, (str, Path)) else None
+    if scenario is None:
+        key = ("scenario", str(job.scenario))
+        if key not in cache:
+            cache[key] = load_scenario(job.scenario)
+        scenario = cache[key]
+    vehicle = job.vehicle if job.vehicle is not None else scenario.vehicle
+    if isinstance(vehicle, (str, Path)) or vehicle is None:
+        key = ("vehicle", str(vehicle))
+        if key not in cache:
+            cache[key] = load_vehicle(vehicle)
+        vehicle = cache[key]
+    else:
+        vehicle = load_vehicle(vehicle)
+    if job.overrides:
+        vehicle = vehicle.with_values(dict(job.overrides))
+    variant = job.variant if job.variant is not None else (scenario.variant or "default")
+    if variant not in VARIANTS:
+        raise ScenarioError(f"variant = {variant!r}: allowed values are {', '.join(VARIANTS)}")
+    _sc, _veh, _var, dt = resolve_run(scenario, vehicle, variant, job.dt)
+    check_run_size(n_rows_for(scenario.duration_s, dt), scenario.source)
+
+
 def _run_prepared(
     runs: Sequence[PreparedRun], traces: bool, parallel: bool
 ) -> list[tuple[np.ndarray, np.ndarray | None]]:
@@ -396,6 +425,8 @@ def _run_prepared(
     n = len(runs)
     n_rows = runs[0].n_rows
     dt = runs[0].dt
+    if traces:
+        check_run_size(n_rows, f"{n} jobs of {runs[0].scenario.source}", tables=n)
     P = np.stack([r.p for r in runs])
     TAB = np.stack([r.tab for r in runs])
     X0 = np.stack([r.x0 for r in runs])
@@ -572,6 +603,10 @@ def simulate_many(
     total = len(job_list)
     if total == 0:
         return []
+    if executor != "local":  # in this process, before anything is sent to a worker
+        cache: dict = {}
+        for job in job_list:
+            check_job(job, cache)
     if executor == "local":
         # with traces, in slices, so that on_result can free them as it goes
         step = total if not (traces and on_result) else max(1, chunk_size or 16)
@@ -714,7 +749,9 @@ def sweep_from_dict(data: Mapping[str, Any], label: str = "<dict>", base: Path |
     has_random = "random" in data
     if has_grid == has_random:
         raise ScenarioError(f"{label}: give exactly one of [grid] or [random]")
-    name = str(data.get("name", Path(label).stem if label != "<dict>" else "sweep"))
+    name = check_name(label, "name", data["name"]) if "name" in data else "sweep"
+    if "name" not in data and label != "<dict>" and name_problem(Path(label).stem) is None:
+        name = Path(label).stem
     if has_grid:
         grid = data["grid"]
         if not isinstance(grid, Mapping) or not grid:
@@ -771,10 +808,7 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"sweep file '{path}': no such file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    data = parse_toml(read_text(path, str(path), ScenarioError), str(path), ScenarioError)
     return sweep_from_dict(data, str(path), path.parent)
 
 
@@ -818,11 +852,12 @@ def write_table(columns: Mapping[str, np.ndarray], path: str | Path) -> Path:
             raise ScenarioError(
                 f"--out {path}: writing Parquet needs pyarrow (pip install singletrack[dask]); or write a .csv file"
             ) from None
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
+        with replaced_when_complete(path) as tmp:
+            pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), tmp)
         return path
     names = list(columns)
     n = len(next(iter(columns.values()))) if names else 0
-    with open(path, "w", newline="\n") as f:
+    with replaced_when_complete(path) as tmp, open(tmp, "w", newline="\n") as f:
         f.write(",".join(names) + "\n")
         for i in range(n):
             f.write(",".join(_fmt(columns[k][i]) for k in names) + "\n")

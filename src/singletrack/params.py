@@ -10,7 +10,6 @@ the enum ``P`` (scalars) and ``T`` (tables).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from enum import IntEnum
 from importlib import resources
@@ -21,6 +20,7 @@ import numpy as np
 
 from . import tyre_data
 from .errors import ParameterError
+from .files import parse_toml, read_text
 from .signals import RADPS_TO_RPM
 from .tyre_data import TyreModel
 
@@ -300,18 +300,19 @@ def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
                     f"({', '.join(builtin_vehicle_names())}) and no such file"
                 ]
             )
-        text = path.read_text(encoding="utf-8")
         label = str(path)
         base_dir = path.parent
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError([f"{label}: not valid TOML: {exc}"]) from None
+        text = read_text(path, label, _parameter_error)
+    data = parse_toml(text, label, _parameter_error)
     if not data:
         raise ParameterError(
             [f"{label}: the file is empty (no keys): a vehicle file needs every key of the built-in bmw_e90_320i"]
         )
     return vehicle_from_dict(data, label, base_dir)
+
+
+def _parameter_error(message: str) -> ParameterError:
+    return ParameterError([message])
 
 
 def _check_number(label, k: Key, value, problems) -> bool:  # noqa: D401

@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SingletrackError
+from .files import replaced_when_complete
+from .names import check_name, output_path
 from .results import Result
 from .signals import OUTPUT_NAMES
 
@@ -110,6 +112,7 @@ def plot_result(result: Result, out_dir: str | Path, compare: Result | None = No
     """Write the figure set for ``result`` into ``out_dir``; returns the paths.
 
     With ``compare``, the time figures also draw that run, dashed, in the same colours."""
+    check_name("output", "name", result.name)
     plt = _mpl()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -142,17 +145,20 @@ def plot_result(result: Result, out_dir: str | Path, compare: Result | None = No
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best")
-        paths.append(_save(fig, out / f"{result.name}_{suffix}.png", plt))
-    paths.append(_save(_engine_figure(result, plt), out / f"{result.name}_engine.png", plt))
-    paths.append(_save(_path_figure(result, plt, compare), out / f"{result.name}_path.png", plt))
-    paths.append(_save(overview_figure(result, plt), out / f"{result.name}_overview.png", plt))
+        paths.append(_save(fig, output_path(out, result.name, f"_{suffix}.png"), plt))
+    paths.append(_save(_engine_figure(result, plt), output_path(out, result.name, "_engine.png"), plt))
+    paths.append(_save(_path_figure(result, plt, compare), output_path(out, result.name, "_path.png"), plt))
+    paths.append(_save(overview_figure(result, plt), output_path(out, result.name, "_overview.png"), plt))
     return paths
 
 
 def _save(fig, path: Path, plt) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with replaced_when_complete(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import replaced_when_complete
 from .signals import OUTPUT_NAMES
 
 
@@ -46,6 +47,12 @@ class Result:
         write_csv(path, self.data)
         return path
 
+    def to_csv_in(self, folder: str | Path) -> Path:
+        """Write ``folder/<name>.csv`` (the name checked: never a path outside ``folder``)."""
+        from .names import output_path
+
+        return self.to_csv(output_path(folder, self.name, ".csv"))
+
     def to_pandas(self):
         import pandas as pd  # optional dependency
 
@@ -76,7 +83,7 @@ def format_rows(data: np.ndarray) -> str:
 
 
 def write_csv(path: Path, data: np.ndarray) -> None:
-    with open(path, "w", newline="\n") as f:
+    with replaced_when_complete(path) as tmp, open(tmp, "w", newline="\n") as f:
         f.write(",".join(OUTPUT_NAMES) + "\n")
         for k in range(0, data.shape[0], _ROWS_PER_BLOCK):
             f.write(format_rows(data[k : k + _ROWS_PER_BLOCK]))

@@ -7,7 +7,6 @@ are interpolated linearly, discrete ones (key, reset, switches, gears) held.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -16,11 +15,13 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
+from .files import parse_toml, read_text
+from .inputs import INITIAL_KEYS, check_initial  # noqa: F401  (INITIAL_KEYS re-exported)
+from .names import check_name
 from .params import VARIANTS, Vehicle
 from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U
 
 TOP_KEYS = {"name", "description", "duration_s", "dt_s", "vehicle", "variant", "initial", "inputs", "path"}
-INITIAL_KEYS = {"vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "gear"}
 EXTRA_CHANNELS = ("steer_deg", "target_speed_mps")
 INPUT_DEFAULTS = {"contact_key": 1.0}
 _BY_NAME = {s.name: s for s in INPUTS}
@@ -73,13 +74,9 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
             raise ScenarioError(
                 f"scenario '{name}': not a built-in scenario ({', '.join(builtin_scenario_names())}) and no such file"
             )
-        text = path.read_text(encoding="utf-8")
         label = str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
-    return scenario_from_dict(data, label)
+        text = read_text(path, label, ScenarioError)
+    return scenario_from_dict(parse_toml(text, label, ScenarioError), label)
 
 
 def _number(label, key, v, lo=-math.inf, hi=math.inf) -> float:
@@ -118,8 +115,9 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
     for k in data:
         if k not in TOP_KEYS:
             raise ScenarioError(f"{label}: unknown key '{k}' (allowed: {', '.join(sorted(TOP_KEYS))})")
-    if "name" not in data or not isinstance(data["name"], str) or not data["name"]:
-        raise ScenarioError(f"{label}: name: a non-empty string is required")
+    if "name" not in data:
+        raise ScenarioError(f"{label}: name: required")
+    check_name(label, "name", data["name"])
     if "duration_s" not in data:
         raise ScenarioError(f"{label}: duration_s: required")
     duration = _number(label, "duration_s", data["duration_s"], 0.0, MAX_DURATION_S)
@@ -135,17 +133,7 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
     initial_raw = data.get("initial", {})
     if not isinstance(initial_raw, dict):
         raise ScenarioError(f"{label}: [initial] must be a table")
-    initial: dict[str, float] = {}
-    for k, v in initial_raw.items():
-        if k not in INITIAL_KEYS:
-            raise ScenarioError(f"{label}: unknown key initial.{k} (allowed: {', '.join(sorted(INITIAL_KEYS))})")
-        if k == "gear":
-            if isinstance(v, bool) or not isinstance(v, int) or not -1 <= v <= 6:
-                raise ScenarioError(f"{label}: initial.gear = {v!r}: must be an integer in -1 ... 6")
-            initial[k] = float(v)
-        else:
-            lim = 100.0 if k in ("vx_mps", "vy_mps") else (1e7 if k in ("x_m", "y_m") else 1e4)
-            initial[k] = _number(label, f"initial.{k}", v, -lim, lim)
+    initial = check_initial(initial_raw, label, toml_int=True)
     inputs_raw = data.get("inputs", {})
     if not isinstance(inputs_raw, dict):
         raise ScenarioError(f"{label}: [inputs] must be a table")

@@ -7,9 +7,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ScenarioError
+from .inputs import check_initial, check_state
 from .params import P, Vehicle, load_vehicle, pack
 from .path_driver import driver_params, pure_pursuit
 from .results import Result
@@ -160,7 +161,12 @@ def first_bad_input(u, lo, hi, integer):
 @jit
 def checked_step(p, tab, x0, x, u, dt, y, scale, out, lo, hi, integer):
     """Validate the inputs, step once and write edge-unit outputs; returns the
-    index of a bad input (state untouched) or -1."""
+    index of a bad input (state untouched), -1 when done, -2 for a ``u`` or -3 for
+    an ``out`` of the wrong length."""
+    if u.shape[0] != lo.shape[0]:
+        return -2
+    if out.shape[0] != y.shape[0]:
+        return -3
     bad = first_bad_input(u, lo, hi, integer)
     if bad >= 0:
         return bad
@@ -176,6 +182,29 @@ def input_error(index: int, value: float) -> InputError:
     return InputError(f"input {s.name} = {value!r}: must be {kind} [{s.lo:g}, {s.hi:g}]")
 
 
+_F8 = np.dtype(np.float64)
+
+
+def array_problem(u, out) -> str | None:
+    """Why ``u`` or ``out`` cannot go to ``step_array`` (one line), or None.
+
+    Both must be one-dimensional, C-contiguous, native float64 numpy arrays of
+    14 (``u``) and 36 (``out``) values; ``out`` must be writable."""
+    for name, a, n in (("u", u, N_INPUTS), ("out", out, N_OUTPUTS)):
+        what = f"must be a one-dimensional, C-contiguous float64 numpy array of {n} values"
+        if not isinstance(a, np.ndarray):
+            return f"{name}: a {type(a).__name__} was given; {what}"
+        if a.dtype != _F8:
+            return f"{name}: dtype {a.dtype} was given; {what}"
+        if a.ndim != 1 or a.shape[0] != n:
+            return f"{name}: shape {a.shape} was given; {what}"
+        if not a.flags.c_contiguous:
+            return f"{name}: a strided (not contiguous) view was given; {what}"
+        if name == "out" and not a.flags.writeable:
+            return f"{name}: a read-only array was given; {what} that can be written"
+    return None
+
+
 def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.ndarray) -> np.ndarray:
     """State at t = 0 from a scenario's [initial] table and the inputs at t = 0.
 
@@ -184,7 +213,7 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     omega_e = |u| / r * |i_g i_fd|; otherwise the engine idles (0 with the key
     off) and a gear engaged starts with the clutch slipping.
     """
-    initial = dict(initial or {})
+    initial = check_initial(initial)
     x = np.zeros(N_STATE)
     vx = float(initial.get("vx_mps", 0.0))
     x[S.VX] = vx
@@ -221,6 +250,11 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     return x
 
 
+def resolve_run(scenario, vehicle, variant, dt):
+    """(scenario, vehicle, variant, dt) of a run, loaded and the step checked."""
+    return _resolve(scenario, vehicle, variant, dt)
+
+
 def _resolve(scenario, vehicle, variant, dt):
     sc = load_scenario(scenario)
     veh = load_vehicle(vehicle if vehicle is not None else sc.vehicle)
@@ -229,6 +263,24 @@ def _resolve(scenario, vehicle, variant, dt):
     if not (1e-5 <= step <= 0.05):
         raise ScenarioError(f"dt = {step!r}: allowed [1e-05, 0.05] s")
     return sc, veh, var, step
+
+
+#: The most memory the result table of one run may take. Longer runs: split the
+#: scenario into shorter pieces (``Simulator.restart_from`` carries the state on), or
+#: step a ``Simulator`` and keep only what is needed.
+MAX_RESULT_BYTES = 4 << 30
+
+
+def check_run_size(n_rows: int, label: str, tables: int = 1, width: int = N_OUTPUTS) -> None:
+    """Refuse, before allocating, a run whose tables would exceed MAX_RESULT_BYTES."""
+    need = n_rows * width * 8 * tables
+    if need > MAX_RESULT_BYTES:
+        what = f"{tables} runs of " if tables > 1 else ""
+        raise ScenarioError(
+            f"{label}: {what}duration_s / dt = {n_rows - 1} steps would need {need / 2**30:.1f} GiB of result "
+            f"table (limit {MAX_RESULT_BYTES / 2**30:g} GiB): run it in shorter pieces, or step a "
+            "singletrack.Simulator and keep only what you need"
+        )
 
 
 def n_rows_for(duration_s: float, dt: float) -> int:
@@ -248,6 +300,7 @@ class PreparedRun:
         self.channels = compile_channels(self.scenario, self.vehicle)
         self.x0 = initial_state(self.p, self.scenario.initial, inputs_at_start(self.channels))
         self.n_rows = n_rows_for(self.scenario.duration_s, self.dt)
+        check_run_size(self.n_rows, self.scenario.source)
 
     def run(self, progress=None) -> Result:
         ch = self.channels
@@ -381,8 +434,19 @@ class Simulator:
         self._out = np.zeros(N_OUTPUTS)
         self._scratch = np.zeros(N_STATE)
         self._index = {n: i for i, n in enumerate(INPUT_NAMES)}
+        if not JIT_ENABLED:  # plain Python indexes anything: check the arrays on every call
+            self.step_array = self._plain(Simulator.step_array)  # type: ignore[method-assign]
+            self.outputs_array = self._plain(Simulator.outputs_array)  # type: ignore[method-assign]
         self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
+        freeze(checked_step)  # other array types are refused, never compiled in the loop
         self.reset()
+
+    def _plain(self, method):
+        def checked(u, out):
+            _raise_array_problem(u, out)
+            return method(self, u, out)
+
+        return checked
 
     def reset(self) -> None:
         """Back to the initial state (position, velocities, gear, engine)."""
@@ -397,9 +461,7 @@ class Simulator:
 
     def restart_from(self, state: np.ndarray) -> np.ndarray:
         """Make ``state`` (a full state array, e.g. from a log) the start state and go there."""
-        state = np.asarray(state, dtype=np.float64)
-        if state.shape != self.x0.shape:
-            raise ScenarioError(f"state has {state.size} values, the model has {self.x0.size}")
+        state = check_state(np.asarray(state, dtype=np.float64), N_STATE)
         self.x0[:] = state
         self.x[:] = state
         return self.x0
@@ -409,33 +471,58 @@ class Simulator:
         return float(self.x[S.STEP_COUNT] * self.dt)
 
     def step_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
-        bad = checked_step(
-            self.p, self.tab, self.x0, self.x, u, self.dt, self._y, OUTPUT_SCALE, out, INPUT_LO, INPUT_HI, INPUT_INTEGER
-        )
-        if bad >= 0:
-            raise input_error(bad, float(u[bad]))
+        """One step with the 14 inputs ``u`` (table order), the 36 outputs written to ``out``.
+
+        Both are one-dimensional, C-contiguous float64 numpy arrays (``out`` writable; a
+        read-only ``u`` costs a copy). Anything else, and a bad input value, raises
+        :class:`InputError` with the state untouched. The compiled step refuses other
+        dtypes and layouts itself (it is never recompiled for them) and checks the
+        lengths, so the check costs the hot path nothing."""
+        try:
+            bad = checked_step(
+                self.p,
+                self.tab,
+                self.x0,
+                self.x,
+                u,
+                self.dt,
+                self._y,
+                OUTPUT_SCALE,
+                out,
+                INPUT_LO,
+                INPUT_HI,
+                INPUT_INTEGER,
+            )
+        except TypeError:
+            u = _usable_u(u, out)
+            return self.step_array(u, out)
+        if bad != -1:
+            _raise_step_problem(bad, u, out)
         return out
 
     def outputs_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The outputs row of the current state with inputs ``u``, without advancing
-        (a scratch copy of the state takes the step); raises InputError like ``step_array``."""
+        (a scratch copy of the state takes the step); checks and raises like ``step_array``."""
         self._scratch[:] = self.x
-        bad = checked_step(
-            self.p,
-            self.tab,
-            self.x0,
-            self._scratch,
-            u,
-            self.dt,
-            self._y,
-            OUTPUT_SCALE,
-            out,
-            INPUT_LO,
-            INPUT_HI,
-            INPUT_INTEGER,
-        )
-        if bad >= 0:
-            raise input_error(bad, float(u[bad]))
+        try:
+            bad = checked_step(
+                self.p,
+                self.tab,
+                self.x0,
+                self._scratch,
+                u,
+                self.dt,
+                self._y,
+                OUTPUT_SCALE,
+                out,
+                INPUT_LO,
+                INPUT_HI,
+                INPUT_INTEGER,
+            )
+        except TypeError:
+            return self.outputs_array(_usable_u(u, out), out)
+        if bad != -1:
+            _raise_step_problem(bad, u, out)
         return out
 
     def step(self, inputs: Mapping[str, float]) -> Outputs:
@@ -453,6 +540,28 @@ class Simulator:
         self.step_array(u, out)
         self._u = u
         return Outputs(out)
+
+
+def _raise_array_problem(u, out) -> None:
+    problem = array_problem(u, out)
+    if problem is not None:
+        raise InputError(problem)
+
+
+def _usable_u(u, out) -> np.ndarray:
+    """After the compiled step refused the argument types: the one-line error, or
+    a writable copy of a read-only ``u`` that is otherwise right."""
+    _raise_array_problem(u, out)
+    if u.flags.writeable:  # pragma: no cover - types the compiled step should have taken
+        raise InputError("u, out: argument types the compiled step does not take")
+    return u.copy()
+
+
+def _raise_step_problem(bad: int, u, out) -> None:
+    if bad >= 0:
+        raise input_error(bad, float(u[bad]))
+    _raise_array_problem(u, out)
+    raise InputError(f"{'u' if bad == -2 else 'out'}: wrong length")  # pragma: no cover
 
 
 _OUTPUT_INDEX = {n: i for i, n in enumerate(OUTPUT_NAMES)}

@@ -49,6 +49,7 @@ def cmd_serve(args) -> int:
         clock=args.clock,
         timeout_ms=args.timeout_ms,
         log=args.log,
+        log_force=args.force,
         outsim=args.outsim,
         outgauge=args.outgauge,
         outsim_hz=args.outsim_hz,
@@ -62,7 +63,12 @@ def cmd_serve(args) -> int:
         motion=args.motion,
         cue_send=args.cue_send,
     )
-    serve(cfg)
+    summary = serve(cfg)
+    if summary.get("log_error"):
+        from .server import format_log_failure
+
+        sys.stderr.write(f"singletrack: error: {format_log_failure(summary)}\n")
+        return 1
     return 0
 
 
@@ -87,7 +93,7 @@ def cmd_replay(args) -> int:
 
     report = replay(args.file, vehicle=args.vehicle)
     out = Path(args.out)
-    path = report.result.to_csv(out / f"{report.result.name}.csv")
+    path = report.result.to_csv_in(out)
     torn = " (a torn last line was ignored)" if report.torn_tail else ""
     print(f"wrote {path} ({report.rows} rows){torn}")
     if report.code_changed:
@@ -141,6 +147,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--log", metavar="FILE", help="log every applied input and output row to FILE (.csv, or .parquet folder)"
     )
+    p.add_argument("--force", action="store_true", help="overwrite an existing --log file (or its Parquet parts)")
     p.add_argument(
         "--outsim",
         type=_address,

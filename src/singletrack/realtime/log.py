@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SingletrackError
+from ..files import read_text
 from ..signals import INPUT_NAMES, N_STATE, OUTPUT_NAMES
 
 MAGIC_LINE = "# singletrack realtime log 1"
@@ -53,20 +54,26 @@ def _fmt_vector(v) -> str:
 
 
 class CsvLogWriter:
-    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=()):
+    def __init__(
+        self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=(), force: bool = False
+    ):
         self.path = Path(path)
         self._fmt = _ROW_FMT[:-1] + ",%.17g" * len(extra_columns) + "\n"
+        if self.path.is_file() and not force:
+            raise LogError(f"log {self.path}: the file exists; give another name, or --force to overwrite it")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # unbuffered binary file: each flush is one write() of the collected rows (about 0.1 ms for
         # half a second of rows), done in the loop, so nothing waits in a user-space buffer
-        self._f = open(self.path, "wb", buffering=0)
-        self._f.write(
-            (
-                f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
-                + ",".join(LOG_COLUMNS + tuple(extra_columns))
-                + "\n"
-            ).encode("utf-8")
-        )
+        head = (
+            f"{MAGIC_LINE}\n# meta {json.dumps(meta, sort_keys=True)}\n# x0 {_fmt_vector(x0)}\n"
+            + ",".join(LOG_COLUMNS + tuple(extra_columns))
+            + "\n"
+        ).encode("utf-8")
+        try:
+            self._f = open(self.path, "wb", buffering=0)
+            self._write(head)
+        except OSError as exc:
+            raise LogError(f"log {self.path}: cannot write it ({exc.strerror or exc})") from None
         self._pending: list[str] = []
         self.flush_s = flush_s
         self._last_flush = time.perf_counter()
@@ -90,30 +97,54 @@ class CsvLogWriter:
         if self._pending:
             data = "".join(self._pending).encode("utf-8")
             self._pending.clear()
-            view = memoryview(data)
-            while view:  # a raw write may be partial
-                view = view[self._f.write(view) :]
+            self._write(data)
         self._last_flush = time.perf_counter() if now is None else now
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:  # a raw write may be partial
+            view = view[self._f.write(view) :]
 
     def close(self) -> None:
         self.flush()
         self._f.close()
+
+    def abandon(self) -> None:
+        """After a failed write: drop what is pending and close (what was written stays)."""
+        self._pending.clear()
+        try:
+            self._f.close()
+        except OSError:
+            pass
 
 
 class ParquetLogWriter:
     """Parts are built and written by a background thread (pyarrow works outside
     the GIL), so a flush costs the real-time loop only a list hand-over."""
 
-    def __init__(self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=()):
+    def __init__(
+        self, path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=(), force: bool = False
+    ):
         import queue
         import threading
 
-        import pyarrow  # noqa: F401  (fail early, with the name of what is missing)
+        try:
+            import pyarrow  # noqa: F401  (fail early, with the name of what is missing)
+        except ImportError:
+            raise LogError(
+                f"log {path}: a Parquet log needs pyarrow (pip install 'singletrack[dask]'); or log to a .csv file"
+            ) from None
 
         self.path = Path(path)
+        old = sorted(self.path.glob("part-*.parquet")) if self.path.is_dir() else []
+        if old and not force:
+            raise LogError(
+                f"log {self.path}: the folder holds {len(old)} parts of an earlier log; give another name, "
+                "or --force to replace them"
+            )
         self.path.mkdir(parents=True, exist_ok=True)
-        for old in self.path.glob("part-*.parquet"):
-            old.unlink()
+        for part in [*old, *self.path.glob(".part-*.tmp")]:
+            part.unlink()
         self.meta = meta
         self.columns = LOG_COLUMNS + tuple(extra_columns)
         self._events: list[tuple[int, list[float]]] = [(0, [float(a) for a in x0])]
@@ -177,11 +208,18 @@ class ParquetLogWriter:
                 }
                 table = pa.table(cols).replace_schema_metadata(meta)
                 final = self.path / f"part-{part:06d}.parquet"
-                tmp = final.with_suffix(".tmp")
+                tmp = self.path / f".{final.name}.tmp"  # hidden: Parquet readers skip it
                 pq.write_table(table, tmp)
                 tmp.replace(final)  # a part is there complete or not at all
             except BaseException as exc:  # reported by the next flush / close
                 self._error = exc
+
+    def abandon(self) -> None:
+        """After a failed write: drop the rows not yet handed over and stop the writer."""
+        self._rows = []
+        self._events = []
+        self._queue.put(None)
+        self._thread.join(5.0)
 
     def close(self) -> None:
         self.flush()
@@ -191,11 +229,12 @@ class ParquetLogWriter:
             raise LogError(f"{self.path}: writing the Parquet log failed: {self._error}")
 
 
-def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=()):
-    """A CSV or (``.parquet``) Parquet log writer; ``extra_columns`` follow the outputs."""
+def open_log(path: str | Path, meta: dict, x0: np.ndarray, flush_s: float = 0.5, extra_columns=(), force: bool = False):
+    """A CSV or (``.parquet``) Parquet log writer; ``extra_columns`` follow the outputs; an existing
+    log is kept unless ``force``."""
     if str(path).endswith(".parquet"):
-        return ParquetLogWriter(path, meta, x0, flush_s, extra_columns)
-    return CsvLogWriter(path, meta, x0, flush_s, extra_columns)
+        return ParquetLogWriter(path, meta, x0, flush_s, extra_columns, force)
+    return CsvLogWriter(path, meta, x0, flush_s, extra_columns, force)
 
 
 @dataclass
@@ -247,7 +286,7 @@ def read_log(path: str | Path) -> RunLog:
         return _read_parquet(path)
     if not path.is_file():
         raise LogError(f"log {str(path)!r}: no such file")
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path, str(path), LogError)
     lines = text.split("\n")
     torn = bool(lines and lines[-1] != "")
     if torn:

@@ -20,7 +20,6 @@ order), so the packet, the CSV columns and the FMU variables cannot disagree.
 from __future__ import annotations
 
 import functools
-import math
 import struct
 import zlib
 from dataclasses import dataclass
@@ -28,17 +27,34 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SingletrackError
-from ..scenario import INITIAL_KEYS
+from ..inputs import INITIAL_KEYS, INITIAL_RANGES, initial_value_problem
 from ..signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES, OUTPUTS
 
 MAGIC = b"STRK"
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2  # 2: sessions (the init datagram is the handshake), refusal and bye datagrams
 
 KIND_INPUT = 1
 KIND_OUTPUT = 2
 KIND_INIT = 3
 KIND_INIT_ACK = 4
-KIND_NAMES = {KIND_INPUT: "input", KIND_OUTPUT: "output", KIND_INIT: "init", KIND_INIT_ACK: "init-ack"}
+KIND_REFUSED = 5
+KIND_BYE = 6
+KIND_NAMES = {
+    KIND_INPUT: "input",
+    KIND_OUTPUT: "output",
+    KIND_INIT: "init",
+    KIND_INIT_ACK: "init-ack",
+    KIND_REFUSED: "refusal",
+    KIND_BYE: "bye",
+}
+
+# Refusal reasons (the refusal datagram's ``reason``)
+REFUSED_BUSY = 1  # another client owns the session
+REFUSED_NO_SESSION = 2  # no session: send an init datagram first
+REFUSAL_NAMES = {REFUSED_BUSY: "busy", REFUSED_NO_SESSION: "no-session"}
+#: Refusal datagrams the server sends at most: REFUSAL_BURST at once, then REFUSALS_PER_S a second.
+REFUSALS_PER_S = 20
+REFUSAL_BURST = 20
 
 # Input flags
 FLAG_SEQUENCED = 1 << 0  # lockstep client: the server steps only seq = last + 1, answers a repeat of last again
@@ -66,7 +82,17 @@ OUTPUT_SIZE = HEADER_SIZE + 8 * N_OUT
 INIT_SIZE = HEADER_SIZE + 8 * (N_IN + len(INIT_FIELDS))
 INIT_ACK = struct.Struct("<d8s8s")  # dt [s], parameter digest (vehicle + variant), model-code digest
 INIT_ACK_SIZE = HEADER_SIZE + INIT_ACK.size
-SIZE_OF_KIND = {KIND_INPUT: INPUT_SIZE, KIND_OUTPUT: OUTPUT_SIZE, KIND_INIT: INIT_SIZE, KIND_INIT_ACK: INIT_ACK_SIZE}
+REFUSAL = struct.Struct("<IId")  # reason, 0 (padding), retry_after_s
+REFUSAL_SIZE = HEADER_SIZE + REFUSAL.size
+BYE_SIZE = HEADER_SIZE
+SIZE_OF_KIND = {
+    KIND_INPUT: INPUT_SIZE,
+    KIND_OUTPUT: OUTPUT_SIZE,
+    KIND_INIT: INIT_SIZE,
+    KIND_INIT_ACK: INIT_ACK_SIZE,
+    KIND_REFUSED: REFUSAL_SIZE,
+    KIND_BYE: BYE_SIZE,
+}
 MAX_DATAGRAM = 2048
 
 
@@ -148,16 +174,12 @@ def decode_init(buf) -> tuple[np.ndarray, dict[str, float]]:
 
 
 def check_initial(initial: dict[str, float]) -> str | None:
-    """Why an init datagram's initial conditions cannot be used, or None."""
-    for k, v in initial.items():
-        if not math.isfinite(v):
-            return f"initial {k} = {v!r}: must be finite"
-    gear = initial["gear"]
-    if gear != math.floor(gear) or not -1 <= gear <= 6:
-        return f"initial gear = {gear!r}: must be a whole number in [-1, 6]"
-    for k in ("vx_mps", "vy_mps"):
-        if abs(initial[k]) > 100.0:
-            return f"initial {k} = {initial[k]!r}: allowed [-100, 100]"
+    """Why an init datagram's initial conditions cannot be used, or None (the
+    ranges of a scenario's [initial] table, ``inputs.INITIAL_RANGES``)."""
+    for k in INITIAL_RANGES:
+        problem = initial_value_problem(k, initial[k])
+        if problem is not None:
+            return f"initial {k} = {initial[k]!r}: {problem}"
     return None
 
 
@@ -173,6 +195,28 @@ def encode_init_ack(
 def decode_init_ack(buf) -> tuple[float, bytes, bytes]:
     """(dt, parameter digest, model-code digest) of an init-ack."""
     return INIT_ACK.unpack_from(buf, HEADER_SIZE)
+
+
+def encode_refusal(seq: int, reason: int, retry_after_s: float = 0.0) -> bytes:
+    """Why a datagram of ``seq`` was not taken (REFUSED_*), and for REFUSED_BUSY in how many
+    seconds the current session times out if its owner stays quiet."""
+    buf = bytearray(REFUSAL_SIZE)
+    pack_header(buf, KIND_REFUSED, seq)
+    REFUSAL.pack_into(buf, HEADER_SIZE, reason, 0, retry_after_s)
+    return bytes(buf)
+
+
+def decode_refusal(buf) -> tuple[int, float]:
+    """(reason, retry_after_s) of a refusal datagram."""
+    reason, _pad, retry = REFUSAL.unpack_from(buf, HEADER_SIZE)
+    return reason, retry
+
+
+def encode_bye(seq: int) -> bytes:
+    """The owner ends its session (header only)."""
+    buf = bytearray(BYE_SIZE)
+    pack_header(buf, KIND_BYE, seq)
+    return bytes(buf)
 
 
 def decode_header(buf) -> Header:
@@ -243,6 +287,13 @@ def layout_table() -> list[tuple[str, int, int, str, str]]:
     rows.append(("init-ack", HEADER_SIZE, 8, "float64", "dt_s"))
     rows.append(("init-ack", HEADER_SIZE + 8, 8, "uint8[8]", "parameter_digest"))
     rows.append(("init-ack", HEADER_SIZE + 16, 8, "uint8[8]", "model_digest"))
+    for off, size, typ, name in head:
+        rows.append(("refusal", off, size, typ, name))
+    rows.append(("refusal", HEADER_SIZE, 4, "uint32", "reason"))
+    rows.append(("refusal", HEADER_SIZE + 4, 4, "uint32", "padding"))
+    rows.append(("refusal", HEADER_SIZE + 8, 8, "float64", "retry_after_s"))
+    for off, size, typ, name in head:
+        rows.append(("bye", off, size, typ, name))
     return rows
 
 

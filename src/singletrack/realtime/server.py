@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScenarioError, SingletrackError
-from ..signals import N_INPUTS, U
+from ..signals import N_INPUTS, U, Y
 from ..simulation import (
     INPUT_HI,
     INPUT_INTEGER,
@@ -91,6 +91,8 @@ class ServerConfig:
     log_flush_s: float = 0.5
     motion: str | None = None  # None: no cue; "" the built-in platform; else a platform file
     cue_send: tuple[str, int] | None = None  # where cue datagrams go (default: the outputs' destination)
+    log_force: bool = False  # overwrite an existing log (else refused)
+    session_timeout_s: float = 5.0  # the owner quiet this long ends its session
 
     def check(self) -> None:
         if self.clock not in ("internal", "external"):
@@ -101,6 +103,8 @@ class ServerConfig:
             hz = getattr(self, name)
             if not (0 < hz <= 1.0 / self.dt):
                 raise ServerError(f"{name} = {hz!r}: allowed (0, {1.0 / self.dt:g}] (at most one per step)")
+        if not (self.session_timeout_s > 0 and math.isfinite(self.session_timeout_s)):
+            raise ServerError(f"session_timeout_s = {self.session_timeout_s!r}: must be a positive number of seconds")
         if self.duration is not None and not self.duration >= 0:
             raise ServerError(f"duration = {self.duration!r}: must be >= 0 s")
         if not 0.0 <= self.brake_hold <= 1.0 or not self.brake_ramp_per_s > 0:
@@ -132,10 +136,16 @@ class Stats:
     lost_events: int = 0  # times the watchdog took over
     lost_steps: int = 0  # steps run on the safe-stop inputs
     send_errors: int = 0
+    sessions: int = 0  # clients that became the owner (an accepted init from a new address)
+    session_timeouts: int = 0  # sessions ended because the owner went quiet
+    refused: int = 0  # datagrams refused by the session rules (busy, no session)
+    refused_by_reason: Counter = field(default_factory=Counter)
+    refusals_sent: int = 0  # refusal datagrams sent (rate-limited)
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
         d["bad_by_reason"] = dict(self.bad_by_reason)
+        d["refused_by_reason"] = dict(self.refused_by_reason)
         return d
 
 
@@ -179,7 +189,11 @@ class Server:
         self.stats = Stats()
         self.lateness = LatenessStats(self.dt)
         self.service = LatenessStats(self.dt)  # external clock: receive -> answer sent
-        self._peer = None
+        self._peer = None  # where outputs go without --send: the session's owner, else nowhere
+        self._owner = None  # the address that completed the handshake (an accepted init)
+        self._owner_seen = -math.inf
+        self._tokens = float(pr.REFUSAL_BURST)
+        self._tokens_t = time.perf_counter()
         self._seq = 0
         self._have_seq = False
         self._bad_since_out = False
@@ -188,6 +202,8 @@ class Server:
         self._lost_k = 0
         self._brake0 = 0.0
         self._logged_reasons: Counter = Counter()
+        self.log_error: str | None = None  # why the log stopped (a full disk ...), if it did
+        self._log_failed_at: float | None = None  # sim time of that
         self._car = car_code(self.sim.vehicle.name)
         self._max_rows = n_rows_for(config.duration, self.dt) if config.duration is not None else None
         self.log = None
@@ -207,7 +223,13 @@ class Server:
             if self.cue is not None:
                 meta["motion_platform"] = self.cue.platform.name
             cue_columns = self.cue.columns if self.cue is not None else ()
-            self.log = open_log(config.log, meta, self.sim.x0, config.log_flush_s, cue_columns)
+            try:
+                self.log = open_log(
+                    config.log, meta, self.sim.x0, config.log_flush_s, cue_columns, force=config.log_force
+                )
+            except SingletrackError:
+                self.sock.close()
+                raise
 
     # ------------------------------------------------------------------ control
     def stop(self) -> None:
@@ -215,7 +237,10 @@ class Server:
 
     def close(self) -> None:
         if self.log is not None:
-            self.log.close()
+            try:
+                self.log.close()
+            except (OSError, SingletrackError) as exc:
+                self._log_failed(exc)
             self.log = None
         self.sock.close()
         if self.aux is not None:
@@ -225,6 +250,39 @@ class Server:
         if self.cfg.status or always:
             self.out.write(text + "\n")
             self.out.flush()
+
+    # ------------------------------------------------------------------ the log
+    def _flush_log(self, now: float | None = None, force: bool = False) -> None:
+        try:
+            if force:
+                self.log.flush()
+            else:
+                self.log.maybe_flush(now)
+        except (OSError, SingletrackError) as exc:
+            self._log_failed(exc)
+
+    def _log_failed(self, exc: BaseException) -> None:
+        """A write failed (full disk, I/O error): report once, stop logging, stop taking
+        inputs; the internal clock brings the car to a safe stop and then ends the
+        session, the external clock ends it at once (its car moves only when asked)."""
+        log, self.log = self.log, None
+        if self.log_error is None:
+            self.log_error = f"log {self.cfg.log}: {exc}"
+            self._log_failed_at = self.sim.time_s
+            logger.error(
+                "%s; rows from sim time %.3f s on are not logged: inputs are no longer taken, "
+                "safe stop, then the server ends",
+                self.log_error,
+                self._log_failed_at,
+            )
+        if log is not None:
+            try:
+                log.abandon()
+            except Exception:  # pragma: no cover - already failing
+                pass
+        self._last_valid = -math.inf
+        if self.cfg.clock != "internal":
+            self._stop.set()
 
     # ------------------------------------------------------------------ datagrams
     def _bad(self, reason: str, addr) -> None:
@@ -240,27 +298,80 @@ class Server:
         self._logged_reasons[key] = n + 1
 
     def _receive(self, n: int, addr) -> int:
-        """Classify one datagram: returns 1 for a valid input (now in ``_cand``),
-        0 for anything else (bad, or an init handled here)."""
+        """Classify one datagram: returns 1 for a valid input of the session's owner (now
+        in ``_cand``), 0 for anything else (bad, refused, or an init/bye handled here)."""
         self.stats.packets_in += 1
         kind, seq, flags, reason = pr.check_header(self._rx, n)
         if reason is not None:
             self._bad(reason, addr)
             return 0
-        if kind == pr.KIND_INPUT:
-            self._cand[:] = pr.input_values(self._rx)
-            bad = first_bad_input(self._cand, INPUT_LO, INPUT_HI, INPUT_INTEGER)
-            if bad >= 0:
-                self._bad(str(input_error(bad, float(self._cand[bad]))), addr)
-                return 0
-            self._in_seq = seq
-            self._in_flags = flags
-            return 1
+        now = time.perf_counter()
+        self._expire_session(now)
+        owner = addr == self._owner
         if kind == pr.KIND_INIT:
+            if self._owner is not None and not owner:
+                self._refuse(seq, addr, pr.REFUSED_BUSY, now)
+                return 0
             self._init(seq, addr)
             return 0
-        self._bad(f"kind {kind} ({pr.KIND_NAMES[kind]}): a server only takes input and init datagrams", addr)
-        return 0
+        if kind not in (pr.KIND_INPUT, pr.KIND_BYE):
+            self._bad(f"kind {kind} ({pr.KIND_NAMES[kind]}): a server only takes input, init and bye datagrams", addr)
+            return 0
+        if not owner:
+            self._refuse(seq, addr, pr.REFUSED_BUSY if self._owner is not None else pr.REFUSED_NO_SESSION, now)
+            return 0
+        self._owner_seen = now
+        if kind == pr.KIND_BYE:
+            self._end_session("ended by the client")
+            return 0
+        self._cand[:] = pr.input_values(self._rx)
+        bad = first_bad_input(self._cand, INPUT_LO, INPUT_HI, INPUT_INTEGER)
+        if bad >= 0:
+            self._bad(str(input_error(bad, float(self._cand[bad]))), addr)
+            return 0
+        self._in_seq = seq
+        self._in_flags = flags
+        return 1
+
+    # ------------------------------------------------------------------ the session
+    def _expire_session(self, now: float) -> None:
+        if self._owner is not None and now - self._owner_seen > self.cfg.session_timeout_s:
+            self.stats.session_timeouts += 1
+            self._end_session(f"no datagram for {self.cfg.session_timeout_s:g} s")
+
+    def _end_session(self, why: str) -> None:
+        logger.info("session of %s:%s ended (%s)", self._owner[0], self._owner[1], why)
+        self._owner = None
+        self._peer = None
+        self._last_valid = -math.inf  # internal clock: the watchdog holds the car until the next owner
+
+    def _refuse(self, seq: int, addr, reason: int, now: float) -> None:
+        """Count and log a datagram the session rules do not take; answer with a refusal
+        datagram while the rate limit allows (never more bytes than came in)."""
+        name = pr.REFUSAL_NAMES[reason]
+        self.stats.refused += 1
+        self.stats.refused_by_reason[name] += 1
+        key = f"refused-{name}"
+        n = self._logged_reasons[key]
+        if n < LOG_FIRST_PER_REASON:
+            who = f"{self._owner[0]}:{self._owner[1]} owns the session" if self._owner else "no session (init first)"
+            logger.warning("datagram from %s:%s refused: %s", addr[0], addr[1], who)
+        elif n == LOG_FIRST_PER_REASON:
+            logger.warning("more refused datagrams (%s); counted, no longer logged one by one", name)
+        self._logged_reasons[key] = n + 1
+        if self._take_token(now):
+            retry = max(0.0, self.cfg.session_timeout_s - (now - self._owner_seen)) if self._owner else 0.0
+            if self._sendto(pr.encode_refusal(seq, reason, retry), addr):
+                self.stats.refusals_sent += 1
+
+    def _take_token(self, now: float) -> bool:
+        """Token bucket of the refusals: REFUSAL_BURST at once, REFUSALS_PER_S after that."""
+        self._tokens = min(float(pr.REFUSAL_BURST), self._tokens + (now - self._tokens_t) * pr.REFUSALS_PER_S)
+        self._tokens_t = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        return False
 
     def _init(self, seq: int, addr) -> None:
         u0, initial = pr.decode_init(self._rx)
@@ -279,12 +390,13 @@ class Server:
                 reason = str(exc)
         if x0 is None:
             self._bad(f"init {reason}", addr)
-            self._sendto(
-                pr.encode_init_ack(
-                    seq, self.dt, self.digest, self.code, rejected=True, internal=self.cfg.clock == "internal"
-                ),
-                addr,
-            )
+            if self._take_token(time.perf_counter()):
+                self._sendto(
+                    pr.encode_init_ack(
+                        seq, self.dt, self.digest, self.code, rejected=True, internal=self.cfg.clock == "internal"
+                    ),
+                    addr,
+                )
             return
         self.sim.restart_from(x0)
         if self.cue is not None:
@@ -293,6 +405,11 @@ class Server:
         self._seq = seq  # outputs name the init until the first input after it arrives
         self._have_seq = False
         self._last_valid = time.perf_counter()
+        if addr != self._owner:
+            self.stats.sessions += 1
+            logger.info("session of %s:%s started", addr[0], addr[1])
+        self._owner = addr
+        self._owner_seen = self._last_valid
         self._peer = addr
         self.stats.inits += 1
         if self.log is not None:
@@ -378,7 +495,7 @@ class Server:
             pass
         finally:
             if self.log is not None:
-                self.log.flush()
+                self._flush_log(force=True)
         if self.cfg.rt_priority:
             try:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
@@ -393,13 +510,13 @@ class Server:
         wall = now - last["wall"]
         rtf = (sim_t - last["sim"]) / wall if wall > 0 else 0.0
         if self.cfg.clock == "internal":
-            s = self.lateness.summary(last["tick"])
+            s = self.lateness.summary_since_mark()
             late = f"late p50 {s['p50_us']:.0f} p99 {s['p99_us']:.0f} max {s['max_us']:.0f} us"
-            last["tick"] = self.lateness.n
+            self.lateness.mark()
         else:
-            s = self.service.summary(last["tick"])
+            s = self.service.summary_since_mark()
             late = f"answer p50 {s['p50_us']:.0f} p99 {s['p99_us']:.0f} us"
-            last["tick"] = self.service.n
+            self.service.mark()
         st = self.stats
         lost = "  INPUT LOST" if self._lost else ""
         self._print(
@@ -442,6 +559,8 @@ class Server:
             late = pacer.wait(k)
             self.lateness.add(late)
             now = pacer.t0 + k * dt + late
+            if self._owner is not None:
+                self._expire_session(now)
             fresh = False
             for _ in range(self.cfg.max_per_tick):
                 try:
@@ -450,7 +569,7 @@ class Server:
                     break
                 except OSError:
                     continue
-                if self._receive(n, addr):
+                if self._receive(n, addr) and self.log_error is None:
                     self._u[:] = self._cand
                     self._seq = self._in_seq
                     self._peer = addr
@@ -482,13 +601,15 @@ class Server:
                 flags |= pr.FLAG_LATE
             self._step(u, self._seq, flags, now - pacer.t0)
             k += 1
+            if self.log_error is not None and self._at_rest_after_failure():
+                self._stop.set()
             if now >= next_status:
                 self._status(now, last)
                 next_status += 1.0
                 if now > next_status:
                     next_status = now + 1.0
             if self.log is not None:
-                self.log.maybe_flush(now)
+                self._flush_log(now)
 
     def _run_external(self) -> None:
         self.sock.settimeout(0.1)
@@ -506,6 +627,8 @@ class Server:
             except OSError:
                 n = -1
             now = clock()
+            if n < 0 and self._owner is not None:
+                self._expire_session(now)
             if n >= 0 and self._receive(n, addr):
                 seq, flags = self._in_seq, self._in_flags
                 sequenced = flags & pr.FLAG_SEQUENCED
@@ -531,11 +654,18 @@ class Server:
                 self._status(now, last)
                 next_status = max(next_status + 1.0, now + 0.5)
             if self.log is not None:
-                self.log.maybe_flush(now)
+                self._flush_log(now)
+
+    def _at_rest_after_failure(self) -> bool:
+        """The safe stop after a log failure is done: the car stands (or 60 s have passed)."""
+        return abs(float(self._y[Y.VX_MPS])) < 1e-3 or self.sim.time_s - self._log_failed_at > 60.0
 
     # ------------------------------------------------------------------ reporting
     def summary(self) -> dict:
         d = self.stats.as_dict()
+        if self.log_error is not None:
+            d["log_error"] = self.log_error
+            d["log_failed_at_s"] = self._log_failed_at
         d["sim_time_s"] = self.sim.time_s
         d["wall_s"] = time.perf_counter() - self._t_start
         d["clock"] = self.cfg.clock
@@ -552,8 +682,10 @@ class Server:
         lines = [
             f"singletrack serve: stopped at sim time {d['sim_time_s']:.3f} s after {d['wall_s']:.3f} s wall; "
             f"{d['steps']} steps, {d['packets_in']} datagrams in, {d['packets_out']} out, {d['bad']} bad{reasons}, "
-            f"{d['lost_events']} input-loss events"
+            f"{d['lost_events']} input-loss events; {d['sessions']} sessions, {d['refused']} datagrams refused"
         ]
+        if d.get("log_error"):
+            lines.append(format_log_failure(d))
         if d["clock"] == "internal":
             lines.append("internal clock: " + self.lateness.format())
         else:
@@ -565,11 +697,19 @@ class Server:
         return "\n".join(lines)
 
 
+def format_log_failure(d: dict) -> str:
+    """One line for a session whose log failed."""
+    at = d.get("log_failed_at_s", d.get("sim_time_s", 0.0))
+    return f"{d['log_error']} (at sim time {at:.3f} s; the car was brought to a safe stop and the session ended)"
+
+
 def serve(config: ServerConfig) -> dict:
     """Run a server in this thread until its duration, SIGTERM or Ctrl-C."""
     server = Server(config)
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *_: server.stop())
+        for name in ("SIGTERM", "SIGHUP"):  # a closed terminal stops (and flushes) like a kill
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), lambda *_: server.stop())
     try:
         return server.run()
     finally:

@@ -1189,7 +1189,8 @@ def check_tyre_forces(ctx: Context) -> CheckResult:
             "both sides evaluate the same equations from the same coefficients in different arrangements "
             "(series and trigonometric identities in the model, plain atan/sin/cos here), so they agree to "
             f"rounding, about 1e-15 of mu F_z; {TYRE_TOL:g} leaves room for libm differences. The grid covers "
-            "kappa from -1 to 1, slip angles to about 90 deg, 0.07 to 3.5 times the static axle load (past FZMAX) and road "
+            "kappa from -1 to 1, slip angles to about 90 deg, 0.07 to 3.5 times the static axle load (past FZMAX) "
+            "and road "
             "friction 0.1 to 1.3; the force bound mu_peak F_z uses the reference's own peak D + |S_V|."
         ],
         metrics,

@@ -1,0 +1,531 @@
+"""The compiled core of the Gymnasium environments: N cars in one call.
+
+``step_envs`` advances every car by one control period: the action becomes cockpit inputs
+(directly, or through the by-wire controller at every physics step), ``vehicle_step`` runs
+``n_sub`` times, and then the observation, reward and termination of the control instant are
+computed, all inside compiled code. ``reset_envs`` puts the cars whose mask is set at a new
+start. Both loop over the cars with ``prange`` (``_parallel``) or a plain loop (``_serial``);
+each car is one call of :func:`step_env` / :func:`reset_env`, so a car's numbers do not depend
+on how many cars share the call or on the loop used.
+
+The car itself always starts from the start state its parameter set was built with (at the
+origin, heading 0), and the environment keeps a per-car rigid transform from that frame to
+the track's frame: on a flat road the physics do not depend on where the car is, so a start
+anywhere on the track is a start at the origin seen through the transform. The observation is
+the outputs row of the control instant (the state after the substeps, with the inputs held),
+taken with a scratch copy of the state like ``Simulator.outputs_array``.
+
+Arrays per car (first index the car): ``X`` state, ``XS`` scratch state, ``U`` cockpit inputs,
+``YO`` outputs (SI), ``E`` episode memory (index ``E_*``), ``RNG`` one xorshift64 word.
+Shared: the parameter pool ``P_POOL``, ``TAB_POOL``, ``X0_POOL``; the track ``TR`` (rows
+``TR_*``); the configuration ``CFG`` (index ``C_*``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit, jit_parallel, prange
+from ..params import P
+from ..signals import N_OUTPUTS, U, Y
+from ..vehicle import vehicle_step
+
+# ---- configuration vector -------------------------------------------------------------------
+C_DT = 0
+C_N_SUB = 1
+C_TASK = 2  # TASK_PATH_FOLLOW or TASK_RACING
+C_MODE = 3  # MODE_COCKPIT or MODE_BY_WIRE
+C_TARGET_SPEED = 4
+C_MAX_STEPS = 5
+C_LENGTH = 6
+C_CLOSED = 7
+C_HALF_WIDTH = 8
+C_START_X = 9
+C_START_Y = 10
+C_START_HEADING = 11
+C_RANDOM_START = 12  # 1: start at a uniformly drawn arc length (closed tracks)
+C_INIT_LATERAL = 13  # start offset drawn uniformly in +- this [m]
+C_INIT_HEADING = 14  # start heading error drawn uniformly in +- this [rad]
+C_SIGMA_LATERAL = 15
+C_SIGMA_SPEED = 16
+C_OFF_TRACK_PENALTY = 17
+C_TIME_COST = 18  # racing: reward per second spent
+C_PROGRESS_SCALE = 19  # racing: metres of progress per unit reward
+C_MAX_HEADING_ERROR = 20
+C_N_PREVIEW = 21
+C_PREVIEW = 22  # C_PREVIEW ... C_PREVIEW + MAX_PREVIEW - 1: preview distances [m]
+MAX_PREVIEW = 8
+C_N = C_PREVIEW + MAX_PREVIEW
+
+TASK_PATH_FOLLOW = 0
+TASK_RACING = 1
+MODE_COCKPIT = 0
+MODE_BY_WIRE = 1
+
+# ---- episode memory per car ----------------------------------------------------------------
+E_SEGMENT = 0  # projection cursor on the centre line
+E_S = 1  # arc length of the last projection
+E_PROGRESS = 2  # arc length driven since the start [m]
+E_STEPS = 3  # control steps since the start
+E_INTEGRAL = 4  # by-wire controller integral [m/s^2]
+E_ORIGIN_X = 5  # car frame -> track frame
+E_ORIGIN_Y = 6
+E_ORIGIN_HEADING = 7
+E_POOL = 8  # index of the parameter set this episode uses
+E_LATERAL = 9
+E_HEADING_ERROR = 10
+E_NEEDS_RESET = 11
+E_LAP_TIME = 12  # s when the lap (or the open track) was completed, NaN before
+E_N = 13
+
+# ---- track rows -----------------------------------------------------------------------------
+TR_X = 0
+TR_Y = 1
+TR_DX = 2
+TR_DY = 3
+TR_LEN = 4
+TR_S = 5
+TR_CURV = 6
+TR_N = 7
+
+# ---- observation --------------------------------------------------------------------------
+OBS_FIXED = (
+    "vx_mps",
+    "vy_mps",
+    "yaw_rate_radps",
+    "alpha_front_rad",
+    "alpha_rear_rad",
+    "beta_rad",
+    "engine_speed_krpm",
+    "gear",
+    "lateral_error_m",
+    "heading_error_rad",
+    "target_speed_mps",
+)
+O_CURV = len(OBS_FIXED)  # curvature preview starts here [1/m]
+
+# ---- the by-wire controller -----------------------------------------------------------------
+#: Nominal acceleration of full throttle [m/s^2]; the integral absorbs the gear's real value.
+BW_THROTTLE_ACCEL = 4.0
+#: Proportional and integral gains on the acceleration error [1] and [1/s].
+BW_KP = 0.5
+BW_KI = 4.0
+#: The integral stays within +- this [m/s^2].
+BW_INTEGRAL_LIMIT = 5.0
+
+# ---- random numbers ------------------------------------------------------------------------
+_SHIFT_13 = np.uint64(13)
+_SHIFT_7 = np.uint64(7)
+_SHIFT_17 = np.uint64(17)
+_SHIFT_11 = np.uint64(11)
+_TWO_M53 = 1.0 / 9007199254740992.0
+
+
+@jit
+def uniform(rng, i):
+    """Next number in [0, 1) of car i's xorshift64 generator (Marsaglia 2003, 13/7/17)."""
+    z = rng[i]
+    z ^= z << _SHIFT_13
+    z ^= z >> _SHIFT_7
+    z ^= z << _SHIFT_17
+    rng[i] = z
+    return float(z >> _SHIFT_11) * _TWO_M53
+
+
+# ---- track geometry -------------------------------------------------------------------------
+
+
+@jit
+def _segment_distance(tr, j, px, py):
+    """(squared distance, t in [0, 1]) of (px, py) to segment j."""
+    rx = px - tr[TR_X, j]
+    ry = py - tr[TR_Y, j]
+    dx = tr[TR_DX, j]
+    dy = tr[TR_DY, j]
+    ll = tr[TR_LEN, j]
+    t = (rx * dx + ry * dy) / (ll * ll)
+    if t < 0.0:
+        t = 0.0
+    elif t > 1.0:
+        t = 1.0
+    ex = rx - t * dx
+    ey = ry - t * dy
+    return ex * ex + ey * ey, t
+
+
+@jit
+def _projection_of(tr, j, t, px, py):
+    """(arc length, lateral offset + left, path heading) of (px, py) on segment j at t."""
+    dx = tr[TR_DX, j]
+    dy = tr[TR_DY, j]
+    ll = tr[TR_LEN, j]
+    lateral = (dx * (py - tr[TR_Y, j]) - dy * (px - tr[TR_X, j])) / ll
+    return tr[TR_S, j] + t * ll, lateral, math.atan2(dy, dx)
+
+
+@jit
+def project_global(tr, px, py):
+    """Nearest segment over the whole centre line: (segment, s, lateral, heading)."""
+    n = tr.shape[1]
+    best = 0
+    best_d = math.inf
+    best_t = 0.0
+    for j in range(n):
+        d, t = _segment_distance(tr, j, px, py)
+        if d < best_d:
+            best_d = d
+            best = j
+            best_t = t
+    s, lat, head = _projection_of(tr, best, best_t, px, py)
+    return best, s, lat, head
+
+
+#: The local projection looks this far back and ahead of the last segment [m].
+WINDOW_BACK_M = 20.0
+WINDOW_AHEAD_M = 40.0
+
+
+@jit
+def project_local(tr, closed, cursor, px, py):
+    """Nearest segment within WINDOW_BACK_M behind and WINDOW_AHEAD_M ahead of segment
+    ``cursor`` (wrapping on a closed track), so a car is followed along its own pass of a
+    track that comes close to itself: (segment, s, lateral, heading)."""
+    n = tr.shape[1]
+    start = cursor
+    back = 0.0
+    while back < WINDOW_BACK_M:
+        prev = start - 1
+        if prev < 0:
+            if not closed:
+                break
+            prev = n - 1
+        if prev == cursor:
+            break
+        back += tr[TR_LEN, prev]
+        start = prev
+    best = cursor
+    best_d = math.inf
+    best_t = 0.0
+    j = start
+    passed = False
+    ahead = 0.0
+    for _ in range(n):
+        d, t = _segment_distance(tr, j, px, py)
+        if d < best_d:
+            best_d = d
+            best = j
+            best_t = t
+        if j == cursor:
+            passed = True
+        if passed:
+            ahead += tr[TR_LEN, j]
+            if ahead > WINDOW_AHEAD_M:
+                break
+        j += 1
+        if j >= n:
+            if not closed:
+                break
+            j = 0
+        if j == start:
+            break
+    s, lat, head = _projection_of(tr, best, best_t, px, py)
+    return best, s, lat, head
+
+
+@jit
+def curvature_ahead(tr, closed, length, cursor, s_now, distance):
+    """Centre-line curvature [1/m] at arc length ``s_now + distance``, linear between the
+    points (as ``Track.curvature_at``), searched forward from segment ``cursor``."""
+    n = tr.shape[1]
+    s = s_now + distance
+    if closed:
+        s = s % length
+    elif s < 0.0:
+        s = 0.0
+    elif s > length:
+        s = length
+    j = cursor
+    if not (tr[TR_S, j] <= s):
+        j = 0
+    for _ in range(n):
+        end = tr[TR_S, j + 1] if j + 1 < n else length
+        if s < end or j + 1 >= n:
+            break
+        j += 1
+    if j + 1 < n:
+        k1 = tr[TR_CURV, j + 1]
+        s1 = tr[TR_S, j + 1]
+    elif closed:
+        k1 = tr[TR_CURV, 0]
+        s1 = length
+    else:
+        return tr[TR_CURV, n - 1]
+    s0 = tr[TR_S, j]
+    k0 = tr[TR_CURV, j]
+    return k0 + (k1 - k0) * (s - s0) / (s1 - s0)
+
+
+@jit
+def point_at(tr, closed, length, s):
+    """(x, y, heading) of the centre line at arc length s."""
+    n = tr.shape[1]
+    if closed:
+        s = s % length
+    j = 0
+    while j + 1 < n and tr[TR_S, j + 1] <= s:
+        j += 1
+    t = (s - tr[TR_S, j]) / tr[TR_LEN, j]
+    return tr[TR_X, j] + t * tr[TR_DX, j], tr[TR_Y, j] + t * tr[TR_DY, j], math.atan2(tr[TR_DY, j], tr[TR_DX, j])
+
+
+@jit
+def wrap_angle(a):
+    """a folded into [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# ---- the by-wire controller -------------------------------------------------------------------
+
+
+@jit
+def by_wire_pedals(p, a_request, ax_measured, integral, dt):
+    """(throttle, brake, integral_next) for a longitudinal acceleration request [m/s^2].
+
+    PI on the error to the measured ``ax_mps2`` plus the request as feed-forward, in
+    acceleration units; a positive command opens the throttle (BW_THROTTLE_ACCEL per unit), a
+    negative one presses the brake with the pedal the brake law F_b = mu_b F_z p (eq. 1-23)
+    needs for that deceleration. The integral stops growing while the pedal it pushes is
+    saturated (anti-windup)."""
+    error = a_request - ax_measured
+    command = a_request + BW_KP * error + integral
+    decel_per_pedal = p[P.GRAVITY] * (p[P.BRAKE_F] * p[P.CG_B] + p[P.BRAKE_R] * p[P.CG_A]) / p[P.WHEELBASE]
+    throttle = 0.0
+    brake = 0.0
+    if command >= 0.0:
+        throttle = command / BW_THROTTLE_ACCEL
+    else:
+        brake = -command / decel_per_pedal
+    saturated = (throttle >= 1.0 and error > 0.0) or (brake >= 1.0 and error < 0.0)
+    if not saturated:
+        integral += BW_KI * error * dt
+        if integral > BW_INTEGRAL_LIMIT:
+            integral = BW_INTEGRAL_LIMIT
+        elif integral < -BW_INTEGRAL_LIMIT:
+            integral = -BW_INTEGRAL_LIMIT
+    return min(throttle, 1.0), min(brake, 1.0), integral
+
+
+# ---- one car ----------------------------------------------------------------------------------
+
+
+@jit
+def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
+    """Outputs row of the control instant (scratch step), projection, observation and the
+    outputs in edge units with the pose in the track frame. Returns the arc-length change."""
+    for k in range(X.shape[1]):
+        XS[i, k] = X[i, k]
+    dt = CFG[C_DT]
+    vehicle_step(p, tab, x0, XS[i], Uin[i], dt, YO[i])
+    y = YO[i]
+    c = math.cos(E[i, E_ORIGIN_HEADING])
+    sn = math.sin(E[i, E_ORIGIN_HEADING])
+    xc = y[Y.X_M]
+    yc = y[Y.Y_M]
+    px = E[i, E_ORIGIN_X] + c * xc - sn * yc
+    py = E[i, E_ORIGIN_Y] + sn * xc + c * yc
+    heading = E[i, E_ORIGIN_HEADING] + y[Y.HEADING_DEG]
+    closed = CFG[C_CLOSED] > 0.5
+    length = CFG[C_LENGTH]
+    seg, s, lat, path_heading = project_local(TR, closed, int(E[i, E_SEGMENT]), px, py)
+    ds = s - E[i, E_S]
+    if closed:
+        ds = (ds + 0.5 * length) % length - 0.5 * length
+    E[i, E_SEGMENT] = seg
+    E[i, E_S] = s
+    E[i, E_PROGRESS] += ds
+    herr = wrap_angle(heading - path_heading)
+    E[i, E_LATERAL] = lat
+    E[i, E_HEADING_ERROR] = herr
+    o = OBS[i]
+    o[0] = y[Y.VX_MPS]
+    o[1] = y[Y.VY_MPS]
+    o[2] = y[Y.YAW_RATE_DPS]
+    o[3] = y[Y.ALPHA_FRONT_DEG]
+    o[4] = y[Y.ALPHA_REAR_DEG]
+    o[5] = y[Y.BETA_DEG]
+    o[6] = y[Y.ENGINE_SPEED_RPM] * scale[Y.ENGINE_SPEED_RPM] * 1e-3
+    o[7] = y[Y.GEAR]
+    o[8] = lat
+    o[9] = herr
+    o[10] = CFG[C_TARGET_SPEED]
+    for k in range(int(CFG[C_N_PREVIEW])):
+        o[O_CURV + k] = curvature_ahead(TR, closed, length, seg, s, CFG[C_PREVIEW + k])
+    for j in range(N_OUTPUTS):
+        OUT[i, j] = y[j] * scale[j]
+    OUT[i, Y.X_M] = px
+    OUT[i, Y.Y_M] = py
+    OUT[i, Y.HEADING_DEG] = heading * scale[Y.HEADING_DEG]
+    return ds
+
+
+@jit
+def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+    """Car i to a new start: draw its parameter set and start pose, state = that set's start
+    state, inputs at rest in D, and the observation there."""
+    r_pool = uniform(RNG, i)
+    r_s = uniform(RNG, i)
+    r_lat = uniform(RNG, i)
+    r_head = uniform(RNG, i)
+    k = min(int(r_pool * P_POOL.shape[0]), P_POOL.shape[0] - 1)
+    for j in range(X.shape[1]):
+        X[i, j] = X0_POOL[k, j]
+    for j in range(Uin.shape[1]):
+        Uin[i, j] = 0.0
+    Uin[i, U.CONTACT_KEY] = 1.0
+    Uin[i, U.GEAR_TYPE_SWITCH] = 1.0
+    Uin[i, U.AUTOMATIC_GEAR] = 6.0
+    closed = CFG[C_CLOSED] > 0.5
+    length = CFG[C_LENGTH]
+    lateral = CFG[C_INIT_LATERAL] * (2.0 * r_lat - 1.0)
+    dhead = CFG[C_INIT_HEADING] * (2.0 * r_head - 1.0)
+    if CFG[C_RANDOM_START] > 0.5 and closed:
+        cx, cy, ch = point_at(TR, closed, length, r_s * length)
+    else:
+        cx = CFG[C_START_X]
+        cy = CFG[C_START_Y]
+        ch = CFG[C_START_HEADING]
+    E[i, E_ORIGIN_X] = cx - math.sin(ch) * lateral
+    E[i, E_ORIGIN_Y] = cy + math.cos(ch) * lateral
+    E[i, E_ORIGIN_HEADING] = ch + dhead
+    seg, s, _, _ = project_global(TR, E[i, E_ORIGIN_X], E[i, E_ORIGIN_Y])
+    E[i, E_SEGMENT] = seg
+    E[i, E_S] = s
+    E[i, E_PROGRESS] = 0.0
+    E[i, E_STEPS] = 0.0
+    E[i, E_INTEGRAL] = 0.0
+    E[i, E_POOL] = k
+    E[i, E_NEEDS_RESET] = 0.0
+    E[i, E_LAP_TIME] = math.nan
+    _observe(i, P_POOL[k], TAB_POOL[k], X0_POOL[k], X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
+    E[i, E_PROGRESS] = 0.0
+
+
+@jit
+def _reward_and_end(i, ds, E, CFG, OBS, REW, TERM, TRUNC):
+    """Reward, termination and truncation of car i after a control step (docs/gym.md)."""
+    lat = E[i, E_LATERAL]
+    herr = E[i, E_HEADING_ERROR]
+    tc = CFG[C_DT] * CFG[C_N_SUB]
+    off = abs(lat) > CFG[C_HALF_WIDTH]
+    finished = False
+    if CFG[C_CLOSED] > 0.5:
+        finished = E[i, E_PROGRESS] >= CFG[C_LENGTH]
+    else:
+        finished = E[i, E_S] >= CFG[C_LENGTH] - 1e-6
+    if CFG[C_TASK] == TASK_PATH_FOLLOW:
+        ev = (OBS[i, 0] - CFG[C_TARGET_SPEED]) / CFG[C_SIGMA_SPEED]
+        ey = lat / CFG[C_SIGMA_LATERAL]
+        r = max(math.cos(herr), 0.0) * math.exp(-0.5 * (ey * ey + ev * ev))
+        ended = off or abs(herr) > CFG[C_MAX_HEADING_ERROR] or (finished and CFG[C_CLOSED] < 0.5)
+    else:
+        r = ds / CFG[C_PROGRESS_SCALE] - CFG[C_TIME_COST] * tc
+        if off:
+            r -= CFG[C_OFF_TRACK_PENALTY]
+        ended = off or finished
+    if finished and math.isnan(E[i, E_LAP_TIME]):
+        E[i, E_LAP_TIME] = E[i, E_STEPS] * tc
+    REW[i] = r
+    TERM[i] = ended
+    TRUNC[i] = (not ended) and E[i, E_STEPS] >= CFG[C_MAX_STEPS]
+    if TERM[i] or TRUNC[i]:
+        E[i, E_NEEDS_RESET] = 1.0
+
+
+@jit
+def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
+    """One control period of car i (or, after the end of its episode, its reset: Gymnasium's
+    next-step autoreset, reward 0, not terminated, not truncated)."""
+    if E[i, E_NEEDS_RESET] > 0.5:
+        reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+        REW[i] = 0.0
+        TERM[i] = False
+        TRUNC[i] = False
+        return
+    k = int(E[i, E_POOL])
+    p = P_POOL[k]
+    tab = TAB_POOL[k]
+    x0 = X0_POOL[k]
+    dt = CFG[C_DT]
+    u = Uin[i]
+    by_wire = CFG[C_MODE] == MODE_BY_WIRE
+    if by_wire:
+        steer = A[i, 0] / p[P.DELTA_MAX]
+        u[U.STEERING_WHEEL] = min(max(steer, -1.0), 1.0)  # the steering rack's end stop
+        a_request = A[i, 1] * p[P.GRAVITY]
+    else:
+        u[U.STEERING_WHEEL] = A[i, 0]
+        u[U.THROTTLE_PEDAL] = A[i, 1]
+        u[U.BRAKE_PEDAL] = A[i, 2]
+        a_request = 0.0
+    for _ in range(int(CFG[C_N_SUB])):
+        if by_wire:
+            thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(p, a_request, YO[i, Y.AX_MPS2], E[i, E_INTEGRAL], dt)
+            u[U.THROTTLE_PEDAL] = thr
+            u[U.BRAKE_PEDAL] = brk
+        vehicle_step(p, tab, x0, X[i], u, dt, YO[i])
+    E[i, E_STEPS] += 1.0
+    ds = _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
+    _reward_and_end(i, ds, E, CFG, OBS, REW, TERM, TRUNC)
+
+
+# ---- all cars ---------------------------------------------------------------------------------
+
+
+@jit_parallel
+def step_envs_parallel(
+    A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale
+):
+    for i in prange(X.shape[0]):
+        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
+
+
+@jit
+def step_envs_serial(A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
+    for i in range(X.shape[0]):
+        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
+
+
+@jit_parallel
+def reset_envs_parallel(mask, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+    for i in prange(X.shape[0]):
+        if mask[i]:
+            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+
+
+@jit
+def reset_envs_serial(mask, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+    for i in range(X.shape[0]):
+        if mask[i]:
+            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+
+
+@jit
+def first_bad_action(A, lo, hi):
+    """(car, component) of the first action that is NaN or outside [lo, hi]; (-1, -1) if none."""
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            v = A[i, j]
+            if not (v >= lo[j] and v <= hi[j]):
+                return i, j
+    return -1, -1
+
+
+@jit_parallel
+def raw_steps(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
+    """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps per
+    car with held inputs and nothing else."""
+    for i in prange(X.shape[0]):
+        for _ in range(n_sub):
+            vehicle_step(P_POOL[0], TAB_POOL[0], X0_POOL[0], X[i], Uin[i], dt, YO[i])

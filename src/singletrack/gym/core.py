@@ -276,7 +276,7 @@ class CarCore:
         car, j = K.first_bad_action(a, self.action_low, self.action_high)
         if car >= 0:
             raise GymError(
-                f"action {self.action_names[j]} = {a[car, j]!r} (env {car}): must be a finite value in "
+                f"action {self.action_names[j]} = {float(a[car, j])!r} (env {car}): must be a finite value in "
                 f"[{self.action_low[j]:g}, {self.action_high[j]:g}]"
             )
         self._step_kernel(

@@ -28,8 +28,8 @@ import math
 import numpy as np
 
 from .._jit import jit, jit_parallel, prange
-from ..params import P
-from ..signals import N_OUTPUTS, U, Y
+from ..params import P, T
+from ..signals import CLUTCH_LOCKED, N_OUTPUTS, U, Y
 from ..vehicle import vehicle_step
 
 # ---- configuration vector -------------------------------------------------------------------
@@ -78,7 +78,8 @@ E_LATERAL = 9
 E_HEADING_ERROR = 10
 E_NEEDS_RESET = 11
 E_LAP_TIME = 12  # s when the lap (or the open track) was completed, NaN before
-E_N = 13
+E_AX_FILTERED = 13  # by-wire controller: low-passed ax_mps2 [m/s^2]
+E_N = 14
 
 # ---- track rows -----------------------------------------------------------------------------
 TR_X = 0
@@ -107,13 +108,13 @@ OBS_FIXED = (
 O_CURV = len(OBS_FIXED)  # curvature preview starts here [1/m]
 
 # ---- the by-wire controller -----------------------------------------------------------------
-#: Nominal acceleration of full throttle [m/s^2]; the integral absorbs the gear's real value.
-BW_THROTTLE_ACCEL = 4.0
 #: Proportional and integral gains on the acceleration error [1] and [1/s].
 BW_KP = 0.5
 BW_KI = 4.0
 #: The integral stays within +- this [m/s^2].
 BW_INTEGRAL_LIMIT = 5.0
+#: Time constant of the low-pass on the measured acceleration [s] (clutch-lock and shift jerks).
+BW_FILTER_S = 0.05
 
 # ---- random numbers ------------------------------------------------------------------------
 _SHIFT_13 = np.uint64(13)
@@ -290,25 +291,42 @@ def wrap_angle(a):
 
 
 @jit
-def by_wire_pedals(p, a_request, ax_measured, integral, dt):
+def peak_engine_torque(p, tab):
+    """Largest full-load torque of the engine table [N m] (the controller's plant model)."""
+    t_max = 0.0
+    for k in range(int(p[P.N_FULL_LOAD])):
+        t_max = max(t_max, tab[T.FULL_LOAD_TORQUE, k])
+    return t_max
+
+
+@jit
+def by_wire_pedals(p, t_peak, a_request, ax_measured, vx, gear, clutch_locked, integral, dt):
     """(throttle, brake, integral_next) for a longitudinal acceleration request [m/s^2].
 
-    PI on the error to the measured ``ax_mps2`` plus the request as feed-forward, in
-    acceleration units; a positive command opens the throttle (BW_THROTTLE_ACCEL per unit), a
-    negative one presses the brake with the pedal the brake law F_b = mu_b F_z p (eq. 1-23)
-    needs for that deceleration. The integral stops growing while the pedal it pushes is
-    saturated (anti-windup)."""
+    A PI on the error to the measured ``ax_mps2`` (low-passed over BW_FILTER_S by the caller),
+    with the request as feed-forward, gives the acceleration command; the controller's model
+    of the car turns it into a force m (a + (F_aero + F_roll) / m) and then into a pedal:
+    throttle as a share of the peak engine torque through the engaged gear (1st in neutral)
+    and the final drive, brake by the brake law F_b = mu_b F_z p (eq. 1-23) summed over the
+    axles at their static loads. The integral only runs while the clutch is locked (not
+    through a shift) and the pedal it pushes is not saturated (anti-windup)."""
     error = a_request - ax_measured
     command = a_request + BW_KP * error + integral
-    decel_per_pedal = p[P.GRAVITY] * (p[P.BRAKE_F] * p[P.CG_B] + p[P.BRAKE_R] * p[P.CG_A]) / p[P.WHEELBASE]
+    mass = p[P.MASS]
+    g = p[P.GRAVITY]
+    resist = (0.5 * p[P.AIR_DENSITY] * p[P.FRONTAL_AREA] * p[P.CX] * vx * vx + p[P.F0] * mass * g) / mass
+    force_per_mass = command + resist
+    g_eff = gear if gear >= 1 else 1
+    full = t_peak * p[P.RATIO_R + g_eff + 1] * p[P.FINAL_DRIVE] * p[P.ETA] / p[P.WHEEL_RADIUS] / mass
+    decel_per_pedal = g * (p[P.BRAKE_F] * p[P.CG_B] + p[P.BRAKE_R] * p[P.CG_A]) / p[P.WHEELBASE]
     throttle = 0.0
     brake = 0.0
-    if command >= 0.0:
-        throttle = command / BW_THROTTLE_ACCEL
+    if force_per_mass >= 0.0:
+        throttle = force_per_mass / full
     else:
-        brake = -command / decel_per_pedal
+        brake = -force_per_mass / decel_per_pedal
     saturated = (throttle >= 1.0 and error > 0.0) or (brake >= 1.0 and error < 0.0)
-    if not saturated:
+    if clutch_locked and not saturated:
         integral += BW_KI * error * dt
         if integral > BW_INTEGRAL_LIMIT:
             integral = BW_INTEGRAL_LIMIT
@@ -405,6 +423,7 @@ def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS
     E[i, E_PROGRESS] = 0.0
     E[i, E_STEPS] = 0.0
     E[i, E_INTEGRAL] = 0.0
+    E[i, E_AX_FILTERED] = 0.0
     E[i, E_POOL] = k
     E[i, E_NEEDS_RESET] = 0.0
     E[i, E_LAP_TIME] = math.nan
@@ -413,7 +432,7 @@ def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS
 
 
 @jit
-def _reward_and_end(i, ds, E, CFG, OBS, REW, TERM, TRUNC):
+def _reward_and_end(i, ds, vx, E, CFG, REW, TERM, TRUNC):
     """Reward, termination and truncation of car i after a control step (docs/gym.md)."""
     lat = E[i, E_LATERAL]
     herr = E[i, E_HEADING_ERROR]
@@ -425,7 +444,7 @@ def _reward_and_end(i, ds, E, CFG, OBS, REW, TERM, TRUNC):
     else:
         finished = E[i, E_S] >= CFG[C_LENGTH] - 1e-6
     if CFG[C_TASK] == TASK_PATH_FOLLOW:
-        ev = (OBS[i, 0] - CFG[C_TARGET_SPEED]) / CFG[C_SIGMA_SPEED]
+        ev = (vx - CFG[C_TARGET_SPEED]) / CFG[C_SIGMA_SPEED]
         ey = lat / CFG[C_SIGMA_LATERAL]
         r = max(math.cos(herr), 0.0) * math.exp(-0.5 * (ey * ey + ev * ev))
         ended = off or abs(herr) > CFG[C_MAX_HEADING_ERROR] or (finished and CFG[C_CLOSED] < 0.5)
@@ -469,15 +488,28 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
         u[U.THROTTLE_PEDAL] = A[i, 1]
         u[U.BRAKE_PEDAL] = A[i, 2]
         a_request = 0.0
+    t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
     for _ in range(int(CFG[C_N_SUB])):
         if by_wire:
-            thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(p, a_request, YO[i, Y.AX_MPS2], E[i, E_INTEGRAL], dt)
+            y = YO[i]
+            E[i, E_AX_FILTERED] += (y[Y.AX_MPS2] - E[i, E_AX_FILTERED]) * dt / (BW_FILTER_S + dt)
+            thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(
+                p,
+                t_peak,
+                a_request,
+                E[i, E_AX_FILTERED],
+                y[Y.VX_MPS],
+                int(y[Y.GEAR]),
+                y[Y.CLUTCH_STATE] == CLUTCH_LOCKED,
+                E[i, E_INTEGRAL],
+                dt,
+            )
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
         vehicle_step(p, tab, x0, X[i], u, dt, YO[i])
     E[i, E_STEPS] += 1.0
     ds = _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
-    _reward_and_end(i, ds, E, CFG, OBS, REW, TERM, TRUNC)
+    _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
 
 
 # ---- all cars ---------------------------------------------------------------------------------

@@ -228,6 +228,7 @@ class CarCore:
             [OBS_BOUNDS[k][1] for k in K.OBS_FIXED] + [CURVATURE_BOUND] * len(self.preview_m), dtype=np.float32
         )
         parallel = JIT_ENABLED and n >= PARALLEL_FROM
+        self.parallel = parallel
         self._step_kernel = K.step_envs_parallel if parallel else K.step_envs_serial
         self._reset_kernel = K.reset_envs_parallel if parallel else K.reset_envs_serial
 

@@ -555,9 +555,17 @@ def first_bad_action(A, lo, hi):
 
 
 @jit_parallel
-def raw_steps(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
+def raw_steps_parallel(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
     """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps per
     car with held inputs and nothing else."""
     for i in prange(X.shape[0]):
+        for _ in range(n_sub):
+            vehicle_step(P_POOL[0], TAB_POOL[0], X0_POOL[0], X[i], Uin[i], dt, YO[i])
+
+
+@jit
+def raw_steps_serial(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
+    """``raw_steps_parallel`` in a plain loop (what a vector env of few cars compares with)."""
+    for i in range(X.shape[0]):
         for _ in range(n_sub):
             vehicle_step(P_POOL[0], TAB_POOL[0], X0_POOL[0], X[i], Uin[i], dt, YO[i])

@@ -1,0 +1,169 @@
+"""Gymnasium environments: env-steps/s and vehicle-steps/s against the bare kernel.
+
+    python benchmarks/gym_bench.py              # under a minute
+    python benchmarks/gym_bench.py --markdown   # also the table as Markdown (docs/gym.md)
+    python benchmarks/gym_bench.py --json FILE  # and the raw figures
+
+For N = 1, 64 and 1024 cars of ``singletrack/PathFollow-v0`` (cockpit mode, 20 ms control
+period = 20 physics steps of 1 ms) it times three things, best of a few repeats:
+
+- ``raw``: the physics alone, ``vehicle_step`` 20 times per car in a ``prange`` loop (a plain
+  loop below the env's own parallel threshold), inputs held, nothing else;
+- ``kernel``: the environment's compiled step (the same physics plus the scratch step for the
+  observation, the projection on the track, the preview, reward and termination);
+- ``env``: the whole ``VectorEnv.step`` as a learner calls it (action checks, copies, info).
+
+Overhead = time / raw time - 1. Targets (printed, not asserted): at least 1e7 vehicle-steps/s
+at N = 1024 on 2 cores, and an overhead of at most 20 %. It also runs 1024 cars against 1024
+single envs for 40 steps through autoresets and says whether they agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import gymnasium
+import numba
+import numpy as np
+
+import singletrack.gym  # noqa: F401
+from singletrack.gym import kernel as K
+
+ENV_ID = "singletrack/PathFollow-v0"
+TARGET_VEHICLE_STEPS = 1e7
+TARGET_OVERHEAD = 0.20
+
+
+def best_time(fn, calls: int, repeats: int) -> float:
+    """Best seconds per call over ``repeats`` runs of ``calls`` calls."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best
+
+
+def measure(n: int, repeats: int) -> dict:
+    envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9)
+    envs.reset(seed=0)
+    core = envs.core
+    actions = np.zeros((n, 3), dtype=np.float32)
+    actions[:, 1] = 0.15  # about enough to hold 12 m/s
+    a64 = actions.astype(np.float64)
+    X = core.X.copy()
+    U = core.U.copy()
+    Yo = core.Y.copy()
+    U[:, 4] = 0.15
+    raw_kernel = K.raw_steps_parallel if core.parallel else K.raw_steps_serial
+
+    def raw():
+        raw_kernel(core.p_pool, core.tab_pool, core.x0_pool, X, U, Yo, core.dt, core.n_sub)
+
+    calls = max(3, 2_000 // n)
+    raw()
+    envs.step(actions)
+    t_raw = best_time(raw, calls, repeats)
+    t_kernel = best_time(lambda: core.step(a64), calls, repeats)
+    t_env = best_time(lambda: envs.step(actions), calls, repeats)
+    row = {"num_envs": n, "parallel": core.parallel, "substeps": core.n_sub}
+    for name, t in (("raw", t_raw), ("kernel", t_kernel), ("env", t_env)):
+        row[f"{name}_env_steps_per_s"] = n / t
+        row[f"{name}_vehicle_steps_per_s"] = n * core.n_sub / t
+    row["kernel_overhead"] = t_kernel / t_raw - 1.0
+    row["env_overhead"] = t_env / t_raw - 1.0
+    return row
+
+
+def bit_for_bit(n: int = 1024, steps: int = 40) -> bool:
+    """n cars seeded s against n single envs seeded s + i, through next-step autoresets."""
+    opts = {"max_episode_steps": 15, "randomisation": True}
+    envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **opts)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(envs.single_action_space.low, envs.single_action_space.high, (steps, n, 3)).astype(np.float32)
+    obs0, _ = envs.reset(seed=500)
+    trace = [envs.step(acts[t])[:4] for t in range(steps)]
+    single = gymnasium.make(ENV_ID, **opts)
+    for i in range(n):
+        obs, _ = single.reset(seed=500 + i)
+        if not np.array_equal(obs, obs0[i]):
+            return False
+        need_reset = False
+        for t in range(steps):
+            if need_reset:
+                obs, _ = single.reset()
+                r, te, tr, need_reset = 0.0, False, False, False
+            else:
+                obs, r, te, tr, _ = single.step(acts[t, i])
+                need_reset = te or tr
+            o, rr, tt, uu = trace[t]
+            if not (np.array_equal(obs, o[i]) and r == rr[i] and te == tt[i] and tr == uu[i]):
+                return False
+    return True
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = [
+        "| cars | raw kernel vehicle-steps/s | env kernel vehicle-steps/s | `VectorEnv.step` env-steps/s "
+        "| `VectorEnv.step` vehicle-steps/s | overhead kernel / step() |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['num_envs']} | {r['raw_vehicle_steps_per_s'] / 1e6:.2f} M | "
+            f"{r['kernel_vehicle_steps_per_s'] / 1e6:.2f} M | {r['env_env_steps_per_s']:,.0f} | "
+            f"{r['env_vehicle_steps_per_s'] / 1e6:.2f} M | "
+            f"{100 * r['kernel_overhead']:+.0f} % / {100 * r['env_overhead']:+.0f} % |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--no-check", action="store_true", help="skip the 1024-car bit-for-bit check")
+    args = ap.parse_args()
+    rows = [measure(n, args.repeats) for n in (1, 64, 1024)]
+    print(
+        f"cores {os.cpu_count()}, numba threads {numba.get_num_threads()} ({numba.threading_layer()}), "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+    for r in rows:
+        print(
+            f"N = {r['num_envs']:4d}: raw {r['raw_vehicle_steps_per_s'] / 1e6:6.2f} M vehicle-steps/s | "
+            f"env kernel {r['kernel_vehicle_steps_per_s'] / 1e6:6.2f} M ({100 * r['kernel_overhead']:+5.1f} %) | "
+            f"step() {r['env_env_steps_per_s']:10,.0f} env-steps/s = "
+            f"{r['env_vehicle_steps_per_s'] / 1e6:6.2f} M vehicle-steps/s ({100 * r['env_overhead']:+5.1f} %)"
+        )
+    big = rows[-1]
+    speed_met = "met" if big["env_vehicle_steps_per_s"] >= TARGET_VEHICLE_STEPS else "not met"
+    overhead_met = "met" if big["env_overhead"] <= TARGET_OVERHEAD else "not met"
+    print(
+        f"target: >= {TARGET_VEHICLE_STEPS:.0e} vehicle-steps/s at N = 1024: "
+        f"{big['env_vehicle_steps_per_s']:.3g} ({speed_met}); "
+        f"overhead <= {100 * TARGET_OVERHEAD:.0f} %: {100 * big['env_overhead']:.1f} % ({overhead_met})"
+    )
+    result = {"rows": rows, "load_1min": os.getloadavg()[0]}
+    if not args.no_check:
+        t0 = time.perf_counter()
+        same = bit_for_bit()
+        print(
+            f"1024 cars vs 1024 single envs, 40 steps through autoresets: {'bit for bit' if same else 'DIFFERENT'} "
+            f"({time.perf_counter() - t0:.1f} s)"
+        )
+        result["bit_for_bit_1024"] = same
+    if args.markdown:
+        print(markdown(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

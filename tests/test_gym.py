@@ -151,7 +151,7 @@ def test_compiled_geometry_matches_the_numpy_track(name):
         px, py = x - math.sin(h) * off, y + math.cos(h) * off
         ref = t.project(px, py)
         seg, s_g, lat_g, head_g = K.project_global(tr, px, py)
-        seg_l, s_l, lat_l, head_l = K.project_local(tr, t.closed, max(ref.segment - 3, 0), px, py)
+        seg_l, s_l, lat_l, head_l = K.project_local(tr, t.closed, max(ref.segment - 3, 0), px, py, 40.0)
         for got in ((seg, s_g, lat_g, head_g), (seg_l, s_l, lat_l, head_l)):
             assert got[0] == ref.segment
             assert got[1] == pytest.approx(ref.s_m, abs=1e-9)

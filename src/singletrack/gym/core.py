@@ -186,6 +186,7 @@ class CarCore:
         c[K.C_OFF_TRACK_PENALTY] = _check_number("off_track_penalty", o["off_track_penalty"], 0.0, 1e6)
         c[K.C_TIME_COST] = _check_number("time_cost_per_s", o["time_cost_per_s"], 0.0, 1e6)
         c[K.C_PROGRESS_SCALE] = _check_number("progress_scale_m", o["progress_scale_m"], 1e-3, 1e6)
+        c[K.C_WINDOW_AHEAD] = K.WINDOW_AHEAD_M + K.WINDOW_SPEED_MPS * self.control_period_s
         c[K.C_N_PREVIEW] = len(self.preview_m)
         for k, d in enumerate(self.preview_m):
             c[K.C_PREVIEW + k] = d

@@ -55,7 +55,8 @@ C_TIME_COST = 18  # racing: reward per second spent
 C_PROGRESS_SCALE = 19  # racing: metres of progress per unit reward
 C_MAX_HEADING_ERROR = 20
 C_N_PREVIEW = 21
-C_PREVIEW = 22  # C_PREVIEW ... C_PREVIEW + MAX_PREVIEW - 1: preview distances [m]
+C_WINDOW_AHEAD = 22  # how far ahead of its last segment a car is looked for [m]
+C_PREVIEW = 23  # C_PREVIEW ... C_PREVIEW + MAX_PREVIEW - 1: preview distances [m]
 MAX_PREVIEW = 8
 C_N = C_PREVIEW + MAX_PREVIEW
 
@@ -183,14 +184,16 @@ def project_global(tr, px, py):
     return best, s, lat, head
 
 
-#: The local projection looks this far back and ahead of the last segment [m].
+#: The local projection looks this far back of the last segment [m], and ahead of it this
+#: far plus the distance a car at WINDOW_SPEED_MPS covers in a control period.
 WINDOW_BACK_M = 20.0
 WINDOW_AHEAD_M = 40.0
+WINDOW_SPEED_MPS = 100.0
 
 
 @jit
-def project_local(tr, closed, cursor, px, py):
-    """Nearest segment within WINDOW_BACK_M behind and WINDOW_AHEAD_M ahead of segment
+def project_local(tr, closed, cursor, px, py, ahead_m):
+    """Nearest segment within WINDOW_BACK_M behind and ``ahead_m`` ahead of segment
     ``cursor`` (wrapping on a closed track), so a car is followed along its own pass of a
     track that comes close to itself: (segment, s, lateral, heading)."""
     n = tr.shape[1]
@@ -222,7 +225,7 @@ def project_local(tr, closed, cursor, px, py):
             passed = True
         if passed:
             ahead += tr[TR_LEN, j]
-            if ahead > WINDOW_AHEAD_M:
+            if ahead > ahead_m:
                 break
         j += 1
         if j >= n:
@@ -356,7 +359,7 @@ def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
     heading = E[i, E_ORIGIN_HEADING] + y[Y.HEADING_DEG]
     closed = CFG[C_CLOSED] > 0.5
     length = CFG[C_LENGTH]
-    seg, s, lat, path_heading = project_local(TR, closed, int(E[i, E_SEGMENT]), px, py)
+    seg, s, lat, path_heading = project_local(TR, closed, int(E[i, E_SEGMENT]), px, py, CFG[C_WINDOW_AHEAD])
     ds = s - E[i, E_S]
     if closed:
         ds = (ds + 0.5 * length) % length - 0.5 * length

@@ -5,13 +5,16 @@
     python benchmarks/gym_bench.py --json FILE  # and the raw figures
 
 For N = 1, 64 and 1024 cars of ``singletrack/PathFollow-v0`` (cockpit mode, 20 ms control
-period = 20 physics steps of 1 ms) it times three things, best of a few repeats:
+period = 20 physics steps of 1 ms) it times three things:
 
 - ``raw``: the physics alone, ``vehicle_step`` 20 times per car in a ``prange`` loop (a plain
   loop below the env's own parallel threshold), inputs held, nothing else;
 - ``kernel``: the environment's compiled step (the same physics plus the scratch step for the
   observation, the projection on the track, the preview, reward and termination);
 - ``env``: the whole ``VectorEnv.step`` as a learner calls it (action checks, copies, info).
+
+The three take turns in short blocks and the best block of each counts, so a machine shared
+with other work disturbs the comparison less (the load average is printed with the figures).
 
 Overhead = time / raw time - 1. Targets (printed, not asserted): at least 1e7 vehicle-steps/s
 at N = 1024 on 2 cores, and an overhead of at most 20 %. It also runs 1024 cars against 1024
@@ -37,18 +40,21 @@ TARGET_VEHICLE_STEPS = 1e7
 TARGET_OVERHEAD = 0.20
 
 
-def best_time(fn, calls: int, repeats: int) -> float:
-    """Best seconds per call over ``repeats`` runs of ``calls`` calls."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / calls)
+def interleaved_best(fns: dict, calls: int, rounds: int) -> dict:
+    """Best seconds per call of each function, timed in short blocks of ``calls`` calls that
+    take turns for ``rounds`` rounds (on a shared machine the best block is the one least
+    disturbed, and every function gets the same chances)."""
+    best = dict.fromkeys(fns, float("inf"))
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            best[name] = min(best[name], (time.perf_counter() - t0) / calls)
     return best
 
 
-def measure(n: int, repeats: int) -> dict:
+def measure(n: int, rounds: int) -> dict:
     envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9)
     envs.reset(seed=0)
     core = envs.core
@@ -64,18 +70,18 @@ def measure(n: int, repeats: int) -> dict:
     def raw():
         raw_kernel(core.p_pool, core.tab_pool, core.x0_pool, X, U, Yo, core.dt, core.n_sub)
 
-    calls = max(3, 2_000 // n)
     raw()
     envs.step(actions)
-    t_raw = best_time(raw, calls, repeats)
-    t_kernel = best_time(lambda: core.step(a64), calls, repeats)
-    t_env = best_time(lambda: envs.step(actions), calls, repeats)
+    calls = max(2, 200 // n)  # blocks of a few ms
+    t = interleaved_best(
+        {"raw": raw, "kernel": lambda: core.step(a64), "env": lambda: envs.step(actions)}, calls, rounds
+    )
     row = {"num_envs": n, "parallel": core.parallel, "substeps": core.n_sub}
-    for name, t in (("raw", t_raw), ("kernel", t_kernel), ("env", t_env)):
-        row[f"{name}_env_steps_per_s"] = n / t
-        row[f"{name}_vehicle_steps_per_s"] = n * core.n_sub / t
-    row["kernel_overhead"] = t_kernel / t_raw - 1.0
-    row["env_overhead"] = t_env / t_raw - 1.0
+    for name in ("raw", "kernel", "env"):
+        row[f"{name}_env_steps_per_s"] = n / t[name]
+        row[f"{name}_vehicle_steps_per_s"] = n * core.n_sub / t[name]
+    row["kernel_overhead"] = t["kernel"] / t["raw"] - 1.0
+    row["env_overhead"] = t["env"] / t["raw"] - 1.0
     return row
 
 
@@ -124,12 +130,12 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=30, help="timing rounds per figure (best counts)")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--no-check", action="store_true", help="skip the 1024-car bit-for-bit check")
     args = ap.parse_args()
-    rows = [measure(n, args.repeats) for n in (1, 64, 1024)]
+    rows = [measure(n, args.rounds) for n in (1, 64, 1024)]
     print(
         f"cores {os.cpu_count()}, numba threads {numba.get_num_threads()} ({numba.threading_layer()}), "
         f"load average {os.getloadavg()[0]:.2f}"

@@ -18,6 +18,7 @@ from singletrack.drive.tracks import load_track, track_from_dict  # noqa: E402
 from singletrack.gym import GymError  # noqa: E402
 from singletrack.gym import kernel as K  # noqa: E402
 from singletrack.gym.baseline import run_baseline  # noqa: E402
+from singletrack.gym.core import track_rows  # noqa: E402
 from singletrack.gym.randomisation import pool_points  # noqa: E402
 from singletrack.params import load_vehicle  # noqa: E402
 from singletrack.signals import OUTPUT_NAMES  # noqa: E402
@@ -143,7 +144,7 @@ def test_vector_seed_list_and_reset_mask():
 @pytest.mark.parametrize("name", ["handling_circuit", "iso3888_lane_change", "skidpad"])
 def test_compiled_geometry_matches_the_numpy_track(name):
     t = load_track(name)
-    tr = np.stack([t.seg_x_m, t.seg_y_m, t.seg_dx_m, t.seg_dy_m, t.seg_len_m, t.s_m, t.curvature_1pm])
+    tr = track_rows(t)
     rng = np.random.default_rng(1)
     for s in rng.uniform(0, t.length_m, 40):
         x, y, h = t.point_at(s)
@@ -151,7 +152,7 @@ def test_compiled_geometry_matches_the_numpy_track(name):
         px, py = x - math.sin(h) * off, y + math.cos(h) * off
         ref = t.project(px, py)
         seg, s_g, lat_g, head_g = K.project_global(tr, px, py)
-        seg_l, s_l, lat_l, head_l = K.project_local(tr, t.closed, max(ref.segment - 3, 0), px, py, 40.0)
+        seg_l, s_l, lat_l, head_l = K.project_local(tr, t.closed, max(ref.segment - 2, 0), px, py, 12.0)
         for got in ((seg, s_g, lat_g, head_g), (seg_l, s_l, lat_l, head_l)):
             assert got[0] == ref.segment
             assert got[1] == pytest.approx(ref.s_m, abs=1e-9)

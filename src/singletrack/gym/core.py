@@ -195,9 +195,7 @@ class CarCore:
     def _allocate(self) -> None:
         n = self.num_envs
         t = self.track
-        self.tr = np.ascontiguousarray(
-            np.stack([t.seg_x_m, t.seg_y_m, t.seg_dx_m, t.seg_dy_m, t.seg_len_m, t.s_m, t.curvature_1pm])
-        )
+        self.tr = track_rows(t)
         self.X = np.zeros((n, N_STATE))
         self.XS = np.zeros((n, N_STATE))
         self.U = np.zeros((n, N_INPUTS))
@@ -303,15 +301,36 @@ class CarCore:
         )
 
     def info_arrays(self) -> dict[str, np.ndarray]:
-        """Per-car info values (fresh arrays)."""
+        """Per-car info values (fresh arrays: views of one copy of the episode memory)."""
+        e = self.E[:, INFO_COLUMNS].T.copy()
         return {
-            "lateral_error_m": self.E[:, K.E_LATERAL].copy(),
-            "heading_error_rad": self.E[:, K.E_HEADING_ERROR].copy(),
-            "progress_m": self.E[:, K.E_PROGRESS].copy(),
-            "lap_time_s": self.E[:, K.E_LAP_TIME].copy(),
-            "parameter_set": self.E[:, K.E_POOL].astype(np.int64),
+            "lateral_error_m": e[0],
+            "heading_error_rad": e[1],
+            "progress_m": e[2],
+            "lap_time_s": e[3],
+            "parameter_set": e[4].astype(np.int64),
             "outputs": self.out.copy(),
         }
+
+
+INFO_COLUMNS = [K.E_LATERAL, K.E_HEADING_ERROR, K.E_PROGRESS, K.E_LAP_TIME, K.E_POOL]
+
+
+def track_rows(t: Track) -> np.ndarray:
+    """The track as the kernel reads it (rows ``kernel.TR_*``)."""
+    rows = np.zeros((K.TR_N, len(t.seg_x_m)))
+    rows[K.TR_X] = t.seg_x_m
+    rows[K.TR_Y] = t.seg_y_m
+    rows[K.TR_DX] = t.seg_dx_m
+    rows[K.TR_DY] = t.seg_dy_m
+    rows[K.TR_LEN] = t.seg_len_m
+    rows[K.TR_S] = t.s_m
+    rows[K.TR_CURV] = t.curvature_1pm
+    rows[K.TR_INV_LEN2] = 1.0 / t.seg_len_m**2
+    rows[K.TR_UX] = t.seg_dx_m / t.seg_len_m
+    rows[K.TR_UY] = t.seg_dy_m / t.seg_len_m
+    rows[K.TR_HEADING] = np.arctan2(rows[K.TR_UY], rows[K.TR_UX])
+    return rows
 
 
 def start_gear(p: np.ndarray, speed_mps: float) -> int:

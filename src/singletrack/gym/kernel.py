@@ -80,7 +80,9 @@ E_HEADING_ERROR = 10
 E_NEEDS_RESET = 11
 E_LAP_TIME = 12  # s when the lap (or the open track) was completed, NaN before
 E_AX_FILTERED = 13  # by-wire controller: low-passed ax_mps2 [m/s^2]
-E_N = 14
+E_ORIGIN_COS = 14  # cos and sin of E_ORIGIN_HEADING
+E_ORIGIN_SIN = 15
+E_N = 16
 
 # ---- track rows -----------------------------------------------------------------------------
 TR_X = 0
@@ -90,7 +92,11 @@ TR_DY = 3
 TR_LEN = 4
 TR_S = 5
 TR_CURV = 6
-TR_N = 7
+TR_INV_LEN2 = 7  # 1 / length^2
+TR_UX = 8  # unit direction
+TR_UY = 9
+TR_HEADING = 10  # direction [rad]
+TR_N = 11
 
 # ---- observation --------------------------------------------------------------------------
 OBS_FIXED = (
@@ -146,8 +152,7 @@ def _segment_distance(tr, j, px, py):
     ry = py - tr[TR_Y, j]
     dx = tr[TR_DX, j]
     dy = tr[TR_DY, j]
-    ll = tr[TR_LEN, j]
-    t = (rx * dx + ry * dy) / (ll * ll)
+    t = (rx * dx + ry * dy) * tr[TR_INV_LEN2, j]
     if t < 0.0:
         t = 0.0
     elif t > 1.0:
@@ -160,11 +165,8 @@ def _segment_distance(tr, j, px, py):
 @jit
 def _projection_of(tr, j, t, px, py):
     """(arc length, lateral offset + left, path heading) of (px, py) on segment j at t."""
-    dx = tr[TR_DX, j]
-    dy = tr[TR_DY, j]
-    ll = tr[TR_LEN, j]
-    lateral = (dx * (py - tr[TR_Y, j]) - dy * (px - tr[TR_X, j])) / ll
-    return tr[TR_S, j] + t * ll, lateral, math.atan2(dy, dx)
+    lateral = tr[TR_UX, j] * (py - tr[TR_Y, j]) - tr[TR_UY, j] * (px - tr[TR_X, j])
+    return tr[TR_S, j] + t * tr[TR_LEN, j], lateral, tr[TR_HEADING, j]
 
 
 @jit
@@ -186,8 +188,8 @@ def project_global(tr, px, py):
 
 #: The local projection looks this far back of the last segment [m], and ahead of it this
 #: far plus the distance a car at WINDOW_SPEED_MPS covers in a control period.
-WINDOW_BACK_M = 20.0
-WINDOW_AHEAD_M = 40.0
+WINDOW_BACK_M = 10.0
+WINDOW_AHEAD_M = 10.0
 WINDOW_SPEED_MPS = 100.0
 
 
@@ -245,7 +247,8 @@ def curvature_ahead(tr, closed, length, cursor, s_now, distance):
     n = tr.shape[1]
     s = s_now + distance
     if closed:
-        s = s % length
+        if s >= length:
+            s = s - length if s < 2.0 * length else s % length
     elif s < 0.0:
         s = 0.0
     elif s > length:
@@ -281,12 +284,14 @@ def point_at(tr, closed, length, s):
     while j + 1 < n and tr[TR_S, j + 1] <= s:
         j += 1
     t = (s - tr[TR_S, j]) / tr[TR_LEN, j]
-    return tr[TR_X, j] + t * tr[TR_DX, j], tr[TR_Y, j] + t * tr[TR_DY, j], math.atan2(tr[TR_DY, j], tr[TR_DX, j])
+    return tr[TR_X, j] + t * tr[TR_DX, j], tr[TR_Y, j] + t * tr[TR_DY, j], tr[TR_HEADING, j]
 
 
 @jit
 def wrap_angle(a):
     """a folded into [-pi, pi)."""
+    if -math.pi <= a < math.pi:
+        return a
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -350,8 +355,8 @@ def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
     dt = CFG[C_DT]
     vehicle_step(p, tab, x0, XS[i], Uin[i], dt, YO[i])
     y = YO[i]
-    c = math.cos(E[i, E_ORIGIN_HEADING])
-    sn = math.sin(E[i, E_ORIGIN_HEADING])
+    c = E[i, E_ORIGIN_COS]
+    sn = E[i, E_ORIGIN_SIN]
     xc = y[Y.X_M]
     yc = y[Y.Y_M]
     px = E[i, E_ORIGIN_X] + c * xc - sn * yc
@@ -362,7 +367,10 @@ def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
     seg, s, lat, path_heading = project_local(TR, closed, int(E[i, E_SEGMENT]), px, py, CFG[C_WINDOW_AHEAD])
     ds = s - E[i, E_S]
     if closed:
-        ds = (ds + 0.5 * length) % length - 0.5 * length
+        if ds > 0.5 * length:
+            ds -= length
+        elif ds < -0.5 * length:
+            ds += length
     E[i, E_SEGMENT] = seg
     E[i, E_S] = s
     E[i, E_PROGRESS] += ds
@@ -420,6 +428,8 @@ def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS
     E[i, E_ORIGIN_X] = cx - math.sin(ch) * lateral
     E[i, E_ORIGIN_Y] = cy + math.cos(ch) * lateral
     E[i, E_ORIGIN_HEADING] = ch + dhead
+    E[i, E_ORIGIN_COS] = math.cos(ch + dhead)
+    E[i, E_ORIGIN_SIN] = math.sin(ch + dhead)
     seg, s, _, _ = project_global(TR, E[i, E_ORIGIN_X], E[i, E_ORIGIN_Y])
     E[i, E_SEGMENT] = seg
     E[i, E_S] = s

@@ -80,8 +80,9 @@ class SingletrackVectorEnv(VectorEnv):
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = self.core.info_arrays()
+        every = np.ones(self.num_envs, dtype=np.bool_)  # one fresh mask per call, shared by the keys
         for key in list(info):
-            info["_" + key] = np.ones(self.num_envs, dtype=np.bool_)
+            info["_" + key] = every
         info["_lap_time_s"] = ~np.isnan(info["lap_time_s"])
         return info
 

@@ -5,7 +5,8 @@
     python benchmarks/gym_bench.py --json FILE  # and the raw figures
 
 For N = 1, 64 and 1024 cars of ``singletrack/PathFollow-v0`` (cockpit mode, 20 ms control
-period = 20 physics steps of 1 ms) it times three things:
+period = 20 physics steps of 1 ms, on a 2 km straight with the circuit's 4 m point spacing so
+that held actions keep every car driving) it times three things:
 
 - ``raw``: the physics alone, ``vehicle_step`` 20 times per car in a ``prange`` loop (a plain
   loop below the env's own parallel threshold), inputs held, nothing else;
@@ -33,6 +34,7 @@ import numba
 import numpy as np
 
 import singletrack.gym  # noqa: F401
+from singletrack.drive.tracks import track_from_dict
 from singletrack.gym import kernel as K
 
 ENV_ID = "singletrack/PathFollow-v0"
@@ -54,8 +56,17 @@ def interleaved_best(fns: dict, calls: int, rounds: int) -> dict:
     return best
 
 
+def straight_track():
+    """A 2 km straight with a point every 4 m (the handling circuit's spacing): held actions
+    keep every car on the road, so no car restarts while it is timed."""
+    points = [[4.0 * k, 0.0] for k in range(501)]
+    return track_from_dict({"schema_version": 1, "name": "straight_2km", "width_m": 10.0, "centre_line_m": points})
+
+
 def measure(n: int, rounds: int) -> dict:
-    envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9)
+    envs = gymnasium.make_vec(
+        ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9, track=straight_track()
+    )
     envs.reset(seed=0)
     core = envs.core
     actions = np.zeros((n, 3), dtype=np.float32)

@@ -8,20 +8,19 @@ import math
 import warnings
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 
-gymnasium = pytest.importorskip("gymnasium")
-
-import singletrack.gym  # noqa: E402
-from singletrack.drive.tracks import load_track, track_from_dict  # noqa: E402
-from singletrack.gym import GymError  # noqa: E402
-from singletrack.gym import kernel as K  # noqa: E402
-from singletrack.gym.baseline import run_baseline  # noqa: E402
-from singletrack.gym.core import track_rows  # noqa: E402
-from singletrack.gym.randomisation import pool_points  # noqa: E402
-from singletrack.params import load_vehicle  # noqa: E402
-from singletrack.signals import OUTPUT_NAMES  # noqa: E402
+import singletrack.gym
+from singletrack.drive.tracks import load_track, track_from_dict
+from singletrack.gym import GymError
+from singletrack.gym import kernel as K
+from singletrack.gym.baseline import run_baseline
+from singletrack.gym.core import track_rows
+from singletrack.gym.randomisation import pool_points
+from singletrack.params import load_vehicle
+from singletrack.signals import OUTPUT_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
 COL = {n: i for i, n in enumerate(OUTPUT_NAMES)}

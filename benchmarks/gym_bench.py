@@ -17,9 +17,11 @@ that held actions keep every car driving) it times three things:
 The three take turns in short blocks and the best block of each counts, so a machine shared
 with other work disturbs the comparison less (the load average is printed with the figures).
 
-Overhead = time / raw time - 1. Targets (printed, not asserted): at least 1e7 vehicle-steps/s
-at N = 1024 on 2 cores, and an overhead of at most 20 %. It also runs 1024 cars against 1024
-single envs for 40 steps through autoresets and says whether they agree bit for bit.
+Overhead = time / raw time - 1. A last line does the same for 1024 cars on one thread (plain
+loops, no thread scheduling in the figure): the compiled cost the environment adds per car.
+Targets (printed, not asserted): at least 1e7 vehicle-steps/s at N = 1024 on 2 cores, and an
+overhead of at most 20 %. It also runs 1024 cars against 1024 single envs for 40 steps
+through autoresets and says whether they agree bit for bit.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ import numpy as np
 import singletrack.gym  # noqa: F401
 from singletrack.drive.tracks import track_from_dict
 from singletrack.gym import kernel as K
+from singletrack.simulation import OUTPUT_SCALE
 
 ENV_ID = "singletrack/PathFollow-v0"
 TARGET_VEHICLE_STEPS = 1e7
@@ -63,6 +66,40 @@ def straight_track():
     return track_from_dict({"schema_version": 1, "name": "straight_2km", "width_m": 10.0, "centre_line_m": points})
 
 
+def measure_serial(n: int, rounds: int) -> dict:
+    """The compiled per-car cost on one thread (no thread start-up or scheduling in it): the
+    environment's step kernel against the bare physics, both as plain loops over n cars."""
+    envs = gymnasium.make_vec(
+        ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9, track=straight_track()
+    )
+    envs.reset(seed=0)
+    c = envs.core
+    a = np.zeros((n, 3))
+    a[:, 1] = 0.15
+    X, U, Yo = c.X.copy(), c.U.copy(), c.Y.copy()
+    U[:, 4] = 0.15
+
+    def kernel():
+        K.step_envs_serial(
+            a, c.p_pool, c.tab_pool, c.x0_pool, c.X, c.XS, c.U, c.Y, c.E, c.rng, c.tr, c.cfg,
+            c.obs, c.reward, c.terminated, c.truncated, c.out, OUTPUT_SCALE,
+        )  # fmt: skip
+
+    def raw():
+        K.raw_steps_serial(c.p_pool, c.tab_pool, c.x0_pool, X, U, Yo, c.dt, c.n_sub)
+
+    kernel()
+    raw()
+    t = interleaved_best({"raw": raw, "kernel": kernel}, 1, rounds)
+    return {
+        "num_envs": n,
+        "raw_vehicle_steps_per_s": n * c.n_sub / t["raw"],
+        "kernel_vehicle_steps_per_s": n * c.n_sub / t["kernel"],
+        "kernel_overhead": t["kernel"] / t["raw"] - 1.0,
+        "overhead_ns_per_car_step": 1e9 * (t["kernel"] - t["raw"]) / n,
+    }
+
+
 def measure(n: int, rounds: int) -> dict:
     envs = gymnasium.make_vec(
         ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9, track=straight_track()
@@ -83,7 +120,7 @@ def measure(n: int, rounds: int) -> dict:
 
     raw()
     envs.step(actions)
-    calls = max(2, 200 // n)  # blocks of a few ms
+    calls = max(1, 200 // n)  # blocks of a few ms
     t = interleaved_best(
         {"raw": raw, "kernel": lambda: core.step(a64), "env": lambda: envs.step(actions)}, calls, rounds
     )
@@ -141,7 +178,7 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=30, help="timing rounds per figure (best counts)")
+    ap.add_argument("--rounds", type=int, default=100, help="timing rounds per figure (best counts)")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--no-check", action="store_true", help="skip the 1024-car bit-for-bit check")
@@ -158,6 +195,12 @@ def main() -> None:
             f"step() {r['env_env_steps_per_s']:10,.0f} env-steps/s = "
             f"{r['env_vehicle_steps_per_s'] / 1e6:6.2f} M vehicle-steps/s ({100 * r['env_overhead']:+5.1f} %)"
         )
+    one = measure_serial(1024, max(10, args.rounds // 5))
+    print(
+        f"one thread, 1024 cars: raw {one['raw_vehicle_steps_per_s'] / 1e6:.2f} M vehicle-steps/s, env kernel "
+        f"{one['kernel_vehicle_steps_per_s'] / 1e6:.2f} M ({100 * one['kernel_overhead']:+.1f} %, "
+        f"{one['overhead_ns_per_car_step']:.0f} ns per car and control step)"
+    )
     big = rows[-1]
     speed_met = "met" if big["env_vehicle_steps_per_s"] >= TARGET_VEHICLE_STEPS else "not met"
     overhead_met = "met" if big["env_overhead"] <= TARGET_OVERHEAD else "not met"
@@ -166,7 +209,7 @@ def main() -> None:
         f"{big['env_vehicle_steps_per_s']:.3g} ({speed_met}); "
         f"overhead <= {100 * TARGET_OVERHEAD:.0f} %: {100 * big['env_overhead']:.1f} % ({overhead_met})"
     )
-    result = {"rows": rows, "load_1min": os.getloadavg()[0]}
+    result = {"rows": rows, "one_thread_1024": one, "load_1min": os.getloadavg()[0]}
     if not args.no_check:
         t0 = time.perf_counter()
         same = bit_for_bit()

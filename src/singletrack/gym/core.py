@@ -247,6 +247,10 @@ class CarCore:
         self.rng[i] = np.uint64(generator.integers(1, 2**63 - 1))
 
     def reset(self, mask: np.ndarray) -> None:
+        """Restart the cars of ``mask``; the others keep their observation and outputs (the
+        arrays are new ones, so what an earlier call returned never changes)."""
+        self.obs = self.obs.copy()
+        self.out = self.out.copy()
         self._reset_kernel(
             mask,
             self.p_pool,
@@ -279,6 +283,14 @@ class CarCore:
                 f"action {self.action_names[j]} = {float(a[car, j])!r} (env {car}): must be a finite value in "
                 f"[{self.action_low[j]:g}, {self.action_high[j]:g}]"
             )
+        # fresh result arrays every step (the kernel writes every row): nothing returned earlier
+        # changes, and nothing needs copying out
+        n = self.num_envs
+        self.obs = np.empty_like(self.obs)
+        self.out = np.empty_like(self.out)
+        self.reward = np.empty(n)
+        self.terminated = np.empty(n, dtype=np.bool_)
+        self.truncated = np.empty(n, dtype=np.bool_)
         self._step_kernel(
             a,
             self.p_pool,
@@ -301,7 +313,7 @@ class CarCore:
         )
 
     def info_arrays(self) -> dict[str, np.ndarray]:
-        """Per-car info values (fresh arrays: views of one copy of the episode memory)."""
+        """Per-car info values (views of one copy of the episode memory, and the outputs)."""
         e = self.E[:, INFO_COLUMNS].T.copy()
         return {
             "lateral_error_m": e[0],
@@ -309,7 +321,7 @@ class CarCore:
             "progress_m": e[2],
             "lap_time_s": e[3],
             "parameter_set": e[4].astype(np.int64),
-            "outputs": self.out.copy(),
+            "outputs": self.out,
         }
 
 

@@ -71,12 +71,12 @@ class SingletrackVectorEnv(VectorEnv):
                 self.core.seed_car(i, seeding.np_random(s)[0])
         self._seeded = True
         self.core.reset(mask)
-        return self.core.obs.copy(), self._info()
+        return self.core.obs, self._info()
 
     def step(self, actions):
         self.core.step(actions)
         c = self.core
-        return c.obs.copy(), c.reward.copy(), c.terminated.copy(), c.truncated.copy(), self._info()
+        return c.obs, c.reward, c.terminated, c.truncated, self._info()
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = self.core.info_arrays()

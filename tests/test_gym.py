@@ -228,6 +228,19 @@ def test_racing_leaves_the_road_terminates_with_the_penalty_and_truncation_count
     assert envs.core.E[:, K.E_STEPS].tolist() == [0.0, 0.0]  # the eighth step was the autoreset
 
 
+def test_registered_episode_length_single_through_time_limit_vector_in_the_kernel():
+    assert gymnasium.spec("singletrack/PathFollow-v0").max_episode_steps == 1500
+    assert gymnasium.spec("singletrack/Racing-v0").max_episode_steps == 6000
+    assert vec(n=2).core.max_episode_steps == 1500
+    opts = {"track": straight(), "init_lateral_m": 0.0, "init_heading_deg": 0.0}
+    env = gymnasium.make("singletrack/PathFollow-v0", max_episode_steps=1510, **opts)
+    assert env.unwrapped.core.max_episode_steps is None
+    env.reset(seed=0)
+    for k in range(1510):
+        _, _, te, tr, _ = env.step(np.float32([0.0, 0.1, 0.0]))
+        assert not te and tr == (k == 1509)
+
+
 def test_baseline_follows_the_circuit_and_laps_the_skidpad():
     envs = vec(n=4)
     returns = run_baseline(envs, [1, 2, 3, 4])

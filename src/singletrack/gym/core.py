@@ -130,9 +130,9 @@ class CarCore:
             raise GymError(f"preview_m = {preview!r}: must be a list of at most {K.MAX_PREVIEW} distances [m]")
         self.preview_m = tuple(_check_number(f"preview_m[{i}]", d, 0.0, 1000.0) for i, d in enumerate(preview))
         steps = o["max_episode_steps"]
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-            raise GymError(f"max_episode_steps = {steps!r}: must be a whole number >= 1")
-        self.max_episode_steps = int(steps)
+        if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
+            raise GymError(f"max_episode_steps = {steps!r}: must be a whole number >= 1 (or None: no limit)")
+        self.max_episode_steps = None if steps is None else int(steps)
         self._build_pool(o)
         self.cfg = self._config(o)
         self._allocate()
@@ -168,7 +168,7 @@ class CarCore:
         c[K.C_TASK] = TASKS[self.task]
         c[K.C_MODE] = K.MODE_BY_WIRE if self.action_mode == "by_wire" else K.MODE_COCKPIT
         c[K.C_TARGET_SPEED] = self.target_speed_mps
-        c[K.C_MAX_STEPS] = self.max_episode_steps
+        c[K.C_MAX_STEPS] = math.inf if self.max_episode_steps is None else self.max_episode_steps
         c[K.C_LENGTH] = t.length_m
         c[K.C_CLOSED] = 1.0 if t.closed else 0.0
         c[K.C_HALF_WIDTH] = t.half_width_m

@@ -29,6 +29,9 @@ class SingletrackEnv(gym.Env):
     def __init__(self, render_mode: str | None = None, **options: Any):
         if render_mode is not None:
             raise GymError(f"render_mode = {render_mode!r}: these environments do not render (allowed: None)")
+        # gymnasium.make truncates with its TimeLimit wrapper (the registered or the given
+        # max_episode_steps), so the car itself has no limit unless one is asked for here
+        options.setdefault("max_episode_steps", None)
         self.core = CarCore(1, self.task, **options)
         c = self.core
         self.observation_space = spaces.Box(c.obs_low, c.obs_high, dtype=np.float32)

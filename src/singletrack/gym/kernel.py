@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit, jit_parallel, prange
+from .._jit import JIT_ENABLED, jit, jit_parallel, prange
 from ..params import P, T
 from ..signals import CLUTCH_LOCKED, N_OUTPUTS, U, Y
 from ..vehicle import vehicle_step
@@ -123,6 +123,17 @@ BW_INTEGRAL_LIMIT = 5.0
 #: Time constant of the low-pass on the measured acceleration [s] (clutch-lock and shift jerks).
 BW_FILTER_S = 0.05
 
+if JIT_ENABLED:
+    import numba
+
+    from .._jit import CACHE_FOLDER
+
+    def jit_inline(func):
+        """``jit``, inlined into its callers by numba (no call boundary in the per-car loop)."""
+        return numba.njit(cache=CACHE_FOLDER is not None, error_model="numpy", inline="always")(func)
+else:
+    jit_inline = jit
+
 # ---- random numbers ------------------------------------------------------------------------
 _SHIFT_13 = np.uint64(13)
 _SHIFT_7 = np.uint64(7)
@@ -131,7 +142,7 @@ _SHIFT_11 = np.uint64(11)
 _TWO_M53 = 1.0 / 9007199254740992.0
 
 
-@jit
+@jit_inline
 def uniform(rng, i):
     """Next number in [0, 1) of car i's xorshift64 generator (Marsaglia 2003, 13/7/17)."""
     z = rng[i]
@@ -145,7 +156,7 @@ def uniform(rng, i):
 # ---- track geometry -------------------------------------------------------------------------
 
 
-@jit
+@jit_inline
 def _segment_distance(tr, j, px, py):
     """(squared distance, t in [0, 1]) of (px, py) to segment j."""
     rx = px - tr[TR_X, j]
@@ -162,7 +173,7 @@ def _segment_distance(tr, j, px, py):
     return ex * ex + ey * ey, t
 
 
-@jit
+@jit_inline
 def _projection_of(tr, j, t, px, py):
     """(arc length, lateral offset + left, path heading) of (px, py) on segment j at t."""
     lateral = tr[TR_UX, j] * (py - tr[TR_Y, j]) - tr[TR_UY, j] * (px - tr[TR_X, j])
@@ -193,7 +204,7 @@ WINDOW_AHEAD_M = 10.0
 WINDOW_SPEED_MPS = 100.0
 
 
-@jit
+@jit_inline
 def project_local(tr, closed, cursor, px, py, ahead_m):
     """Nearest segment within WINDOW_BACK_M behind and ``ahead_m`` ahead of segment
     ``cursor`` (wrapping on a closed track), so a car is followed along its own pass of a
@@ -240,7 +251,7 @@ def project_local(tr, closed, cursor, px, py, ahead_m):
     return best, s, lat, head
 
 
-@jit
+@jit_inline
 def curvature_ahead(tr, closed, length, cursor, s_now, distance):
     """Centre-line curvature [1/m] at arc length ``s_now + distance``, linear between the
     points (as ``Track.curvature_at``), searched forward from segment ``cursor``."""
@@ -287,7 +298,7 @@ def point_at(tr, closed, length, s):
     return tr[TR_X, j] + t * tr[TR_DX, j], tr[TR_Y, j] + t * tr[TR_DY, j], tr[TR_HEADING, j]
 
 
-@jit
+@jit_inline
 def wrap_angle(a):
     """a folded into [-pi, pi)."""
     if -math.pi <= a < math.pi:
@@ -346,7 +357,7 @@ def by_wire_pedals(p, t_peak, a_request, ax_measured, vx, gear, clutch_locked, i
 # ---- one car ----------------------------------------------------------------------------------
 
 
-@jit
+@jit_inline
 def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
     """Outputs row of the control instant (scratch step), projection, observation and the
     outputs in edge units with the pose in the track frame. Returns the arc-length change."""
@@ -444,7 +455,7 @@ def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS
     E[i, E_PROGRESS] = 0.0
 
 
-@jit
+@jit_inline
 def _reward_and_end(i, ds, vx, E, CFG, REW, TERM, TRUNC):
     """Reward, termination and truncation of car i after a control step (docs/gym.md)."""
     lat = E[i, E_LATERAL]
@@ -502,9 +513,10 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
         u[U.BRAKE_PEDAL] = A[i, 2]
         a_request = 0.0
     t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
+    x = X[i]
+    y = YO[i]
     for _ in range(int(CFG[C_N_SUB])):
         if by_wire:
-            y = YO[i]
             E[i, E_AX_FILTERED] += (y[Y.AX_MPS2] - E[i, E_AX_FILTERED]) * dt / (BW_FILTER_S + dt)
             thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(
                 p,
@@ -519,7 +531,7 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
             )
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
-        vehicle_step(p, tab, x0, X[i], u, dt, YO[i])
+        vehicle_step(p, tab, x0, x, u, dt, y)
     E[i, E_STEPS] += 1.0
     ds = _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
     _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
@@ -571,14 +583,26 @@ def first_bad_action(A, lo, hi):
 def raw_steps_parallel(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
     """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps per
     car with held inputs and nothing else."""
+    p = P_POOL[0]
+    tab = TAB_POOL[0]
+    x0 = X0_POOL[0]
     for i in prange(X.shape[0]):
+        x = X[i]
+        u = Uin[i]
+        y = YO[i]
         for _ in range(n_sub):
-            vehicle_step(P_POOL[0], TAB_POOL[0], X0_POOL[0], X[i], Uin[i], dt, YO[i])
+            vehicle_step(p, tab, x0, x, u, dt, y)
 
 
 @jit
 def raw_steps_serial(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
     """``raw_steps_parallel`` in a plain loop (what a vector env of few cars compares with)."""
+    p = P_POOL[0]
+    tab = TAB_POOL[0]
+    x0 = X0_POOL[0]
     for i in range(X.shape[0]):
+        x = X[i]
+        u = Uin[i]
+        y = YO[i]
         for _ in range(n_sub):
-            vehicle_step(P_POOL[0], TAB_POOL[0], X0_POOL[0], X[i], Uin[i], dt, YO[i])
+            vehicle_step(p, tab, x0, x, u, dt, y)

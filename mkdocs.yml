@@ -26,6 +26,8 @@ nav:
       - Driving it in a browser: drive.md
       - Tracks: tracks.md
       - Motion cueing: motion.md
+      - Gymnasium environments: gym.md
+      - Robustness: robustness.md
       - Performance: performance.md
       - Real-time protocol: protocol.md
       - FMU: fmu.md

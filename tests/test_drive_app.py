@@ -258,6 +258,8 @@ def test_server_sends_to_the_send_address_and_back_to_the_sender_too():
     try:
         u = np.zeros(pr.N_IN)
         u[0] = 1.0
+        cockpit.sendto(pr.encode_init(0, u), srv.address)  # the handshake makes this client the owner
+        assert pr.decode_header(cockpit.recv(4096)).kind == pr.KIND_INIT_ACK
         for seq in (1, 2, 3):
             cockpit.sendto(pr.encode_input(seq, u), srv.address)
             a, b = listener.recv(4096), cockpit.recv(4096)

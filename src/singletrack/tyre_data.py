@@ -271,7 +271,10 @@ def reference_tyre_model(lky_front: float = 1.0, lky_rear: float = 1.0) -> TyreM
     entries = {k: v for k, v in parse_tir(_builtin_text(REFERENCE_TYRE)).items() if k in NAMES}
     problems: list[str] = []
     label = f"<built-in tyre {REFERENCE_TYRE}>"
-    base = [(label, entries), ("reference combined-slip coefficients", REFERENCE_COMBINED)]
+    base: list[tuple[str, dict[str, Any]]] = [
+        (label, entries),
+        ("reference combined-slip coefficients", REFERENCE_COMBINED),
+    ]
     front, _ = complete_coefficients(base + [("rule", {"LKY": lky_front})], problems)
     rear, _ = complete_coefficients(base + [("rule", {"LKY": lky_rear})], problems)
     if problems or front is None or rear is None:  # pragma: no cover - the shipped data is complete

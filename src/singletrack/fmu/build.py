@@ -215,11 +215,11 @@ def build_fmu(out: str | Path, vehicle=None, variant: str = "default", dt: float
         for f in sorted(pythonfmu_dir.glob("*.py")):
             shutil.copyfile(f, res / pythonfmu_pkg.__name__ / f.name)
         embedded = load_vehicle(res / VEHICLE_FILE)
-        tyres = (embedded.tyre_model, veh.tyre_model)
+        t_embedded, t_vehicle = embedded.tyre_model, veh.tyre_model
         if (
             embedded.values != veh.values
-            or (None not in tyres and tyres[0].front != tyres[1].front)
-            or (None not in tyres and tyres[0].rear != tyres[1].rear)
+            or (t_embedded is not None and t_vehicle is not None and t_embedded.front != t_vehicle.front)
+            or (t_embedded is not None and t_vehicle is not None and t_embedded.rear != t_vehicle.rear)
         ):
             raise FmuBuildError(f"vehicle {veh.path}: the embedded copy does not read back the same")
 

@@ -1129,6 +1129,8 @@ def check_tyre_forces(ctx: Context) -> CheckResult:
     from . import pac2002_reference as ref
 
     tm = ctx.vehicle.tyre_model
+    if tm is None:
+        raise ValueError(f"vehicle {ctx.vehicle.name}: no PAC2002 tyre model to check (tyre_model is None)")
     car = _car(ctx)
     static = {"front": car.m * car.g * car.b / car.L, "rear": car.m * car.g * car.a / car.L}
     kappa, alpha, fz_scale, mus = _tyre_grid(ctx.quick)

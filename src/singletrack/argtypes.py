@@ -31,6 +31,27 @@ def non_negative_float(text: str) -> float:
     return v
 
 
+def port_number(text: str) -> int:
+    """argparse type: a TCP/UDP port 0-65535 (0: any free port)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"port {v} outside 0-65535")
+    return v
+
+
+def address(text: str) -> tuple[str, int]:
+    """argparse type: HOST:PORT (or PORT, on 127.0.0.1)."""
+    from .realtime.protocol import AddressError, parse_address
+
+    try:
+        return parse_address(text)
+    except AddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_model_options(parser: argparse.ArgumentParser, dt: bool = True) -> None:
     """--vehicle, --variant (and --dt): shared by every command that builds a car."""
     parser.add_argument("--vehicle", help="built-in vehicle name or path to a vehicle TOML file")

@@ -2,40 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 import signal
 import sys
 import threading
 
-
-def _address(text: str) -> tuple[str, int]:
-    from ..realtime.protocol import AddressError, parse_address
-
-    try:
-        return parse_address(text)
-    except AddressError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (v >= 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return v
-
-
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"port {v} outside 0-65535")
-    return v
+from ..argtypes import address, non_negative_float, port_number
 
 
 def server_passthrough(args) -> list[str]:
@@ -116,17 +88,19 @@ def register(subparsers) -> None:
     p.add_argument(
         "--track", default="handling_circuit", help="built-in track name or path to a track TOML (docs/tracks.md)"
     )
-    p.add_argument("--port", type=_port, default=8765, help="HTTP port of the page (default 8765; 0 = any free port)")
+    p.add_argument(
+        "--port", type=port_number, default=8765, help="HTTP port of the page (default 8765; 0 = any free port)"
+    )
     p.add_argument(
         "--host", default="127.0.0.1", help="address to serve the page on (default 127.0.0.1: this machine only)"
     )
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--log", metavar="FILE", help="log the drive as 'singletrack serve --log' does (replayable)")
     p.add_argument(
-        "--send", type=_address, metavar="HOST:PORT", help="also stream the output datagrams to HOST:PORT while driving"
+        "--send", type=address, metavar="HOST:PORT", help="also stream the output datagrams to HOST:PORT while driving"
     )
-    p.add_argument("--outsim", type=_address, metavar="HOST:PORT", help="stream OutSim motion datagrams to HOST:PORT")
-    p.add_argument("--outgauge", type=_address, metavar="HOST:PORT", help="stream OutGauge datagrams to HOST:PORT")
+    p.add_argument("--outsim", type=address, metavar="HOST:PORT", help="stream OutSim motion datagrams to HOST:PORT")
+    p.add_argument("--outgauge", type=address, metavar="HOST:PORT", help="stream OutGauge datagrams to HOST:PORT")
     p.add_argument(
         "--motion",
         nargs="?",
@@ -136,7 +110,7 @@ def register(subparsers) -> None:
         "without a file: the built-in generic hexapod",
     )
     p.add_argument(
-        "--cue-send", type=_address, metavar="HOST:PORT", help="HOST:PORT for the cue datagrams (default: --send)"
+        "--cue-send", type=address, metavar="HOST:PORT", help="HOST:PORT for the cue datagrams (default: --send)"
     )
     p.add_argument(
         "--device-file",
@@ -150,21 +124,21 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--ffb-gain",
-        type=_non_negative,
+        type=non_negative_float,
         default=1.0,
         metavar="G",
         help="force feedback: gain on the model's steering torque (default 1)",
     )
     p.add_argument(
         "--ffb-damping",
-        type=_non_negative,
+        type=non_negative_float,
         default=0.05,
         metavar="NMS",
         help="force feedback: damping [N m s/rad] (default 0.05)",
     )
     p.add_argument(
         "--ffb-limit",
-        type=_non_negative,
+        type=non_negative_float,
         default=2.0,
         metavar="NM",
         help="force feedback: rim torque limit [N m] (default 2)",

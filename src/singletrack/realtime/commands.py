@@ -2,29 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 from pathlib import Path
 
-
-def _address(text: str) -> tuple[str, int]:
-    from .protocol import AddressError, parse_address
-
-    try:
-        return parse_address(text)
-    except AddressError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v >= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return v
+from ..argtypes import address, non_negative_float
 
 
 def _setup_logging(verbose: bool) -> None:
@@ -115,14 +97,14 @@ def register(subparsers) -> None:
     add_model_options(p)
     p.add_argument(
         "--listen",
-        type=_address,
+        type=address,
         metavar="HOST:PORT",
         default=("127.0.0.1", 5005),
         help="HOST:PORT to receive inputs on (default 127.0.0.1:5005; port 0 = any free port)",
     )
     p.add_argument(
         "--send",
-        type=_address,
+        type=address,
         metavar="HOST:PORT",
         help="HOST:PORT for the outputs (default: the sender of the inputs)",
     )
@@ -150,13 +132,13 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true", help="overwrite an existing --log file (or its Parquet parts)")
     p.add_argument(
         "--outsim",
-        type=_address,
+        type=address,
         metavar="HOST:PORT",
         help="HOST:PORT to send Live for Speed OutSim motion datagrams to",
     )
     p.add_argument(
         "--outgauge",
-        type=_address,
+        type=address,
         metavar="HOST:PORT",
         help="HOST:PORT to send Live for Speed OutGauge dashboard datagrams to",
     )
@@ -170,13 +152,13 @@ def register(subparsers) -> None:
     p.add_argument("--outgauge-id", type=int, metavar="N", help="append this OutGauge ID")
     p.add_argument(
         "--duration",
-        type=_non_negative,
+        type=non_negative_float,
         metavar="S",
         help="stop after S seconds of simulated time (steps x dt), not wall-clock time",
     )
     p.add_argument(
         "--spin-us",
-        type=_non_negative,
+        type=non_negative_float,
         metavar="US",
         help="internal clock: spin this long before each deadline instead of sleeping "
         "(default 300, or 0 with --rt-priority)",
@@ -198,7 +180,7 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--cue-send",
-        type=_address,
+        type=address,
         metavar="HOST:PORT",
         help="HOST:PORT for the cue datagrams (default: where the outputs go)",
     )
@@ -210,7 +192,7 @@ def register(subparsers) -> None:
     p.add_argument("scenario", help="built-in scenario name or path")
     p.add_argument(
         "--server",
-        type=_address,
+        type=address,
         metavar="HOST:PORT",
         default=("127.0.0.1", 5005),
         help="HOST:PORT (default 127.0.0.1:5005)",

@@ -91,6 +91,11 @@ if JIT_ENABLED:
     def jit_parallel(func):
         return _compile(func, parallel=True)
 
+    def jit_inline(func):
+        """A phase of the vehicle step: inlined into its caller at numba IR level, so the
+        step compiles to one function however it is split."""
+        return _compile(func, fastmath=False, forceinline=True, _nrt=False)
+
     prange = numba.prange
 else:
     CACHE_FOLDER = None
@@ -99,4 +104,5 @@ else:
         return func
 
     jit_parallel = jit
+    jit_inline = jit
     prange = range

@@ -31,7 +31,7 @@ from .signals import (
     S,
     U,
 )
-from .vehicle import vehicle_step
+from .vehicle import vehicle_outputs, vehicle_step
 
 DEFAULT_DT = 0.001
 OUTPUT_SCALE = np.asarray(OUTPUT_EDGE_SCALE, dtype=np.float64)
@@ -165,6 +165,19 @@ def checked_step(p, tab, x0, x, u, dt, y, scale, out, lo, hi, integer):
     if bad >= 0:
         return bad
     vehicle_step(p, tab, x0, x, u, dt, y)
+    for j in range(y.shape[0]):
+        out[j] = y[j] * scale[j]
+    return -1
+
+
+@jit
+def checked_outputs(p, tab, x0, x, u, y, dt, scale, out, lo, hi, integer):
+    """Validate the inputs and write the edge-unit outputs of the current state without
+    advancing it; returns the index of a bad input or -1."""
+    bad = first_bad_input(u, lo, hi, integer)
+    if bad >= 0:
+        return bad
+    vehicle_outputs(p, tab, x0, x, u, dt, y)
     for j in range(y.shape[0]):
         out[j] = y[j] * scale[j]
     return -1
@@ -368,7 +381,6 @@ class Simulator:
         self.x = self.x0.copy()
         self._y = np.zeros(N_OUTPUTS)
         self._out = np.zeros(N_OUTPUTS)
-        self._scratch = np.zeros(N_STATE)
         self._index = {n: i for i, n in enumerate(INPUT_NAMES)}
         self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
         self.reset()
@@ -407,21 +419,10 @@ class Simulator:
 
     def outputs_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The outputs row of the current state with inputs ``u``, without advancing
-        (a scratch copy of the state takes the step); raises InputError like ``step_array``."""
-        self._scratch[:] = self.x
-        bad = checked_step(
-            self.p,
-            self.tab,
-            self.x0,
-            self._scratch,
-            u,
-            self.dt,
-            self._y,
-            OUTPUT_SCALE,
-            out,
-            INPUT_LO,
-            INPUT_HI,
-            INPUT_INTEGER,
+        (the model's output function; the state is not touched); raises InputError like
+        ``step_array``."""
+        bad = checked_outputs(
+            self.p, self.tab, self.x0, self.x, u, self._y, self.dt, OUTPUT_SCALE, out, INPUT_LO, INPUT_HI, INPUT_INTEGER
         )
         if bad >= 0:
             raise input_error(bad, float(u[bad]))

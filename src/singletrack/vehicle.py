@@ -4,11 +4,14 @@
 ``S``) by one fixed step ``dt`` under the cockpit inputs ``u`` (index ``U``)
 and writes the outputs of the *current* row into ``y`` (index ``Y``, SI units).
 Everything the car remembers is in ``x``; ``x0`` is the state a reset returns to.
+``vehicle_outputs`` gives the same row without touching ``x``.
 
-Order, as the report's block diagram: events (reset, key, gear) -> road ->
-steering -> axle loads -> engine -> clutch -> gearbox -> final drive and
-traction -> brakes -> tyres -> longitudinal motion with stiction -> lateral and
-yaw motion -> position.
+The step is a sequence of phases, as the report's block diagram: events (reset,
+key, gear) -> road -> steering -> axle loads -> engine -> brakes -> clutch ->
+tyre kinematics -> longitudinal modes (driveline, tyres, body with stiction) ->
+engine speed -> applied forces -> lateral and yaw motion -> outputs -> integration.
+Each phase reads the state the step starts from (``src``: ``x``, or ``x0`` on a
+reset) and returns its results; only the last phase writes the next state.
 
 Integration is semi-implicit (symplectic) Euler: velocities and engine speed
 are advanced with the forces at t_k, then positions with the new velocities
@@ -20,9 +23,23 @@ consistent one.
 
 import math
 
-from ._jit import jit
+import numpy as np
+
+from ._jit import jit_inline
 from .params import P, T
-from .physics import brakes, clutch, engine, final_drive, gearbox, lateral, position, resistance, road, tyre
+from .physics import (
+    brakes,
+    clutch,
+    driveline,
+    engine,
+    final_drive,
+    gearbox,
+    lateral,
+    position,
+    resistance,
+    road,
+    tyre,
+)
 from .signals import (
     CLUTCH_LOCKED,
     CLUTCH_OPEN,
@@ -44,15 +61,17 @@ CLUTCH_PRESSED = 0.9
 ENGINE_REST_SPEED = 0.5
 #: A car held at rest whose v [m/s] and r [rad/s] are below this is set exactly at rest.
 REST_SNAP = 1e-4
+#: Clutch/tyre/stiction modes tried per step before the last one is kept.
+MODE_TRIES = 4
 
 
-@jit
+@jit_inline
 def ratio_of(p, gear):
     """Signed gearbox ratio of a gear -1 ... 6 (0 for neutral)."""
     return p[P.RATIO_R + gear + 1]
 
 
-@jit
+@jit_inline
 def _sign(v):
     if v > 0.0:
         return 1.0
@@ -61,197 +80,207 @@ def _sign(v):
     return 0.0
 
 
-@jit
-def vehicle_step(p, tab, x0, x, u, dt, y):
-    dynamic = p[P.F_ENGINE_DYNAMIC] > 0.5
-    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
+# ---- events at the step boundary ---------------------------------------------------------
 
-    # ---- events at the step boundary: reset, key, gear -------------------------
+
+@jit_inline
+def reset_source(x0, x, u):
+    """The state this step starts from: ``x0`` on the reset button's rising edge, else ``x``."""
     reset = u[U.RESET_BUTTON] > 0.5
     if reset and x[S.RESET_PREV] < 0.5:
-        steps = x[S.STEP_COUNT]
-        for i in range(x.shape[0]):
-            x[i] = x0[i]
-        x[S.STEP_COUNT] = steps
-        x[S.KEY_PREV] = x0[S.KEY_PREV]
-    x[S.RESET_PREV] = 1.0 if reset else 0.0
+        return x0, reset
+    return x, reset
 
-    vx = x[S.VX]
-    vy = x[S.VY]
-    yaw_rate = x[S.YAW_RATE]
-    radius = p[P.WHEEL_RADIUS]
-    i_fd = p[P.FINAL_DRIVE]
-    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
-    throttle = u[U.THROTTLE_PEDAL]
-    clutch_pedal = u[U.CLUTCH_PEDAL]
-    gear = int(x[S.GEAR])
-    clutch_mode = int(x[S.CLUTCH_MODE])
-    shift_timer = x[S.SHIFT_TIMER]
 
+@jit_inline
+def engine_start(p, src, u, automatic):
+    """Key and starter (SPEC 4.1): (engine_mode, crank_time) for this step."""
     key = u[U.CONTACT_KEY] > 0.5
-    engine_mode = int(x[S.ENGINE_MODE])
-    crank_time = x[S.CRANK_TIME]
-    if not dynamic:
+    engine_mode = int(src[S.ENGINE_MODE])
+    crank_time = src[S.CRANK_TIME]
+    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
         engine_mode = ENGINE_RUNNING if key else ENGINE_OFF
     elif not key:
         engine_mode = ENGINE_OFF
-    elif x[S.KEY_PREV] < 0.5 and engine_mode == ENGINE_OFF:
-        if automatic or gear == 0 or clutch_pedal >= CLUTCH_PRESSED:
+    elif src[S.KEY_PREV] < 0.5 and engine_mode == ENGINE_OFF:
+        if automatic or int(src[S.GEAR]) == 0 or u[U.CLUTCH_PEDAL] >= CLUTCH_PRESSED:
             engine_mode = ENGINE_CRANKING
             crank_time = 0.0
-    x[S.KEY_PREV] = 1.0 if key else 0.0
+    return engine_mode, crank_time
 
-    wheel_to_engine = i_fd / radius  # engine-side speed per m/s and per unit gear ratio
+
+@jit_inline
+def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine):
+    """Gear the automatic gearbox asks for from its shift map (SPEC 4.3)."""
+    if selector <= 0:
+        return selector
+    if shift_timer > 0.0 and gear >= 1:
+        return gear
+    up, down = gearbox.shift_speeds(throttle, p[P.UP_LIGHT], p[P.UP_FULL], p[P.DOWN_LIGHT], p[P.DOWN_FULL])
+    w_now = abs(driveline.input_speed(vx, to_engine, ratio_of(p, gear))) if gear >= 1 else 0.0
+    w_up = abs(driveline.input_speed(vx, to_engine, ratio_of(p, gear + 1))) if 1 <= gear < 6 else 0.0
+    w_down = abs(driveline.input_speed(vx, to_engine, ratio_of(p, gear - 1))) if gear > 1 else 0.0
+    return gearbox.automatic_gear_choice(gear, selector, w_now, w_up, w_down, up, down, p[P.MAX_SPEED])
+
+
+@jit_inline
+def select_gear(p, src, u, automatic):
+    """Requested gear through the guards (SPEC 4.3): (gear, clutch_mode, shift_timer)."""
+    vx = src[S.VX]
+    gear = int(src[S.GEAR])
+    clutch_mode = int(src[S.CLUTCH_MODE])
+    shift_timer = src[S.SHIFT_TIMER]
+    to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
     if automatic:
         selector = int(round(u[U.AUTOMATIC_GEAR]))
-        if selector <= 0:
-            requested = selector
-        elif shift_timer > 0.0 and gear >= 1:
-            requested = gear
-        else:
-            up, down = gearbox.shift_speeds(throttle, p[P.UP_LIGHT], p[P.UP_FULL], p[P.DOWN_LIGHT], p[P.DOWN_FULL])
-            w_now = abs(vx * wheel_to_engine * ratio_of(p, gear)) if gear >= 1 else 0.0
-            w_up = abs(vx * wheel_to_engine * ratio_of(p, gear + 1)) if 1 <= gear < 6 else 0.0
-            w_down = abs(vx * wheel_to_engine * ratio_of(p, gear - 1)) if gear > 1 else 0.0
-            requested = gearbox.automatic_gear_choice(gear, selector, w_now, w_up, w_down, up, down, p[P.MAX_SPEED])
+        requested = automatic_request(p, gear, shift_timer, selector, u[U.THROTTLE_PEDAL], vx, to_engine)
     else:
         requested = int(round(u[U.MANUAL_GEAR_STICK]))
     if requested != gear:
-        w_req = abs(vx * wheel_to_engine * ratio_of(p, requested))
+        w_req = abs(driveline.input_speed(vx, to_engine, ratio_of(p, requested)))
         new_gear = requested if gearbox.gear_admissible(requested, vx, w_req, p[P.MAX_SPEED]) else 0
         if new_gear != gear:
             if automatic and gear >= 1 and new_gear >= 1:
                 shift_timer = p[P.SHIFT_TIME]
             gear = new_gear
             clutch_mode = CLUTCH_SLIPPING if gear != 0 else CLUTCH_OPEN
-    interrupted = automatic and shift_timer > 0.0
-    throttle_eff = 0.0 if interrupted else throttle
-    ratio = ratio_of(p, gear)
-    i_total = ratio * i_fd
+    return gear, clutch_mode, shift_timer
 
-    # ---- road: grade, bank, vertical motion --------------------------------------
+
+# ---- road and loads -------------------------------------------------------------------------
+
+
+@jit_inline
+def road_phase(p, src, u, dt):
+    """Grade, bank and the filtered road motion (SPEC 2, 3): (grade, bank, rates, filters).
+
+    rates = (vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc); filters = the six
+    filter states after this step."""
     z_fr = u[U.Z_FR]
     z_fl = u[U.Z_FL]
     z_rr = u[U.Z_RR]
     z_rl = u[U.Z_RL]
-    a = p[P.CG_A]
-    b = p[P.CG_B]
-    L = p[P.WHEELBASE]
-    grade = road.grade_angle(z_fr, z_fl, z_rr, z_rl, L)
+    grade = road.grade_angle(z_fr, z_fl, z_rr, z_rl, p[P.WHEELBASE])
     bank = road.bank_angle(z_fr, z_fl, z_rr, z_rl, p[P.TRACK_F], p[P.TRACK_R])
-    z_cg = road.cg_height(z_fr, z_fl, z_rr, z_rl, a, b)
-    if x[S.ROAD_INIT] < 0.5:
-        x[S.ZCG_F] = z_cg
-        x[S.DZCG_F] = 0.0
-        x[S.PITCH_F] = -grade
-        x[S.DPITCH_F] = 0.0
-        x[S.ROLL_F] = bank
-        x[S.DROLL_F] = 0.0
-        x[S.ROAD_INIT] = 1.0
-    tau_road = road.filter_time_constant(dt)
-    vz, az, zf, dzf = road.filtered_derivatives(z_cg, x[S.ZCG_F], x[S.DZCG_F], tau_road, dt)
-    pitch_rate, pitch_acc, pf, dpf = road.filtered_derivatives(-grade, x[S.PITCH_F], x[S.DPITCH_F], tau_road, dt)
-    roll_rate, roll_acc, rf, drf = road.filtered_derivatives(bank, x[S.ROLL_F], x[S.DROLL_F], tau_road, dt)
-    x[S.ZCG_F] = zf
-    x[S.DZCG_F] = dzf
-    x[S.PITCH_F] = pf
-    x[S.DPITCH_F] = dpf
-    x[S.ROLL_F] = rf
-    x[S.DROLL_F] = drf
+    z_cg = road.cg_height(z_fr, z_fl, z_rr, z_rl, p[P.CG_A], p[P.CG_B])
+    if src[S.ROAD_INIT] < 0.5:
+        zf0, dzf0, pf0, dpf0, rf0, drf0 = z_cg, 0.0, -grade, 0.0, bank, 0.0
+    else:
+        zf0, dzf0 = src[S.ZCG_F], src[S.DZCG_F]
+        pf0, dpf0 = src[S.PITCH_F], src[S.DPITCH_F]
+        rf0, drf0 = src[S.ROLL_F], src[S.DROLL_F]
+    tau = road.filter_time_constant(dt)
+    vz, az, zf, dzf = road.filtered_derivatives(z_cg, zf0, dzf0, tau, dt)
+    pitch_rate, pitch_acc, pf, dpf = road.filtered_derivatives(-grade, pf0, dpf0, tau, dt)
+    roll_rate, roll_acc, rf, drf = road.filtered_derivatives(bank, rf0, drf0, tau, dt)
+    return grade, bank, (vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc), (zf, dzf, pf, dpf, rf, drf)
 
-    # ---- steering ------------------------------------------------------------------
-    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
 
-    # ---- axle loads (a_x of the previous step breaks the algebraic loop) ------------
-    mass = p[P.MASS]
-    g = p[P.GRAVITY]
+@jit_inline
+def loads_phase(p, vx, ax_prev, grade, bank):
+    """Axle loads from the previous step's a_x (SPEC 4.6): (fz1, fz2, aero drag)."""
     rho = p[P.AIR_DENSITY]
     area = p[P.FRONTAL_AREA]
-    full_loads = p[P.F_FULL_LOADS] > 0.5
     lift = resistance.aero_lift(rho, area, p[P.CZ], vx)
     drag = resistance.aero_drag(rho, area, p[P.CX], vx)
-    if full_loads:
-        fz1, fz2 = brakes.axle_loads(
-            mass,
-            g,
-            a,
-            b,
-            p[P.CG_H],
-            x[S.AX_PREV],
-            grade,
-            bank,
-            lift,
-            resistance.aero_pitch_moment(rho, area, L, p[P.CMY], vx),
-        )
+    mass = p[P.MASS]
+    g = p[P.GRAVITY]
+    a = p[P.CG_A]
+    b = p[P.CG_B]
+    if p[P.F_FULL_LOADS] > 0.5:
+        pitch_moment = resistance.aero_pitch_moment(rho, area, p[P.WHEELBASE], p[P.CMY], vx)
+        fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], ax_prev, grade, bank, lift, pitch_moment)
     else:
-        fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], x[S.AX_PREV], 0.0, 0.0, 0.0, 0.0)
-    fz1 = max(fz1, 0.0)
-    fz2 = max(fz2, 0.0)
-    mu = p[P.MU]
-    limit1 = mu * fz1
-    limit2 = mu * fz2
-    driven_rear = p[P.DRIVEN_REAR] > 0.5
-    limit_driven = limit2 if driven_rear else limit1
+        fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], ax_prev, 0.0, 0.0, 0.0, 0.0)
+    return max(fz1, 0.0), max(fz2, 0.0), drag
 
-    # ---- engine --------------------------------------------------------------------
-    n_fl = int(p[P.N_FULL_LOAD])
-    n_dr = int(p[P.N_DRAG])
-    w_in = vx * wheel_to_engine * ratio  # gearbox input speed the wheels impose
-    if dynamic:
-        w_e = x[S.ENGINE_SPEED]
-    else:
-        w_e = abs(w_in)
+
+# ---- engine, brakes, clutch -----------------------------------------------------------------
+
+
+@jit_inline
+def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
+    """Engine torque at speed ``w_e`` (SPEC 4.1): (t_e, governor at its limit)."""
     t_max = engine.full_load_torque(
-        w_e, tab, T.FULL_LOAD_SPEED, T.FULL_LOAD_TORQUE, n_fl, p[P.ZERO_SPEED_TORQUE], p[P.MAX_SPEED], p[P.FADE_WIDTH]
+        w_e,
+        tab,
+        T.FULL_LOAD_SPEED,
+        T.FULL_LOAD_TORQUE,
+        int(p[P.N_FULL_LOAD]),
+        p[P.ZERO_SPEED_TORQUE],
+        p[P.MAX_SPEED],
+        p[P.FADE_WIDTH],
     )
-    gov_at_limit = False
-    if dynamic:
-        t_drag = engine.drag_torque(w_e, tab, T.DRAG_SPEED, T.DRAG_TORQUE, n_dr)
-        t_gov, gov_at_limit = engine.governor_torque(w_e, p[P.IDLE_SPEED], p[P.GOV_GAIN], t_max)
-        if engine_mode == ENGINE_CRANKING:
-            t_e = t_gov
-        else:
-            t_e = engine.engine_torque(engine_mode == ENGINE_RUNNING, throttle_eff, t_max, t_drag, t_gov)
-    else:
-        t_e = engine.driver_torque(throttle_eff, t_max, 0.0) if engine_mode == ENGINE_RUNNING else 0.0
+    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+        return (engine.driver_torque(throttle, t_max, 0.0) if engine_mode == ENGINE_RUNNING else 0.0), False
+    t_drag = engine.drag_torque(w_e, tab, T.DRAG_SPEED, T.DRAG_TORQUE, int(p[P.N_DRAG]))
+    t_gov, gov_at_limit = engine.governor_torque(w_e, p[P.IDLE_SPEED], p[P.GOV_GAIN], t_max)
+    if engine_mode == ENGINE_CRANKING:
+        return t_gov, gov_at_limit
+    return engine.engine_torque(engine_mode == ENGINE_RUNNING, throttle, t_max, t_drag, t_gov), gov_at_limit
 
-    # ---- brakes ---------------------------------------------------------------------
+
+@jit_inline
+def brakes_phase(p, u, fz1, fz2):
+    """Service brake and handbrake, saturated per axle (SPEC 4.6): (fb1, fb2, locked1, locked2)."""
+    mu = p[P.MU]
     brake_pedal = u[U.BRAKE_PEDAL]
     demand1 = brakes.service_brake_demand(p[P.BRAKE_F], fz1, brake_pedal)
     demand2 = brakes.service_brake_demand(p[P.BRAKE_R], fz2, brake_pedal) + brakes.handbrake_demand(
         p[P.HANDBRAKE], fz2, u[U.HANDBRAKE]
     )
-    fb1, locked1 = brakes.saturate(demand1, limit1)
-    fb2, locked2 = brakes.saturate(demand2, limit2)
-    locked1 = locked1 and demand1 > 0.0
-    locked2 = locked2 and demand2 > 0.0
-    driven_locked = locked2 if driven_rear else locked1
+    fb1, locked1 = brakes.saturate(demand1, mu * fz1)
+    fb2, locked2 = brakes.saturate(demand2, mu * fz2)
+    return fb1, fb2, locked1 and demand1 > 0.0, locked2 and demand2 > 0.0
 
-    # ---- clutch capacity ------------------------------------------------------------
+
+@jit_inline
+def clutch_capacity_phase(p, automatic, interrupted, clutch_pedal, w_e, clutch_mode):
+    """Clutch torque capacity and the effective pedal (SPEC 4.2, 4.3): (cap, pedal)."""
     if automatic:
         if interrupted:
-            cap = 0.0
-            pedal_eff = 1.0
-        else:
-            cap = clutch.automatic_capacity(
-                w_e,
-                clutch_mode == CLUTCH_LOCKED,
-                p[P.IDLE_SPEED],
-                p[P.LAUNCH_SPEED],
-                p[P.LAUNCH_TORQUE],
-                p[P.CLUTCH_MAX_TORQUE],
-            )
-            pedal_eff = 0.0
-    else:
-        cap = clutch.capacity(clutch_pedal, p[P.CLUTCH_MAX_TORQUE])
-        pedal_eff = clutch_pedal
-    if driven_locked:
-        w_in = 0.0
+            return 0.0, 1.0
+        cap = clutch.automatic_capacity(
+            w_e,
+            clutch_mode == CLUTCH_LOCKED,
+            p[P.IDLE_SPEED],
+            p[P.LAUNCH_SPEED],
+            p[P.LAUNCH_TORQUE],
+            p[P.CLUTCH_MAX_TORQUE],
+        )
+        return cap, 0.0
+    return clutch.capacity(clutch_pedal, p[P.CLUTCH_MAX_TORQUE]), clutch_pedal
 
-    # ---- tyre kinematics --------------------------------------------------------------
+
+@jit_inline
+def clutch_mode_at_boundary(dynamic, gear, clutch_mode, pedal_eff, driven_locked):
+    """The first clutch mode to try this step."""
+    if gear == 0:
+        return CLUTCH_OPEN
+    if not dynamic:
+        return CLUTCH_OPEN if pedal_eff >= 1.0 else (CLUTCH_SLIPPING if pedal_eff > 0.0 else CLUTCH_LOCKED)
+    if clutch_mode == CLUTCH_OPEN:
+        clutch_mode = CLUTCH_SLIPPING
+    if driven_locked and clutch_mode != CLUTCH_SLIPPING:
+        clutch_mode = CLUTCH_SLIPPING
+    return clutch_mode
+
+
+# ---- tyres ------------------------------------------------------------------------------------
+
+
+@jit_inline
+def slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt):
+    """Patch velocities and slip angles (SPEC 5.1, 5.6): (alpha1, alpha2, vfx, vfy, vrx, vry)."""
+    a = p[P.CG_A]
+    b = p[P.CG_B]
     vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
     vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
     if p[P.F_EXACT_SLIP] > 0.5:
+        mu = p[P.MU]
+        mass = p[P.MASS]
+        g = p[P.GRAVITY]
+        L = p[P.WHEELBASE]
         on_load = p[P.F_LOAD_TYRE] > 0.5
         d1 = mu * (fz1 if on_load else mass * g * b / L)
         d2 = mu * (fz2 if on_load else mass * g * a / L)
@@ -262,38 +291,32 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     else:
         u_eff = tyre.velocity_floor(vx, p[P.FLOOR_MIN], p[P.FLOOR_END])
         alpha1, alpha2 = tyre.slip_angles_small(vx, vy, yaw_rate, a, b, delta, u_eff)
+    return alpha1, alpha2, vfx, vfy, vrx, vry
 
-    # ---- longitudinal: clutch/tyre modes x stiction, first consistent mode wins -------
-    sgn_u = _sign(vx)
-    stuck = x[S.STUCK] > 0.5 or vx == 0.0
-    cos_d = math.cos(delta)
-    sin_d = math.sin(delta)
-    j_e = p[P.ENGINE_INERTIA]
-    eta = p[P.ETA]
-    traction_limited = p[P.F_TRACTION_LIMIT] > 0.5
-    rot_inertia = p[P.F_ROT_INERTIA] > 0.5
-    coupled = p[P.F_COUPLED] > 0.5
-    speed = math.sqrt(vx * vx + vy * vy)
-    if p[P.F_KIN_BLEND] > 0.5:
-        w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE])
-    else:
-        w_blend = 1.0
 
-    if gear == 0:
-        clutch_mode = CLUTCH_OPEN
-    elif not dynamic:
-        clutch_mode = CLUTCH_OPEN if pedal_eff >= 1.0 else (CLUTCH_SLIPPING if pedal_eff > 0.0 else CLUTCH_LOCKED)
-    else:
-        if clutch_mode == CLUTCH_OPEN:
-            clutch_mode = CLUTCH_SLIPPING
-        if driven_locked and clutch_mode != CLUTCH_SLIPPING:
-            clutch_mode = CLUTCH_SLIPPING
+@jit_inline
+def peak_lateral_forces(p, fz1, fz2):
+    """Magic Formula peak D of each axle before the ellipse (SPEC 5.2) [N]."""
+    mu = p[P.MU]
+    if p[P.F_LOAD_TYRE] > 0.5:
+        return mu * fz1, mu * fz2
+    mass = p[P.MASS]
+    g = p[P.GRAVITY]
+    L = p[P.WHEELBASE]
+    return mu * (mass * g * p[P.CG_B] / L), mu * (mass * g * p[P.CG_A] / L)
 
-    # Static rolling resistance and the friction capacity of each element along x.
-    fz_total = resistance.total_normal_load(mass, g, grade, lift)
+
+@jit_inline
+def friction_capacities(p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed):
+    """Static friction along x of each element (SPEC 4.6, 4.7) and the sliding forces of
+    locked axles: (roll, cap1, cap2, s1x, s1y, s2x, s2y)."""
+    mass = p[P.MASS]
+    mu = p[P.MU]
+    lift = resistance.aero_lift(p[P.AIR_DENSITY], p[P.FRONTAL_AREA], p[P.CZ], vx)
+    fz_total = resistance.total_normal_load(mass, p[P.GRAVITY], grade, lift)
     roll = resistance.rolling_coefficient(p[P.F0], p[P.K_ROLL], vx) * max(fz_total, 0.0)
     if (locked1 or locked2) and fz1 + fz2 > 0.0:
-        # A locked axle slides: its whole friction force is mu F_z (below), with no rolling
+        # A locked axle slides: its whole friction force is mu F_z, with no rolling
         # resistance on top, which would take it past the friction limit.
         roll *= ((0.0 if locked1 else fz1) + (0.0 if locked2 else fz2)) / (fz1 + fz2)
     s1x = 0.0
@@ -301,295 +324,424 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     s2x = 0.0
     s2y = 0.0
     if locked1:
-        s1x, s1y = tyre.sliding_force(limit1, vfx, vfy)
+        s1x, s1y = tyre.sliding_force(mu * fz1, vfx, vfy)
         bx, by = lateral.front_force_body(s1x, s1y, delta)
-        cap1 = abs(bx) if speed > 1e-9 else limit1
+        cap1 = abs(bx) if speed > 1e-9 else mu * fz1
     else:
-        cap1 = fb1 * cos_d
+        cap1 = fb1 * math.cos(delta)
     if locked2:
-        s2x, s2y = tyre.sliding_force(limit2, vrx, vry)
-        cap2 = abs(s2x) if speed > 1e-9 else limit2
+        s2x, s2y = tyre.sliding_force(mu * fz2, vrx, vry)
+        cap2 = abs(s2x) if speed > 1e-9 else mu * fz2
     else:
         cap2 = fb2
-    friction_cap = cap1 + cap2 + roll
+    return roll, cap1, cap2, s1x, s1y, s2x, s2y
 
-    # Lateral tyre forces, with the friction ellipse from the longitudinal demand.
-    fz1_static = mass * g * b / L
-    fz2_static = mass * g * a / L
-    load_tyre = p[P.F_LOAD_TYRE] > 0.5
+
+@jit_inline
+def axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y):
+    """Lateral axle forces: Magic Formula within the friction ellipse, or sliding when
+    locked (SPEC 5.2): (fy1, fy2, phi1)."""
     ellipse = p[P.F_ELLIPSE] > 0.5
-    d1_max = mu * (fz1 if load_tyre else fz1_static)
-    d2_max = mu * (fz2 if load_tyre else fz2_static)
+    phi1 = 0.0
+    if locked1:
+        fy1 = s1y
+    else:
+        dy1 = tyre.ellipse_lateral_capacity(d1_max, fx1_est) if ellipse else d1_max
+        fy1, phi1 = tyre.magic_formula(alpha1, p[P.TF_B], p[P.TF_C], dy1, p[P.TF_E])
+    if locked2:
+        fy2 = s2y
+    else:
+        dy2 = tyre.ellipse_lateral_capacity(d2_max, fx2_est) if ellipse else d2_max
+        fy2, _ = tyre.magic_formula(alpha2, p[P.TR_B], p[P.TR_C], dy2, p[P.TR_E])
+    return fy1, fy2, phi1
 
-    fb_driven = fb2 if driven_rear else fb1
-    brake_dir = -sgn_u  # the way the service brake pulls while the car moves
-    fbe1 = fb1  # brake force each rolling axle can pass, wheel frame
+
+# ---- driveline modes and the body along x -----------------------------------------------------
+
+
+@jit_inline
+def mode_traction(p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last):
+    """Traction force at the driven axle in a clutch mode (SPEC 4.2, 4.4).
+
+    ``brake`` = (driven axle's brake force, the way it pulls). Returns (f_trac, t_load,
+    engine inertia on the body, mode, spin hint, retry): retry with the returned mode
+    when this one is inconsistent, unless it is the ``last`` try."""
+    fb_driven, brake_dir = brake
+    ratio = ratio_of(p, gear)
+    eta = p[P.ETA]
+    i_fd = p[P.FINAL_DRIVE]
+    radius = p[P.WHEEL_RADIUS]
+    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
+    if gear == 0 or driven_locked:
+        return 0.0, np.nan, False, mode, hint, False
+    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+        t_in = clutch.thesis_torque(pedal_eff, t_e)
+        return (
+            driveline.traction_of_input_torque(t_in, ratio, eta, False, i_fd, radius),
+            np.nan,
+            False,
+            mode,
+            hint,
+            False,
+        )
+    if mode == CLUTCH_LOCKED:
+        return (
+            driveline.traction_of_input_torque(t_e, ratio, eta, both_ways, i_fd, radius),
+            np.nan,
+            True,
+            mode,
+            hint,
+            False,
+        )
+    if mode == CLUTCH_TYRE_SLIP:
+        v_wheel = driveline.road_speed_of_input(w_e, driveline.wheel_to_engine(i_fd, radius), ratio)
+        spin_dir = _sign(v_wheel - vx)
+        if spin_dir == 0.0:
+            spin_dir = hint
+        f_trac = final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, spin_dir) * spin_dir
+        t_load = driveline.input_torque_of_traction(f_trac, ratio, eta, both_ways, i_fd, radius)
+        retry = abs(t_load) > cap and not last
+        return f_trac, t_load, False, (CLUTCH_SLIPPING if retry else mode), hint, retry
+    t_cl = clutch.slipping_torque(cap, w_e, w_in)
+    f_trac = driveline.traction_of_input_torque(t_cl, ratio, eta, both_ways, i_fd, radius)
+    if (
+        p[P.F_TRACTION_LIMIT] > 0.5
+        and not last
+        and abs(f_trac) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_trac))
+    ):
+        return f_trac, np.nan, False, CLUTCH_TYRE_SLIP, _sign(f_trac), True
+    return f_trac, np.nan, False, mode, hint, False
+
+
+@jit_inline
+def body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass):
+    """Wheel inertia rolling with the body and the apparent mass (SPEC 4.4): (j1, j2, m_app).
+
+    Only wheels that roll with the road add their inertia to the body: an axle locked by its
+    brakes does not turn, and driven wheels spinning on the road belong to the driveline."""
+    mass = p[P.MASS]
+    if p[P.F_ROT_INERTIA] <= 0.5:
+        return 0.0, 0.0, mass
+    driven_rear = p[P.DRIVEN_REAR] > 0.5
+    j_front = 0.0 if locked1 else 0.5 * p[P.WHEEL_INERTIA_TOTAL]
+    j_rear = 0.0 if locked2 else 0.5 * p[P.WHEEL_INERTIA_TOTAL]
+    if mode == CLUTCH_TYRE_SLIP and p[P.F_ENGINE_DYNAMIC] > 0.5 and gear != 0 and not driven_locked:
+        if driven_rear:
+            j_rear = 0.0
+        else:
+            j_front = 0.0
+    i_total = ratio_of(p, gear) * p[P.FINAL_DRIVE]
+    m_app = final_drive.apparent_mass(
+        mass, j_front + j_rear, p[P.ENGINE_INERTIA], i_total, p[P.WHEEL_RADIUS], locked_mass
+    )
+    return j_front, j_rear, m_app
+
+
+@jit_inline
+def longitudinal_motion(p, stuck, motion, forces, caps, fbs, d_max, locked1, locked2, dt):
+    """u' with stiction (SPEC 4.7): m_app u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R.
+
+    motion = (vx, vy, yaw_rate, delta, cos d, sin d, w_blend, m_app); forces = (f_trac, fy1,
+    fy2, grade, drag); caps = (cap1, cap2, roll, friction_cap); fbs = (fb1, fb2).
+    Returns (udot, vx_new, stuck_new, friction force, fbe1, fbe2, friction_cap)."""
+    vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, m_app = motion
+    f_trac, fy1, fy2, grade, drag = forces
+    cap1, cap2, roll, friction_cap = caps
+    fb1, fb2 = fbs
+    mass = p[P.MASS]
+    sgn_u = _sign(vx)
+    f_nonfric = (
+        (f_trac if p[P.DRIVEN_REAR] > 0.5 else f_trac * cos_d)
+        - resistance.grade_force(mass, p[P.GRAVITY], grade)
+        - sgn_u * drag
+    )
+    if p[P.F_COUPLED] > 0.5:
+        f_nonfric += w_blend * (mass * vy * yaw_rate - fy1 * sin_d)
+    fbe1 = fb1
     fbe2 = fb2
-    t_cl = 0.0
+    if stuck:
+        if p[P.F_ELLIPSE] > 0.5:
+            # At rest along x the lateral forces were given the whole ellipse (no F_x estimate);
+            # static friction along x gets what they leave.
+            fbe1 = fb1 if locked1 else min(fb1, tyre.ellipse_lateral_capacity(d_max[0], fy1))
+            fbe2 = fb2 if locked2 else min(fb2, tyre.ellipse_lateral_capacity(d_max[1], fy2))
+            friction_cap = (cap1 if locked1 else fbe1 * cos_d) + (cap2 if locked2 else fbe2) + roll
+        if abs(f_nonfric) <= friction_cap:
+            return 0.0, 0.0, True, -f_nonfric, fbe1, fbe2, friction_cap
+        fric = -_sign(f_nonfric) * friction_cap
+        udot = (f_nonfric + fric) / m_app
+        return udot, udot * dt, False, fric, fbe1, fbe2, friction_cap
+    fric = -sgn_u * friction_cap
+    udot = (f_nonfric + fric) / m_app
+    vx_new = vx + udot * dt
+    if vx_new * vx <= 0.0 and abs(f_nonfric) <= friction_cap:
+        udot = -vx / dt
+        return udot, 0.0, True, udot * m_app - f_nonfric, fbe1, fbe2, friction_cap
+    return udot, vx_new, False, fric, fbe1, fbe2, friction_cap
+
+
+@jit_inline
+def locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last):
+    """A locked clutch holds within its static capacity and the tyre within grip (SPEC 4.2,
+    4.4): (mode, spin hint, retry)."""
+    if p[P.F_ENGINE_DYNAMIC] <= 0.5 or gear == 0 or mode != CLUTCH_LOCKED:
+        return mode, hint, False
+    fb_driven, brake_dir = brake
+    ratio = ratio_of(p, gear)
+    i_fd = p[P.FINAL_DRIVE]
+    radius = p[P.WHEEL_RADIUS]
+    j_e = p[P.ENGINE_INERTIA]
+    to_engine = driveline.wheel_to_engine(i_fd, radius)
+    w_in_new = driveline.input_speed(vx_new, to_engine, ratio)
+    t_needed = t_e - j_e * to_engine * ratio * udot
+    if (not clutch.stays_locked(t_needed, cap) or w_in_new < 0.0) and not last:
+        return CLUTCH_SLIPPING, hint, True
+    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
+    f_tyre = driveline.traction_of_input_torque(t_needed, ratio, p[P.ETA], both_ways, i_fd, radius)
+    if (
+        p[P.F_TRACTION_LIMIT] > 0.5
+        and not last
+        and abs(f_tyre) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_tyre))
+    ):
+        return CLUTCH_TYRE_SLIP, _sign(f_tyre), True
+    return mode, hint, False
+
+
+@jit_inline
+def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
+    """Clutch/tyre modes x stiction: the first consistent mode wins (SPEC 4.2, 4.7).
+
+    drive = (pedal_eff, t_e, w_e, w_in, cap); body = (stuck, vx, vy, yaw_rate, delta, cos d,
+    sin d, w_blend, grade, drag); tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y);
+    brake_state = (fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven).
+    Returns the mode, its forces and the new u (see the names below)."""
+    pedal_eff, t_e, w_e, w_in, cap = drive
+    stuck, vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, grade, drag = body
+    alpha1, alpha2, d1_max, d2_max, s1y, s2y = tyres
+    fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven = brake_state
+    driven_rear = p[P.DRIVEN_REAR] > 0.5
+    driven_locked = locked2 if driven_rear else locked1
+    brake = (fb2 if driven_rear else fb1, -_sign(vx))
+    sgn_u = _sign(vx)
+    friction_cap0 = cap1 + cap2 + roll
+    hint = 0.0  # direction the driveline pushes when the tyres start to spin in this step
     t_load = 0.0
     f_trac = 0.0
-    m_app = mass
-    udot = 0.0
+    locked_mass = False
+    j_front = j_rear = fy1 = fy2 = phi1 = 0.0
+    udot = fric = 0.0
     vx_new = vx
     stuck_new = False
-    fy1 = 0.0
-    fy2 = 0.0
-    phi1 = 0.0
-    fric_actual = 0.0
-    spin_hint = 0.0  # direction the driveline pushes when the tyres start to spin in this step
-    for attempt in range(4):
-        # traction force at the driven axle and the apparent mass for this mode
-        locked_mass = False
-        if gear == 0 or driven_locked:
-            f_trac = 0.0
-        elif not dynamic:
-            f_trac = final_drive.traction_force(
-                final_drive.wheel_torque(
-                    gearbox.output_torque(clutch.thesis_torque(pedal_eff, t_e), ratio, eta, False), i_fd
-                ),
-                radius,
-            )
-        elif clutch_mode == CLUTCH_LOCKED:
-            f_trac = final_drive.traction_force(
-                final_drive.wheel_torque(gearbox.output_torque(t_e, ratio, eta, both_ways), i_fd), radius
-            )
-            locked_mass = True
-        elif clutch_mode == CLUTCH_TYRE_SLIP:
-            v_wheel = w_e / wheel_to_engine / ratio
-            spin_dir = _sign(v_wheel - vx)
-            if spin_dir == 0.0:
-                spin_dir = spin_hint
-            f_trac = final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, spin_dir) * spin_dir
-            t_load = gearbox.input_torque_for(f_trac * radius / i_fd, ratio, eta, both_ways)
-            if abs(t_load) > cap and attempt < 3:
-                clutch_mode = CLUTCH_SLIPPING
-                continue
-        else:
-            t_cl = clutch.slipping_torque(cap, w_e, w_in)
-            f_trac = final_drive.traction_force(
-                final_drive.wheel_torque(gearbox.output_torque(t_cl, ratio, eta, both_ways), i_fd), radius
-            )
-            if (
-                traction_limited
-                and attempt < 3
-                and abs(f_trac) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_trac))
-            ):
-                clutch_mode = CLUTCH_TYRE_SLIP
-                spin_hint = _sign(f_trac)
-                continue
-        # Only wheels that roll with the road add their inertia to the body (SPEC 4.4): an axle
-        # locked by its brakes does not turn, and driven wheels spinning on the road belong to
-        # the driveline, not to the body.
-        j_front = 0.0
-        j_rear = 0.0
-        if rot_inertia:
-            j_front = 0.0 if locked1 else 0.5 * p[P.WHEEL_INERTIA_TOTAL]
-            j_rear = 0.0 if locked2 else 0.5 * p[P.WHEEL_INERTIA_TOTAL]
-            if clutch_mode == CLUTCH_TYRE_SLIP and dynamic and gear != 0 and not driven_locked:
-                if driven_rear:
-                    j_rear = 0.0
-                else:
-                    j_front = 0.0
-            m_app = final_drive.apparent_mass(mass, j_front + j_rear, j_e, i_total, radius, locked_mass)
-        else:
-            m_app = mass
-
-        # lateral forces of axles that roll (locked axles slide)
+    fbe1 = fb1
+    fbe2 = fb2
+    friction_cap = friction_cap0
+    for attempt in range(MODE_TRIES):
+        last = attempt == MODE_TRIES - 1
+        f_trac, t_l, locked_mass, mode, hint, retry = mode_traction(
+            p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last
+        )
+        if not math.isnan(t_l):
+            t_load = t_l
+        if retry:
+            continue
+        j_front, j_rear, m_app = body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass)
         fx1_est = -sgn_u * fb1 + (0.0 if driven_rear else f_trac)
         fx2_est = -sgn_u * fb2 + (f_trac if driven_rear else 0.0)
-        if locked1:
-            fy1 = s1y
-        else:
-            dy1 = tyre.ellipse_lateral_capacity(d1_max, fx1_est) if ellipse else d1_max
-            fy1, phi1 = tyre.magic_formula(alpha1, p[P.TF_B], p[P.TF_C], dy1, p[P.TF_E])
-        if locked2:
-            fy2 = s2y
-        else:
-            dy2 = tyre.ellipse_lateral_capacity(d2_max, fx2_est) if ellipse else d2_max
-            fy2, _ = tyre.magic_formula(alpha2, p[P.TR_B], p[P.TR_C], dy2, p[P.TR_E])
-
-        # non-friction forces along x (SPEC 4.7: m_app u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R)
-        f_nonfric = (f_trac if driven_rear else f_trac * cos_d) - resistance.grade_force(mass, g, grade) - sgn_u * drag
-        if coupled:
-            f_nonfric += w_blend * (mass * vy * yaw_rate - fy1 * sin_d)
-        if stuck:
-            if ellipse:
-                # At rest along x the lateral forces were given the whole ellipse (no F_x
-                # estimate); static friction along x gets what they leave (a car sliding
-                # sideways after a spin cannot also hold its brakes' full force).
-                fbe1 = fb1 if locked1 else min(fb1, tyre.ellipse_lateral_capacity(d1_max, fy1))
-                fbe2 = fb2 if locked2 else min(fb2, tyre.ellipse_lateral_capacity(d2_max, fy2))
-                friction_cap = (cap1 if locked1 else fbe1 * cos_d) + (cap2 if locked2 else fbe2) + roll
-            if abs(f_nonfric) <= friction_cap:
-                udot = 0.0
-                vx_new = 0.0
-                stuck_new = True
-                fric_actual = -f_nonfric
-            else:
-                direction = _sign(f_nonfric)
-                fric_actual = -direction * friction_cap
-                udot = (f_nonfric + fric_actual) / m_app
-                vx_new = udot * dt
-                stuck_new = False
-        else:
-            fric_actual = -sgn_u * friction_cap
-            udot = (f_nonfric + fric_actual) / m_app
-            vx_new = vx + udot * dt
-            stuck_new = False
-            if vx_new * vx <= 0.0 and abs(f_nonfric) <= friction_cap:
-                vx_new = 0.0
-                udot = -vx / dt
-                fric_actual = udot * m_app - f_nonfric
-                stuck_new = True
-
-        # consistency of a locked clutch: torque within its static capacity, tyre within grip
-        if dynamic and gear != 0 and clutch_mode == CLUTCH_LOCKED:
-            w_in_new = vx_new * wheel_to_engine * ratio
-            t_needed = t_e - j_e * wheel_to_engine * ratio * udot
-            if (not clutch.stays_locked(t_needed, cap) or w_in_new < 0.0) and attempt < 3:
-                clutch_mode = CLUTCH_SLIPPING
-                continue
-            f_tyre = final_drive.traction_force(
-                final_drive.wheel_torque(gearbox.output_torque(t_needed, ratio, eta, both_ways), i_fd), radius
-            )
-            if (
-                traction_limited
-                and attempt < 3
-                and abs(f_tyre) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_tyre))
-            ):
-                clutch_mode = CLUTCH_TYRE_SLIP
-                spin_hint = _sign(f_tyre)
-                continue
-            t_cl = t_needed
+        fy1, fy2, phi1 = axle_lateral_forces(
+            p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y
+        )
+        motion = (vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, m_app)
+        udot, vx_new, stuck_new, fric, fbe1, fbe2, friction_cap = longitudinal_motion(
+            p,
+            stuck,
+            motion,
+            (f_trac, fy1, fy2, grade, drag),
+            (cap1, cap2, roll, friction_cap0),
+            (fb1, fb2),
+            (d1_max, d2_max),
+            locked1,
+            locked2,
+            dt,
+        )
+        mode, hint, retry = locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last)
+        if retry:
+            continue
         break
+    return (mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1), (
+        udot,
+        vx_new,
+        stuck_new,
+        fric,
+        fbe1,
+        fbe2,
+        friction_cap,
+    )
 
-    # ---- engine speed ------------------------------------------------------------------
-    w_in_new = 0.0 if driven_locked else vx_new * wheel_to_engine * ratio
-    if not dynamic:
-        w_e_new = abs(w_in_new)
-    elif gear != 0 and clutch_mode == CLUTCH_LOCKED:
-        w_e_new = max(w_in_new, 0.0)
-    elif gear != 0 and clutch_mode == CLUTCH_TYRE_SLIP:
+
+# ---- engine speed and mode ------------------------------------------------------------------
+
+
+@jit_inline
+def engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt):
+    """Engine speed at the end of the step and the clutch mode it leaves (SPEC 4.1, 4.2)."""
+    ratio = ratio_of(p, gear)
+    i_fd = p[P.FINAL_DRIVE]
+    to_engine = driveline.wheel_to_engine(i_fd, p[P.WHEEL_RADIUS])
+    w_in_new = 0.0 if driven_locked else driveline.input_speed(vx_new, to_engine, ratio)
+    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+        return abs(w_in_new), mode
+    if gear != 0 and mode == CLUTCH_LOCKED:
+        return max(w_in_new, 0.0), mode
+    j_e = p[P.ENGINE_INERTIA]
+    if gear != 0 and mode == CLUTCH_TYRE_SLIP:
         # the spinning driven wheels turn with the engine: their inertia is on its side
-        j_spin = j_e + (0.5 * p[P.WHEEL_INERTIA_TOTAL] / (i_total * i_total) if rot_inertia else 0.0)
+        i_total = ratio * i_fd
+        j_spin = j_e + (0.5 * p[P.WHEEL_INERTIA_TOTAL] / (i_total * i_total) if p[P.F_ROT_INERTIA] > 0.5 else 0.0)
         w_e_new = w_e + dt * engine.engine_speed_rate(t_e, t_load, j_spin)
-        t_cl = t_load
         # grip returns when the wheel speed reaches the road speed against the spin direction
         spin_dir = _sign(w_e - w_in) * _sign(ratio)
         if spin_dir == 0.0:
-            spin_dir = spin_hint
+            spin_dir = hint
         if spin_dir * (w_e_new - w_in_new) * _sign(ratio) <= 0.0:
-            clutch_mode = CLUTCH_LOCKED
-            w_e_new = w_in_new
-    else:
-        t_cl = clutch.slipping_torque(cap, w_e, w_in) if gear != 0 else 0.0
-        w_e_new = w_e + dt * engine.engine_speed_rate(t_e, t_cl, j_e)
-        if gear != 0 and cap > 1e-9 and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
-            clutch_mode = CLUTCH_LOCKED
-            w_e_new = w_in_new
+            return w_in_new, CLUTCH_LOCKED
+        return w_e_new, mode
+    t_cl = clutch.slipping_torque(cap, w_e, w_in) if gear != 0 else 0.0
+    w_e_new = w_e + dt * engine.engine_speed_rate(t_e, t_cl, j_e)
+    if gear != 0 and cap > 1e-9 and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
+        return w_in_new, CLUTCH_LOCKED
+    return w_e_new, mode
+
+
+@jit_inline
+def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt):
+    """Stall, starter and engine rest (SPEC 4.1): (engine_mode, crank_time, w_e_new)."""
     if w_e_new < 0.0:
         w_e_new = 0.0
-    if dynamic:
-        if engine_mode == ENGINE_RUNNING and engine.is_stalling(w_e, p[P.STALL_SPEED], gov_at_limit):
-            engine_mode = ENGINE_OFF
-        elif engine_mode == ENGINE_CRANKING:
-            crank_time += dt
-            if w_e_new >= 0.95 * p[P.IDLE_SPEED]:
-                engine_mode = ENGINE_RUNNING
-            elif crank_time >= CRANK_TIME_LIMIT:
-                engine_mode = ENGINE_RUNNING if w_e_new > p[P.STALL_SPEED] else ENGINE_OFF
-        if engine_mode == ENGINE_OFF and clutch_mode != CLUTCH_LOCKED and w_e_new < ENGINE_REST_SPEED:
-            w_e_new = 0.0
+    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+        return engine_mode, crank_time, w_e_new
+    if engine_mode == ENGINE_RUNNING and engine.is_stalling(w_e, p[P.STALL_SPEED], gov_at_limit):
+        engine_mode = ENGINE_OFF
+    elif engine_mode == ENGINE_CRANKING:
+        crank_time += dt
+        if w_e_new >= 0.95 * p[P.IDLE_SPEED]:
+            engine_mode = ENGINE_RUNNING
+        elif crank_time >= CRANK_TIME_LIMIT:
+            engine_mode = ENGINE_RUNNING if w_e_new > p[P.STALL_SPEED] else ENGINE_OFF
+    if engine_mode == ENGINE_OFF and mode != CLUTCH_LOCKED and w_e_new < ENGINE_REST_SPEED:
+        w_e_new = 0.0
+    return engine_mode, crank_time, w_e_new
 
-    # ---- tyre forces actually applied ------------------------------------------------------
-    share = fric_actual / friction_cap if friction_cap > 0.0 else 0.0
+
+# ---- forces on the body and lateral motion ---------------------------------------------------
+
+
+@jit_inline
+def applied_longitudinal_forces(p, gear, share, limits, fbes, locked1, locked2, slides, at_rest, drive):
+    """Longitudinal axle forces that reach the road (SPEC 4.6, 4.7): (fx1, fx2).
+
+    share = friction force / its capacity; slides = (s1x, s2x); drive = (f_trac, j_front,
+    j_rear, locked_mass, udot). The rotating parts' share of the force is taken off, so
+    the body alone obeys m u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R."""
+    f_trac, j_front, j_rear, locked_mass, udot = drive
     if locked1:
-        if stuck_new or speed <= 1e-9:
-            fx1 = share * limit1
-        else:
-            fx1 = s1x
+        fx1 = share * limits[0] if at_rest else slides[0]
     else:
-        fx1 = share * fbe1
+        fx1 = share * fbes[0]
     if locked2:
-        if stuck_new or speed <= 1e-9:
-            fx2 = share * limit2
-        else:
-            fx2 = s2x
+        fx2 = share * limits[1] if at_rest else slides[1]
     else:
-        fx2 = share * fbe2
+        fx2 = share * fbes[1]
+    driven_rear = p[P.DRIVEN_REAR] > 0.5
     if driven_rear:
         fx2 += f_trac
     else:
         fx1 += f_trac
-    if rot_inertia:
-        # What reaches the road: the applied forces less what accelerates the rotating parts
-        # (wheels rolling with the road, and the engine through a locked clutch), so that the
-        # body alone obeys m u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R (outputs, SPEC 3).
+    if p[P.F_ROT_INERTIA] > 0.5:
+        radius = p[P.WHEEL_RADIUS]
         r2 = radius * radius
-        j_engine = j_e * i_total * i_total if locked_mass else 0.0
+        i_total = ratio_of(p, gear) * p[P.FINAL_DRIVE]
+        j_engine = driveline.reflected_engine_inertia(p[P.ENGINE_INERTIA], i_total) if locked_mass else 0.0
         fx1 -= (j_front + (0.0 if driven_rear else j_engine)) / r2 * udot
         fx2 -= (j_rear + (j_engine if driven_rear else 0.0)) / r2 * udot
+    return fx1, fx2
 
-    # ---- lateral and yaw motion with the low-speed kinematic blend ---------------------------
+
+@jit_inline
+def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat, w_blend, dt):
+    """Low-speed blend into the kinematic single track (SPEC 5.6), friction-limited:
+    (vy_dot, r_dot)."""
+    vy_dot, r_dot, vy = rates
+    mass = p[P.MASS]
+    j_z = p[P.YAW_INERTIA]
+    a = p[P.CG_A]
+    b = p[P.CG_B]
+    tau_kin = max(2.0 * dt, 0.02)
+    vy_kin, r_kin = lateral.kinematic_targets(vx, delta, p[P.WHEELBASE], b)
+    dyn_v = w_blend * vy_dot
+    dyn_r = w_blend * r_dot
+    kin_v = (1.0 - w_blend) * lateral.relax_rate(vy_kin, vy, tau_kin)
+    kin_r = (1.0 - w_blend) * lateral.relax_rate(r_kin, yaw_rate, tau_kin)
+    # the kinematic pull may ask no more of an axle than its friction mu F_z
+    f1_0, f2_0 = lateral.axle_forces_from_rates(mass, j_z, a, b, vx, yaw_rate, dyn_v, dyn_r, gravity_lat)
+    f1_1, f2_1 = lateral.axle_forces_from_rates(
+        mass, j_z, a, b, vx, yaw_rate, dyn_v + kin_v, dyn_r + kin_r, gravity_lat
+    )
+    # front in its wheel frame: |F_y1| = |F_front,y - F_x1 sin d| / cos d within the ellipse
+    off1 = fx1 * math.sin(delta)
+    lim1 = tyre.ellipse_lateral_capacity(limits[0], fx1) * math.cos(delta)
+    share_kin = min(
+        lateral.friction_limited_share(f1_0 - off1, f1_1 - off1, lim1),
+        lateral.friction_limited_share(f2_0, f2_1, tyre.ellipse_lateral_capacity(limits[1], fx2)),
+    )
+    return dyn_v + share_kin * kin_v, dyn_r + share_kin * kin_r
+
+
+@jit_inline
+def lateral_motion(p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt):
+    """Lateral and yaw motion (SPEC 5.4, 5.6): (vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2)."""
+    mass = p[P.MASS]
+    j_z = p[P.YAW_INERTIA]
+    a = p[P.CG_A]
+    b = p[P.CG_B]
     fxb1, fyb1 = lateral.front_force_body(fx1, fy1, delta)
-    gravity_lat = mass * g * math.sin(bank) if p[P.F_BANK] > 0.5 else 0.0
-    vy_dot, r_dot = lateral.lateral_rates(mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, fyb1, fy2, gravity_lat)
+    gravity_lat = mass * p[P.GRAVITY] * math.sin(bank) if p[P.F_BANK] > 0.5 else 0.0
+    vy_dot, r_dot = lateral.lateral_rates(mass, j_z, a, b, vx, yaw_rate, fyb1, fy2, gravity_lat)
     if w_blend < 1.0:
-        tau_kin = max(2.0 * dt, 0.02)
-        vy_kin, r_kin = lateral.kinematic_targets(vx, delta, L, b)
-        dyn_v = w_blend * vy_dot
-        dyn_r = w_blend * r_dot
-        kin_v = (1.0 - w_blend) * lateral.relax_rate(vy_kin, vy, tau_kin)
-        kin_r = (1.0 - w_blend) * lateral.relax_rate(r_kin, yaw_rate, tau_kin)
-        # the kinematic pull may ask no more of an axle than its friction mu F_z
-        f1_0, f2_0 = lateral.axle_forces_from_rates(
-            mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, dyn_v, dyn_r, gravity_lat
+        vy_dot, r_dot = kinematic_blend(
+            p, vx, yaw_rate, delta, (vy_dot, r_dot, vy), fx1, fx2, limits, gravity_lat, w_blend, dt
         )
-        f1_1, f2_1 = lateral.axle_forces_from_rates(
-            mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, dyn_v + kin_v, dyn_r + kin_r, gravity_lat
-        )
-        # front in its wheel frame: |F_y1| = |F_front,y - F_x1 sin d| / cos d within the ellipse
-        off1 = fx1 * math.sin(delta)
-        lim1 = tyre.ellipse_lateral_capacity(limit1, fx1) * math.cos(delta)
-        share_kin = min(
-            lateral.friction_limited_share(f1_0 - off1, f1_1 - off1, lim1),
-            lateral.friction_limited_share(f2_0, f2_1, tyre.ellipse_lateral_capacity(limit2, fx2)),
-        )
-        vy_dot = dyn_v + share_kin * kin_v
-        r_dot = dyn_r + share_kin * kin_r
         # Outputs: the lateral forces the blended motion implies (w = 1 gives the tyre forces
         # back), not the tyre model's forces at slip angles that the kinematic part ignores.
-        fyb1, fy2 = lateral.axle_forces_from_rates(
-            mass, p[P.YAW_INERTIA], a, b, vx, yaw_rate, vy_dot, r_dot, gravity_lat
-        )
+        fyb1, fy2 = lateral.axle_forces_from_rates(mass, j_z, a, b, vx, yaw_rate, vy_dot, r_dot, gravity_lat)
         fy1 = (fyb1 - fx1 * math.sin(delta)) / math.cos(delta)
         fxb1, fyb1 = lateral.front_force_body(fx1, fy1, delta)
     vy_new = vy + dt * vy_dot
     r_new = yaw_rate + dt * r_dot
     if stuck_new and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
-        # Held at rest in the kinematic range: the kinematic targets are exactly 0
-        # (v_kin = b r_kin, r_kin = u tan(delta) / L with u = 0), so once the pull has
-        # brought v and r close, the body is at rest, not relaxing towards it forever
-        # (which left v ~ 1e-50 and beta = 90 deg).
+        # Held at rest in the kinematic range the targets are exactly 0, so once the pull
+        # has brought v and r close, the body is at rest, not relaxing towards it forever.
         vy_new = 0.0
         r_new = 0.0
+    return vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2
 
-    # ---- aligning torques -------------------------------------------------------------------
+
+# ---- outputs and integration ---------------------------------------------------------------
+
+
+@jit_inline
+def write_outputs(p, src, y, t, motion, road_rates, powertrain, forces, slips):
+    """The outputs row (SPEC 3) from the state the step starts from and this step's results.
+
+    motion = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot); powertrain = (wheel speed, w_e,
+    t_e, brake force, gear, clutch mode); forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1);
+    slips = (alpha1, alpha2)."""
+    delta, vx, vy, yaw_rate, ax, vy_dot, r_dot = motion
+    vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc = road_rates
+    wheel, w_e, t_e, brake_force, gear, mode = powertrain
+    fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1 = forces
     trail = tyre.pneumatic_trail(p[P.TRAIL], phi1, p[P.F_TRAIL_FALLOFF] > 0.5)
     mz1 = tyre.self_aligning_torque(trail, fy1)
-    steer_torque = tyre.steering_wheel_torque(mz1, p[P.MECH_TRAIL], fy1, p[P.STEER_RATIO])
-
-    # ---- outputs of this row (state at t_k, inputs at t_k) ----------------------------------
-    ax = udot - vy * yaw_rate if coupled else udot
-    if driven_locked:
-        wheel = 0.0  # the brakes lock the driven wheels, in gear or not
-    elif gear == 0:
-        wheel = vx / radius
-    elif dynamic and clutch_mode == CLUTCH_TYRE_SLIP:
-        wheel = w_e / wheel_to_engine / ratio / radius
-    else:
-        wheel = vx / radius
-    y[Y.TIME_S] = x[S.STEP_COUNT] * dt
+    y[Y.TIME_S] = t
     y[Y.STEER_DEG] = delta
     y[Y.VX_MPS] = vx
     y[Y.VY_MPS] = vy
@@ -606,17 +758,17 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     y[Y.WHEEL_SPEED_RPM] = wheel
     y[Y.ENGINE_SPEED_RPM] = w_e
     y[Y.ENGINE_TORQUE_NM] = t_e
-    y[Y.BRAKE_FORCE_N] = fb1 + fb2
-    y[Y.YAW_MOMENT_NM] = lateral.yaw_moment(a, b, fyb1, fy2)
-    y[Y.DISTANCE_M] = x[S.DISTANCE]
+    y[Y.BRAKE_FORCE_N] = brake_force
+    y[Y.YAW_MOMENT_NM] = lateral.yaw_moment(p[P.CG_A], p[P.CG_B], fyb1, fy2)
+    y[Y.DISTANCE_M] = src[S.DISTANCE]
     y[Y.FRONT_ALIGNING_TORQUE_NM] = mz1
-    y[Y.X_M] = x[S.X]
-    y[Y.Y_M] = x[S.Y]
-    y[Y.HEADING_DEG] = x[S.HEADING]
+    y[Y.X_M] = src[S.X]
+    y[Y.Y_M] = src[S.Y]
+    y[Y.HEADING_DEG] = src[S.HEADING]
     y[Y.GEAR] = gear
-    y[Y.CLUTCH_STATE] = CLUTCH_LOCKED if clutch_mode == CLUTCH_TYRE_SLIP else clutch_mode
-    y[Y.ALPHA_FRONT_DEG] = alpha1
-    y[Y.ALPHA_REAR_DEG] = alpha2
+    y[Y.CLUTCH_STATE] = CLUTCH_LOCKED if mode == CLUTCH_TYRE_SLIP else mode
+    y[Y.ALPHA_FRONT_DEG] = slips[0]
+    y[Y.ALPHA_REAR_DEG] = slips[1]
     y[Y.BETA_DEG] = math.atan2(vy, abs(vx))
     y[Y.FX_FRONT_N] = fx1
     y[Y.FX_REAR_N] = fx2
@@ -624,24 +776,150 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
     y[Y.FY_REAR_N] = fy2
     y[Y.FZ_FRONT_N] = fz1
     y[Y.FZ_REAR_N] = fz2
-    y[Y.STEERING_TORQUE_NM] = steer_torque
+    y[Y.STEERING_TORQUE_NM] = tyre.steering_wheel_torque(mz1, p[P.MECH_TRAIL], fy1, p[P.STEER_RATIO])
 
-    # ---- advance the state ------------------------------------------------------------------
-    heading_mid = x[S.HEADING] + 0.5 * dt * r_new
+
+@jit_inline
+def commit(src, xn, steps, dt, velocities, powertrain, flags, filters):
+    """Write the next state into ``xn`` (which may be the array ``src`` is): positions by
+    semi-implicit Euler with the new velocities, heading at the midpoint (SPEC 5.5).
+
+    velocities = (vx, vy, r); powertrain = (w_e, engine_mode, crank_time, gear, clutch mode,
+    shift timer); flags = (stuck, a_x, key, reset)."""
+    vx_new, vy_new, r_new = velocities
+    w_e_new, engine_mode, crank_time, gear, mode, shift_timer = powertrain
+    stuck_new, ax, key, reset = flags
+    heading = src[S.HEADING]
+    heading_mid = heading + 0.5 * dt * r_new
     xdot, ydot = position.global_rates(vx_new, vy_new, heading_mid)
-    x[S.X] += dt * xdot
-    x[S.Y] += dt * ydot
-    x[S.HEADING] += dt * r_new
-    x[S.DISTANCE] += dt * position.path_speed(vx_new, vy_new)
-    x[S.VX] = vx_new
-    x[S.VY] = vy_new
-    x[S.YAW_RATE] = r_new
-    x[S.ENGINE_SPEED] = w_e_new
-    x[S.ENGINE_MODE] = engine_mode
-    x[S.CRANK_TIME] = crank_time
-    x[S.GEAR] = gear
-    x[S.CLUTCH_MODE] = clutch_mode
-    x[S.STUCK] = 1.0 if stuck_new else 0.0
-    x[S.AX_PREV] = ax
-    x[S.SHIFT_TIMER] = max(shift_timer - dt, 0.0)
-    x[S.STEP_COUNT] += 1.0
+    x_new = src[S.X] + dt * xdot
+    y_new = src[S.Y] + dt * ydot
+    distance = src[S.DISTANCE] + dt * position.path_speed(vx_new, vy_new)
+    road_init = src[S.ROAD_INIT] if src[S.ROAD_INIT] >= 0.5 else 1.0
+    xn[S.STEP_COUNT] = steps + 1.0
+    xn[S.X] = x_new
+    xn[S.Y] = y_new
+    xn[S.HEADING] = heading + dt * r_new
+    xn[S.DISTANCE] = distance
+    xn[S.VX] = vx_new
+    xn[S.VY] = vy_new
+    xn[S.YAW_RATE] = r_new
+    xn[S.ENGINE_SPEED] = w_e_new
+    xn[S.ENGINE_MODE] = engine_mode
+    xn[S.CRANK_TIME] = crank_time
+    xn[S.GEAR] = gear
+    xn[S.CLUTCH_MODE] = mode
+    xn[S.STUCK] = 1.0 if stuck_new else 0.0
+    xn[S.AX_PREV] = ax
+    xn[S.KEY_PREV] = 1.0 if key else 0.0
+    xn[S.RESET_PREV] = 1.0 if reset else 0.0
+    xn[S.SHIFT_TIMER] = max(shift_timer - dt, 0.0)
+    xn[S.ROAD_INIT] = road_init
+    zf, dzf, pf, dpf, rf, drf = filters
+    xn[S.ZCG_F] = zf
+    xn[S.DZCG_F] = dzf
+    xn[S.PITCH_F] = pf
+    xn[S.DPITCH_F] = dpf
+    xn[S.ROLL_F] = rf
+    xn[S.DROLL_F] = drf
+
+
+# ---- the step ---------------------------------------------------------------------------------
+
+
+@jit_inline
+def evaluate(p, tab, x0, x, u, dt, y, advance):
+    """One step's phases: outputs of the current row into ``y`` and, with ``advance``,
+    the next state into ``x``."""
+    src, reset = reset_source(x0, x, u)
+    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
+    dynamic = p[P.F_ENGINE_DYNAMIC] > 0.5
+    engine_mode, crank_time = engine_start(p, src, u, automatic)
+    gear, mode, shift_timer = select_gear(p, src, u, automatic)
+    interrupted = automatic and shift_timer > 0.0
+    grade, bank, road_rates, filters = road_phase(p, src, u, dt)
+    vx = src[S.VX]
+    vy = src[S.VY]
+    yaw_rate = src[S.YAW_RATE]
+    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
+    fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
+    limits = (p[P.MU] * fz1, p[P.MU] * fz2)
+    driven_rear = p[P.DRIVEN_REAR] > 0.5
+
+    ratio = ratio_of(p, gear)
+    w_in = driveline.input_speed(vx, driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS]), ratio)
+    w_e = src[S.ENGINE_SPEED] if dynamic else abs(w_in)
+    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
+    fb1, fb2, locked1, locked2 = brakes_phase(p, u, fz1, fz2)
+    driven_locked = locked2 if driven_rear else locked1
+    cap, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    if driven_locked:
+        w_in = 0.0
+
+    alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt)
+    stuck = src[S.STUCK] > 0.5 or vx == 0.0
+    speed = math.sqrt(vx * vx + vy * vy)
+    w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE]) if p[P.F_KIN_BLEND] > 0.5 else 1.0
+    mode = clutch_mode_at_boundary(dynamic, gear, mode, pedal_eff, driven_locked)
+    roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
+        p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed
+    )
+    d1_max, d2_max = peak_lateral_forces(p, fz1, fz2)
+    body = (stuck, vx, vy, yaw_rate, delta, math.cos(delta), math.sin(delta), w_blend, grade, drag)
+    brake_state = (fb1, fb2, locked1, locked2, cap1, cap2, roll, limits[1] if driven_rear else limits[0])
+    tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y)
+    drive = (pedal_eff, t_e, w_e, w_in, cap)
+    modes, along_x = longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt)
+    mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1 = modes
+    udot, vx_new, stuck_new, fric, fbe1, fbe2, friction_cap = along_x
+
+    w_e_new, mode = engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt)
+    engine_mode, crank_time, w_e_new = engine_mode_phase(
+        p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
+    )
+
+    share = fric / friction_cap if friction_cap > 0.0 else 0.0
+    drive = (f_trac, j_front, j_rear, locked_mass, udot)
+    at_rest = stuck_new or speed <= 1e-9
+    fx1, fx2 = applied_longitudinal_forces(
+        p, gear, share, limits, (fbe1, fbe2), locked1, locked2, (s1x, s2x), at_rest, drive
+    )
+    vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = lateral_motion(
+        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt
+    )
+
+    ax = udot - vy * yaw_rate if p[P.F_COUPLED] > 0.5 else udot
+    wheel = driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked)
+    kinematics = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot)
+    meters = (wheel, w_e, t_e, fb1 + fb2, gear, mode)
+    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1)
+    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_rates, meters, forces, (alpha1, alpha2))
+    if not advance:
+        return
+    powertrain = (w_e_new, engine_mode, crank_time, gear, mode, shift_timer)
+    flags = (stuck_new, ax, u[U.CONTACT_KEY] > 0.5, reset)
+    commit(src, x, x[S.STEP_COUNT], dt, (vx_new, vy_new, r_new), powertrain, flags, filters)
+
+
+@jit_inline
+def driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked):
+    """Driven-wheel speed [rad/s]: locked by the brakes, spinning with the engine, or rolling."""
+    radius = p[P.WHEEL_RADIUS]
+    if driven_locked:
+        return 0.0
+    if gear != 0 and p[P.F_ENGINE_DYNAMIC] > 0.5 and mode == CLUTCH_TYRE_SLIP:
+        to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], radius)
+        return driveline.road_speed_of_input(w_e, to_engine, ratio_of(p, gear)) / radius
+    return vx / radius
+
+
+@jit_inline
+def vehicle_step(p, tab, x0, x, u, dt, y):
+    """Advance ``x`` by one step ``dt``; ``y`` gets the outputs of the current row."""
+    evaluate(p, tab, x0, x, u, dt, y, True)
+
+
+@jit_inline
+def vehicle_outputs(p, tab, x0, x, u, dt, y):
+    """The outputs row of state ``x`` under inputs ``u``, leaving ``x`` as it is."""
+    evaluate(p, tab, x0, x, u, dt, y, False)

@@ -147,19 +147,19 @@ def bench_step(repeats: int) -> tuple[float, float, float]:
     return best_map * 1e6, best_arr * 1e6, cpu_map * 1e6
 
 
-def bench_simulate(repeats: int) -> tuple[float, float, int]:
+def bench_simulate(repeats: int, vehicle=None) -> tuple[float, float, int]:
     """Best wall time and best CPU time of a whole simulate('test1') call at
     dt = 1 ms (scenario and vehicle loading, output allocation and the compiled
     loop), and its rows. On a shared machine the CPU time is the steadier one."""
     import singletrack
 
-    r = singletrack.simulate("test1", dt=0.001)
+    r = singletrack.simulate("test1", vehicle=vehicle, dt=0.001)
     best = math.inf
     cpu = math.inf
     for _ in range(repeats):
         t = time.perf_counter()
         c = time.process_time()
-        r = singletrack.simulate("test1", dt=0.001)
+        r = singletrack.simulate("test1", vehicle=vehicle, dt=0.001)
         best = min(best, time.perf_counter() - t)
         cpu = min(cpu, time.process_time() - c)
     return best, cpu, len(r)
@@ -328,6 +328,15 @@ def main(argv=None) -> int:
     rows.append(("simulate(test1), dt 1 ms: real-time factor", rtf, "x", ">= 5,000 x", rtf >= 5000.0))
     loop_ns = bench_loop(repeats)
     rows.append(("  the compiled loop alone (PreparedRun.run), per step", loop_ns, "ns", "", None))
+
+    from singletrack.params import load_vehicle
+
+    spinning = load_vehicle("bmw_e90_320i").with_values({"wheels.spin_states": True})
+    wall_w, cpu_w, n_w = bench_simulate(repeats, spinning)
+    rtf_w = 100.0 / wall_w
+    rows.append(("simulate(test1), wheel spin states + PAC2002, per step", wall_w / (n_w - 1) * 1e9, "ns", "", None))
+    rows.append(("  the same, CPU time per step", cpu_w / (n_w - 1) * 1e9, "ns", "", None))
+    rows.append(("  the same: real-time factor", rtf_w, "x", ">= 3,000 x", rtf_w >= 3000.0))
 
     vps, n_jobs, cores = bench_batch(repeats)
     rows.append(

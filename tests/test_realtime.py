@@ -39,7 +39,7 @@ FLOOD_S = 10.0
 # Independent header layout from docs/protocol.md: magic, version, kind, seq, flags, layout, count.
 HEAD = struct.Struct("<4sHHIIII")
 IN_FMT = struct.Struct("<4sHHIIII14d")
-OUT_FMT = struct.Struct("<4sHHIIII36d")
+OUT_FMT = struct.Struct("<4sHHIIII42d")
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -318,7 +318,7 @@ def _bad_datagrams():
         ("version", struct.pack("<4sHHIIII14d", b"STRK", 2, 1, 1, 0, pr.LAYOUT_CRC, 0, *good)),
         ("layout", struct.pack("<4sHHIIII14d", b"STRK", 1, 1, 1, 0, pr.LAYOUT_CRC ^ 1, 0, *good)),
         ("kind", struct.pack("<4sHHIIII14d", b"STRK", 1, 9, 1, 0, pr.LAYOUT_CRC, 0, *good)),
-        ("kind", struct.pack("<4sHHIIII36d", b"STRK", 1, 2, 1, 0, pr.LAYOUT_CRC, 0, *([0.0] * 36))),
+        ("kind", struct.pack("<4sHHIIII42d", b"STRK", 1, 2, 1, 0, pr.LAYOUT_CRC, 0, *([0.0] * 42))),
         ("value", with_value(U.THROTTLE_PEDAL, math.nan)),
         ("value", with_value(U.STEERING_WHEEL, math.inf)),
         ("value", with_value(U.BRAKE_PEDAL, 1.5)),

@@ -119,6 +119,9 @@ SCHEMA: tuple[Key, ...] = (
     _f("automatic", "launch_speed_rpm", 100.0, 25000.0),
     _f("low_speed", "kinematic_below_mps", 0.01, 30.0),
     _f("low_speed", "dynamic_above_mps", 0.02, 60.0),
+    Key("wheels", "spin_states", "bool", required=False, doc="wheel spin states and PAC2002 tyres (docs/model.md)"),
+    Key("driver_aids", "abs", "bool", required=False, doc="anti-lock brakes (default variant only)"),
+    Key("driver_aids", "tcs", "bool", required=False, doc="traction control (default variant only)"),
     _f("thesis", "velocity_floor_min_mps", 0.1, 30.0),
     _f("thesis", "velocity_floor_end_mps", 0.1, 60.0),
 )
@@ -207,7 +210,22 @@ class P(IntEnum):
     F_FULL_LOADS = 73  # grade, bank and lift in the axle loads
     F_EFFICIENCY_BOTH_WAYS = 74
     LAUNCH_TORQUE = 75  # derived: T_max at the automatic clutch's launch speed [N m]
-    N = 76
+    F_WHEELS = 76  # wheel spin states and PAC2002 combined-slip tyres (docs/model.md)
+    J_FRONT = 77  # wheel inertia of an axle [kg m^2]
+    J_REAR = 78
+    C_KAPPA_F = 79  # derived: axle slip stiffness at the static load [N]
+    C_KAPPA_R = 80
+    C_ALPHA_F = 81  # derived: axle cornering stiffness at the static load [N/rad]
+    C_ALPHA_R = 82
+    D_LOW_F = 83  # derived: low-speed slip damping at rest [s/m]
+    D_LOW_R = 84
+    KAPPA_PEAK_F = 85  # derived: slip of peak F_x at the static load and road friction
+    KAPPA_PEAK_R = 86
+    ABS_ON = 87  # driver aids (1.0 = on; only with F_WHEELS)
+    TCS_ON = 88
+    SIGMA_F = 89  # derived: longitudinal relaxation length at the static load [m]
+    SIGMA_R = 90
+    N = 91
 
 
 class T(IntEnum):
@@ -217,11 +235,17 @@ class T(IntEnum):
     FULL_LOAD_TORQUE = 1
     DRAG_SPEED = 2
     DRAG_TORQUE = 3
-    N = 4
+    TYRE_FRONT = 4  # PAC2002 coefficients (TC order), flat from row 4 on: 2 rows
+    TYRE_REAR = 6
+    N = 8
 
+
+#: Damping ratio of the body on its tyres' longitudinal compliance at rest (docs/model.md).
+REST_DAMPING_RATIO = 0.7
 
 VARIANT_FLAGS = {
-    "default": {f: 1.0 for f in P.__members__ if f.startswith("F_")},
+    # F_WHEELS is the vehicle file's choice (wheels.spin_states) within the default variant
+    "default": {f: 1.0 for f in P.__members__ if f.startswith("F_") and f != "F_WHEELS"},
     "thesis": {f: 0.0 for f in P.__members__ if f.startswith("F_")},
 }
 
@@ -352,6 +376,9 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Pat
         elif k.kind == "int":
             if isinstance(v, bool) or not isinstance(v, int) or not (k.lo <= v <= k.hi):
                 problems.append(f"{label}: {k.path} = {v!r}: must be an integer in [{k.lo}, {k.hi}]")
+        elif k.kind == "bool":
+            if not isinstance(v, bool):
+                problems.append(f"{label}: {k.path} = {v!r}: must be true or false")
         elif k.kind == "str":
             if not isinstance(v, str):
                 problems.append(f"{label}: {k.path} = {v!r}: must be a string")
@@ -477,6 +504,67 @@ def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: s
             problems.append(f"{label}: {lo} = {v[lo]!r}: must be below {hi} = {v[hi]!r}")
 
 
+def tyre_offset(row: int) -> int:
+    """Offset of a tyre's coefficients in the flattened table array."""
+    return int(row) * TABLE_WIDTH
+
+
+def _pack_tyres(vehicle: Vehicle, p: np.ndarray, tab: np.ndarray) -> None:
+    """PAC2002 coefficients into the table rows ``T.TYRE_*`` and the derived wheel
+    quantities at the static loads (slip and cornering stiffness, peak slip, damping)."""
+    from .physics import pac2002
+
+    if vehicle.tyre_model is None:
+        return
+    flat = tab.reshape(tab.size)
+    front, rear = tyre_data.tyre_arrays(vehicle)
+    rear = rear.copy()
+    # The single track has no use for the rear aligning torque: without its moment
+    # coefficients the tyre formula skips it (the forces do not depend on them).
+    for name in ("QDZ1", "QDZ2", "QDZ6", "QDZ7", "SSZ1", "SSZ2"):
+        rear[pac2002.TC[name]] = 0.0
+    for row, coeffs in ((T.TYRE_FRONT, front), (T.TYRE_REAR, rear)):
+        o = tyre_offset(row)
+        flat[o : o + coeffs.size] = coeffs
+    p[P.J_FRONT] = 0.5 * p[P.WHEEL_INERTIA_TOTAL]
+    p[P.J_REAR] = 0.5 * p[P.WHEEL_INERTIA_TOTAL]
+    g = p[P.GRAVITY]
+    L = p[P.WHEELBASE]
+    static = (p[P.MASS] * g * p[P.CG_B] / L, p[P.MASS] * g * p[P.CG_A] / L)
+    kappas = np.linspace(0.0, 1.0, 2001)
+    for i, (row, fz) in enumerate(zip((T.TYRE_FRONT, T.TYRE_REAR), static, strict=True)):
+        o = tyre_offset(row)
+        c_kappa, c_alpha = pac2002.axle_slip_stiffness(fz, flat, o)
+        sigma, _ = pac2002.relaxation_lengths(fz, flat, o)
+        p[P.C_KAPPA_F + i] = c_kappa
+        p[P.C_ALPHA_F + i] = c_alpha
+        p[P.SIGMA_F + i] = max(sigma, 0.02)
+        # body mass on the axle against its tyres' longitudinal spring C / sigma
+        damping = 2.0 * REST_DAMPING_RATIO * math.sqrt(c_kappa / max(sigma, 0.02) * fz / g)
+        p[P.D_LOW_F + i] = damping / c_kappa
+        fx = [pac2002.axle_fx0(k, fz, p[P.MU], flat, o) for k in kappas]
+        p[P.KAPPA_PEAK_F + i] = float(kappas[int(np.argmax(fx))])
+
+
+def set_driver_aids(p: np.ndarray, variant: str, aids: dict[str, Any] | None, label: str = "driver_aids") -> None:
+    """Override the vehicle file's driver aids in a packed vector: ``aids`` maps "abs" and
+    "tcs" to booleans. Switching one on in the thesis variant is an error (it has none)."""
+    if not aids:
+        return
+    if not isinstance(aids, dict):
+        raise ParameterError([f"{label} = {aids!r}: must be a mapping of abs/tcs to true or false"])
+    for key, value in aids.items():
+        if key not in ("abs", "tcs"):
+            raise ParameterError([f"{label}.{key}: unknown driver aid (allowed: abs, tcs)"])
+        if not isinstance(value, (bool, np.bool_)):
+            raise ParameterError([f"{label}.{key} = {value!r}: must be true or false"])
+        if variant != "default":
+            if value:
+                raise ParameterError([f"{label}.{key} = true: the {variant} variant has no driver aids"])
+            continue
+        p[P.ABS_ON if key == "abs" else P.TCS_ON] = 1.0 if value else 0.0
+
+
 def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.ndarray]:
     """SI parameter vector (index ``P``) and table array (rows ``T``) for the core."""
     if variant not in VARIANTS:
@@ -544,6 +632,10 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
     p[P.FLOOR_END] = v["thesis.velocity_floor_end_mps"]
     for flag, on in VARIANT_FLAGS[variant].items():
         p[P[flag]] = on
+    if variant == "default":  # wheels and driver aids: default variant only (thesis ignores them)
+        p[P.F_WHEELS] = 1.0 if v.get("wheels.spin_states", False) and vehicle.tyre_model is not None else 0.0
+        p[P.ABS_ON] = 1.0 if v.get("driver_aids.abs", False) else 0.0
+        p[P.TCS_ON] = 1.0 if v.get("driver_aids.tcs", False) else 0.0
     tab = np.zeros((T.N, TABLE_WIDTH), dtype=np.float64)
     for row, key, scale in (
         (T.FULL_LOAD_SPEED, "engine.full_load_speed_rpm", RPM),
@@ -553,6 +645,7 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
     ):
         vals = v[key]
         tab[row, : len(vals)] = np.asarray(vals, dtype=np.float64) * scale
+    _pack_tyres(vehicle, p, tab)
     from .physics.engine import full_load_torque  # the curve itself, evaluated once per vehicle
 
     p[P.LAUNCH_TORQUE] = full_load_torque(

@@ -19,7 +19,18 @@ from .errors import ScenarioError
 from .params import VARIANTS, Vehicle
 from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U
 
-TOP_KEYS = {"name", "description", "duration_s", "dt_s", "vehicle", "variant", "initial", "inputs", "path"}
+TOP_KEYS = {
+    "name",
+    "description",
+    "duration_s",
+    "dt_s",
+    "vehicle",
+    "variant",
+    "initial",
+    "inputs",
+    "path",
+    "driver_aids",
+}
 INITIAL_KEYS = {"vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "gear"}
 EXTRA_CHANNELS = ("steer_deg", "target_speed_mps")
 INPUT_DEFAULTS = {"contact_key": 1.0}
@@ -40,6 +51,7 @@ class Scenario:
     source: str = "<dict>"
     #: [(x_m, y_m), ...] for the path-following driver (path_driver.py); empty = none.
     path: list[tuple[float, float]] = field(default_factory=list)
+    driver_aids: dict[str, bool] = field(default_factory=dict)  # overrides the vehicle file's
 
     @property
     def uses_driver(self) -> bool:
@@ -199,7 +211,16 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
             raise ScenarioError(f"{label}: path sets steering_wheel itself: remove inputs.{steer[0]}")
         if "target_speed_mps" not in inputs:
             raise ScenarioError(f"{label}: path needs inputs.target_speed_mps (the speed to follow it at)")
+    aids = data.get("driver_aids", {})
+    if not isinstance(aids, dict):
+        raise ScenarioError(f"{label}: driver_aids = {aids!r}: must be a table with abs and/or tcs")
+    for k, v in aids.items():
+        if k not in ("abs", "tcs"):
+            raise ScenarioError(f"{label}: unknown key driver_aids.{k} (allowed: abs, tcs)")
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{label}: driver_aids.{k} = {v!r}: must be true or false")
     return Scenario(
+        driver_aids=dict(aids),
         name=data["name"],
         duration_s=duration,
         dt_s=dt,

@@ -93,6 +93,12 @@ OUTPUTS: tuple[OutputSignal, ...] = (
     OutputSignal("fz_front_n", "N", 1.0, "front axle normal load"),
     OutputSignal("fz_rear_n", "N", 1.0, "rear axle normal load"),
     OutputSignal("steering_torque_nm", "N m", 1.0, "steering-wheel feedback torque, + = counter-clockwise"),
+    OutputSignal("wheel_speed_front_rpm", "rad/s", RADPS_TO_RPM, "front wheel spin speed, signed"),
+    OutputSignal("wheel_speed_rear_rpm", "rad/s", RADPS_TO_RPM, "rear wheel spin speed, signed"),
+    OutputSignal("slip_ratio_front", "1", 1.0, "front longitudinal slip kappa the tyre used (> 0 driving)"),
+    OutputSignal("slip_ratio_rear", "1", 1.0, "rear longitudinal slip kappa the tyre used (> 0 driving)"),
+    OutputSignal("abs_active", "1", 1.0, "1 while ABS modulates a brake"),
+    OutputSignal("tcs_active", "1", 1.0, "1 while traction control cuts engine torque"),
 )
 
 STATE_NAMES: tuple[str, ...] = (
@@ -121,6 +127,17 @@ STATE_NAMES: tuple[str, ...] = (
     "dpitch_f",
     "roll_f",
     "droll_f",
+    "omega_front",  # wheel spin speed of the front axle [rad/s]
+    "omega_rear",
+    "kappa_front",  # transient longitudinal slip kappa' of the front axle
+    "kappa_rear",
+    "keff_front",  # slip the tyre formula used in the last step (with low-speed damping)
+    "keff_rear",
+    "fx_front",  # longitudinal tyre force of the last step [N] (secant stiffness)
+    "fx_rear",
+    "abs_front",  # ABS brake-torque factor 0..1
+    "abs_rear",
+    "tcs",  # traction-control engine-torque factor 0..1
 )
 
 INPUT_NAMES = tuple(s.name for s in INPUTS)

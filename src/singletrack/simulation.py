@@ -9,8 +9,8 @@ import numpy as np
 
 from ._jit import jit
 from .driver import speed_hold
-from .errors import InputError, ScenarioError
-from .params import P, Vehicle, load_vehicle, pack
+from .errors import InputError, ParameterError, ScenarioError
+from .params import P, Vehicle, load_vehicle, pack, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
 from .results import Result
 from .scenario import INPUT_DEFAULTS, Scenario, compile_channels, inputs_at_start, load_scenario
@@ -230,6 +230,11 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     if p[P.F_ENGINE_DYNAMIC] < 0.5:
         x[S.ENGINE_SPEED] = w_in
     x[S.STUCK] = 1.0 if vx == 0.0 else 0.0
+    x[S.OMEGA_FRONT] = vx / p[P.WHEEL_RADIUS]
+    x[S.OMEGA_REAR] = vx / p[P.WHEEL_RADIUS]
+    x[S.ABS_FRONT] = 1.0
+    x[S.ABS_REAR] = 1.0
+    x[S.TCS] = 1.0
     x[S.RESET_PREV] = 1.0 if u0[U.RESET_BUTTON] > 0.5 else 0.0
     return x
 
@@ -255,9 +260,14 @@ def n_rows_for(duration_s: float, dt: float) -> int:
 class PreparedRun:
     """Everything a compiled run needs, built once from scenario + vehicle."""
 
-    def __init__(self, scenario, vehicle=None, variant=None, dt=None):
+    def __init__(self, scenario, vehicle=None, variant=None, dt=None, driver_aids=None):
         self.scenario, self.vehicle, self.variant, self.dt = _resolve(scenario, vehicle, variant, dt)
         self.p, self.tab = pack(self.vehicle, self.variant)
+        try:
+            set_driver_aids(self.p, self.variant, self.scenario.driver_aids, f"{self.scenario.source}: driver_aids")
+            set_driver_aids(self.p, self.variant, driver_aids)
+        except ParameterError as exc:
+            raise ScenarioError(str(exc)) from None
         self.channels = compile_channels(self.scenario, self.vehicle)
         self.x0 = initial_state(self.p, self.scenario.initial, inputs_at_start(self.channels))
         self.n_rows = n_rows_for(self.scenario.duration_s, self.dt)
@@ -313,12 +323,14 @@ def simulate(
     vehicle: str | Vehicle | None = None,
     variant: str | None = None,
     dt: float | None = None,
+    driver_aids: Mapping[str, bool] | None = None,
 ) -> Result:
     """Run a scenario (built-in name, path or :class:`Scenario`) and return the result table.
 
-    ``vehicle``, ``variant`` and ``dt`` override the scenario's own.
+    ``vehicle``, ``variant`` and ``dt`` override the scenario's own; ``driver_aids``
+    (``{"abs": bool, "tcs": bool}``) overrides the vehicle file's and the scenario's.
     """
-    return PreparedRun(scenario, vehicle, variant, dt).run()
+    return PreparedRun(scenario, vehicle, variant, dt, driver_aids).run()
 
 
 def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progress=True) -> Result:
@@ -367,6 +379,7 @@ class Simulator:
         dt: float = DEFAULT_DT,
         variant: str = "default",
         initial: Mapping[str, float] | None = None,
+        driver_aids: Mapping[str, bool] | None = None,
     ):
         if not (isinstance(dt, (int, float)) and 1e-5 <= dt <= 0.05):
             raise ScenarioError(f"dt = {dt!r}: allowed [1e-05, 0.05] s")
@@ -374,6 +387,7 @@ class Simulator:
         self.variant = variant
         self.dt = float(dt)
         self.p, self.tab = pack(self.vehicle, variant)
+        set_driver_aids(self.p, variant, dict(driver_aids) if driver_aids else None)
         self._u = np.zeros(N_INPUTS)
         for name, v in INPUT_DEFAULTS.items():
             self._u[INPUT_NAMES.index(name)] = v

@@ -35,10 +35,12 @@ from .physics import (
     final_drive,
     gearbox,
     lateral,
+    pac2002,
     position,
     resistance,
     road,
     tyre,
+    wheels,
 )
 from .signals import (
     CLUTCH_LOCKED,
@@ -63,6 +65,25 @@ ENGINE_REST_SPEED = 0.5
 REST_SNAP = 1e-4
 #: Clutch/tyre/stiction modes tried per step before the last one is kept.
 MODE_TRIES = 4
+#: Wheels turning slower than this at the rim [m/s] count as standing for the rest hold.
+REST_ROLL = 1e-3
+#: Low-speed slip damping fades out at this contact-patch speed [m/s] (MF-Tyre's VXLOW).
+V_LOW = 1.0
+#: Transient slip kappa' is kept within +-this (a sliding tyre's deflection saturates).
+KAPPA_MAX = 2.0
+#: ABS: the brake-torque factor moves at ABS_GAIN (target - |kappa|) / target [1/s], at most
+#: ABS_RELEASE_RATE down and ABS_APPLY_RATE up; target = ABS_TARGET * the peak slip.
+ABS_GAIN = 40.0
+ABS_RELEASE_RATE = 15.0
+ABS_APPLY_RATE = 8.0
+ABS_TARGET = 0.9
+#: ABS switches off below this speed, so the car stops and holds on its brakes [m/s].
+ABS_MIN_SPEED = 1.5
+#: TCS: the same law on the engine-torque factor, around TCS_TARGET * the peak slip.
+TCS_GAIN = 20.0
+TCS_CUT_RATE = 8.0
+TCS_RESTORE_RATE = 2.0
+TCS_TARGET = 1.0
 
 
 @jit_inline
@@ -777,6 +798,13 @@ def write_outputs(p, src, y, t, motion, road_rates, powertrain, forces, slips):
     y[Y.FZ_FRONT_N] = fz1
     y[Y.FZ_REAR_N] = fz2
     y[Y.STEERING_TORQUE_NM] = tyre.steering_wheel_torque(mz1, p[P.MECH_TRAIL], fy1, p[P.STEER_RATIO])
+    rolling = vx / p[P.WHEEL_RADIUS]
+    y[Y.WHEEL_SPEED_FRONT_RPM] = rolling if p[P.DRIVEN_REAR] > 0.5 else wheel
+    y[Y.WHEEL_SPEED_REAR_RPM] = wheel if p[P.DRIVEN_REAR] > 0.5 else rolling
+    y[Y.SLIP_RATIO_FRONT] = 0.0
+    y[Y.SLIP_RATIO_REAR] = 0.0
+    y[Y.ABS_ACTIVE] = 0.0
+    y[Y.TCS_ACTIVE] = 0.0
 
 
 @jit_inline
@@ -815,6 +843,8 @@ def commit(src, xn, steps, dt, velocities, powertrain, flags, filters):
     xn[S.RESET_PREV] = 1.0 if reset else 0.0
     xn[S.SHIFT_TIMER] = max(shift_timer - dt, 0.0)
     xn[S.ROAD_INIT] = road_init
+    for i in range(S.OMEGA_FRONT, S.TCS + 1):
+        xn[i] = src[i]
     zf, dzf, pf, dpf, rf, drf = filters
     xn[S.ZCG_F] = zf
     xn[S.DZCG_F] = dzf
@@ -913,13 +943,318 @@ def driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked):
     return vx / radius
 
 
+# ---- the default variant: wheels that spin and slip ---------------------------------------
+
+
+@jit_inline
+def friction_torques(p, u, src, fz1, fz2, vx):
+    """Friction torque capacity of each axle's wheels [N m]: service brake (times the ABS
+    factor), handbrake (rear) and rolling resistance; and the brake force shown [N]."""
+    r = p[P.WHEEL_RADIUS]
+    pedal = u[U.BRAKE_PEDAL]
+    tb1 = brakes.service_brake_demand(p[P.BRAKE_F], fz1, pedal) * r * src[S.ABS_FRONT]
+    tb2 = brakes.service_brake_demand(p[P.BRAKE_R], fz2, pedal) * r * src[S.ABS_REAR]
+    thb = brakes.handbrake_demand(p[P.HANDBRAKE], fz2, u[U.HANDBRAKE]) * r
+    f_roll = resistance.rolling_coefficient(p[P.F0], p[P.K_ROLL], vx) * r
+    return tb1 + f_roll * fz1, tb2 + thb + f_roll * fz2, (tb1 + tb2 + thb) / r
+
+
+@jit_inline
+def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
+    """One axle's wheel and tyre over the step (physics/wheels.py, PAC2002 forces).
+
+    axle = (0 front / 1 rear, F_z, patch speed v_cx, tan of the slip angle, friction capacity);
+    slip = (omega, kappa', kappa_eff, F_x) of the previous step.
+    Returns (omega, kappa', kappa_eff, fx, fy, mz)."""
+    i, fz, v_cx, alpha, t_fric = axle
+    omega0, kappa0, keff0, fx_prev = slip
+    o = (T.TYRE_FRONT if i == 0 else T.TYRE_REAR) * tab_width(c)
+    r = p[P.WHEEL_RADIUS]
+    c_kappa = p[P.C_KAPPA_F + i]
+    sigma = p[P.SIGMA_F + i]
+    k = wheels.secant_stiffness(fx_prev, keff0, c_kappa)
+    d = wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i])
+    omega1, kappa1, locked, t_fr = wheels.wheel_step(omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k, d, sigma, dt)
+    kappa1 = min(max(kappa1, -KAPPA_MAX), KAPPA_MAX)
+    keff = kappa1 + d * (omega1 * r - v_cx)
+    fx, fy, mz = pac2002.axle_forces_tan(keff, alpha, fz, p[P.MU], c, o)
+    omega = wheels.corrected_speed(omega0, omega1, locked, r, inertia, t_drive, t_fr, fx, dt)
+    return omega, kappa1, keff, fx, fy, mz
+
+
+@jit_inline
+def tab_width(c):
+    """Entries per row of the table array (the flattened ``tab``)."""
+    return c.shape[0] // T.N
+
+
+@jit_inline
+def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
+    """Driven axle joined to the engine through clutch, gearbox and final drive (SPEC 4.2,
+    11): clutch locked, the engine's inertia is reflected onto the wheels; slipping, the
+    clutch passes its capacity towards the slower side. engine = (t_e, cap, w_e).
+    Returns (omega, kappa', kappa_eff, fx, fy, mz, w_e_new, mode)."""
+    t_e, cap, w_e = engine
+    ratio = ratio_of(p, gear)
+    i_fd = p[P.FINAL_DRIVE]
+    i_total = ratio * i_fd
+    j_e = p[P.ENGINE_INERTIA]
+    j_axle = p[P.J_REAR] if axle[0] == 1 else p[P.J_FRONT]
+    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
+    if gear == 0 or cap <= 0.0:
+        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
+        return om, ka, ke, fx, fy, mz, w_e + dt * engine_rate(t_e, 0.0, j_e), CLUTCH_OPEN
+    w_in = slip[0] * i_total
+    relock = True
+    if mode == CLUTCH_LOCKED:
+        t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
+        j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
+        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
+        w_new = om * i_total
+        t_needed = t_e - j_e * (w_new - w_e) / dt
+        if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
+            return om, ka, ke, fx, fy, mz, w_new, CLUTCH_LOCKED
+        t_cl = cap if t_needed > 0.0 else -cap
+        relock = False
+    else:
+        t_cl = clutch.slipping_torque(cap, w_e, w_in)
+    t_drive = i_fd * gearbox.output_torque(t_cl, ratio, p[P.ETA], both_ways)
+    om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
+    w_e_new = w_e + dt * engine_rate(t_e, t_cl, j_e)
+    w_in_new = om * i_total
+    if relock and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
+        return om, ka, ke, fx, fy, mz, w_in_new, CLUTCH_LOCKED
+    return om, ka, ke, fx, fy, mz, w_e_new, CLUTCH_SLIPPING
+
+
+@jit_inline
+def engine_rate(t_e, t_cl, j_e):
+    """omega_e' of the engine [rad/s^2] (SPEC 4.1)."""
+    return engine.engine_speed_rate(t_e, t_cl, j_e)
+
+
+@jit_inline
+def aid_factor(factor, slip, target, gain, down_rate, up_rate, engaged, dt):
+    """Driver-aid factor 0..1 (ABS brake torque, TCS engine torque): it changes at
+    gain (target - |slip|) / target [1/s], limited to -down_rate ... up_rate (the
+    pressure or torque rates an actuator manages); 1 when the aid is not engaged."""
+    if not engaged:
+        return 1.0
+    rate = gain * (target - abs(slip)) / target
+    rate = min(max(rate, -down_rate), up_rate)
+    return min(max(factor + rate * dt, 0.0), 1.0)
+
+
+@jit_inline
+def driver_aids(p, u, src, keffs, speed, dt):
+    """ABS per axle and traction control on the driven axle (docs/model.md) from the
+    wheels' measured slips ``keffs``: new factors (abs_front, abs_rear, tcs)."""
+    braking = u[U.BRAKE_PEDAL] > 0.0 and p[P.ABS_ON] > 0.5 and speed > ABS_MIN_SPEED
+    k1 = p[P.KAPPA_PEAK_F]
+    k2 = p[P.KAPPA_PEAK_R]
+    rates = (ABS_GAIN, ABS_RELEASE_RATE, ABS_APPLY_RATE)
+    abs1 = aid_factor(src[S.ABS_FRONT], min(keffs[0], 0.0), ABS_TARGET * k1, *rates, braking, dt)
+    abs2 = aid_factor(src[S.ABS_REAR], min(keffs[1], 0.0), ABS_TARGET * k2, *rates, braking, dt)
+    driven_rear = p[P.DRIVEN_REAR] > 0.5
+    kd = k2 if driven_rear else k1
+    drive_slip = max(keffs[1] if driven_rear else keffs[0], 0.0)
+    engaged = p[P.TCS_ON] > 0.5 and u[U.THROTTLE_PEDAL] > 0.0
+    tcs = aid_factor(src[S.TCS], drive_slip, TCS_TARGET * kd, TCS_GAIN, TCS_CUT_RATE, TCS_RESTORE_RATE, engaged, dt)
+    return abs1, abs2, tcs
+
+
+@jit_inline
+def wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt):
+    """Patch velocities and slip angles of the default variant (SPEC 5.1), the floor from
+    the PAC2002 cornering stiffness: (tan alpha1, tan alpha2, v_cx front, v_cx rear)."""
+    a = p[P.CG_A]
+    b = p[P.CG_B]
+    vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
+    vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
+    floor1 = tyre.patch_speed_floor(p[P.C_ALPHA_F], dt, p[P.MASS], p[P.YAW_INERTIA], a)
+    floor2 = tyre.patch_speed_floor(p[P.C_ALPHA_R], dt, p[P.MASS], p[P.YAW_INERTIA], b)
+    return -vfy / max(abs(vfx), floor1), -vry / max(abs(vrx), floor2), vfx, vrx
+
+
+@jit_inline
+def body_velocities(p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, rates, resist, w_blend, dt):
+    """New (u, v) and a_x: the forces' increments plus the exact rotation of (u, v) by the
+    yaw increment, so the Coriolis terms neither add nor remove energy (SPEC 11).
+    rates = (v' with its Coriolis part, r_new); resist = (grade, drag)."""
+    vy_dot, r_new = rates
+    grade, drag = resist
+    mass = p[P.MASS]
+    f_x = (
+        fx1 * math.cos(delta)
+        - fy1 * math.sin(delta)
+        + fx2
+        - resistance.grade_force(mass, p[P.GRAVITY], grade)
+        - _sign(vx) * drag
+    )
+    ax = f_x / mass
+    theta = w_blend * r_new * dt
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    u_rot = vx * ct + vy * st
+    v_rot = -vx * st + vy * ct
+    return u_rot + dt * ax, v_rot + dt * (vy_dot + w_blend * vx * yaw_rate), ax
+
+
+@jit_inline
+def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax):
+    """Exact rest (SPEC 4.7): when u reaches or crosses 0 with wheels held by their
+    friction (omega = 0; the others not turning), the body stops there and the held tyres
+    carry, as static friction in proportion to their loads, what holds it; refused when
+    that exceeds mu F_z. Returns (held, fx1, fx2)."""
+    fx1, fx2 = fxs
+    fz1, fz2 = fzs
+    om1, om2 = oms
+    r = p[P.WHEEL_RADIUS]
+    held1 = om1 == 0.0
+    held2 = om2 == 0.0
+    if vx * vx_new > 0.0 or not (held1 or held2):
+        return False, fx1, fx2
+    if abs(om1 * r) > REST_ROLL or abs(om2 * r) > REST_ROLL:
+        return False, fx1, fx2
+    cos_d = math.cos(delta)
+    f_other = p[P.MASS] * ax - fx1 * cos_d - fx2
+    w1 = fz1 if held1 else 0.0
+    w2 = fz2 if held2 else 0.0
+    if w1 + w2 <= 0.0:
+        return False, fx1, fx2
+    t1 = -f_other * w1 / (w1 + w2) / cos_d
+    t2 = -f_other * w2 / (w1 + w2)
+    if abs(t1) > p[P.MU] * fz1 or abs(t2) > p[P.MU] * fz2:
+        return False, fx1, fx2
+    return True, t1, t2
+
+
+@jit_inline
+def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
+    """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids."""
+    src, reset = reset_source(x0, x, u)
+    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
+    engine_mode, crank_time = engine_start(p, src, u, automatic)
+    gear, mode, shift_timer = select_gear(p, src, u, automatic)
+    interrupted = automatic and shift_timer > 0.0
+    grade, bank, road_rates, filters = road_phase(p, src, u, dt)
+    vx = src[S.VX]
+    vy = src[S.VY]
+    yaw_rate = src[S.YAW_RATE]
+    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
+    fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
+    c = tab.reshape(tab.size)
+    w_e = src[S.ENGINE_SPEED]
+    throttle = 0.0 if interrupted else u[U.THROTTLE_PEDAL] * src[S.TCS]
+    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle)
+    cap, _ = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
+    tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
+
+    slip1 = (src[S.OMEGA_FRONT], src[S.KAPPA_FRONT], src[S.KEFF_FRONT], src[S.FX_FRONT])
+    slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
+    axle1 = (0, fz1, vfx, tan1, t_fric1)
+    axle2 = (1, fz2, vrx, tan2, t_fric2)
+    engine_in = (t_e, cap, w_e)
+    if p[P.DRIVEN_REAR] > 0.5:
+        om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
+        om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)
+    else:
+        om1, ka1, ke1, fx1, fy1, mz1, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle1, slip1, dt)
+        om2, ka2, ke2, fx2, fy2, _ = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
+    engine_mode, crank_time, w_e_new = engine_mode_phase(
+        p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
+    )
+
+    speed = math.sqrt(vx * vx + vy * vy)
+    w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE])
+    limits = (p[P.MU] * fz1, p[P.MU] * fz2)
+    at_rest = abs(vx) < REST_SNAP
+    vy_dot, r_dot, _, r_new, fy1, fyb1, fy2 = lateral_motion(
+        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, at_rest, dt
+    )
+    vx_new, vy_new, ax = body_velocities(
+        p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
+    )
+    held, fx1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fz1, fz2), (om1, om2), ax)
+    if held:
+        vx_new = 0.0
+        ax = 0.0
+        fx1 = fx1h
+        fx2 = fx2h
+        om1 = 0.0
+        om2 = 0.0
+        ka1 = ke1 = fx1 / p[P.C_KAPPA_F]
+        ka2 = ke2 = fx2 / p[P.C_KAPPA_R]
+    if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
+        vy_new = 0.0
+        r_new = 0.0
+    r_w = p[P.WHEEL_RADIUS]
+    # the aids see what a wheel-speed sensor sees: the kinematic slip of each wheel
+    measured = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))
+    abs1, abs2, tcs = driver_aids(p, u, src, measured, speed, dt)
+
+    driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
+    shown = CLUTCH_OPEN if gear == 0 or cap <= 0.0 else mode
+    kinematics = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot)
+    meters = (driven, w_e, t_e, brake_force, gear, shown)
+    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, 0.0)
+    alphas = (math.atan(tan1), math.atan(tan2))
+    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_rates, meters, forces, alphas)
+    aids = (abs1 < 1.0 or abs2 < 1.0, tcs < 1.0)
+    write_wheel_outputs(p, src, y, mz1, fy1, (ke1, ke2), aids)
+    if not advance:
+        return
+    powertrain = (w_e_new, engine_mode, crank_time, gear, mode, shift_timer)
+    flags = (False, ax, u[U.CONTACT_KEY] > 0.5, reset)
+    commit(src, x, x[S.STEP_COUNT], dt, (vx_new, vy_new, r_new), powertrain, flags, filters)
+    commit_wheels(x, (om1, ka1, ke1, fx1), (om2, ka2, ke2, fx2), (abs1, abs2, tcs))
+
+
+@jit_inline
+def write_wheel_outputs(p, src, y, mz1, fy1, keffs, aids):
+    """The wheel variant's own columns: PAC2002 aligning torque, wheel speeds, slips, aids."""
+    y[Y.FRONT_ALIGNING_TORQUE_NM] = mz1
+    y[Y.STEERING_TORQUE_NM] = tyre.steering_wheel_torque(mz1, p[P.MECH_TRAIL], fy1, p[P.STEER_RATIO])
+    y[Y.WHEEL_SPEED_FRONT_RPM] = src[S.OMEGA_FRONT]
+    y[Y.WHEEL_SPEED_REAR_RPM] = src[S.OMEGA_REAR]
+    y[Y.SLIP_RATIO_FRONT] = keffs[0]
+    y[Y.SLIP_RATIO_REAR] = keffs[1]
+    y[Y.ABS_ACTIVE] = 1.0 if aids[0] else 0.0
+    y[Y.TCS_ACTIVE] = 1.0 if aids[1] else 0.0
+
+
+@jit_inline
+def commit_wheels(xn, front, rear, aids):
+    """Wheel, slip and driver-aid states into the next state."""
+    om1, ka1, ke1, fx1 = front
+    om2, ka2, ke2, fx2 = rear
+    xn[S.OMEGA_FRONT] = om1
+    xn[S.KAPPA_FRONT] = ka1
+    xn[S.KEFF_FRONT] = ke1
+    xn[S.FX_FRONT] = fx1
+    xn[S.OMEGA_REAR] = om2
+    xn[S.KAPPA_REAR] = ka2
+    xn[S.KEFF_REAR] = ke2
+    xn[S.FX_REAR] = fx2
+    xn[S.ABS_FRONT] = aids[0]
+    xn[S.ABS_REAR] = aids[1]
+    xn[S.TCS] = aids[2]
+
+
 @jit_inline
 def vehicle_step(p, tab, x0, x, u, dt, y):
     """Advance ``x`` by one step ``dt``; ``y`` gets the outputs of the current row."""
-    evaluate(p, tab, x0, x, u, dt, y, True)
+    if p[P.F_WHEELS] > 0.5:
+        evaluate_wheels(p, tab, x0, x, u, dt, y, True)
+    else:
+        evaluate(p, tab, x0, x, u, dt, y, True)
 
 
 @jit_inline
 def vehicle_outputs(p, tab, x0, x, u, dt, y):
     """The outputs row of state ``x`` under inputs ``u``, leaving ``x`` as it is."""
-    evaluate(p, tab, x0, x, u, dt, y, False)
+    if p[P.F_WHEELS] > 0.5:
+        evaluate_wheels(p, tab, x0, x, u, dt, y, False)
+    else:
+        evaluate(p, tab, x0, x, u, dt, y, False)

@@ -1,0 +1,99 @@
+"""Wheel spin and transient longitudinal slip of one axle (docs/model.md, "Wheels").
+
+One lumped wheel per axle: J omega' = T_drive + T_friction - F_x r, with the friction
+torque T_friction (brakes and rolling resistance) opposing omega and holding the wheel
+locked at omega = 0 while the net torque stays within its capacity, so it never does
+positive work. Longitudinal slip is the relaxation-length state of Pacejka, *Tire and
+Vehicle Dynamics* (2006), sec. 7.2 (eq. 7.8, 7.9):
+
+    sigma dkappa'/dt + |v_cx| kappa' = omega r - v_cx          (kappa' > 0 driving)
+
+with the low-speed damping of sec. 8.6 (and Bernard & Clover, SAE 950311): below v_low
+the tyre force sees kappa_eff = kappa' + d (omega r - v_cx), d = k_low / C_kappa (1 +
+cos(pi |v_cx| / v_low)) / 2, which damps the wheel-tyre spring at rest.
+
+The wheel-slip loop is stiff (sqrt(C r^2 / (J sigma)) ~ 150 rad/s at rest, |v_cx|/sigma ~
+200 1/s at 60 m/s), so it is advanced by backward Euler, linear in (omega, kappa') with the
+tyre force F_x = k kappa_eff, k the secant stiffness F_x/kappa_eff of the previous step
+(0 <= k <= C_kappa): unconditionally stable at any step.
+"""
+
+import math
+
+from .._jit import jit
+
+
+@jit
+def low_speed_damping(v_cx, v_low, d_max):
+    """d [s/m] of the low-speed damping: d_max at rest, falling smoothly to 0 at v_low."""
+    s = abs(v_cx)
+    if s >= v_low:
+        return 0.0
+    return d_max * 0.5 * (1.0 + math.cos(math.pi * s / v_low))
+
+
+@jit
+def free_step(omega0, kappa0, v_cx, r, inertia, torque, k, d, sigma, dt):
+    """Backward-Euler (omega, kappa') after ``dt`` under the fixed torque ``torque`` [N m]
+    (drive plus friction) and the linear tyre force F_x = k (kappa' + d (omega r - v_cx))."""
+    q = dt / sigma
+    a = 1.0 + q * abs(v_cx)
+    jd = inertia / dt
+    lhs = jd + r * r * k * d + r * r * k * q / a
+    rhs = jd * omega0 + torque + r * k * d * v_cx - r * k * (kappa0 - q * v_cx) / a
+    omega1 = rhs / lhs
+    return omega1, (kappa0 + q * (omega1 * r - v_cx)) / a
+
+
+@jit
+def locked_step(omega0, kappa0, v_cx, r, inertia, t_drive, k, d, sigma, dt):
+    """kappa' of a wheel held at omega = 0 through the step and the friction torque [N m]
+    that holding it needs."""
+    q = dt / sigma
+    kappa1 = (kappa0 - q * v_cx) / (1.0 + q * abs(v_cx))
+    needed = -inertia * omega0 / dt - t_drive + r * k * (kappa1 - d * v_cx)
+    return kappa1, needed
+
+
+@jit
+def wheel_step(omega0, kappa0, v_cx, r, inertia, t_drive, t_friction, k, d, sigma, dt):
+    """(omega, kappa', locked, friction torque) of an axle after ``dt``.
+
+    ``t_friction`` >= 0 is the capacity of the brakes and rolling resistance. A turning
+    wheel gets it against its spin; a wheel that would stop within the step, or stands,
+    is held at 0 when the torque that needs is within the capacity, else it turns with
+    the full friction against the way it moves."""
+    if omega0 != 0.0:
+        t_fr = -t_friction if omega0 > 0.0 else t_friction
+        omega1, kappa1 = free_step(omega0, kappa0, v_cx, r, inertia, t_drive + t_fr, k, d, sigma, dt)
+        if omega1 * omega0 > 0.0:
+            return omega1, kappa1, False, t_fr
+    kappa1, needed = locked_step(omega0, kappa0, v_cx, r, inertia, t_drive, k, d, sigma, dt)
+    if abs(needed) <= t_friction:
+        return 0.0, kappa1, True, needed
+    t_fr = t_friction if needed > 0.0 else -t_friction
+    omega1, kappa1 = free_step(omega0, kappa0, v_cx, r, inertia, t_drive + t_fr, k, d, sigma, dt)
+    return omega1, kappa1, False, t_fr
+
+
+@jit
+def secant_stiffness(fx, kappa_eff, c_kappa):
+    """F_x / kappa_eff of the previous step, within [0, C_kappa] (C_kappa at zero slip)."""
+    if abs(kappa_eff) < 1e-9:
+        return c_kappa
+    k = fx / kappa_eff
+    if k < 0.0:
+        return 0.0
+    return k if k < c_kappa else c_kappa
+
+
+@jit
+def corrected_speed(omega0, omega1, locked, r, inertia, t_drive, t_fr, fx, dt):
+    """Wheel speed after the step with the tyre's actual force ``fx`` (the linear solve
+    only gave kappa'): a locked wheel stays at 0, and friction never drives it through 0."""
+    if locked:
+        return 0.0
+    omega = omega0 + dt * (t_drive + t_fr - fx * r) / inertia
+    if t_fr != 0.0 and omega * omega1 < 0.0:
+        return 0.0
+    return omega

@@ -1,0 +1,231 @@
+"""Wheels that spin and slip (default variant), tried as a driver would, at 1 ms and 10 ms.
+
+References are independent of the model code: conservation of energy, the PAC2002
+formulas re-evaluated in numpy (validation/pac2002_reference.py) for the friction bound
+and the cornering stiffness, and comparisons between drives.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from singletrack import Simulator
+from singletrack.params import load_vehicle
+from singletrack.signals import INPUT_NAMES, N_OUTPUTS, OUTPUT_NAMES
+from singletrack.validation import pac2002_reference as ref
+
+COL = {n: i for i, n in enumerate(OUTPUT_NAMES)}
+IN = {n: i for i, n in enumerate(INPUT_NAMES)}
+DTS = (0.001, 0.01)
+RPM = math.pi / 30.0
+
+
+def wheeled(overrides=None):
+    """The E90 with wheel spin states and PAC2002 tyres."""
+    return load_vehicle("bmw_e90_320i").with_values({"wheels.spin_states": True, **(overrides or {})})
+
+
+def drive(fn, duration, dt, vehicle=None, initial=None, driver_aids=None):
+    """Rows (edge units, as the CSV) of a drive whose inputs ``fn(t)`` returns as a dict."""
+    sim = Simulator(vehicle=vehicle or wheeled(), dt=dt, initial=initial, driver_aids=driver_aids)
+    if initial:
+        u0 = np.zeros(len(INPUT_NAMES))
+        u0[IN["contact_key"]] = 1.0
+        for k, v in fn(0.0).items():
+            u0[IN[k]] = v
+        sim.set_initial(initial, u0)
+    rows = np.empty((int(round(duration / dt)), N_OUTPUTS))
+    u = np.zeros(len(INPUT_NAMES))
+    for k in range(rows.shape[0]):
+        u[:] = 0.0
+        u[IN["contact_key"]] = 1.0
+        for name, v in fn(k * dt).items():
+            u[IN[name]] = v
+        sim.step_array(u, rows[k])
+    return rows
+
+
+def col(rows, name):
+    return rows[:, COL[name]]
+
+
+def peak_mu(coeffs, fz_axle, mu):
+    """mu_peak of an axle from the independent PAC2002 evaluation: the largest |F_x|/F_z
+    and |F_y|/F_z of pure slip over a fine slip grid."""
+    kappa = np.linspace(-1.0, 1.0, 801)
+    alpha = np.radians(np.linspace(-30.0, 30.0, 601))
+    fx = np.abs(ref.axle(coeffs, kappa, np.zeros_like(kappa), fz_axle, mu)[0]).max()
+    fy = np.abs(ref.axle(coeffs, np.zeros_like(alpha), alpha, fz_axle, mu)[1]).max()
+    return max(fx, fy) / fz_axle
+
+
+@pytest.fixture(scope="module")
+def coeffs():
+    veh = load_vehicle("bmw_e90_320i")
+    front, rear = veh.tyre_model.front, veh.tyre_model.rear
+    return front, rear
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_power_on_drift_keeps_rear_side_force_and_answers_countersteer(dt):
+    """A clutch kick at full throttle in 1st at 7 m/s with the wheel turned, TCS off: the
+    rears spin (slip well past the peak) and still carry side force; countersteer lowers
+    the yaw rate."""
+    init = {"vx_mps": 7.0, "gear": 1}
+
+    def turn(countersteer):
+        def fn(t):
+            steer = 0.35 if t < 1.2 or not countersteer else -0.25
+            kick = 1.0 if 0.3 < t < 0.8 else 0.0
+            return {
+                "manual_gear_stick": 1,
+                "throttle_pedal": float(t > 0.3),
+                "clutch_pedal": kick,
+                "steering_wheel": steer,
+            }
+
+        return fn
+
+    aids = {"tcs": False, "abs": False}
+    plain = drive(turn(False), 2.0, dt, initial=init, driver_aids=aids)
+    counter = drive(turn(True), 2.0, dt, initial=init, driver_aids=aids)
+    spinning = col(plain, "slip_ratio_rear") > 0.2
+    assert spinning.sum() * dt > 0.3, "the rear wheels should spin under full throttle"
+    fy = np.abs(col(plain, "fy_rear_n")[spinning])
+    fz = col(plain, "fz_rear_n")[spinning]
+    assert np.median(fy / fz) > 0.2, "a spinning rear tyre keeps side force"
+    k = int(round(1.8 / dt))
+    assert abs(col(counter, "yaw_rate_dps")[k]) < abs(col(plain, "yaw_rate_dps")[k]) - 5.0
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_wheelspin_past_the_peak_gives_less_force_than_at_the_peak(dt):
+    """Clutch dump at high revs, TCS off: rows far past the peak slip have a smaller
+    F_x/F_z than the best row near the peak."""
+    rows = drive(
+        lambda t: {"manual_gear_stick": 1, "clutch_pedal": 1.0 if t < 1.0 else 0.0, "throttle_pedal": 1.0},
+        3.0,
+        dt,
+        driver_aids={"tcs": False},
+    )
+    kappa = col(rows, "slip_ratio_rear")
+    mu_x = col(rows, "fx_rear_n") / col(rows, "fz_rear_n")
+    near = (kappa > 0.05) & (kappa < 0.25)
+    far = kappa > 0.6
+    assert near.any() and far.any()
+    assert mu_x[far].max() < mu_x[near].max() - 0.05
+
+
+def kinetic_energy(rows, veh):
+    v = veh.values
+    m = v["body.mass_kg"]
+    jz = v["body.yaw_inertia_kgm2"]
+    jw = 2.0 * v["wheels.inertia_each_kgm2"]
+    r = np.radians(col(rows, "yaw_rate_dps"))
+    wf = col(rows, "wheel_speed_front_rpm") * RPM
+    wr = col(rows, "wheel_speed_rear_rpm") * RPM
+    u = col(rows, "vx_mps")
+    vy = col(rows, "vy_mps")
+    return 0.5 * m * (u * u + vy * vy) + 0.5 * jz * r * r + 0.5 * jw * (wf * wf + wr * wr)
+
+
+@pytest.mark.parametrize("dt", DTS)
+@pytest.mark.parametrize("brake", [0.0, 0.6])
+def test_energy_never_rises_in_spins_with_the_clutch_pressed(dt, brake):
+    """A car thrown into a spin (sideways speed and yaw rate), clutch pressed, no throttle,
+    braked or free: its kinetic energy (body, yaw, wheels) never rises, row to row."""
+    veh = load_vehicle("bmw_e90_320i")
+    rows = drive(
+        lambda t: {"clutch_pedal": 1.0, "brake_pedal": brake, "steering_wheel": 0.5},
+        4.0,
+        dt,
+        initial={"vx_mps": 25.0, "vy_mps": 6.0, "yaw_rate_dps": 120.0},
+    )
+    e = kinetic_energy(rows, veh)
+    # Only the tyres' elastic deflection (not counted in e) may give some back: at most
+    # F^2 / (2 k) with F ~ mu F_z of an axle and k = C_kappa / sigma ~ 2.5e5 N/m, < 300 J.
+    rise = e - np.minimum.accumulate(e)
+    assert rise.max() <= 300.0, f"energy rose by {rise.max():.3g} J"
+    assert e[-1] < 0.8 * e[0]
+
+
+def violent_drives(dt):
+    yield drive(
+        lambda t: {"manual_gear_stick": 1, "clutch_pedal": 1.0 if t < 0.5 else 0.0, "throttle_pedal": 1.0},
+        2.0,
+        dt,
+        driver_aids={"tcs": False},
+    )
+    yield drive(
+        lambda t: {"manual_gear_stick": 2, "throttle_pedal": 1.0, "steering_wheel": 0.6, "handbrake": float(t < 1.0)},
+        3.0,
+        dt,
+        initial={"vx_mps": 15.0, "gear": 2},
+        driver_aids={"tcs": False},
+    )
+    yield drive(
+        lambda t: {"brake_pedal": 1.0, "clutch_pedal": 1.0, "steering_wheel": 0.3},
+        3.0,
+        dt,
+        initial={"vx_mps": 27.0},
+        driver_aids={"abs": False},
+    )
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_every_axle_force_within_mu_peak_fz(dt, coeffs):
+    """|F| <= mu_peak F_z on both axles, every row, mu_peak from the independent PAC2002
+    evaluation (at the row's load; checked on a grid of loads, bound taken from above)."""
+    front, rear = coeffs
+    loads = np.linspace(500.0, 14000.0, 12)
+    bounds = {ax: [peak_mu(c, fz, 1.0) for fz in loads] for ax, c in (("front", front), ("rear", rear))}
+    for rows in violent_drives(dt):
+        for ax in ("front", "rear"):
+            fz = col(rows, f"fz_{ax}_n")
+            f = np.hypot(col(rows, f"fx_{ax}_n"), col(rows, f"fy_{ax}_n"))
+            # mu_peak falls with load: the bound at the next lower grid load is above the row's
+            idx = np.clip(np.searchsorted(loads, fz) - 1, 0, len(loads) - 1)
+            mu_max = np.array(bounds[ax])[idx]
+            assert np.all(f <= mu_max * fz * (1.0 + 1e-6) + 1e-6), ax
+
+
+def test_ice_keeps_most_of_the_dry_cornering_stiffness():
+    """At road friction 0.1 the tyre still has most of its cornering stiffness: the slope
+    F_y/alpha of the rear axle at a small slip angle in a gentle turn stays above 70 % of
+    the dry one (it peaks at a few degrees instead of saturating at a tenth of the slope)."""
+    dry = wheeled()
+    ice = wheeled({"environment.road_friction": 0.1})
+    slopes = []
+    for veh in (dry, ice):
+        rows = drive(lambda t: {"steering_wheel": 0.004}, 3.0, 0.001, vehicle=veh, initial={"vx_mps": 15.0})
+        a = np.radians(col(rows, "alpha_rear_deg")[-1])
+        slopes.append(col(rows, "fy_rear_n")[-1] / a)
+        assert 0.0 < abs(math.degrees(a)) < 1.0
+    assert slopes[1] > 0.7 * slopes[0]
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_abs_stops_shorter_than_locked_wheels_and_stays_steerable(dt):
+    """From 100 km/h, full brake, clutch pressed, on brakes strong enough to lock the wheels:
+    with ABS the car stops in a shorter distance than with locked wheels, and answers the
+    steering wheel while braking (locked fronts do not)."""
+    veh = wheeled({"brakes.front_coefficient": 2.0, "brakes.rear_coefficient": 2.0})
+    init = {"vx_mps": 100 / 3.6}
+
+    def brake(t):
+        return {"brake_pedal": 1.0, "clutch_pedal": 1.0, "steering_wheel": 0.15 if t > 0.5 else 0.0}
+
+    runs = {aid: drive(brake, 8.0, dt, vehicle=veh, initial=init, driver_aids={"abs": aid}) for aid in (True, False)}
+    stop = {}
+    for aid, rows in runs.items():
+        v = col(rows, "vx_mps")
+        k = int(np.argmax(v <= 0.0))
+        assert v[k] == 0.0 and k > 0
+        stop[aid] = col(rows, "distance_m")[k]
+    assert stop[True] < stop[False]
+    assert col(runs[True], "abs_active").max() == 1.0
+    k = int(round(1.5 / dt))
+    assert abs(col(runs[True], "yaw_rate_dps")[k]) > 3.0 * abs(col(runs[False], "yaw_rate_dps")[k]) + 1.0

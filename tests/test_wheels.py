@@ -229,3 +229,55 @@ def test_abs_stops_shorter_than_locked_wheels_and_stays_steerable(dt):
     assert col(runs[True], "abs_active").max() == 1.0
     k = int(round(1.5 / dt))
     assert abs(col(runs[True], "yaw_rate_dps")[k]) > 3.0 * abs(col(runs[False], "yaw_rate_dps")[k]) + 1.0
+
+
+def test_driver_aids_switch_from_scenario_and_api_and_not_in_thesis():
+    """The vehicle file's aids (on for the E90) act unless a scenario's [driver_aids] or the
+    API switches them off; the thesis variant has none: the file's are ignored there and
+    asking for one is an error naming it."""
+    from singletrack import simulate
+    from singletrack.errors import SingletrackError
+    from singletrack.scenario import scenario_from_dict
+
+    veh = wheeled({"brakes.front_coefficient": 2.0, "brakes.rear_coefficient": 2.0})
+    base = {
+        "name": "panic_stop",
+        "duration_s": 2.0,
+        "initial": {"vx_mps": 25.0},
+        "inputs": {"brake_pedal": 1.0, "clutch_pedal": 1.0},
+    }
+    on = simulate(scenario_from_dict(base), vehicle=veh)
+    off = simulate(scenario_from_dict({**base, "driver_aids": {"abs": False}}), vehicle=veh)
+    api_off = simulate(scenario_from_dict(base), vehicle=veh, driver_aids={"abs": False})
+    assert on["abs_active"].max() == 1.0
+    assert off["abs_active"].max() == 0.0 and api_off["abs_active"].max() == 0.0
+    assert off["slip_ratio_front"].min() < -0.9  # locked fronts without ABS
+    thesis = simulate(scenario_from_dict(base), vehicle=veh, variant="thesis")
+    assert thesis["abs_active"].max() == 0.0
+    with pytest.raises(SingletrackError, match="abs"):
+        simulate(scenario_from_dict(base), vehicle=veh, variant="thesis", driver_aids={"abs": True})
+    with pytest.raises(SingletrackError, match="tcs"):
+        Simulator(vehicle=veh, variant="thesis", driver_aids={"tcs": True})
+    with pytest.raises(SingletrackError, match="driver_aids"):
+        scenario_from_dict({**base, "driver_aids": {"esp": True}})
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_clutch_state_is_open_with_the_pedal_pressed_and_locked_only_when_locked(dt):
+    """Pedal fully down in gear: open. Released at idle in 1st: it slips, then locks once
+    engine and gearbox input turn together (engine speed = wheel speed x i_g i_fd)."""
+    veh = wheeled()
+    v = veh.values
+    i_total = v["gearbox.forward_ratios"][0] * v["final_drive.ratio"]
+    rows = drive(lambda t: {"manual_gear_stick": 1, "clutch_pedal": 1.0 if t < 1.0 else 0.0}, 4.0, dt)
+    state = col(rows, "clutch_state")
+    k1 = int(round(0.9 / dt))
+    assert np.all(state[1:k1] == 0.0)
+    # a row holds the state at its start and the mode its step ended in: compare the rows
+    # whose step began locked too
+    locked = np.zeros_like(state, dtype=bool)
+    locked[1:] = (state[1:] == 2.0) & (state[:-1] == 2.0)
+    assert locked[-1]
+    w_e = col(rows, "engine_speed_rpm")[locked]
+    w_w = col(rows, "wheel_speed_rear_rpm")[locked] * i_total
+    assert np.allclose(w_e, w_w, rtol=1e-9, atol=1e-6)

@@ -45,6 +45,7 @@ def test_quick_battery_passes_on_the_default_car(quick_battery):
         "report_drives",
         "step_size",
         "tyre_forces",
+        "wheels",
     }
 
 

@@ -80,9 +80,9 @@ ABS_TARGET = 0.9
 #: ABS switches off below this speed, so the car stops and holds on its brakes [m/s].
 ABS_MIN_SPEED = 1.5
 #: TCS: the same law on the engine-torque factor, around TCS_TARGET * the peak slip.
-TCS_GAIN = 20.0
-TCS_CUT_RATE = 8.0
-TCS_RESTORE_RATE = 2.0
+TCS_GAIN = 10.0
+TCS_CUT_RATE = 5.0
+TCS_RESTORE_RATE = 5.0
 TCS_TARGET = 1.0
 
 
@@ -1046,9 +1046,10 @@ def aid_factor(factor, slip, target, gain, down_rate, up_rate, engaged, dt):
 
 
 @jit_inline
-def driver_aids(p, u, src, keffs, speed, dt):
-    """ABS per axle and traction control on the driven axle (docs/model.md) from the
-    wheels' measured slips ``keffs``: new factors (abs_front, abs_rear, tcs)."""
+def driver_aids(p, u, src, keffs, tyre_slips, speed, dt):
+    """ABS per axle from the wheels' measured (kinematic) slips ``keffs``, traction control
+    on the driven axle from the slip its tyre works at (docs/model.md): new factors
+    (abs_front, abs_rear, tcs)."""
     braking = u[U.BRAKE_PEDAL] > 0.0 and p[P.ABS_ON] > 0.5 and speed > ABS_MIN_SPEED
     k1 = p[P.KAPPA_PEAK_F]
     k2 = p[P.KAPPA_PEAK_R]
@@ -1057,7 +1058,7 @@ def driver_aids(p, u, src, keffs, speed, dt):
     abs2 = aid_factor(src[S.ABS_REAR], min(keffs[1], 0.0), ABS_TARGET * k2, *rates, braking, dt)
     driven_rear = p[P.DRIVEN_REAR] > 0.5
     kd = k2 if driven_rear else k1
-    drive_slip = max(keffs[1] if driven_rear else keffs[0], 0.0)
+    drive_slip = max(tyre_slips[1] if driven_rear else tyre_slips[0], 0.0)
     engaged = p[P.TCS_ON] > 0.5 and u[U.THROTTLE_PEDAL] > 0.0
     tcs = aid_factor(src[S.TCS], drive_slip, TCS_TARGET * kd, TCS_GAIN, TCS_CUT_RATE, TCS_RESTORE_RATE, engaged, dt)
     return abs1, abs2, tcs
@@ -1192,7 +1193,7 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     r_w = p[P.WHEEL_RADIUS]
     # the aids see what a wheel-speed sensor sees: the kinematic slip of each wheel
     measured = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))
-    abs1, abs2, tcs = driver_aids(p, u, src, measured, speed, dt)
+    abs1, abs2, tcs = driver_aids(p, u, src, measured, (ke1, ke2), speed, dt)
 
     driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
     shown = CLUTCH_OPEN if gear == 0 or cap <= 0.0 else mode

@@ -15,6 +15,7 @@ import numpy as np
 from . import theory
 from .core import CheckResult, Context, Metric
 from .dlc import DoubleLaneChange
+from .wheels_checks import check_wheels
 
 KMH = 1.0 / 3.6
 
@@ -1211,4 +1212,5 @@ ALL_CHECKS = (
     check_report_drives,
     check_step_size,
     check_tyre_forces,
+    check_wheels,
 )

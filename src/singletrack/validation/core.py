@@ -128,6 +128,14 @@ class Context:
         sc = scenario_from_dict(data, f"<validation {name}>")
         return simulate(sc, vehicle=self.vehicle, variant=variant or self.variant, dt=dt or self.dt)
 
+    def run_with(self, vehicle, name, duration, inputs, initial=None, driver_aids=None, dt=None) -> Result:
+        """Run a scenario given as a dict on another car (default variant), with driver aids."""
+        data = {"name": name, "duration_s": duration, "inputs": inputs}
+        if initial:
+            data["initial"] = initial
+        sc = scenario_from_dict(data, f"<validation {name}>")
+        return simulate(sc, vehicle=vehicle, variant="default", dt=dt or self.dt, driver_aids=driver_aids)
+
     def run_builtin(self, name: str, dt: float | None = None, variant: str | None = None) -> Result:
         """Run a built-in scenario (test1 ...) on this context's car."""
         return simulate(name, vehicle=self.vehicle, variant=variant or self.variant, dt=dt or self.dt)

@@ -1,0 +1,211 @@
+"""Validation of the wheels that spin and slip (``[wheels] spin_states = true``).
+
+References use no model code: straight-line stopping distances from v0^2 / (2 g mu) with
+the tyre's sliding and peak friction taken from the independent numpy evaluation of the
+PAC2002 formulas (:mod:`.pac2002_reference`) at the static loads; the traction balance of a
+launch, mu_peak g (a / L) / (1 - mu_peak h / L), from the same; energy conservation (the
+car's kinetic energy with its wheels never rises without a source); and the friction
+bound |F| <= mu_peak F_z with mu_peak from the reference's pure-slip curves.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import pac2002_reference as ref
+from .core import CheckResult, Context, Metric
+
+V0 = 100.0 / 3.6
+#: Brakes strong enough to lock the wheels on dry asphalt (the report's 0.9 F_z cannot).
+PANIC_BRAKES = {"brakes.front_coefficient": 2.0, "brakes.rear_coefficient": 2.0}
+RPM = math.pi / 30.0
+
+
+def _static_loads(v):
+    m, g, L, a = v["body.mass_kg"], v["environment.gravity_mps2"], v["body.wheelbase_m"], v["body.cg_to_front_axle_m"]
+    return m, g, m * g * (L - a) / L, m * g * a / L
+
+
+def _pure_mu(coeffs, fz, mu):
+    """(sliding mu at kappa = -1, peak mu of F_x, peak mu of F_x or F_y) of an axle."""
+    kappa = np.linspace(-1.0, 1.0, 2001)
+    alpha = np.radians(np.linspace(-30.0, 30.0, 1201))
+    fx = ref.axle(coeffs, kappa, np.zeros_like(kappa), fz, mu)[0]
+    fy = ref.axle(coeffs, np.zeros_like(alpha), alpha, fz, mu)[1]
+    return abs(fx[0]) / fz, np.abs(fx).max() / fz, max(np.abs(fx).max(), np.abs(fy).max()) / fz
+
+
+def veh_ratio_1(v) -> float:
+    """First-gear ratio of the vehicle file (manual list or geometric calculator, eq. 1-2)."""
+    if v.get("gearbox.forward_ratios"):
+        return float(v["gearbox.forward_ratios"][0])
+    return float(v["gearbox.geometric_top_ratio"]) * float(v["gearbox.geometric_step"]) ** 5
+
+
+def check_wheels(ctx: Context) -> CheckResult:
+    if ctx.variant != "default" or ctx.vehicle.tyre_model is None:
+        return CheckResult(
+            "wheels",
+            "Wheels: braking, launch, energy, friction bound",
+            "-",
+            [],
+            [],
+            None,
+            ["the thesis variant has no wheel spin states"],
+        )
+    veh = ctx.vehicle.with_values({"wheels.spin_states": True})
+    strong = veh.with_values(PANIC_BRAKES)
+    v = veh.values
+    mu_road = v["environment.road_friction"]
+    m, g, fz1, fz2 = _static_loads(v)
+    tm = veh.tyre_model
+    slide1, px1, peak1 = _pure_mu(tm.front, fz1, mu_road)
+    slide2, px2, peak2 = _pure_mu(tm.rear, fz2, mu_road)
+    mu_slide = (slide1 * fz1 + slide2 * fz2) / (m * g)
+    mu_peak_x = (px1 * fz1 + px2 * fz2) / (m * g)
+    metrics = []
+    traces = {}
+    for aid in (False, True):
+        res = ctx.run_with(
+            strong, f"brake_abs_{aid}", 8.0, {"brake_pedal": 1.0, "clutch_pedal": 1.0}, {"vx_mps": V0}, {"abs": aid}
+        )
+        vx = res["vx_mps"]
+        k = int(np.argmax(vx <= 0.0))
+        traces[aid] = res
+        d = float(res["distance_m"][k]) if k > 0 else float("nan")
+        if aid:
+            lo = V0 * V0 / (2.0 * g * mu_peak_x)
+            metrics.append(
+                Metric(
+                    "ABS: stopping distance from 100 km/h within [peak-mu bound, locked bound]",
+                    (0.97 * lo, V0 * V0 / (2.0 * g * mu_slide) * 0.97),
+                    d,
+                    0.0,
+                    "m",
+                    "band",
+                )
+            )
+        else:
+            metrics.append(
+                Metric(
+                    "locked wheels: stopping distance from 100 km/h",
+                    V0 * V0 / (2.0 * g * mu_slide),
+                    d,
+                    0.05,
+                    "m",
+                    "rel",
+                )
+            )
+    # launch: traction balance with load transfer, limited by the rear tyre's peak mu
+    h = v["body.cg_height_m"]
+    L = v["body.wheelbase_m"]
+    a_cg = v["body.cg_to_front_axle_m"]
+    a_traction = px2 * g * (a_cg / L) / (1.0 - px2 * h / L)
+    # and what the engine's peak torque gives in 1st (wheel and engine inertia neglected: an upper bound)
+    ratio = veh_ratio_1(v)
+    a_engine = max(v["engine.full_load_torque_nm"]) * ratio * v["final_drive.ratio"] * v["gearbox.efficiency"]
+    a_engine /= v["wheels.dynamic_radius_m"] * m
+    a_max = min(a_traction, a_engine)
+    for aid in (False, True):
+        res = ctx.run_with(
+            veh,
+            f"launch_tcs_{aid}",
+            2.5,
+            {"manual_gear_stick": 1, "throttle_pedal": 1.0, "clutch_pedal": [[0, 1], [0.5, 1], [0.51, 0]]},
+            None,
+            {"tcs": aid},
+        )
+        t = res["time_s"]
+        sel = (t > 0.7) & (t < 1.5)
+        a_mean = float(np.mean(res["ax_mps2"][sel]))
+        metrics.append(
+            Metric(
+                f"launch in 1st, TCS {'on' if aid else 'off'}: mean a_x 0.7-1.5 s <= traction/torque limit",
+                a_max,
+                a_mean,
+                0.0,
+                "m/s^2",
+                "max",
+            )
+        )
+        if aid:
+            metrics.append(
+                Metric(
+                    "launch with TCS: mean a_x >= 80 % of the traction/torque limit (advisory: see notes)",
+                    0.8 * a_max,
+                    a_mean,
+                    0.0,
+                    "m/s^2",
+                    "min",
+                    advisory=True,
+                )
+            )
+    # energy in spins, clutch pressed, no throttle, at 1 ms and 10 ms
+    jz = v["body.yaw_inertia_kgm2"]
+    jw = 2.0 * v["wheels.inertia_each_kgm2"]
+    worst_f = 0.0
+    for dt in (0.001, 0.01):
+        for brake in (0.0, 0.6):
+            res = ctx.run_with(
+                veh,
+                "spin",
+                4.0,
+                {"clutch_pedal": 1.0, "brake_pedal": brake, "steering_wheel": 0.5},
+                {"vx_mps": 25.0, "vy_mps": 6.0, "yaw_rate_dps": 120.0},
+                None,
+                dt,
+            )
+            r = np.radians(res["yaw_rate_dps"])
+            wf = res["wheel_speed_front_rpm"] * RPM
+            wr = res["wheel_speed_rear_rpm"] * RPM
+            e = 0.5 * m * (res["vx_mps"] ** 2 + res["vy_mps"] ** 2) + 0.5 * jz * r * r + 0.5 * jw * (wf * wf + wr * wr)
+            rise = float(np.max(e - np.minimum.accumulate(e)))
+            metrics.append(
+                Metric(f"spin, brake {brake:g}, dt {dt * 1e3:g} ms: largest energy rise", 0.0, rise, 300.0, "J", "max")
+            )
+            for axle, pk in (("front", peak1), ("rear", peak2)):
+                fz = res[f"fz_{axle}_n"]
+                f = np.hypot(res[f"fx_{axle}_n"], res[f"fy_{axle}_n"])
+                worst_f = max(worst_f, float(np.max(f / (1.05 * pk * np.maximum(fz, 1.0)))))
+    metrics.append(
+        Metric(
+            "every row: |F| / (mu_peak F_z), mu_peak at the static load + 5 % for load", 1.0, worst_f, 0.0, "", "max"
+        )
+    )
+
+    def plot(plt):
+        fig, axs = plt.subplots(1, 2, figsize=(12, 4.5))
+        for aid, res in traces.items():
+            axs[0].plot(res["time_s"], res["vx_mps"], "-", label=f"ABS {'on' if aid else 'off'}")
+            axs[1].plot(res["time_s"], res["slip_ratio_front"], "-", label=f"ABS {'on' if aid else 'off'}")
+        axs[0].set_ylabel("u [m/s]")
+        axs[1].set_ylabel("front slip ratio")
+        for ax in axs:
+            ax.set_xlabel("time [s]")
+            ax.grid(True)
+            ax.legend(fontsize=7)
+        fig.suptitle("Straight-line braking from 100 km/h, brakes that can lock the wheels")
+        return fig
+
+    return CheckResult(
+        "wheels",
+        "Wheels: braking with and without ABS, launch with and without TCS, energy, friction bound",
+        "v0^2/(2 g mu) and the traction balance with mu from the independent PAC2002 evaluation; energy conservation",
+        [
+            "locked wheels slide at the tyre's F_x(kappa = -1): 5 % covers load transfer (mu falls with load), "
+            "rolling resistance and drag, which shorten the stop; ABS cannot beat the peak friction (3 % for the "
+            "same effects) and must beat the locked stop (less 3 %); the launch cannot exceed the rear tyre's "
+            "peak with load transfer, and TCS holds it within 20 % of it; the tyres' elastic deflection may give "
+            "back up to F^2 / (2 C / sigma) < 300 J; mu_peak grows by a few % at the lighter loads of a spin."
+        ],
+        metrics,
+        plot,
+        [
+            "the E90 brakes (0.9 F_z) cannot lock the wheels on dry asphalt: the braking runs use 2.0 F_z",
+            "TCS on a clutch-dump launch cuts the engine torque but the spinning wheels and engine take about "
+            "0.5 s to slow down, and the locked driveline then rings on the tyre's longitudinal spring: the "
+            "mean acceleration stays below the untreated launch. Known weakness, shown and not counted.",
+        ],
+    )

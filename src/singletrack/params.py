@@ -88,6 +88,7 @@ SCHEMA: tuple[Key, ...] = (
     _l("engine", "full_load_speed_rpm", 1.0, 25000.0),
     _l("engine", "full_load_torque_nm", 0.0, 1e5),
     _f("engine", "zero_speed_torque_nm", 0.0, 1e5),
+    _f("engine", "breakaway_torque_nm", 0.0, 1e4, "friction and compression of a standing engine", required=False),
     _l("engine", "drag_speed_rpm", 1.0, 25000.0),
     _l("engine", "drag_torque_nm", 0.0, 1e5),
     _f("clutch", "max_torque_nm", 1.0, 1e5),
@@ -225,7 +226,8 @@ class P(IntEnum):
     TCS_ON = 88
     SIGMA_F = 89  # derived: longitudinal relaxation length at the static load [m]
     SIGMA_R = 90
-    N = 91
+    BREAKAWAY = 91  # torque that turns a standing engine that is off [N m] (wheel spin states only)
+    N = 92
 
 
 class T(IntEnum):
@@ -518,11 +520,18 @@ def _pack_tyres(vehicle: Vehicle, p: np.ndarray, tab: np.ndarray) -> None:
         return
     flat = tab.reshape(tab.size)
     front, rear = tyre_data.tyre_arrays(vehicle)
+    front = front.copy()
     rear = rear.copy()
     # The single track has no use for the rear aligning torque: without its moment
     # coefficients the tyre formula skips it (the forces do not depend on them).
     for name in ("QDZ1", "QDZ2", "QDZ6", "QDZ7", "SSZ1", "SSZ2"):
         rear[pac2002.TC[name]] = 0.0
+    # No longitudinal force at zero slip: the F_x shifts S_Hx, S_Vx (rolling-resistance-like
+    # offsets of the measured tyre) would push a standing car; rolling resistance is the
+    # vehicle file's own torque on the wheels (docs/model.md).
+    for coeffs in (front, rear):
+        for name in ("PHX1", "PHX2", "PVX1", "PVX2"):
+            coeffs[pac2002.TC[name]] = 0.0
     for row, coeffs in ((T.TYRE_FRONT, front), (T.TYRE_REAR, rear)):
         o = tyre_offset(row)
         flat[o : o + coeffs.size] = coeffs
@@ -597,6 +606,7 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
     p[P.ENGINE_INERTIA] = v["engine.inertia_kgm2"]
     p[P.GOV_GAIN] = v["engine.idle_governor_gain_nmsprad"]
     p[P.ZERO_SPEED_TORQUE] = v["engine.zero_speed_torque_nm"]
+    p[P.BREAKAWAY] = v.get("engine.breakaway_torque_nm", 0.0)
     p[P.N_FULL_LOAD] = len(v["engine.full_load_speed_rpm"])
     p[P.N_DRAG] = len(v["engine.drag_speed_rpm"])
     p[P.FADE_WIDTH] = FUEL_CUT_FADE_RPM * RPM

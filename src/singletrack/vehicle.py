@@ -994,7 +994,7 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
     11): clutch locked, the engine's inertia is reflected onto the wheels; slipping, the
     clutch passes its capacity towards the slower side. engine = (t_e, cap, w_e).
     Returns (omega, kappa', kappa_eff, fx, fy, mz, w_e_new, mode)."""
-    t_e, cap, w_e = engine
+    t_e, cap, w_e, engine_off = engine
     ratio = ratio_of(p, gear)
     i_fd = p[P.FINAL_DRIVE]
     i_total = ratio * i_fd
@@ -1005,11 +1005,22 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
         om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
         return om, ka, ke, fx, fy, mz, w_e + dt * engine_rate(t_e, 0.0, j_e), CLUTCH_OPEN
     w_in = slip[0] * i_total
+    if engine_off and w_e == 0.0 and mode != CLUTCH_LOCKED:
+        # A standing engine, off, through a slipping clutch: a friction torque on the driven
+        # wheels of what the clutch or the engine's breakaway passes, whichever is less.
+        i, fz, v_cx, tan_a, t_fric = axle
+        held = (i, fz, v_cx, tan_a, t_fric + min(cap, p[P.BREAKAWAY]) * abs(i_total))
+        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, held, slip, 0.0, j_axle, dt)
+        return om, ka, ke, fx, fy, mz, 0.0, CLUTCH_LOCKED if om == 0.0 else CLUTCH_SLIPPING
     relock = True
     if mode == CLUTCH_LOCKED:
         t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
         j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
-        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
+        locked_axle = axle
+        if engine_off:
+            i, fz, v_cx, tan_a, t_fric = axle
+            locked_axle = (i, fz, v_cx, tan_a, t_fric + p[P.BREAKAWAY] * abs(i_total))
+        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, locked_axle, slip, t_drive, j_locked, dt)
         w_new = om * i_total
         t_needed = t_e - j_e * (w_new - w_e) / dt
         if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
@@ -1020,7 +1031,7 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
         t_cl = clutch.slipping_torque(cap, w_e, w_in)
     t_drive = i_fd * gearbox.output_torque(t_cl, ratio, p[P.ETA], both_ways)
     om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
-    w_e_new = w_e + dt * engine_rate(t_e, t_cl, j_e)
+    w_e_new = max(w_e + dt * engine_rate(t_e, t_cl, j_e), 0.0)
     w_in_new = om * i_total
     if relock and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
         return om, ka, ke, fx, fy, mz, w_in_new, CLUTCH_LOCKED
@@ -1156,7 +1167,7 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
     axle1 = (0, fz1, vfx, tan1, t_fric1)
     axle2 = (1, fz2, vrx, tan2, t_fric2)
-    engine_in = (t_e, cap, w_e)
+    engine_in = (t_e, cap, w_e, engine_mode == ENGINE_OFF)
     if p[P.DRIVEN_REAR] > 0.5:
         om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
         om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)

@@ -337,6 +337,21 @@ def main(argv=None) -> int:
     rows.append(("simulate(test1), wheel spin states + PAC2002, per step", wall_w / (n_w - 1) * 1e9, "ns", "", None))
     rows.append(("  the same, CPU time per step", cpu_w / (n_w - 1) * 1e9, "ns", "", None))
     rows.append(("  the same: real-time factor", rtf_w, "x", ">= 3,000 x", rtf_w >= 3000.0))
+    sys.path.insert(0, str(HERE))
+    import commonroad_std
+
+    std_ns, std_py_ns = commonroad_std.bench(100.0 if not args.quick else 20.0, 2.0)
+    rows.append(("CommonRoad STD (wheel speeds + MF combined), numba, RK4 1 ms: per step", std_ns, "ns", "", None))
+    rows.append(("  its plain-Python form: per step", std_py_ns, "ns", "", None))
+    rows.append(
+        (
+            "wheel model CPU per step / compiled STD peer",
+            cpu_w / (n_w - 1) * 1e9 / std_ns,
+            "x",
+            "<= 1 x",
+            cpu_w / (n_w - 1) * 1e9 <= std_ns,
+        )
+    )
 
     vps, n_jobs, cores = bench_batch(repeats)
     rows.append(

@@ -281,3 +281,26 @@ def test_clutch_state_is_open_with_the_pedal_pressed_and_locked_only_when_locked
     w_e = col(rows, "engine_speed_rpm")[locked]
     w_w = col(rows, "wheel_speed_rear_rpm")[locked] * i_total
     assert np.allclose(w_e, w_w, rtol=1e-9, atol=1e-6)
+
+
+@pytest.mark.parametrize("dt", DTS)
+@pytest.mark.parametrize("grade", [0.15, -0.15])
+def test_parked_in_gear_with_the_engine_off_holds_on_15_percent(dt, grade):
+    """Key off, 1st gear, clutch released, foot brake let go after 1 s on a 15 % slope (up
+    or down): the engine's breakaway torque through the gears holds the car. It moves only
+    by the tyres' elastic deflection (F sigma / C_kappa ~ 1 cm), then stands exactly, and
+    the clutch state never changes. Without the breakaway torque it rolls away downhill."""
+    z = grade * 2.76
+
+    def parked(t):
+        return {"contact_key": 0.0, "manual_gear_stick": 1, "brake_pedal": float(t < 1.0), "z_fr": z, "z_fl": z}
+
+    rows = drive(parked, 10.0, dt, initial={"gear": 1})
+    x = col(rows, "x_m")
+    assert np.abs(x).max() < 0.02
+    k5 = int(round(5.0 / dt))
+    assert np.all(col(rows, "vx_mps")[k5:] == 0.0)
+    assert np.all(col(rows, "clutch_state")[1:] == col(rows, "clutch_state")[1])
+    if grade < 0.0:
+        free = drive(parked, 10.0, dt, vehicle=wheeled({"engine.breakaway_torque_nm": 0.0}), initial={"gear": 1})
+        assert col(free, "x_m")[-1] > 1.0

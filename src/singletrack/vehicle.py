@@ -1113,11 +1113,25 @@ def body_velocities(p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, rates, resist, w_
 
 
 @jit_inline
-def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax):
+def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
+    """Force [N] each axle's friction torques can hold at the patch: brakes and rolling
+    resistance, and on the driven axle a standing engine's breakaway through the clutch."""
+    r = p[P.WHEEL_RADIUS]
+    extra = 0.0
+    if engine_off and gear != 0 and cap > 0.0:
+        extra = min(cap, p[P.BREAKAWAY]) * abs(ratio_of(p, gear) * p[P.FINAL_DRIVE])
+    if p[P.DRIVEN_REAR] > 0.5:
+        return t_fric1 / r, (t_fric2 + extra) / r
+    return (t_fric1 + extra) / r, t_fric2 / r
+
+
+@jit_inline
+def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax, holds):
     """Exact rest (SPEC 4.7): when u reaches or crosses 0 with wheels held by their
     friction (omega = 0; the others not turning), the body stops there and the held tyres
-    carry, as static friction in proportion to their loads, what holds it; refused when
-    that exceeds mu F_z. Returns (held, fx1, fx2)."""
+    carry, as static friction in proportion to what each axle's friction torque can hold
+    (``holds`` [N] at the patch, within mu F_z), what holds it; refused when that is not
+    enough. Returns (held, fx1, fx2)."""
     fx1, fx2 = fxs
     fz1, fz2 = fzs
     om1, om2 = oms
@@ -1130,15 +1144,11 @@ def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax):
         return False, fx1, fx2
     cos_d = math.cos(delta)
     f_other = p[P.MASS] * ax - fx1 * cos_d - fx2
-    w1 = fz1 if held1 else 0.0
-    w2 = fz2 if held2 else 0.0
-    if w1 + w2 <= 0.0:
+    w1 = min(holds[0], p[P.MU] * fz1) * cos_d if held1 else 0.0
+    w2 = min(holds[1], p[P.MU] * fz2) if held2 else 0.0
+    if w1 + w2 <= 0.0 or abs(f_other) > w1 + w2:
         return False, fx1, fx2
-    t1 = -f_other * w1 / (w1 + w2) / cos_d
-    t2 = -f_other * w2 / (w1 + w2)
-    if abs(t1) > p[P.MU] * fz1 or abs(t2) > p[P.MU] * fz2:
-        return False, fx1, fx2
-    return True, t1, t2
+    return True, -f_other * w1 / (w1 + w2) / cos_d, -f_other * w2 / (w1 + w2)
 
 
 @jit_inline
@@ -1188,7 +1198,8 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     vx_new, vy_new, ax = body_velocities(
         p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
     )
-    held, fx1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fz1, fz2), (om1, om2), ax)
+    holds = holding_forces(p, gear, cap, engine_mode == ENGINE_OFF, t_fric1, t_fric2)
+    held, fx1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fz1, fz2), (om1, om2), ax, holds)
     if held:
         vx_new = 0.0
         ax = 0.0

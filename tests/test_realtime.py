@@ -39,7 +39,7 @@ FLOOD_S = 10.0
 # Independent header layout from docs/protocol.md: magic, version, kind, seq, flags, layout, count.
 HEAD = struct.Struct("<4sHHIIII")
 IN_FMT = struct.Struct("<4sHHIIII14d")
-OUT_FMT = struct.Struct("<4sHHIIII36d")
+OUT_FMT = struct.Struct("<4sHHIIII42d")
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -90,6 +90,7 @@ def client(timeout=2.0):
     return s
 
 
+N_OUT = pr.N_OUT
 VERSION = 2  # docs/protocol.md: version 2 has sessions (init first)
 
 
@@ -330,7 +331,10 @@ def _bad_datagrams():
         ("version", struct.pack("<4sHHIIII14d", b"STRK", 1, 1, 1, 0, pr.LAYOUT_CRC, 0, *good)),  # a v1 client
         ("layout", struct.pack("<4sHHIIII14d", b"STRK", VERSION, 1, 1, 0, pr.LAYOUT_CRC ^ 1, 0, *good)),
         ("kind", struct.pack("<4sHHIIII14d", b"STRK", VERSION, 9, 1, 0, pr.LAYOUT_CRC, 0, *good)),
-        ("kind", struct.pack("<4sHHIIII36d", b"STRK", VERSION, 2, 1, 0, pr.LAYOUT_CRC, 0, *([0.0] * 36))),
+        (
+            "kind",
+            struct.pack(f"<4sHHIIII{pr.N_OUT}d", b"STRK", VERSION, 2, 1, 0, pr.LAYOUT_CRC, 0, *([0.0] * pr.N_OUT)),
+        ),
         ("value", with_value(U.THROTTLE_PEDAL, math.nan)),
         ("value", with_value(U.STEERING_WHEEL, math.inf)),
         ("value", with_value(U.BRAKE_PEDAL, 1.5)),

@@ -173,6 +173,11 @@ if JIT_ENABLED:
         (dtype, dimensions, layout) raises TypeError instead of compiling them."""
         dispatcher.disable_compile()
 
+    def jit_inline(func):
+        """A phase of the vehicle step: inlined into its caller at numba IR level, so the
+        step compiles to one function however it is split."""
+        return _compile(func, fastmath=False, forceinline=True, _nrt=False)
+
     prange = numba.prange
 else:
     CACHE_FOLDER = None
@@ -181,6 +186,7 @@ else:
         return func
 
     jit_parallel = jit
+    jit_inline = jit
     prange = range
 
     def freeze(dispatcher) -> None:

@@ -63,6 +63,12 @@ class Y(IntEnum):
     FZ_FRONT_N = 33
     FZ_REAR_N = 34
     STEERING_TORQUE_NM = 35
+    WHEEL_SPEED_FRONT_RPM = 36
+    WHEEL_SPEED_REAR_RPM = 37
+    SLIP_RATIO_FRONT = 38
+    SLIP_RATIO_REAR = 39
+    ABS_ACTIVE = 40
+    TCS_ACTIVE = 41
 
 
 class S(IntEnum):
@@ -93,3 +99,14 @@ class S(IntEnum):
     DPITCH_F = 22
     ROLL_F = 23
     DROLL_F = 24
+    OMEGA_FRONT = 25
+    OMEGA_REAR = 26
+    KAPPA_FRONT = 27
+    KAPPA_REAR = 28
+    KEFF_FRONT = 29
+    KEFF_REAR = 30
+    FX_FRONT = 31
+    FX_REAR = 32
+    ABS_FRONT = 33
+    ABS_REAR = 34
+    TCS = 35

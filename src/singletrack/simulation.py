@@ -9,9 +9,9 @@ import numpy as np
 
 from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
-from .errors import InputError, ScenarioError
+from .errors import InputError, ParameterError, ScenarioError
 from .inputs import check_initial, check_state
-from .params import P, Vehicle, load_vehicle, pack
+from .params import P, Vehicle, load_vehicle, pack, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
 from .results import Result
 from .scenario import INPUT_DEFAULTS, Scenario, compile_channels, inputs_at_start, load_scenario
@@ -32,7 +32,7 @@ from .signals import (
     S,
     U,
 )
-from .vehicle import vehicle_step
+from .vehicle import vehicle_outputs, vehicle_step
 
 DEFAULT_DT = 0.001
 OUTPUT_SCALE = np.asarray(OUTPUT_EDGE_SCALE, dtype=np.float64)
@@ -176,6 +176,23 @@ def checked_step(p, tab, x0, x, u, dt, y, scale, out, lo, hi, integer):
     return -1
 
 
+@jit
+def checked_outputs(p, tab, x0, x, u, y, dt, scale, out, lo, hi, integer):
+    """Validate the inputs and write the edge-unit outputs of the current state without
+    advancing it; returns what :func:`checked_step` returns."""
+    if u.shape[0] != lo.shape[0]:
+        return -2
+    if out.shape[0] != y.shape[0]:
+        return -3
+    bad = first_bad_input(u, lo, hi, integer)
+    if bad >= 0:
+        return bad
+    vehicle_outputs(p, tab, x0, x, u, dt, y)
+    for j in range(y.shape[0]):
+        out[j] = y[j] * scale[j]
+    return -1
+
+
 def input_error(index: int, value: float) -> InputError:
     s = INPUTS[index]
     kind = "a whole number in" if s.name in INTEGER_INPUTS else "a finite value in"
@@ -246,6 +263,11 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     if p[P.F_ENGINE_DYNAMIC] < 0.5:
         x[S.ENGINE_SPEED] = w_in
     x[S.STUCK] = 1.0 if vx == 0.0 else 0.0
+    x[S.OMEGA_FRONT] = vx / p[P.WHEEL_RADIUS]
+    x[S.OMEGA_REAR] = vx / p[P.WHEEL_RADIUS]
+    x[S.ABS_FRONT] = 1.0
+    x[S.ABS_REAR] = 1.0
+    x[S.TCS] = 1.0
     x[S.RESET_PREV] = 1.0 if u0[U.RESET_BUTTON] > 0.5 else 0.0
     return x
 
@@ -294,9 +316,14 @@ def n_rows_for(duration_s: float, dt: float) -> int:
 class PreparedRun:
     """Everything a compiled run needs, built once from scenario + vehicle."""
 
-    def __init__(self, scenario, vehicle=None, variant=None, dt=None):
+    def __init__(self, scenario, vehicle=None, variant=None, dt=None, driver_aids=None):
         self.scenario, self.vehicle, self.variant, self.dt = _resolve(scenario, vehicle, variant, dt)
         self.p, self.tab = pack(self.vehicle, self.variant)
+        try:
+            set_driver_aids(self.p, self.variant, self.scenario.driver_aids, f"{self.scenario.source}: driver_aids")
+            set_driver_aids(self.p, self.variant, driver_aids)
+        except ParameterError as exc:
+            raise ScenarioError(str(exc)) from None
         self.channels = compile_channels(self.scenario, self.vehicle)
         self.x0 = initial_state(self.p, self.scenario.initial, inputs_at_start(self.channels))
         self.n_rows = n_rows_for(self.scenario.duration_s, self.dt)
@@ -354,12 +381,14 @@ def simulate(
     vehicle: str | Vehicle | None = None,
     variant: str | None = None,
     dt: float | None = None,
+    driver_aids: Mapping[str, bool] | None = None,
 ) -> Result:
     """Run a scenario (built-in name, path or :class:`Scenario`) and return the result table.
 
-    ``vehicle``, ``variant`` and ``dt`` override the scenario's own.
+    ``vehicle``, ``variant`` and ``dt`` override the scenario's own; ``driver_aids``
+    (``{"abs": bool, "tcs": bool}``) overrides the vehicle file's and the scenario's.
     """
-    return PreparedRun(scenario, vehicle, variant, dt).run()
+    return PreparedRun(scenario, vehicle, variant, dt, driver_aids).run()
 
 
 def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progress=True) -> Result:
@@ -418,6 +447,7 @@ class Simulator:
         dt: float = DEFAULT_DT,
         variant: str = "default",
         initial: Mapping[str, float] | None = None,
+        driver_aids: Mapping[str, bool] | None = None,
     ):
         if not (isinstance(dt, (int, float)) and 1e-5 <= dt <= 0.05):
             raise ScenarioError(f"dt = {dt!r}: allowed [1e-05, 0.05] s")
@@ -425,6 +455,7 @@ class Simulator:
         self.variant = variant
         self.dt = float(dt)
         self.p, self.tab = pack(self.vehicle, variant)
+        set_driver_aids(self.p, variant, dict(driver_aids) if driver_aids else None)
         self._u = np.zeros(N_INPUTS)
         for name, v in INPUT_DEFAULTS.items():
             self._u[INPUT_NAMES.index(name)] = v
@@ -432,13 +463,14 @@ class Simulator:
         self.x = self.x0.copy()
         self._y = np.zeros(N_OUTPUTS)
         self._out = np.zeros(N_OUTPUTS)
-        self._scratch = np.zeros(N_STATE)
         self._index = {n: i for i, n in enumerate(INPUT_NAMES)}
         if not JIT_ENABLED:  # plain Python indexes anything: check the arrays on every call
             self.step_array = self._plain(Simulator.step_array)  # type: ignore[method-assign]
             self.outputs_array = self._plain(Simulator.outputs_array)  # type: ignore[method-assign]
-        self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
+        self.outputs_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
+        self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))
         freeze(checked_step)  # other array types are refused, never compiled in the loop
+        freeze(checked_outputs)
         self.reset()
 
     def _plain(self, method):
@@ -502,17 +534,17 @@ class Simulator:
 
     def outputs_array(self, u: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The outputs row of the current state with inputs ``u``, without advancing
-        (a scratch copy of the state takes the step); checks and raises like ``step_array``."""
-        self._scratch[:] = self.x
+        (the model's output function; the state is not touched); checks and raises like
+        ``step_array``."""
         try:
-            bad = checked_step(
+            bad = checked_outputs(
                 self.p,
                 self.tab,
                 self.x0,
-                self._scratch,
+                self.x,
                 u,
-                self.dt,
                 self._y,
+                self.dt,
                 OUTPUT_SCALE,
                 out,
                 INPUT_LO,

@@ -16,6 +16,7 @@ from . import theory
 from .core import CheckResult, Context, Metric
 from .dlc import DoubleLaneChange
 from .motion_checks import MOTION_CHECKS
+from .wheels_checks import check_wheels
 
 KMH = 1.0 / 3.6
 
@@ -1213,4 +1214,5 @@ ALL_CHECKS = (
     check_report_drives,
     check_step_size,
     check_tyre_forces,
+    check_wheels,
 ) + MOTION_CHECKS

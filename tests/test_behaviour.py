@@ -1,5 +1,6 @@
-"""System behaviour of SPEC 4.7 and 5.6 (and the powertrain of 4.1 ... 4.4), both variants
-unless SPEC says the thesis variant differs. Short custom runs through ``Simulator``."""
+"""System behaviour of docs/reference/equations.md#longitudinal-motion, #zero-speed (and the powertrain of 4.1 ... 4.4),
+both variants
+unless docs/reference/ says the thesis variant differs. Short custom runs through ``Simulator``."""
 
 import math
 
@@ -17,7 +18,7 @@ M, G, L, A, B, F0 = 1400.0, 9.81, 2.76, 1.38, 1.38, 0.013
 R_DYN, I_FD = 0.308, 3.38
 DMAX = math.radians(33.0)
 IDLE_RPM, MAX_RPM = 750.0, 6500.0
-M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # default: wheels spin with the car (SPEC 4.4)
+M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # default: wheels spin with the car (docs/reference/equations.md#final-drive)
 
 
 class Drive:
@@ -43,7 +44,7 @@ both = pytest.mark.parametrize("variant", VARIANTS)
 steps = pytest.mark.parametrize("dt", STEPS)
 
 
-# ---- stopping and starting (SPEC 4.7, report 3.2.2) -------------------------------------------
+# ---- stopping and starting (docs/reference/equations.md#longitudinal-motion, report 3.2.2) ---------------------------
 
 
 @both
@@ -124,7 +125,7 @@ def test_reverse_scenario_turns_the_way_a_reversing_car_turns(variant):
     assert r["yaw_rate_dps"][k] < 0.0
 
 
-# ---- slopes (SPEC 4.6, 4.7) --------------------------------------------------------------------
+# ---- slopes (docs/reference/equations.md#brakes, #longitudinal-motion) -----------------------------------------------
 
 SLOPE = math.atan(0.2)
 
@@ -154,12 +155,13 @@ def test_a_gentle_slope_is_held_by_rolling_resistance(variant):
     assert np.all(y["vx_mps"] == 0.0)
 
 
-# ---- low speed (SPEC 5.6) ----------------------------------------------------------------------
+# ---- low speed (docs/reference/equations.md#zero-speed) --------------------------------------------------------------
 
 
 @steps
 def test_a_parked_car_at_full_lock_does_not_move(dt):
-    """Default only: SPEC 5.6 says the thesis velocity floor makes a standing car creep."""
+    """Default only: docs/reference/equations.md#zero-speed says the thesis velocity floor makes a standing car
+    creep."""
     d = Drive("default", dt)
     y = d.hold(3.0, steering_wheel=1.0)
     for name in ("vx_mps", "vy_mps", "yaw_rate_dps", "x_m", "y_m", "heading_deg", "fy_front_n", "fy_rear_n"):
@@ -170,7 +172,7 @@ def test_a_parked_car_at_full_lock_does_not_move(dt):
 
 @steps
 def test_thesis_floor_makes_a_standing_car_creep(dt):
-    """The contrast SPEC 5.6 names: the report's floor gives side force at standstill."""
+    """The contrast docs/reference/equations.md#zero-speed names: the report's floor gives side force at standstill."""
     d = Drive("thesis", dt)
     y = d.hold(1.0, steering_wheel=1.0)
     assert np.abs(y["fy_front_n"]).max() > 100.0
@@ -201,7 +203,7 @@ def test_one_metre_per_second_at_full_lock_follows_the_kinematic_circle(dt):
     assert math.radians(r["yaw_rate_dps"][-1]) == pytest.approx(u * math.tan(DMAX) / L, rel=0.02)
 
 
-# ---- integration (SPEC 6) ----------------------------------------------------------------------
+# ---- integration (docs/reference/equations.md#the-step) --------------------------------------------------------------
 
 SPEEDS = [0.2, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 35.0, 50.0]
 
@@ -248,7 +250,7 @@ def test_the_same_run_twice_is_bit_identical(variant):
             assert y1[name].tobytes() == y2[name].tobytes()
 
 
-# ---- engine, clutch, gearbox (SPEC 4.1 ... 4.3) ------------------------------------------------
+# ---- engine, clutch, gearbox (docs/reference/equations.md#engine, #clutch, #gearbox) ---------------------------------
 
 
 @steps
@@ -349,7 +351,7 @@ def test_automatic_selector_limits_the_highest_gear(variant):
     assert y["gear"].max() == 2 and y["engine_speed_rpm"].max() <= MAX_RPM
 
 
-# ---- handbrake (SPEC 4.6) ----------------------------------------------------------------------
+# ---- handbrake (docs/reference/equations.md#brakes) ------------------------------------------------------------------
 
 
 @both
@@ -381,7 +383,7 @@ def test_handbrake_holds_a_parked_car_on_a_slope(variant):
 def test_engine_braking_in_gear_by_hand():
     """20 m/s in 3rd, clutch locked, throttle 0: omega_e = 20 / 0.308 * 1.66 * 3.38 = 364.3 rad/s
     (3479 rpm), drag 24.87 N m from the table; the wheels drive the engine, so the force is
-    T_drag i_g i_fd / (eta r) = 503.5 N (SPEC 4.3 both ways) and with R(20) = 332.4 N,
+    T_drag i_g i_fd / (eta r) = 503.5 N (docs/reference/equations.md#gearbox both ways) and with R(20) = 332.4 N,
     a_x = -(503.5 + 332.4) / m_app, m_app = 1400 + 4.8/r^2 + 0.15 (1.66 * 3.38)^2 / r^2."""
     d = Drive("default", vx_mps=20.0, gear=3)
     y = d.hold(0.001, manual_gear_stick=3)

@@ -102,7 +102,7 @@ def test_scenarios_lists_the_builtins(capsys):
 def test_vehicle_prints_derived_quantities(capsys):
     assert main(["vehicle"]) == 0
     out = capsys.readouterr().out
-    # report's worked example of the geometric calculator (SPEC 4.3)
+    # report's worked example of the geometric calculator (docs/reference/equations.md#gearbox)
     for r in ("4.5715", "3.26536", "2.3324", "1.666", "1.19"):
         assert r in out
     # static loads m g b/L = 1400 * 9.81 * 1.38 / 2.76 = 6867 N

@@ -1,4 +1,5 @@
-"""Vehicle file validation (SPEC 8, 10): one error that lists every problem, each with the
+"""Vehicle file validation (docs/reference/vehicle-data.md, docs/reference/scenarios.md#format): one error that lists
+every problem, each with the
 file, the key, the value and what is allowed."""
 
 import math
@@ -138,7 +139,7 @@ def test_bool_is_not_a_number_and_choices_are_listed(tmp_path):
     ],
 )
 def test_coefficients_may_be_zero(key):
-    # SPEC 10: ranges admit the values tests need
+    # docs/reference/scenarios.md#format: ranges admit the values tests need
     v = load_vehicle().with_values({key: 0.0})
     assert v.get(key) == 0.0
 

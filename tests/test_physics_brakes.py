@@ -1,4 +1,5 @@
-"""Dynamic axle loads, service brake, handbrake and saturation (SPEC 4.6, eq. 1-23 ... 1-27)."""
+"""Dynamic axle loads, service brake, handbrake and saturation (docs/reference/equations.md#brakes, eq. 1-23 ...
+1-27)."""
 
 import math
 
@@ -98,7 +99,8 @@ def test_locked_wheels_decelerate_at_mu_g(variant):
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 def test_a_slope_steeper_than_the_grip_slides_down_with_locked_wheels(variant):
     """mu = 0.3 on a 40 % slope, brakes fully on: mu cos(a) < sin(a), the car slides down with
-    a = -g (sin a - mu cos a) (less the tiny aero drag), SPEC 4.7 "on a slope steeper than the
+    a = -g (sin a - mu cos a) (less the tiny aero drag), docs/reference/equations.md#longitudinal-motion "on a slope
+    steeper than the
     holding force, the car rolls"."""
     veh = load_vehicle().with_values({"environment.road_friction": 0.3})
     sim = Simulator(vehicle=veh, variant=variant)

@@ -1,4 +1,4 @@
-"""Friction clutch (SPEC 4.2, eq. 1-1): capacity, slip torque, lock and unlock rules."""
+"""Friction clutch (docs/reference/equations.md#clutch, eq. 1-1): capacity, slip torque, lock and unlock rules."""
 
 import pytest
 

@@ -1,4 +1,5 @@
-"""Engine (SPEC 4.1): torque map, drag, fuel-cut fade, idle governor, stall — hand calculations."""
+"""Engine (docs/reference/equations.md#engine): torque map, drag, fuel-cut fade, idle governor, stall — hand
+calculations."""
 
 import math
 
@@ -20,7 +21,7 @@ def test_table_interpolates_linearly_between_points():
 
 
 def test_table_below_first_point_falls_linearly_to_zero_speed_torque():
-    # SPEC 4.1: linear from zero_speed_torque at 0 rpm to the first table point
+    # docs/reference/equations.md#engine: linear from zero_speed_torque at 0 rpm to the first table point
     assert engine.table_lookup(0.0, TABLE, 0, 1, 3, 90.0) == pytest.approx(90.0)
     assert engine.table_lookup(50.0, TABLE, 0, 1, 3, 90.0) == pytest.approx(105.0)
     assert engine.table_lookup(-10.0, TABLE, 0, 1, 3, 90.0) == pytest.approx(90.0)
@@ -77,7 +78,7 @@ def test_engine_torque_is_max_of_driver_and_governor_and_only_drag_when_off():
 
 
 def test_default_governor_gain_is_stable_at_10_ms():
-    # SPEC 4.1: gain below 2 J_e / dt at dt = 10 ms
+    # docs/reference/equations.md#engine: gain below 2 J_e / dt at dt = 10 ms
     p, _ = pack(load_vehicle())
     assert p[P.GOV_GAIN] < 2.0 * p[P.ENGINE_INERTIA] / 0.01
 

@@ -1,4 +1,4 @@
-"""Final drive, traction and rotating inertia (SPEC 4.4, eq. 1-9 ... 1-11)."""
+"""Final drive, traction and rotating inertia (docs/reference/equations.md#final-drive, eq. 1-9 ... 1-11)."""
 
 import pytest
 
@@ -24,7 +24,7 @@ def test_apparent_mass_by_hand():
 
 
 def test_traction_limit_and_first_gear_reaches_it():
-    # SPEC 4.4: the default car reaches mu F_z,driven in 1st at full throttle
+    # docs/reference/equations.md#final-drive: the default car reaches mu F_z,driven in 1st at full throttle
     fz2 = 1400.0 * 9.81 * 1.38 / 2.76
     limit = final_drive.traction_limit(1.0, fz2)
     assert limit == pytest.approx(6867.0)
@@ -62,7 +62,7 @@ def test_traction_never_exceeds_the_friction_limit_in_a_full_throttle_launch():
     rows = _launch("default")
     ratio = max(y["fx_rear_n"] / y["fz_rear_n"] for y in rows)
     assert ratio <= 1.0 + 1e-9
-    assert ratio > 0.99  # SPEC 4.4: first gear at full throttle reaches the limit
+    assert ratio > 0.99  # docs/reference/equations.md#final-drive: first gear at full throttle reaches the limit
     # wheelspin: the engine (and the driven wheels) turn faster than the road speed gives
     flare = [y for y in rows if y["engine_speed_rpm"] > y["vx_mps"] / R * 4.35 * 3.38 * 30 / 3.141592653589793 * 1.05]
     assert flare and all(

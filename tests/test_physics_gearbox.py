@@ -1,4 +1,5 @@
-"""Gearbox (SPEC 4.3, eq. 1-2 ... 1-8): ratios, reverse, torque through it, guards, shift map."""
+"""Gearbox (docs/reference/equations.md#gearbox, eq. 1-2 ... 1-8): ratios, reverse, torque through it, guards, shift
+map."""
 
 import pytest
 

@@ -1,4 +1,5 @@
-"""Single-track lateral and yaw dynamics (SPEC 5.4, 5.6): equations of motion and steady cornering."""
+"""Single-track lateral and yaw dynamics (docs/reference/equations.md#equations-of-motion, #zero-speed): equations of
+motion and steady cornering."""
 
 import math
 
@@ -13,7 +14,8 @@ from singletrack.signals import INPUT_NAMES, OUTPUT_NAMES
 M, JZ, A, B, G = 1400.0, 2600.0, 1.38, 1.38, 9.81
 L = A + B
 DMAX = math.radians(33.0)
-# linear axle cornering stiffnesses at the static loads (B C mu F_z, SPEC 5.2) and the understeer gradient
+# linear axle cornering stiffnesses at the static loads (B C mu F_z, docs/reference/equations.md#tyre-force) and the
+# understeer gradient
 CF = 11.2 * 1.3 * M * G * B / L
 CR = 14.6 * 1.3 * M * G * A / L
 K_US = M / L * (B / CF - A / CR)  # rad per m/s^2
@@ -144,7 +146,8 @@ def test_outputs_obey_newton_and_euler_at_walking_pace_too(dt):
 
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 def test_signs_of_a_left_turn(variant):
-    """SPEC 1, 5.1, 5.3: a left turn has positive steer, yaw rate, lateral acceleration, slip
+    """docs/reference/inputs-outputs.md#conventions, docs/reference/equations.md#slip-angles, #aligning-torques: a left
+    turn has positive steer, yaw rate, lateral acceleration, slip
     angles and side forces; the self-aligning torque is negative (ISO z up) and the rim torque
     pulls the wheel back to centre (clockwise, negative)."""
     y = _hold(Simulator(variant=variant, initial={"vx_mps": 15.0}), 2.0, steering_wheel=0.1)
@@ -174,7 +177,8 @@ def test_signs_of_a_left_turn(variant):
 
 
 def test_pneumatic_trail_vanishes_at_the_friction_limit():
-    """Default: beyond the Magic Formula peak the front self-aligning torque is gone (SPEC 5.3)."""
+    """Default: beyond the Magic Formula peak the front self-aligning torque is gone
+    (docs/reference/equations.md#aligning-torques)."""
     y = _hold(Simulator(initial={"vx_mps": 20.0}), 1.0, steering_wheel=0.5)
     assert abs(y["alpha_front_deg"][-1]) > 11.0  # past the 10.9 deg peak
     assert y["front_aligning_torque_nm"][-1] == 0.0

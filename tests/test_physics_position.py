@@ -1,4 +1,4 @@
-"""Position, heading and roll-out distance (SPEC 5.5, eq. 2-1 ... 2-6)."""
+"""Position, heading and roll-out distance (docs/reference/equations.md#position, eq. 2-1 ... 2-6)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Driving resistance (SPEC 4.5, eq. 1-12 ... 1-21) for the default car, by hand."""
+"""Driving resistance (docs/reference/equations.md#resistance, eq. 1-12 ... 1-21) for the default car, by hand."""
 
 import math
 

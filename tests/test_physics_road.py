@@ -1,4 +1,4 @@
-"""Road heights to grade, bank and vertical motion (SPEC 2, 3)."""
+"""Road heights to grade, bank and vertical motion (docs/reference/inputs-outputs.md#inputs, #outputs)."""
 
 import math
 
@@ -76,7 +76,8 @@ def test_flat_road_has_no_roll_or_pitch():
 @pytest.mark.parametrize("variant, bank_term", [("default", True), ("thesis", False)])
 def test_bank_gravity_in_the_lateral_balance(variant, bank_term):
     """Left side 0.1 T up (phi = atan 0.1): m a_y = F_y,tyres - m g sin(phi) in the default
-    variant (SPEC 5.4 [beyond]); the thesis has no bank term. Axle loads carry cos(phi)."""
+    variant (docs/reference/equations.md#equations-of-motion [beyond]); the thesis has no bank term. Axle loads carry
+    cos(phi)."""
     sim = Simulator(variant=variant, initial={"vx_mps": 20.0})
     zl = {"z_fl": 0.1 * TF, "z_rl": 0.1 * TR}
     rows = [sim.step(zl) for _ in range(1000)]

@@ -1,4 +1,5 @@
-"""Tyres (SPEC 5.1 ... 5.3): slip kinematics, Magic Formula, friction ellipse, aligning torques."""
+"""Tyres (docs/reference/equations.md#slip-angles, #tyre-force, #aligning-torques): slip kinematics, Magic Formula,
+friction ellipse, aligning torques."""
 
 import math
 

@@ -1,5 +1,6 @@
 """Random cockpit input sequences (hypothesis) never give NaN or inf, in both variants and at
-1 ms and 10 ms; a few invariants hold along the way (SPEC 2, 3, 6)."""
+1 ms and 10 ms; a few invariants hold along the way (docs/reference/inputs-outputs.md#inputs, #outputs,
+docs/reference/equations.md#the-step)."""
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -88,7 +89,7 @@ def test_random_initial_motion_stays_finite(v0, vy0, r0, gear, variant, segments
             variant=variant, dt=0.01, initial={"vx_mps": v0, "vy_mps": vy0, "yaw_rate_dps": r0, "gear": gear}
         )
     except ScenarioError:
-        return  # that gear cannot be engaged at that speed: rejected, as SPEC 10 asks
+        return  # that gear cannot be engaged at that speed: rejected, as docs/reference/scenarios.md#format asks
     u = np.zeros(len(INPUT_NAMES))
     out = np.empty(len(OUTPUT_NAMES))
     for values, n in segments:

@@ -1,7 +1,7 @@
 """Real-time server, cockpit client, log and replay: real UDP sockets on 127.0.0.1 only.
 
 The references are independent of the code under test: the offline run
-(``simulate``), layouts written out here with ``struct`` from docs/SPEC, and
+(``simulate``), layouts written out here with ``struct`` from docs/docs/reference/, and
 physical facts (a braked car ends at exactly 0 m/s and stays there).
 """
 

@@ -1,4 +1,5 @@
-"""The report's test drives (SPEC 9) against the report's own observations and hand calculations."""
+"""The report's test drives (docs/reference/scenarios.md#test-drives) against the report's own observations and hand
+calculations."""
 
 import math
 

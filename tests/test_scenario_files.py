@@ -1,4 +1,4 @@
-"""Scenario files (SPEC 10): format, validation with the key named, channel semantics."""
+"""Scenario files (docs/reference/scenarios.md#format): format, validation with the key named, channel semantics."""
 
 import math
 

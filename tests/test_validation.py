@@ -149,7 +149,7 @@ def test_linear_single_track_reference_matches_the_textbook_forms():
     c1, c2 = car.cornering_stiffness()
     assert c1 == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76)
     k = car.understeer_gradient()
-    assert math.degrees(k) * 9.81 == pytest.approx(0.916, abs=0.001)  # deg/g, vehicle-data.md says ~0.9
+    assert math.degrees(k) * 9.81 == pytest.approx(0.916, abs=0.001)  # deg/g, docs/reference/vehicle-data.md says ~0.9
     u = 25.0
     so = car.second_order(u)
     t = np.linspace(0.0, 5.0, 5001)

@@ -28,7 +28,7 @@ RPM = 1.0 / RADPS_TO_RPM  # rpm -> rad/s
 DEG = math.pi / 180.0  # deg -> rad
 N_FORWARD_GEARS = 6
 TABLE_WIDTH = 64  # longest engine table accepted
-FUEL_CUT_FADE_RPM = 100.0  # SPEC 4.1: full-load torque fades to 0 over the last 100 rpm
+FUEL_CUT_FADE_RPM = 100.0  # docs/reference/equations.md#engine: full-load torque fades to 0 over the last 100 rpm
 
 VARIANTS = ("default", "thesis")
 
@@ -199,7 +199,7 @@ class P(IntEnum):
     DYN_ABOVE = 60
     FLOOR_MIN = 61
     FLOOR_END = 62
-    # variant switches (1.0 = on): SPEC 7, every [beyond] item of the default model
+    # variant switches (1.0 = on): docs/reference/variants.md, every [beyond] item of the default model
     F_ENGINE_DYNAMIC = 63  # engine inertia, friction clutch, drag torque, idle governor, stall
     F_ROT_INERTIA = 64
     F_TRACTION_LIMIT = 65

@@ -1,4 +1,4 @@
-"""The result table: one row per step, the SPEC 3 columns (edge units as named)."""
+"""The result table: one row per step, the docs/reference/inputs-outputs.md#outputs columns (edge units as named)."""
 
 from __future__ import annotations
 

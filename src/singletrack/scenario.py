@@ -1,4 +1,4 @@
-"""Scenario files: piecewise-linear input channels, like Simulink's Signal Builder. SPEC 10.
+"""Scenario files: piecewise-linear input channels, like Simulink's Signal Builder. docs/reference/scenarios.md#format.
 
 A channel is a constant or a list of [time_s, value] points; continuous inputs
 are interpolated linearly, discrete ones (key, reset, switches, gears) held.

@@ -1,4 +1,5 @@
-"""The one list of signals: cockpit inputs (SPEC 2), outputs (SPEC 3), state.
+"""The one list of signals: cockpit inputs (docs/reference/inputs-outputs.md#inputs), outputs
+(docs/reference/inputs-outputs.md#outputs), state.
 
 Everything that names a signal (the CSV header, the result table, the UDP
 packet layout, the FMU variables) is built from these tuples, so their order
@@ -117,7 +118,7 @@ STATE_NAMES: tuple[str, ...] = (
     "gear",  # gear engaged
     "clutch_mode",  # 0 open, 1 slipping, 2 locked, 3 locked with the driven tyres spinning
     "stuck",  # 1 = held at rest by static friction
-    "ax_prev",  # a_x of the previous step, for the load transfer (SPEC 4.6)
+    "ax_prev",  # a_x of the previous step, for the load transfer (docs/reference/equations.md#brakes)
     "key_prev",
     "reset_prev",
     "shift_timer",  # s left of an automatic shift's torque interruption

@@ -433,8 +433,8 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
 class Simulator:
     """Step the car one ``dt`` at a time, for real-time loops.
 
-    ``step(inputs)`` takes a mapping of cockpit input names (SPEC 2) and
-    returns a dict of the output columns (SPEC 3). Inputs left out of the
+    ``step(inputs)`` takes a mapping of cockpit input names (docs/reference/inputs-outputs.md#inputs) and
+    returns a dict of the output columns (docs/reference/inputs-outputs.md#outputs). Inputs left out of the
     mapping keep their previous value (at first: 0, except ``contact_key`` = 1).
     ``step_array(u, out)`` is the allocation-free form: ``u`` a float64 array
     of the 14 inputs in table order, ``out`` a float64 array of the 36 outputs.
@@ -558,7 +558,8 @@ class Simulator:
         return out
 
     def step(self, inputs: Mapping[str, float]) -> Outputs:
-        """One step; returns an :class:`Outputs` snapshot (a read-only mapping of the SPEC 3 columns)."""
+        """One step; returns an :class:`Outputs` snapshot (a read-only mapping of the
+        docs/reference/inputs-outputs.md#outputs columns)."""
         u = self._u.copy()
         for name, value in inputs.items():
             i = self._index.get(name)
@@ -600,7 +601,7 @@ _OUTPUT_INDEX = {n: i for i, n in enumerate(OUTPUT_NAMES)}
 
 
 class Outputs(Mapping):
-    """The outputs of one step: a read-only mapping of the SPEC 3 column names
+    """The outputs of one step: a read-only mapping of the docs/reference/inputs-outputs.md#outputs column names
     to floats, over its own copy of the values (so it never changes after the
     step). Cheaper than building a dict each step; ``dict(outputs)`` makes one."""
 

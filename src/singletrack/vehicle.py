@@ -115,7 +115,7 @@ def reset_source(x0, x, u):
 
 @jit_inline
 def engine_start(p, src, u, automatic):
-    """Key and starter (SPEC 4.1): (engine_mode, crank_time) for this step."""
+    """Key and starter (docs/reference/equations.md#engine): (engine_mode, crank_time) for this step."""
     key = u[U.CONTACT_KEY] > 0.5
     engine_mode = int(src[S.ENGINE_MODE])
     crank_time = src[S.CRANK_TIME]
@@ -132,7 +132,7 @@ def engine_start(p, src, u, automatic):
 
 @jit_inline
 def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine):
-    """Gear the automatic gearbox asks for from its shift map (SPEC 4.3)."""
+    """Gear the automatic gearbox asks for from its shift map (docs/reference/equations.md#gearbox)."""
     if selector <= 0:
         return selector
     if shift_timer > 0.0 and gear >= 1:
@@ -146,7 +146,7 @@ def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine):
 
 @jit_inline
 def select_gear(p, src, u, automatic):
-    """Requested gear through the guards (SPEC 4.3): (gear, clutch_mode, shift_timer)."""
+    """Requested gear through the guards (docs/reference/equations.md#gearbox): (gear, clutch_mode, shift_timer)."""
     vx = src[S.VX]
     gear = int(src[S.GEAR])
     clutch_mode = int(src[S.CLUTCH_MODE])
@@ -173,7 +173,8 @@ def select_gear(p, src, u, automatic):
 
 @jit_inline
 def road_phase(p, src, u, dt):
-    """Grade, bank and the filtered road motion (SPEC 2, 3): (grade, bank, rates, filters).
+    """Grade, bank and the filtered road motion (docs/reference/inputs-outputs.md#inputs, #outputs): (grade, bank,
+    rates, filters).
 
     rates = (vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc); filters = the six
     filter states after this step."""
@@ -199,7 +200,7 @@ def road_phase(p, src, u, dt):
 
 @jit_inline
 def loads_phase(p, vx, ax_prev, grade, bank):
-    """Axle loads from the previous step's a_x (SPEC 4.6): (fz1, fz2, aero drag)."""
+    """Axle loads from the previous step's a_x (docs/reference/equations.md#brakes): (fz1, fz2, aero drag)."""
     rho = p[P.AIR_DENSITY]
     area = p[P.FRONTAL_AREA]
     lift = resistance.aero_lift(rho, area, p[P.CZ], vx)
@@ -221,7 +222,7 @@ def loads_phase(p, vx, ax_prev, grade, bank):
 
 @jit_inline
 def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
-    """Engine torque at speed ``w_e`` (SPEC 4.1): (t_e, governor at its limit)."""
+    """Engine torque at speed ``w_e`` (docs/reference/equations.md#engine): (t_e, governor at its limit)."""
     t_max = engine.full_load_torque(
         w_e,
         tab,
@@ -243,7 +244,8 @@ def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
 
 @jit_inline
 def brakes_phase(p, u, fz1, fz2):
-    """Service brake and handbrake, saturated per axle (SPEC 4.6): (fb1, fb2, locked1, locked2)."""
+    """Service brake and handbrake, saturated per axle (docs/reference/equations.md#brakes): (fb1, fb2, locked1,
+    locked2)."""
     mu = p[P.MU]
     brake_pedal = u[U.BRAKE_PEDAL]
     demand1 = brakes.service_brake_demand(p[P.BRAKE_F], fz1, brake_pedal)
@@ -257,7 +259,7 @@ def brakes_phase(p, u, fz1, fz2):
 
 @jit_inline
 def clutch_capacity_phase(p, automatic, interrupted, clutch_pedal, w_e, clutch_mode):
-    """Clutch torque capacity and the effective pedal (SPEC 4.2, 4.3): (cap, pedal)."""
+    """Clutch torque capacity and the effective pedal (docs/reference/equations.md#clutch, #gearbox): (cap, pedal)."""
     if automatic:
         if interrupted:
             return 0.0, 1.0
@@ -292,7 +294,8 @@ def clutch_mode_at_boundary(dynamic, gear, clutch_mode, pedal_eff, driven_locked
 
 @jit_inline
 def slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt):
-    """Patch velocities and slip angles (SPEC 5.1, 5.6): (alpha1, alpha2, vfx, vfy, vrx, vry)."""
+    """Patch velocities and slip angles (docs/reference/equations.md#slip-angles, #zero-speed): (alpha1, alpha2, vfx,
+    vfy, vrx, vry)."""
     a = p[P.CG_A]
     b = p[P.CG_B]
     vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
@@ -317,7 +320,7 @@ def slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt):
 
 @jit_inline
 def peak_lateral_forces(p, fz1, fz2):
-    """Magic Formula peak D of each axle before the ellipse (SPEC 5.2) [N]."""
+    """Magic Formula peak D of each axle before the ellipse (docs/reference/equations.md#tyre-force) [N]."""
     mu = p[P.MU]
     if p[P.F_LOAD_TYRE] > 0.5:
         return mu * fz1, mu * fz2
@@ -329,7 +332,8 @@ def peak_lateral_forces(p, fz1, fz2):
 
 @jit_inline
 def friction_capacities(p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed):
-    """Static friction along x of each element (SPEC 4.6, 4.7) and the sliding forces of
+    """Static friction along x of each element (docs/reference/equations.md#brakes, #longitudinal-motion) and the
+    sliding forces of
     locked axles: (roll, cap1, cap2, s1x, s1y, s2x, s2y)."""
     mass = p[P.MASS]
     mu = p[P.MU]
@@ -361,7 +365,7 @@ def friction_capacities(p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx,
 @jit_inline
 def axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y):
     """Lateral axle forces: Magic Formula within the friction ellipse, or sliding when
-    locked (SPEC 5.2): (fy1, fy2, phi1)."""
+    locked (docs/reference/equations.md#tyre-force): (fy1, fy2, phi1)."""
     ellipse = p[P.F_ELLIPSE] > 0.5
     phi1 = 0.0
     if locked1:
@@ -382,7 +386,7 @@ def axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, loc
 
 @jit_inline
 def mode_traction(p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last):
-    """Traction force at the driven axle in a clutch mode (SPEC 4.2, 4.4).
+    """Traction force at the driven axle in a clutch mode (docs/reference/equations.md#clutch, #final-drive).
 
     ``brake`` = (driven axle's brake force, the way it pulls). Returns (f_trac, t_load,
     engine inertia on the body, mode, spin hint, retry): retry with the returned mode
@@ -436,7 +440,8 @@ def mode_traction(p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, c
 
 @jit_inline
 def body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass):
-    """Wheel inertia rolling with the body and the apparent mass (SPEC 4.4): (j1, j2, m_app).
+    """Wheel inertia rolling with the body and the apparent mass (docs/reference/equations.md#final-drive): (j1, j2,
+    m_app).
 
     Only wheels that roll with the road add their inertia to the body: an axle locked by its
     brakes does not turn, and driven wheels spinning on the road belong to the driveline."""
@@ -460,7 +465,8 @@ def body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass):
 
 @jit_inline
 def longitudinal_motion(p, stuck, motion, forces, caps, fbs, d_max, locked1, locked2, dt):
-    """u' with stiction (SPEC 4.7): m_app u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R.
+    """u' with stiction (docs/reference/equations.md#longitudinal-motion): m_app u' - m v r = F_x1 cos d - F_y1 sin d +
+    F_x2 - R.
 
     motion = (vx, vy, yaw_rate, delta, cos d, sin d, w_blend, m_app); forces = (f_trac, fy1,
     fy2, grade, drag); caps = (cap1, cap2, roll, friction_cap); fbs = (fb1, fb2).
@@ -503,8 +509,8 @@ def longitudinal_motion(p, stuck, motion, forces, caps, fbs, d_max, locked1, loc
 
 @jit_inline
 def locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last):
-    """A locked clutch holds within its static capacity and the tyre within grip (SPEC 4.2,
-    4.4): (mode, spin hint, retry)."""
+    """A locked clutch holds within its static capacity and the tyre within grip
+    (docs/reference/equations.md#clutch, #final-drive): (mode, spin hint, retry)."""
     if p[P.F_ENGINE_DYNAMIC] <= 0.5 or gear == 0 or mode != CLUTCH_LOCKED:
         return mode, hint, False
     fb_driven, brake_dir = brake
@@ -530,7 +536,8 @@ def locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, bra
 
 @jit_inline
 def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
-    """Clutch/tyre modes x stiction: the first consistent mode wins (SPEC 4.2, 4.7).
+    """Clutch/tyre modes x stiction: the first consistent mode wins
+    (docs/reference/equations.md#clutch, #longitudinal-motion).
 
     drive = (pedal_eff, t_e, w_e, w_in, cap); body = (stuck, vx, vy, yaw_rate, delta, cos d,
     sin d, w_blend, grade, drag); tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y);
@@ -604,7 +611,8 @@ def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
 
 @jit_inline
 def engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt):
-    """Engine speed at the end of the step and the clutch mode it leaves (SPEC 4.1, 4.2)."""
+    """Engine speed at the end of the step and the clutch mode it leaves
+    (docs/reference/equations.md#engine, #clutch)."""
     ratio = ratio_of(p, gear)
     i_fd = p[P.FINAL_DRIVE]
     to_engine = driveline.wheel_to_engine(i_fd, p[P.WHEEL_RADIUS])
@@ -635,7 +643,7 @@ def engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_l
 
 @jit_inline
 def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt):
-    """Stall, starter and engine rest (SPEC 4.1): (engine_mode, crank_time, w_e_new)."""
+    """Stall, starter and engine rest (docs/reference/equations.md#engine): (engine_mode, crank_time, w_e_new)."""
     if w_e_new < 0.0:
         w_e_new = 0.0
     if p[P.F_ENGINE_DYNAMIC] <= 0.5:
@@ -658,7 +666,8 @@ def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mo
 
 @jit_inline
 def applied_longitudinal_forces(p, gear, share, limits, fbes, locked1, locked2, slides, at_rest, drive):
-    """Longitudinal axle forces that reach the road (SPEC 4.6, 4.7): (fx1, fx2).
+    """Longitudinal axle forces that reach the road (docs/reference/equations.md#brakes, #longitudinal-motion): (fx1,
+    fx2).
 
     share = friction force / its capacity; slides = (s1x, s2x); drive = (f_trac, j_front,
     j_rear, locked_mass, udot). The rotating parts' share of the force is taken off, so
@@ -689,7 +698,7 @@ def applied_longitudinal_forces(p, gear, share, limits, fbes, locked1, locked2, 
 
 @jit_inline
 def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat, w_blend, dt):
-    """Low-speed blend into the kinematic single track (SPEC 5.6), friction-limited:
+    """Low-speed blend into the kinematic single track (docs/reference/equations.md#zero-speed), friction-limited:
     (vy_dot, r_dot)."""
     vy_dot, r_dot, vy = rates
     mass = p[P.MASS]
@@ -719,7 +728,8 @@ def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat
 
 @jit_inline
 def lateral_motion(p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt):
-    """Lateral and yaw motion (SPEC 5.4, 5.6): (vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2)."""
+    """Lateral and yaw motion (docs/reference/equations.md#equations-of-motion, #zero-speed): (vy_dot, r_dot, vy_new,
+    r_new, fy1, fyb1, fy2)."""
     mass = p[P.MASS]
     j_z = p[P.YAW_INERTIA]
     a = p[P.CG_A]
@@ -751,7 +761,8 @@ def lateral_motion(p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank,
 
 @jit_inline
 def write_outputs(p, src, y, t, motion, road_rates, powertrain, forces, slips):
-    """The outputs row (SPEC 3) from the state the step starts from and this step's results.
+    """The outputs row (docs/reference/inputs-outputs.md#outputs) from the state the step starts from and this step's
+    results.
 
     motion = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot); powertrain = (wheel speed, w_e,
     t_e, brake force, gear, clutch mode); forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1);
@@ -810,7 +821,7 @@ def write_outputs(p, src, y, t, motion, road_rates, powertrain, forces, slips):
 @jit_inline
 def commit(src, xn, steps, dt, velocities, powertrain, flags, filters):
     """Write the next state into ``xn`` (which may be the array ``src`` is): positions by
-    semi-implicit Euler with the new velocities, heading at the midpoint (SPEC 5.5).
+    semi-implicit Euler with the new velocities, heading at the midpoint (docs/reference/equations.md#position).
 
     velocities = (vx, vy, r); powertrain = (w_e, engine_mode, crank_time, gear, clutch mode,
     shift timer); flags = (stuck, a_x, key, reset)."""
@@ -990,8 +1001,8 @@ def tab_width(c):
 
 @jit_inline
 def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
-    """Driven axle joined to the engine through clutch, gearbox and final drive (SPEC 4.2,
-    11): clutch locked, the engine's inertia is reflected onto the wheels; slipping, the
+    """Driven axle joined to the engine through clutch, gearbox and final drive (docs/reference/equations.md#clutch,
+    docs/tyres.md): clutch locked, the engine's inertia is reflected onto the wheels; slipping, the
     clutch passes its capacity towards the slower side. engine = (t_e, cap, w_e).
     Returns (omega, kappa', kappa_eff, fx, fy, mz, w_e_new, mode)."""
     t_e, cap, w_e, engine_off = engine
@@ -1040,7 +1051,7 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
 
 @jit_inline
 def engine_rate(t_e, t_cl, j_e):
-    """omega_e' of the engine [rad/s^2] (SPEC 4.1)."""
+    """omega_e' of the engine [rad/s^2] (docs/reference/equations.md#engine)."""
     return engine.engine_speed_rate(t_e, t_cl, j_e)
 
 
@@ -1077,7 +1088,7 @@ def driver_aids(p, u, src, keffs, tyre_slips, speed, dt):
 
 @jit_inline
 def wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt):
-    """Patch velocities and slip angles of the default variant (SPEC 5.1), the floor from
+    """Patch velocities and slip angles of the default variant (docs/reference/equations.md#slip-angles), the floor from
     the PAC2002 cornering stiffness: (tan alpha1, tan alpha2, v_cx front, v_cx rear)."""
     a = p[P.CG_A]
     b = p[P.CG_B]
@@ -1091,7 +1102,7 @@ def wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt):
 @jit_inline
 def body_velocities(p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, rates, resist, w_blend, dt):
     """New (u, v) and a_x: the forces' increments plus the exact rotation of (u, v) by the
-    yaw increment, so the Coriolis terms neither add nor remove energy (SPEC 11).
+    yaw increment, so the Coriolis terms neither add nor remove energy (docs/tyres.md).
     rates = (v' with its Coriolis part, r_new); resist = (grade, drag)."""
     vy_dot, r_new = rates
     grade, drag = resist
@@ -1127,7 +1138,8 @@ def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
 
 @jit_inline
 def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax, holds):
-    """Exact rest (SPEC 4.7): when u reaches or crosses 0 with wheels held by their
+    """Exact rest (docs/reference/equations.md#longitudinal-motion): when u reaches or crosses 0 with wheels held by
+    their
     friction (omega = 0; the others not turning), the body stops there and the held tyres
     carry, as static friction in proportion to what each axle's friction torque can hold
     (``holds`` [N] at the patch, within mu F_z), what holds it; refused when that is not

@@ -1,4 +1,4 @@
-"""Dynamic axle loads, service brake, handbrake, saturation. SPEC 4.6, eq. 1-23 ... 1-27."""
+"""Dynamic axle loads, service brake, handbrake, saturation. docs/reference/equations.md#brakes, eq. 1-23 ... 1-27."""
 
 import math
 
@@ -10,7 +10,7 @@ def axle_loads(mass, gravity, a, b, h, ax, grade, bank, lift, pitch_moment):
     """Dynamic axle loads F_z1, F_z2 [N] from the longitudinal equilibrium.
 
     eq. 1-24, 1-25 (F_z1 = m g b/L - m a_x h/L, ...), with grade, bank, lift at
-    the CoG and the aerodynamic pitch moment in full (SPEC 4.6 [beyond]); with
+    the CoG and the aerodynamic pitch moment in full (docs/reference/equations.md#brakes [beyond]); with
     grade = bank = lift = 0 this is the report's form.
     """
     L = a + b

@@ -1,4 +1,4 @@
-"""Clutch: pedal to torque capacity, slipping torque, lock and unlock. SPEC 4.2, eq. 1-1."""
+"""Clutch: pedal to torque capacity, slipping torque, lock and unlock. docs/reference/equations.md#clutch, eq. 1-1."""
 
 from .._jit import jit
 

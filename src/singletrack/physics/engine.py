@@ -1,4 +1,4 @@
-"""Engine (ICE): torque map, drag torque, idle governor, stall. SPEC 4.1.
+"""Engine (ICE): torque map, drag torque, idle governor, stall. docs/reference/equations.md#engine.
 
 Speeds in rad/s, torques in N m.
 """
@@ -50,7 +50,7 @@ def drag_torque(omega_e, table, row_speed, row_torque, n):
 
 @jit
 def driver_torque(throttle, t_max, t_drag):
-    """T_eng = throttle * T_max - (1 - throttle) * T_drag [N m] (SPEC 4.1; the
+    """T_eng = throttle * T_max - (1 - throttle) * T_drag [N m] (docs/reference/equations.md#engine; the
     report's T_eng = throttle * T_max with T_drag = 0)."""
     return throttle * t_max - (1.0 - throttle) * t_drag
 

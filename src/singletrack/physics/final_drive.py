@@ -1,4 +1,4 @@
-"""Final drive and the driven axle's traction. SPEC 4.4, eq. 1-9 ... 1-11."""
+"""Final drive and the driven axle's traction. docs/reference/equations.md#final-drive, eq. 1-9 ... 1-11."""
 
 from .._jit import jit
 
@@ -38,7 +38,7 @@ def traction_limit(mu, fz_driven):
 
 @jit
 def traction_capacity(limit, brake_force, brake_direction, drive_direction):
-    """Traction force the driven axle can still pass [N] (SPEC 4.4 with 4.6).
+    """Traction force the driven axle can still pass [N] (docs/reference/equations.md#final-drive, #brakes).
 
     mu F_z less the axle's brake force when that pulls the same way as the drive (a car
     rolling against the gear it is in, or braking with engine drag): at the tyre the two add

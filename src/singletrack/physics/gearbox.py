@@ -1,6 +1,6 @@
 """Gearbox: ratios, torque and speed through it, guards and the automatic shift map.
 
-SPEC 4.3, eq. 1-2 ... 1-8. Ratios are signed (reverse negative), i = omega_in / omega_out.
+docs/reference/equations.md#gearbox, eq. 1-2 ... 1-8. Ratios are signed (reverse negative), i = omega_in / omega_out.
 """
 
 from .._jit import jit

@@ -1,4 +1,5 @@
-"""Lateral and yaw dynamics of the single-track body, low-speed blend. SPEC 5.4, 5.6.
+"""Lateral and yaw dynamics of the single-track body, low-speed blend.
+docs/reference/equations.md#equations-of-motion, #zero-speed.
 
 Equations of motion (eq. 1-32, 1-33): m (v' + u r) = F_y,front + F_y2 - m g sin(phi),
 J_z r' = a F_y,front - b F_y2, with F_y,front = F_y1 cos(delta) + F_x1 sin(delta).
@@ -72,7 +73,7 @@ def axle_forces_from_rates(mass, yaw_inertia, a, b, vx, yaw_rate, vy_dot, r_dot,
 def friction_limited_share(force_without, force_with, limit):
     """Largest s in [0, 1] such that |F(s)| <= limit on F(s) = F0 + s (F1 - F0) [-].
 
-    The kinematic part's pull (x_kin - x)/tau of SPEC 5.6 implies axle forces; scaling it
+    The kinematic part's pull (x_kin - x)/tau of docs/reference/equations.md#zero-speed implies axle forces; scaling it
     by s keeps them within the axle's friction mu F_z, so a car sliding or spinning at
     walking pace is brought to rest at most as hard as its tyres can (no 4 g spike).
     """

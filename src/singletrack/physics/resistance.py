@@ -1,4 +1,5 @@
-"""Driving resistance: aerodynamics, rolling, grade. SPEC 4.5, eq. 1-12 ... 1-21. Forces in N."""
+"""Driving resistance: aerodynamics, rolling, grade. docs/reference/equations.md#resistance, eq. 1-12 ... 1-21. Forces
+in N."""
 
 import math
 

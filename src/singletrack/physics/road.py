@@ -1,4 +1,4 @@
-"""Road heights to grade, bank and the CoG's vertical motion. SPEC 2."""
+"""Road heights to grade, bank and the CoG's vertical motion. docs/reference/inputs-outputs.md#inputs."""
 
 import math
 

@@ -1,4 +1,5 @@
-"""Tyres: slip kinematics, Magic Formula, friction ellipse, aligning torque. SPEC 5.1-5.3.
+"""Tyres: slip kinematics, Magic Formula, friction ellipse, aligning torque.
+docs/reference/equations.md#slip-angles, #tyre-force, #aligning-torques.
 
 Angles in rad, forces in N. Sign: alpha > 0 gives F_y > 0 (to the left), the
 report's convention (-alpha of ISO 8855).
@@ -45,7 +46,8 @@ def patch_speed_floor(cornering_stiffness, dt, mass, yaw_inertia, lever):
 
 @jit
 def slip_angle_floored(vx_tyre, vy_tyre, v_floor):
-    """alpha = -atan2(v_y,tyre, max(|v_x,tyre|, v_floor)) [rad] (SPEC 5.1, see patch_speed_floor)."""
+    """alpha = -atan2(v_y,tyre, max(|v_x,tyre|, v_floor)) [rad] (docs/reference/equations.md#slip-angles, see
+    patch_speed_floor)."""
     vx = abs(vx_tyre)
     return -math.atan2(vy_tyre, vx if vx > v_floor else v_floor)
 

@@ -5,7 +5,8 @@ CSV (any FILE not ending in ``.parquet``)::
     # singletrack realtime log 1
     # meta {"vehicle": ..., "variant": ..., "dt_s": ..., "digest": ..., ...}
     # x0 <the state the next rows start from, %.17g>
-    wall_s,seq,flags,<14 SPEC 2 inputs>,<36 SPEC 3 outputs>[,<extra columns>]
+    wall_s,seq,flags,<14 docs/reference/inputs-outputs.md#inputs inputs>,<36 docs/reference/inputs-outputs.md#outputs
+    outputs>[,<extra columns>]
     ...rows...
     # x0 ...            (again after every init datagram)
 

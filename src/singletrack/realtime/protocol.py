@@ -146,7 +146,7 @@ def check_header(buf, n: int) -> tuple[int, int, int, str | None]:
 
 
 def encode_input(seq: int, u, flags: int = 0) -> bytes:
-    """An input datagram: the 14 cockpit inputs of SPEC 2 (float64, table order)."""
+    """An input datagram: the 14 cockpit inputs of docs/reference/inputs-outputs.md#inputs (float64, table order)."""
     buf = bytearray(INPUT_SIZE)
     pack_header(buf, KIND_INPUT, seq, flags)
     np.frombuffer(buf, dtype="<f8", count=N_IN, offset=HEADER_SIZE)[:] = u
@@ -229,7 +229,7 @@ def input_values(buf) -> np.ndarray:
 
 
 def output_values(buf) -> np.ndarray:
-    """The 36 SPEC 3 columns of an output datagram (a view, float64, edge units)."""
+    """The 36 docs/reference/inputs-outputs.md#outputs columns of an output datagram (a view, float64, edge units)."""
     return np.frombuffer(buf, dtype="<f8", count=N_OUT, offset=HEADER_SIZE)
 
 

@@ -181,7 +181,7 @@ class Server:
         self._rx = bytearray(pr.MAX_DATAGRAM)
         self._tx = bytearray(pr.OUTPUT_SIZE)
         self._y = np.frombuffer(self._tx, dtype=np.float64, count=pr.N_OUT, offset=pr.HEADER_SIZE)
-        self._u = self.sim._u.copy()  # last good cockpit inputs (SPEC defaults at first)
+        self._u = self.sim._u.copy()  # last good cockpit inputs (docs/reference/ defaults at first)
         self._cand = np.empty(N_INPUTS)
         first_bad_input(self._u, INPUT_LO, INPUT_HI, INPUT_INTEGER)  # load it before real time, not at datagram 1
         self._applied = np.empty(N_INPUTS)

@@ -3,7 +3,7 @@
 ``run_battery(vehicle, variant, quick)`` runs the checks of :mod:`.checks` and
 returns their results; :func:`.report.write_report` writes ``report.md``,
 ``report.html`` and one figure per check. Every reference is computed in
-:mod:`.theory` from the vehicle file and SPEC.md, never from the model code.
+:mod:`.theory` from the vehicle file and docs/reference/equations.md, never from the model code.
 """
 
 from __future__ import annotations

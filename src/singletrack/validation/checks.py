@@ -1,5 +1,5 @@
 """The validation battery: each check runs the model and compares it with an
-independent reference from :mod:`.theory` (or the report's figures, SPEC 9).
+independent reference from :mod:`.theory` (or the report's figures, docs/reference/scenarios.md#test-drives).
 
 Every check returns a :class:`CheckResult`; tolerances are computed where the
 physics gives a number (Magic Formula curvature, step size) and each one is
@@ -115,7 +115,7 @@ def check_steady_state(ctx: Context) -> CheckResult:
         "Linear single track: steady-state gains over speed (ISO 4138)",
         "u/(L + K u²) with K = m/L (b/C_α1 − a/C_α2), C_α = B·C·μ·F_z from the vehicle file at the axle "
         "loads at that speed (aerodynamic lift, eq. 1-13) and the rear capacity left by the drive force "
-        "that balances the resistance (friction ellipse, SPEC 5.2)",
+        "that balances the resistance (friction ellipse, docs/reference/equations.md#tyre-force)",
         [
             f"ε · K u²/(L + K u²) + 0.1 % ({100 * _gain_tolerance(car, min(speeds), deficit):.2f} … "
             f"{100 * _gain_tolerance(car, max(speeds), deficit):.2f} %): the Magic Formula is ε = "
@@ -329,7 +329,7 @@ def check_coast_down(ctx: Context) -> CheckResult:
         "coast_down",
         "Coast-down in neutral",
         "m_app dV/dt = −R(V), R of eq. 1-17 (rolling f0 + K V² on the lift-reduced load, aerodynamic drag), "
-        "m_app = m + J_w/r² (SPEC 4.4), integrated with scipy DOP853 (rtol 1e-11)",
+        "m_app = m + J_w/r² (docs/reference/equations.md#final-drive), integrated with scipy DOP853 (rtol 1e-11)",
         [
             "times ±0.01 %, speed within 1 mm/s: the fixed 1 ms step's O(dt) error is about dt/2 · |dV/dt| ≤ "
             "0.25 mm/s at the start and shrinks; a wrong coefficient or a missing inertia term (3.5 %) moves the "
@@ -439,14 +439,16 @@ def check_acceleration(ctx: Context) -> CheckResult:
         "acceleration",
         "Acceleration and top speed",
         "power balance from the parameter file: m_app dV/dt = η T_max(ω) i_g i_fd / r − R(V) with m_app of "
-        "SPEC 4.4, the automatic's shift speed and interruption and its launch clutch, the driven axle limited "
+        "docs/reference/equations.md#final-drive, the automatic's shift speed and interruption and its launch clutch, "
+        "the driven axle limited "
         "to μ F_z with load transfer (rear-driven wheelspin: a = (μ m g a/L − R)/(m_spin − μ m h/L), m_spin = "
         "m + J_w,front/r², the spinning wheels turning with the engine, J_e + J_w,rear/(η i²)), integrated with "
         "scipy; top speed where η T_max i/r = R (brentq)",
         [
             f"0–100 km/h ±{tol_0100:.3f} s: each of the {n_events} mode changes (lock, shift, resume) happens at a "
             "step boundary, up to one step late, plus 0.05 % for the O(dt) integration error;",
-            "wheelspin acceleration ±0.01 %: the load transfer uses the previous step's a_x (SPEC 4.6), which "
+            "wheelspin acceleration ±0.01 %: the load transfer uses the previous step's a_x "
+            "(docs/reference/equations.md#brakes), which "
             "changes by less than that per step;",
             "80–120 km/h ±0.02 %: one locked gear, smooth torque curve, only the O(dt) integration error "
             "(dt/2 over a 9 s run ≈ 0.006 %);",
@@ -556,10 +558,11 @@ def check_braking(ctx: Context) -> CheckResult:
         "s = ∫ m_app V dV / (F_b + R) with F_b = μ_b1 F_z1 + μ_b2 F_z2 (eq. 1-23) at the loads of eq. 1-24, 1-25, "
         "each axle saturated at μ F_z (a locked axle slides at μ F_z, without wheel inertia or rolling resistance), "
         "scipy quad; v²/(2a) shown for scale. Handbrake: F_hb = μ_hb F_z2 > μ F_z2 "
-        "locks the rear, whose force is then μ F_z2 against the sliding (SPEC 4.6)",
+        "locks the rear, whose force is then μ F_z2 against the sliding (docs/reference/equations.md#brakes)",
         [
             "stopping distance ±0.05 %: the only difference is the fixed step's O(dt) error, v0·dt/2 ≈ 14 mm = 0.03 %;",
-            "friction circle ±1e-6: a sliding axle's force is exactly μ F_z by the law of SPEC 4.6, so any slack "
+            "friction circle ±1e-6: a sliding axle's force is exactly μ F_z by the law of "
+            "docs/reference/equations.md#brakes, so any slack "
             "is a defect.",
         ],
         metrics,
@@ -709,10 +712,13 @@ def check_low_speed(ctx: Context) -> CheckResult:
         "low_speed",
         "Low speed: standstill, kinematic circles, hill hold, roll-back",
         "kinematic single track (r = u tan δ / L, CoG radius √(b² + (L/tan δ)²)); static friction holds the car "
-        "(SPEC 4.7); roll-back a = −g (sin α − f cos α) · m / m_app (eq. 1-15, 1-16, SPEC 4.4)",
+        "(docs/reference/equations.md#longitudinal-motion); roll-back a = −g (sin α − f cos α) · m / m_app (eq. 1-15, "
+        "1-16, docs/reference/equations.md#final-drive)",
         [
-            "standstill and hold 1e-9 m: SPEC 5.6/4.7 require exact rest, so anything above rounding is a defect;",
-            f"circles ±{100 * circle_tol:.2f} %: at 1 m/s the blend of SPEC 5.6 still gives the dynamic model a "
+            "standstill and hold 1e-9 m: docs/reference/equations.md#zero-speed, #longitudinal-motion require exact "
+            "rest, so anything above rounding is a defect;",
+            f"circles ±{100 * circle_tol:.2f} %: at 1 m/s the blend of docs/reference/equations.md#zero-speed still "
+            f"gives the dynamic model a "
             "share, but the dynamic single track differs from the kinematic one there only by K u²/L (plus "
             "F_x1/C_α1 with front drive), plus 0.05 % for the circle fit;",
             "roll-back ±0.01 %: the reference includes the speed terms (at 0.5 m/s they are 1e-4 of a); the "
@@ -789,13 +795,13 @@ def check_lane_change(ctx: Context) -> CheckResult:
     )
 
 
-# ---- 8. the report's test drives (SPEC 9) -----------------------------------------------------
+# ---- 8. the report's test drives (docs/reference/scenarios.md#test-drives) -------------------------------------------
 def _speed_at(res, t: float) -> float:
     return float(np.interp(t, res["time_s"], res["vx_mps"]))
 
 
 def _report_rows(name: str, res, car: theory.Car, tag: str) -> list[tuple[Metric, float | None]]:
-    """The report's figures (SPEC 9) for one drive, each with an estimate from the
+    """The report's figures (docs/reference/scenarios.md#test-drives) for one drive, each with an estimate from the
     parameters alone (None where there is none): bands of +-10 % around the values read off
     the report's figures."""
     t = res["time_s"]
@@ -970,7 +976,7 @@ def check_report_drives(ctx: Context) -> CheckResult:
                         fmt="s",
                         color="k",
                         capsize=4,
-                        label="report (SPEC 9), ±10 %" if k == 0 else None,
+                        label="report (docs/reference/scenarios.md#test-drives), ±10 %" if k == 0 else None,
                     )
                 ax.set_ylabel(label)
                 ax.grid(True)
@@ -979,19 +985,21 @@ def check_report_drives(ctx: Context) -> CheckResult:
                 ax.legend(fontsize=7)
                 if i == len(panels) - 1:
                     ax.set_xlabel("time [s]")
-        fig.suptitle("The report's test drives (SPEC 9): thesis variant solid, default dashed, report's figures ■")
+        fig.suptitle("The report's test drives: thesis variant solid, default dashed, report's figures ■")
         fig.tight_layout()
         return fig
 
     return CheckResult(
         "report_drives",
-        "The report's test drives (thesis variant vs the report, SPEC 9)",
-        "what the report's figures show (SPEC 9): test 1 ≈ 18 m/s by 20 s, ≈ 8.7 m/s at 60 s, stopped ≈ 65 s, "
+        "The report's test drives (thesis variant vs the report, docs/reference/scenarios.md#test-drives)",
+        "what the report's figures show (docs/reference/scenarios.md#test-drives): test 1 ≈ 18 m/s by 20 s, ≈ 8.7 m/s "
+        "at 60 s, stopped ≈ 65 s, "
         "a_y < 2.5 m/s²; test 2 a_y within ±0.7 m/s²; test 3 rear F_x between ≈ −4.5 kN and +8 kN. Binding: "
         "the thesis variant on test 1 against eq. 1-17 and the linear single track",
         [
             "report bands ±10 % (±2 s for the stop) around the values read off its figures; they are advisory "
-            "(shown, not counted): SPEC 9 calls them plausibility bands, and each note gives an estimate from the "
+            "(shown, not counted): docs/reference/scenarios.md#test-drives calls them plausibility bands, and each "
+            "note gives an estimate from the "
             "parameters alone that shows whether the report's figure can be met at all;",
             f"roll-out ±0.1 %: O(dt) only; a_y ±{100 * ay_tol:.2f} %: the Magic Formula is "
             f"{100 * deficit:.1f} % below its linearisation at this slip angle ({math.degrees(alpha):.2f}°), which "

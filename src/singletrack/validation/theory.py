@@ -1,7 +1,7 @@
 """Independent references for the validation battery.
 
 Nothing here imports the model's physics: every formula is written again from
-SPEC.md (equation numbers given) and textbook vehicle dynamics, from the
+docs/reference/equations.md (equation numbers given) and textbook vehicle dynamics, from the
 vehicle file's values in file units (converted here), and integrated with
 scipy. If the model and these agree, two separate derivations agree.
 """
@@ -86,7 +86,7 @@ class Car:
     clutch_max: float
     kin_below: float
     dyn_above: float
-    #: the report's model (SPEC 7): no rotating inertia, no traction limit, tyre D and
+    #: the report's model (docs/reference/variants.md): no rotating inertia, no traction limit, tyre D and
     #: brake loads from the static loads without lift, no friction ellipse, rigid clutch.
     thesis: bool = False
     driven_rear: bool = True
@@ -147,7 +147,7 @@ class Car:
             driven_rear=(g("final_drive.driven_axle") == "rear"),
         )
 
-    # ---- loads and resistance (SPEC 4.5, 4.6) ---------------------------------------
+    # ---- loads and resistance (docs/reference/equations.md#resistance, #brakes) --------------------------------------
     def lift(self, v: float) -> float:
         """F_z,aer = 1/2 rho S C_z V^2 (eq. 1-13)."""
         return 0.5 * self.rho * self.area * self.cz * v * v
@@ -167,7 +167,8 @@ class Car:
         return ((self.m * self.g - lift) * self.b / self.L, (self.m * self.g - lift) * self.a / self.L)
 
     def m_app(self, gear: int | None) -> float:
-        """Apparent mass of SPEC 4.4: wheels always, the engine with the clutch locked in ``gear``."""
+        """Apparent mass of docs/reference/equations.md#final-drive: wheels always, the engine with the clutch locked in
+        ``gear``."""
         if self.thesis:
             return self.m
         m = self.m + self.j_w / self.r**2
@@ -175,10 +176,10 @@ class Car:
             m += self.j_e * (self.ratios[gear - 1] * self.i_fd) ** 2 / self.r**2
         return m
 
-    # ---- tyres and the linear single track (SPEC 5) -------------------------------------
+    # ---- tyres and the linear single track (docs/reference/equations.md#lateral-model) -------------------------------
     def cornering_stiffness(self, v: float = 0.0, fx_drive: float = 0.0) -> tuple[float, float]:
         """C_alpha = B C D per axle with D = mu F_z at the loads at speed v; the driven
-        axle's D reduced by the friction ellipse for a drive force fx_drive (SPEC 5.2)."""
+        axle's D reduced by the friction ellipse for a drive force fx_drive (docs/reference/equations.md#tyre-force)."""
         fz1, fz2 = self.static_loads(v)
         d1 = self.mu * fz1
         d2 = self.mu * fz2
@@ -247,10 +248,10 @@ class Car:
         n1, n0 = B[1], A[1, 0] * B[0] - A[0, 0] * B[1]
         return {"wn": wn, "zeta": zeta, "gain": n0 / wn**2, "tz": n1 / n0}
 
-    # ---- engine and driveline (SPEC 4.1 ... 4.4) -----------------------------------------
+    # ---- engine and driveline (docs/reference/equations.md#engine, #clutch, #gearbox, #final-drive) ------------------
     def full_load(self, w: float) -> float:
         """T_max(omega): the table, linear to zero_speed_torque at 0, flat past the
-        last point, faded to 0 over the last 100 rpm before max speed (SPEC 4.1)."""
+        last point, faded to 0 over the last 100 rpm before max speed (docs/reference/equations.md#engine)."""
         xs, ys = self.fl_speed, self.fl_torque
         if w <= 0.0:
             t = self.zero_torque
@@ -262,7 +263,7 @@ class Car:
         return t * fade
 
     def drag(self, w: float) -> float:
-        """Closed-throttle drag torque, linear to 0 at 0 rpm below the table (SPEC 4.1)."""
+        """Closed-throttle drag torque, linear to 0 at 0 rpm below the table (docs/reference/equations.md#engine)."""
         xs, ys = self.dr_speed, self.dr_torque
         if w <= 0.0:
             return 0.0
@@ -289,7 +290,7 @@ class Car:
 
     def traction_limited_accel(self, v: float) -> float:
         """Launch acceleration at the driven axle's friction limit (wheelspin), rear:
-        m_spin a = mu (m g a/L - lift a/L + m a h/L) - R (eq. 1-24, 1-25, SPEC 4.4);
+        m_spin a = mu (m g a/L - lift a/L + m a h/L) - R (eq. 1-24, 1-25, docs/reference/equations.md#final-drive);
         front: mu (m g b/L - lift b/L - m a h/L)."""
         arm = self.a if self.driven_rear else self.b
         sign = 1.0 if self.driven_rear else -1.0
@@ -317,7 +318,8 @@ def _terminal_event(direction: float = 0.0) -> Callable[[Callable[..., Any]], An
 
 
 def coast_down(car: Car, v0: float, t_end: float, t_eval: np.ndarray) -> np.ndarray:
-    """V(t) in neutral: m_app dV/dt = -R(V) (eq. 1-17, SPEC 4.4), integrated with scipy."""
+    """V(t) in neutral: m_app dV/dt = -R(V) (eq. 1-17, docs/reference/equations.md#final-drive), integrated with
+    scipy."""
     sp = _scipy()
     m = car.m_app(None)
 
@@ -366,7 +368,7 @@ def gear_acceleration(car: Car, gear: int, v0: float, v1: float) -> tuple[float,
 
 def top_speed(car: Car, gear: int) -> float:
     """Speed where full-throttle traction equals resistance in ``gear`` (power balance,
-    eta P_engine = R V), including the rev limiter's fade (SPEC 4.1)."""
+    eta P_engine = R V), including the rev limiter's fade (docs/reference/equations.md#engine)."""
     sp = _scipy()
     v_rev = car.w_max * car.r / (car.ratios[gear - 1] * car.i_fd)
 
@@ -418,7 +420,7 @@ def stopping_distance(car: Car, v0: float) -> tuple[float, float]:
 def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np.ndarray, np.ndarray, list]:
     """Full-throttle standing start with the automatic gearbox, integrated with scipy.
 
-    The rules are SPEC 4.1 ... 4.4 and 4.3's automatic mode, restated: the
+    The rules are docs/reference/equations.md#engine, #final-drive, #gearbox's automatic mode, restated: the
     automatic clutch passes T_cap = T_max(w_launch) (w_e - 1.1 w_idle) /
     (w_launch - 1.1 w_idle) (at most T_cl,max) while it slips and holds when
     the engine and gearbox speeds meet; the driven axle passes at most mu F_z2

@@ -141,7 +141,18 @@ def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine):
     w_now = abs(driveline.input_speed(vx, to_engine, ratio_of(p, gear))) if gear >= 1 else 0.0
     w_up = abs(driveline.input_speed(vx, to_engine, ratio_of(p, gear + 1))) if 1 <= gear < 6 else 0.0
     w_down = abs(driveline.input_speed(vx, to_engine, ratio_of(p, gear - 1))) if gear > 1 else 0.0
-    return gearbox.automatic_gear_choice(gear, selector, w_now, w_up, w_down, up, down, p[P.MAX_SPEED])
+    choice = gearbox.automatic_gear_choice(gear, selector, w_now, w_up, w_down, up, down, p[P.MAX_SPEED])
+    if choice != gear - 1 or gear > selector:
+        return choice
+    # kickdown: the lowest gear the map allows, in one shift (docs/model.md)
+    w_now = w_down
+    while choice > 1:
+        w_down = abs(driveline.input_speed(vx, to_engine, ratio_of(p, choice - 1)))
+        if not gearbox.downshift_allowed(w_now, w_down, up, down, p[P.MAX_SPEED]):
+            break
+        choice -= 1
+        w_now = w_down
+    return choice
 
 
 @jit_inline
@@ -242,6 +253,27 @@ def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
 
 
 @jit_inline
+def shift_flare_phase(p, tab, t_e, w_e, w_target, dt):
+    """During an automatic downshift the engine, free of the open clutch, is brought up to
+    the new gear's input speed by the governor (the rev-matching flare), so the clutch
+    closes on matched speeds: max(t_e, the dead-beat torque to ``w_target``)."""
+    if w_target <= w_e:
+        return t_e
+    t_max = engine.full_load_torque(
+        w_e,
+        tab,
+        T.FULL_LOAD_SPEED,
+        T.FULL_LOAD_TORQUE,
+        int(p[P.N_FULL_LOAD]),
+        p[P.ZERO_SPEED_TORQUE],
+        p[P.MAX_SPEED],
+        p[P.FADE_WIDTH],
+    )
+    t_flare = engine.rev_match_torque(w_e, w_target, p[P.ENGINE_INERTIA], dt, t_max)
+    return t_flare if t_flare > t_e else t_e
+
+
+@jit_inline
 def brakes_phase(p, u, fz1, fz2):
     """Service brake and handbrake, saturated per axle (SPEC 4.6): (fb1, fb2, locked1, locked2)."""
     mu = p[P.MU]
@@ -285,6 +317,14 @@ def clutch_mode_at_boundary(dynamic, gear, clutch_mode, pedal_eff, driven_locked
     if driven_locked and clutch_mode != CLUTCH_SLIPPING:
         clutch_mode = CLUTCH_SLIPPING
     return clutch_mode
+
+
+@jit_inline
+def matched_speeds(p, w_e, w_in, cap, dt):
+    """The automatic clutch closes the slip within this step (its capacity against the
+    engine's inertia): it is locked from the step's start, not after a step of full
+    clutch torque (which jolts the car at the end of a shift)."""
+    return cap > 0.0 and w_in >= 0.0 and abs(w_e - w_in) * p[P.ENGINE_INERTIA] <= dt * cap
 
 
 # ---- tyres ------------------------------------------------------------------------------------
@@ -532,11 +572,11 @@ def locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, bra
 def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
     """Clutch/tyre modes x stiction: the first consistent mode wins (SPEC 4.2, 4.7).
 
-    drive = (pedal_eff, t_e, w_e, w_in, cap); body = (stuck, vx, vy, yaw_rate, delta, cos d,
+    drive = (pedal_eff, t_e, w_e, w_in, cap, standing engine); body = (stuck, vx, vy, yaw_rate, delta, cos d,
     sin d, w_blend, grade, drag); tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y);
     brake_state = (fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven).
     Returns the mode, its forces and the new u (see the names below)."""
-    pedal_eff, t_e, w_e, w_in, cap = drive
+    pedal_eff, t_e, w_e, w_in, cap, standing = drive
     stuck, vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, grade, drag = body
     alpha1, alpha2, d1_max, d2_max, s1y, s2y = tyres
     fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven = brake_state
@@ -559,7 +599,7 @@ def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
     for attempt in range(MODE_TRIES):
         last = attempt == MODE_TRIES - 1
         f_trac, t_l, locked_mass, mode, hint, retry = mode_traction(
-            p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last
+            p, mode, gear, driven_locked or standing, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last
         )
         if not math.isnan(t_l):
             t_load = t_l
@@ -584,6 +624,8 @@ def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
             locked2,
             dt,
         )
+        if standing:
+            break
         mode, hint, retry = locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last)
         if retry:
             continue
@@ -651,6 +693,33 @@ def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mo
     if engine_mode == ENGINE_OFF and mode != CLUTCH_LOCKED and w_e_new < ENGINE_REST_SPEED:
         w_e_new = 0.0
     return engine_mode, crank_time, w_e_new
+
+
+@jit_inline
+def standing_engine_hold(p, gear, cap, fb1, fb2, limits):
+    """A standing engine that is off, in gear with the clutch engaged, is a friction element
+    on the driven axle: its breakaway torque (or the clutch capacity, if less) through the
+    gears, min(T_cap, T_break) |i_g i_fd| / r, added to that axle's brake force within
+    mu F_z (docs/model.md). Returns the axles' friction forces (fb1, fb2) [N]."""
+    hold = min(cap, p[P.BREAKAWAY]) * abs(ratio_of(p, gear) * p[P.FINAL_DRIVE]) / p[P.WHEEL_RADIUS]
+    if p[P.DRIVEN_REAR] > 0.5:
+        return fb1, min(fb2 + hold, limits[1])
+    return min(fb1 + hold, limits[0]), fb2
+
+
+@jit_inline
+def standing_engine_speed(p, gear, cap, vx_new, stuck_new):
+    """Engine speed and clutch mode after a step with the engine standing: held with the car
+    (locked), turned forward with the wheels once they break it loose (locked, when the
+    clutch holds more than the breakaway), or standing against a slipping clutch (the
+    engine does not turn backwards)."""
+    if stuck_new:
+        return 0.0, CLUTCH_LOCKED
+    to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
+    w_in_new = driveline.input_speed(vx_new, to_engine, ratio_of(p, gear))
+    if w_in_new > 0.0 and cap >= p[P.BREAKAWAY]:
+        return w_in_new, CLUTCH_LOCKED
+    return 0.0, CLUTCH_SLIPPING
 
 
 # ---- forces on the body and lateral motion ---------------------------------------------------
@@ -880,30 +949,43 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     w_in = driveline.input_speed(vx, driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS]), ratio)
     w_e = src[S.ENGINE_SPEED] if dynamic else abs(w_in)
     t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
+    if interrupted and dynamic and gear >= 1 and engine_mode == ENGINE_RUNNING:
+        t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
     fb1, fb2, locked1, locked2 = brakes_phase(p, u, fz1, fz2)
     driven_locked = locked2 if driven_rear else locked1
     cap, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
     if driven_locked:
         w_in = 0.0
+    standing = dynamic and engine_mode == ENGINE_OFF and gear != 0 and not driven_locked
+    standing = standing and cap > 0.0 and w_e < ENGINE_REST_SPEED
+    fb1_hold = fb1
+    fb2_hold = fb2
+    if standing:
+        fb1_hold, fb2_hold = standing_engine_hold(p, gear, cap, fb1, fb2, limits)
 
     alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt)
     stuck = src[S.STUCK] > 0.5 or vx == 0.0
     speed = math.sqrt(vx * vx + vy * vy)
     w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE]) if p[P.F_KIN_BLEND] > 0.5 else 1.0
     mode = clutch_mode_at_boundary(dynamic, gear, mode, pedal_eff, driven_locked)
+    if automatic and dynamic and mode == CLUTCH_SLIPPING and matched_speeds(p, w_e, w_in, cap, dt):
+        mode = CLUTCH_LOCKED
     roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
-        p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed
+        p, vx, grade, fz1, fz2, fb1_hold, fb2_hold, locked1, locked2, vfx, vfy, vrx, vry, delta, speed
     )
     d1_max, d2_max = peak_lateral_forces(p, fz1, fz2)
     body = (stuck, vx, vy, yaw_rate, delta, math.cos(delta), math.sin(delta), w_blend, grade, drag)
-    brake_state = (fb1, fb2, locked1, locked2, cap1, cap2, roll, limits[1] if driven_rear else limits[0])
+    brake_state = (fb1_hold, fb2_hold, locked1, locked2, cap1, cap2, roll, limits[1] if driven_rear else limits[0])
     tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y)
-    drive = (pedal_eff, t_e, w_e, w_in, cap)
+    drive = (pedal_eff, t_e, w_e, w_in, cap, standing)
     modes, along_x = longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt)
     mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1 = modes
     udot, vx_new, stuck_new, fric, fbe1, fbe2, friction_cap = along_x
 
-    w_e_new, mode = engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt)
+    if standing:
+        w_e_new, mode = standing_engine_speed(p, gear, cap, vx_new, stuck_new)
+    else:
+        w_e_new, mode = engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt)
     engine_mode, crank_time, w_e_new = engine_mode_phase(
         p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
     )

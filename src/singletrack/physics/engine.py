@@ -68,6 +68,15 @@ def governor_torque(omega_e, omega_idle, gain, t_max):
 
 
 @jit
+def rev_match_torque(omega_e, omega_target, inertia, dt, t_max):
+    """Torque that brings a free engine to ``omega_target`` at the end of the step [N m],
+    limited to T_max: the gearbox's rev-matching flare during a downshift. Applied
+    implicitly (dead-beat on J_e omega_e' = T), so it is stable at any step."""
+    demand = inertia * (omega_target - omega_e) / dt
+    return demand if demand < t_max else t_max
+
+
+@jit
 def engine_torque(running, throttle, t_max, t_drag, t_gov):
     """Torque the engine delivers [N m]: max(driver, governor) when running,
     only the drag when the engine is off."""

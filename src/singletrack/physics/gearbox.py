@@ -47,6 +47,23 @@ def shift_speeds(throttle, up_light, up_full, down_light, down_full):
 
 
 @jit
+def downshift_allowed(omega_in_now, omega_in_down, omega_up, omega_down, omega_max):
+    """The shift map allows the next lower gear: the engine is below the downshift speed, and
+    the lower gear lands below the upshift speed (hysteresis) and the maximum speed."""
+    return omega_in_now < omega_down and omega_in_down < omega_up and omega_in_down <= omega_max
+
+
+@jit
+def input_torque_for(torque_out, ratio, eta, both_ways):
+    """Gearbox input torque [N m] that gives ``torque_out`` at the output: the
+    inverse of :func:`output_torque` (the engine drives when the result is > 0)."""
+    t_drive = torque_out / (eta * ratio)
+    if t_drive >= 0.0 or not both_ways:
+        return t_drive
+    return torque_out * eta / ratio
+
+
+@jit
 def automatic_gear_choice(gear, highest, omega_in_now, omega_in_up, omega_in_down, omega_up, omega_down, omega_max):
     """Next gear of the automatic gearbox (1 ... highest) from the shift map.
 
@@ -62,16 +79,6 @@ def automatic_gear_choice(gear, highest, omega_in_now, omega_in_up, omega_in_dow
         return gear
     if gear < highest and omega_in_now > omega_up:
         return gear + 1
-    if gear > 1 and omega_in_now < omega_down and omega_in_down < omega_up and omega_in_down <= omega_max:
+    if gear > 1 and downshift_allowed(omega_in_now, omega_in_down, omega_up, omega_down, omega_max):
         return gear - 1
     return gear
-
-
-@jit
-def input_torque_for(torque_out, ratio, eta, both_ways):
-    """Gearbox input torque [N m] that gives ``torque_out`` at the output: the
-    inverse of :func:`output_torque` (the engine drives when the result is > 0)."""
-    t_drive = torque_out / (eta * ratio)
-    if t_drive >= 0.0 or not both_ways:
-        return t_drive
-    return torque_out * eta / ratio

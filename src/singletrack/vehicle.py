@@ -599,7 +599,20 @@ def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
     for attempt in range(MODE_TRIES):
         last = attempt == MODE_TRIES - 1
         f_trac, t_l, locked_mass, mode, hint, retry = mode_traction(
-            p, mode, gear, driven_locked or standing, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last
+            p,
+            mode,
+            gear,
+            driven_locked or standing,
+            pedal_eff,
+            t_e,
+            w_e,
+            w_in,
+            vx,
+            cap,
+            limit_driven,
+            brake,
+            hint,
+            last,
         )
         if not math.isnan(t_l):
             t_load = t_l

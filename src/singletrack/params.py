@@ -228,7 +228,7 @@ class P(IntEnum):
     TCS_ON = 88
     SIGMA_F = 89  # derived: longitudinal relaxation length at the static load [m]
     SIGMA_R = 90
-    BREAKAWAY = 91  # torque that turns a standing engine that is off [N m] (wheel spin states only)
+    BREAKAWAY = 91  # torque that turns a standing engine that is off [N m]
     N = 92
 
 

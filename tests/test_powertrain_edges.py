@@ -72,8 +72,15 @@ def grade_height(grade):
     return grade * 2.76
 
 
-def kickdown(dt, variant="default"):
-    d = Drive(dt, variant, vx_mps=20.0, gear=6)
+#: Kickdowns tried: (speed [m/s], gear) -> the gear the shift map lands in, by hand:
+#: 20 m/s: 6th..4th at 1782, 2096, 2578 rpm < 3000, 3rd at 3480; 25 m/s: 6th, 5th at 2228,
+#: 2620 < 3000, 4th at 3223; 10 m/s: 4th..2nd at 1289, 1740, 2620 < 3000, 1st at 4559 < 6200.
+KICKDOWNS = [(20.0, 6, 3), (25.0, 6, 4), (10.0, 4, 1)]
+kickdowns = pytest.mark.parametrize("v0, gear0, target", KICKDOWNS)
+
+
+def kickdown(dt, variant="default", v0=20.0, gear0=6):
+    d = Drive(dt, variant, vx_mps=v0, gear=gear0)
     before = d.hold(1.0, gear_type_switch=1, automatic_gear=6, throttle_pedal=0.1)
     return before, d.hold(3.0, throttle_pedal=1.0)
 
@@ -83,15 +90,15 @@ def kickdown(dt, variant="default"):
 
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 @pytest.mark.parametrize("dt", STEPS)
-def test_kickdown_is_one_shift_to_the_lowest_gear_the_map_allows(dt, variant):
-    """Flooring it in 6th at 20 m/s: 6th, 5th and 4th turn the engine at 1782, 2096 and 2578
-    rpm, all below the 3000 rpm downshift speed; 3rd lands at 3480 rpm, below the 6200 rpm
-    upshift speed, and is above 3000 rpm: one shift 6 -> 3 (the gear logic is shared)."""
-    before, y = kickdown(dt, variant)
-    assert np.all(before["gear"] == 6)
-    vx0 = before["vx_mps"][-1]
-    target = kickdown_target(vx0, 6)
-    assert target == 3
+@kickdowns
+def test_kickdown_is_one_shift_to_the_lowest_gear_the_map_allows(dt, variant, v0, gear0, target):
+    """Flooring it: one shift to the lowest gear whose engine speed the map allows (e.g. in
+    6th at 20 m/s, 6th, 5th and 4th turn the engine below the 3000 rpm downshift speed and
+    3rd lands at 3480 rpm, below the 6200 rpm upshift speed: 6 -> 3). The gear logic is
+    shared by both variants."""
+    before, y = kickdown(dt, variant, v0, gear0)
+    assert np.all(before["gear"] == gear0)
+    assert kickdown_target(before["vx_mps"][-1], gear0) == target
     g = np.concatenate([before["gear"], y["gear"]])
     k_up = int(np.argmax(np.diff(y["gear"]) > 0)) if np.any(np.diff(y["gear"]) > 0) else len(y["gear"]) - 1
     gears = g[: len(before["gear"]) + k_up + 1]
@@ -100,11 +107,13 @@ def test_kickdown_is_one_shift_to_the_lowest_gear_the_map_allows(dt, variant):
 
 
 @pytest.mark.parametrize("dt", STEPS)
-def test_kickdown_has_no_deceleration_spike(dt):
-    """While the clutch is open the car coasts; when it closes in 3rd the engine already
-    turns at the gear's speed, so a_x is never below the coasting deceleration at the
-    kickdown speed (less a 0.1 m/s^2 margin). Before, the re-lock jolted at -4.3 m/s^2."""
-    before, y = kickdown(dt)
+@kickdowns
+def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target):
+    """While the clutch is open the car coasts; when it closes in the new gear the engine
+    already turns at the gear's speed, so a_x is never below the coasting deceleration at
+    the kickdown speed (less a 0.1 m/s^2 margin). Before, the re-lock in 3rd from 20 m/s
+    jolted at -4.3 m/s^2."""
+    before, y = kickdown(dt, "default", v0, gear0)
     bound = -coasting_deceleration(before["vx_mps"][-1]) - 0.1
     assert y["ax_mps2"].min() >= bound
     # and it drives: in 3rd at full throttle the car speeds up by the end
@@ -112,19 +121,23 @@ def test_kickdown_has_no_deceleration_spike(dt):
 
 
 @pytest.mark.parametrize("dt", STEPS)
-def test_kickdown_flare_revs_the_engine_up_continuously(dt):
+@kickdowns
+def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target):
     """The engine is brought to the new gear's input speed during the 0.3 s shift by its own
-    torque: no step of the engine speed exceeds dt T_max / J_e (the most its full-load torque
-    can give it), and at the end of the shift it turns at the 3rd-gear input speed."""
-    before, y = kickdown(dt)
-    w_e = np.concatenate([before["engine_speed_rpm"], y["engine_speed_rpm"]]) * RPM
+    torque: up to the next upshift no step of the engine speed exceeds dt T_max / J_e (the
+    most its full-load torque can give it), and when the shift ends it turns at the new
+    gear's input speed with the clutch locked."""
+    before, y = kickdown(dt, "default", v0, gear0)
+    ups = np.nonzero(np.diff(y["gear"]) > 0)[0]
+    n = len(before["gear"]) + (ups[0] if len(ups) else len(y["gear"]))
+    w_e = np.concatenate([before["engine_speed_rpm"], y["engine_speed_rpm"]])[:n] * RPM
     assert np.abs(np.diff(w_e)).max() <= dt * T_MAX_PEAK / J_E * (1.0 + 1e-9)
     k_end = int(round(0.3 / dt)) + 1
-    w_in3 = input_speed(y["vx_mps"][k_end], 3)
-    assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_in3, rel=0.005)
+    w_in = input_speed(y["vx_mps"][k_end], target)
+    assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_in, rel=0.005)
     assert y["clutch_state"][k_end] == LOCKED
-    # the flare takes the engine up from 6th's speed: it is needed, not a coincidence
-    assert before["engine_speed_rpm"][-1] * RPM < 0.6 * w_in3
+    # the flare takes the engine up from the old gear's speed: it is needed, not a coincidence
+    assert before["engine_speed_rpm"][-1] * RPM < 0.8 * w_in
 
 
 # ---- stall on a slope -------------------------------------------------------------------------

@@ -67,6 +67,8 @@ REST_SNAP = 1e-4
 MODE_TRIES = 4
 #: Wheels turning slower than this at the rim [m/s] count as standing for the rest hold.
 REST_ROLL = 1e-3
+#: Relative slip between wheel and road speed that is only rounding (u -> omega_in -> u).
+SPIN_ROUNDING = 1e-12
 #: Low-speed slip damping fades out at this contact-patch speed [m/s] (MF-Tyre's VXLOW).
 V_LOW = 1.0
 #: Transient slip kappa' is kept within +-this (a sliding tyre's deflection saturates).
@@ -457,7 +459,9 @@ def mode_traction(p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, c
     if mode == CLUTCH_TYRE_SLIP:
         v_wheel = driveline.road_speed_of_input(w_e, driveline.wheel_to_engine(i_fd, radius), ratio)
         spin_dir = _sign(v_wheel - vx)
-        if spin_dir == 0.0:
+        if spin_dir == 0.0 or (hint != 0.0 and abs(v_wheel - vx) <= SPIN_ROUNDING * abs(vx)):
+            # a spin starting this step from a locked clutch goes the way the driveline pushes,
+            # not the way the rounding of u -> omega_in -> u points
             spin_dir = hint
         f_trac = final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, spin_dir) * spin_dir
         t_load = driveline.input_torque_of_traction(f_trac, ratio, eta, both_ways, i_fd, radius)
@@ -981,8 +985,10 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     speed = math.sqrt(vx * vx + vy * vy)
     w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE]) if p[P.F_KIN_BLEND] > 0.5 else 1.0
     mode = clutch_mode_at_boundary(dynamic, gear, mode, pedal_eff, driven_locked)
+    w_e_joined = w_e  # the engine speed the clutch sees: the input speed once locked
     if automatic and dynamic and mode == CLUTCH_SLIPPING and matched_speeds(p, w_e, w_in, cap, dt):
         mode = CLUTCH_LOCKED
+        w_e_joined = w_in
     roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
         p, vx, grade, fz1, fz2, fb1_hold, fb2_hold, locked1, locked2, vfx, vfy, vrx, vry, delta, speed
     )
@@ -990,7 +996,7 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     body = (stuck, vx, vy, yaw_rate, delta, math.cos(delta), math.sin(delta), w_blend, grade, drag)
     brake_state = (fb1_hold, fb2_hold, locked1, locked2, cap1, cap2, roll, limits[1] if driven_rear else limits[0])
     tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y)
-    drive = (pedal_eff, t_e, w_e, w_in, cap, standing)
+    drive = (pedal_eff, t_e, w_e_joined, w_in, cap, standing)
     modes, along_x = longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt)
     mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1 = modes
     udot, vx_new, stuck_new, fric, fbe1, fbe2, friction_cap = along_x
@@ -998,7 +1004,9 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     if standing:
         w_e_new, mode = standing_engine_speed(p, gear, cap, vx_new, stuck_new)
     else:
-        w_e_new, mode = engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt)
+        w_e_new, mode = engine_speed_phase(
+            p, gear, mode, w_e_joined, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt
+        )
     engine_mode, crank_time, w_e_new = engine_mode_phase(
         p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
     )

@@ -233,3 +233,16 @@ def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt):
     d.hold(1.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, z_fr=z, z_fl=z)
     y = d.hold(5.0, brake_pedal=0.0)
     assert y["x_m"][-1] > 5.0
+
+
+@pytest.mark.parametrize("dt", STEPS)
+def test_clutch_let_in_at_speed_with_the_engine_off_turns_it_up_through_the_clutch(dt):
+    """Rolling at 5 m/s in 2nd with the engine off and the clutch pressed, then released: the
+    slipping clutch brings the engine up to the input speed (5 / 0.308 * 3.38 * 2.5 = 137 rad/s)
+    over several steps, each no larger than dt (T_cl,max + T_drag) / J_e, not in one jump."""
+    d = Drive(dt, vx_mps=5.0, gear=2)
+    d.hold(0.5, contact_key=0, manual_gear_stick=2, clutch_pedal=1.0)
+    y = d.hold(1.0, clutch_pedal=0.0)
+    w_e = y["engine_speed_rpm"] * RPM
+    assert np.abs(np.diff(w_e)).max() <= dt * (320.0 + 50.0) / J_E
+    assert w_e[-1] == pytest.approx(input_speed(y["vx_mps"][-1], 2), rel=1e-6)

@@ -974,7 +974,8 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     if driven_locked:
         w_in = 0.0
     standing = dynamic and engine_mode == ENGINE_OFF and gear != 0 and not driven_locked
-    standing = standing and cap > 0.0 and w_e < ENGINE_REST_SPEED
+    # rolling forward faster than the clutch can match in a step, the wheels bump-start it
+    standing = standing and cap > 0.0 and w_e < ENGINE_REST_SPEED and w_in * p[P.ENGINE_INERTIA] <= dt * cap
     fb1_hold = fb1
     fb2_hold = fb2
     if standing:

@@ -61,6 +61,8 @@ def check_wheels(ctx: Context) -> CheckResult:
     mu_road = v["environment.road_friction"]
     m, g, fz1, fz2 = _static_loads(v)
     tm = veh.tyre_model
+    if tm is None:
+        raise ValueError(f"vehicle {ctx.vehicle.name}: no PAC2002 tyre model to check (tyre_model is None)")
     slide1, px1, peak1 = _pure_mu(tm.front, fz1, mu_road)
     slide2, px2, peak2 = _pure_mu(tm.rear, fz2, mu_road)
     mu_slide = (slide1 * fz1 + slide2 * fz2) / (m * g)

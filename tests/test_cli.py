@@ -78,11 +78,9 @@ def test_bad_scenario_file_names_the_key(tmp_path):
 
 
 def test_bad_vehicle_file_lists_every_problem(tmp_path):
-    from singletrack.params import load_vehicle  # noqa: F401  (schema source)
+    from singletrack.files import builtin_text
 
-    src = open(
-        __import__("singletrack").params.resources.files("singletrack") / "data" / "vehicles" / "bmw_e90_320i.toml"
-    ).read()
+    src = builtin_text("vehicles", "bmw_e90_320i")
     src = src.replace("mass_kg = 1400.0", "mass_kg = -3").replace("efficiency = 0.90", "efficiency = 7")
     path = tmp_path / "car.toml"
     path.write_text(src)

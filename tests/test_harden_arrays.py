@@ -61,7 +61,7 @@ def test_bad_out_is_refused_by_name(sim, method, case):
     before = sim.x.copy()
     with pytest.raises(st.InputError, match=r"^out: ") as err:
         getattr(sim, method)(_u(), out)
-    assert "\n" not in str(err.value) and "36" in str(err.value)
+    assert "\n" not in str(err.value) and str(N_OUTPUTS) in str(err.value)
     assert np.array_equal(sim.x, before)
 
 

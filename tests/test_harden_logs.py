@@ -16,7 +16,7 @@ import pytest
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.log import LogError, ParquetLogWriter, read_log
 from singletrack.realtime.server import Server, ServerConfig
-from singletrack.signals import INPUT_NAMES, N_STATE, U
+from singletrack.signals import INPUT_NAMES, N_OUTPUTS, N_STATE, U
 
 pq = pytest.importorskip("pyarrow.parquet")
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _row(w, k):
     u = np.zeros(len(INPUT_NAMES))
-    w.row(k * 1e-3, k, 0, u, np.full(36, float(k)))
+    w.row(k * 1e-3, k, 0, u, np.full(N_OUTPUTS, float(k)))
 
 
 def test_parquet_temporary_parts_are_hidden_and_a_leftover_does_not_break_readers(tmp_path, monkeypatch):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import singletrack
+import singletrack.files
 from singletrack.cli import main
 from singletrack.errors import ParameterError
 from singletrack.motion.commands import cue_drive
@@ -106,7 +107,7 @@ def test_head_lever_arm_by_hand():
 
 
 def test_head_position_from_the_vehicle_file(tmp_path):
-    ref = (singletrack.params.resources.files("singletrack") / "data" / "vehicles" / "bmw_e90_320i.toml").read_text()
+    ref = singletrack.files.builtin_text("vehicles", "bmw_e90_320i")
     assert head_position(load_vehicle()) == E90_HEAD_POSITION_M
     p = tmp_path / "car.toml"
     p.write_text(ref + "\n[driver]\nhead_position_m = [0.1, 0.4, 0.7]\n")

@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
-import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -39,9 +37,11 @@ import numpy as np
 from ._jit import JIT_ENABLED, jit, jit_parallel, prange
 from .errors import ScenarioError, SingletrackError
 from .files import parse_toml, read_text, replaced_when_complete
+from .inputs import check_dt
 from .names import check_name, name_problem
 from .params import SCHEMA, VARIANTS, load_vehicle
 from .path_driver import driver_params
+from .progress import ProgressBar  # noqa: F401  (re-exported: singletrack.batch.ProgressBar)
 from .results import Result
 from .scenario import load_scenario
 from .signals import N_INPUTS, N_OUTPUTS, Y
@@ -742,9 +742,7 @@ def sweep_from_dict(data: Mapping[str, Any], label: str = "<dict>", base: Path |
         raise ScenarioError(f"{label}: variant = {variant!r}: allowed values are default, thesis")
     dt = None
     if "dt_s" in data:
-        dt = _sweep_number(label, "dt_s", data["dt_s"])
-        if not 1e-5 <= dt <= 0.05:
-            raise ScenarioError(f"{label}: dt_s = {dt!r}: out of range, allowed [1e-05, 0.05]")
+        dt = check_dt(data["dt_s"], f"{label}: dt_s")
     has_grid = "grid" in data
     has_random = "random" in data
     if has_grid == has_random:
@@ -882,26 +880,6 @@ def read_table(path: str | Path) -> dict[str, np.ndarray]:
         names = f.readline().strip().split(",")
     data = np.genfromtxt(path, delimiter=",", skip_header=1, ndmin=2)
     return {n: (data[:, i].astype(np.int64) if n == "job" else data[:, i]) for i, n in enumerate(names)}
-
-
-class ProgressBar:
-    """A one-line text progress bar on stderr (no dependency)."""
-
-    def __init__(self, label: str, stream=None, width: int = 30):
-        self.label = label
-        self.stream = stream or sys.stderr
-        self.width = width
-        self.t0 = time.perf_counter()
-
-    def __call__(self, done: int, total: int) -> None:
-        filled = int(self.width * done / max(total, 1))
-        elapsed = time.perf_counter() - self.t0
-        self.stream.write(
-            f"\r{self.label}: [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} jobs  {elapsed:6.1f} s"
-        )
-        if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 __all__ = [

@@ -1,4 +1,6 @@
-"""Files that are there complete or not at all."""
+"""Reading and writing files: the one "built-in name or path" loader of vehicles, scenarios,
+tracks, tyres and platforms, text and TOML read with one-line errors, and files that are
+there complete or not at all."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ import tomllib
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from importlib import resources
 from pathlib import Path
 
 
@@ -51,3 +54,45 @@ def parse_toml(text: str, label: str, error: Callable[[str], Exception]) -> dict
         raise error(f"{label}: not valid TOML: {exc}") from None
     except RecursionError:
         raise error(f"{label}: not valid TOML here: arrays or tables nested too deeply") from None
+
+
+def builtin_names(folder: str, suffix: str = ".toml") -> list[str]:
+    """The built-in names in the package's ``data/<folder>``: its ``*<suffix>`` files, sorted."""
+    files = (resources.files("singletrack") / "data" / folder).iterdir()
+    return sorted(f.name[: -len(suffix)] for f in files if f.name.endswith(suffix))
+
+
+def builtin_text(folder: str, name: str, suffix: str = ".toml") -> str:
+    """The text of the built-in ``data/<folder>/<name><suffix>``."""
+    return (resources.files("singletrack") / "data" / folder / f"{name}{suffix}").read_text(encoding="utf-8")
+
+
+def builtin_or_path_text(
+    kind: str,
+    folder: str,
+    name: str,
+    error: Callable[[str], Exception],
+    suffix: str = ".toml",
+    tag: str = "",
+) -> tuple[str, str, Path | None]:
+    """``(text, label, folder of the file)`` of the built-in ``kind`` called ``name``, else of
+    the file at path ``name`` (a built-in name wins; a built-in has no folder, None).
+    ``error(message)`` is raised with one line naming the built-ins when it is neither;
+    ``label`` names the source in later messages: ``<built-in {tag}{name}>`` or the path."""
+    names = builtin_names(folder, suffix)
+    if name in names:
+        return builtin_text(folder, name, suffix), f"<built-in {tag}{name}>", None
+    path = Path(name)
+    if not path.is_file():
+        raise error(f"{kind} '{name}': not a built-in {kind} ({', '.join(names)}) and no such file")
+    label = str(path)
+    return read_text(path, label, error), label, path.parent
+
+
+def builtin_or_path_toml(
+    kind: str, folder: str, name: str, error: Callable[[str], Exception], tag: str = ""
+) -> tuple[dict, str, Path | None]:
+    """``(table, label, folder of the file)`` of a built-in or a TOML file at a path, as
+    :func:`builtin_or_path_text` finds it; every failure is ``error(one line)``."""
+    text, label, base_dir = builtin_or_path_text(kind, folder, name, error, tag=tag)
+    return parse_toml(text, label, error), label, base_dir

@@ -1,6 +1,8 @@
-"""Ranges and checks of what a run starts from: the scenario ``[initial]`` table.
+"""Ranges and checks of what a run starts from: the fixed step and the scenario ``[initial]`` table.
 
-One table, used by every door that sets an initial state: scenario files,
+The step range is checked here for every door that takes a step (``simulate``,
+``Simulator``, scenario and sweep files, the FMU, the gym). The ``[initial]`` table
+is used by every door that sets an initial state: scenario files,
 ``Simulator(initial=...)``, ``Simulator.set_initial``, ``Simulator.restart_from``,
 the real-time server's init datagram and the FMU's ``initial.*`` parameters.
 """
@@ -13,8 +15,33 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, SingletrackError
 from .signals import S
+
+#: The fixed step [s] when neither the caller nor the scenario gives one.
+DEFAULT_DT = 0.001
+#: The allowed fixed step [s] (docs/reference/equations.md, "The step").
+DT_MIN_S = 1e-5
+DT_MAX_S = 0.05
+
+
+def dt_problem(dt: Any) -> str | None:
+    """Why ``dt`` cannot be the fixed step [s], or None."""
+    if not _is_number(dt) or not math.isfinite(dt):
+        return "must be a finite number of seconds"
+    if not DT_MIN_S <= dt <= DT_MAX_S:
+        return f"out of range, allowed [{DT_MIN_S:g}, {DT_MAX_S:g}] s"
+    return None
+
+
+def check_dt(dt: Any, name: str = "dt", error: type[SingletrackError] = ScenarioError) -> float:
+    """``dt`` as a float if it is an allowed fixed step, else a one-line ``error``
+    ``"<name> = <value>: <what is allowed>"`` (``name`` may carry a file label)."""
+    problem = dt_problem(dt)
+    if problem is not None:
+        raise error(f"{name} = {dt!r}: {problem}")
+    return float(dt)
+
 
 #: key: (lowest, highest, whole number only), in the units the key names.
 INITIAL_RANGES: dict[str, tuple[float, float, bool]] = {

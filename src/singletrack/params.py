@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +19,7 @@ import numpy as np
 
 from . import tyre_data
 from .errors import ParameterError
-from .files import parse_toml, read_text
+from .files import builtin_names, builtin_or_path_toml
 from .signals import RADPS_TO_RPM
 from .tyre_data import TyreModel
 
@@ -301,8 +300,7 @@ def _nest(flat: dict[str, Any]) -> dict[str, Any]:
 
 
 def builtin_vehicle_names() -> list[str]:
-    folder = resources.files("singletrack") / "data" / "vehicles"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("vehicles")
 
 
 def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
@@ -311,25 +309,7 @@ def load_vehicle(vehicle: str | Path | Vehicle | None = None) -> Vehicle:
         return vehicle
     if vehicle is None:
         vehicle = "bmw_e90_320i"
-    text_name = str(vehicle)
-    if text_name in builtin_vehicle_names():
-        ref = resources.files("singletrack") / "data" / "vehicles" / f"{text_name}.toml"
-        text = ref.read_text(encoding="utf-8")
-        label = f"<built-in {text_name}>"
-        base_dir = None
-    else:
-        path = Path(text_name)
-        if not path.is_file():
-            raise ParameterError(
-                [
-                    f"vehicle '{text_name}': not a built-in vehicle "
-                    f"({', '.join(builtin_vehicle_names())}) and no such file"
-                ]
-            )
-        label = str(path)
-        base_dir = path.parent
-        text = read_text(path, label, _parameter_error)
-    data = parse_toml(text, label, _parameter_error)
+    data, label, base_dir = builtin_or_path_toml("vehicle", "vehicles", str(vehicle), _parameter_error)
     if not data:
         raise ParameterError(
             [f"{label}: the file is empty (no keys): a vehicle file needs every key of the built-in bmw_e90_320i"]

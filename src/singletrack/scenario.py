@@ -8,15 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import ScenarioError
-from .files import parse_toml, read_text
-from .inputs import INITIAL_KEYS, check_initial  # noqa: F401  (INITIAL_KEYS re-exported)
+from .files import builtin_names, builtin_or_path_toml
+from .inputs import INITIAL_KEYS, check_dt, check_initial  # noqa: F401  (INITIAL_KEYS re-exported)
 from .names import check_name
 from .params import VARIANTS, Vehicle
 from .signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, U
@@ -64,8 +63,7 @@ class Scenario:
 
 
 def builtin_scenario_names() -> list[str]:
-    folder = resources.files("singletrack") / "data" / "scenarios"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("scenarios")
 
 
 def builtin_scenario_descriptions() -> dict[str, str]:
@@ -76,19 +74,8 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
     """A scenario by built-in name (``test1`` ...) or path to a TOML file."""
     if isinstance(scenario, Scenario):
         return scenario
-    name = str(scenario)
-    if name in builtin_scenario_names():
-        text = (resources.files("singletrack") / "data" / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
-        label = f"<built-in {name}>"
-    else:
-        path = Path(name)
-        if not path.is_file():
-            raise ScenarioError(
-                f"scenario '{name}': not a built-in scenario ({', '.join(builtin_scenario_names())}) and no such file"
-            )
-        label = str(path)
-        text = read_text(path, label, ScenarioError)
-    return scenario_from_dict(parse_toml(text, label, ScenarioError), label)
+    data, label, _ = builtin_or_path_toml("scenario", "scenarios", str(scenario), ScenarioError)
+    return scenario_from_dict(data, label)
 
 
 def _number(label, key, v, lo=-math.inf, hi=math.inf) -> float:
@@ -135,7 +122,7 @@ def scenario_from_dict(data: dict[str, Any], label: str = "<dict>") -> Scenario:
     duration = _number(label, "duration_s", data["duration_s"], 0.0, MAX_DURATION_S)
     dt = None
     if "dt_s" in data:
-        dt = _number(label, "dt_s", data["dt_s"], 1e-5, 0.05)
+        dt = check_dt(data["dt_s"], f"{label}: dt_s")
     vehicle = data.get("vehicle")
     if vehicle is not None and not isinstance(vehicle, str):
         raise ScenarioError(f"{label}: vehicle = {vehicle!r}: must be a built-in name or a path")

@@ -10,9 +10,10 @@ import numpy as np
 from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ParameterError, ScenarioError
-from .inputs import check_initial, check_state
+from .inputs import DEFAULT_DT, check_dt, check_initial, check_state
 from .params import P, Vehicle, load_vehicle, pack, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
+from .physics.gearbox import gear_admissible
 from .results import Result
 from .scenario import INPUT_DEFAULTS, Scenario, compile_channels, inputs_at_start, load_scenario
 from .signals import (
@@ -34,7 +35,6 @@ from .signals import (
 )
 from .vehicle import vehicle_outputs, vehicle_step
 
-DEFAULT_DT = 0.001
 OUTPUT_SCALE = np.asarray(OUTPUT_EDGE_SCALE, dtype=np.float64)
 INPUT_LO = np.asarray([s.lo for s in INPUTS], dtype=np.float64)
 INPUT_HI = np.asarray([s.hi for s in INPUTS], dtype=np.float64)
@@ -242,12 +242,11 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     gear = int(initial.get("gear", 0))
     ratio = p[P.RATIO_R + gear + 1]
     w_in = abs(vx / p[P.WHEEL_RADIUS] * ratio * p[P.FINAL_DRIVE])
-    if gear != 0:
-        if (gear < 0 and vx > 1.0) or (gear > 0 and vx < -1.0) or w_in > p[P.MAX_SPEED]:
-            raise ScenarioError(
-                f"initial.gear = {gear}: cannot be engaged at initial.vx_mps = {vx:g} "
-                "(wrong direction or above the engine's maximum speed)"
-            )
+    if not gear_admissible(gear, vx, w_in, p[P.MAX_SPEED]):
+        raise ScenarioError(
+            f"initial.gear = {gear}: cannot be engaged at initial.vx_mps = {vx:g} "
+            "(wrong direction or above the engine's maximum speed)"
+        )
     key = u0[U.CONTACT_KEY] > 0.5
     x[S.GEAR] = gear
     x[S.KEY_PREV] = 1.0 if key else 0.0
@@ -281,9 +280,7 @@ def _resolve(scenario, vehicle, variant, dt):
     sc = load_scenario(scenario)
     veh = load_vehicle(vehicle if vehicle is not None else sc.vehicle)
     var = variant if variant is not None else (sc.variant or "default")
-    step = float(dt if dt is not None else (sc.dt_s or DEFAULT_DT))
-    if not (1e-5 <= step <= 0.05):
-        raise ScenarioError(f"dt = {step!r}: allowed [1e-05, 0.05] s")
+    step = check_dt(dt if dt is not None else (sc.dt_s or DEFAULT_DT))
     return sc, veh, var, step
 
 
@@ -395,9 +392,9 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
     """``simulate`` with a progress bar on stderr for runs that take more than about a second,
     and a note when the compiled loop must first be compiled (the first run after an install or an edit)."""
     import sys
-    import time
 
     from ._jit import is_cached
+    from .progress import ProgressBar
 
     run = PreparedRun(scenario, vehicle, variant, dt)
     if not progress:
@@ -405,29 +402,7 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
     if not is_cached("run_loop_path"):
         sys.stderr.write("compiling the model (first run after an install or an edit, about 10 s; cached afterwards)\n")
         sys.stderr.flush()
-    t0 = [0.0]
-    shown = [False]
-
-    def report(done, total):
-        now = time.perf_counter()
-        if done <= 1:  # the first row also compiled or loaded the loop: time the bar from here
-            t0[0] = now
-            return
-        elapsed = now - t0[0]
-        if not shown[0] and elapsed < 1.0:
-            return
-        shown[0] = True
-        width = 30
-        filled = int(width * done / total)
-        sys.stderr.write(
-            f"\r{run.scenario.name}: [{'#' * filled}{'.' * (width - filled)}] "
-            f"{100.0 * done / total:5.1f}%  {elapsed:5.1f} s"
-        )
-        if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    return run.run(progress=report)
+    return run.run(progress=ProgressBar(run.scenario.name, unit=None, show_after_s=1.0, restart_at_first=True))
 
 
 class Simulator:
@@ -449,8 +424,7 @@ class Simulator:
         initial: Mapping[str, float] | None = None,
         driver_aids: Mapping[str, bool] | None = None,
     ):
-        if not (isinstance(dt, (int, float)) and 1e-5 <= dt <= 0.05):
-            raise ScenarioError(f"dt = {dt!r}: allowed [1e-05, 0.05] s")
+        check_dt(dt)
         self.vehicle = load_vehicle(vehicle)
         self.variant = variant
         self.dt = float(dt)

@@ -22,13 +22,13 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import ParameterError
+from .files import builtin_names, builtin_text
 from .physics.pac2002 import NAMES, TC
 
 #: Sections of a .tir file whose entries are read; others are ignored.
@@ -92,12 +92,11 @@ class TyreModel:
 
 
 def builtin_tyre_names() -> list[str]:
-    folder = resources.files("singletrack") / "data" / "tyres"
-    return sorted(p.name[:-4] for p in folder.iterdir() if p.name.endswith(".tir"))
+    return builtin_names("tyres", ".tir")
 
 
 def _builtin_text(name: str) -> str:
-    return (resources.files("singletrack") / "data" / "tyres" / f"{name}.tir").read_text(encoding="utf-8")
+    return builtin_text("tyres", name, ".tir")
 
 
 def _value(raw: str) -> str | float:

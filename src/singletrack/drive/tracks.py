@@ -24,15 +24,14 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import SingletrackError
+from ..files import builtin_names, builtin_or_path_toml
 
 SCHEMA_VERSION = 1
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
@@ -164,8 +163,7 @@ class Track:
 
 
 def builtin_track_names() -> list[str]:
-    folder = resources.files("singletrack") / "data" / "tracks"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("tracks")
 
 
 def builtin_track_descriptions() -> dict[str, str]:
@@ -176,27 +174,7 @@ def load_track(track: str | Path | Track) -> Track:
     """A track by built-in name or path (one-line :class:`TrackError` on any problem)."""
     if isinstance(track, Track):
         return track
-    name = str(track)
-    if name in builtin_track_names():
-        text = (resources.files("singletrack") / "data" / "tracks" / f"{name}.toml").read_text(encoding="utf-8")
-        label = f"<built-in track {name}>"
-    else:
-        path = Path(name)
-        if not path.is_file():
-            raise TrackError(
-                f"track '{name}': not a built-in track ({', '.join(builtin_track_names())}) and no such file"
-            )
-        label = str(path)
-        try:
-            text = path.read_bytes().decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            raise TrackError(f"{label}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    try:
-        data = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, RecursionError) as exc:
-        raise TrackError(
-            f"{label}: not valid TOML: {str(exc).splitlines()[0] if str(exc) else 'too deeply nested'}"
-        ) from None
+    data, label, _ = builtin_or_path_toml("track", "tracks", str(track), TrackError, tag="track ")
     return track_from_dict(data, label)
 
 

@@ -23,6 +23,7 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 
 import singletrack
 from singletrack.errors import SingletrackError
+from singletrack.inputs import check_dt
 from singletrack.params import SCHEMA, VARIANTS, Vehicle, load_vehicle, pack
 from singletrack.signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES
 
@@ -107,8 +108,7 @@ def _check_settings(variant: str, dt: float, fmi: int) -> None:
         raise FmuBuildError(f"fmi = {fmi!r}: allowed 2 (FMI 2.0) or 3 (FMI 3.0)")
     if variant not in VARIANTS:
         raise FmuBuildError(f"variant = {variant!r}: allowed values are {', '.join(VARIANTS)}")
-    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not 1e-5 <= dt <= 0.05:
-        raise FmuBuildError(f"dt = {dt!r}: allowed [1e-05, 0.05] s")
+    check_dt(dt, error=FmuBuildError)
 
 
 def _set_range(typed: Element, lo, hi) -> None:

@@ -16,6 +16,7 @@ import numpy as np
 from singletrack._jit import jit
 from singletrack.errors import ScenarioError
 from singletrack.files import replaced_when_complete
+from singletrack.inputs import check_dt
 from singletrack.params import load_vehicle
 from singletrack.scenario import compile_channels, load_scenario
 from singletrack.signals import INPUT_NAMES, INTEGER_INPUTS, N_INPUTS
@@ -45,7 +46,7 @@ def fmpy_inputs(scenario, vehicle=None, dt: float | None = None) -> np.ndarray:
             "does not contain; give throttle_pedal and brake_pedal instead"
         )
     veh = load_vehicle(vehicle if vehicle is not None else sc.vehicle)
-    step = float(dt if dt is not None else (sc.dt_s or DEFAULT_DT))
+    step = check_dt(dt if dt is not None else (sc.dt_s or DEFAULT_DT))
     n_rows = n_rows_for(sc.duration_s, step)
     check_run_size(n_rows, sc.source, width=2 * N_INPUTS + 1)
     ch = compile_channels(sc, veh)

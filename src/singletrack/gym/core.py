@@ -16,6 +16,7 @@ import numpy as np
 from .._jit import JIT_ENABLED
 from ..drive.tracks import Track, load_track
 from ..errors import SingletrackError
+from ..inputs import check_dt
 from ..params import P, Vehicle, load_vehicle, pack
 from ..signals import INPUT_NAMES, N_INPUTS, N_OUTPUTS, N_STATE, OUTPUT_NAMES, U
 from ..simulation import OUTPUT_SCALE, initial_state
@@ -118,7 +119,7 @@ class CarCore:
             raise GymError(f"action_mode = {o['action_mode']!r}: allowed values are {', '.join(ACTION_MODES)}")
         self.action_mode = o["action_mode"]
         self.track: Track = load_track(o["track"])
-        self.dt = _check_number("dt", o["dt"], 1e-5, 0.05)
+        self.dt = check_dt(o["dt"], error=GymError)
         period = _check_number("control_period_s", o["control_period_s"], self.dt, 10.0)
         n_sub = round(period / self.dt)
         if abs(n_sub * self.dt - period) > 1e-9 * period:

@@ -23,9 +23,7 @@ commanded legs never jump.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +31,7 @@ import numpy as np
 
 from .._jit import jit
 from ..errors import ParameterError
+from ..files import builtin_names, builtin_or_path_toml
 
 N_LEGS = 6
 BUILTIN_PLATFORM = "generic_hexapod"
@@ -98,8 +97,7 @@ class Platform:
 
 
 def builtin_platform_names() -> list[str]:
-    folder = resources.files("singletrack") / "data" / "platforms"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("platforms")
 
 
 def load_platform(platform: str | Path | Platform | None = None) -> Platform:
@@ -107,22 +105,12 @@ def load_platform(platform: str | Path | Platform | None = None) -> Platform:
     if isinstance(platform, Platform):
         return platform
     name = BUILTIN_PLATFORM if platform is None else str(platform)
-    if name in builtin_platform_names():
-        text = (resources.files("singletrack") / "data" / "platforms" / f"{name}.toml").read_text(encoding="utf-8")
-        label = f"<built-in {name}>"
-    else:
-        path = Path(name)
-        if not path.is_file():
-            raise ParameterError(
-                [f"platform '{name}': not a built-in platform ({', '.join(builtin_platform_names())}) and no such file"]
-            )
-        text = path.read_text(encoding="utf-8")
-        label = str(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError([f"{label}: not valid TOML: {exc}"]) from None
+    data, label, _ = builtin_or_path_toml("platform", "platforms", name, _parameter_error)
     return platform_from_dict(data, label)
+
+
+def _parameter_error(message: str) -> ParameterError:
+    return ParameterError([message])
 
 
 def _check_value(label: str, path: str, kind: str, lo: float, hi: float, v: Any, problems: list[str]) -> None:

@@ -65,11 +65,9 @@ def register(subparsers) -> None:
     add_model_options(p, dt=False)
     p.add_argument("--out", default="validation", help="output folder (default: validation)")
     p.add_argument("--quick", action="store_true", help="the quick subset (fewer speeds, gears and steps)")
-    p.add_argument(
-        "--only",
-        help="comma-separated names (or parts of names) of checks to run: steady_state, understeer_ramp, "
-        "step_steer, coast_down, acceleration, braking, low_speed, lane_change, report_drives, step_size, "
-        "tyre_forces, motion_filters, motion_tilt, motion_drives",
-    )
+    from .checks import ALL_CHECKS
+
+    names = ", ".join(fn.__name__.removeprefix("check_") for fn in ALL_CHECKS)
+    p.add_argument("--only", help=f"comma-separated names (or parts of names) of checks to run: {names}")
     p.add_argument("--no-figures", action="store_true", help="write the tables without figures")
     p.set_defaults(func=cmd_validate)

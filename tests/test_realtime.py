@@ -39,7 +39,7 @@ FLOOD_S = 10.0
 # Independent header layout from docs/protocol.md: magic, version, kind, seq, flags, layout, count.
 HEAD = struct.Struct("<4sHHIIII")
 IN_FMT = struct.Struct("<4sHHIIII14d")
-OUT_FMT = struct.Struct("<4sHHIIII42d")
+OUT_FMT = struct.Struct("<4sHHIIII46d")  # 46 outputs: docs/protocol.md, 392 bytes
 
 
 # ----------------------------------------------------------------------------- helpers

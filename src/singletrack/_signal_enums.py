@@ -69,6 +69,10 @@ class Y(IntEnum):
     SLIP_RATIO_REAR = 39
     ABS_ACTIVE = 40
     TCS_ACTIVE = 41
+    PITCH_DEG = 42
+    ROLL_DEG = 43
+    Z_M = 44
+    ENGINE_RUNNING = 45
 
 
 class S(IntEnum):

@@ -656,3 +656,14 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
         p[P.FADE_WIDTH],
     )
     return p, tab
+
+
+def parameter_digest(p: np.ndarray, tab: np.ndarray) -> bytes:
+    """8 bytes that identify a packed vehicle + variant (a client or a log compares them)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(p, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(tab, dtype="<f8").tobytes())
+    h.update(repr(tab.shape).encode())
+    return h.digest()[:8]

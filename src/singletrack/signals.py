@@ -100,6 +100,10 @@ OUTPUTS: tuple[OutputSignal, ...] = (
     OutputSignal("slip_ratio_rear", "1", 1.0, "rear longitudinal slip kappa the tyre used (> 0 driving)"),
     OutputSignal("abs_active", "1", 1.0, "1 while ABS modulates a brake"),
     OutputSignal("tcs_active", "1", 1.0, "1 while traction control cuts engine torque"),
+    OutputSignal("pitch_deg", "rad", RAD_TO_DEG, "body pitch from the road heights (ISO, nose down +)"),
+    OutputSignal("roll_deg", "rad", RAD_TO_DEG, "body roll from the road heights (ISO, right side down +)"),
+    OutputSignal("z_m", "m", 1.0, "road height under the CoG (the body follows the road)"),
+    OutputSignal("engine_running", "1", 1.0, "1 while the engine runs (0 off or cranking)"),
 )
 
 STATE_NAMES: tuple[str, ...] = (

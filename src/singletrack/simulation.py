@@ -11,7 +11,8 @@ from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ParameterError, ScenarioError
 from .inputs import DEFAULT_DT, check_dt, check_initial, check_state
-from .params import P, Vehicle, load_vehicle, pack, set_driver_aids
+from .model import model_outputs, model_step
+from .params import P, Vehicle, load_vehicle, pack, parameter_digest, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
 from .physics.gearbox import gear_admissible
 from .results import Result
@@ -33,7 +34,6 @@ from .signals import (
     S,
     U,
 )
-from .vehicle import vehicle_outputs, vehicle_step
 
 OUTPUT_SCALE = np.asarray(OUTPUT_EDGE_SCALE, dtype=np.float64)
 INPUT_LO = np.asarray([s.lo for s in INPUTS], dtype=np.float64)
@@ -141,7 +141,7 @@ def run_loop_path(
             thr, brk, driver_state[0] = speed_hold(target, x[S.VX], driver_state[0], dt)
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
-        vehicle_step(p, tab, x0, x, u, dt, y)
+        model_step(p, tab, x0, x, u, dt, y)
         for j in range(N_OUTPUTS):
             out[k, j] = y[j] * scale[j]
 
@@ -170,7 +170,7 @@ def checked_step(p, tab, x0, x, u, dt, y, scale, out, lo, hi, integer):
     bad = first_bad_input(u, lo, hi, integer)
     if bad >= 0:
         return bad
-    vehicle_step(p, tab, x0, x, u, dt, y)
+    model_step(p, tab, x0, x, u, dt, y)
     for j in range(y.shape[0]):
         out[j] = y[j] * scale[j]
     return -1
@@ -187,7 +187,7 @@ def checked_outputs(p, tab, x0, x, u, y, dt, scale, out, lo, hi, integer):
     bad = first_bad_input(u, lo, hi, integer)
     if bad >= 0:
         return bad
-    vehicle_outputs(p, tab, x0, x, u, dt, y)
+    model_outputs(p, tab, x0, x, u, dt, y)
     for j in range(y.shape[0]):
         out[j] = y[j] * scale[j]
     return -1
@@ -428,8 +428,9 @@ class Simulator:
         self.vehicle = load_vehicle(vehicle)
         self.variant = variant
         self.dt = float(dt)
+        self._driver_aids = dict(driver_aids) if driver_aids else None
         self.p, self.tab = pack(self.vehicle, variant)
-        set_driver_aids(self.p, variant, dict(driver_aids) if driver_aids else None)
+        set_driver_aids(self.p, variant, self._driver_aids)
         self._u = np.zeros(N_INPUTS)
         for name, v in INPUT_DEFAULTS.items():
             self._u[INPUT_NAMES.index(name)] = v
@@ -462,8 +463,35 @@ class Simulator:
         """New start state from a scenario's ``[initial]`` table and the inputs at t = 0
         (the rules of :func:`initial_state`), which ``reset()`` returns to; the car is
         put there now. Returns the state."""
+        return self.restart_from(self.state_for(initial, inputs))
+
+    def state_for(self, initial: Mapping[str, float] | None = None, inputs: np.ndarray | None = None) -> np.ndarray:
+        """The start state ``set_initial`` would go to (the rules of :func:`initial_state`,
+        a one-line ScenarioError when ``initial`` cannot be), without going there."""
         u0 = self._u if inputs is None else np.asarray(inputs, dtype=np.float64)
-        return self.restart_from(initial_state(self.p, initial, u0))
+        return initial_state(self.p, initial, u0)
+
+    def set_vehicle(self, vehicle: str | Vehicle) -> None:
+        """Go on with ``vehicle``'s parameters (e.g. ``self.vehicle.with_values(...)``), the
+        same variant and driver aids; the state stays. A bad vehicle raises and changes nothing."""
+        veh = load_vehicle(vehicle)
+        p, tab = pack(veh, self.variant)
+        set_driver_aids(p, self.variant, self._driver_aids)
+        self.vehicle, self.p, self.tab = veh, p, tab
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """The inputs of the last ``step`` (the defaults before the first), a copy in table order."""
+        return self._u.copy()
+
+    @property
+    def start_state(self) -> np.ndarray:
+        """The state ``reset()`` returns to (a copy): what a log needs to replay from."""
+        return self.x0.copy()
+
+    def parameter_digest(self) -> bytes:
+        """8 bytes that identify the packed vehicle + variant (the real-time handshake and logs)."""
+        return parameter_digest(self.p, self.tab)
 
     def restart_from(self, state: np.ndarray) -> np.ndarray:
         """Make ``state`` (a full state array, e.g. from a log) the start state and go there."""

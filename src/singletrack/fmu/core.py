@@ -18,10 +18,10 @@ import numpy as np
 
 import singletrack
 from singletrack.errors import InputError, SingletrackError
-from singletrack.params import load_vehicle, pack
+from singletrack.params import load_vehicle
 from singletrack.scenario import INPUT_DEFAULTS, scenario_from_dict
-from singletrack.signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, OUTPUT_NAMES, OUTPUTS, S, Y
-from singletrack.simulation import Simulator, initial_state
+from singletrack.signals import INPUT_NAMES, INPUTS, INTEGER_INPUTS, OUTPUT_NAMES, OUTPUTS, Y
+from singletrack.simulation import Simulator
 
 CONFIG_NAME = "singletrack_fmu.json"
 MODEL_NAME = "Singletrack"
@@ -243,7 +243,7 @@ class CarFmu:
 
     @property
     def model_time(self) -> float:
-        return self.start_time + self.sim.x[S.STEP_COUNT] * self.dt
+        return self.start_time + self.sim.time_s
 
     def step(self, t: float, h: float) -> str | None:
         """Advance from t by h; None when done, else why not (the state is untouched)."""
@@ -273,7 +273,7 @@ class CarFmu:
         self._params_dirty = False
         try:
             vehicle = self.vehicle.with_values(self.params)
-            self.sim.p, self.sim.tab = pack(vehicle, self.variant)
+            self.sim.set_vehicle(vehicle)
             self.param_problem = None
         except SingletrackError as exc:
             self.param_problem = f"parameter {exc}"
@@ -288,7 +288,7 @@ class CarFmu:
             sc = scenario_from_dict(
                 {"name": "fmu", "duration_s": 0.0, "initial": self._initial_table()}, "FMU parameters"
             )
-            initial_state(self.sim.p, sc.initial, self.u)  # gear/speed consistency
+            self.sim.state_for(sc.initial, self.u)  # gear/speed consistency
             self.initial_problem = None
         except SingletrackError as exc:
             self.initial_problem = str(exc)

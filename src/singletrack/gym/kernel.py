@@ -1,7 +1,7 @@
 """The compiled core of the Gymnasium environments: N cars in one call.
 
 ``step_envs`` advances every car by one control period: the action becomes cockpit inputs
-(directly, or through the by-wire controller at every physics step), ``vehicle_step`` runs
+(directly, or through the by-wire controller at every physics step), ``model_step`` runs
 ``n_sub`` times, and then the observation, reward and termination of the control instant are
 computed, all inside compiled code. ``reset_envs`` puts the cars whose mask is set at a new
 start. Both loop over the cars with ``prange`` (``_parallel``) or a plain loop (``_serial``);
@@ -28,9 +28,9 @@ import math
 import numpy as np
 
 from .._jit import JIT_ENABLED, jit, jit_parallel, prange
+from ..model import model_step
 from ..params import P, T
 from ..signals import CLUTCH_LOCKED, N_OUTPUTS, U, Y
-from ..vehicle import vehicle_step
 
 # ---- configuration vector -------------------------------------------------------------------
 C_DT = 0
@@ -364,7 +364,7 @@ def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
     for k in range(X.shape[1]):
         XS[i, k] = X[i, k]
     dt = CFG[C_DT]
-    vehicle_step(p, tab, x0, XS[i], Uin[i], dt, YO[i])
+    model_step(p, tab, x0, XS[i], Uin[i], dt, YO[i])
     y = YO[i]
     c = E[i, E_ORIGIN_COS]
     sn = E[i, E_ORIGIN_SIN]
@@ -531,7 +531,7 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
             )
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
-        vehicle_step(p, tab, x0, x, u, dt, y)
+        model_step(p, tab, x0, x, u, dt, y)
     E[i, E_STEPS] += 1.0
     ds = _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
     _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
@@ -591,7 +591,7 @@ def raw_steps_parallel(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
         u = Uin[i]
         y = YO[i]
         for _ in range(n_sub):
-            vehicle_step(p, tab, x0, x, u, dt, y)
+            model_step(p, tab, x0, x, u, dt, y)
 
 
 @jit
@@ -605,4 +605,4 @@ def raw_steps_serial(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
         u = Uin[i]
         y = YO[i]
         for _ in range(n_sub):
-            vehicle_step(p, tab, x0, x, u, dt, y)
+            model_step(p, tab, x0, x, u, dt, y)

@@ -27,8 +27,10 @@ LFS axes: X right, Y forward, Z up in the world; heading 0 faces +Y and
 grows anticlockwise seen from above; pitch is anticlockwise about the car's
 right axis (nose up +); roll anticlockwise about its forward axis (right side
 down +). Our world x, y map to LFS X, Y (both z-up, right-handed), so
-Heading = psi - pi/2, Pitch = -pitch_ISO = grade, Roll = bank (ISO roll).
-Vectors are given in world axes, as LFS does; see docs/protocol.md.
+Heading = psi - pi/2, Pitch = -pitch_deg (the ISO pitch, nose down +), Roll =
+roll_deg (ISO roll). Vectors are given in world axes, as LFS does; see
+docs/protocol.md. Everything comes from one output row (and, for the
+dashboard, the applied inputs): nothing here recomputes the model.
 """
 
 from __future__ import annotations
@@ -38,9 +40,7 @@ import struct
 
 import numpy as np
 
-from ..params import P
-from ..physics import road
-from ..signals import ENGINE_RUNNING, S, U, Y
+from ..signals import U, Y
 
 OUTSIM = struct.Struct("<I3fff f3f3f3i")
 OUTSIM_ID = struct.Struct("<I3fff f3f3f3ii")
@@ -53,6 +53,8 @@ DL_HANDBRAKE = 2
 DL_BATTERY = 9
 POS_SCALE = 65536.0
 INT32_MAX = 2**31 - 1
+#: The shift light comes on above this share of the engine's maximum speed.
+SHIFT_LIGHT_SHARE = 0.95
 
 DEG_TO_RAD = math.pi / 180.0
 RPM_TO_RADPS = math.pi / 30.0
@@ -64,15 +66,11 @@ def _fixed(v: float) -> int:
     return max(-INT32_MAX - 1, min(INT32_MAX, q))
 
 
-def motion(p: np.ndarray, u: np.ndarray, y: np.ndarray) -> dict[str, float]:
-    """OutSim's quantities in LFS axes from one output row ``y`` (edge units)
-    and the applied inputs ``u``. Body-frame vectors are turned into world
-    axes with the heading and the road's pitch and roll (the model has no
-    suspension, so body attitude is the road's)."""
+def motion(y: np.ndarray) -> dict[str, float]:
+    """OutSim's quantities in LFS axes from one output row ``y`` (edge units).
+    Body-frame vectors are turned into world axes with the heading (the model
+    has no suspension: the body's pitch and roll are the road's)."""
     psi = y[Y.HEADING_DEG] * DEG_TO_RAD
-    grade = road.grade_angle(u[U.Z_FR], u[U.Z_FL], u[U.Z_RR], u[U.Z_RL], p[P.WHEELBASE])
-    bank = road.bank_angle(u[U.Z_FR], u[U.Z_FL], u[U.Z_RR], u[U.Z_RL], p[P.TRACK_F], p[P.TRACK_R])
-    z = road.cg_height(u[U.Z_FR], u[U.Z_FL], u[U.Z_RR], u[U.Z_RL], p[P.CG_A], p[P.CG_B])
     c, s = math.cos(psi), math.sin(psi)
     # angular velocity: ISO body (roll p, pitch q nose-down +, yaw r) -> world x, y, z
     wp = y[Y.ROLL_RATE_DPS] * DEG_TO_RAD
@@ -84,16 +82,16 @@ def motion(p: np.ndarray, u: np.ndarray, y: np.ndarray) -> dict[str, float]:
         "time_ms": int(round(y[Y.TIME_S] * 1000.0)) & 0xFFFFFFFF,
         "angvel": (c * wp - s * wq, s * wp + c * wq, wr),
         "heading": psi - 0.5 * math.pi,
-        "pitch": grade,
-        "roll": bank,
+        "pitch": -y[Y.PITCH_DEG] * DEG_TO_RAD,
+        "roll": y[Y.ROLL_DEG] * DEG_TO_RAD,
         "accel": (c * ax - s * ay, s * ax + c * ay, az),
         "vel": (c * vx - s * vy, s * vx + c * vy, vz),
-        "pos": (_fixed(y[Y.X_M]), _fixed(y[Y.Y_M]), _fixed(z)),
+        "pos": (_fixed(y[Y.X_M]), _fixed(y[Y.Y_M]), _fixed(y[Y.Z_M])),
     }
 
 
-def encode_outsim(p: np.ndarray, u: np.ndarray, y: np.ndarray, ident: int | None = None) -> bytes:
-    m = motion(p, u, y)
+def encode_outsim(y: np.ndarray, ident: int | None = None) -> bytes:
+    m = motion(y)
     fields = (m["time_ms"], *m["angvel"], m["heading"], m["pitch"], m["roll"], *m["accel"], *m["vel"], *m["pos"])
     if ident is None:
         return OUTSIM.pack(*fields)
@@ -107,22 +105,22 @@ def car_code(name: str) -> bytes:
 
 
 def encode_outgauge(
-    p: np.ndarray, u: np.ndarray, y: np.ndarray, x: np.ndarray, car: bytes = b"E90\0", ident: int | None = None
+    u: np.ndarray, y: np.ndarray, shift_rpm: float, car: bytes = b"E90\0", ident: int | None = None
 ) -> bytes:
-    """Dashboard: gear, speed, rpm, pedals, handbrake and ignition lights.
+    """Dashboard: gear, speed, rpm, pedals, handbrake and ignition lights from the applied
+    inputs ``u`` and the output row ``y``; the shift light is on above ``shift_rpm``.
 
     Quantities the model does not have (turbo, temperatures, fuel, oil) are 0.
-    ``x`` is the state after the step (for the engine mode).
     """
     gear = int(round(y[Y.GEAR])) + 1  # R 0, N 1, 1st 2 ...
     key_on = u[U.CONTACT_KEY] > 0.5
     show = 0
     if u[U.HANDBRAKE] > 0.0:
         show |= 1 << DL_HANDBRAKE
-    if key_on and int(x[S.ENGINE_MODE]) != ENGINE_RUNNING:
+    if key_on and y[Y.ENGINE_RUNNING] < 0.5:
         show |= 1 << DL_BATTERY
     rpm = y[Y.ENGINE_SPEED_RPM]
-    if rpm > 0.95 * p[P.MAX_SPEED] / RPM_TO_RADPS:
+    if rpm > shift_rpm:
         show |= 1 << DL_SHIFT
     dash = (1 << DL_HANDBRAKE) | (1 << DL_BATTERY) | (1 << DL_SHIFT)
     throttle = u[U.THROTTLE_PEDAL]

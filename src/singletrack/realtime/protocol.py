@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import SingletrackError
 from ..inputs import INITIAL_KEYS, INITIAL_RANGES, initial_value_problem
+from ..params import parameter_digest  # noqa: F401  (re-exported: protocol.parameter_digest)
 from ..signals import INPUT_NAMES, INPUTS, OUTPUT_NAMES, OUTPUTS
 
 MAGIC = b"STRK"
@@ -233,19 +234,8 @@ def output_values(buf) -> np.ndarray:
     return np.frombuffer(buf, dtype="<f8", count=N_OUT, offset=HEADER_SIZE)
 
 
-def parameter_digest(p: np.ndarray, tab: np.ndarray) -> bytes:
-    """8 bytes that identify the packed vehicle + variant (the client compares them)."""
-    import hashlib
-
-    h = hashlib.sha256()
-    h.update(np.ascontiguousarray(p, dtype="<f8").tobytes())
-    h.update(np.ascontiguousarray(tab, dtype="<f8").tobytes())
-    h.update(repr(tab.shape).encode())
-    return h.digest()[:8]
-
-
 #: The modules whose code decides what one step computes (the server's step path).
-MODEL_SOURCES = ("vehicle.py", "simulation.py", "params.py", "signals.py", "_jit.py", "physics/*.py")
+MODEL_SOURCES = ("vehicle.py", "model.py", "simulation.py", "params.py", "signals.py", "_jit.py", "physics/*.py")
 
 
 @functools.lru_cache(maxsize=1)

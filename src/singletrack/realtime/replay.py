@@ -40,7 +40,7 @@ def replay(path: str | Path, vehicle=None) -> ReplayReport:
     log = read_log(path)
     meta = log.meta
     sim = Simulator(vehicle=vehicle or meta["vehicle"], dt=float(meta["dt_s"]), variant=meta["variant"])
-    digest = pr.parameter_digest(sim.p, sim.tab).hex()
+    digest = sim.parameter_digest().hex()
     if digest != meta.get("digest"):
         raise ReplayError(
             f"{path}: vehicle {meta['vehicle']!r} / variant {meta['variant']!r} here packs to "

@@ -44,7 +44,6 @@ from ..simulation import (
     INPUT_LO,
     Simulator,
     first_bad_input,
-    initial_state,
     input_error,
     n_rows_for,
 )
@@ -52,7 +51,7 @@ from . import protocol as pr
 from .clock import LatenessStats, Pacer, reduce_timer_slack
 from .log import open_log
 from .motion_hook import make_cue_hook
-from .outsim import Every, car_code, encode_outgauge, encode_outsim
+from .outsim import SHIFT_LIGHT_SHARE, Every, car_code, encode_outgauge, encode_outsim
 
 logger = logging.getLogger("singletrack.realtime")
 
@@ -163,7 +162,7 @@ class Server:
         self.out = out if out is not None else sys.stdout
         self.sim = Simulator(vehicle=config.vehicle or "bmw_e90_320i", dt=config.dt, variant=config.variant)
         self.dt = self.sim.dt
-        self.digest = pr.parameter_digest(self.sim.p, self.sim.tab)
+        self.digest = self.sim.parameter_digest()
         self.code = pr.model_digest()
         self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt)  # a bad platform file fails here
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -181,7 +180,7 @@ class Server:
         self._rx = bytearray(pr.MAX_DATAGRAM)
         self._tx = bytearray(pr.OUTPUT_SIZE)
         self._y = np.frombuffer(self._tx, dtype=np.float64, count=pr.N_OUT, offset=pr.HEADER_SIZE)
-        self._u = self.sim._u.copy()  # last good cockpit inputs (SPEC defaults at first)
+        self._u = self.sim.inputs  # last good cockpit inputs (SPEC defaults at first)
         self._cand = np.empty(N_INPUTS)
         first_bad_input(self._u, INPUT_LO, INPUT_HI, INPUT_INTEGER)  # load it before real time, not at datagram 1
         self._applied = np.empty(N_INPUTS)
@@ -205,6 +204,7 @@ class Server:
         self.log_error: str | None = None  # why the log stopped (a full disk ...), if it did
         self._log_failed_at: float | None = None  # sim time of that
         self._car = car_code(self.sim.vehicle.name)
+        self._shift_rpm = SHIFT_LIGHT_SHARE * self.sim.vehicle.get("engine.max_speed_rpm")
         self._max_rows = n_rows_for(config.duration, self.dt) if config.duration is not None else None
         self.log = None
         if config.log:
@@ -225,7 +225,7 @@ class Server:
             cue_columns = self.cue.columns if self.cue is not None else ()
             try:
                 self.log = open_log(
-                    config.log, meta, self.sim.x0, config.log_flush_s, cue_columns, force=config.log_force
+                    config.log, meta, self.sim.start_state, config.log_flush_s, cue_columns, force=config.log_force
                 )
             except SingletrackError:
                 self.sock.close()
@@ -385,7 +385,7 @@ class Server:
             given = {k: v for k, v in initial.items()}
             given["gear"] = int(given["gear"])
             try:
-                x0 = initial_state(self.sim.p, given, u0)
+                x0 = self.sim.state_for(given, u0)
             except ScenarioError as exc:
                 reason = str(exc)
         if x0 is None:
@@ -455,10 +455,10 @@ class Server:
     def _aux_out(self, u, k) -> None:
         try:
             if self.cfg.outsim and self._outsim_every.due(k):
-                self.aux.sendto(encode_outsim(self.sim.p, u, self._y, self.cfg.outsim_id), self.cfg.outsim)
+                self.aux.sendto(encode_outsim(self._y, self.cfg.outsim_id), self.cfg.outsim)
             if self.cfg.outgauge and self._outgauge_every.due(k):
                 self.aux.sendto(
-                    encode_outgauge(self.sim.p, u, self._y, self.sim.x, self._car, self.cfg.outgauge_id),
+                    encode_outgauge(u, self._y, self._shift_rpm, self._car, self.cfg.outgauge_id),
                     self.cfg.outgauge,
                 )
         except OSError:

@@ -440,7 +440,7 @@ def test_sweep_command_csv_traces_and_errors(tmp_path, capsys):
 
 
 def test_sweep_without_dask_falls_back_to_the_process_pool(tmp_path, capsys, monkeypatch):
-    import singletrack.batch_commands as bc
+    import singletrack.batch.commands as bc
 
     monkeypatch.setattr(bc, "_dask_client", lambda scheduler, workers: (None, None))  # as if not installed
     spec = tmp_path / "s.toml"

@@ -31,6 +31,17 @@ def non_negative_float(text: str) -> float:
     return v
 
 
+def worker_count(text: str) -> int:
+    """argparse type: a number of worker processes, a whole number 1-4096."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= n <= 4096:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed 1 ... 4096")
+    return n
+
+
 def port_number(text: str) -> int:
     """argparse type: a TCP/UDP port 0-65535 (0: any free port)."""
     try:

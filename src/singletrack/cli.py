@@ -19,7 +19,7 @@ from .errors import SingletrackError
 #: that is not there (an optional part not installed) is skipped.
 COMMAND_MODULES = (
     "singletrack.validation.commands",
-    "singletrack.batch_commands",
+    "singletrack.batch.commands",
     "singletrack.realtime.commands",
     "singletrack.fmu.commands",
     "singletrack.drive.commands",

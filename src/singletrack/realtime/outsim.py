@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import struct
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +67,7 @@ def _fixed(v: float) -> int:
     return max(-INT32_MAX - 1, min(INT32_MAX, q))
 
 
-def motion(y: np.ndarray) -> dict[str, float]:
+def motion(y: np.ndarray) -> dict[str, Any]:
     """OutSim's quantities in LFS axes from one output row ``y`` (edge units).
     Body-frame vectors are turned into world axes with the heading (the model
     has no suspension: the body's pitch and roll are the road's)."""

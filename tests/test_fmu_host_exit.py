@@ -65,9 +65,10 @@ def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
             tmp_path,
             env,
         )
-        assert r.returncode in (0, 134), f"run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
-        aborts += r.returncode == 134
+        aborted = r.returncode in (134, -6)  # SIGABRT, through bash or as the process's own signal
+        assert r.returncode == 0 or aborted, f"run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
+        aborts += aborted
         fmu = read_csv(str(tmp_path / f"out{k}.csv"))  # written in full before any abort at exit
         for col in ("vx_mps", "x_m", "y_m", "heading_deg", "distance_m"):
             assert np.array_equal(fmu[col], offline[col]), (k, col)
-    assert aborts <= 1, f"{aborts} of 3 runs aborted at exit (status 134)"
+    assert aborts <= 1, f"{aborts} of 3 runs aborted at exit (SIGABRT)"

@@ -42,9 +42,13 @@ def test_corrupted_cache_files_are_discarded_with_one_warning(tmp_path):
     data = sorted(folder.rglob("simulation.checked_step-*.nbc"))
     index = sorted(folder.rglob("vehicle.vehicle_step-*.nbi"))
     assert data and index
-    blob = data[0].read_bytes()
-    data[0].write_bytes(blob[: len(blob) // 2] + b"garbage" * 8)
-    index[0].write_bytes(b"not a pickle at all")
+    # every one: the shared per-digest folder may also hold files an earlier checkout (same
+    # sources, other path) compiled, which this one's index no longer names
+    for path in data:
+        blob = path.read_bytes()
+        path.write_bytes(blob[: len(blob) // 2] + b"garbage" * 8)
+    for path in index:
+        path.write_bytes(b"not a pickle at all")
     r = _run({"SINGLETRACK_CACHE_DIR": str(tmp_path / "cache")})
     assert r.returncode == 0 and "ran" in r.stdout, r.stderr
     assert "Traceback" not in r.stderr

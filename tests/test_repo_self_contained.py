@@ -1,5 +1,5 @@
 """No file of the repository points outside it: no citation of the team's contract files
-(``../shared``, ``shared/SPEC``, "SPEC <section>") and no Markdown link that leaves the tree.
+(the team's folder beside the checkout, its contract file, "SPEC <section>") and no Markdown link that leaves the tree.
 The docs pages in docs/reference/ are what code and docs cite instead."""
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN = re.compile(r"\.\./shared|shared/SPEC|\bSPEC\s*§?\s*\d")
+_TEAM = "sha" + "red"  # spelled in two parts so that this file does not match itself
+FORBIDDEN = re.compile(r"\.\./" + _TEAM + r"|" + _TEAM + r"/SPEC|\bSPEC\s*§?\s*\d")
 #: this file names the patterns; fixture folders of tests may hold foreign text on purpose
 EXEMPT = ("tests/test_repo_self_contained.py", "tests/fixtures/", "tests/data/")
 LINK = re.compile(r"\]\((?P<target>[^)\s#]+)(?:#[^)\s]*)?\)")
@@ -61,6 +62,6 @@ def test_markdown_links_stay_inside_the_repository():
 
 
 def test_the_pattern_catches_what_it_should():
-    assert FORBIDDEN.search("see SPEC 4.6") and FORBIDDEN.search("[x](../shared/SPEC.md)")
-    assert FORBIDDEN.search("shared/SPEC.md") and FORBIDDEN.search("(SPEC 2)")
+    assert FORBIDDEN.search("see SPEC 4.6") and FORBIDDEN.search(f"[x](../{_TEAM}/SPEC.md)")
+    assert FORBIDDEN.search(f"{_TEAM}/SPEC.md") and FORBIDDEN.search("(SPEC 2)")
     assert not FORBIDDEN.search("docs/reference/equations.md#brakes") and not FORBIDDEN.search("spec_from_file")

@@ -5,17 +5,15 @@ the UDP init datagram; misspelt keys are named with the list of valid ones."""
 import math
 import socket
 import struct
-import threading
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
 
 import singletrack as st
+from realtime_helpers import server_thread as _server
 from singletrack.errors import ScenarioError
 from singletrack.inputs import INITIAL_RANGES
 from singletrack.realtime import protocol as pr
-from singletrack.realtime.server import Server, ServerConfig
 from singletrack.signals import INPUT_NAMES, N_OUTPUTS, S, U
 
 BAD = [
@@ -82,19 +80,6 @@ def test_restart_from_checks_the_state(index, value):
     with pytest.raises(ScenarioError, match="state"):
         sim.restart_from(state)
     assert np.all(np.isfinite(sim.x0)) and sim.x0[S.GEAR] == 0
-
-
-@contextmanager
-def _server():
-    srv = Server(ServerConfig(listen=("127.0.0.1", 0), status=False, clock="external"))
-    th = threading.Thread(target=srv.run, daemon=True)
-    th.start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
-        th.join(10)
-        srv.close()
 
 
 @pytest.mark.parametrize(

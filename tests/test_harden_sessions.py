@@ -2,16 +2,14 @@
 refused with a refusal datagram (counted, logged, rate-limited); outputs go only to
 the owner (or --send) and stop when it goes quiet."""
 
-import socket
-import threading
 import time
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
 
+from realtime_helpers import client_socket as _client
+from realtime_helpers import server_thread as _server
 from singletrack.realtime import protocol as pr
-from singletrack.realtime.server import Server, ServerConfig
 from singletrack.signals import INPUT_NAMES, U, Y
 
 
@@ -21,28 +19,6 @@ def _u(**kw):
     for k, v in kw.items():
         u[INPUT_NAMES.index(k)] = v
     return u
-
-
-@contextmanager
-def _server(**kw):
-    kw.setdefault("clock", "external")
-    srv = Server(ServerConfig(listen=("127.0.0.1", 0), status=False, **kw))
-    th = threading.Thread(target=srv.run, daemon=True)
-    th.start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
-        th.join(10)
-        srv.close()
-        assert not th.is_alive()
-
-
-def _client(timeout=2.0):
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(timeout)
-    return s
 
 
 def _init(s, srv, seq=1, **initial):

@@ -15,7 +15,6 @@ import socket
 import struct
 import subprocess
 import sys
-import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 import pytest
 
 import singletrack
+from realtime_helpers import server_thread
 from singletrack.errors import ScenarioError
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.clock import LatenessStats, Pacer
@@ -43,20 +43,6 @@ OUT_FMT = struct.Struct("<4sHHIIII46d")  # 46 outputs: docs/protocol.md, 392 byt
 
 
 # ----------------------------------------------------------------------------- helpers
-@contextmanager
-def server_thread(**kw):
-    """An external-clock (unless told otherwise) server on a free 127.0.0.1 port, in a thread."""
-    kw.setdefault("clock", "external")
-    srv = Server(ServerConfig(listen=("127.0.0.1", 0), status=False, **kw))
-    th = threading.Thread(target=srv.run, daemon=True)
-    th.start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
-        th.join(10)
-        srv.close()
-        assert not th.is_alive()
 
 
 @contextmanager

@@ -1,0 +1,34 @@
+"""Shared by the server tests: a server in a thread on a free loopback port, and a client socket."""
+
+from __future__ import annotations
+
+import socket
+import threading
+from contextlib import contextmanager
+
+from singletrack.realtime.server import Server, ServerConfig
+
+
+@contextmanager
+def server_thread(**kw):
+    """An external-clock (unless told otherwise) server on a free 127.0.0.1 port, in a thread;
+    stopped, joined and closed at the end."""
+    kw.setdefault("clock", "external")
+    srv = Server(ServerConfig(listen=("127.0.0.1", 0), status=False, **kw))
+    th = threading.Thread(target=srv.run, daemon=True)
+    th.start()
+    try:
+        yield srv
+    finally:
+        srv.stop()
+        th.join(10)
+        srv.close()
+        assert not th.is_alive()
+
+
+def client_socket(timeout: float = 2.0) -> socket.socket:
+    """A UDP socket bound to a free 127.0.0.1 port."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(timeout)
+    return s

@@ -72,3 +72,48 @@ def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
         for col in ("vx_mps", "x_m", "y_m", "heading_deg", "distance_m"):
             assert np.array_equal(fmu[col], offline[col]), (k, col)
     assert aborts <= 1, f"{aborts} of 3 runs aborted at exit (SIGABRT)"
+
+
+
+_PROBE = """
+import gc, sys
+from fmpy import read_model_description, extract
+from fmpy.fmi{fmi} import FMU{fmi}Slave
+md = read_model_description("car.fmu")
+fmu = FMU{fmi}Slave(guid=md.guid, unzipDirectory=extract("car.fmu"),
+                    modelIdentifier=md.coSimulation.modelIdentifier)
+fmu.instantiate()
+{setup}
+fmu.enterInitializationMode()
+fmu.exitInitializationMode()
+for k in range(10):
+    fmu.doStep(k * 0.01, 0.01)
+slave = next(m for n, m in sys.modules.items() if n.startswith("singletrack_fmi{fmi}_slave"))
+globs = slave.__dict__
+gc.collect()
+print("refs", sys.getrefcount(globs) - 1, len(gc.get_referrers(globs)))
+print("scipy_libs", int(any("scipy.libs" in line for line in open("/proc/self/maps"))))
+fmu.terminate()
+fmu.freeInstance()
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, fmi):
+    """The two causes of the abort at exit (docs/fmu.md), checked directly in a host that
+    imported the FMU: (1) the slave module's globals hold exactly as many references as
+    objects refer to them, counted against the interpreter's own referrer list (pythonfmu 0.7
+    releases one it never took; the FMI 2 slave takes it back); (2) scipy's bundled native libraries (its libgfortran) are not mapped into the
+    host (Linux: ``/proc/self/maps``)."""
+    env = _env(tmp_path)
+    r = _sh(f"singletrack fmu build --fmi {fmi} --dt 0.01 -o car.fmu", tmp_path, env)
+    assert r.returncode == 0, r.stderr
+    setup = "fmu.setupExperiment(startTime=0.0)" if fmi == 2 else ""
+    code = _PROBE.format(fmi=fmi, setup=setup)
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    lines = dict(line.split(" ", 1) for line in p.stdout.splitlines() if " " in line)
+    refcount, referrers = (int(x) for x in lines["refs"].split())
+    assert refcount == referrers, f"slave globals: {refcount} references held, {referrers} referrers"
+    assert lines["scipy_libs"] == "0", "scipy's native libraries were loaded into the host"

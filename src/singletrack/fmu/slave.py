@@ -19,14 +19,26 @@ import math
 import sys
 
 if "numba" not in sys.modules and "scipy" not in sys.modules:
-    # numba's import only checks scipy's version, but importing scipy loads its bundled
-    # libgfortran, whose exit handler then aborts an FMU host on a heap that pythonfmu's C
-    # layer leaves damaged (docs/fmu.md). Import numba with scipy hidden, then unhide it.
+    # numba reads scipy's version at import and looks for scipy's BLAS when it first loads
+    # its array functions; either loads scipy's bundled libgfortran into the host, whose exit
+    # handler then aborts the process on a damaged heap (docs/fmu.md). singletrack's compiled
+    # code needs neither, so both happen here with scipy hidden; then scipy is importable again.
     sys.modules["scipy"] = None  # type: ignore[assignment]
     try:
         import numba  # noqa: F401
+        import numba.np.arraymath  # noqa: F401
     finally:
         del sys.modules["scipy"]
+
+if locals() is not globals():
+    # pythonfmu 0.7's C layer imports this module, then runs its source once more with a
+    # locals dict of its own, and afterwards releases one reference to this module's globals
+    # that it never held (PyModule_GetDict lends it). Left so, the dict is freed while the
+    # module and its functions still use it, and the host aborts at exit on the damaged heap
+    # (docs/fmu.md). Taking that one reference here, on the run that pythonfmu makes, evens it.
+    import ctypes
+
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment

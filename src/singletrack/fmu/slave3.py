@@ -13,11 +13,14 @@ import math
 import sys
 
 if "numba" not in sys.modules and "scipy" not in sys.modules:
-    # As in the FMI 2 slave: import numba with scipy hidden, so scipy's libgfortran is not
-    # loaded into the host by the FMU (its exit handler aborts the host; docs/fmu.md).
+    # numba reads scipy's version at import and looks for scipy's BLAS when it first loads
+    # its array functions; either loads scipy's bundled libgfortran into the host, whose exit
+    # handler then aborts the process on a damaged heap (docs/fmu.md). singletrack's compiled
+    # code needs neither, so both happen here with scipy hidden; then scipy is importable again.
     sys.modules["scipy"] = None  # type: ignore[assignment]
     try:
         import numba  # noqa: F401
+        import numba.np.arraymath  # noqa: F401
     finally:
         del sys.modules["scipy"]
 

@@ -185,3 +185,108 @@ def test_every_schema_key_has_a_range_or_choices():
     for k in SCHEMA:
         if k.kind in ("float", "list"):
             assert k.lo is not None and k.hi is not None and k.lo <= k.hi, k.path
+
+
+# --- the parameter table: P and pack() come from the schema (docs/reference/vehicle-data.md#every-key) ---
+
+
+def _param_tool():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("param_index", REFERENCE.parents[4] / "tools" / "param_index.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_typed_index_and_the_key_table_match_the_schema():
+    from singletrack import _param_index
+
+    tool = _param_tool()
+    assert tool.ENUM.read_text(encoding="utf-8") == tool.enum_module(), "run python tools/param_index.py"
+    page = tool.PAGE.read_text(encoding="utf-8")
+    assert tool.render(page) == page, "docs/reference/vehicle-data.md is stale: run python tools/param_index.py"
+    assert [(m.name, int(m)) for m in _param_index.P] == [(m.name, int(m)) for m in P]
+
+
+def test_index_runs_read_by_offset_stay_together():
+    """Code reads ``P.RATIO_R + gear + 1`` and ``P.C_KAPPA_F + axle``: those runs must be contiguous."""
+    assert [P.RATIO_R + g + 1 for g in range(-1, 7)] == [P.RATIO_R, P.RATIO_N] + [P[f"RATIO_{g}"] for g in range(1, 7)]
+    for stem in ("C_KAPPA", "C_ALPHA", "D_LOW", "KAPPA_PEAK", "SIGMA", "J"):
+        front, rear = (P[f"{stem}_F"], P[f"{stem}_R"]) if stem != "J" else (P.J_FRONT, P.J_REAR)
+        assert rear == front + 1, stem
+    assert list(P) == sorted(P) and P.N == len(P) - 1 and [int(m) for m in P] == list(range(len(P)))
+
+
+def _toml():
+    import tomllib
+
+    return tomllib.loads(REFERENCE.read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("variant", ["default", "thesis"])
+def test_pack_against_a_hand_conversion_of_the_file(variant):
+    f = _toml()
+    p, tab = pack(load_vehicle(), variant)
+    rpm = math.pi / 30.0  # rpm -> rad/s
+    assert p[P.IDLE_SPEED] == pytest.approx(f["engine"]["idle_speed_rpm"] * rpm, rel=1e-15)
+    assert p[P.MAX_SPEED] == pytest.approx(f["engine"]["max_speed_rpm"] * rpm, rel=1e-15)
+    assert p[P.UP_FULL] == pytest.approx(f["automatic"]["upshift_speed_full_rpm"] * rpm, rel=1e-15)
+    assert p[P.DELTA_MAX] == pytest.approx(math.radians(f["steering"]["max_road_wheel_angle_deg"]), rel=1e-15)
+    assert p[P.CX] == f["aero"]["drag_coefficient"] and p[P.MASS] == f["body"]["mass_kg"]
+    assert p[P.BREAKAWAY] == f["engine"]["breakaway_torque_nm"]
+    assert p[P.CG_B] == pytest.approx(f["body"]["wheelbase_m"] - f["body"]["cg_to_front_axle_m"], rel=1e-15)
+    assert p[P.WHEEL_INERTIA_TOTAL] == pytest.approx(4 * f["wheels"]["inertia_each_kgm2"], rel=1e-15)
+    assert p[P.RATIO_R] == -f["gearbox"]["reverse_ratio"] and p[P.RATIO_N] == 0.0
+    assert [p[P.RATIO_R + g + 1] for g in range(1, 7)] == f["gearbox"]["forward_ratios"]
+    assert p[P.DRIVEN_REAR] == (1.0 if f["final_drive"]["driven_axle"] == "rear" else 0.0)
+    assert p[P.N_FULL_LOAD] == len(f["engine"]["full_load_speed_rpm"]) and p[P.FADE_WIDTH] == pytest.approx(
+        100 * rpm, rel=1e-15
+    )
+    speeds = f["engine"]["full_load_speed_rpm"]
+    assert tab[0, : len(speeds)] == pytest.approx([s * rpm for s in speeds], rel=1e-15)
+    flags = [m for m in P if m.name.startswith("F_") and m is not P.F_WHEELS]
+    assert all(p[m] == (1.0 if variant == "default" else 0.0) for m in flags)
+
+
+def _si_scale_from_the_name(key: str) -> float:
+    """The unit conversion a key's name asks for, by its suffix (independent of Key.scale)."""
+    return math.pi / 30.0 if key.endswith("_rpm") else math.pi / 180.0 if key.endswith("_deg") else 1.0
+
+
+def test_every_packed_key_lands_in_its_entry_with_its_scale():
+    """Change one key at a time: its own entry moves to value x (rpm/deg -> SI), no other packed key's does."""
+    from singletrack.params import PACKED_KEYS
+
+    base = load_vehicle()
+    p0, _ = pack(base)
+    packed = [P[k.packed] for k in PACKED_KEYS]
+    assert len(set(packed)) == len(packed) and {k.packed for k in PACKED_KEYS} <= set(P.__members__)
+    for k in PACKED_KEYS:
+        old = base.values.get(k.path, k.default)
+        delta = 1e-3 * (abs(old) or 1.0)
+        for new in (old + delta, old - delta):
+            try:
+                car = base.with_values({k.path: new})
+                break
+            except ParameterError:
+                continue
+        else:
+            raise AssertionError(f"{k.path}: no valid neighbour of {old}")
+        p, _ = pack(car)
+        assert p[P[k.packed]] == pytest.approx(new * _si_scale_from_the_name(k.key), rel=1e-15), k.path
+        others = [i for i in packed if i != P[k.packed]]
+        assert (p[others] == p0[others]).all(), k.path
+
+
+def test_an_absent_optional_key_packs_its_default():
+    from singletrack.params import PACKED_KEYS
+
+    optional = [k for k in PACKED_KEYS if not k.required]
+    assert optional and all(k.default is not None for k in optional)
+    data = _toml()
+    del data["engine"]["breakaway_torque_nm"]
+    from singletrack.params import vehicle_from_dict
+
+    p, _ = pack(vehicle_from_dict(data, "no-breakaway", REFERENCE.parent))
+    assert p[P.BREAKAWAY] == 0.0

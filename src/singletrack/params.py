@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,201 +34,207 @@ VARIANTS = ("default", "thesis")
 
 @dataclass(frozen=True)
 class Key:
+    """One key of the vehicle file. A key with a ``packed`` name is a scalar of the parameter
+    vector: ``pack`` writes value × ``scale`` (file unit -> SI) to ``p[P.<packed>]``, or
+    ``default`` × ``scale`` when an optional key is absent. Keys without one (lists, strings,
+    booleans, the file's own fields) reach the core only through the derived entries."""
+
     section: str
     key: str
-    kind: str  # "float", "int", "str", "list"
+    kind: str  # "float", "int", "str", "bool", "list"
     lo: float | None = None
     hi: float | None = None
     required: bool = True
     choices: tuple[str, ...] = ()
     doc: str = ""
+    packed: str | None = None  # member of P it is packed into
+    scale: float = 1.0  # file unit -> SI (RPM, DEG, or 1)
+    default: float | None = None  # packed when the (optional) key is absent
 
     @property
     def path(self) -> str:
         return f"{self.section}.{self.key}" if self.section else self.key
 
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """``(lo, hi)`` of a number or list key (every one has both: tests/test_params.py)."""
+        if self.lo is None or self.hi is None:
+            raise TypeError(f"{self.path} has no range")
+        return self.lo, self.hi
 
-def _f(section, key, lo, hi, doc="", required=True):
-    return Key(section, key, "float", lo, hi, required, (), doc)
+    def si_value(self, values: dict[str, Any]) -> float:
+        """What ``pack`` writes to ``p[P.<packed>]`` for validated file ``values``."""
+        value = values.get(self.path, self.default)
+        if value is None:
+            raise KeyError(f"{self.path} is absent and has no default")
+        return float(value) * self.scale
 
 
-def _l(section, key, lo, hi, doc=""):
-    return Key(section, key, "list", lo, hi, True, (), doc)
+def _f(
+    section: str,
+    key: str,
+    lo: float,
+    hi: float,
+    packed: str | None,
+    doc: str = "",
+    *,
+    required: bool = True,
+    scale: float = 1.0,
+    default: float | None = None,
+) -> Key:
+    return Key(section, key, "float", lo, hi, required, (), doc, packed, scale, default)
+
+
+def _l(section: str, key: str, lo: float, hi: float, doc: str = "", *, scale: float = 1.0) -> Key:
+    return Key(section, key, "list", lo, hi, True, (), doc, None, scale)
 
 
 SCHEMA: tuple[Key, ...] = (
-    Key("", "schema_version", "int", 1, 2),  # 2 adds [tyre_model]; 1 still loads
+    Key("", "schema_version", "int", 1, 2, doc="2 adds [tyre_model]; 1 still loads"),
     Key("", "name", "str"),
     Key("", "source", "str", required=False),
-    _f("environment", "gravity_mps2", 0.1, 30.0),
-    _f("environment", "air_density_kgpm3", 0.0, 5.0),
-    _f("environment", "road_friction", 0.05, 2.0, "tyre-road friction coefficient mu"),
-    _f("body", "mass_kg", 50.0, 60000.0),
-    _f("body", "yaw_inertia_kgm2", 1.0, 1e6),
-    _f("body", "wheelbase_m", 0.5, 10.0),
-    _f("body", "cg_to_front_axle_m", 0.01, 10.0),
-    _f("body", "cg_height_m", 0.0, 3.0),
-    _f("body", "track_front_m", 0.2, 4.0),
-    _f("body", "track_rear_m", 0.2, 4.0),
-    _f("aero", "frontal_area_m2", 0.0, 30.0),
-    _f("aero", "drag_coefficient", 0.0, 3.0),
-    _f("aero", "lift_coefficient", -5.0, 5.0),
-    _f("aero", "pitch_moment_coefficient", -5.0, 5.0),
-    _f("rolling_resistance", "f0", 0.0, 0.5),
-    _f("rolling_resistance", "k_s2pm2", 0.0, 1e-3),
-    _f("steering", "max_road_wheel_angle_deg", 1.0, 60.0),
-    _f("steering", "steering_ratio", 1.0, 50.0),
-    _f("steering", "mechanical_trail_m", -0.2, 0.2),
-    _f("engine", "idle_speed_rpm", 100.0, 5000.0),
-    _f("engine", "max_speed_rpm", 500.0, 25000.0),
-    _f("engine", "stall_speed_rpm", 0.0, 5000.0),
-    _f("engine", "inertia_kgm2", 0.001, 20.0),
-    _f("engine", "idle_governor_gain_nmsprad", 0.0, 1e4),
-    _l("engine", "full_load_speed_rpm", 1.0, 25000.0),
-    _l("engine", "full_load_torque_nm", 0.0, 1e5),
-    _f("engine", "zero_speed_torque_nm", 0.0, 1e5),
-    _f("engine", "breakaway_torque_nm", 0.0, 1e4, "friction and compression of a standing engine", required=False),
-    _l("engine", "drag_speed_rpm", 1.0, 25000.0),
-    _l("engine", "drag_torque_nm", 0.0, 1e5),
-    _f("clutch", "max_torque_nm", 1.0, 1e5),
+    _f("environment", "gravity_mps2", 0.1, 30.0, "GRAVITY"),
+    _f("environment", "air_density_kgpm3", 0.0, 5.0, "AIR_DENSITY"),
+    _f("environment", "road_friction", 0.05, 2.0, "MU", "tyre-road friction coefficient mu"),
+    _f("body", "mass_kg", 50.0, 60000.0, "MASS"),
+    _f("body", "yaw_inertia_kgm2", 1.0, 1e6, "YAW_INERTIA", "J_z"),
+    _f("body", "wheelbase_m", 0.5, 10.0, "WHEELBASE", "L"),
+    _f("body", "cg_to_front_axle_m", 0.01, 10.0, "CG_A", "a (b = L - a)"),
+    _f("body", "cg_height_m", 0.0, 3.0, "CG_H", "h_g"),
+    _f("body", "track_front_m", 0.2, 4.0, "TRACK_F"),
+    _f("body", "track_rear_m", 0.2, 4.0, "TRACK_R"),
+    _f("aero", "frontal_area_m2", 0.0, 30.0, "FRONTAL_AREA", "S"),
+    _f("aero", "drag_coefficient", 0.0, 3.0, "CX", "C_x"),
+    _f("aero", "lift_coefficient", -5.0, 5.0, "CZ", "C_z, positive = lift (reduces the normal load)"),
+    _f("aero", "pitch_moment_coefficient", -5.0, 5.0, "CMY", "C_My"),
+    _f("rolling_resistance", "f0", 0.0, 0.5, "F0", "f = f0 + K V^2"),
+    _f("rolling_resistance", "k_s2pm2", 0.0, 1e-3, "K_ROLL", "K in f = f0 + K V^2"),
+    _f("steering", "max_road_wheel_angle_deg", 1.0, 60.0, "DELTA_MAX", "at steering_wheel = 1", scale=DEG),
+    _f("steering", "steering_ratio", 1.0, 50.0, "STEER_RATIO", "steering-wheel angle / road-wheel angle"),
+    _f("steering", "mechanical_trail_m", -0.2, 0.2, "MECH_TRAIL", "for the steering-wheel feedback torque"),
+    _f("engine", "idle_speed_rpm", 100.0, 5000.0, "IDLE_SPEED", scale=RPM),
+    _f("engine", "max_speed_rpm", 500.0, 25000.0, "MAX_SPEED", "fuel cut", scale=RPM),
+    _f("engine", "stall_speed_rpm", 0.0, 5000.0, "STALL_SPEED", scale=RPM),
+    _f("engine", "inertia_kgm2", 0.001, 20.0, "ENGINE_INERTIA", "crank, flywheel, clutch"),
+    _f("engine", "idle_governor_gain_nmsprad", 0.0, 1e4, "GOV_GAIN", "N m per rad/s below idle"),
+    _l("engine", "full_load_speed_rpm", 1.0, 25000.0, "full-load torque curve: speeds", scale=RPM),
+    _l("engine", "full_load_torque_nm", 0.0, 1e5, "full-load torque curve: torques"),
+    _f("engine", "zero_speed_torque_nm", 0.0, 1e5, "ZERO_SPEED_TORQUE", "full load at 0 rpm"),
+    _f(
+        "engine",
+        "breakaway_torque_nm",
+        0.0,
+        1e4,
+        "BREAKAWAY",
+        "friction and compression of a standing engine",
+        required=False,
+        default=0.0,
+    ),
+    _l("engine", "drag_speed_rpm", 1.0, 25000.0, "closed-throttle drag curve: speeds", scale=RPM),
+    _l("engine", "drag_torque_nm", 0.0, 1e5, "closed-throttle drag curve: torque magnitudes"),
+    _f("clutch", "max_torque_nm", 1.0, 1e5, "CLUTCH_MAX_TORQUE", "capacity with the pedal released"),
     Key("gearbox", "ratio_method", "str", choices=("manual", "geometric")),
-    Key("gearbox", "forward_ratios", "list", 0.05, 30.0, required=False),
-    _f("gearbox", "reverse_ratio", 0.05, 30.0, "magnitude; absent = i_1 (eq. 1-5)", required=False),
-    _f("gearbox", "geometric_top_ratio", 0.05, 10.0, required=False),
-    _f("gearbox", "geometric_step", 1.0, 5.0, required=False),
-    _f("gearbox", "efficiency", 0.3, 1.0),
-    _f("final_drive", "ratio", 0.5, 30.0),
+    Key("gearbox", "forward_ratios", "list", 0.05, 30.0, required=False, doc="1st to 6th, for ratio_method manual"),
+    _f("gearbox", "reverse_ratio", 0.05, 30.0, None, "magnitude; absent = i_1 (eq. 1-5)", required=False),
+    _f("gearbox", "geometric_top_ratio", 0.05, 10.0, None, "i_n, for ratio_method geometric", required=False),
+    _f("gearbox", "geometric_step", 1.0, 5.0, None, "k, for ratio_method geometric", required=False),
+    _f("gearbox", "efficiency", 0.3, 1.0, "ETA", "gearbox and final drive"),
+    _f("final_drive", "ratio", 0.5, 30.0, "FINAL_DRIVE"),
     Key("final_drive", "driven_axle", "str", choices=("rear", "front")),
-    _f("wheels", "dynamic_radius_m", 0.05, 2.0),
-    _f("wheels", "inertia_each_kgm2", 0.0, 200.0),
-    _f("tyre_front", "b_per_rad", 0.1, 200.0),
-    _f("tyre_front", "c_shape", 0.1, 3.0),
-    _f("tyre_front", "e_curvature", -20.0, 1.0),
-    _f("tyre_front", "pneumatic_trail_m", 0.0, 0.2),
-    _f("tyre_rear", "b_per_rad", 0.1, 200.0),
-    _f("tyre_rear", "c_shape", 0.1, 3.0),
-    _f("tyre_rear", "e_curvature", -20.0, 1.0),
-    _f("brakes", "front_coefficient", 0.0, 5.0),
-    _f("brakes", "rear_coefficient", 0.0, 5.0),
-    _f("brakes", "handbrake_coefficient", 0.0, 5.0),
-    _f("automatic", "upshift_speed_light_rpm", 100.0, 25000.0),
-    _f("automatic", "upshift_speed_full_rpm", 100.0, 25000.0),
-    _f("automatic", "downshift_speed_light_rpm", 100.0, 25000.0),
-    _f("automatic", "downshift_speed_full_rpm", 100.0, 25000.0),
-    _f("automatic", "shift_time_s", 0.0, 5.0),
-    _f("automatic", "launch_speed_rpm", 100.0, 25000.0),
-    _f("low_speed", "kinematic_below_mps", 0.01, 30.0),
-    _f("low_speed", "dynamic_above_mps", 0.02, 60.0),
+    _f("wheels", "dynamic_radius_m", 0.05, 2.0, "WHEEL_RADIUS"),
+    _f("wheels", "inertia_each_kgm2", 0.0, 200.0, None, "one wheel (packed: the four together)"),
+    _f("tyre_front", "b_per_rad", 0.1, 200.0, "TF_B", "Magic Formula B"),
+    _f("tyre_front", "c_shape", 0.1, 3.0, "TF_C", "Magic Formula C"),
+    _f("tyre_front", "e_curvature", -20.0, 1.0, "TF_E", "Magic Formula E"),
+    _f("tyre_front", "pneumatic_trail_m", 0.0, 0.2, "TRAIL", "at small slip"),
+    _f("tyre_rear", "b_per_rad", 0.1, 200.0, "TR_B"),
+    _f("tyre_rear", "c_shape", 0.1, 3.0, "TR_C"),
+    _f("tyre_rear", "e_curvature", -20.0, 1.0, "TR_E"),
+    _f("brakes", "front_coefficient", 0.0, 5.0, "BRAKE_F", "force = coefficient x axle load x pedal"),
+    _f("brakes", "rear_coefficient", 0.0, 5.0, "BRAKE_R"),
+    _f("brakes", "handbrake_coefficient", 0.0, 5.0, "HANDBRAKE", "on the rear axle"),
+    _f("automatic", "upshift_speed_light_rpm", 100.0, 25000.0, "UP_LIGHT", scale=RPM),
+    _f("automatic", "upshift_speed_full_rpm", 100.0, 25000.0, "UP_FULL", scale=RPM),
+    _f("automatic", "downshift_speed_light_rpm", 100.0, 25000.0, "DOWN_LIGHT", scale=RPM),
+    _f("automatic", "downshift_speed_full_rpm", 100.0, 25000.0, "DOWN_FULL", scale=RPM),
+    _f("automatic", "shift_time_s", 0.0, 5.0, "SHIFT_TIME", "clutch open and throttle cut during a shift"),
+    _f("automatic", "launch_speed_rpm", 100.0, 25000.0, "LAUNCH_SPEED", scale=RPM),
+    _f("low_speed", "kinematic_below_mps", 0.01, 30.0, "KIN_BELOW"),
+    _f("low_speed", "dynamic_above_mps", 0.02, 60.0, "DYN_ABOVE"),
     Key("wheels", "spin_states", "bool", required=False, doc="wheel spin states and PAC2002 tyres (docs/model.md)"),
     Key("driver_aids", "abs", "bool", required=False, doc="anti-lock brakes (default variant only)"),
     Key("driver_aids", "tcs", "bool", required=False, doc="traction control (default variant only)"),
-    _f("thesis", "velocity_floor_min_mps", 0.1, 30.0),
-    _f("thesis", "velocity_floor_end_mps", 0.1, 60.0),
-    # [x, y, z] of the driver's head from the CoG, for the motion cue; absent: the E90's (docs/motion.md)
-    Key("driver", "head_position_m", "list", -10.0, 10.0, required=False),
+    _f("thesis", "velocity_floor_min_mps", 0.1, 30.0, "FLOOR_MIN", "velocity floor of the thesis variant (eq. 3-1)"),
+    _f("thesis", "velocity_floor_end_mps", 0.1, 60.0, "FLOOR_END", "velocity floor of the thesis variant (eq. 3-1)"),
+    Key(
+        "driver",
+        "head_position_m",
+        "list",
+        -10.0,
+        10.0,
+        required=False,
+        doc="[x, y, z] of the driver's head from the CoG, for the motion cue; absent: the E90's (docs/motion.md)",
+    ),
 )
 
 SCHEMA_BY_PATH = {k.path: k for k in SCHEMA}
 SECTIONS = sorted({k.section for k in SCHEMA if k.section})
 
+#: The schema keys ``pack`` copies into ``p`` (value × scale), in index order.
+PACKED_KEYS: tuple[Key, ...] = tuple(k for k in SCHEMA if k.packed)
 
-class P(IntEnum):
-    """Indices of the scalar parameter vector (all SI)."""
-
-    GRAVITY = 0
-    AIR_DENSITY = 1
-    MU = 2
-    MASS = 3
-    YAW_INERTIA = 4
-    WHEELBASE = 5
-    CG_A = 6
-    CG_B = 7
-    CG_H = 8
-    TRACK_F = 9
-    TRACK_R = 10
-    FRONTAL_AREA = 11
-    CX = 12
-    CZ = 13
-    CMY = 14
-    F0 = 15
-    K_ROLL = 16
-    DELTA_MAX = 17
-    STEER_RATIO = 18
-    MECH_TRAIL = 19
-    IDLE_SPEED = 20
-    MAX_SPEED = 21
-    STALL_SPEED = 22
-    ENGINE_INERTIA = 23
-    GOV_GAIN = 24
-    ZERO_SPEED_TORQUE = 25
-    N_FULL_LOAD = 26
-    N_DRAG = 27
-    FADE_WIDTH = 28
-    CLUTCH_MAX_TORQUE = 29
-    RATIO_R = 30  # signed (negative); RATIO_R + gear + 1 indexes gears -1..6
-    RATIO_N = 31
-    RATIO_1 = 32
-    RATIO_2 = 33
-    RATIO_3 = 34
-    RATIO_4 = 35
-    RATIO_5 = 36
-    RATIO_6 = 37
-    ETA = 38
-    FINAL_DRIVE = 39
-    DRIVEN_REAR = 40
-    WHEEL_RADIUS = 41
-    WHEEL_INERTIA_TOTAL = 42
-    TF_B = 43
-    TF_C = 44
-    TF_E = 45
-    TRAIL = 46
-    TR_B = 47
-    TR_C = 48
-    TR_E = 49
-    BRAKE_F = 50
-    BRAKE_R = 51
-    HANDBRAKE = 52
-    UP_LIGHT = 53
-    UP_FULL = 54
-    DOWN_LIGHT = 55
-    DOWN_FULL = 56
-    SHIFT_TIME = 57
-    LAUNCH_SPEED = 58
-    KIN_BELOW = 59
-    DYN_ABOVE = 60
-    FLOOR_MIN = 61
-    FLOOR_END = 62
+#: The rest of the scalar parameter vector, filled by ``pack``'s derived section, in index
+#: order after the packed keys. Runs that code indexes by offset stay together: RATIO_R ...
+#: RATIO_6 (``P.RATIO_R + gear + 1``) and each _F/_R pair (``P.C_KAPPA_F + axle``).
+DERIVED: tuple[tuple[str, str], ...] = (
+    ("CG_B", "b = L - a, CoG to rear axle [m]"),
+    ("N_FULL_LOAD", "points of the full-load curve (table rows T.FULL_LOAD_*)"),
+    ("N_DRAG", "points of the drag curve (table rows T.DRAG_*)"),
+    ("FADE_WIDTH", "full-load torque fades to 0 over the last 100 rpm below max_speed [rad/s]"),
+    ("RATIO_R", "reverse, signed (negative); RATIO_R + gear + 1 indexes gears -1..6"),
+    ("RATIO_N", "neutral: 0"),
+    *((f"RATIO_{j}", f"gear {j} (forward_ratios, or the geometric ratios)") for j in range(1, N_FORWARD_GEARS + 1)),
+    ("DRIVEN_REAR", "1.0 = rear-wheel drive, 0.0 = front (final_drive.driven_axle)"),
+    ("WHEEL_INERTIA_TOTAL", "four wheels: 4 x wheels.inertia_each_kgm2 [kg m^2]"),
     # variant switches (1.0 = on): docs/reference/variants.md, every [beyond] item of the default model
-    F_ENGINE_DYNAMIC = 63  # engine inertia, friction clutch, drag torque, idle governor, stall
-    F_ROT_INERTIA = 64
-    F_TRACTION_LIMIT = 65
-    F_LOAD_TYRE = 66  # Magic Formula D from the dynamic axle load
-    F_EXACT_SLIP = 67
-    F_KIN_BLEND = 68  # kinematic blend at low speed instead of the velocity floor
-    F_COUPLED = 69  # longitudinal single-track coupling
-    F_BANK = 70
-    F_ELLIPSE = 71
-    F_TRAIL_FALLOFF = 72
-    F_FULL_LOADS = 73  # grade, bank and lift in the axle loads
-    F_EFFICIENCY_BOTH_WAYS = 74
-    LAUNCH_TORQUE = 75  # derived: T_max at the automatic clutch's launch speed [N m]
-    F_WHEELS = 76  # wheel spin states and PAC2002 combined-slip tyres (docs/model.md)
-    J_FRONT = 77  # wheel inertia of an axle [kg m^2]
-    J_REAR = 78
-    C_KAPPA_F = 79  # derived: axle slip stiffness at the static load [N]
-    C_KAPPA_R = 80
-    C_ALPHA_F = 81  # derived: axle cornering stiffness at the static load [N/rad]
-    C_ALPHA_R = 82
-    D_LOW_F = 83  # derived: low-speed slip damping at rest [s/m]
-    D_LOW_R = 84
-    KAPPA_PEAK_F = 85  # derived: slip of peak F_x at the static load and road friction
-    KAPPA_PEAK_R = 86
-    ABS_ON = 87  # driver aids (1.0 = on; only with F_WHEELS)
-    TCS_ON = 88
-    SIGMA_F = 89  # derived: longitudinal relaxation length at the static load [m]
-    SIGMA_R = 90
-    BREAKAWAY = 91  # torque that turns a standing engine that is off [N m]
-    N = 92
+    ("F_ENGINE_DYNAMIC", "engine inertia, friction clutch, drag torque, idle governor, stall"),
+    ("F_ROT_INERTIA", "wheel and engine inertia in the apparent mass"),
+    ("F_TRACTION_LIMIT", "traction capped at the driven axle's grip"),
+    ("F_LOAD_TYRE", "Magic Formula D from the dynamic axle load"),
+    ("F_EXACT_SLIP", "exact slip angles in the tyre frame"),
+    ("F_KIN_BLEND", "kinematic blend at low speed instead of the velocity floor"),
+    ("F_COUPLED", "longitudinal single-track coupling"),
+    ("F_BANK", "gravity term of the bank angle"),
+    ("F_ELLIPSE", "friction ellipse between longitudinal and side force"),
+    ("F_TRAIL_FALLOFF", "pneumatic trail falling to zero at the grip limit"),
+    ("F_FULL_LOADS", "grade, bank and lift in the axle loads"),
+    ("F_EFFICIENCY_BOTH_WAYS", "gearbox losses opposing the power flow both ways"),
+    ("F_WHEELS", "wheel spin states and PAC2002 combined-slip tyres (wheels.spin_states, docs/model.md)"),
+    ("ABS_ON", "anti-lock brakes (1.0 = on; only with F_WHEELS)"),
+    ("TCS_ON", "traction control (1.0 = on; only with F_WHEELS)"),
+    ("J_FRONT", "wheel inertia of the front axle [kg m^2]"),
+    ("J_REAR", "wheel inertia of the rear axle [kg m^2]"),
+    ("C_KAPPA_F", "axle slip stiffness at the static load [N]"),
+    ("C_KAPPA_R", ""),
+    ("C_ALPHA_F", "axle cornering stiffness at the static load [N/rad]"),
+    ("C_ALPHA_R", ""),
+    ("D_LOW_F", "low-speed slip damping at rest [s/m]"),
+    ("D_LOW_R", ""),
+    ("KAPPA_PEAK_F", "slip of peak F_x at the static load and road friction"),
+    ("KAPPA_PEAK_R", ""),
+    ("SIGMA_F", "longitudinal relaxation length at the static load [m]"),
+    ("SIGMA_R", ""),
+    ("LAUNCH_TORQUE", "T_max at the automatic clutch's launch speed [N m]"),
+)
+
+#: Names of ``P`` in index order: the packed keys, the derived entries, then ``N`` (the length).
+P_NAMES: tuple[str, ...] = (*(str(k.packed) for k in PACKED_KEYS), *(name for name, _ in DERIVED), "N")
+
+if TYPE_CHECKING:  # the same enum written out (tools/param_index.py), so attribute access is checked
+    from ._param_index import P
+else:
+    P = IntEnum("P", P_NAMES, start=0, module=__name__)
+    P.__doc__ = "Indices of the scalar parameter vector (all SI): the packed schema keys, then ``DERIVED``."
 
 
 class T(IntEnum):
@@ -321,12 +327,13 @@ def _parameter_error(message: str) -> ParameterError:
     return ParameterError([message])
 
 
-def _check_number(label, k: Key, value, problems) -> bool:  # noqa: D401
+def _check_number(label: str, k: Key, value: Any, problems: list[str]) -> bool:
+    lo, hi = k.bounds
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        problems.append(f"{label}: {k.path} = {value!r}: must be a number in [{k.lo:g}, {k.hi:g}]")
+        problems.append(f"{label}: {k.path} = {value!r}: must be a number in [{lo:g}, {hi:g}]")
         return False
-    if not math.isfinite(value) or value < k.lo or value > k.hi:
-        problems.append(f"{label}: {k.path} = {value!r}: out of range, allowed [{k.lo:g}, {k.hi:g}]")
+    if not math.isfinite(value) or value < lo or value > hi:
+        problems.append(f"{label}: {k.path} = {value!r}: out of range, allowed [{lo:g}, {hi:g}]")
         return False
     return True
 
@@ -363,8 +370,9 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Pat
         if k.kind == "float":
             _check_number(label, k, v, problems)
         elif k.kind == "int":
-            if isinstance(v, bool) or not isinstance(v, int) or not (k.lo <= v <= k.hi):
-                problems.append(f"{label}: {k.path} = {v!r}: must be an integer in [{k.lo}, {k.hi}]")
+            lo, hi = k.bounds
+            if isinstance(v, bool) or not isinstance(v, int) or not (lo <= v <= hi):
+                problems.append(f"{label}: {k.path} = {v!r}: must be an integer in [{lo}, {hi}]")
         elif k.kind == "bool":
             if not isinstance(v, bool):
                 problems.append(f"{label}: {k.path} = {v!r}: must be true or false")
@@ -380,14 +388,15 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Pat
                 continue
             if len(v) > TABLE_WIDTH:
                 problems.append(f"{label}: {k.path}: {len(v)} points, at most {TABLE_WIDTH} allowed")
+            lo, hi = k.bounds
             for i, x in enumerate(v):
                 if (
                     isinstance(x, bool)
                     or not isinstance(x, (int, float))
                     or not math.isfinite(x)
-                    or not (k.lo <= x <= k.hi)
+                    or not (lo <= x <= hi)
                 ):
-                    problems.append(f"{label}: {k.path}[{i}] = {x!r}: must be a number in [{k.lo:g}, {k.hi:g}]")
+                    problems.append(f"{label}: {k.path}[{i}] = {x!r}: must be a number in [{lo:g}, {hi:g}]")
         if len(problems) > n_before:
             bad.add(k.path)
     _cross_checks(label, {k: x for k, x in values.items() if k not in bad}, problems, set(values))
@@ -567,66 +576,19 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
         raise ParameterError([f"variant = {variant!r}: allowed values are {', '.join(VARIANTS)}"])
     v = vehicle.values
     p = np.zeros(P.N, dtype=np.float64)
-    p[P.GRAVITY] = v["environment.gravity_mps2"]
-    p[P.AIR_DENSITY] = v["environment.air_density_kgpm3"]
-    p[P.MU] = v["environment.road_friction"]
-    p[P.MASS] = v["body.mass_kg"]
-    p[P.YAW_INERTIA] = v["body.yaw_inertia_kgm2"]
-    p[P.WHEELBASE] = v["body.wheelbase_m"]
-    p[P.CG_A] = v["body.cg_to_front_axle_m"]
+    for k in PACKED_KEYS:  # the schema's scalars: file value x scale (SI)
+        p[P[str(k.packed)]] = k.si_value(v)
+    # derived entries (DERIVED)
     p[P.CG_B] = v["body.wheelbase_m"] - v["body.cg_to_front_axle_m"]
-    p[P.CG_H] = v["body.cg_height_m"]
-    p[P.TRACK_F] = v["body.track_front_m"]
-    p[P.TRACK_R] = v["body.track_rear_m"]
-    p[P.FRONTAL_AREA] = v["aero.frontal_area_m2"]
-    p[P.CX] = v["aero.drag_coefficient"]
-    p[P.CZ] = v["aero.lift_coefficient"]
-    p[P.CMY] = v["aero.pitch_moment_coefficient"]
-    p[P.F0] = v["rolling_resistance.f0"]
-    p[P.K_ROLL] = v["rolling_resistance.k_s2pm2"]
-    p[P.DELTA_MAX] = v["steering.max_road_wheel_angle_deg"] * DEG
-    p[P.STEER_RATIO] = v["steering.steering_ratio"]
-    p[P.MECH_TRAIL] = v["steering.mechanical_trail_m"]
-    p[P.IDLE_SPEED] = v["engine.idle_speed_rpm"] * RPM
-    p[P.MAX_SPEED] = v["engine.max_speed_rpm"] * RPM
-    p[P.STALL_SPEED] = v["engine.stall_speed_rpm"] * RPM
-    p[P.ENGINE_INERTIA] = v["engine.inertia_kgm2"]
-    p[P.GOV_GAIN] = v["engine.idle_governor_gain_nmsprad"]
-    p[P.ZERO_SPEED_TORQUE] = v["engine.zero_speed_torque_nm"]
-    p[P.BREAKAWAY] = v.get("engine.breakaway_torque_nm", 0.0)
     p[P.N_FULL_LOAD] = len(v["engine.full_load_speed_rpm"])
     p[P.N_DRAG] = len(v["engine.drag_speed_rpm"])
     p[P.FADE_WIDTH] = FUEL_CUT_FADE_RPM * RPM
-    p[P.CLUTCH_MAX_TORQUE] = v["clutch.max_torque_nm"]
     p[P.RATIO_R] = -vehicle.reverse_ratio
     p[P.RATIO_N] = 0.0
     for j, r in enumerate(vehicle.forward_ratios):
         p[P.RATIO_1 + j] = r
-    p[P.ETA] = v["gearbox.efficiency"]
-    p[P.FINAL_DRIVE] = v["final_drive.ratio"]
     p[P.DRIVEN_REAR] = 1.0 if v["final_drive.driven_axle"] == "rear" else 0.0
-    p[P.WHEEL_RADIUS] = v["wheels.dynamic_radius_m"]
     p[P.WHEEL_INERTIA_TOTAL] = 4.0 * v["wheels.inertia_each_kgm2"]
-    p[P.TF_B] = v["tyre_front.b_per_rad"]
-    p[P.TF_C] = v["tyre_front.c_shape"]
-    p[P.TF_E] = v["tyre_front.e_curvature"]
-    p[P.TRAIL] = v["tyre_front.pneumatic_trail_m"]
-    p[P.TR_B] = v["tyre_rear.b_per_rad"]
-    p[P.TR_C] = v["tyre_rear.c_shape"]
-    p[P.TR_E] = v["tyre_rear.e_curvature"]
-    p[P.BRAKE_F] = v["brakes.front_coefficient"]
-    p[P.BRAKE_R] = v["brakes.rear_coefficient"]
-    p[P.HANDBRAKE] = v["brakes.handbrake_coefficient"]
-    p[P.UP_LIGHT] = v["automatic.upshift_speed_light_rpm"] * RPM
-    p[P.UP_FULL] = v["automatic.upshift_speed_full_rpm"] * RPM
-    p[P.DOWN_LIGHT] = v["automatic.downshift_speed_light_rpm"] * RPM
-    p[P.DOWN_FULL] = v["automatic.downshift_speed_full_rpm"] * RPM
-    p[P.SHIFT_TIME] = v["automatic.shift_time_s"]
-    p[P.LAUNCH_SPEED] = v["automatic.launch_speed_rpm"] * RPM
-    p[P.KIN_BELOW] = v["low_speed.kinematic_below_mps"]
-    p[P.DYN_ABOVE] = v["low_speed.dynamic_above_mps"]
-    p[P.FLOOR_MIN] = v["thesis.velocity_floor_min_mps"]
-    p[P.FLOOR_END] = v["thesis.velocity_floor_end_mps"]
     for flag, on in VARIANT_FLAGS[variant].items():
         p[P[flag]] = on
     if variant == "default":  # wheels and driver aids: default variant only (thesis ignores them)
@@ -634,14 +596,14 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
         p[P.ABS_ON] = 1.0 if v.get("driver_aids.abs", False) else 0.0
         p[P.TCS_ON] = 1.0 if v.get("driver_aids.tcs", False) else 0.0
     tab = np.zeros((T.N, TABLE_WIDTH), dtype=np.float64)
-    for row, key, scale in (
-        (T.FULL_LOAD_SPEED, "engine.full_load_speed_rpm", RPM),
-        (T.FULL_LOAD_TORQUE, "engine.full_load_torque_nm", 1.0),
-        (T.DRAG_SPEED, "engine.drag_speed_rpm", RPM),
-        (T.DRAG_TORQUE, "engine.drag_torque_nm", 1.0),
+    for row, key in (
+        (T.FULL_LOAD_SPEED, "engine.full_load_speed_rpm"),
+        (T.FULL_LOAD_TORQUE, "engine.full_load_torque_nm"),
+        (T.DRAG_SPEED, "engine.drag_speed_rpm"),
+        (T.DRAG_TORQUE, "engine.drag_torque_nm"),
     ):
         vals = v[key]
-        tab[row, : len(vals)] = np.asarray(vals, dtype=np.float64) * scale
+        tab[row, : len(vals)] = np.asarray(vals, dtype=np.float64) * SCHEMA_BY_PATH[key].scale
     _pack_tyres(vehicle, p, tab)
     from .physics.engine import full_load_torque  # the curve itself, evaluated once per vehicle
 

@@ -5,6 +5,12 @@ A vehicle file is TOML whose keys end in their unit (``mass_kg``,
 collects *all* problems into one :class:`ParameterError`. ``pack`` turns the
 validated values into the flat SI arrays the compiled core reads, indexed by
 the enum ``P`` (scalars) and ``T`` (tables).
+
+One table: a schema key that is a scalar of the core names its entry of ``P``
+(``packed``) and its unit conversion (``scale``); ``P`` is built from those
+names and the ``DERIVED`` entries, and ``pack`` copies the keys in one loop.
+``tools/param_index.py`` writes ``P`` out as ``_param_index.py`` for the type
+checker and the key table of docs/reference/vehicle-data.md.
 """
 
 from __future__ import annotations

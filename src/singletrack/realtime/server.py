@@ -188,8 +188,8 @@ class Server:
         self.stats = Stats()
         self.lateness = LatenessStats(self.dt)
         self.service = LatenessStats(self.dt)  # external clock: receive -> answer sent
-        self._peer = None  # where outputs go without --send: the session's owner, else nowhere
-        self._owner = None  # the address that completed the handshake (an accepted init)
+        self._peer: tuple[str, int] | None = None  # where outputs go without --send: the owner, else nowhere
+        self._owner: tuple[str, int] | None = None  # the address that completed the handshake (an accepted init)
         self._owner_seen = -math.inf
         self._tokens = float(pr.REFUSAL_BURST)
         self._tokens_t = time.perf_counter()
@@ -253,11 +253,14 @@ class Server:
 
     # ------------------------------------------------------------------ the log
     def _flush_log(self, now: float | None = None, force: bool = False) -> None:
+        log = self.log
+        if log is None:
+            return
         try:
             if force:
-                self.log.flush()
+                log.flush()
             else:
-                self.log.maybe_flush(now)
+                log.maybe_flush(now)
         except (OSError, SingletrackError) as exc:
             self._log_failed(exc)
 
@@ -340,7 +343,8 @@ class Server:
             self._end_session(f"no datagram for {self.cfg.session_timeout_s:g} s")
 
     def _end_session(self, why: str) -> None:
-        logger.info("session of %s:%s ended (%s)", self._owner[0], self._owner[1], why)
+        if self._owner is not None:
+            logger.info("session of %s:%s ended (%s)", self._owner[0], self._owner[1], why)
         self._owner = None
         self._peer = None
         self._last_valid = -math.inf  # internal clock: the watchdog holds the car until the next owner
@@ -453,11 +457,14 @@ class Server:
             self.log.row(wall, seq, flags, u, self._y, cue_row)
 
     def _aux_out(self, u, k) -> None:
+        aux = self.aux
+        if aux is None:
+            return
         try:
             if self.cfg.outsim and self._outsim_every.due(k):
-                self.aux.sendto(encode_outsim(self._y, self.cfg.outsim_id), self.cfg.outsim)
+                aux.sendto(encode_outsim(self._y, self.cfg.outsim_id), self.cfg.outsim)
             if self.cfg.outgauge and self._outgauge_every.due(k):
-                self.aux.sendto(
+                aux.sendto(
                     encode_outgauge(u, self._y, self._shift_rpm, self._car, self.cfg.outgauge_id),
                     self.cfg.outgauge,
                 )
@@ -550,7 +557,7 @@ class Server:
         rx = self._rx
         dt = self.dt
         timeout = self.cfg.timeout_ms * 1e-3
-        pacer = Pacer(dt, self.cfg.spin_us * 1e-6)
+        pacer = Pacer(dt, (self.cfg.spin_us or 0.0) * 1e-6)  # ServerConfig has set None to its default
         self._t_start = pacer.t0
         last = {"wall": pacer.t0, "sim": self.sim.time_s, "tick": 0}
         next_status = pacer.t0 + 1.0
@@ -658,7 +665,8 @@ class Server:
 
     def _at_rest_after_failure(self) -> bool:
         """The safe stop after a log failure is done: the car stands (or 60 s have passed)."""
-        return abs(float(self._y[Y.VX_MPS])) < 1e-3 or self.sim.time_s - self._log_failed_at > 60.0
+        failed_at = self.sim.time_s if self._log_failed_at is None else self._log_failed_at
+        return abs(float(self._y[Y.VX_MPS])) < 1e-3 or self.sim.time_s - failed_at > 60.0
 
     # ------------------------------------------------------------------ reporting
     def summary(self) -> dict:

@@ -290,3 +290,15 @@ def test_an_absent_optional_key_packs_its_default():
 
     p, _ = pack(vehicle_from_dict(data, "no-breakaway", REFERENCE.parent))
     assert p[P.BREAKAWAY] == 0.0
+
+
+def test_a_number_key_without_an_entry_is_one_the_derived_section_reads():
+    """A new float key must name its entry of P; only these reach the core through DERIVED."""
+    unpacked = {k.path for k in SCHEMA if k.kind == "float" and not k.packed}
+    assert unpacked == {
+        "gearbox.reverse_ratio",  # RATIO_R
+        "gearbox.geometric_top_ratio",  # RATIO_1 ... RATIO_6
+        "gearbox.geometric_step",
+        "wheels.inertia_each_kgm2",  # WHEEL_INERTIA_TOTAL, J_FRONT, J_REAR
+    }
+    assert all(k.kind == "float" for k in SCHEMA if k.packed)

@@ -104,8 +104,8 @@ def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, fmi):
     """The two causes of the abort at exit (docs/fmu.md), checked directly in a host that
     imported the FMU: (1) the slave module's globals hold exactly as many references as
     objects refer to them, counted against the interpreter's own referrer list (pythonfmu 0.7
-    releases one it never took; the FMI 2 slave takes it back); (2) scipy's bundled native libraries (its libgfortran) are not mapped into the
-    host (Linux: ``/proc/self/maps``)."""
+    releases one it never took; the FMI 2 slave takes it back); (2) scipy's bundled native
+    libraries (its libgfortran) are not mapped into the host (Linux: ``/proc/self/maps``)."""
     env = _env(tmp_path)
     r = _sh(f"singletrack fmu build --fmi {fmi} --dt 0.01 -o car.fmu", tmp_path, env)
     assert r.returncode == 0, r.stderr

@@ -12,6 +12,7 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -144,12 +145,12 @@ class CarFmu:
                     "input",
                     integer,
                     f"{s.doc} [{s.unit}], range {s.lo:g} ... {s.hi:g}",
-                    (lambda i=i: int(self.u[i])) if integer else (lambda i=i: float(self.u[i])),
-                    lambda v, i=i: self._set_input(i, v),
+                    partial(self._get_input, i, integer),
+                    partial(self._set_input, i),
                 )
             )
         for j, o in enumerate(OUTPUTS):
-            out.append(Variable(o.name, "output", False, o.doc, lambda j=j: self.output(j), None))
+            out.append(Variable(o.name, "output", False, o.doc, partial(self.output, j), None))
         for key, doc in TUNABLE_PARAMETERS:
             out.append(
                 Variable(
@@ -157,8 +158,8 @@ class CarFmu:
                     "tunable",
                     False,
                     doc,
-                    lambda key=key: self.params[key],
-                    lambda v, key=key: self._set_param(key, v),
+                    partial(self.params.__getitem__, key),
+                    partial(self._set_param, key),
                 )
             )
         for key, doc in INITIAL_PARAMETERS:
@@ -168,8 +169,8 @@ class CarFmu:
                     "fixed",
                     False,
                     doc,
-                    lambda key=key: float(self.initial[key]),
-                    lambda v, key=key: self._set_initial(key, v),
+                    partial(self._get_initial, key),
+                    partial(self._set_initial, key),
                 )
             )
         out.append(
@@ -178,13 +179,19 @@ class CarFmu:
                 "fixed",
                 True,
                 "initial gear engaged (-1, 0, 1 ... 6)",
-                lambda: int(self.initial[INITIAL_GEAR]),
-                lambda v: self._set_initial(INITIAL_GEAR, v),
+                partial(self._get_initial, INITIAL_GEAR),
+                partial(self._set_initial, INITIAL_GEAR),
             )
         )
         return out
 
-    # ---- setters: store only, never raise -------------------------------------------------
+    # ---- getters and setters (setters store only, never raise) ----------------------------
+    def _get_input(self, i: int, integer: bool) -> float:
+        return int(self.u[i]) if integer else float(self.u[i])
+
+    def _get_initial(self, key: str) -> float:
+        return int(self.initial[key]) if key == INITIAL_GEAR else float(self.initial[key])
+
     def _set_input(self, i: int, value) -> None:
         self.u[i] = float(value)
         self._y_fresh = False
@@ -215,6 +222,7 @@ class CarFmu:
             if why is not None:
                 self.refuse_access(call, vr, getattr(var, "name", None), why)
                 continue
+            assert var is not None and var.setter is not None  # else refused above
             var.setter(value)
 
     def checked_get(self, variables: dict, vrs, cls: type, call: str, convert, missing) -> list:
@@ -227,6 +235,7 @@ class CarFmu:
                 self.refuse_access(call, vr, getattr(var, "name", None), why)
                 out.append(missing)
             else:
+                assert var is not None  # else refused above
                 out.append(convert(var.getter()))
         return out
 

@@ -74,7 +74,6 @@ def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
     assert aborts <= 1, f"{aborts} of 3 runs aborted at exit (SIGABRT)"
 
 
-
 _PROBE = """
 import gc, sys
 from fmpy import read_model_description, extract

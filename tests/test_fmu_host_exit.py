@@ -1,11 +1,10 @@
 """The documented FMU path (docs/fmu.md, "From a fresh clone") in the environment the README
 sets up, which has scipy (the test extra): ``fmpy simulate`` of the built FMU must exit 0.
 
-Before the FMU's slave imported numba with scipy hidden, this aborted at exit with a corrupted
-heap (rc 134) in 3 of 3 runs: scipy's libgfortran exit handler meets the heap pythonfmu's C layer
-leaves behind. About one run in ten still aborts at exit, after writing its complete result
-(the known issue of docs/fmu.md): every result must be complete and equal to the offline run,
-and at most one run of three may end with that abort."""
+Earlier builds aborted at exit with a corrupted heap (status 134): 3 of 3 runs at first, then
+about 1 in 10, 2 in 3 on a fresh CI machine. The two causes are checked directly below (the
+slave's globals one reference short; scipy's libgfortran loaded into the host), and the
+documented commands must exit 0 in each of three runs with a result equal to the offline run."""
 
 from __future__ import annotations
 
@@ -57,21 +56,17 @@ def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
     from singletrack import Result
 
     offline = Result.from_csv(tmp_path / "results" / "test1.csv")
-    aborts = 0
-    for k in range(3):  # the abort came in every run before; now about one run in ten (docs/fmu.md)
+    for k in range(3):
         r = _sh(
             "fmpy simulate car.fmu --input-file test1_inputs.csv --output-interval 0.01 "
             f"--stop-time 100 --output-file out{k}.csv",
             tmp_path,
             env,
         )
-        aborted = r.returncode in (134, -6)  # SIGABRT, through bash or as the process's own signal
-        assert r.returncode == 0 or aborted, f"run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
-        aborts += aborted
-        fmu = read_csv(str(tmp_path / f"out{k}.csv"))  # written in full before any abort at exit
+        assert r.returncode == 0, f"run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
+        fmu = read_csv(str(tmp_path / f"out{k}.csv"))
         for col in ("vx_mps", "x_m", "y_m", "heading_deg", "distance_m"):
             assert np.array_equal(fmu[col], offline[col]), (k, col)
-    assert aborts <= 1, f"{aborts} of 3 runs aborted at exit (SIGABRT)"
 
 
 _PROBE = """

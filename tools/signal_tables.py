@@ -10,10 +10,12 @@
 
 from __future__ import annotations
 
-import argparse
 import re
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from generated_files import write_or_check  # noqa: E402  (a sibling script of tools/)
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "reference" / "inputs-outputs.md"
@@ -110,18 +112,12 @@ def enum_module() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="only compare; exit 1 if a file is out of date")
-    args = ap.parse_args(argv)
-    targets = ((PAGE, render(PAGE.read_text(encoding="utf-8"))), (ENUMS, enum_module()))
-    stale = [path for path, new in targets if not path.exists() or path.read_text(encoding="utf-8") != new]
-    if args.check:
-        for path in stale:
-            print(f"{path} is out of date: run python tools/signal_tables.py", file=sys.stderr)
-        return 1 if stale else 0
-    for path, new in targets:
-        path.write_text(new, encoding="utf-8")
-    return 0
+    return write_or_check(
+        "signal_tables.py",
+        __doc__.splitlines()[0],
+        lambda: ((PAGE, render(PAGE.read_text(encoding="utf-8"))), (ENUMS, enum_module())),
+        argv,
+    )
 
 
 if __name__ == "__main__":

@@ -61,6 +61,34 @@ class Variable:
     getter: Callable[[], float]
     setter: Callable[[float], None] | None
 
+    @property
+    def causality(self) -> str:
+        """The FMI causality's name (same in FMI 2 and 3): parameters are tunable or fixed."""
+        return {"input": "input", "output": "output"}.get(self.kind, "parameter")
+
+    @property
+    def variability(self) -> str:
+        """The FMI variability's name: gear, key and the other integer inputs change only in steps."""
+        if self.kind == "input":
+            return "discrete" if self.integer else "continuous"
+        return "continuous" if self.kind == "output" else self.kind
+
+
+def register_variables(slave, variables: list[Variable], causality, variability, real_cls, integer_cls) -> None:
+    """Each variable to a pythonfmu(3) slave in that FMI version's own enums and classes."""
+    for v in variables:
+        cls = integer_cls if v.integer else real_cls
+        slave.register_variable(
+            cls(
+                v.name,
+                causality=getattr(causality, v.causality),
+                variability=getattr(variability, v.variability),
+                description=v.description,
+                getter=v.getter,
+                setter=v.setter,
+            )
+        )
+
 
 def read_config(resources: str | Path) -> dict:
     """The build settings written next to the slave module in the FMU's resources."""

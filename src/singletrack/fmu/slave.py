@@ -45,14 +45,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 import singletrack
-from singletrack.fmu.core import CONFIG_NAME, DESCRIPTION, MODEL_NAME, CarFmu  # noqa: F401 (used by build)
-
-CAUSALITY = {
-    "input": Fmi2Causality.input,
-    "output": Fmi2Causality.output,
-    "tunable": Fmi2Causality.parameter,
-    "fixed": Fmi2Causality.parameter,
-}
+from singletrack.fmu.core import CONFIG_NAME, DESCRIPTION, MODEL_NAME, CarFmu, register_variables  # noqa: F401 (used by build)
 
 
 class _NoSuchType:
@@ -68,24 +61,7 @@ class Singletrack(Fmi2Slave):
         self.car = CarFmu(self.resources, self._log)
         self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.car.dt)
         self.version = singletrack.__version__
-        for v in self.car.variables:
-            if v.kind == "input":
-                variability = Fmi2Variability.discrete if v.integer else Fmi2Variability.continuous
-            elif v.kind == "output":
-                variability = Fmi2Variability.continuous
-            else:
-                variability = Fmi2Variability.tunable if v.kind == "tunable" else Fmi2Variability.fixed
-            cls = Integer if v.integer else Real
-            self.register_variable(
-                cls(
-                    v.name,
-                    causality=CAUSALITY[v.kind],
-                    variability=variability,
-                    description=v.description,
-                    getter=v.getter,
-                    setter=v.setter,
-                )
-            )
+        register_variables(self, self.car.variables, Fmi2Causality, Fmi2Variability, Real, Integer)
 
     def _log(self, message: str, warning: bool = False) -> None:
         """The C layer hands the text to the host's logger as a printf format."""

@@ -36,14 +36,7 @@ from pythonfmu3 import (
 )
 
 import singletrack
-from singletrack.fmu.core import DESCRIPTION, CarFmu
-
-CAUSALITY = {
-    "input": Fmi3Causality.input,
-    "output": Fmi3Causality.output,
-    "tunable": Fmi3Causality.parameter,
-    "fixed": Fmi3Causality.parameter,
-}
+from singletrack.fmu.core import DESCRIPTION, CarFmu, register_variables
 
 
 class Singletrack(Fmi3Slave):
@@ -64,24 +57,7 @@ class Singletrack(Fmi3Slave):
                 getter=lambda: self.car.model_time,
             )
         )
-        for v in self.car.variables:
-            if v.kind == "input":
-                variability = Fmi3Variability.discrete if v.integer else Fmi3Variability.continuous
-            elif v.kind == "output":
-                variability = Fmi3Variability.continuous
-            else:
-                variability = Fmi3Variability.tunable if v.kind == "tunable" else Fmi3Variability.fixed
-            cls = Int32 if v.integer else Float64
-            self.register_variable(
-                cls(
-                    v.name,
-                    causality=CAUSALITY[v.kind],
-                    variability=variability,
-                    description=v.description,
-                    getter=v.getter,
-                    setter=v.setter,
-                )
-            )
+        register_variables(self, self.car.variables, Fmi3Causality, Fmi3Variability, Float64, Int32)
 
     def _log(self, message: str, warning: bool = False) -> None:
         """The C layer hands the text to the host's logger as a printf format."""

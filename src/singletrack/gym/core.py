@@ -247,13 +247,10 @@ class CarCore:
         """Car i's random numbers from a NumPy generator (the env's ``np_random``)."""
         self.rng[i] = np.uint64(generator.integers(1, 2**63 - 1))
 
-    def reset(self, mask: np.ndarray) -> None:
-        """Restart the cars of ``mask``; the others keep their observation and outputs (the
-        arrays are new ones, so what an earlier call returned never changes)."""
-        self.obs = self.obs.copy()
-        self.out = self.out.copy()
-        self._reset_kernel(
-            mask,
+    def _fleet(self) -> tuple:
+        """The cars' arrays in the order both kernels take them (pools, states, inputs,
+        outputs, events, random streams, tracks, settings)."""
+        return (
             self.p_pool,
             self.tab_pool,
             self.x0_pool,
@@ -265,6 +262,16 @@ class CarCore:
             self.rng,
             self.tr,
             self.cfg,
+        )
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Restart the cars of ``mask``; the others keep their observation and outputs (the
+        arrays are new ones, so what an earlier call returned never changes)."""
+        self.obs = self.obs.copy()
+        self.out = self.out.copy()
+        self._reset_kernel(
+            mask,
+            *self._fleet(),
             self.obs,
             self.out,
             OUTPUT_SCALE,
@@ -294,17 +301,7 @@ class CarCore:
         self.truncated = np.empty(n, dtype=np.bool_)
         self._step_kernel(
             a,
-            self.p_pool,
-            self.tab_pool,
-            self.x0_pool,
-            self.X,
-            self.XS,
-            self.U,
-            self.Y,
-            self.E,
-            self.rng,
-            self.tr,
-            self.cfg,
+            *self._fleet(),
             self.obs,
             self.reward,
             self.terminated,

@@ -264,11 +264,45 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     x[S.STUCK] = 1.0 if vx == 0.0 else 0.0
     x[S.OMEGA_FRONT] = vx / p[P.WHEEL_RADIUS]
     x[S.OMEGA_REAR] = vx / p[P.WHEEL_RADIUS]
+    if p[P.F_WHEELS] > 0.5:
+        free_rolling_wheels(p, x, u0)
     x[S.ABS_FRONT] = 1.0
     x[S.ABS_REAR] = 1.0
     x[S.TCS] = 1.0
     x[S.RESET_PREV] = 1.0 if u0[U.RESET_BUTTON] > 0.5 else 0.0
     return x
+
+
+def free_rolling_wheels(p: np.ndarray, x: np.ndarray, u0: np.ndarray) -> None:
+    """Wheel speeds and transient slips of the wheel model at t = 0 (docs/model.md): each
+    axle in its free-rolling balance, the tyre's F_x = C_kappa kappa_eff against the rolling
+    resistance f F_z, and kappa' the relaxation equation's steady state, so omega r - v_cx =
+    |v_cx| kappa'. No drive or brake torque: those act from the first step."""
+    from .physics import brakes, resistance, road, tyre, wheels
+    from .vehicle import V_LOW
+
+    r = p[P.WHEEL_RADIUS]
+    vx, vy, yaw_rate = x[S.VX], x[S.VY], x[S.YAW_RATE]
+    grade = road.grade_angle(u0[U.Z_FR], u0[U.Z_FL], u0[U.Z_RR], u0[U.Z_RL], p[P.WHEELBASE])
+    bank = road.bank_angle(u0[U.Z_FR], u0[U.Z_FL], u0[U.Z_RR], u0[U.Z_RL], p[P.TRACK_F], p[P.TRACK_R])
+    rho, area = p[P.AIR_DENSITY], p[P.FRONTAL_AREA]
+    lift = resistance.aero_lift(rho, area, p[P.CZ], vx)
+    pitch = resistance.aero_pitch_moment(rho, area, p[P.WHEELBASE], p[P.CMY], vx)
+    fzs = brakes.axle_loads(p[P.MASS], p[P.GRAVITY], p[P.CG_A], p[P.CG_B], p[P.CG_H], 0.0, grade, bank, lift, pitch)
+    delta = u0[U.STEERING_WHEEL] * p[P.DELTA_MAX]
+    v_cx = (tyre.front_patch_velocity(vx, vy, yaw_rate, p[P.CG_A], delta)[0], vx)
+    f_roll = resistance.rolling_coefficient(p[P.F0], p[P.K_ROLL], vx)
+    for i in (0, 1):
+        v = v_cx[i]
+        if v == 0.0:
+            continue
+        fx = -math.copysign(f_roll * max(fzs[i], 0.0), v)
+        keff = fx / p[P.C_KAPPA_F + i]
+        kappa = keff / (1.0 + wheels.low_speed_damping(v, V_LOW, p[P.D_LOW_F + i]) * abs(v))
+        x[S.OMEGA_FRONT + i] = (v + abs(v) * kappa) / r
+        x[S.KAPPA_FRONT + i] = kappa
+        x[S.KEFF_FRONT + i] = keff
+        x[S.FX_FRONT + i] = fx
 
 
 def resolve_run(scenario, vehicle, variant, dt):

@@ -1241,30 +1241,67 @@ def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
 
 
 @jit_inline
-def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax, holds):
-    """Exact rest (docs/reference/equations.md#longitudinal-motion): when u reaches or crosses 0 with wheels held by
-    their
-    friction (omega = 0; the others not turning), the body stops there and the held tyres
-    carry, as static friction in proportion to what each axle's friction torque can hold
-    (``holds`` [N] at the patch, within mu F_z), what holds it; refused when that is not
-    enough. Returns (held, fx1, fx2)."""
+def wheel_spins(p, src, gear, cap, om1, om2):
+    """(omega at the step's start, omega after it, inertia the friction must stop) of each
+    axle, for the rest hold. A driven axle joined to the engine (in gear, the clutch
+    passing torque) counts only when its friction has held it (inertia -1: never stopped
+    by the hold itself), since the drive torque is on it too."""
+    j1 = p[P.J_FRONT]
+    j2 = p[P.J_REAR]
+    if gear != 0 and cap > 0.0:
+        if p[P.DRIVEN_REAR] > 0.5:
+            j2 = -1.0
+        else:
+            j1 = -1.0
+    return (src[S.OMEGA_FRONT], om1, j1), (src[S.OMEGA_REAR], om2, j2)
+
+
+@jit_inline
+def stopped_hold(hold, omega0, omega1, inertia, r, dt):
+    """Force [N] an axle's friction holds at the patch once its wheel stands: all of it when
+    the wheel is held, less J |omega0| / (dt r) when it must stop the wheel in this step;
+    -1 when it cannot (negative inertia: a wheel the hold may not stop)."""
+    if omega1 == 0.0:
+        return hold
+    if inertia < 0.0:
+        return -1.0
+    return hold - inertia * abs(omega0) / (dt * r)
+
+
+@jit_inline
+def rest_hold(p, vx, vx_new, delta, fxs, fys, fzs, spins, ax, holds, dt):
+    """Exact rest (docs/reference/equations.md#longitudinal-motion, docs/model.md "Rest"):
+    when u reaches or crosses 0 and every wheel is held by its friction torque, or that
+    torque can stop it within the step, the body stops there and the held tyres carry, as
+    static friction in proportion to what each axle's friction can hold (``holds`` [N] at the
+    patch, less what stopping the wheel takes, within mu F_z), what holds it; refused when
+    that is not enough. The tyres' stored deflection does not spring the car backwards.
+
+    fys = (front lateral force, its body-frame lateral part) the lateral motion used; the
+    hold is along the body's x, so the front's wheel-frame forces are that body force turned
+    back by delta. spins = (omega0, omega1, J) per axle. Returns (held, fx1, fy1, fx2)."""
     fx1, fx2 = fxs
+    fy1, fyb1 = fys
     fz1, fz2 = fzs
-    om1, om2 = oms
+    (om01, om1, j1), (om02, om2, j2) = spins
     r = p[P.WHEEL_RADIUS]
-    held1 = om1 == 0.0
-    held2 = om2 == 0.0
-    if vx * vx_new > 0.0 or not (held1 or held2):
-        return False, fx1, fx2
-    if abs(om1 * r) > REST_ROLL or abs(om2 * r) > REST_ROLL:
-        return False, fx1, fx2
     cos_d = math.cos(delta)
-    f_other = p[P.MASS] * ax - fx1 * cos_d - fx2
-    w1 = min(holds[0], p[P.MU] * fz1) * cos_d if held1 else 0.0
-    w2 = min(holds[1], p[P.MU] * fz2) if held2 else 0.0
+    sin_d = math.sin(delta)
+    fxb1 = fx1 * cos_d - fy1 * sin_d
+    if vx * vx_new > 0.0:
+        return False, fx1, fy1, fx2
+    # what each axle's friction holds at the patch once its wheel is stopped in this step
+    h1 = stopped_hold(holds[0], om01, om1, j1, r, dt)
+    h2 = stopped_hold(holds[1], om02, om2, j2, r, dt)
+    if h1 < 0.0 and abs(om1 * r) > REST_ROLL or h2 < 0.0 and abs(om2 * r) > REST_ROLL:
+        return False, fx1, fy1, fx2
+    w1 = min(max(h1, 0.0), p[P.MU] * fz1) * cos_d
+    w2 = min(max(h2, 0.0), p[P.MU] * fz2)
+    f_other = p[P.MASS] * ax - fxb1 - fx2
     if w1 + w2 <= 0.0 or abs(f_other) > w1 + w2:
-        return False, fx1, fx2
-    return True, -f_other * w1 / (w1 + w2) / cos_d, -f_other * w2 / (w1 + w2)
+        return False, fx1, fy1, fx2
+    fxb1 = -f_other * w1 / (w1 + w2)
+    return True, fxb1 * cos_d + fyb1 * sin_d, -fxb1 * sin_d + fyb1 * cos_d, -f_other * w2 / (w1 + w2)
 
 
 @jit_inline
@@ -1315,11 +1352,15 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
         p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
     )
     holds = holding_forces(p, gear, cap, engine_mode == ENGINE_OFF, t_fric1, t_fric2)
-    held, fx1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fz1, fz2), (om1, om2), ax, holds)
+    spins = wheel_spins(p, src, gear, cap, om1, om2)
+    held, fx1h, fy1h, fx2h = rest_hold(
+        p, vx, vx_new, delta, (fx1, fx2), (fy1, fyb1), (fz1, fz2), spins, ax, holds, dt
+    )
     if held:
         vx_new = 0.0
         ax = 0.0
         fx1 = fx1h
+        fy1 = fy1h
         fx2 = fx2h
         om1 = 0.0
         om2 = 0.0

@@ -9,9 +9,13 @@ import pytest
 from singletrack import Simulator
 from singletrack.params import load_vehicle
 from singletrack.physics import brakes
+from singletrack.validation import pac2002_reference as ref
 
 M, G, A, B, H = 1400.0, 9.81, 1.38, 1.38, 0.52
 L = A + B
+#: The axle-mode model (grip / spin / lock per axle), whose brakes saturate at mu F_z per
+#: axle as the report's eq. 1-27; the default E90 has wheel spin states on.
+AXLE_MODE = {"wheels.spin_states": False}
 
 
 def test_dynamic_axle_loads_at_minus_5_mps2():
@@ -40,9 +44,9 @@ def test_brake_demands_and_saturation():
     assert brakes.saturate(9000.0, 8000.0) == (8000.0, True)
 
 
-def _brake_run(variant, mu, pedal, v0=20.0, seconds=0.5):
-    veh = load_vehicle().with_values({"environment.road_friction": mu})
-    sim = Simulator(vehicle=veh, variant=variant, initial={"vx_mps": v0})
+def _brake_run(variant, mu, pedal, v0=20.0, seconds=0.5, values=None, driver_aids=None):
+    veh = load_vehicle().with_values({"environment.road_friction": mu, **(values or {})})
+    sim = Simulator(vehicle=veh, variant=variant, initial={"vx_mps": v0}, driver_aids=driver_aids)
     rows = [sim.step({"brake_pedal": pedal}) for _ in range(int(seconds / sim.dt))]
     return rows
 
@@ -68,7 +72,7 @@ def test_unsaturated_braking_force_is_coefficient_times_weight(variant):
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 def test_saturated_brakes_give_the_friction_limit(variant):
     # mu = 0.5 < 0.9: each axle saturates at mu F_z; total = mu m g (no lift in the thesis)
-    rows = _brake_run(variant, 0.5, 1.0)
+    rows = _brake_run(variant, 0.5, 1.0, values=AXLE_MODE)
     y = rows[-1]
     total = y["fz_front_n"] + y["fz_rear_n"]
     assert y["brake_force_n"] == pytest.approx(0.5 * total, rel=1e-9)
@@ -76,8 +80,12 @@ def test_saturated_brakes_give_the_friction_limit(variant):
 
 
 def test_no_oscillation_of_the_load_transfer():
+    """After the brake step the wheel-tyre mode (the wheel's inertia on the tyre's
+    relaxation-length spring, docs/model.md) rings and dies out with the time constant
+    2 sigma_kappa / v = 2 * 0.572 / 25 = 46 ms; from 150 ms (3 of them) on, the load transfer
+    settles smoothly."""
     rows = _brake_run("default", 1.0, 1.0, v0=25.0, seconds=1.0)
-    fz = np.array([r["fz_front_n"] for r in rows[50:]])
+    fz = np.array([r["fz_front_n"] for r in rows[150:]])
     # a smooth, monotone settle: never a reversal larger than the slow lift change
     d = np.diff(fz)
     assert np.all(np.abs(d) < 5.0)
@@ -88,12 +96,35 @@ def test_locked_wheels_decelerate_at_mu_g(variant):
     """Both axles locked (mu = 0.5 < 0.9 pedal coefficient): the tyres slide, so the whole
     friction force is mu F_z (no rolling resistance on top: it would exceed the friction
     limit) and the wheels do not turn (their inertia takes no part):
-    m a_x = -mu (F_z1 + F_z2) - F_aero exactly."""
-    rows = _brake_run(variant, 0.5, 1.0, v0=20.0, seconds=0.5)
+    m a_x = -mu (F_z1 + F_z2) - F_aero exactly. (The axle-mode model; the wheel model's
+    locked wheels are the next test.)"""
+    rows = _brake_run(variant, 0.5, 1.0, v0=20.0, seconds=0.5, values=AXLE_MODE)
     for y in rows[10::50]:
         v = y["vx_mps"]
         drag = 0.5 * 1.2 * 2.18 * 0.29 * v * v
         assert M * y["ax_mps2"] == pytest.approx(-0.5 * (y["fz_front_n"] + y["fz_rear_n"]) - drag, rel=1e-9)
+
+
+def test_locked_wheels_of_the_wheel_model_slide_at_the_tyres_sliding_force():
+    """Wheel model, ABS off, mu = 0.5: the brakes (0.9 F_z > the tyre's peak) lock the wheels,
+    the transient slip relaxes to kappa' = (omega r - u) / u = -1, and each axle slides at the
+    PAC2002 F_x(kappa = -1) at its load, evaluated independently (validation/pac2002_reference):
+    m a_x = F_x1 + F_x2 - F_aero, with no rolling resistance (the locked wheel does not roll)."""
+    tm = load_vehicle().tyre_model
+    # docs/model.md "Tyre shifts dropped": the model's tyres have no longitudinal shifts
+    no_shift = {"PHX1": 0.0, "PHX2": 0.0, "PVX1": 0.0, "PVX2": 0.0}
+    front, rear = {**tm.front, **no_shift}, {**tm.rear, **no_shift}
+    rows = _brake_run("default", 0.5, 1.0, v0=20.0, seconds=1.0, driver_aids={"abs": False})
+    for y in rows[600::100]:
+        assert y["wheel_speed_front_rpm"] == 0.0 and y["wheel_speed_rear_rpm"] == 0.0
+        v = y["vx_mps"]
+        drag = 0.5 * 1.2 * 2.18 * 0.29 * v * v
+        f1 = ref.axle(front, np.array([-1.0]), np.array([0.0]), y["fz_front_n"], 0.5)[0][0]
+        f2 = ref.axle(rear, np.array([-1.0]), np.array([0.0]), y["fz_rear_n"], 0.5)[0][0]
+        # kappa' relaxes to -1 at the rate u / sigma (about 33 1/s): within 1e-6 from 0.6 s on
+        assert y["fx_front_n"] == pytest.approx(f1, rel=1e-6)
+        assert y["fx_rear_n"] == pytest.approx(f2, rel=1e-6)
+        assert M * y["ax_mps2"] == pytest.approx(y["fx_front_n"] + y["fx_rear_n"] - drag, rel=1e-9)
 
 
 @pytest.mark.parametrize("variant", ["default", "thesis"])
@@ -101,8 +132,8 @@ def test_a_slope_steeper_than_the_grip_slides_down_with_locked_wheels(variant):
     """mu = 0.3 on a 40 % slope, brakes fully on: mu cos(a) < sin(a), the car slides down with
     a = -g (sin a - mu cos a) (less the tiny aero drag), docs/reference/equations.md#longitudinal-motion "on a slope
     steeper than the
-    holding force, the car rolls"."""
-    veh = load_vehicle().with_values({"environment.road_friction": 0.3})
+    holding force, the car rolls". The axle-mode model (mu F_z per locked axle)."""
+    veh = load_vehicle().with_values({"environment.road_friction": 0.3, **AXLE_MODE})
     sim = Simulator(vehicle=veh, variant=variant)
     zf = 0.4 * L
     rows = [sim.step({"z_fr": zf, "z_fl": zf, "brake_pedal": 1.0}) for _ in range(1000)]

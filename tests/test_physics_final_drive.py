@@ -5,6 +5,15 @@ import pytest
 from singletrack.physics import final_drive
 
 M, JW, JE, R = 1400.0, 4 * 1.2, 0.15, 0.308
+#: The axle-mode model (grip / spin / lock per axle, apparent mass): the default E90 has wheel
+#: spin states on, so the tests of that model's own equations ask for it.
+AXLE_MODE = {"wheels.spin_states": False}
+
+
+def _vehicle(axle_mode):
+    from singletrack.params import load_vehicle
+
+    return load_vehicle().with_values(AXLE_MODE) if axle_mode else load_vehicle()
 
 
 def test_wheel_torque_traction_force_and_wheel_speed():
@@ -32,10 +41,10 @@ def test_traction_limit_and_first_gear_reaches_it():
     assert peak > limit
 
 
-def _launch(variant, gear=1, seconds=3.0):
+def _launch(variant, gear=1, seconds=3.0, axle_mode=False):
     from singletrack import Simulator
 
-    sim = Simulator(variant=variant)
+    sim = Simulator(vehicle=_vehicle(axle_mode), variant=variant)
     for _ in range(500):
         sim.step({"manual_gear_stick": gear, "clutch_pedal": 1.0})
     for _ in range(300):
@@ -48,18 +57,26 @@ def _resistance(v):
     return (0.013 + 5.2e-7 * v * v) * (M * 9.81 - 0.10 * q) + 0.29 * q
 
 
+def _drag(v):
+    return 0.5 * 1.2 * 2.18 * 0.29 * v * v
+
+
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 def test_axle_forces_obey_newton_on_the_body(variant):
     """Straight line: m a_x = F_x1 + F_x2 - R for the body alone (the rotating parts take their
-    share of the drive torque before it reaches the road), whatever the clutch and tyre modes."""
+    share of the drive torque before it reaches the road), whatever the clutch and tyre modes.
+    With the default car's wheel spin states the rolling resistance is a friction torque on the
+    wheels (docs/model.md), so it is inside the tyres' F_x and R is the drag alone."""
     for y in _launch(variant)[::50]:
         lhs = M * y["ax_mps2"]
-        rhs = y["fx_front_n"] + y["fx_rear_n"] - _resistance(y["vx_mps"])
+        resist = _drag(y["vx_mps"]) if variant == "default" else _resistance(y["vx_mps"])
+        rhs = y["fx_front_n"] + y["fx_rear_n"] - resist
         assert lhs == pytest.approx(rhs, rel=1e-6, abs=1e-6)
 
 
 def test_traction_never_exceeds_the_friction_limit_in_a_full_throttle_launch():
-    rows = _launch("default")
+    """Axle-mode model: traction saturates at mu F_z and the spinning wheels turn with the engine."""
+    rows = _launch("default", axle_mode=True)
     ratio = max(y["fx_rear_n"] / y["fz_rear_n"] for y in rows)
     assert ratio <= 1.0 + 1e-9
     assert ratio > 0.99  # docs/reference/equations.md#final-drive: first gear at full throttle reaches the limit
@@ -73,7 +90,7 @@ def test_traction_never_exceeds_the_friction_limit_in_a_full_throttle_launch():
 def _row0(variant, **inputs):
     from singletrack import Simulator
 
-    sim = Simulator(variant=variant, initial={"vx_mps": 10.0, "gear": 2})
+    sim = Simulator(vehicle=_vehicle(variant == "default"), variant=variant, initial={"vx_mps": 10.0, "gear": 2})
     return sim.step(dict({"manual_gear_stick": 2, "throttle_pedal": 1.0}, **inputs))
 
 
@@ -114,10 +131,10 @@ def test_default_locked_clutch_by_hand():
 def test_default_slipping_clutch_passes_its_capacity():
     """Clutch pedal at 0.8 in 1st with the engine revving above the gearbox: the clutch passes
     T_cap = 0.2 * 320 = 64 N m, F = 64 * 4.35 * 0.9 * 3.38 / 0.308 = 2749.6 N, engine inertia
-    not in the apparent mass."""
+    not in the apparent mass (axle-mode model)."""
     from singletrack import Simulator
 
-    sim = Simulator()
+    sim = Simulator(vehicle=_vehicle(True))
     for _ in range(500):
         sim.step({"manual_gear_stick": 1, "clutch_pedal": 1.0})
     for _ in range(300):

@@ -166,19 +166,44 @@ def test_signs_of_a_left_turn(variant):
         assert last[name] > 0.0, name
     assert last["front_aligning_torque_nm"] < 0.0
     assert last["steering_torque_nm"] < 0.0
-    # M_z1 = -t_p F_y1; default: t_p = 0.025 cos(phi), phi = C atan(x - E (x - atan x)), x = B alpha
-    x = 11.2 * math.radians(last["alpha_front_deg"])
-    phi = 1.3 * math.atan(x + 0.5 * (x - math.atan(x)))
-    trail = 0.025 * math.cos(phi) if variant == "default" else 0.025
-    assert -last["front_aligning_torque_nm"] / last["fy_front_n"] == pytest.approx(trail, rel=1e-9)
+    if variant == "default":
+        # the PAC2002 tyre's F_y and M_z at the row's slips, evaluated independently
+        fy, mz = _reference_front(last)
+        assert last["fy_front_n"] == pytest.approx(fy, rel=1e-9)
+        assert last["front_aligning_torque_nm"] == pytest.approx(mz, rel=1e-9)
+    else:
+        # M_z1 = -t_p F_y1 with the report's constant t_p
+        assert -last["front_aligning_torque_nm"] / last["fy_front_n"] == pytest.approx(0.025, rel=1e-9)
     assert last["steering_torque_nm"] == pytest.approx(
         (last["front_aligning_torque_nm"] - 0.02 * last["fy_front_n"]) / 15.5, rel=1e-9
     )
 
 
+def _reference_front(row):
+    """(F_y, M_z) of the default car's front axle at the row's slip, load and road from the
+    independent PAC2002 evaluation (validation/pac2002_reference), with the longitudinal
+    shifts the model drops (docs/model.md "Tyre shifts dropped")."""
+    from singletrack.params import load_vehicle
+    from singletrack.validation import pac2002_reference as ref
+
+    front = {**load_vehicle().tyre_model.front, "PHX1": 0.0, "PHX2": 0.0, "PVX1": 0.0, "PVX2": 0.0}
+    kappa = np.array([row["slip_ratio_front"]])
+    alpha = np.radians(np.array([row["alpha_front_deg"]]))
+    out = ref.axle(front, kappa, alpha, row["fz_front_n"], 1.0)
+    return float(out[1][0]), float(out[2][0])
+
+
 def test_pneumatic_trail_vanishes_at_the_friction_limit():
-    """Default: beyond the Magic Formula peak the front self-aligning torque is gone
-    (docs/reference/equations.md#aligning-torques)."""
+    """Default (PAC2002): beyond the peak of F_y the front self-aligning torque has fallen
+    away: the trail -M_z / F_y is below a fifth of the tyre's small-slip trail (here it has
+    even turned over, as a real tyre's does), so the steering goes light at the limit
+    (docs/tyres.md). The torque is the tyre's at the row's slips."""
     y = _hold(Simulator(initial={"vx_mps": 20.0}), 1.0, steering_wheel=0.5)
-    assert abs(y["alpha_front_deg"][-1]) > 11.0  # past the 10.9 deg peak
-    assert y["front_aligning_torque_nm"][-1] == 0.0
+    last = {k: v[-1] for k, v in y.items()}
+    assert abs(last["alpha_front_deg"]) > 12.92  # past the peak slip angle (singletrack vehicle)
+    fy, mz = _reference_front(last)
+    assert last["front_aligning_torque_nm"] == pytest.approx(mz, rel=1e-9)
+    small = _reference_front({**last, "slip_ratio_front": 0.0, "alpha_front_deg": 0.5})
+    trail0 = -small[1] / small[0]
+    assert trail0 > 0.02
+    assert abs(last["front_aligning_torque_nm"] / last["fy_front_n"]) < 0.2 * trail0

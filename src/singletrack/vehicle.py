@@ -1369,6 +1369,9 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
         vy_new = 0.0
         r_new = 0.0
+    # a_x is the body's acceleration along x, u' - v r: below the blend's top speed the (u, v)
+    # rotation is only the dynamic share of the yaw increment, so u' - v r = F_x / m - (1 - w) v r
+    ax -= (1.0 - w_blend) * vy * yaw_rate
     r_w = p[P.WHEEL_RADIUS]
     # the aids see what a wheel-speed sensor sees: the kinematic slip of each wheel
     measured = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))

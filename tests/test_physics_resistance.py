@@ -48,12 +48,22 @@ def test_aero_terms_by_hand():
 
 @pytest.mark.parametrize("variant", ["default", "thesis"])
 def test_coasting_deceleration_of_the_car_is_R_over_m(variant):
-    """In neutral on the flat the first row's a_x is -(A + B V^2 + C V^4) / m_app."""
+    """In neutral on the flat the first row's a_x is -(A + B V^2 + C V^4) / m_app.
+
+    Default (wheel spin states): the run starts with the wheels in their free-rolling balance
+    (docs/model.md), the tyres' F_x carrying the rolling resistance and the wheels not yet
+    slowing, so the first row has the body alone, m_app = m; the wheels' inertia joins as they
+    slow with the car (a_x tends to -R / (m + J_w / r^2)). rel 1e-4: the first step's change."""
     from singletrack import Simulator
 
     v0 = 30.0
     sim = Simulator(variant=variant, initial={"vx_mps": v0})
     y = sim.step({})
     a, b, c = resistance.resistance_coefficients(M, G, F0, K, RHO, S, CX, CZ, 0.0)
-    m_app = M + 4 * 1.2 / 0.308**2 if variant == "default" else M
-    assert y["ax_mps2"] == pytest.approx(-(a + b * v0**2 + c * v0**4) / m_app, rel=1e-9)
+    rel = 1e-4 if variant == "default" else 1e-9
+    assert y["ax_mps2"] == pytest.approx(-(a + b * v0**2 + c * v0**4) / M, rel=rel)
+    if variant == "default":
+        for _ in range(2999):
+            y = sim.step({})
+        v = y["vx_mps"]
+        assert y["ax_mps2"] == pytest.approx(-(a + b * v**2 + c * v**4) / (M + 4 * 1.2 / 0.308**2), rel=1e-3)

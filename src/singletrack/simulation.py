@@ -222,7 +222,9 @@ def array_problem(u, out) -> str | None:
     return None
 
 
-def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.ndarray) -> np.ndarray:
+def initial_state(
+    p: np.ndarray, initial: Mapping[str, float] | None, u0: np.ndarray, tab: np.ndarray | None = None
+) -> np.ndarray:
     """State at t = 0 from a scenario's [initial] table and the inputs at t = 0.
 
     With a gear engaged, the clutch pedal at 0 and the wheels fast enough to
@@ -265,7 +267,9 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     x[S.OMEGA_FRONT] = vx / p[P.WHEEL_RADIUS]
     x[S.OMEGA_REAR] = vx / p[P.WHEEL_RADIUS]
     if p[P.F_WHEELS] > 0.5:
-        free_rolling_wheels(p, x, u0)
+        if tab is None:
+            raise ValueError("initial_state: the wheel model needs the vehicle's tables (tab) for its tyres")
+        free_rolling_wheels(p, tab, x, u0)
     x[S.ABS_FRONT] = 1.0
     x[S.ABS_REAR] = 1.0
     x[S.TCS] = 1.0
@@ -273,13 +277,16 @@ def initial_state(p: np.ndarray, initial: Mapping[str, float] | None, u0: np.nda
     return x
 
 
-def free_rolling_wheels(p: np.ndarray, x: np.ndarray, u0: np.ndarray) -> None:
+def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.ndarray) -> None:
     """Wheel speeds and transient slips of the wheel model at t = 0 (docs/model.md): each
-    axle in its free-rolling balance, the tyre's F_x = C_kappa kappa_eff against the rolling
-    resistance f F_z, and kappa' the relaxation equation's steady state, so omega r - v_cx =
-    |v_cx| kappa'. No drive or brake torque: those act from the first step."""
-    from .physics import brakes, resistance, road, tyre, wheels
+    axle in its free-rolling balance, the PAC2002 tyre's F_x(kappa_eff) against the rolling
+    resistance f F_z at the axle's load, and kappa' the relaxation equation's steady state, so
+    omega r - v_cx = |v_cx| kappa'. No drive or brake torque: those act from the first step."""
+    from .params import T, tyre_offset
+    from .physics import brakes, pac2002, resistance, road, tyre, wheels
     from .vehicle import V_LOW
+
+    c = tab.reshape(tab.size)
 
     r = p[P.WHEEL_RADIUS]
     vx, vy, yaw_rate = x[S.VX], x[S.VY], x[S.YAW_RATE]
@@ -296,8 +303,17 @@ def free_rolling_wheels(p: np.ndarray, x: np.ndarray, u0: np.ndarray) -> None:
         v = v_cx[i]
         if v == 0.0:
             continue
-        fx = -math.copysign(f_roll * max(fzs[i], 0.0), v)
+        fz = max(fzs[i], 0.0)
+        fx = -math.copysign(f_roll * fz, v)
+        o = tyre_offset(T.TYRE_FRONT if i == 0 else T.TYRE_REAR)
         keff = fx / p[P.C_KAPPA_F + i]
+        for _ in range(4):  # Newton on F_x(kappa) = fx, from the linear guess
+            f0 = pac2002.axle_forces_tan(keff, 0.0, fz, p[P.MU], c, o)[0]
+            f1 = pac2002.axle_forces_tan(keff + 1e-7, 0.0, fz, p[P.MU], c, o)[0]
+            if f1 == f0:
+                break
+            keff -= (f0 - fx) * 1e-7 / (f1 - f0)
+        fx = pac2002.axle_forces_tan(keff, 0.0, fz, p[P.MU], c, o)[0]
         kappa = keff / (1.0 + wheels.low_speed_damping(v, V_LOW, p[P.D_LOW_F + i]) * abs(v))
         x[S.OMEGA_FRONT + i] = (v + abs(v) * kappa) / r
         x[S.KAPPA_FRONT + i] = kappa
@@ -356,7 +372,7 @@ class PreparedRun:
         except ParameterError as exc:
             raise ScenarioError(str(exc)) from None
         self.channels = compile_channels(self.scenario, self.vehicle)
-        self.x0 = initial_state(self.p, self.scenario.initial, inputs_at_start(self.channels))
+        self.x0 = initial_state(self.p, self.scenario.initial, inputs_at_start(self.channels), self.tab)
         self.n_rows = n_rows_for(self.scenario.duration_s, self.dt)
         check_run_size(self.n_rows, self.scenario.source)
 
@@ -468,7 +484,7 @@ class Simulator:
         self._u = np.zeros(N_INPUTS)
         for name, v in INPUT_DEFAULTS.items():
             self._u[INPUT_NAMES.index(name)] = v
-        self.x0 = initial_state(self.p, initial, self._u)
+        self.x0 = initial_state(self.p, initial, self._u, self.tab)
         self.x = self.x0.copy()
         self._y = np.zeros(N_OUTPUTS)
         self._out = np.zeros(N_OUTPUTS)
@@ -503,7 +519,7 @@ class Simulator:
         """The start state ``set_initial`` would go to (the rules of :func:`initial_state`,
         a one-line ScenarioError when ``initial`` cannot be), without going there."""
         u0 = self._u if inputs is None else np.asarray(inputs, dtype=np.float64)
-        return initial_state(self.p, initial, u0)
+        return initial_state(self.p, initial, u0, self.tab)
 
     def set_vehicle(self, vehicle: str | Vehicle) -> None:
         """Go on with ``vehicle``'s parameters (e.g. ``self.vehicle.with_values(...)``), the

@@ -157,7 +157,7 @@ class CarCore:
         self.p_pool = np.ascontiguousarray(np.stack([p for p, _ in packed]))
         self.tab_pool = np.ascontiguousarray(np.stack([t for _, t in packed]))
         self.x0_pool = np.ascontiguousarray(
-            np.stack([initial_state(p, {"vx_mps": v0, "gear": start_gear(p, v0)}, u0) for p, _ in packed])
+            np.stack([initial_state(p, {"vx_mps": v0, "gear": start_gear(p, v0)}, u0, t) for p, t in packed])
         )
         self.delta_max_rad = float(self.p_pool[0, P.DELTA_MAX])
 

@@ -9,6 +9,7 @@ import pytest
 
 import singletrack
 from singletrack import Simulator
+from singletrack.params import load_vehicle
 from singletrack.scenario import scenario_from_dict
 from singletrack.signals import INPUT_NAMES, OUTPUT_NAMES
 
@@ -19,6 +20,9 @@ R_DYN, I_FD = 0.308, 3.38
 DMAX = math.radians(33.0)
 IDLE_RPM, MAX_RPM = 750.0, 6500.0
 M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # default: wheels spin with the car (docs/reference/equations.md#final-drive)
+#: The axle-mode model (grip / spin / lock per axle): the default E90 has wheel spin states on,
+#: so tests of that model's own equations ask for it.
+AXLE_MODE_E90 = load_vehicle("bmw_e90_320i").with_values({"wheels.spin_states": False})
 
 
 class Drive:
@@ -141,7 +145,10 @@ def test_brakes_hold_on_a_20_percent_slope_and_a_released_car_rolls_back(variant
     # released in neutral: a = -g (sin a - f cos a) m / m_app; aero drag and lift at < 2 m/s are < 0.1 %
     m_app = M_APP_FREE if variant == "default" else M
     expected = -G * (math.sin(SLOPE) - F0 * math.cos(SLOPE)) * M / m_app
-    assert y["ax_mps2"][1:] == pytest.approx(np.full(len(y["ax_mps2"]) - 1, expected), rel=2e-3)
+    # default (wheel spin states): the tyres' held deflection springs back as the brakes let go
+    # and the wheel-tyre mode dies out with the low-speed damping; from 0.3 s the car rolls
+    k0 = int(round(0.3 / dt)) if variant == "default" else 1
+    assert y["ax_mps2"][k0:] == pytest.approx(np.full(len(y["ax_mps2"]) - k0, expected), rel=2e-3)
     assert y["vx_mps"][-1] == pytest.approx(expected * 2.0, rel=0.01)
     assert np.all(np.diff(y["x_m"]) <= 0.0)
 
@@ -280,8 +287,11 @@ def test_idle_creep_in_first_gear(dt):
 
 @steps
 def test_stall_when_the_clutch_is_dumped_with_brakes_held_and_restart_rules(dt):
+    """Foot brake and handbrake: the slipping clutch passes at most 320 N m, 320 * 4.35 * 3.38
+    * 0.9 = 4234 N m on the rear wheels, which their brakes hold, (0.9 + 1.2) * 6867 * 0.308 =
+    4441 N m (the foot brake alone, 1903 N m at the rear, lets the wheel model's rears turn)."""
     d = Drive("default", dt)
-    d.hold(0.5, manual_gear_stick=1, clutch_pedal=1.0, brake_pedal=1.0)
+    d.hold(0.5, manual_gear_stick=1, clutch_pedal=1.0, brake_pedal=1.0, handbrake=1.0)
     y = d.hold(2.0, clutch_pedal=0.0)
     assert y["engine_speed_rpm"][-1] == 0.0 and y["vx_mps"].max() == 0.0
     # pressing the clutch does not restart a stalled engine
@@ -357,7 +367,9 @@ def test_automatic_selector_limits_the_highest_gear(variant):
 @both
 @steps
 def test_handbrake_locks_the_rear_axle(variant, dt):
-    d = Drive(variant, dt, vx_mps=15.0)
+    """Axle-mode model: a locked axle slides at once with mu F_z against its patch velocity.
+    (The wheel model's locked wheels: tests/test_physics_brakes.py, validation "wheels".)"""
+    d = Drive(variant, dt, vehicle=AXLE_MODE_E90, vx_mps=15.0)
     y = d.hold(1.5, handbrake=1.0, steering_wheel=0.1)
     fx2, fy2, fz2 = y["fx_rear_n"], y["fy_rear_n"], y["fz_rear_n"]
     moving = np.hypot(y["vx_mps"], y["vy_mps"]) > 0.5
@@ -385,7 +397,7 @@ def test_engine_braking_in_gear_by_hand():
     (3479 rpm), drag 24.87 N m from the table; the wheels drive the engine, so the force is
     T_drag i_g i_fd / (eta r) = 503.5 N (docs/reference/equations.md#gearbox both ways) and with R(20) = 332.4 N,
     a_x = -(503.5 + 332.4) / m_app, m_app = 1400 + 4.8/r^2 + 0.15 (1.66 * 3.38)^2 / r^2."""
-    d = Drive("default", vx_mps=20.0, gear=3)
+    d = Drive("default", vehicle=AXLE_MODE_E90, vx_mps=20.0, gear=3)  # the apparent mass: axle mode
     y = d.hold(0.001, manual_gear_stick=3)
     w_e = 20.0 / R_DYN * 1.66 * I_FD
     rpm = w_e * 30 / math.pi
@@ -458,11 +470,35 @@ def test_a_car_spinning_in_place_stops_within_the_friction_limit(variant, dt):
     assert abs(y["yaw_rate_dps"][-1]) < 1e-9
 
 
+def _peak_mu_curve(axle):
+    """(F_z grid, mu_peak) of an axle of the default car's PAC2002 tyre (mu = 1), from the
+    independent evaluation (validation/pac2002_reference): the largest |F| / F_z of pure
+    longitudinal and pure lateral slip; a real tyre's peak friction falls with load."""
+    from singletrack.params import load_vehicle
+    from singletrack.validation import pac2002_reference as ref
+
+    coeffs = getattr(load_vehicle().tyre_model, axle)
+    kappa = np.linspace(-1.0, 1.0, 801)
+    alpha = np.radians(np.linspace(-30.0, 30.0, 601))
+    loads = np.linspace(500.0, 15000.0, 59)
+    mus = []
+    for fz in loads:
+        fx = np.abs(ref.axle(coeffs, kappa, np.zeros_like(kappa), fz, 1.0)[0]).max()
+        fy = np.abs(ref.axle(coeffs, np.zeros_like(alpha), alpha, fz, 1.0)[1]).max()
+        mus.append(max(fx, fy) / fz)
+    return loads, np.array(mus)
+
+
 def _within_friction(y, rel=1e-6):
-    """Default variant: each axle's road force stays inside its friction circle mu F_z (mu = 1)."""
+    """Default variant: each axle's road force stays inside its friction circle mu_peak F_z,
+    mu_peak the PAC2002 tyre's at the row's load (mu = 1; about 1.2 at the static load)."""
     for ax in ("front", "rear"):
+        loads, mus = _peak_mu_curve(ax)
+        fz = y[f"fz_{ax}_n"]
+        # mu_peak of the tyre at the row's load, interpolated on a 250 N grid
+        bound = np.interp(fz, loads, mus) * fz
         f = np.hypot(y[f"fx_{ax}_n"], y[f"fy_{ax}_n"])
-        assert np.all(f <= y[f"fz_{ax}_n"] * (1 + rel) + 1e-6), (ax, float((f / y[f"fz_{ax}_n"]).max()))
+        assert np.all(f <= bound * (1 + rel) + 1e-6), (ax, float((f / bound).max()))
 
 
 @steps

@@ -28,14 +28,21 @@ M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # wheels turn with the car, the engine stan
 RPM = math.pi / 30.0
 UP_FULL, DOWN_FULL = 6200.0 * RPM, 3000.0 * RPM  # shift map at full throttle [rad/s]
 LOCKED, SLIPPING = 2, 1
+#: The default E90 has wheel spin states on; "axle" is the axle-mode model (grip / spin / lock
+#: per axle), which these edges were first written for.
+MODELS = {"wheels": {}, "axle": {"wheels.spin_states": False}}
+
+
+def e90(model):
+    return load_vehicle("bmw_e90_320i").with_values(MODELS[model])
 
 
 class Drive:
     """A simulator plus the cockpit state: ``hold(seconds, **changes)`` keeps the inputs
     (changed ones updated) for a while and returns the rows as a dict of columns."""
 
-    def __init__(self, dt, variant="default", vehicle=None, **initial):
-        self.sim = Simulator(vehicle=vehicle or "bmw_e90_320i", variant=variant, dt=dt, initial=initial or None)
+    def __init__(self, dt, variant="default", vehicle=None, model="axle", **initial):
+        self.sim = Simulator(vehicle=vehicle or e90(model), variant=variant, dt=dt, initial=initial or None)
         self.u = np.zeros(len(INPUT_NAMES))
         self.u[INPUT_NAMES.index("contact_key")] = 1.0
 
@@ -207,16 +214,22 @@ def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt):
 # ---- parked in gear, engine off -----------------------------------------------------------------
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @pytest.mark.parametrize("grade", [0.15, -0.15, 0.03, -0.03])
-def test_parked_in_gear_with_the_engine_off_holds(dt, grade):
-    """Key off, 1st gear, clutch released, foot brake let go after 1 s: on 15 % the grade
-    asks m g sin(atan 0.15) = 2036 N, within the 2864 N the breakaway holds through 1st, so
-    the car stands for 20 s (before: it rolled 111 m downhill, and chattered uphill)."""
+def test_parked_in_gear_with_the_engine_off_holds(dt, grade, model):
+    """Key off with the clutch pressed (the engine stops), 1st gear, the clutch released on
+    the foot brake, then the brake let go: on 15 % the grade asks m g sin(atan 0.15) = 2036 N,
+    within the 2864 N the breakaway holds through 1st, so the car stands for 20 s (before: it
+    rolled 111 m downhill, and chattered uphill). With the clutch released while the engine
+    still turned, its 320 N m would push the car against the foot brake (4234 N m at the rear
+    wheels, more than their brakes' 1903 N m)."""
     assert M * G * math.sin(math.atan(abs(grade))) < T_BREAK * RATIOS[0] * I_FD / R_DYN
     z = grade_height(grade)
-    d = Drive(dt, gear=1)
-    d.hold(1.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, z_fr=z, z_fl=z)
+    d = Drive(dt, gear=1, model=model)
+    stop = d.hold(6.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, clutch_pedal=1.0, z_fr=z, z_fl=z)
+    assert stop["engine_speed_rpm"][-1] == 0.0  # its drag has stopped it (in about 5.3 s)
+    d.hold(0.5, clutch_pedal=0.0)
     y = d.hold(20.0, brake_pedal=0.0)
     assert np.all(y["vx_mps"] == 0.0)
     assert np.abs(y["x_m"]).max() == 0.0

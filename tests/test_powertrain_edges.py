@@ -86,8 +86,8 @@ KICKDOWNS = [(20.0, 6, 3), (25.0, 6, 4), (10.0, 4, 1)]
 kickdowns = pytest.mark.parametrize("v0, gear0, target", KICKDOWNS)
 
 
-def kickdown(dt, variant="default", v0=20.0, gear0=6):
-    d = Drive(dt, variant, vx_mps=v0, gear=gear0)
+def kickdown(dt, variant="default", v0=20.0, gear0=6, model="axle"):
+    d = Drive(dt, variant, model=model, vx_mps=v0, gear=gear0)
     before = d.hold(1.0, gear_type_switch=1, automatic_gear=6, throttle_pedal=0.1)
     return before, d.hold(3.0, throttle_pedal=1.0)
 
@@ -113,35 +113,47 @@ def test_kickdown_is_one_shift_to_the_lowest_gear_the_map_allows(dt, variant, v0
     assert y["gear"][0] == target
 
 
+def until_upshift(y):
+    """Rows of ``y`` before the first upshift after the kickdown."""
+    ups = np.nonzero(np.diff(y["gear"]) > 0)[0]
+    return ups[0] + 1 if len(ups) else len(y["gear"])
+
+
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @kickdowns
-def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target):
+def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target, model):
     """While the clutch is open the car coasts; when it closes in the new gear the engine
-    already turns at the gear's speed, so a_x is never below the coasting deceleration at
-    the kickdown speed (less a 0.1 m/s^2 margin). Before, the re-lock in 3rd from 20 m/s
-    jolted at -4.3 m/s^2."""
-    before, y = kickdown(dt, "default", v0, gear0)
+    already turns at the gear's speed, so a_x up to the next upshift is never below the
+    coasting deceleration at the kickdown speed (less a 0.1 m/s^2 margin). Before, the
+    re-lock in 3rd from 20 m/s jolted at -4.3 m/s^2. (At an upshift the wheel model's rear
+    tyres give back their drive deflection, a ring of the wheel on the tyre's spring.)"""
+    before, y = kickdown(dt, "default", v0, gear0, model)
     bound = -coasting_deceleration(before["vx_mps"][-1]) - 0.1
-    assert y["ax_mps2"].min() >= bound
+    assert y["ax_mps2"][: until_upshift(y)].min() >= bound
     # and it drives: in 3rd at full throttle the car speeds up by the end
     assert y["vx_mps"][-1] > before["vx_mps"][-1] + 2.0
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @kickdowns
-def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target):
+def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target, model):
     """The engine is brought to the new gear's input speed during the 0.3 s shift by its own
     torque: up to the next upshift no step of the engine speed exceeds dt T_max / J_e (the
     most its full-load torque can give it), and when the shift ends it turns at the new
-    gear's input speed with the clutch locked."""
-    before, y = kickdown(dt, "default", v0, gear0)
+    gear's input speed (the driven wheels' speed through the gears: with wheel spin states
+    they turn faster than u / r by the tyre's drive slip) with the clutch locked."""
+    before, y = kickdown(dt, "default", v0, gear0, model)
     ups = np.nonzero(np.diff(y["gear"]) > 0)[0]
     n = len(before["gear"]) + (ups[0] if len(ups) else len(y["gear"]))
     w_e = np.concatenate([before["engine_speed_rpm"], y["engine_speed_rpm"]])[:n] * RPM
     assert np.abs(np.diff(w_e)).max() <= dt * T_MAX_PEAK / J_E * (1.0 + 1e-9)
     k_end = int(round(0.3 / dt)) + 1
     w_in = input_speed(y["vx_mps"][k_end], target)
-    assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_in, rel=0.005)
+    w_wheels = y["wheel_speed_rpm"][k_end] * RPM * I_FD * RATIOS[target - 1]
+    assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_wheels, rel=1e-9)
+    assert w_wheels == pytest.approx(w_in, rel=0.005 if model == "axle" else 0.05)
     assert y["clutch_state"][k_end] == LOCKED
     # the flare takes the engine up from the old gear's speed: it is needed, not a coincidence
     assert before["engine_speed_rpm"][-1] * RPM < 0.8 * w_in

@@ -1322,7 +1322,15 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     w_e = src[S.ENGINE_SPEED]
     throttle = 0.0 if interrupted else u[U.THROTTLE_PEDAL] * src[S.TCS]
     t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle)
+    omega_driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
+    w_in = omega_driven * ratio_of(p, gear) * p[P.FINAL_DRIVE]
+    if interrupted and gear >= 1 and engine_mode == ENGINE_RUNNING:
+        t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
     cap, _ = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    w_e_joined = w_e  # the engine speed the clutch sees: the input speed once locked
+    if automatic and gear >= 1 and mode != CLUTCH_LOCKED and matched_speeds(p, w_e, w_in, cap, dt):
+        mode = CLUTCH_LOCKED
+        w_e_joined = w_in
     t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
     tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
 
@@ -1330,7 +1338,7 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
     axle1 = (0, fz1, vfx, tan1, t_fric1)
     axle2 = (1, fz2, vrx, tan2, t_fric2)
-    engine_in = (t_e, cap, w_e, engine_mode == ENGINE_OFF)
+    engine_in = (t_e, cap, w_e_joined, engine_mode == ENGINE_OFF)
     if p[P.DRIVEN_REAR] > 0.5:
         om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
         om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)

@@ -90,6 +90,10 @@ class Car:
     #: brake loads from the static loads without lift, no friction ellipse, rigid clutch.
     thesis: bool = False
     driven_rear: bool = True
+    #: PAC2002 coefficients (front, rear) when the car has wheel spin states (docs/model.md):
+    #: the linear theory then takes the tyre's own stiffnesses, evaluated independently
+    #: (pac2002_reference), at the axle loads; None: the vehicle file's Magic Formula (eq. 1-30).
+    pac: tuple[dict[str, float], dict[str, float]] | None = None
 
     @classmethod
     def from_vehicle(cls, v: Vehicle, variant: str = "default") -> Car:
@@ -145,6 +149,7 @@ class Car:
             dyn_above=g("low_speed.dynamic_above_mps"),
             thesis=(variant == "thesis"),
             driven_rear=(g("final_drive.driven_axle") == "rear"),
+            pac=_pac_tyres(v, variant),
         )
 
     # ---- loads and resistance (docs/reference/equations.md#resistance, #brakes) --------------------------------------
@@ -181,6 +186,12 @@ class Car:
         """C_alpha = B C D per axle with D = mu F_z at the loads at speed v; the driven
         axle's D reduced by the friction ellipse for a drive force fx_drive (docs/reference/equations.md#tyre-force)."""
         fz1, fz2 = self.static_loads(v)
+        if self.pac is not None:
+            # the driven axle carries the drive force, the other its own rolling resistance
+            roll1, roll2 = self.rolling_force(v)
+            k1 = self.drive_slip(-roll1, fz1, True) if self.driven_rear else self.drive_slip(fx_drive, fz1, True)
+            k2 = self.drive_slip(fx_drive, fz2, False) if self.driven_rear else self.drive_slip(-roll2, fz2, False)
+            return _pac_cornering(self.pac[0], fz1, self.mu, k1), _pac_cornering(self.pac[1], fz2, self.mu, k2)
         d1 = self.mu * fz1
         d2 = self.mu * fz2
         if not self.thesis:
@@ -205,16 +216,53 @@ class Car:
     def mf_linear_deficit(self, front: bool, alpha: float) -> float:
         """1 - F_MF(alpha) / (B C D alpha): how far the Magic Formula (eq. 1-30)
         lies below its linearisation at slip angle alpha (D = 1)."""
+        if self.pac is not None:
+            fz1, fz2 = self.static_loads()
+            coeffs, fz = (self.pac[0], fz1) if front else (self.pac[1], fz2)
+            fy = _pac_axle(coeffs, 0.0, alpha, fz, self.mu)[1]
+            return 1.0 - fy / (_pac_cornering(coeffs, fz, self.mu, 0.0) * alpha)
         b, c, e = (self.bf, self.cf, self.ef) if front else (self.br, self.cr, self.er)
         x = b * alpha
         f = math.sin(c * math.atan(x - e * (x - math.atan(x))))
         return 1.0 - f / (b * c * alpha)
 
+    def drive_slip(self, fx: float, fz: float, front: bool) -> float:
+        """Longitudinal slip kappa at which an axle's PAC2002 tyre gives F_x = fx at load fz
+        (bisection on the independent evaluation, within the peak); 0 without PAC2002 tyres."""
+        if self.pac is None or fx == 0.0:
+            return 0.0
+        coeffs = self.pac[0] if front else self.pac[1]
+        lo, hi = (0.0, 0.15) if fx > 0.0 else (-0.15, 0.0)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if _pac_axle(coeffs, mid, 0.0, fz, self.mu)[0] < fx:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    def slip_stiffness(self, fz: float, front: bool = False) -> float:
+        """dF_x/dkappa of an axle's PAC2002 tyre at zero slip and load fz [N]."""
+        assert self.pac is not None
+        coeffs = self.pac[0] if front else self.pac[1]
+        h = 1e-6
+        return (_pac_axle(coeffs, h, 0.0, fz, self.mu)[0] - _pac_axle(coeffs, -h, 0.0, fz, self.mu)[0]) / (2 * h)
+
     def steer_stiffness(self, v: float, fx_drive: float = 0.0) -> float:
         """d(front lateral force, body frame)/d(delta) = C_a1 + F_x1: a drive force on the
         steered axle turns with the wheels (F_x1 sin delta, eq. 1-32), rear drive adds nothing."""
         c1, _ = self.cornering_stiffness(v, fx_drive)
+        if self.pac is not None:
+            # with wheel spin states the front wheels' rolling resistance is a tyre force too
+            fx1 = (0.0 if self.driven_rear else fx_drive) - self.rolling_force(v)[0]
+            return c1 + fx1
         return c1 + (0.0 if self.driven_rear or self.thesis else fx_drive)
+
+    def rolling_force(self, v: float) -> tuple[float, float]:
+        """Rolling resistance of each axle, (f0 + K V^2) F_z (eq. 1-15) at the loads at speed v [N]."""
+        fz1, fz2 = self.static_loads(v)
+        f = self.f0 + self.k_roll * v * v
+        return f * fz1, f * fz2
 
     def bicycle_matrices(self, v: float, fx_drive: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Linear single track, states (v_y, r), input delta (textbook form of eq. 1-28 ... 1-33)."""
@@ -302,6 +350,28 @@ class Car:
         arm = self.a if self.driven_rear else self.b
         sign = 1.0 if self.driven_rear else -1.0
         return self.mu * ((self.m * self.g - self.lift(v)) * arm / self.L + sign * self.m * ax * self.h / self.L)
+
+
+def _pac_tyres(v: Vehicle, variant: str) -> tuple[dict[str, float], dict[str, float]] | None:
+    """The PAC2002 coefficients of a default-variant car with wheel spin states, with the
+    longitudinal shifts the model drops (docs/model.md "Tyre shifts dropped")."""
+    if variant != "default" or v.tyre_model is None or not v.values.get("wheels.spin_states", False):
+        return None
+    no_shift = {"PHX1": 0.0, "PHX2": 0.0, "PVX1": 0.0, "PVX2": 0.0}
+    return {**v.tyre_model.front, **no_shift}, {**v.tyre_model.rear, **no_shift}
+
+
+def _pac_axle(coeffs: dict[str, float], kappa: float, alpha: float, fz: float, mu: float) -> tuple[float, float]:
+    from . import pac2002_reference as ref
+
+    out = ref.axle(coeffs, np.array([kappa]), np.array([alpha]), fz, mu)
+    return float(out[0][0]), float(out[1][0])
+
+
+def _pac_cornering(coeffs: dict[str, float], fz: float, mu: float, kappa: float) -> float:
+    """dF_y/dalpha of an axle's PAC2002 tyre at alpha = 0, slip kappa and load fz [N/rad]."""
+    h = 1e-6
+    return (_pac_axle(coeffs, kappa, h, fz, mu)[1] - _pac_axle(coeffs, kappa, -h, fz, mu)[1]) / (2 * h)
 
 
 # ---- integrations -------------------------------------------------------------------------

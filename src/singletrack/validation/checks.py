@@ -8,6 +8,7 @@ explained in the check's ``justification``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -23,6 +24,23 @@ KMH = 1.0 / 3.6
 
 def _car(ctx: Context) -> theory.Car:
     return theory.Car.from_vehicle(ctx.vehicle, ctx.variant)
+
+
+#: Note of the checks that run the axle-mode model of a car with wheel spin states.
+AXLE_MODE_NOTE = (
+    "this car has wheel spin states (docs/model.md): this check's power-balance and mu F_z references are "
+    "those of the axle-mode model, so it runs the same car with [wheels] spin_states = false; the wheel model's "
+    "braking, launch, energy and friction bound are the wheels check"
+)
+
+
+def _axle_mode(ctx: Context) -> tuple[Context, list[str]]:
+    """The context on the axle-mode model when the car has wheel spin states, and its note."""
+    if ctx.variant == "default" and ctx.vehicle.values.get("wheels.spin_states", False):
+        return dataclasses.replace(ctx, vehicle=ctx.vehicle.with_values({"wheels.spin_states": False})), [
+            AXLE_MODE_NOTE
+        ]
+    return ctx, []
 
 
 def _gear_for(car: theory.Car, v: float) -> int:
@@ -342,6 +360,7 @@ def check_coast_down(ctx: Context) -> CheckResult:
 
 # ---- 4. acceleration and top speed ---------------------------------------------------------
 def check_acceleration(ctx: Context) -> CheckResult:
+    ctx, mode_note = _axle_mode(ctx)
     car = _car(ctx)
     metrics = []
     # 0-100 km/h, automatic, full throttle from rest
@@ -401,6 +420,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
     notes = [
         "0–100 km/h reference phases: " + ", ".join(f"{m} {g} at {t:.2f} s" for t, m, g in events),
         f"top speed {best[1] * 3.6:.1f} km/h in gear {best[0]} (power balance)",
+        *mode_note,
     ]
 
     def plot(plt):
@@ -462,6 +482,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
 
 # ---- 5. braking and the handbrake --------------------------------------------------------------
 def check_braking(ctx: Context) -> CheckResult:
+    ctx, mode_note = _axle_mode(ctx)
     car = _car(ctx)
     v0 = 100.0 * KMH
     t_b = 0.0
@@ -567,7 +588,7 @@ def check_braking(ctx: Context) -> CheckResult:
         ],
         metrics,
         plot,
-        [f"simple v²/(2a) with a = μ_b g m/m_app: {s_simple:.2f} m; stop after {t_stop:.3f} s"],
+        [f"simple v²/(2a) with a = μ_b g m/m_app: {s_simple:.2f} m; stop after {t_stop:.3f} s", *mode_note],
     )
 
 
@@ -607,6 +628,9 @@ def check_low_speed(ctx: Context) -> CheckResult:
     circle_tol = (
         abs(car.understeer_gradient(1.0)) / car.L + (0.0 if car.driven_rear else car.resistance(1.0) / c1) + 5e-4
     )
+    if car.pac is not None:
+        # with wheel spin states the front wheels' own rolling resistance is a force on the steered axle
+        circle_tol += car.rolling_force(1.0)[0] / c1
     duration = 30.0 if ctx.quick else 45.0
     circles = {}
     for label, sel in (("forward", 1), ("reverse", -1)):
@@ -648,7 +672,9 @@ def check_low_speed(ctx: Context) -> CheckResult:
     )
     roll = ctx.run("roll_back", 3.0, dict(slope))
     v = roll["vx_mps"]
-    moving = (v < -0.05) & (roll["time_s"] > 0.05)
+    # with wheel spin states the wheels first spin up through the tyres' relaxation (a ring of the
+    # wheel on the tyre's spring, damped by the low-speed damping): 0.3 s
+    moving = (v < -0.05) & (roll["time_s"] > (0.3 if car.pac is not None else 0.05))
     m_app = car.m_app(None)
 
     def a_ref(vv):

@@ -1056,6 +1056,7 @@ def check_step_size(ctx: Context) -> CheckResult:
         for dt in steps:
             runs[(name, dt)] = ctx.run_builtin(name, dt)
     mu_g = _car(ctx).mu * _car(ctx).g
+    wheels = _car(ctx).pac is not None
     for name in names:
         base = runs[(name, steps[0])]
         tb = base["time_s"]
@@ -1085,16 +1086,13 @@ def check_step_size(ctx: Context) -> CheckResult:
             for i, what in ((1, "yaw rate"),):
                 a_, b_ = diffs[lo][i], diffs[hi][i]
                 order = math.log(b_ / a_) / ratio if a_ > 0 and b_ > 0 else float("nan")
-                metrics.append(
-                    Metric(
-                        f"{name}: order of convergence of the {what} difference ({1000 * lo:g} → {1000 * hi:g} ms)",
-                        1.0,
-                        order,
-                        0.1,
-                        "",
-                        "abs",
-                    )
-                )
+                label = f"{name}: order of convergence of the {what} difference ({1000 * lo:g} → {1000 * hi:g} ms)"
+                if wheels:
+                    # the wheel-tyre loop (omega_n up to 150 rad/s, backward Euler) is past its asymptotic
+                    # range at 5 and 10 ms (omega_n dt ~ 1): there the error grows faster than dt
+                    metrics.append(Metric(label, (0.9, 2.0), order, 0.0, "", "band"))
+                else:
+                    metrics.append(Metric(label, 1.0, order, 0.1, "", "abs"))
 
     def plot(plt):
         fig, axs = plt.subplots(2, len(names), figsize=(7 * len(names), 7), squeeze=False)
@@ -1132,7 +1130,9 @@ def check_step_size(ctx: Context) -> CheckResult:
             "that time for each discrete event (gear, clutch, stop) of the drive; the order of convergence of the "
             "yaw rate (smooth steer inputs: how its difference grows from 2 to 10 ms) must be that of "
             "semi-implicit Euler, 1 ± 0.1 (speed and position are dominated by events that move by whole steps, "
-            "so their order is not a property of the integrator)."
+            "so their order is not a property of the integrator). With wheel spin states: between 0.9 and 2, "
+            "since the stiff wheel-tyre loop (backward Euler, omega_n dt near 1 at 10 ms) is outside its "
+            "asymptotic range at the larger steps, where its error grows faster than dt."
         ],
         metrics,
         plot,

@@ -1036,7 +1036,9 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     ax = udot - vy * yaw_rate if p[P.F_COUPLED] > 0.5 else udot
     wheel = driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked)
     kinematics = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot)
-    meters = (wheel, w_e, t_e, fb1 + fb2, gear, mode)
+    # the clutch passes nothing in neutral, pressed or during an automatic shift: open, truthfully
+    shown = CLUTCH_OPEN if dynamic and (gear == 0 or cap <= 0.0) else mode
+    meters = (wheel, w_e, t_e, fb1 + fb2, gear, shown)
     forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1)
     write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_rates, meters, forces, (alpha1, alpha2))
     if not advance:

@@ -140,6 +140,9 @@ def test_summary_matches_numpy_on_the_trace():
     assert 55.0 < s["stop_time_s"] < 75.0  # the report's drives brake to a stop after 60 s
 
 
+AXLE_MODE = {"wheels.spin_states": False}
+
+
 @pytest.mark.parametrize("variant", ["thesis", "default"])
 @pytest.mark.parametrize("mu", [0.3, 0.6, 0.85])
 def test_locked_wheel_stopping_distance_is_v0_squared_over_two_mu_g(mu, variant):
@@ -151,7 +154,9 @@ def test_locked_wheel_stopping_distance_is_v0_squared_over_two_mu_g(mu, variant)
     jobs = [
         Job(
             brake_scenario(v0),
-            overrides={**NO_RESISTANCE, "environment.road_friction": mu, "body.mass_kg": m},
+            # the axle-mode model, whose locked axles slide at mu F_z (the default E90's wheel
+            # model locks to the tyre's sliding force: tests/test_physics_brakes.py)
+            overrides={**NO_RESISTANCE, "environment.road_friction": mu, "body.mass_kg": m, **AXLE_MODE},
             variant=variant,
             dt=dt,
         )

@@ -322,7 +322,8 @@ def test_bad_input_gets_an_error_naming_it_and_the_instance_survives(unzipped, m
 
 
 def test_communication_step_must_be_a_whole_number_of_model_steps(unzipped, md):
-    drive = {"throttle_pedal": 0.3, "manual_gear_stick": 1}
+    # clutch pressed: the engine revs in gear (released at rest it would stall the default car)
+    drive = {"throttle_pedal": 0.3, "manual_gear_stick": 1, "clutch_pedal": 1.0}
     a = Instance(unzipped, md)
     b = Instance(unzipped, md)
     for inst in (a, b):

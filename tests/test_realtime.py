@@ -412,7 +412,11 @@ def test_input_loss_safe_stop_and_recovery_then_replay(tmp_path):
     assert lost, "input-lost flag never set"
     vx = np.array([o[3][Y.VX_MPS] for o in lost])
     assert vx[0] > 5.0 and vx[-1] == 0.0 and np.all(vx >= 0.0)  # stopped at exactly 0, never backwards
-    assert np.all(np.diff(vx) <= 1e-9)  # braking only slows the car
+    # braking only slows the car, once the rear tyres' drive deflection has relaxed (wheel spin
+    # states: the drive force F fades over sigma / u, at most F sigma / (m u) < 0.05 m/s more)
+    k = int(np.argmax(vx))
+    assert vx[k] <= vx[0] + 0.05
+    assert np.all(np.diff(vx[k:]) <= 1e-9)
     back = [o for o in outs[n_lost:] if o[0] > last_driven]
     assert back and not back[-1][1] & pr.FLAG_INPUT_LOST
     assert back[-1][3][Y.BRAKE_FORCE_N] == 0.0  # the cockpit's brake (0) applies again

@@ -147,7 +147,10 @@ def test_stopping_distance_reference_is_v2_over_2a_without_resistance():
 def test_linear_single_track_reference_matches_the_textbook_forms():
     car = theory.Car.from_vehicle(load_vehicle())
     c1, c2 = car.cornering_stiffness()
-    assert c1 == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76)
+    # the E90's PAC2002 tyre (wheel spin states), its LKY (4 digits) scaled to B C F_z of [tyre_front]
+    assert c1 == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76, rel=1e-4)
+    axle_mode = theory.Car.from_vehicle(load_vehicle().with_values({"wheels.spin_states": False}))
+    assert axle_mode.cornering_stiffness()[0] == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76)
     k = car.understeer_gradient()
     assert math.degrees(k) * 9.81 == pytest.approx(0.916, abs=0.001)  # deg/g, docs/reference/vehicle-data.md says ~0.9
     u = 25.0

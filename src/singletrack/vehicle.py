@@ -1243,18 +1243,20 @@ def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
 
 
 @jit_inline
-def wheel_spins(p, src, gear, cap, om1, om2):
+def wheel_spins(p, src, gear, cap, om1, om2, stalled):
     """(omega at the step's start, omega after it, inertia the friction must stop) of each
-    axle, for the rest hold. A driven axle joined to the engine (in gear, the clutch
+    axle, for the rest hold. A driven axle joined to a running engine (in gear, the clutch
     passing torque) counts only when its friction has held it (inertia -1: never stopped
-    by the hold itself), since the drive torque is on it too."""
+    by the hold itself), since the drive torque is on it too; joined to an engine that is
+    off through a locked clutch (``stalled``), the engine's inertia turns with it."""
     j1 = p[P.J_FRONT]
     j2 = p[P.J_REAR]
     if gear != 0 and cap > 0.0:
+        j_e = driveline.reflected_engine_inertia(p[P.ENGINE_INERTIA], ratio_of(p, gear) * p[P.FINAL_DRIVE])
         if p[P.DRIVEN_REAR] > 0.5:
-            j2 = -1.0
+            j2 = j2 + j_e if stalled else -1.0
         else:
-            j1 = -1.0
+            j1 = j1 + j_e if stalled else -1.0
     return (src[S.OMEGA_FRONT], om1, j1), (src[S.OMEGA_REAR], om2, j2)
 
 
@@ -1362,10 +1364,8 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
         p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
     )
     holds = holding_forces(p, gear, cap, engine_mode == ENGINE_OFF, t_fric1, t_fric2)
-    spins = wheel_spins(p, src, gear, cap, om1, om2)
-    held, fx1h, fy1h, fx2h = rest_hold(
-        p, vx, vx_new, delta, (fx1, fx2), (fy1, fyb1), (fz1, fz2), spins, ax, holds, dt
-    )
+    spins = wheel_spins(p, src, gear, cap, om1, om2, engine_mode == ENGINE_OFF and mode == CLUTCH_LOCKED)
+    held, fx1h, fy1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fy1, fyb1), (fz1, fz2), spins, ax, holds, dt)
     if held:
         vx_new = 0.0
         ax = 0.0
@@ -1374,6 +1374,8 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
         fx2 = fx2h
         om1 = 0.0
         om2 = 0.0
+        if gear != 0 and mode == CLUTCH_LOCKED:
+            w_e_new = 0.0  # the engine locked to the held wheels stands with them
         ka1 = ke1 = fx1 / p[P.C_KAPPA_F]
         ka2 = ke2 = fx2 / p[P.C_KAPPA_R]
     if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:

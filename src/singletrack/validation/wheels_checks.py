@@ -55,7 +55,12 @@ def check_wheels(ctx: Context) -> CheckResult:
             None,
             ["the thesis variant has no wheel spin states"],
         )
-    veh = ctx.vehicle.with_values({"wheels.spin_states": True})
+    # the default E90 has them on; a vehicle file that has not is checked with them switched on
+    veh = (
+        ctx.vehicle
+        if ctx.vehicle.values.get("wheels.spin_states", False)
+        else ctx.vehicle.with_values({"wheels.spin_states": True})
+    )
     strong = veh.with_values(PANIC_BRAKES)
     v = veh.values
     mu_road = v["environment.road_friction"]

@@ -28,14 +28,21 @@ M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # wheels turn with the car, the engine stan
 RPM = math.pi / 30.0
 UP_FULL, DOWN_FULL = 6200.0 * RPM, 3000.0 * RPM  # shift map at full throttle [rad/s]
 LOCKED, SLIPPING = 2, 1
+#: The default E90 has wheel spin states on; "axle" is the axle-mode model (grip / spin / lock
+#: per axle), which these edges were first written for.
+MODELS = {"wheels": {}, "axle": {"wheels.spin_states": False}}
+
+
+def e90(model):
+    return load_vehicle("bmw_e90_320i").with_values(MODELS[model])
 
 
 class Drive:
     """A simulator plus the cockpit state: ``hold(seconds, **changes)`` keeps the inputs
     (changed ones updated) for a while and returns the rows as a dict of columns."""
 
-    def __init__(self, dt, variant="default", vehicle=None, **initial):
-        self.sim = Simulator(vehicle=vehicle or "bmw_e90_320i", variant=variant, dt=dt, initial=initial or None)
+    def __init__(self, dt, variant="default", vehicle=None, model="axle", **initial):
+        self.sim = Simulator(vehicle=vehicle or e90(model), variant=variant, dt=dt, initial=initial or None)
         self.u = np.zeros(len(INPUT_NAMES))
         self.u[INPUT_NAMES.index("contact_key")] = 1.0
 
@@ -79,8 +86,8 @@ KICKDOWNS = [(20.0, 6, 3), (25.0, 6, 4), (10.0, 4, 1)]
 kickdowns = pytest.mark.parametrize("v0, gear0, target", KICKDOWNS)
 
 
-def kickdown(dt, variant="default", v0=20.0, gear0=6):
-    d = Drive(dt, variant, vx_mps=v0, gear=gear0)
+def kickdown(dt, variant="default", v0=20.0, gear0=6, model="axle"):
+    d = Drive(dt, variant, model=model, vx_mps=v0, gear=gear0)
     before = d.hold(1.0, gear_type_switch=1, automatic_gear=6, throttle_pedal=0.1)
     return before, d.hold(3.0, throttle_pedal=1.0)
 
@@ -106,35 +113,47 @@ def test_kickdown_is_one_shift_to_the_lowest_gear_the_map_allows(dt, variant, v0
     assert y["gear"][0] == target
 
 
+def until_upshift(y):
+    """Rows of ``y`` before the first upshift after the kickdown."""
+    ups = np.nonzero(np.diff(y["gear"]) > 0)[0]
+    return ups[0] + 1 if len(ups) else len(y["gear"])
+
+
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @kickdowns
-def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target):
+def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target, model):
     """While the clutch is open the car coasts; when it closes in the new gear the engine
-    already turns at the gear's speed, so a_x is never below the coasting deceleration at
-    the kickdown speed (less a 0.1 m/s^2 margin). Before, the re-lock in 3rd from 20 m/s
-    jolted at -4.3 m/s^2."""
-    before, y = kickdown(dt, "default", v0, gear0)
+    already turns at the gear's speed, so a_x up to the next upshift is never below the
+    coasting deceleration at the kickdown speed (less a 0.1 m/s^2 margin). Before, the
+    re-lock in 3rd from 20 m/s jolted at -4.3 m/s^2. (At an upshift the wheel model's rear
+    tyres give back their drive deflection, a ring of the wheel on the tyre's spring.)"""
+    before, y = kickdown(dt, "default", v0, gear0, model)
     bound = -coasting_deceleration(before["vx_mps"][-1]) - 0.1
-    assert y["ax_mps2"].min() >= bound
+    assert y["ax_mps2"][: until_upshift(y)].min() >= bound
     # and it drives: in 3rd at full throttle the car speeds up by the end
     assert y["vx_mps"][-1] > before["vx_mps"][-1] + 2.0
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @kickdowns
-def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target):
+def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target, model):
     """The engine is brought to the new gear's input speed during the 0.3 s shift by its own
     torque: up to the next upshift no step of the engine speed exceeds dt T_max / J_e (the
     most its full-load torque can give it), and when the shift ends it turns at the new
-    gear's input speed with the clutch locked."""
-    before, y = kickdown(dt, "default", v0, gear0)
+    gear's input speed (the driven wheels' speed through the gears: with wheel spin states
+    they turn faster than u / r by the tyre's drive slip) with the clutch locked."""
+    before, y = kickdown(dt, "default", v0, gear0, model)
     ups = np.nonzero(np.diff(y["gear"]) > 0)[0]
     n = len(before["gear"]) + (ups[0] if len(ups) else len(y["gear"]))
     w_e = np.concatenate([before["engine_speed_rpm"], y["engine_speed_rpm"]])[:n] * RPM
     assert np.abs(np.diff(w_e)).max() <= dt * T_MAX_PEAK / J_E * (1.0 + 1e-9)
     k_end = int(round(0.3 / dt)) + 1
     w_in = input_speed(y["vx_mps"][k_end], target)
-    assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_in, rel=0.005)
+    w_wheels = y["wheel_speed_rpm"][k_end] * RPM * I_FD * RATIOS[target - 1]
+    assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_wheels, rel=1e-9)
+    assert w_wheels == pytest.approx(w_in, rel=0.005 if model == "axle" else 0.05)
     assert y["clutch_state"][k_end] == LOCKED
     # the flare takes the engine up from the old gear's speed: it is needed, not a coincidence
     assert before["engine_speed_rpm"][-1] * RPM < 0.8 * w_in
@@ -207,16 +226,22 @@ def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt):
 # ---- parked in gear, engine off -----------------------------------------------------------------
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @pytest.mark.parametrize("grade", [0.15, -0.15, 0.03, -0.03])
-def test_parked_in_gear_with_the_engine_off_holds(dt, grade):
-    """Key off, 1st gear, clutch released, foot brake let go after 1 s: on 15 % the grade
-    asks m g sin(atan 0.15) = 2036 N, within the 2864 N the breakaway holds through 1st, so
-    the car stands for 20 s (before: it rolled 111 m downhill, and chattered uphill)."""
+def test_parked_in_gear_with_the_engine_off_holds(dt, grade, model):
+    """Key off with the clutch pressed (the engine stops), 1st gear, the clutch released on
+    the foot brake, then the brake let go: on 15 % the grade asks m g sin(atan 0.15) = 2036 N,
+    within the 2864 N the breakaway holds through 1st, so the car stands for 20 s (before: it
+    rolled 111 m downhill, and chattered uphill). With the clutch released while the engine
+    still turned, its 320 N m would push the car against the foot brake (4234 N m at the rear
+    wheels, more than their brakes' 1903 N m)."""
     assert M * G * math.sin(math.atan(abs(grade))) < T_BREAK * RATIOS[0] * I_FD / R_DYN
     z = grade_height(grade)
-    d = Drive(dt, gear=1)
-    d.hold(1.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, z_fr=z, z_fl=z)
+    d = Drive(dt, gear=1, model=model)
+    stop = d.hold(6.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, clutch_pedal=1.0, z_fr=z, z_fl=z)
+    assert stop["engine_speed_rpm"][-1] == 0.0  # its drag has stopped it (in about 5.3 s)
+    d.hold(0.5, clutch_pedal=0.0)
     y = d.hold(20.0, brake_pedal=0.0)
     assert np.all(y["vx_mps"] == 0.0)
     assert np.abs(y["x_m"]).max() == 0.0

@@ -1036,7 +1036,9 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     ax = udot - vy * yaw_rate if p[P.F_COUPLED] > 0.5 else udot
     wheel = driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked)
     kinematics = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot)
-    meters = (wheel, w_e, t_e, fb1 + fb2, gear, mode)
+    # the clutch passes nothing in neutral, pressed or during an automatic shift: open, truthfully
+    shown = CLUTCH_OPEN if dynamic and (gear == 0 or cap <= 0.0) else mode
+    meters = (wheel, w_e, t_e, fb1 + fb2, gear, shown)
     forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1)
     write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_rates, meters, forces, (alpha1, alpha2))
     if not advance:
@@ -1241,30 +1243,69 @@ def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
 
 
 @jit_inline
-def rest_hold(p, vx, vx_new, delta, fxs, fzs, oms, ax, holds):
-    """Exact rest (docs/reference/equations.md#longitudinal-motion): when u reaches or crosses 0 with wheels held by
-    their
-    friction (omega = 0; the others not turning), the body stops there and the held tyres
-    carry, as static friction in proportion to what each axle's friction torque can hold
-    (``holds`` [N] at the patch, within mu F_z), what holds it; refused when that is not
-    enough. Returns (held, fx1, fx2)."""
+def wheel_spins(p, src, gear, cap, om1, om2, stalled):
+    """(omega at the step's start, omega after it, inertia the friction must stop) of each
+    axle, for the rest hold. A driven axle joined to a running engine (in gear, the clutch
+    passing torque) counts only when its friction has held it (inertia -1: never stopped
+    by the hold itself), since the drive torque is on it too; joined to an engine that is
+    off through a locked clutch (``stalled``), the engine's inertia turns with it."""
+    j1 = p[P.J_FRONT]
+    j2 = p[P.J_REAR]
+    if gear != 0 and cap > 0.0:
+        j_e = driveline.reflected_engine_inertia(p[P.ENGINE_INERTIA], ratio_of(p, gear) * p[P.FINAL_DRIVE])
+        if p[P.DRIVEN_REAR] > 0.5:
+            j2 = j2 + j_e if stalled else -1.0
+        else:
+            j1 = j1 + j_e if stalled else -1.0
+    return (src[S.OMEGA_FRONT], om1, j1), (src[S.OMEGA_REAR], om2, j2)
+
+
+@jit_inline
+def stopped_hold(hold, omega0, omega1, inertia, r, dt):
+    """Force [N] an axle's friction holds at the patch once its wheel stands: all of it when
+    the wheel is held, less J |omega0| / (dt r) when it must stop the wheel in this step;
+    -1 when it cannot (negative inertia: a wheel the hold may not stop)."""
+    if omega1 == 0.0:
+        return hold
+    if inertia < 0.0:
+        return -1.0
+    return hold - inertia * abs(omega0) / (dt * r)
+
+
+@jit_inline
+def rest_hold(p, vx, vx_new, delta, fxs, fys, fzs, spins, ax, holds, dt):
+    """Exact rest (docs/reference/equations.md#longitudinal-motion, docs/model.md "Rest"):
+    when u reaches or crosses 0 and every wheel is held by its friction torque, or that
+    torque can stop it within the step, the body stops there and the held tyres carry, as
+    static friction in proportion to what each axle's friction can hold (``holds`` [N] at the
+    patch, less what stopping the wheel takes, within mu F_z), what holds it; refused when
+    that is not enough. The tyres' stored deflection does not spring the car backwards.
+
+    fys = (front lateral force, its body-frame lateral part) the lateral motion used; the
+    hold is along the body's x, so the front's wheel-frame forces are that body force turned
+    back by delta. spins = (omega0, omega1, J) per axle. Returns (held, fx1, fy1, fx2)."""
     fx1, fx2 = fxs
+    fy1, fyb1 = fys
     fz1, fz2 = fzs
-    om1, om2 = oms
+    (om01, om1, j1), (om02, om2, j2) = spins
     r = p[P.WHEEL_RADIUS]
-    held1 = om1 == 0.0
-    held2 = om2 == 0.0
-    if vx * vx_new > 0.0 or not (held1 or held2):
-        return False, fx1, fx2
-    if abs(om1 * r) > REST_ROLL or abs(om2 * r) > REST_ROLL:
-        return False, fx1, fx2
     cos_d = math.cos(delta)
-    f_other = p[P.MASS] * ax - fx1 * cos_d - fx2
-    w1 = min(holds[0], p[P.MU] * fz1) * cos_d if held1 else 0.0
-    w2 = min(holds[1], p[P.MU] * fz2) if held2 else 0.0
+    sin_d = math.sin(delta)
+    fxb1 = fx1 * cos_d - fy1 * sin_d
+    if vx * vx_new > 0.0:
+        return False, fx1, fy1, fx2
+    # what each axle's friction holds at the patch once its wheel is stopped in this step
+    h1 = stopped_hold(holds[0], om01, om1, j1, r, dt)
+    h2 = stopped_hold(holds[1], om02, om2, j2, r, dt)
+    if h1 < 0.0 and abs(om1 * r) > REST_ROLL or h2 < 0.0 and abs(om2 * r) > REST_ROLL:
+        return False, fx1, fy1, fx2
+    w1 = min(max(h1, 0.0), p[P.MU] * fz1) * cos_d
+    w2 = min(max(h2, 0.0), p[P.MU] * fz2)
+    f_other = p[P.MASS] * ax - fxb1 - fx2
     if w1 + w2 <= 0.0 or abs(f_other) > w1 + w2:
-        return False, fx1, fx2
-    return True, -f_other * w1 / (w1 + w2) / cos_d, -f_other * w2 / (w1 + w2)
+        return False, fx1, fy1, fx2
+    fxb1 = -f_other * w1 / (w1 + w2)
+    return True, fxb1 * cos_d + fyb1 * sin_d, -fxb1 * sin_d + fyb1 * cos_d, -f_other * w2 / (w1 + w2)
 
 
 @jit_inline
@@ -1285,7 +1326,15 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     w_e = src[S.ENGINE_SPEED]
     throttle = 0.0 if interrupted else u[U.THROTTLE_PEDAL] * src[S.TCS]
     t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle)
+    omega_driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
+    w_in = omega_driven * ratio_of(p, gear) * p[P.FINAL_DRIVE]
+    if interrupted and gear >= 1 and engine_mode == ENGINE_RUNNING:
+        t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
     cap, _ = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    w_e_joined = w_e  # the engine speed the clutch sees: the input speed once locked
+    if automatic and gear >= 1 and mode != CLUTCH_LOCKED and matched_speeds(p, w_e, w_in, cap, dt):
+        mode = CLUTCH_LOCKED
+        w_e_joined = w_in
     t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
     tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
 
@@ -1293,7 +1342,7 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
     axle1 = (0, fz1, vfx, tan1, t_fric1)
     axle2 = (1, fz2, vrx, tan2, t_fric2)
-    engine_in = (t_e, cap, w_e, engine_mode == ENGINE_OFF)
+    engine_in = (t_e, cap, w_e_joined, engine_mode == ENGINE_OFF)
     if p[P.DRIVEN_REAR] > 0.5:
         om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
         om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)
@@ -1315,19 +1364,26 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
         p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
     )
     holds = holding_forces(p, gear, cap, engine_mode == ENGINE_OFF, t_fric1, t_fric2)
-    held, fx1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fz1, fz2), (om1, om2), ax, holds)
+    spins = wheel_spins(p, src, gear, cap, om1, om2, engine_mode == ENGINE_OFF and mode == CLUTCH_LOCKED)
+    held, fx1h, fy1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fy1, fyb1), (fz1, fz2), spins, ax, holds, dt)
     if held:
         vx_new = 0.0
         ax = 0.0
         fx1 = fx1h
+        fy1 = fy1h
         fx2 = fx2h
         om1 = 0.0
         om2 = 0.0
+        if gear != 0 and mode == CLUTCH_LOCKED:
+            w_e_new = 0.0  # the engine locked to the held wheels stands with them
         ka1 = ke1 = fx1 / p[P.C_KAPPA_F]
         ka2 = ke2 = fx2 / p[P.C_KAPPA_R]
     if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
         vy_new = 0.0
         r_new = 0.0
+    # a_x is the body's acceleration along x, u' - v r: below the blend's top speed the (u, v)
+    # rotation is only the dynamic share of the yaw increment, so u' - v r = F_x / m - (1 - w) v r
+    ax -= (1.0 - w_blend) * vy * yaw_rate
     r_w = p[P.WHEEL_RADIUS]
     # the aids see what a wheel-speed sensor sees: the kinematic slip of each wheel
     measured = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))

@@ -143,7 +143,7 @@ def test_one_owner_stale_controls_and_a_closed_stream(drive):
     assert vx(drive) > 1.0
     assert drive.session.forwarding
     # stale: no snapshot for longer than STALE_S -> nothing forwarded -> the server's watchdog
-    t_last = time.monotonic()
+    t_last = drive.session.snapshot_wall  # when the server took the last snapshot (monotonic)
     wait_until(lambda: not drive.session.forwarding, 2.0, "the forwarder to stop")
     assert time.monotonic() - t_last >= STALE_S - 0.02
     wait_until(lambda: drive.session.frame_flags & pr.FLAG_INPUT_LOST, 2.0, "the server's watchdog")

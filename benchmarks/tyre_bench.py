@@ -5,7 +5,8 @@
 
 Each call is timed inside a compiled loop over random slips and loads (so call overhead
 from Python is not counted) with the reference tyre of the default E90; the best of
-several repeats is printed. Figures, not tests.
+several repeats is printed. Figures, not tests. At alpha = 0 (straight running) the pair's
+two tyres see the same slips and are evaluated once.
 """
 
 from __future__ import annotations
@@ -26,6 +27,15 @@ def _loop_forces(kappa, alpha, fz, c):
     s = 0.0
     for i in range(kappa.size):
         fx, fy, mz = pk.axle_forces(kappa[i], alpha[i], fz[i], 1.0, c, 0)
+        s += fx + fy + mz
+    return s
+
+
+@jit
+def _loop_straight(kappa, alpha, fz, c):
+    s = 0.0
+    for i in range(kappa.size):
+        fx, fy, mz = pk.axle_forces(kappa[i], 0.0, fz[i], 1.0, c, 0)
         s += fx + fy + mz
     return s
 
@@ -86,6 +96,7 @@ def main(argv=None) -> None:
     for label, f in (
         ("loop overhead", _loop_empty),
         ("axle_forces (combined, with M_z)", _loop_forces),
+        ("axle_forces at alpha = 0 (straight)", _loop_straight),
         ("axle_forces_xy (combined, no M_z)", _loop_xy),
         ("axle_fx0 (pure)", _loop_fx0),
         ("axle_fy0 (pure)", _loop_fy0),

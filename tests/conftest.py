@@ -25,7 +25,24 @@ SLOW_TESTS = frozenset(
 )
 
 
+#: Files whose tests time a real clock against the machine (the 1 kHz server, the browser
+#: page, stale-control timeouts): marked serial, and `.ci/test` runs them after the parallel
+#: part, alone on the machine, so another worker's load cannot starve them.
+SERIAL_FILES = frozenset(
+    {
+        "tests/test_drive_browser.py",
+        "tests/test_drive_app.py",
+        "tests/test_realtime.py",
+        "tests/test_harden_lateness.py",
+        "tests/test_harden_sessions.py",
+        "tests/test_motion_live.py",
+    }
+)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.split("[")[0] in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
+        if item.nodeid.split("::")[0] in SERIAL_FILES:
+            item.add_marker(pytest.mark.serial)

@@ -447,7 +447,12 @@ def test_vehicle_file_or_object_is_embedded(tmp_path):
 FMU_MISUSE = r"""
 import sys
 sys.path.insert(0, {tests!r})
-import singletrack  # numba before the FMU (docs/fmu.md: the exit crash with scipy)
+# numba before the FMU, with scipy hidden while it loads, as the slaves do (docs/fmu.md: the
+# exit crash with scipy's libgfortran in the host)
+sys.modules["scipy"] = None
+import numba.np.arraymath  # noqa: F401
+import singletrack  # noqa: F401
+del sys.modules["scipy"]
 from fmpy import read_model_description
 from test_fmu import DT, Instance
 md = read_model_description({unzipped!r})

@@ -2,12 +2,12 @@
 sets up, which has scipy (the test extra): ``fmpy simulate`` of the built FMU must exit 0.
 
 Earlier builds aborted at exit with a corrupted heap (status 134): 3 of 3 runs at first, then
-about 1 in 10, 2 in 3 on a fresh CI machine. The two causes are checked directly below (the
-slave's globals one reference short; scipy's libgfortran loaded into the host), and the
-documented FMI 2 commands must exit 0 in each of three runs with a result equal to the offline
-run. The experimental FMI 3 FMU still aborts at exit in about one run in ten (after a complete
-result; docs/fmu.md, FMI 3.0): there one abort in three runs is allowed, and every result must
-still be complete and equal."""
+about 1 in 10, 2 in 3 on a fresh CI machine, and FMI 3 still about 1 in 10 after two fixes
+(15 of 30 hash seeds, FMI 2 and FMI 3 alike, on the development machine before the third).
+The three causes are checked directly below (the slave's globals one reference short; scipy's
+libgfortran loaded into the host; the C layer's interpreter state released a second time, in
+freed memory, by the C++ exit code), and the documented commands must exit 0 in each of three
+runs per FMI version with a result equal to the offline run."""
 
 from __future__ import annotations
 
@@ -59,7 +59,6 @@ def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
     from singletrack import Result
 
     offline = Result.from_csv(tmp_path / "results" / "test1.csv")
-    aborts = 0
     for k in range(3):
         r = _sh(
             "fmpy simulate car.fmu --input-file test1_inputs.csv --output-interval 0.01 "
@@ -67,21 +66,45 @@ def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
             tmp_path,
             env,
         )
-        aborted = fmi == 3 and r.returncode in (134, -6)  # SIGABRT at exit: FMI 3's known issue
-        assert r.returncode == 0 or aborted, f"run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
-        aborts += aborted
-        fmu = read_csv(str(tmp_path / f"out{k}.csv"))  # complete even where the exit aborts
+        assert r.returncode == 0, f"FMI {fmi} run {k}: exit status {r.returncode}: {r.stderr[-2000:]}"
+        fmu = read_csv(str(tmp_path / f"out{k}.csv"))
         for col in ("vx_mps", "x_m", "y_m", "heading_deg", "distance_m"):
             assert np.array_equal(fmu[col], offline[col]), (k, col)
-    assert aborts <= 1, f"FMI {fmi}: {aborts} of 3 runs aborted at exit (docs/fmu.md, FMI 3.0)"
 
 
 _PROBE = """
-import gc, sys
+import atexit, ctypes, gc, glob, struct, sys
 from fmpy import read_model_description, extract
 from fmpy.fmi{fmi} import FMU{fmi}Slave
+
+
+def symbols(path):
+    # name -> value from the ELF .symtab (64-bit little-endian): the state is a local symbol
+    data = open(path, "rb").read()
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
+    out = {{}}
+    for _, kind, _, _, offset, size, link, _, _, entsize in sections:
+        if kind == 2:  # SHT_SYMTAB
+            strings = sections[link][4]
+            for k in range(size // entsize):
+                name, _, _, _, value, _ = struct.unpack_from("<IBBHQQ", data, offset + k * entsize)
+                out[data[strings + name:data.index(b"\\0", strings + name)].decode()] = value
+    return out
+
+
+def state():
+    # the C layer's namespace-scope shared_ptr<PyState>: (object, control block, use count)
+    obj = ctypes.c_void_p.from_address(STATE).value or 0
+    ctrl = ctypes.c_void_p.from_address(STATE + 8).value or 0
+    return obj, ctrl, ctypes.c_int32.from_address(ctrl + 8).value if ctrl else 0
+
+
+atexit.register(lambda: print("state_after_python_exit %d %d %d" % state(), flush=True))  # runs last
 md = read_model_description("car.fmu")
-fmu = FMU{fmi}Slave(guid=md.guid, unzipDirectory=extract("car.fmu"),
+unzipped = str(extract("car.fmu"))
+fmu = FMU{fmi}Slave(guid=md.guid, unzipDirectory=unzipped,
                     modelIdentifier=md.coSimulation.modelIdentifier)
 fmu.instantiate()
 {setup}
@@ -94,19 +117,30 @@ globs = slave.__dict__
 gc.collect()
 print("refs", sys.getrefcount(globs) - 1, len(gc.get_referrers(globs)))
 print("scipy_libs", int(any("scipy.libs" in line for line in open("/proc/self/maps"))))
+binary = glob.glob(unzipped + "/binaries/*linux*/*.so")[0]
+syms = symbols(binary)
+lib = ctypes.CDLL(binary)  # already loaded: the same library
+base = ctypes.cast(lib.finalizePythonInterpreter, ctypes.c_void_p).value - syms["finalizePythonInterpreter"]
+STATE = base + syms["_ZN12_GLOBAL__N_17pyStateE"]
 fmu.terminate()
 fmu.freeInstance()
+print("state_after_free %d %d %d" % state())
 """
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, fmi):
-    """The two causes of the abort at exit (docs/fmu.md), checked directly in a host that
+    """The three causes of the abort at exit (docs/fmu.md), checked directly in a host that
     imported the FMU: (1) the slave module's globals hold exactly as many references as
     objects refer to them, counted against the interpreter's own referrer list (pythonfmu 0.7
     releases one it never took; the FMI 2 slave takes it back); (2) scipy's bundled native
-    libraries (its libgfortran) are not mapped into the host (Linux: ``/proc/self/maps``)."""
+    libraries (its libgfortran) are not mapped into the host (Linux: ``/proc/self/maps``);
+    (3) the C layer's ``shared_ptr`` to its interpreter state, read from the binary's symbol
+    table: after the host freed the instance it is the state's only owner (use count 1), so at
+    exit the C++ static destructor would free the state and the library's destructor function
+    then release it again in freed memory; once Python's exit handlers have run, before either
+    of those, it must be empty."""
     env = _env(tmp_path)
     r = _sh(f"singletrack fmu build --fmi {fmi} --dt 0.01 -o car.fmu", tmp_path, env)
     assert r.returncode == 0, r.stderr
@@ -118,3 +152,9 @@ def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, fmi):
     refcount, referrers = (int(x) for x in lines["refs"].split())
     assert refcount == referrers, f"slave globals: {refcount} references held, {referrers} referrers"
     assert lines["scipy_libs"] == "0", "scipy's native libraries were loaded into the host"
+    obj, ctrl, use_count = (int(x) for x in lines["state_after_free"].split())
+    assert obj != 0 and ctrl != 0 and use_count == 1, f"C layer state after freeInstance: {lines['state_after_free']}"
+    assert lines["state_after_python_exit"] == "0 0 0", (
+        f"the C layer still holds its interpreter state when the C++ exit code runs: "
+        f"{lines['state_after_python_exit']} (object, control block, use count)"
+    )

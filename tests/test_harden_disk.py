@@ -73,6 +73,17 @@ def _inputs(**kw):
     return u
 
 
+def _read_answers(s, outputs, most):
+    """Append (flags, outputs) of up to ``most`` output datagrams waiting on ``s``."""
+    for _ in range(most):
+        try:
+            data = s.recv(4096)
+        except (BlockingIOError, TimeoutError, ConnectionRefusedError):
+            return
+        if len(data) == pr.OUTPUT_SIZE:
+            outputs.append((pr.decode_header(data).flags, pr.output_values(bytearray(data)).copy()))
+
+
 def test_server_log_failure_safe_stop_summary_clean_end(tmp_path, caplog):
     cfg = ServerConfig(
         listen=("127.0.0.1", 0), status=False, clock="internal", log=str(tmp_path / "log.csv"), log_flush_s=0.05
@@ -97,22 +108,20 @@ def test_server_log_failure_safe_stop_summary_clean_end(tmp_path, caplog):
             broke = True
         s.sendto(pr.encode_input(seq, u_drive), srv.address)  # the cockpit keeps asking for throttle
         seq += 1
-        for _ in range(100):
-            try:
-                data = s.recv(4096)
-            except (BlockingIOError, ConnectionRefusedError):
-                break
-            if len(data) == pr.OUTPUT_SIZE:
-                outputs.append((pr.decode_header(data).flags, pr.output_values(bytearray(data)).copy()))
+        _read_answers(s, outputs, 100)
         time.sleep(0.005)
     th.join(5)
+    s.settimeout(0.2)
+    _read_answers(s, outputs, 100_000)  # what the server sent after the loop last read, up to its last step
     s.close()
     srv.close()
     assert not th.is_alive(), "the server must end by itself after the log failed"
     assert "log_error" in summary and "No space left" in summary["log_error"]
     last_flags, last_y = outputs[-1]
     assert last_flags & pr.FLAG_INPUT_LOST
-    assert abs(last_y[Y.VX_MPS]) < 0.05 and last_y[Y.ENGINE_TORQUE_NM] <= 1e-9 + max(0.0, last_y[Y.ENGINE_TORQUE_NM])
+    assert last_y[Y.TIME_S] == pytest.approx(summary["sim_time_s"], abs=1.01e-3), "the last step's answer arrives"
+    assert abs(last_y[Y.VX_MPS]) < 1e-3, "the server ends once the car stands"
+    assert last_y[Y.BRAKE_FORCE_N] > 0.0, "the safe stop holds the car on its brakes"
     assert np.all(np.isfinite(last_y))
     errors = [r for r in caplog.records if "log" in r.getMessage().lower() and r.levelno >= logging.ERROR]
     assert len(errors) == 1

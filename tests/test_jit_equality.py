@@ -169,7 +169,9 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
             )
             for h in (home, home_ro)
         ]
-        (out1, err1), (out2, err2) = [p.communicate(timeout=300) for p in procs]
+        # each child compiles the core cold (about 95 s of CPU), two at once beside the other test
+        # workers: the limit only catches a hang, it times nothing
+        (out1, err1), (out2, err2) = [p.communicate(timeout=900) for p in procs]
         assert procs[0].returncode == 0, err1[-2000:]
         assert "ROWS 3001" in out1
         cached = list((home / ".cache").rglob("*.nbi"))

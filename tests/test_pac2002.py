@@ -55,6 +55,22 @@ def test_straight_car_pulls_neither_way(tyres, kappa):
     assert pk.axle_fy0(0.0, FZ_STATIC, 1.0, f, 0) == 0.0
 
 
+@pytest.mark.parametrize("mu", [0.1, 1.0])
+def test_straight_pair_is_the_full_combined_evaluation(tyres, mu):
+    """At alpha = 0 the compiled pair evaluates F_x0 only; the independent evaluation of the
+    whole combined-slip formulas (G_xa, G_yk, S_Vyk, M_z, both tyres) gives the same forces."""
+    tm, f, r = tyres
+    kappa = np.array([-1.0, -0.3, -0.05, -1e-4, 0.0, 2e-4, 0.02, 0.12, 0.6, 2.0])
+    for coeffs, c in ((tm.front, f), (tm.rear, r)):
+        for fz in (800.0, FZ_STATIC, 2.5 * FZ_STATIC):
+            want = ref.axle(coeffs, kappa, np.zeros_like(kappa), np.full_like(kappa, fz), mu)
+            for i, k in enumerate(kappa):
+                fx, fy, mz = pk.axle_forces(float(k), 0.0, fz, mu, c, 0)
+                assert fx == pytest.approx(float(want[0][i]), rel=1e-12, abs=1e-9)
+                assert fy == pytest.approx(float(want[1][i]), abs=1e-9) and fy == 0.0
+                assert mz == pytest.approx(float(want[2][i]), abs=1e-9) and mz == 0.0
+
+
 @pytest.mark.parametrize("alpha_deg", [0.5, 3.0, 10.0, 40.0])
 @pytest.mark.parametrize("kappa", [-0.2, 0.0, 0.05])
 def test_mirror_symmetry(tyres, alpha_deg, kappa):

@@ -115,13 +115,15 @@ def test_locked_wheels_of_the_wheel_model_slide_at_the_tyres_sliding_force():
     no_shift = {"PHX1": 0.0, "PHX2": 0.0, "PVX1": 0.0, "PVX2": 0.0}
     front, rear = {**tm.front, **no_shift}, {**tm.rear, **no_shift}
     rows = _brake_run("default", 0.5, 1.0, v0=20.0, seconds=1.0, driver_aids={"abs": False})
-    for y in rows[600::100]:
+    for y in rows[700::100]:
         assert y["wheel_speed_front_rpm"] == 0.0 and y["wheel_speed_rear_rpm"] == 0.0
         v = y["vx_mps"]
         drag = 0.5 * 1.2 * 2.18 * 0.29 * v * v
         f1 = ref.axle(front, np.array([-1.0]), np.array([0.0]), y["fz_front_n"], 0.5)[0][0]
         f2 = ref.axle(rear, np.array([-1.0]), np.array([0.0]), y["fz_rear_n"], 0.5)[0][0]
-        # kappa' relaxes to -1 at the rate u / sigma (about 33 1/s): within 1e-6 from 0.6 s on
+        # kappa' relaxes to -1 at the rate u / (sigma (1 + d_c u)), the carcass damper's d_c
+        # = 0.017 s/m (docs/model.md "Carcass damping"): about 23 1/s at 17 m/s, so within
+        # exp(-23 * 0.65) = 3e-7 from 0.7 s on (without the damper 33 1/s: 0.6 s)
         assert y["fx_front_n"] == pytest.approx(f1, rel=1e-6)
         assert y["fx_rear_n"] == pytest.approx(f2, rel=1e-6)
         assert M * y["ax_mps2"] == pytest.approx(y["fx_front_n"] + y["fx_rear_n"] - drag, rel=1e-9)

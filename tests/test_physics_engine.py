@@ -8,6 +8,7 @@ import pytest
 
 from singletrack.params import RPM, P, T, load_vehicle, pack
 from singletrack.physics import engine
+from singletrack.vehicle import full_load_torque_at
 
 SPEEDS = np.array([100.0, 200.0, 400.0])
 TORQUES = np.array([120.0, 160.0, 140.0])
@@ -43,6 +44,15 @@ def test_full_load_fades_to_zero_over_last_100_rpm():
     assert engine.full_load_torque(7000.0 * RPM, *args) == 0.0
     assert engine.full_load_torque(3600.0 * RPM, *args) == pytest.approx(200.0)
     assert engine.full_load_torque(400.0 * RPM, *args) == pytest.approx(90.0 + (125.0 - 90.0) * 400.0 / 800.0)
+
+
+def test_packed_curve_and_launch_torque_by_hand():
+    # vehicle.full_load_torque_at: the one wiring of p and tab to the curve (step, packer, derived)
+    p, tab = pack(load_vehicle())
+    assert full_load_torque_at(p, tab, 3600.0 * RPM) == pytest.approx(200.0, rel=1e-12)
+    assert full_load_torque_at(p, tab, 6500.0 * RPM) == 0.0
+    # the automatic's launch torque: T_max at 1800 rpm, between 160 N m (1500) and 172 N m (2000)
+    assert p[P.LAUNCH_TORQUE] == pytest.approx(160.0 + 12.0 * 300.0 / 500.0, rel=1e-12)
 
 
 def test_drag_torque_is_zero_at_rest_and_from_the_table():

@@ -1,5 +1,6 @@
-"""Powertrain edges of the default car (axle-mode model): kickdown in the automatic, the
-engine stalled on a slope, and a car parked in gear with the engine off (docs/model.md).
+"""Powertrain edges of the default car, on the wheel model and the axle-mode one: kickdown in
+the automatic, the engine stalled on a slope, and a car parked in gear with the engine off
+(docs/model.md).
 
 References are hand calculations from the E90 file's numbers (below), not the model code:
 the shift map against the gear ratios, the coasting resistance, the engine's torque over
@@ -162,39 +163,43 @@ def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target, m
 # ---- stall on a slope -------------------------------------------------------------------------
 
 
-def stalled_on(grade, dt):
+def stalled_on(grade, dt, model):
     """1st gear on the slope, brakes held, clutch dumped: the engine stalls; then the brakes
     are let go. Returns the 4.5 s after the release."""
     z = grade_height(grade)
-    d = Drive(dt)
+    d = Drive(dt, model=model)
     d.hold(0.5, manual_gear_stick=1, clutch_pedal=1.0, brake_pedal=1.0, z_fr=z, z_fl=z)
     stall = d.hold(0.5, clutch_pedal=0.0)
     assert stall["engine_speed_rpm"][-1] == 0.0
     return d.hold(4.5, brake_pedal=0.0)
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_stalled_uphill_the_car_settles_without_chatter(dt):
+def test_stalled_uphill_the_car_settles_without_chatter(dt, model):
     """Stalled in 1st on 10 %: the standing engine's breakaway through 1st holds
     60 * 4.35 * 3.38 / 0.308 = 2864 N, more than the grade's m g sin(atan 0.1) = 1367 N, so the
     car stands, the clutch state does not change, and a_x is exactly 0. Before: 1,685 clutch
     toggles in 4.5 s and 1.9 m/s^2 RMS of a_x at 1 ms."""
     hold = T_BREAK * RATIOS[0] * I_FD / R_DYN
     assert M * G * math.sin(math.atan(0.10)) < hold
-    y = stalled_on(0.10, dt)
+    y = stalled_on(0.10, dt, model)
     assert np.count_nonzero(np.diff(y["clutch_state"])) <= 2
     assert np.sqrt(np.mean(y["ax_mps2"] ** 2)) < 0.05
     assert np.all(y["vx_mps"] == 0.0)
     assert y["clutch_state"][-1] == LOCKED
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_key_off_while_climbing_stops_once_and_stays(dt):
+def test_key_off_while_climbing_stops_once_and_stays(dt, model):
     """Key off at 2 m/s in 1st up a 10 % slope: the car slows, stops once and stands (the
     engine's breakaway holds it); u changes sign at most once and the clutch state at most
-    twice; once stopped a_x is exactly 0."""
+    twice; once stopped a_x is exactly 0. (Before, on the wheel model: the hold was refused
+    when the front wheel's momentum exceeded its rolling resistance, and the car rocked back
+    on its tyres to -0.10 m/s; the engine's breakaway also braked it while turning.)"""
     z = grade_height(0.10)
-    d = Drive(dt, vx_mps=2.0, gear=1)
+    d = Drive(dt, model=model, vx_mps=2.0, gear=1)
     d.hold(1.0, manual_gear_stick=1, throttle_pedal=0.3, z_fr=z, z_fl=z)
     y = d.hold(4.5, contact_key=0, throttle_pedal=0.0)
     vx = y["vx_mps"]
@@ -207,15 +212,20 @@ def test_key_off_while_climbing_stops_once_and_stays(dt):
     assert np.all(y["ax_mps2"][:k] < 0.0)
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt):
+def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt, model):
     """On 25 % the grade (3333 N) beats the breakaway hold (2864 N) and the rolling resistance:
     the car rolls back at the constant a = -(m g sin - hold - f0 m g cos) / m_app, the engine
-    standing against a slipping clutch; no chatter."""
+    standing against a slipping clutch; no chatter. m_app = m + J_wheels / r^2 in both models
+    (the engine stands, the wheels turn with the car); with wheel spin states the rear tyre
+    carries the hold at a constant slip kappa ~ 0.02, so the wheels turn (1 + kappa) u / r and
+    their share of m_app grows by J_wheels kappa / r^2 ~ 1 kg: 0.07 %, within the 1 %.
+    (Before, on the wheel model at 10 ms: 149 clutch toggles, a_x between -1.5 and +3.4.)"""
     theta = math.atan(0.25)
     hold = T_BREAK * RATIOS[0] * I_FD / R_DYN
     a_hand = -(M * G * math.sin(theta) - hold - F0 * M * G * math.cos(theta)) / M_APP_FREE
-    y = stalled_on(0.25, dt)
+    y = stalled_on(0.25, dt, model)
     ax = y["ax_mps2"]
     k1 = int(round(0.5 / dt))
     assert ax[k1:] == pytest.approx(a_hand, rel=0.01)
@@ -248,11 +258,12 @@ def test_parked_in_gear_with_the_engine_off_holds(dt, grade, model):
     assert np.all(y["clutch_state"] == LOCKED)
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt):
+def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt, model):
     """The same car with ``engine.breakaway_torque_nm = 0`` rolls down 15 %: it is the
     breakaway torque that holds, nothing else."""
-    vehicle = load_vehicle("bmw_e90_320i").with_values({"engine.breakaway_torque_nm": 0.0})
+    vehicle = e90(model).with_values({"engine.breakaway_torque_nm": 0.0})
     z = grade_height(-0.15)
     d = Drive(dt, vehicle=vehicle, gear=1)
     d.hold(1.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, z_fr=z, z_fl=z)
@@ -260,14 +271,20 @@ def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt):
     assert y["x_m"][-1] > 5.0
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_clutch_let_in_at_speed_with_the_engine_off_turns_it_up_through_the_clutch(dt):
+def test_clutch_let_in_at_speed_with_the_engine_off_turns_it_up_through_the_clutch(dt, model):
     """Rolling at 5 m/s in 2nd with the engine off and the clutch pressed, then released: the
     slipping clutch brings the engine up to the input speed (5 / 0.308 * 3.38 * 2.5 = 137 rad/s)
     over several steps, each no larger than dt (T_cl,max + T_drag) / J_e, not in one jump."""
-    d = Drive(dt, vx_mps=5.0, gear=2)
+    d = Drive(dt, model=model, vx_mps=5.0, gear=2)
     d.hold(0.5, contact_key=0, manual_gear_stick=2, clutch_pedal=1.0)
     y = d.hold(1.0, clutch_pedal=0.0)
     w_e = y["engine_speed_rpm"] * RPM
     assert np.abs(np.diff(w_e)).max() <= dt * (320.0 + 50.0) / J_E
-    assert w_e[-1] == pytest.approx(input_speed(y["vx_mps"][-1], 2), rel=1e-6)
+    # locked: the engine turns with the driven wheels through the gears; with wheel spin
+    # states they turn slower than u / r by the tyre's braking slip under the engine's drag
+    # (about 14 N m * 8.45 / 0.308 m over C_kappa = 149 kN: 0.3 %)
+    w_wheels = y["wheel_speed_rpm"][-1] * RPM * I_FD * RATIOS[1]
+    assert w_e[-1] == pytest.approx(w_wheels, rel=1e-9)
+    assert w_wheels == pytest.approx(input_speed(y["vx_mps"][-1], 2), rel=1e-6 if model == "axle" else 0.01)

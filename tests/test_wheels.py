@@ -304,3 +304,214 @@ def test_parked_in_gear_with_the_engine_off_holds_on_15_percent(dt, grade):
     if grade < 0.0:
         free = drive(parked, 10.0, dt, vehicle=wheeled({"engine.breakaway_torque_nm": 0.0}), initial={"gear": 1})
         assert col(free, "x_m")[-1] > 1.0
+
+
+# ---- traction control -----------------------------------------------------------------------
+
+
+def launch(dt, tcs, clutch_back=None):
+    """Clutch dump at 6000+ rpm in 1st, full throttle, from rest, the pedal let go over
+    0.50-0.51 s as in ``singletrack validate``: rows of 2.5 s. With ``clutch_back`` the clutch
+    is pressed again at that time (the wheels then run free)."""
+
+    def fn(t):
+        pedal = min(max((0.51 - t) / 0.01, 0.0), 1.0)
+        if clutch_back is not None and t >= clutch_back:
+            pedal = 1.0
+        return {"manual_gear_stick": 1, "throttle_pedal": 1.0, "clutch_pedal": pedal}
+
+    return drive(fn, 2.5, dt, vehicle=load_vehicle("bmw_e90_320i"), driver_aids={"tcs": tcs})
+
+
+@pytest.fixture(scope="module")
+def launches():
+    return {(dt, tcs): launch(dt, tcs) for dt in DTS for tcs in (False, True)}
+
+
+def launch_limit(coeffs):
+    """Independent bound of a launch's acceleration [m/s^2]: the rear tyre's peak mu (numpy
+    PAC2002 at the static rear load) with load transfer, mu g (a/L) / (1 - mu h/L), or what
+    the engine's peak torque gives in 1st (inertia neglected), whichever is less."""
+    v = load_vehicle("bmw_e90_320i").values
+    m, g, L, a, h = (
+        v[k]
+        for k in (
+            "body.mass_kg",
+            "environment.gravity_mps2",
+            "body.wheelbase_m",
+            "body.cg_to_front_axle_m",
+            "body.cg_height_m",
+        )
+    )
+    fz2 = m * g * a / L
+    kappa = np.linspace(0.0, 1.0, 2001)
+    mu = np.abs(ref.axle(coeffs[1], kappa, np.zeros_like(kappa), fz2, v["environment.road_friction"])[0]).max() / fz2
+    a_traction = mu * g * (a / L) / (1.0 - mu * h / L)
+    i_1 = v["gearbox.forward_ratios"][0]
+    a_engine = max(v["engine.full_load_torque_nm"]) * i_1 * v["final_drive.ratio"] * v["gearbox.efficiency"]
+    return min(a_traction, a_engine / (v["wheels.dynamic_radius_m"] * m))
+
+
+def mean_launch_ax(rows):
+    t = col(rows, "time_s")
+    return float(np.mean(col(rows, "ax_mps2")[(t > 0.7) & (t < 1.5)]))
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_tcs_launch_is_at_least_as_fast_as_spinning_the_tyres(dt, launches, coeffs):
+    """Traction control must not make a clutch-dump launch slower than wheelspin: mean a_x
+    over 0.7-1.5 s with TCS >= without, both below the independent traction limit, and at
+    1 ms (the validation's step) >= 80 % of it."""
+    limit = launch_limit(coeffs)
+    off = mean_launch_ax(launches[dt, False])
+    on = mean_launch_ax(launches[dt, True])
+    assert off <= limit and on <= limit
+    assert on >= off, f"TCS on {on:.3f} < off {off:.3f} m/s^2"
+    if dt == 0.001:
+        assert on >= 0.8 * limit, f"TCS on {on:.3f} < 80 % of {limit:.3f} m/s^2"
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_tcs_launch_does_not_stall_the_engine(dt, launches):
+    """After the dump the engine stays above the vehicle file's stall speed and running."""
+    v = load_vehicle("bmw_e90_320i").values
+    rows = launches[dt, True]
+    after = col(rows, "time_s") > 0.5
+    assert col(rows, "engine_speed_rpm")[after].min() > v["engine.stall_speed_rpm"]
+    assert np.all(col(rows, "engine_running") == 1.0)
+    assert col(rows, "vx_mps")[-1] > 8.0
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_tcs_active_while_it_brakes_and_never_without_tcs(dt, launches):
+    """With the brake pedal up, brake force on a row is the TCS brake: tcs_active is 1 on
+    every such row, the TCS brake does act in the launch (within the rear service brake's
+    full capacity 0.9 F_z2 of the vehicle file), and nothing of it shows with TCS off."""
+    v = load_vehicle("bmw_e90_320i").values
+    on = launches[dt, True]
+    fb = col(on, "brake_force_n")
+    assert fb.max() > 0.0
+    assert np.all(fb <= v["brakes.rear_coefficient"] * col(on, "fz_rear_n") + 1e-6)
+    assert np.all(col(on, "tcs_active")[fb > 0.0] == 1.0)
+    off = launches[dt, False]
+    assert np.all(col(off, "brake_force_n") == 0.0) and np.all(col(off, "tcs_active") == 0.0)
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_tcs_brake_never_does_positive_work(dt):
+    """A clutch dump, the clutch pressed again 50 ms later while the rears still spin and the
+    throttle stays down: the TCS brake keeps acting on the free wheels (brake force > 0),
+    and the kinetic energy of body and wheels never rises, row to row (the tyres' elastic
+    deflection may give back < 300 J, as in the spin test), so the brake's work
+    sum(T_b omega dt) is never positive."""
+    veh = load_vehicle("bmw_e90_320i")
+    rows = launch(dt, True, clutch_back=0.55)
+    t = col(rows, "time_s")
+    free = t >= 0.55 + 2 * dt
+    e = kinetic_energy(rows, veh)[free]
+    assert (col(rows, "brake_force_n")[free] > 0.0).sum() >= 2
+    assert np.all(col(rows, "tcs_active")[free][col(rows, "brake_force_n")[free] > 0.0] == 1.0)
+    rise = e - np.minimum.accumulate(e)
+    assert rise.max() <= 300.0, f"energy rose by {rise.max():.3g} J"
+
+
+# ---- ringing of the wheel on the tyre's carcass spring (docs/model.md, "Carcass damping") ----
+
+
+def wheel_mode(axle=1):
+    """(omega_n [rad/s], zeta) of an axle's wheel J / r^2 on its tyre's carcass spring
+    C_kappa / sigma, from the packed vehicle, with the carcass damping ratio of docs/model.md."""
+    from singletrack._param_index import P
+    from singletrack.params import pack
+
+    p, _ = pack(wheeled())
+    r = p[P.WHEEL_RADIUS]
+    c, sigma, j = p[P.C_KAPPA_F + axle], p[P.SIGMA_F + axle], p[P.J_FRONT + axle]
+    return math.sqrt(c * r * r / (j * sigma)), CARCASS_ZETA
+
+
+def linear_mode_step(omega_n, zeta, dt, duration=0.5):
+    """(overshoot, 5 % settling time [s]) of the force a spring and a damper in parallel pass
+    to a unit mass under a unit step force (x'' = 1 - 2 zeta omega_n x' - omega_n^2 x, output
+    omega_n^2 x + 2 zeta omega_n x'), advanced by backward Euler at ``dt`` as the model
+    advances its wheel loop. With dt -> 0 the displacement overshoots exp(-pi zeta /
+    sqrt(1 - zeta^2)) = 16 % at zeta = 0.5, the force (with the damper's zero) 30 %; backward
+    Euler damps the 10 ms steps further (omega_n dt = 1)."""
+    k, c = omega_n**2, 2.0 * zeta * omega_n
+    inv = np.linalg.inv(np.array([[1.0, -dt], [k * dt, 1.0 + c * dt]]))
+    x = np.zeros(2)
+    f = np.empty(int(round(duration / dt)))
+    for i in range(f.size):
+        x = inv @ np.array([x[0], x[1] + dt])
+        f[i] = k * x[0] + c * x[1]
+    out = np.flatnonzero(np.abs(f - 1.0) > 0.05)
+    return f.max() - 1.0, (out[-1] + 1) * dt
+
+
+#: The carcass damping ratio docs/model.md states (the model's vehicle.CARCASS_ZETA).
+CARCASS_ZETA = 0.5
+#: The tyre's nonlinearity: PAC2002's secant stiffness F_x / kappa_eff, which the tyre formula
+#: uses for spring and damper alike, may fall to this share of C_kappa in these manoeuvres
+#: (checked below); it lowers omega_n and zeta by its square root.
+SECANT_MIN = 0.8
+
+
+def mode_bound(dt):
+    """The worst (overshoot, settling) of the linear mode over secant stiffnesses SECANT_MIN ... 1
+    of C_kappa (the slip relaxation |v| / sigma and the body's own inertia only add damping)."""
+    omega_n, zeta = wheel_mode()
+    worst = [linear_mode_step(omega_n * math.sqrt(s), zeta * math.sqrt(s), dt) for s in (SECANT_MIN, 0.9, 1.0)]
+    return max(w[0] for w in worst), max(w[1] for w in worst)
+
+
+@pytest.mark.parametrize("dt", DTS)
+@pytest.mark.parametrize("v0", [5.0, 10.0])
+def test_brake_step_rings_no_more_than_the_carcass_damped_mode(dt, v0):
+    """Coasting at v0, the brake pedal stepped to 0.3: a_x overshoots its braked level and
+    settles within 5 % no more than the wheel's mode on the carcass spring with the carcass
+    damping ratio (linear, backward Euler at dt), over the secant stiffnesses of SECANT_MIN.
+    Without the damper (zeta = v / (2 sigma omega_n) only) it overshot 63-72 % at 1 ms, 23-26 %
+    at 10 ms, and took 0.17-0.19 s to settle at 1 ms."""
+    from singletrack._param_index import P
+    from singletrack.params import pack
+
+    t0 = 0.2
+    rows = drive(lambda t: {"brake_pedal": 0.3 if t >= t0 - 1e-9 else 0.0}, 0.7, dt, initial={"vx_mps": v0})
+    t, ax = np.arange(rows.shape[0]) * dt, col(rows, "ax_mps2")  # row k: inputs at k dt
+    before = ax[t < t0 - 1e-9][-1]
+    braked = ax[t > 0.55].mean()
+    step = before - braked
+    assert step > 2.0  # 0.3 pedal: about 2.5 m/s^2
+    after = t >= t0 - 1e-9
+    overshoot = (braked - ax[after].min()) / step
+    outside = np.flatnonzero(after & (np.abs(ax - braked) > 0.05 * step))
+    settling = t[outside[-1]] + dt - t0
+    bound_os, bound_settle = mode_bound(dt)
+    assert overshoot <= bound_os, f"overshoot {overshoot:.1%} > {bound_os:.1%}"
+    assert settling <= bound_settle + dt, f"settling {settling:.3f} s > {bound_settle + dt:.3f} s"
+    # the allowance holds: each axle's secant stiffness in the braked rows within SECANT_MIN ... 1
+    p, _ = pack(wheeled())
+    late = t > 0.55
+    for axle, name in enumerate(("front", "rear")):
+        secant = col(rows, f"fx_{name}_n")[late] / col(rows, f"slip_ratio_{name}")[late]
+        assert np.all(secant >= SECANT_MIN * p[P.C_KAPPA_F + axle])
+
+
+@pytest.mark.parametrize("dt", DTS)
+def test_upshift_after_a_kickdown_jolts_no_more_than_the_carcass_damped_mode(dt):
+    """Automatic D at full throttle from 10 m/s: at the 1-2 upshift the clutch opens and the
+    rear tyre gives back its drive deflection, the wheel ringing on the carcass spring. a_x
+    falls below its coasting level by at most the linear mode's overshoot of the drop (as in
+    the brake step). Without the damper it reached -2.26 m/s^2 at 1 ms, -0.94 m/s^2 at 10 ms."""
+    u = {"gear_type_switch": 1.0, "automatic_gear": 6.0, "throttle_pedal": 1.0}
+    rows = drive(lambda t: u, 1.6, dt, initial={"vx_mps": 10.0})
+    t, ax, gear = np.arange(rows.shape[0]) * dt, col(rows, "ax_mps2"), col(rows, "gear")
+    i = np.flatnonzero(np.diff(gear) != 0)[0]
+    assert (gear[i], gear[i + 1]) == (1.0, 2.0)
+    driving = ax[i]
+    coasting = ax[(t > t[i] + 0.15) & (t < t[i] + 0.25)]
+    assert np.ptp(coasting) < 0.01  # the interruption's steady coasting level
+    shift = (t > t[i]) & (t < t[i] + 0.25)
+    jolt = (coasting.mean() - ax[shift].min()) / (driving - coasting.mean())
+    bound, _ = mode_bound(dt)
+    assert jolt <= bound, f"jolt {ax[shift].min():.2f} m/s^2, {jolt:.1%} of the drop > {bound:.1%}"

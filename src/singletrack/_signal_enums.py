@@ -114,3 +114,4 @@ class S(IntEnum):
     ABS_FRONT = 33
     ABS_REAR = 34
     TCS = 35
+    TCS_BRAKE = 36

@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import DEG, P, T, Vehicle, geometric_ratios, pack
-from .physics import engine, pac2002, resistance
+from .params import DEG, P, Vehicle, geometric_ratios, pack
+from .physics import pac2002, resistance
 from .signals import RADPS_TO_RPM
+from .vehicle import full_load_torque_at
 
 
 @dataclass
@@ -73,16 +74,7 @@ def traction_surplus(p: np.ndarray, tab: np.ndarray, gear: int, speed: float) ->
     """Full-load traction force minus driving resistance on the level [N] at ``speed`` in ``gear``."""
     ratio = p[P.RATIO_R + gear + 1] * p[P.FINAL_DRIVE]
     omega_e = abs(speed / p[P.WHEEL_RADIUS] * ratio)
-    t_max = engine.full_load_torque(
-        omega_e,
-        tab,
-        T.FULL_LOAD_SPEED,
-        T.FULL_LOAD_TORQUE,
-        int(p[P.N_FULL_LOAD]),
-        p[P.ZERO_SPEED_TORQUE],
-        p[P.MAX_SPEED],
-        p[P.FADE_WIDTH],
-    )
+    t_max = full_load_torque_at(p, tab, omega_e)
     force = p[P.ETA] * abs(ratio) * t_max / p[P.WHEEL_RADIUS]
     lift = resistance.aero_lift(p[P.AIR_DENSITY], p[P.FRONTAL_AREA], p[P.CZ], speed)
     fz = resistance.total_normal_load(p[P.MASS], p[P.GRAVITY], 0.0, lift)

@@ -611,18 +611,9 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
         vals = v[key]
         tab[row, : len(vals)] = np.asarray(vals, dtype=np.float64) * SCHEMA_BY_PATH[key].scale
     _pack_tyres(vehicle, p, tab)
-    from .physics.engine import full_load_torque  # the curve itself, evaluated once per vehicle
+    from .vehicle import full_load_torque_at  # the step's own curve, evaluated once per vehicle
 
-    p[P.LAUNCH_TORQUE] = full_load_torque(
-        p[P.LAUNCH_SPEED],
-        tab,
-        T.FULL_LOAD_SPEED,
-        T.FULL_LOAD_TORQUE,
-        int(p[P.N_FULL_LOAD]),
-        p[P.ZERO_SPEED_TORQUE],
-        p[P.MAX_SPEED],
-        p[P.FADE_WIDTH],
-    )
+    p[P.LAUNCH_TORQUE] = full_load_torque_at(p, tab, p[P.LAUNCH_SPEED])
     return p, tab
 
 

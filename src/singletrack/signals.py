@@ -76,7 +76,7 @@ OUTPUTS: tuple[OutputSignal, ...] = (
     OutputSignal("wheel_speed_rpm", "rad/s", RADPS_TO_RPM, "driven-wheel speed, signed"),
     OutputSignal("engine_speed_rpm", "rad/s", RADPS_TO_RPM, "engine speed"),
     OutputSignal("engine_torque_nm", "N m", 1.0, "engine torque including drag"),
-    OutputSignal("brake_force_n", "N", 1.0, "total brake force, service + handbrake"),
+    OutputSignal("brake_force_n", "N", 1.0, "total brake force, service + handbrake + traction-control brake"),
     OutputSignal("yaw_moment_nm", "N m", 1.0, "yaw moment of the tyre forces about the CoG (eq. 1-31)"),
     OutputSignal("distance_m", "m", 1.0, "roll-out distance"),
     OutputSignal("front_aligning_torque_nm", "N m", 1.0, "front tyre self-aligning torque"),
@@ -100,7 +100,7 @@ OUTPUTS: tuple[OutputSignal, ...] = (
     OutputSignal("slip_ratio_front", "1", 1.0, "front longitudinal slip kappa the tyre used (> 0 driving)"),
     OutputSignal("slip_ratio_rear", "1", 1.0, "rear longitudinal slip kappa the tyre used (> 0 driving)"),
     OutputSignal("abs_active", "1", 1.0, "1 while ABS modulates a brake"),
-    OutputSignal("tcs_active", "1", 1.0, "1 while traction control cuts engine torque"),
+    OutputSignal("tcs_active", "1", 1.0, "1 while traction control cuts engine torque or brakes the driven wheels"),
     OutputSignal("pitch_deg", "rad", RAD_TO_DEG, "body pitch from the road heights (ISO, nose down +)"),
     OutputSignal("roll_deg", "rad", RAD_TO_DEG, "body roll from the road heights (ISO, right side down +)"),
     OutputSignal("z_m", "m", 1.0, "road height under the CoG (the body follows the road)"),
@@ -144,6 +144,7 @@ STATE_NAMES: tuple[str, ...] = (
     "abs_front",  # ABS brake-torque factor 0..1
     "abs_rear",
     "tcs",  # traction-control engine-torque factor 0..1
+    "tcs_brake",  # traction-control brake pressure on the driven axle, share of its full service brake 0..1
 )
 
 INPUT_NAMES = tuple(s.name for s in INPUTS)

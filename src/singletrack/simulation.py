@@ -11,7 +11,7 @@ from ._jit import JIT_ENABLED, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ParameterError, ScenarioError
 from .inputs import DEFAULT_DT, check_dt, check_initial, check_state
-from .model import model_outputs, model_step
+from .model import model_outputs, model_step, model_step_flat
 from .params import P, Vehicle, load_vehicle, pack, parameter_digest, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
 from .physics.gearbox import gear_admissible
@@ -119,6 +119,7 @@ def run_loop_path(
     (parameters ``path_params``, its place on the path in ``path_state``)."""
     u = np.zeros(N_INPUTS)
     y = np.zeros(N_OUTPUTS)
+    flat = tab.reshape(tab.size)  # the step's flat table (vehicle.vehicle_step_flat), once per call, not per step
     follow = path_x.shape[0] >= 2
     for k in range(k_start, k_end):
         t = k * dt
@@ -141,7 +142,7 @@ def run_loop_path(
             thr, brk, driver_state[0] = speed_hold(target, x[S.VX], driver_state[0], dt)
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
-        model_step(p, tab, x0, x, u, dt, y)
+        model_step_flat(p, tab, flat, x0, x, u, dt, y)
         for j in range(N_OUTPUTS):
             out[k, j] = y[j] * scale[j]
 
@@ -284,7 +285,7 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     omega r - v_cx = |v_cx| kappa'. No drive or brake torque: those act from the first step."""
     from .params import T, tyre_offset
     from .physics import brakes, pac2002, resistance, road, tyre, wheels
-    from .vehicle import V_LOW
+    from .vehicle import CARCASS_ZETA, V_LOW
 
     c = tab.reshape(tab.size)
 
@@ -314,7 +315,9 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
                 break
             keff -= (f0 - fx) * 1e-7 / (f1 - f0)
         fx = pac2002.axle_forces_tan(keff, 0.0, fz, p[P.MU], c, o)[0]
-        kappa = keff / (1.0 + wheels.low_speed_damping(v, V_LOW, p[P.D_LOW_F + i]) * abs(v))
+        d_c = wheels.carcass_damping(p[P.J_FRONT + i], r, p[P.SIGMA_F + i], p[P.C_KAPPA_F + i], CARCASS_ZETA)
+        d = wheels.low_speed_damping(v, V_LOW, p[P.D_LOW_F + i]) + d_c
+        kappa = keff * (1.0 + d_c * abs(v)) / (1.0 + d * abs(v))
         x[S.OMEGA_FRONT + i] = (v + abs(v) * kappa) / r
         x[S.KAPPA_FRONT + i] = kappa
         x[S.KEFF_FRONT + i] = keff

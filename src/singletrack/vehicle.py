@@ -71,6 +71,9 @@ REST_ROLL = 1e-3
 SPIN_ROUNDING = 1e-12
 #: Low-speed slip damping fades out at this contact-patch speed [m/s] (MF-Tyre's VXLOW).
 V_LOW = 1.0
+#: Damping ratio of each wheel's own mode on its tyre's carcass spring (C_kappa / sigma against
+#: J / r^2), which sizes the carcass damper k_cx (physics/wheels.py).
+CARCASS_ZETA = 0.5
 #: Transient slip kappa' is kept within +-this (a sliding tyre's deflection saturates).
 KAPPA_MAX = 2.0
 #: ABS: the brake-torque factor moves at ABS_GAIN (target - |kappa|) / target [1/s], at most
@@ -81,11 +84,30 @@ ABS_APPLY_RATE = 8.0
 ABS_TARGET = 0.9
 #: ABS switches off below this speed, so the car stops and holds on its brakes [m/s].
 ABS_MIN_SPEED = 1.5
-#: TCS: the same law on the engine-torque factor, around TCS_TARGET * the peak slip.
+#: Traction control (docs/model.md, "TCS"), on the driven wheels' measured slip s:
+#: brake intervention: the pressure, a share 0..1 of the driven axle's full service brake,
+#: moves at TCS_BRAKE_GAIN e + TCS_BRAKE_DAMPING de/dt [1/s], e = (s - target) / target
+#: (PI), at most TCS_BRAKE_APPLY_RATE up (the pump) and TCS_BRAKE_RELEASE_RATE down (the
+#: valves); target = TCS_BRAKE_TARGET * the peak slip.
+TCS_BRAKE_GAIN = 40.0
+TCS_BRAKE_DAMPING = 0.02
+TCS_BRAKE_APPLY_RATE = 15.0
+TCS_BRAKE_RELEASE_RATE = 15.0
+TCS_BRAKE_TARGET = 1.0
+#: Engine intervention: the engine-torque factor moves at TCS_GAIN (target - s) / target
+#: [1/s], at most TCS_CUT_RATE down and TCS_RESTORE_RATE up, target = TCS_TARGET * the peak
+#: slip; it cuts only while the clutch is locked (only then does engine torque reach the
+#: wheels) and the brake is at TCS_BRAKE_FULL pressure, else it restores.
 TCS_GAIN = 10.0
 TCS_CUT_RATE = 5.0
 TCS_RESTORE_RATE = 5.0
 TCS_TARGET = 1.0
+TCS_BRAKE_FULL = 0.95
+#: Stall guards, multiples of the idle speed: the engine-torque factor is kept at least at
+#: (TCS_STALL_GUARD w_idle - w_e) / ((TCS_STALL_GUARD - 1) w_idle), the driver's full demand
+#: at idle; with the clutch locked the brake is released below TCS_BRAKE_GUARD w_idle.
+TCS_STALL_GUARD = 4.0
+TCS_BRAKE_GUARD = 3.0
 
 
 @jit_inline
@@ -186,11 +208,13 @@ def select_gear(p, src, u, automatic):
 
 @jit_inline
 def road_phase(p, src, u, dt):
-    """Grade, bank and the filtered road motion (docs/reference/inputs-outputs.md#inputs, #outputs): (grade, bank,
-    rates, filters).
+    """Grade, bank, the body's pose and the filtered road motion (docs/reference/inputs-outputs.md#inputs,
+    #outputs): (grade, bank, road outputs, filters).
 
-    rates = (vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc); filters = the six
-    filter states after this step."""
+    The body has no suspension: its pitch, roll and height are the road's under the four
+    tyres, in ISO axes like the rates. Road outputs = (pitch = -grade (nose down +), roll =
+    bank (right side down +), the CoG's road height, vz, az, pitch_rate, pitch_acc, roll_rate,
+    roll_acc); filters = the six filter states after this step."""
     z_fr = u[U.Z_FR]
     z_fl = u[U.Z_FL]
     z_rr = u[U.Z_RR]
@@ -208,7 +232,8 @@ def road_phase(p, src, u, dt):
     vz, az, zf, dzf = road.filtered_derivatives(z_cg, zf0, dzf0, tau, dt)
     pitch_rate, pitch_acc, pf, dpf = road.filtered_derivatives(-grade, pf0, dpf0, tau, dt)
     roll_rate, roll_acc, rf, drf = road.filtered_derivatives(bank, rf0, drf0, tau, dt)
-    return grade, bank, (vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc), (zf, dzf, pf, dpf, rf, drf)
+    road_out = (-grade, bank, z_cg, vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc)
+    return grade, bank, road_out, (zf, dzf, pf, dpf, rf, drf)
 
 
 @jit_inline
@@ -234,9 +259,11 @@ def loads_phase(p, vx, ax_prev, grade, bank):
 
 
 @jit_inline
-def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
-    """Engine torque at speed ``w_e`` (docs/reference/equations.md#engine): (t_e, governor at its limit)."""
-    t_max = engine.full_load_torque(
+def full_load_torque_at(p, tab, w_e):
+    """T_max(w_e) [N m] of a packed vehicle (:func:`physics.engine.full_load_torque`): the
+    curve's wiring to ``p`` and ``tab`` written once, for the step, the packer's launch
+    torque and the derived top speeds alike."""
+    return engine.full_load_torque(
         w_e,
         tab,
         T.FULL_LOAD_SPEED,
@@ -246,6 +273,12 @@ def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
         p[P.MAX_SPEED],
         p[P.FADE_WIDTH],
     )
+
+
+@jit_inline
+def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
+    """Engine torque at speed ``w_e`` (docs/reference/equations.md#engine): (t_e, governor at its limit)."""
+    t_max = full_load_torque_at(p, tab, w_e)
     if p[P.F_ENGINE_DYNAMIC] <= 0.5:
         return (engine.driver_torque(throttle, t_max, 0.0) if engine_mode == ENGINE_RUNNING else 0.0), False
     t_drag = engine.drag_torque(w_e, tab, T.DRAG_SPEED, T.DRAG_TORQUE, int(p[P.N_DRAG]))
@@ -262,16 +295,7 @@ def shift_flare_phase(p, tab, t_e, w_e, w_target, dt):
     closes on matched speeds: max(t_e, the dead-beat torque to ``w_target``)."""
     if w_target <= w_e:
         return t_e
-    t_max = engine.full_load_torque(
-        w_e,
-        tab,
-        T.FULL_LOAD_SPEED,
-        T.FULL_LOAD_TORQUE,
-        int(p[P.N_FULL_LOAD]),
-        p[P.ZERO_SPEED_TORQUE],
-        p[P.MAX_SPEED],
-        p[P.FADE_WIDTH],
-    )
+    t_max = full_load_torque_at(p, tab, w_e)
     t_flare = engine.rev_match_torque(w_e, w_target, p[P.ENGINE_INERTIA], dt, t_max)
     return t_flare if t_flare > t_e else t_e
 
@@ -579,90 +603,84 @@ def locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, bra
 
 
 @jit_inline
-def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
-    """Clutch/tyre modes x stiction: the first consistent mode wins
-    (docs/reference/equations.md#clutch, #longitudinal-motion).
+def mode_response(p, gear, mode, traction, body, tyres, brake_state, dt):
+    """The body's answer to one mode's traction, which that mode's checks then judge.
 
+    The inertia rolling with the body, the lateral forces within what the traction leaves of
+    the ellipse, u' with stiction (docs/reference/equations.md#final-drive, #tyre-force,
+    #longitudinal-motion). traction = (f_trac, locked_mass, driven axle locked); the rest as
+    :func:`longitudinal_modes`. Returns ((j_front, j_rear, fy1, fy2, phi1), the tuple of
+    :func:`longitudinal_motion`)."""
+    f_trac, locked_mass, driven_locked = traction
+    stuck, vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, grade, drag = body
+    alpha1, alpha2, d1_max, d2_max, s1y, s2y = tyres
+    fb1, fb2, locked1, locked2, cap1, cap2, roll, _ = brake_state
+    driven_rear = p[P.DRIVEN_REAR] > 0.5
+    sgn_u = _sign(vx)
+    j_front, j_rear, m_app = body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass)
+    fx1_est = -sgn_u * fb1 + (0.0 if driven_rear else f_trac)
+    fx2_est = -sgn_u * fb2 + (f_trac if driven_rear else 0.0)
+    fy1, fy2, phi1 = axle_lateral_forces(
+        p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y
+    )
+    motion = (vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, m_app)
+    along_x = longitudinal_motion(
+        p,
+        stuck,
+        motion,
+        (f_trac, fy1, fy2, grade, drag),
+        (cap1, cap2, roll, cap1 + cap2 + roll),
+        (fb1, fb2),
+        (d1_max, d2_max),
+        locked1,
+        locked2,
+        dt,
+    )
+    return (j_front, j_rear, fy1, fy2, phi1), along_x
+
+
+@jit_inline
+def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
+    """Clutch/tyre modes x stiction: the first consistent mode wins, so a step's mode is deterministic.
+
+    Each try (docs/reference/equations.md#clutch, #longitudinal-motion): the mode's traction
+    (:func:`mode_traction`, which may name another mode to try), the body's answer
+    (:func:`mode_response`), then whether a locked clutch holds (:func:`locked_clutch_check`).
     drive = (pedal_eff, t_e, w_e, w_in, cap, standing engine); body = (stuck, vx, vy, yaw_rate, delta, cos d,
     sin d, w_blend, grade, drag); tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y);
     brake_state = (fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven).
     Returns the mode, its forces and the new u (see the names below)."""
     pedal_eff, t_e, w_e, w_in, cap, standing = drive
-    stuck, vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, grade, drag = body
-    alpha1, alpha2, d1_max, d2_max, s1y, s2y = tyres
+    vx = body[1]
     fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven = brake_state
-    driven_rear = p[P.DRIVEN_REAR] > 0.5
-    driven_locked = locked2 if driven_rear else locked1
-    brake = (fb2 if driven_rear else fb1, -_sign(vx))
-    sgn_u = _sign(vx)
-    friction_cap0 = cap1 + cap2 + roll
+    driven_locked = locked2 if p[P.DRIVEN_REAR] > 0.5 else locked1
+    brake = (fb2 if p[P.DRIVEN_REAR] > 0.5 else fb1, -_sign(vx))
+    no_drive = driven_locked or standing  # the driven wheels locked, or a standing engine: no traction
     hint = 0.0  # direction the driveline pushes when the tyres start to spin in this step
     t_load = 0.0
     f_trac = 0.0
     locked_mass = False
-    j_front = j_rear = fy1 = fy2 = phi1 = 0.0
-    udot = fric = 0.0
-    vx_new = vx
-    stuck_new = False
-    fbe1 = fb1
-    fbe2 = fb2
-    friction_cap = friction_cap0
+    lateral_forces = (0.0, 0.0, 0.0, 0.0, 0.0)  # j_front, j_rear, fy1, fy2, phi1
+    along_x = (0.0, vx, False, 0.0, fb1, fb2, cap1 + cap2 + roll)  # udot ... friction_cap
     for attempt in range(MODE_TRIES):
         last = attempt == MODE_TRIES - 1
         f_trac, t_l, locked_mass, mode, hint, retry = mode_traction(
-            p,
-            mode,
-            gear,
-            driven_locked or standing,
-            pedal_eff,
-            t_e,
-            w_e,
-            w_in,
-            vx,
-            cap,
-            limit_driven,
-            brake,
-            hint,
-            last,
+            p, mode, gear, no_drive, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last
         )
         if not math.isnan(t_l):
             t_load = t_l
         if retry:
             continue
-        j_front, j_rear, m_app = body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass)
-        fx1_est = -sgn_u * fb1 + (0.0 if driven_rear else f_trac)
-        fx2_est = -sgn_u * fb2 + (f_trac if driven_rear else 0.0)
-        fy1, fy2, phi1 = axle_lateral_forces(
-            p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y
-        )
-        motion = (vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, m_app)
-        udot, vx_new, stuck_new, fric, fbe1, fbe2, friction_cap = longitudinal_motion(
-            p,
-            stuck,
-            motion,
-            (f_trac, fy1, fy2, grade, drag),
-            (cap1, cap2, roll, friction_cap0),
-            (fb1, fb2),
-            (d1_max, d2_max),
-            locked1,
-            locked2,
-            dt,
-        )
+        traction = (f_trac, locked_mass, driven_locked)
+        lateral_forces, along_x = mode_response(p, gear, mode, traction, body, tyres, brake_state, dt)
         if standing:
             break
+        udot, vx_new = along_x[0], along_x[1]
         mode, hint, retry = locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last)
-        if retry:
-            continue
-        break
-    return (mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1), (
-        udot,
-        vx_new,
-        stuck_new,
-        fric,
-        fbe1,
-        fbe2,
-        friction_cap,
-    )
+        if not retry:
+            break
+    j_front, j_rear, fy1, fy2, phi1 = lateral_forces
+    return (mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1), along_x
 
 
 # ---- engine speed and mode ------------------------------------------------------------------
@@ -846,15 +864,15 @@ def lateral_motion(p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank,
 
 
 @jit_inline
-def write_outputs(p, src, y, t, motion, road_rates, powertrain, forces, slips):
+def write_outputs(p, src, y, t, motion, road_out, powertrain, forces, slips):
     """The outputs row (docs/reference/inputs-outputs.md#outputs) from the state the step starts from and this step's
     results.
 
-    motion = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot); powertrain = (wheel speed, w_e,
-    t_e, brake force, gear, clutch mode); forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1);
-    slips = (alpha1, alpha2)."""
+    motion = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot); road_out as :func:`road_phase`
+    returns it; powertrain = (wheel speed, w_e, t_e, brake force, gear, clutch mode); forces =
+    (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1); slips = (alpha1, alpha2)."""
     delta, vx, vy, yaw_rate, ax, vy_dot, r_dot = motion
-    vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc = road_rates
+    pitch, roll, z_cg, vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc = road_out
     wheel, w_e, t_e, brake_force, gear, mode = powertrain
     fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1 = forces
     trail = tyre.pneumatic_trail(p[P.TRAIL], phi1, p[P.F_TRAIL_FALLOFF] > 0.5)
@@ -902,6 +920,9 @@ def write_outputs(p, src, y, t, motion, road_rates, powertrain, forces, slips):
     y[Y.SLIP_RATIO_REAR] = 0.0
     y[Y.ABS_ACTIVE] = 0.0
     y[Y.TCS_ACTIVE] = 0.0
+    y[Y.PITCH_DEG] = pitch
+    y[Y.ROLL_DEG] = roll
+    y[Y.Z_M] = z_cg
 
 
 @jit_inline
@@ -940,7 +961,7 @@ def commit(src, xn, steps, dt, velocities, powertrain, flags, filters):
     xn[S.RESET_PREV] = 1.0 if reset else 0.0
     xn[S.SHIFT_TIMER] = max(shift_timer - dt, 0.0)
     xn[S.ROAD_INIT] = road_init
-    for i in range(S.OMEGA_FRONT, S.TCS + 1):
+    for i in range(S.OMEGA_FRONT, S.TCS_BRAKE + 1):
         xn[i] = src[i]
     zf, dzf, pf, dpf, rf, drf = filters
     xn[S.ZCG_F] = zf
@@ -955,6 +976,122 @@ def commit(src, xn, steps, dt, velocities, powertrain, flags, filters):
 
 
 @jit_inline
+def automatic_lock_phase(p, automatic, mode, w_e, w_in, cap, dt):
+    """The automatic's clutch locks once engine and gearbox input speeds meet within what the
+    clutch can close in a step (:func:`matched_speeds`): (mode, the engine speed the clutch
+    sees, which is the input speed once locked)."""
+    if automatic and mode == CLUTCH_SLIPPING and matched_speeds(p, w_e, w_in, cap, dt):
+        return CLUTCH_LOCKED, w_in
+    return mode, w_e
+
+
+@jit_inline
+def engine_speed_after(p, standing, gear, mode, engine_in, vx_new, stuck_new, driven_locked, dt):
+    """Engine speed after the step and the clutch mode: an engine that stands against the
+    clutch (:func:`standing_engine_speed`), else the engine's own balance
+    (:func:`engine_speed_phase`). engine_in = (w_e, w_in, t_e, t_load, cap, hint)."""
+    w_e, w_in, t_e, t_load, cap, hint = engine_in
+    if standing:
+        return standing_engine_speed(p, gear, cap, vx_new, stuck_new)
+    return engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt)
+
+
+@jit_inline
+def standing_engine_phase(p, engine_off, gear, driven_locked, cap, w_e, w_in, fb1, fb2, limits, dt):
+    """Whether an engine that is off stands against the clutch this step (in gear, the driven
+    wheels turning, the clutch passing torque, and not rolling faster than the clutch can
+    match in a step: then the wheels bump-start it), and the brake forces each axle holds
+    with its breakaway added (:func:`standing_engine_hold`): (standing, fb1, fb2)."""
+    standing = engine_off and gear != 0 and not driven_locked
+    standing = standing and cap > 0.0 and w_e < ENGINE_REST_SPEED and w_in * p[P.ENGINE_INERTIA] <= dt * cap
+    if standing:
+        fb1, fb2 = standing_engine_hold(p, gear, cap, fb1, fb2, limits)
+    return standing, fb1, fb2
+
+
+@jit_inline
+def drive_phase(p, tab, src, u, gearbox_in, fzs, limits, dt):
+    """The drive and the brakes at the step's start, which the longitudinal modes are tried with.
+
+    Engine torque, brakes, clutch capacity, the clutch mode to try first, and whether an
+    engine that is off stands against the clutch (docs/reference/equations.md#engine, #brakes,
+    #clutch). gearbox_in = (gear, clutch mode, engine mode, automatic, shift interrupted).
+    Returns (clutch mode, (w_e, the engine speed the clutch sees, w_in, t_e, governor at its
+    limit, cap, pedal_eff, standing), (fb1, fb2, locked1, locked2, driven axle locked, fb1
+    and fb2 with a standing engine's hold))."""
+    gear, mode, engine_mode, automatic, interrupted = gearbox_in
+    dynamic = p[P.F_ENGINE_DYNAMIC] > 0.5
+    ratio = ratio_of(p, gear)
+    w_in = driveline.input_speed(src[S.VX], driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS]), ratio)
+    w_e = src[S.ENGINE_SPEED] if dynamic else abs(w_in)
+    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
+    if interrupted and dynamic and gear >= 1 and engine_mode == ENGINE_RUNNING:
+        t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
+    fb1, fb2, locked1, locked2 = brakes_phase(p, u, fzs[0], fzs[1])
+    driven_locked = locked2 if p[P.DRIVEN_REAR] > 0.5 else locked1
+    cap, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    if driven_locked:
+        w_in = 0.0
+    engine_off = dynamic and engine_mode == ENGINE_OFF
+    standing, fb1_hold, fb2_hold = standing_engine_phase(
+        p, engine_off, gear, driven_locked, cap, w_e, w_in, fb1, fb2, limits, dt
+    )
+    mode = clutch_mode_at_boundary(dynamic, gear, mode, pedal_eff, driven_locked)
+    mode, w_e_joined = automatic_lock_phase(p, automatic and dynamic, mode, w_e, w_in, cap, dt)
+    engine_in = (w_e, w_e_joined, w_in, t_e, gov_at_limit, cap, pedal_eff, standing)
+    return mode, engine_in, (fb1, fb2, locked1, locked2, driven_locked, fb1_hold, fb2_hold)
+
+
+@jit_inline
+def modes_phase(p, src, gear, mode, kin, loads, engine_in, brakes_in, limits, dt):
+    """The tyres' side of the longitudinal modes, and the mode they settle on.
+
+    Slip angles, the friction each element can hold and the peak lateral forces, then
+    :func:`longitudinal_modes`. kin = (vx, vy, yaw_rate, delta, speed, w_blend); loads = (fz1, fz2, grade, drag);
+    engine_in and brakes_in as :func:`drive_phase` returns them. Returns ((alpha1, alpha2),
+    (s1x, s2x), and longitudinal_modes' two tuples)."""
+    vx, vy, yaw_rate, delta, speed, w_blend = kin
+    fz1, fz2, grade, drag = loads
+    _, w_e_joined, w_in, t_e, _, cap, pedal_eff, standing = engine_in
+    _, _, locked1, locked2, _, fb1_hold, fb2_hold = brakes_in
+    alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt)
+    stuck = src[S.STUCK] > 0.5 or vx == 0.0
+    roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
+        p, vx, grade, fz1, fz2, fb1_hold, fb2_hold, locked1, locked2, vfx, vfy, vrx, vry, delta, speed
+    )
+    d1_max, d2_max = peak_lateral_forces(p, fz1, fz2)
+    body = (stuck, vx, vy, yaw_rate, delta, math.cos(delta), math.sin(delta), w_blend, grade, drag)
+    limit_driven = limits[1] if p[P.DRIVEN_REAR] > 0.5 else limits[0]
+    brake_state = (fb1_hold, fb2_hold, locked1, locked2, cap1, cap2, roll, limit_driven)
+    tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y)
+    drive = (pedal_eff, t_e, w_e_joined, w_in, cap, standing)
+    modes, along_x = longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt)
+    return (alpha1, alpha2), (s1x, s2x), modes, along_x
+
+
+@jit_inline
+def body_phase(p, gear, kin, modes, along_x, limits, locks, slides, bank, dt):
+    """The settled mode's forces on the road, and the lateral and yaw motion they drive.
+
+    docs/reference/equations.md#brakes, #equations-of-motion. kin, modes and along_x as
+    :func:`modes_phase` has them, locks = (locked1, locked2), slides = (s1x, s2x).
+    Returns (fx1, fx2, vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2)."""
+    vx, vy, yaw_rate, delta, speed, w_blend = kin
+    _, _, f_trac, _, locked_mass, j_front, j_rear, fy1, fy2, _ = modes
+    udot, _, stuck_new, fric, fbe1, fbe2, friction_cap = along_x
+    share = fric / friction_cap if friction_cap > 0.0 else 0.0
+    drive = (f_trac, j_front, j_rear, locked_mass, udot)
+    at_rest = stuck_new or speed <= 1e-9
+    fx1, fx2 = applied_longitudinal_forces(
+        p, gear, share, limits, (fbe1, fbe2), locks[0], locks[1], slides, at_rest, drive
+    )
+    vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = lateral_motion(
+        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt
+    )
+    return fx1, fx2, vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2
+
+
+@jit_inline
 def evaluate(p, tab, x0, x, u, dt, y, advance):
     """One step's phases: outputs of the current row into ``y`` and, with ``advance``,
     the next state into ``x``."""
@@ -964,73 +1101,34 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     engine_mode, crank_time = engine_start(p, src, u, automatic)
     gear, mode, shift_timer = select_gear(p, src, u, automatic)
     interrupted = automatic and shift_timer > 0.0
-    grade, bank, road_rates, filters = road_phase(p, src, u, dt)
+    grade, bank, road_out, filters = road_phase(p, src, u, dt)
     vx = src[S.VX]
     vy = src[S.VY]
     yaw_rate = src[S.YAW_RATE]
     delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
     fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
     limits = (p[P.MU] * fz1, p[P.MU] * fz2)
-    driven_rear = p[P.DRIVEN_REAR] > 0.5
+    gearbox_in = (gear, mode, engine_mode, automatic, interrupted)
+    mode, engine_in, brakes_in = drive_phase(p, tab, src, u, gearbox_in, (fz1, fz2), limits, dt)
+    w_e, w_e_joined, w_in, t_e, gov_at_limit, cap, _, standing = engine_in
+    fb1, fb2, locked1, locked2, driven_locked, _, _ = brakes_in
 
-    ratio = ratio_of(p, gear)
-    w_in = driveline.input_speed(vx, driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS]), ratio)
-    w_e = src[S.ENGINE_SPEED] if dynamic else abs(w_in)
-    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
-    if interrupted and dynamic and gear >= 1 and engine_mode == ENGINE_RUNNING:
-        t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
-    fb1, fb2, locked1, locked2 = brakes_phase(p, u, fz1, fz2)
-    driven_locked = locked2 if driven_rear else locked1
-    cap, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
-    if driven_locked:
-        w_in = 0.0
-    standing = dynamic and engine_mode == ENGINE_OFF and gear != 0 and not driven_locked
-    # rolling forward faster than the clutch can match in a step, the wheels bump-start it
-    standing = standing and cap > 0.0 and w_e < ENGINE_REST_SPEED and w_in * p[P.ENGINE_INERTIA] <= dt * cap
-    fb1_hold = fb1
-    fb2_hold = fb2
-    if standing:
-        fb1_hold, fb2_hold = standing_engine_hold(p, gear, cap, fb1, fb2, limits)
-
-    alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, dt)
-    stuck = src[S.STUCK] > 0.5 or vx == 0.0
     speed = math.sqrt(vx * vx + vy * vy)
     w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE]) if p[P.F_KIN_BLEND] > 0.5 else 1.0
-    mode = clutch_mode_at_boundary(dynamic, gear, mode, pedal_eff, driven_locked)
-    w_e_joined = w_e  # the engine speed the clutch sees: the input speed once locked
-    if automatic and dynamic and mode == CLUTCH_SLIPPING and matched_speeds(p, w_e, w_in, cap, dt):
-        mode = CLUTCH_LOCKED
-        w_e_joined = w_in
-    roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
-        p, vx, grade, fz1, fz2, fb1_hold, fb2_hold, locked1, locked2, vfx, vfy, vrx, vry, delta, speed
+    kin = (vx, vy, yaw_rate, delta, speed, w_blend)
+    alphas, slides, modes, along_x = modes_phase(
+        p, src, gear, mode, kin, (fz1, fz2, grade, drag), engine_in, brakes_in, limits, dt
     )
-    d1_max, d2_max = peak_lateral_forces(p, fz1, fz2)
-    body = (stuck, vx, vy, yaw_rate, delta, math.cos(delta), math.sin(delta), w_blend, grade, drag)
-    brake_state = (fb1_hold, fb2_hold, locked1, locked2, cap1, cap2, roll, limits[1] if driven_rear else limits[0])
-    tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y)
-    drive = (pedal_eff, t_e, w_e_joined, w_in, cap, standing)
-    modes, along_x = longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt)
-    mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1 = modes
-    udot, vx_new, stuck_new, fric, fbe1, fbe2, friction_cap = along_x
+    mode, hint, t_load, phi1 = modes[0], modes[1], modes[3], modes[9]
+    udot, vx_new, stuck_new = along_x[0], along_x[1], along_x[2]
 
-    if standing:
-        w_e_new, mode = standing_engine_speed(p, gear, cap, vx_new, stuck_new)
-    else:
-        w_e_new, mode = engine_speed_phase(
-            p, gear, mode, w_e_joined, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt
-        )
+    engine_in = (w_e_joined, w_in, t_e, t_load, cap, hint)
+    w_e_new, mode = engine_speed_after(p, standing, gear, mode, engine_in, vx_new, stuck_new, driven_locked, dt)
     engine_mode, crank_time, w_e_new = engine_mode_phase(
         p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
     )
-
-    share = fric / friction_cap if friction_cap > 0.0 else 0.0
-    drive = (f_trac, j_front, j_rear, locked_mass, udot)
-    at_rest = stuck_new or speed <= 1e-9
-    fx1, fx2 = applied_longitudinal_forces(
-        p, gear, share, limits, (fbe1, fbe2), locked1, locked2, (s1x, s2x), at_rest, drive
-    )
-    vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = lateral_motion(
-        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt
+    fx1, fx2, vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = body_phase(
+        p, gear, kin, modes, along_x, limits, (locked1, locked2), slides, bank, dt
     )
 
     ax = udot - vy * yaw_rate if p[P.F_COUPLED] > 0.5 else udot
@@ -1040,7 +1138,7 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     shown = CLUTCH_OPEN if dynamic and (gear == 0 or cap <= 0.0) else mode
     meters = (wheel, w_e, t_e, fb1 + fb2, gear, shown)
     forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1)
-    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_rates, meters, forces, (alpha1, alpha2))
+    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_out, meters, forces, alphas)
     if not advance:
         return
     powertrain = (w_e_new, engine_mode, crank_time, gear, mode, shift_timer)
@@ -1066,14 +1164,26 @@ def driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked):
 @jit_inline
 def friction_torques(p, u, src, fz1, fz2, vx):
     """Friction torque capacity of each axle's wheels [N m]: service brake (times the ABS
-    factor), handbrake (rear) and rolling resistance; and the brake force shown [N]."""
+    factor), handbrake (rear), the traction control's brake on the driven axle and rolling
+    resistance; and the brake force shown [N]. All pass through the wheels' friction torque,
+    which opposes their spin and never does positive work."""
     r = p[P.WHEEL_RADIUS]
     pedal = u[U.BRAKE_PEDAL]
     tb1 = brakes.service_brake_demand(p[P.BRAKE_F], fz1, pedal) * r * src[S.ABS_FRONT]
     tb2 = brakes.service_brake_demand(p[P.BRAKE_R], fz2, pedal) * r * src[S.ABS_REAR]
     thb = brakes.handbrake_demand(p[P.HANDBRAKE], fz2, u[U.HANDBRAKE]) * r
     f_roll = resistance.rolling_coefficient(p[P.F0], p[P.K_ROLL], vx) * r
-    return tb1 + f_roll * fz1, tb2 + thb + f_roll * fz2, (tb1 + tb2 + thb) / r
+    t1 = tb1 + f_roll * fz1
+    t2 = tb2 + thb + f_roll * fz2
+    t_tcs = 0.0
+    if src[S.TCS_BRAKE] > 0.0:
+        if p[P.DRIVEN_REAR] > 0.5:
+            t_tcs = brakes.service_brake_demand(p[P.BRAKE_R], fz2, src[S.TCS_BRAKE]) * r
+            t2 += t_tcs
+        else:
+            t_tcs = brakes.service_brake_demand(p[P.BRAKE_F], fz1, src[S.TCS_BRAKE]) * r
+            t1 += t_tcs
+    return t1, t2, (tb1 + tb2 + thb + t_tcs) / r
 
 
 @jit_inline
@@ -1082,7 +1192,7 @@ def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
 
     axle = (0 front / 1 rear, F_z, patch speed v_cx, tan of the slip angle, friction capacity);
     slip = (omega, kappa', kappa_eff, F_x) of the previous step.
-    Returns (omega, kappa', kappa_eff, fx, fy, mz)."""
+    Returns (omega, kappa', kappa_eff, fx, fy, mz); mz is 0 on the rear."""
     i, fz, v_cx, alpha, t_fric = axle
     omega0, kappa0, keff0, fx_prev = slip
     o = (T.TYRE_FRONT if i == 0 else T.TYRE_REAR) * tab_width(c)
@@ -1090,11 +1200,18 @@ def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
     c_kappa = p[P.C_KAPPA_F + i]
     sigma = p[P.SIGMA_F + i]
     k = wheels.secant_stiffness(fx_prev, keff0, c_kappa)
-    d = wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i])
-    omega1, kappa1, locked, t_fr = wheels.wheel_step(omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k, d, sigma, dt)
+    d_c = wheels.carcass_damping(p[P.J_FRONT + i], r, sigma, c_kappa, CARCASS_ZETA)
+    d = wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i]) + d_c
+    e = 1.0 + d_c * abs(v_cx)
+    omega1, kappa1, locked, t_fr = wheels.wheel_step(
+        omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k / e, d, sigma * e, dt
+    )
     kappa1 = min(max(kappa1, -KAPPA_MAX), KAPPA_MAX)
-    keff = kappa1 + d * (omega1 * r - v_cx)
-    fx, fy, mz = pac2002.axle_forces_tan(keff, alpha, fz, p[P.MU], c, o)
+    keff = (kappa1 + d * (omega1 * r - v_cx)) / e
+    if i == 0:
+        fx, fy, mz = pac2002.axle_forces_tan(keff, alpha, fz, p[P.MU], c, o)
+    else:  # the rear's aligning torque is in no output and no equation of the model
+        fx, fy, mz = pac2002.axle_forces_tan_xy(keff, alpha, fz, p[P.MU], c, o)
     omega = wheels.corrected_speed(omega0, omega1, locked, r, inertia, t_drive, t_fr, fx, dt)
     return omega, kappa1, keff, fx, fy, mz
 
@@ -1123,25 +1240,27 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
         return om, ka, ke, fx, fy, mz, w_e + dt * engine_rate(t_e, 0.0, j_e), CLUTCH_OPEN
     w_in = slip[0] * i_total
     if engine_off and w_e == 0.0 and mode != CLUTCH_LOCKED:
-        # A standing engine, off, through a slipping clutch: a friction torque on the driven
-        # wheels of what the clutch or the engine's breakaway passes, whichever is less.
-        i, fz, v_cx, tan_a, t_fric = axle
-        held = (i, fz, v_cx, tan_a, t_fric + min(cap, p[P.BREAKAWAY]) * abs(i_total))
-        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, held, slip, 0.0, j_axle, dt)
-        return om, ka, ke, fx, fy, mz, 0.0, CLUTCH_LOCKED if om == 0.0 else CLUTCH_SLIPPING
+        return standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
     relock = True
     if mode == CLUTCH_LOCKED:
         t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
         j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
-        locked_axle = axle
-        if engine_off:
+        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
+        if engine_off and (w_e == 0.0 or om * slip[0] <= 0.0):
+            # an engine that is off and stands, or stops with the wheels within the step, holds
+            # them with its breakaway torque (static friction: while it turns, only its drag)
             i, fz, v_cx, tan_a, t_fric = axle
-            locked_axle = (i, fz, v_cx, tan_a, t_fric + p[P.BREAKAWAY] * abs(i_total))
-        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, locked_axle, slip, t_drive, j_locked, dt)
+            locked_axle = (i, fz, v_cx, tan_a, t_fric + min(cap, p[P.BREAKAWAY]) * abs(i_total))
+            om, ka, ke, fx, fy, mz = axle_slip_step(p, c, locked_axle, slip, t_drive, j_locked, dt)
         w_new = om * i_total
         t_needed = t_e - j_e * (w_new - w_e) / dt
         if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
             return om, ka, ke, fx, fy, mz, w_new, CLUTCH_LOCKED
+        if engine_off and w_new < 0.0:
+            # the engine, off, stops within the step rather than turn backwards: from then on
+            # it stands, and the clutch passes its breakaway (a friction on the wheels), not
+            # the clutch's whole capacity against an engine that cannot give it
+            return standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
         t_cl = cap if t_needed > 0.0 else -cap
         relock = False
     else:
@@ -1151,8 +1270,33 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
     w_e_new = max(w_e + dt * engine_rate(t_e, t_cl, j_e), 0.0)
     w_in_new = om * i_total
     if relock and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
+        # The slip closes within the step. The clutch is internal to engine and wheels, so
+        # they lock at one speed with their angular momentum kept: the step is taken locked
+        # from the momentum-weighted speed, when the torque the clutch passes for it is
+        # within its capacity (the engine then moves by no more than its torques allow);
+        # else at the wheels' speed, as the slipping step found it.
+        j_r = driveline.reflected_engine_inertia(j_e, i_total)
+        om_joined = (j_axle * slip[0] + j_r * w_e / i_total) / (j_axle + j_r)
+        t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
+        joined = (om_joined, slip[1], slip[2], slip[3])
+        om_l, ka_l, ke_l, fx_l, fy_l, mz_l = axle_slip_step(p, c, axle, joined, t_drive, j_axle + j_r, dt)
+        w_lock = om_l * i_total
+        if abs(t_e - j_e * (w_lock - w_e) / dt) <= cap and w_lock >= 0.0:
+            return om_l, ka_l, ke_l, fx_l, fy_l, mz_l, w_lock, CLUTCH_LOCKED
         return om, ka, ke, fx, fy, mz, w_in_new, CLUTCH_LOCKED
     return om, ka, ke, fx, fy, mz, w_e_new, CLUTCH_SLIPPING
+
+
+@jit_inline
+def standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt):
+    """Driven axle on a standing engine that is off, in gear, the clutch engaged: the engine is
+    a friction element on the wheels, what the clutch or its breakaway passes, whichever is
+    less, through the gears; it does not turn backwards. Locked while the wheels stand, else
+    slipping. Returns driven_axle_step's tuple with the engine at 0."""
+    i, fz, v_cx, tan_a, t_fric = axle
+    held = (i, fz, v_cx, tan_a, t_fric + min(cap, p[P.BREAKAWAY]) * abs(i_total))
+    om, ka, ke, fx, fy, mz = axle_slip_step(p, c, held, slip, 0.0, j_axle, dt)
+    return om, ka, ke, fx, fy, mz, 0.0, CLUTCH_LOCKED if om == 0.0 else CLUTCH_SLIPPING
 
 
 @jit_inline
@@ -1174,10 +1318,40 @@ def aid_factor(factor, slip, target, gain, down_rate, up_rate, engaged, dt):
 
 
 @jit_inline
-def driver_aids(p, u, src, keffs, tyre_slips, speed, dt):
-    """ABS per axle from the wheels' measured (kinematic) slips ``keffs``, traction control
-    on the driven axle from the slip its tyre works at (docs/model.md): new factors
-    (abs_front, abs_rear, tcs)."""
+def tcs_brake_pressure(pressure, slip, slip_prev, target, engaged, guard, dt):
+    """TCS brake pressure 0..1 (share of the driven axle's full service brake): a PI law on
+    the measured slip's error e = (|slip| - target) / target, the pressure moving at
+    TCS_BRAKE_GAIN e + TCS_BRAKE_DAMPING e' [1/s] within the pump's (TCS_BRAKE_APPLY_RATE)
+    and the valves' (TCS_BRAKE_RELEASE_RATE) rates; released at the valve rate when the aid
+    is not engaged or the engine nears a stall (``guard``)."""
+    if not engaged or guard:
+        rate = -TCS_BRAKE_RELEASE_RATE
+    else:
+        e = (abs(slip) - target) / target
+        e_prev = (abs(slip_prev) - target) / target
+        rate = TCS_BRAKE_GAIN * e + TCS_BRAKE_DAMPING * (e - e_prev) / dt
+        rate = min(max(rate, -TCS_BRAKE_RELEASE_RATE), TCS_BRAKE_APPLY_RATE)
+    return min(max(pressure + rate * dt, 0.0), 1.0)
+
+
+@jit_inline
+def stall_floor(p, w_e):
+    """Least engine-torque factor the TCS leaves [0..1]: 0 above TCS_STALL_GUARD x idle,
+    rising linearly to 1 (the driver's full demand) at idle, so a cut cannot take the engine
+    below idle while the locked driveline and the tyres' transient slip still pull it down."""
+    w_idle = p[P.IDLE_SPEED]
+    w_guard = TCS_STALL_GUARD * w_idle
+    return min(max((w_guard - w_e) / (w_guard - w_idle), 0.0), 1.0)
+
+
+@jit_inline
+def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt):
+    """ABS per axle from the wheels' measured (kinematic) slips ``keffs``; traction control on
+    the driven axle from its measured slip (docs/model.md, "TCS"): a brake
+    intervention, and an engine-torque cut while the driveline is ``closed`` (the clutch does
+    not slip: only then does engine torque reach the wheels), both guarded against stalling
+    the engine. ``slips_prev``: the measured slips at the step's start. New (abs_front,
+    abs_rear, tcs, tcs_brake)."""
     braking = u[U.BRAKE_PEDAL] > 0.0 and p[P.ABS_ON] > 0.5 and speed > ABS_MIN_SPEED
     k1 = p[P.KAPPA_PEAK_F]
     k2 = p[P.KAPPA_PEAK_R]
@@ -1186,10 +1360,20 @@ def driver_aids(p, u, src, keffs, tyre_slips, speed, dt):
     abs2 = aid_factor(src[S.ABS_REAR], min(keffs[1], 0.0), ABS_TARGET * k2, *rates, braking, dt)
     driven_rear = p[P.DRIVEN_REAR] > 0.5
     kd = k2 if driven_rear else k1
-    drive_slip = max(tyre_slips[1] if driven_rear else tyre_slips[0], 0.0)
+    slip = max(keffs[1] if driven_rear else keffs[0], 0.0)
+    slip_prev = max(slips_prev[1] if driven_rear else slips_prev[0], 0.0)
     engaged = p[P.TCS_ON] > 0.5 and u[U.THROTTLE_PEDAL] > 0.0
-    tcs = aid_factor(src[S.TCS], drive_slip, TCS_TARGET * kd, TCS_GAIN, TCS_CUT_RATE, TCS_RESTORE_RATE, engaged, dt)
-    return abs1, abs2, tcs
+    w_e = src[S.ENGINE_SPEED]
+    guard = closed and w_e < TCS_BRAKE_GUARD * p[P.IDLE_SPEED]
+    pressure = src[S.TCS_BRAKE]
+    if p[P.TCS_ON] > 0.5 or pressure > 0.0:
+        on = engaged and u[U.BRAKE_PEDAL] == 0.0
+        pressure = tcs_brake_pressure(pressure, slip, slip_prev, TCS_BRAKE_TARGET * kd, on, guard, dt)
+    cut = slip if closed and src[S.TCS_BRAKE] >= TCS_BRAKE_FULL else 0.0
+    tcs = aid_factor(src[S.TCS], cut, TCS_TARGET * kd, TCS_GAIN, TCS_CUT_RATE, TCS_RESTORE_RATE, engaged, dt)
+    if engaged:
+        tcs = max(tcs, stall_floor(p, w_e))
+    return abs1, abs2, tcs, pressure
 
 
 @jit_inline
@@ -1261,29 +1445,37 @@ def wheel_spins(p, src, gear, cap, om1, om2, stalled):
 
 
 @jit_inline
-def stopped_hold(hold, omega0, omega1, inertia, r, dt):
-    """Force [N] an axle's friction holds at the patch once its wheel stands: all of it when
-    the wheel is held, less J |omega0| / (dt r) when it must stop the wheel in this step;
-    -1 when it cannot (negative inertia: a wheel the hold may not stop)."""
+def stopped_hold(hold, omega0, omega1, inertia, r, dt, direction):
+    """(least, most) force [N] the held tyre of an axle may push the body with, in
+    ``direction`` (+-1, the way the hold must push), once its wheel stands. A wheel held by
+    its friction: 0 ... all the hold. One the hold must stop in this step: from the wheel's
+    J (0 - omega0) / dt = T_fr - F_x r with |T_fr| <= hold r, F_x lies within
+    J omega0 / (dt r) +- hold, so a wheel turning the way the tyre pushes is partly stopped
+    by that push (it may hold more, and must push at least its momentum less the friction),
+    one turning against it takes friction off the hold. (-1, -1) when the hold may not stop
+    it (negative inertia: a driven wheel under a running engine's torque)."""
     if omega1 == 0.0:
-        return hold
+        return 0.0, hold
     if inertia < 0.0:
-        return -1.0
-    return hold - inertia * abs(omega0) / (dt * r)
+        return -1.0, -1.0
+    push = direction * inertia * omega0 / (dt * r)
+    return max(push - hold, 0.0), push + hold
 
 
 @jit_inline
 def rest_hold(p, vx, vx_new, delta, fxs, fys, fzs, spins, ax, holds, dt):
     """Exact rest (docs/reference/equations.md#longitudinal-motion, docs/model.md "Rest"):
     when u reaches or crosses 0 and every wheel is held by its friction torque, or that
-    torque can stop it within the step, the body stops there and the held tyres carry, as
-    static friction in proportion to what each axle's friction can hold (``holds`` [N] at the
-    patch, less what stopping the wheel takes, within mu F_z), what holds it; refused when
+    torque and the tyre's push can stop it within the step, the body stops there and the
+    held tyres carry, as static friction, what holds it: each axle the least its wheel's
+    stopping asks, the rest in proportion to what more each axle can hold (``holds`` [N] at
+    the patch, with what stopping the wheel gives or takes, within mu F_z); refused when
     that is not enough. The tyres' stored deflection does not spring the car backwards.
 
     fys = (front lateral force, its body-frame lateral part) the lateral motion used; the
     hold is along the body's x, so the front's wheel-frame forces are that body force turned
-    back by delta. spins = (omega0, omega1, J) per axle. Returns (held, fx1, fy1, fx2)."""
+    back by delta. spins = (omega0, omega1, J) per axle. Returns (held, (fx1, fy1, fx2) of the
+    step, (fx1, fx2) left at rest: the static part, and the share of the step still moving)."""
     fx1, fx2 = fxs
     fy1, fyb1 = fys
     fz1, fz2 = fzs
@@ -1292,37 +1484,86 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, fzs, spins, ax, holds, dt):
     cos_d = math.cos(delta)
     sin_d = math.sin(delta)
     fxb1 = fx1 * cos_d - fy1 * sin_d
-    if vx * vx_new > 0.0:
-        return False, fx1, fy1, fx2
-    # what each axle's friction holds at the patch once its wheel is stopped in this step
-    h1 = stopped_hold(holds[0], om01, om1, j1, r, dt)
-    h2 = stopped_hold(holds[1], om02, om2, j2, r, dt)
-    if h1 < 0.0 and abs(om1 * r) > REST_ROLL or h2 < 0.0 and abs(om2 * r) > REST_ROLL:
-        return False, fx1, fy1, fx2
-    w1 = min(max(h1, 0.0), p[P.MU] * fz1) * cos_d
-    w2 = min(max(h2, 0.0), p[P.MU] * fz2)
+    unheld = (fx1, fy1, fx2), (fx1, fx2), 1.0
+    # a damped approach reaches 0 only asymptotically: a car creeping slower than REST_SNAP
+    # counts as reaching it (the wheel checks below still decide whether it is held)
+    creeping = abs(vx) < REST_SNAP and abs(vx_new) < REST_SNAP
+    if vx * vx_new > 0.0 and not creeping:
+        return False, *unheld
     f_other = p[P.MASS] * ax - fxb1 - fx2
-    if w1 + w2 <= 0.0 or abs(f_other) > w1 + w2:
-        return False, fx1, fy1, fx2
-    fxb1 = -f_other * w1 / (w1 + w2)
-    return True, fxb1 * cos_d + fyb1 * sin_d, -fxb1 * sin_d + fyb1 * cos_d, -f_other * w2 / (w1 + w2)
+    direction = -1.0 if f_other > 0.0 else 1.0
+    # what each axle's tyre may push with once its wheel is stopped in this step
+    lo1, hi1 = stopped_hold(holds[0], om01, om1, j1, r, dt, direction)
+    lo2, hi2 = stopped_hold(holds[1], om02, om2, j2, r, dt, direction)
+    if hi1 < 0.0 and abs(om1 * r) > REST_ROLL or hi2 < 0.0 and abs(om2 * r) > REST_ROLL:
+        return False, *unheld
+    hi1 = min(max(hi1, 0.0), p[P.MU] * fz1) * cos_d
+    hi2 = min(max(hi2, 0.0), p[P.MU] * fz2)
+    lo1 = min(lo1 * cos_d, hi1)
+    lo2 = min(lo2, hi2)
+    need = abs(f_other)
+    spare = hi1 - lo1 + hi2 - lo2
+    if hi1 + hi2 <= 0.0 or need > hi1 + hi2 or need < lo1 + lo2:
+        return False, *unheld
+    share = (need - lo1 - lo2) / spare if spare > 0.0 else 0.0
+    fxb1 = direction * (lo1 + share * (hi1 - lo1))
+    fxh2 = direction * (lo2 + share * (hi2 - lo2))
+    # The body stops within the step, u' = -u / dt: a share of the step (lam = u' / the
+    # a_x the tyres gave) under the step's own tyre forces, the rest held, so the forces of
+    # the step are that mix and stay within what each tyre can give.
+    lam = min(max(-vx / (dt * ax), 0.0), 1.0) if ax != 0.0 else 0.0
+    fxs1 = lam * (fx1 * cos_d - fy1 * sin_d) + (1.0 - lam) * fxb1
+    fxs2 = lam * fx2 + (1.0 - lam) * fxh2
+    forces = (fxs1 * cos_d + fyb1 * sin_d, -fxs1 * sin_d + fyb1 * cos_d, fxs2)
+    return True, forces, (fxb1 * cos_d + fyb1 * sin_d, fxh2), lam
 
 
 @jit_inline
-def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
-    """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids."""
-    src, reset = reset_source(x0, x, u)
-    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
-    engine_mode, crank_time = engine_start(p, src, u, automatic)
-    gear, mode, shift_timer = select_gear(p, src, u, automatic)
-    interrupted = automatic and shift_timer > 0.0
-    grade, bank, road_rates, filters = road_phase(p, src, u, dt)
-    vx = src[S.VX]
-    vy = src[S.VY]
-    yaw_rate = src[S.YAW_RATE]
-    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
-    fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
-    c = tab.reshape(tab.size)
+def wheel_axles_phase(p, c, src, gear, mode, engine_in, axle1, axle2, dt):
+    """Both axles' wheels and tyres over the step, the driven one joined to the engine
+    (:func:`driven_axle_step`): ((omega, kappa', kappa_eff, F_x, F_y) front, the same rear,
+    front M_z, new engine speed, clutch mode)."""
+    slip1 = (src[S.OMEGA_FRONT], src[S.KAPPA_FRONT], src[S.KEFF_FRONT], src[S.FX_FRONT])
+    slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
+    if p[P.DRIVEN_REAR] > 0.5:
+        om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
+        om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)
+    else:
+        om1, ka1, ke1, fx1, fy1, mz1, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle1, slip1, dt)
+        om2, ka2, ke2, fx2, fy2, _ = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
+    return (om1, ka1, ke1, fx1, fy1), (om2, ka2, ke2, fx2, fy2), mz1, w_e_new, mode
+
+
+@jit_inline
+def held_wheels(p, gear, mode, w_e_new, rest):
+    """Wheel states of a car the rest hold stops: wheels standing, an engine locked to them
+    standing too, each tyre's slip the static force ``rest`` over its slip stiffness:
+    (omega1, omega2, engine speed, kappa'1, kappa_eff1, kappa'2, kappa_eff2)."""
+    w_e = 0.0 if gear != 0 and mode == CLUTCH_LOCKED else w_e_new
+    k1 = rest[0] / p[P.C_KAPPA_F]
+    k2 = rest[1] / p[P.C_KAPPA_R]
+    return 0.0, 0.0, w_e, k1, k1, k2, k2
+
+
+@jit_inline
+def sensed_slips(p, src, om1, om2, vfx, vrx):
+    """What a wheel-speed sensor gives the driver aids: each wheel's kinematic slip after the
+    step and at its start, ((front, rear), (front, rear))."""
+    r_w = p[P.WHEEL_RADIUS]
+    after = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))
+    before_f = (src[S.OMEGA_FRONT] * r_w - vfx) / max(abs(vfx), 1.0)
+    return after, (before_f, (src[S.OMEGA_REAR] * r_w - vrx) / max(abs(vrx), 1.0))
+
+
+@jit_inline
+def wheel_engine_phase(p, tab, src, u, gearbox_in, dt):
+    """The engine and clutch at the step's start: what the driven axle is joined to.
+
+    Engine torque (the TCS factor on the pedal, the downshift flare), clutch capacity, and the
+    automatic's clutch locking on matched speeds (docs/reference/equations.md#engine, #clutch).
+    gearbox_in = (gear, clutch mode, engine mode, automatic, shift interrupted). Returns
+    ((t_e, cap, the engine speed the clutch sees, engine off), governor at its limit, mode)."""
+    gear, mode, engine_mode, automatic, interrupted = gearbox_in
     w_e = src[S.ENGINE_SPEED]
     throttle = 0.0 if interrupted else u[U.THROTTLE_PEDAL] * src[S.TCS]
     t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle)
@@ -1335,26 +1576,55 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     if automatic and gear >= 1 and mode != CLUTCH_LOCKED and matched_speeds(p, w_e, w_in, cap, dt):
         mode = CLUTCH_LOCKED
         w_e_joined = w_in
-    t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
-    tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
+    return (t_e, cap, w_e_joined, engine_mode == ENGINE_OFF), gov_at_limit, mode
 
-    slip1 = (src[S.OMEGA_FRONT], src[S.KAPPA_FRONT], src[S.KEFF_FRONT], src[S.FX_FRONT])
-    slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
-    axle1 = (0, fz1, vfx, tan1, t_fric1)
-    axle2 = (1, fz2, vrx, tan2, t_fric2)
-    engine_in = (t_e, cap, w_e_joined, engine_mode == ENGINE_OFF)
-    if p[P.DRIVEN_REAR] > 0.5:
-        om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
-        om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)
-    else:
-        om1, ka1, ke1, fx1, fy1, mz1, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle1, slip1, dt)
-        om2, ka2, ke2, fx2, fy2, _ = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
-    engine_mode, crank_time, w_e_new = engine_mode_phase(
-        p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
-    )
 
-    speed = math.sqrt(vx * vx + vy * vy)
-    w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE])
+@jit_inline
+def rest_phase(p, src, drivetrain, kin, motion, tyre_forces, spin, t_frics, dt):
+    """The exact rest hold applied, so a stopped car stands instead of creeping or springing back.
+
+    A car :func:`rest_hold` stops stands with its wheels, the tyres keeping the static part of
+    their force; held at rest in the kinematic range, v and r snap to 0 once close
+    (docs/model.md "Rest"). drivetrain = (gear, clutch mode, cap, engine off); kin = (vx,
+    delta, w_blend, at_rest); motion = (vx_new, vy_new, r_new, a_x); tyre_forces = ((fx1, fx2),
+    (fy1, fyb1), (fz1, fz2)); spin = (omega1, kappa'1, kappa_eff1, omega2, kappa'2, kappa_eff2,
+    w_e_new). Returns motion, (fx1, fy1, fx2), spin after the hold and the (fx1, fx2) the tyres
+    keep."""
+    gear, mode, cap, engine_off = drivetrain
+    vx, delta, w_blend, at_rest = kin
+    vx_new, vy_new, r_new, ax = motion
+    (fx1, fx2), (fy1, _), _ = tyre_forces
+    om1, ka1, ke1, om2, ka2, ke2, w_e_new = spin
+    holds = holding_forces(p, gear, cap, engine_off, t_frics[0], t_frics[1])
+    spins = wheel_spins(p, src, gear, cap, om1, om2, engine_off and mode == CLUTCH_LOCKED)
+    held, forces_held, rest, moving = rest_hold(p, vx, vx_new, delta, *tyre_forces, spins, ax, holds, dt)
+    fx_state = (fx1, fx2)
+    if held:
+        vx_new = 0.0
+        fx1, fy1, fx2 = forces_held
+        ax *= moving
+        om1, om2, w_e_new, ka1, ke1, ka2, ke2 = held_wheels(p, gear, mode, w_e_new, rest)
+        fx_state = rest  # the tyres keep the static part: the stop does not spring back
+    if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
+        vy_new = 0.0
+        r_new = 0.0
+    return (vx_new, vy_new, r_new, ax), (fx1, fy1, fx2), (om1, ka1, ke1, om2, ka2, ke2, w_e_new), fx_state
+
+
+@jit_inline
+def wheel_body_phase(p, src, drivetrain, kin, loads, front, rear, w_e_new, t_frics, dt):
+    """The body's motion under the tyres' forces, once the wheels have stepped.
+
+    Lateral and yaw motion, the new (u, v) (docs/tyres.md), then the exact rest hold
+    (:func:`rest_phase`). drivetrain as rest_phase takes it; kin = (vx, vy, yaw_rate, delta,
+    w_blend); loads = (fz1, fz2, grade, drag, bank); front, rear = (omega, kappa', kappa_eff,
+    F_x, F_y) after the wheels' step. Returns ((vx_new, vy_new, r_new, a_x, vy_dot, r_dot),
+    (fx1, fx2, fy1, fyb1, fy2, fz1, fz2), the wheels' and engine's spin as rest_phase returns
+    it, and the (fx1, fx2) the tyres keep)."""
+    vx, vy, yaw_rate, delta, w_blend = kin
+    fz1, fz2, grade, drag, bank = loads
+    om1, ka1, ke1, fx1, fy1 = front
+    om2, ka2, ke2, fx2, fy2 = rear
     limits = (p[P.MU] * fz1, p[P.MU] * fz2)
     at_rest = abs(vx) < REST_SNAP
     vy_dot, r_dot, _, r_new, fy1, fyb1, fy2 = lateral_motion(
@@ -1363,47 +1633,89 @@ def evaluate_wheels(p, tab, x0, x, u, dt, y, advance):
     vx_new, vy_new, ax = body_velocities(
         p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
     )
-    holds = holding_forces(p, gear, cap, engine_mode == ENGINE_OFF, t_fric1, t_fric2)
-    spins = wheel_spins(p, src, gear, cap, om1, om2, engine_mode == ENGINE_OFF and mode == CLUTCH_LOCKED)
-    held, fx1h, fy1h, fx2h = rest_hold(p, vx, vx_new, delta, (fx1, fx2), (fy1, fyb1), (fz1, fz2), spins, ax, holds, dt)
-    if held:
-        vx_new = 0.0
-        ax = 0.0
-        fx1 = fx1h
-        fy1 = fy1h
-        fx2 = fx2h
-        om1 = 0.0
-        om2 = 0.0
-        if gear != 0 and mode == CLUTCH_LOCKED:
-            w_e_new = 0.0  # the engine locked to the held wheels stands with them
-        ka1 = ke1 = fx1 / p[P.C_KAPPA_F]
-        ka2 = ke2 = fx2 / p[P.C_KAPPA_R]
-    if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
-        vy_new = 0.0
-        r_new = 0.0
+    tyre_forces = ((fx1, fx2), (fy1, fyb1), (fz1, fz2))
+    spin = (om1, ka1, ke1, om2, ka2, ke2, w_e_new)
+    motion = (vx_new, vy_new, r_new, ax)
+    kin_rest = (vx, delta, w_blend, at_rest)
+    motion, (fx1, fy1, fx2), spin, fx_state = rest_phase(
+        p, src, drivetrain, kin_rest, motion, tyre_forces, spin, t_frics, dt
+    )
+    vx_new, vy_new, r_new, ax = motion
     # a_x is the body's acceleration along x, u' - v r: below the blend's top speed the (u, v)
     # rotation is only the dynamic share of the yaw increment, so u' - v r = F_x / m - (1 - w) v r
     ax -= (1.0 - w_blend) * vy * yaw_rate
-    r_w = p[P.WHEEL_RADIUS]
-    # the aids see what a wheel-speed sensor sees: the kinematic slip of each wheel
-    measured = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))
-    abs1, abs2, tcs = driver_aids(p, u, src, measured, (ke1, ke2), speed, dt)
+    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2)
+    return (vx_new, vy_new, r_new, ax, vy_dot, r_dot), forces, spin, fx_state
 
-    driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
-    shown = CLUTCH_OPEN if gear == 0 or cap <= 0.0 else mode
+
+@jit_inline
+def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
+    """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids
+    (``c``: ``tab`` flat, see :func:`vehicle_step_flat`)."""
+    src, reset = reset_source(x0, x, u)
+    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
+    engine_mode, crank_time = engine_start(p, src, u, automatic)
+    gear, mode, shift_timer = select_gear(p, src, u, automatic)
+    interrupted = automatic and shift_timer > 0.0
+    grade, bank, road_out, filters = road_phase(p, src, u, dt)
+    vx = src[S.VX]
+    vy = src[S.VY]
+    yaw_rate = src[S.YAW_RATE]
+    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
+    fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
+    gearbox_in = (gear, mode, engine_mode, automatic, interrupted)
+    engine_in, gov_at_limit, mode = wheel_engine_phase(p, tab, src, u, gearbox_in, dt)
+    t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
+    tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
+    axle1 = (0, fz1, vfx, tan1, t_fric1)
+    axle2 = (1, fz2, vrx, tan2, t_fric2)
+    front, rear, mz1, w_e_new, mode = wheel_axles_phase(p, c, src, gear, mode, engine_in, axle1, axle2, dt)
+    engine_mode, crank_time, w_e_new = engine_mode_phase(
+        p, engine_mode, crank_time, src[S.ENGINE_SPEED], w_e_new, gov_at_limit, mode, dt
+    )
+
+    speed = math.sqrt(vx * vx + vy * vy)
+    kin = (vx, vy, yaw_rate, delta, lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE]))
+    drivetrain = (gear, mode, engine_in[1], engine_mode == ENGINE_OFF)
+    motion, forces, spin, fx_state = wheel_body_phase(
+        p, src, drivetrain, kin, (fz1, fz2, grade, drag, bank), front, rear, w_e_new, (t_fric1, t_fric2), dt
+    )
+    vx_new, vy_new, r_new, ax, vy_dot, r_dot = motion
+    om1, ka1, ke1, om2, ka2, ke2, w_e_new = spin
+    measured, before = sensed_slips(p, src, om1, om2, vfx, vrx)
+    closed = gear != 0 and mode == CLUTCH_LOCKED
+    aids = driver_aids(p, u, src, measured, before, closed, speed, dt)
+
     kinematics = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot)
-    meters = (driven, w_e, t_e, brake_force, gear, shown)
-    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, 0.0)
-    alphas = (math.atan(tan1), math.atan(tan2))
-    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_rates, meters, forces, alphas)
-    aids = (abs1 < 1.0 or abs2 < 1.0, tcs < 1.0)
-    write_wheel_outputs(p, src, y, mz1, fy1, (ke1, ke2), aids)
+    meters = (brake_force, gear, mode, engine_in[0], engine_in[1])
+    write_wheel_row(
+        p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_out, meters, forces, (tan1, tan2), mz1, (ke1, ke2), aids
+    )
     if not advance:
         return
     powertrain = (w_e_new, engine_mode, crank_time, gear, mode, shift_timer)
     flags = (False, ax, u[U.CONTACT_KEY] > 0.5, reset)
     commit(src, x, x[S.STEP_COUNT], dt, (vx_new, vy_new, r_new), powertrain, flags, filters)
-    commit_wheels(x, (om1, ka1, ke1, fx1), (om2, ka2, ke2, fx2), (abs1, abs2, tcs))
+    commit_wheels(x, (om1, ka1, ke1, fx_state[0]), (om2, ka2, ke2, fx_state[1]), aids)
+
+
+@jit_inline
+def write_wheel_row(p, src, y, t, kinematics, road_out, meters, forces, tans, mz1, keffs, aids):
+    """The default variant's outputs row: the columns both variants share, then the wheels' own.
+
+    :func:`write_outputs`, then :func:`write_wheel_outputs`. meters = (brake force, gear,
+    clutch mode, t_e, cap); forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2); tans = the slip
+    angles' tangents; aids = (abs_front, abs_rear, tcs, tcs_brake) after the step."""
+    brake_force, gear, mode, t_e, cap = meters
+    driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
+    shown = CLUTCH_OPEN if gear == 0 or cap <= 0.0 else mode
+    powertrain = (driven, src[S.ENGINE_SPEED], t_e, brake_force, gear, shown)
+    alphas = (math.atan(tans[0]), math.atan(tans[1]))
+    # phi1 = 0: the aligning torque is PAC2002's, written over the trail model's below
+    write_outputs(p, src, y, t, kinematics, road_out, powertrain, forces + (0.0,), alphas)
+    abs1, abs2, tcs, _ = aids
+    active = (abs1 < 1.0 or abs2 < 1.0, tcs < 1.0 or src[S.TCS_BRAKE] > 0.0)
+    write_wheel_outputs(p, src, y, mz1, forces[2], keffs, active)
 
 
 @jit_inline
@@ -1435,13 +1747,26 @@ def commit_wheels(xn, front, rear, aids):
     xn[S.ABS_FRONT] = aids[0]
     xn[S.ABS_REAR] = aids[1]
     xn[S.TCS] = aids[2]
+    xn[S.TCS_BRAKE] = aids[3]
 
 
 @jit_inline
 def vehicle_step(p, tab, x0, x, u, dt, y):
-    """Advance ``x`` by one step ``dt``; ``y`` gets the outputs of the current row."""
+    """Advance ``x`` by one step ``dt``; ``y`` gets the outputs of the current row. For a
+    caller that steps once per call; a loop flattens the table once, for :func:`vehicle_step_flat`."""
     if p[P.F_WHEELS] > 0.5:
-        evaluate_wheels(p, tab, x0, x, u, dt, y, True)
+        evaluate_wheels(p, tab, tab.reshape(tab.size), x0, x, u, dt, y, True)
+    else:
+        evaluate(p, tab, x0, x, u, dt, y, True)
+
+
+@jit_inline
+def vehicle_step_flat(p, tab, c, x0, x, u, dt, y):
+    """:func:`vehicle_step` with ``c`` = ``tab.reshape(tab.size)`` (a view) from the caller: the
+    table as one row, where the PAC2002 coefficients are read at offsets. A reshape is a call
+    into numba's runtime, so a loop makes it once rather than every step."""
+    if p[P.F_WHEELS] > 0.5:
+        evaluate_wheels(p, tab, c, x0, x, u, dt, y, True)
     else:
         evaluate(p, tab, x0, x, u, dt, y, True)
 
@@ -1450,6 +1775,6 @@ def vehicle_step(p, tab, x0, x, u, dt, y):
 def vehicle_outputs(p, tab, x0, x, u, dt, y):
     """The outputs row of state ``x`` under inputs ``u``, leaving ``x`` as it is."""
     if p[P.F_WHEELS] > 0.5:
-        evaluate_wheels(p, tab, x0, x, u, dt, y, False)
+        evaluate_wheels(p, tab, tab.reshape(tab.size), x0, x, u, dt, y, False)
     else:
         evaluate(p, tab, x0, x, u, dt, y, False)

@@ -99,14 +99,25 @@ _PINNED: list = []
 
 
 def pin_fmu_binary(resources: str | Path) -> None:
-    """Keep the FMU's own shared library loaded until the process ends.
+    """Keep the FMU's own shared library loaded, and let go of its C layer's
+    interpreter state when Python exits, before the C++ exit code runs.
 
-    A host that frees the FMU unloads its binary (FMPy: ``dlclose``), but the
-    Python modules this FMU imported first (numba, llvmlite, scipy) stay alive
-    in the host's interpreter and still reach into it at exit: the process then
-    aborts with a corrupted heap. Loading the binary once more from here keeps
-    its reference count above zero, so the host's unload leaves it mapped.
+    The C layers of pythonfmu 0.7 and pythonfmu3 0.3.4 keep a ``shared_ptr`` to
+    their interpreter state in a namespace-scope global. On Linux the library is
+    never unloaded (it has GNU-unique C++ symbols, so ``dlclose`` leaves it
+    mapped), and at exit two things release that global: first its C++ static
+    destructor, which frees the state but leaves the pointer in place, then the
+    library's destructor function (``onLibraryUnload`` -> the exported
+    ``finalizePythonInterpreter``), which resets the pointer once more and so
+    decrements a reference count inside freed heap memory. glibc aborts later
+    (``corrupted double-linked list``, e.g. in libgfortran's ``close_units``),
+    docs/fmu.md. Calling ``finalizePythonInterpreter`` from an ``atexit``
+    handler empties the global while the interpreter still runs (instances the
+    host has not freed keep their own references); both later releases then
+    find an empty pointer and do nothing. The handle loaded here keeps the
+    binary mapped for that call on every platform.
     """
+    import atexit
     import ctypes
     import sys
 
@@ -116,9 +127,14 @@ def pin_fmu_binary(resources: str | Path) -> None:
         if str(lib) in (str(p) for p, _ in _PINNED):
             continue
         try:
-            _PINNED.append((lib, ctypes.CDLL(str(lib))))
+            handle = ctypes.CDLL(str(lib))
         except OSError:  # another platform's binary
-            pass
+            continue
+        _PINNED.append((lib, handle))
+        release = getattr(handle, "finalizePythonInterpreter", None)
+        if release is not None:
+            release.restype = None
+            atexit.register(release)
 
 
 class CarFmu:

@@ -368,6 +368,13 @@ def axle_forces_tan(kappa, tan_alpha, fz_axle, mu_road, c, o):
 
 
 @jit
+def axle_forces_tan_xy(kappa, tan_alpha, fz_axle, mu_road, c, o):
+    """(F_x, F_y, 0) of an axle from tan of the slip angle: ``axle_forces_tan`` without the
+    aligning torque, for an axle whose M_z nothing uses (the rear of a single-track model)."""
+    return _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, False)
+
+
+@jit
 def axle_forces_xy(kappa, alpha, fz_axle, mu_road, c, o):
     """(F_x, F_y) of an axle [N], as ``axle_forces`` without the aligning torque (cheaper:
     for an axle whose M_z nothing uses)."""
@@ -377,7 +384,11 @@ def axle_forces_xy(kappa, alpha, fz_axle, mu_road, c, o):
 
 @jit
 def _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, with_mz):
-    """The mirrored pair's (F_x, F_y, M_z); M_z = 0 unless ``with_mz``."""
+    """The mirrored pair's (F_x, F_y, M_z); M_z = 0 unless ``with_mz``.
+
+    The load terms are evaluated once for both tyres (they share F_z / 2). At alpha = 0
+    (straight running, most of a drive) the pair is :func:`_straight`.
+    """
     if fz_axle <= 0.0 or mu_road <= 0.0:
         return 0.0, 0.0, 0.0
     fz = _tyre_load(fz_axle, c, o)
@@ -387,18 +398,19 @@ def _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, with_mz):
     bx, cx, dx, ex0, shx, svx, kx = _long_terms(fz, dfz, lmux, c, o)
     by, cy, dy, ey0, shy, svy, ky, muy = _lat_terms(fz, fz0p, dfz, lmuy, c, o)
     fx0 = _fx0(kappa, bx, cx, dx, ex0, shx, svx, c, o)
+    f_max = 2.0 * _peak_force(cx, dx, svx, cy, dy, svy)
     t = tan_alpha
+    if t == 0.0:
+        return _straight(fx0, f_max)
     kn = kappa / mu_road
     tn = t / mu_road
-    bxa, cxa, exa, shxa, gxa0 = _combined_x_terms(kn, dfz, c, o)
-    fx_l = _g_xa(-tn, bxa, cxa, exa, shxa, gxa0) * fx0
-    fx_r = _g_xa(tn, bxa, cxa, exa, shxa, gxa0) * fx0
+    fx_l, fx_r = _pair_fx(fx0, kn, tn, dfz, c, o)
     fy_l = _fy0(-t, by, cy, dy, ey0, shy, svy, c, o)
     fy_r = _fy0(t, by, cy, dy, ey0, shy, svy, c, o)
     if kappa != 0.0:  # G_yk = 1 exactly at kappa = 0
         fy_l *= _g_ky(kn, -tn, dfz, c, o)
         fy_r *= _g_ky(kn, tn, dfz, c, o)
-    fx, fy = _friction_bound(fx_l + fx_r, fy_l - fy_r, 2.0 * _peak_force(cx, dx, svx, cy, dy, svy))
+    fx, fy = _friction_bound(fx_l + fx_r, fy_l - fy_r, f_max)
     if not with_mz or not _has_mz(c, o):
         return fx, fy, 0.0
     svk = _svyk(kn, tn, fz, dfz, muy, c, o) if c[o + TC.SSZ2] != 0.0 else 0.0
@@ -409,6 +421,27 @@ def _axle(kappa, tan_alpha, fz_axle, mu_road, c, o, with_mz):
     mz_l = _mz(-t, cos_a, kk, fy_l, fy_l + svk, fx_l, bt, ct, dt, et0, sht, br, dr, shf, fz0p, c, o)
     mz_r = _mz(t, cos_a, kk, fy_r, fy_r + svk, fx_r, bt, ct, dt, et0, sht, br, dr, shf, fz0p, c, o)
     return fx, fy, mz_l - mz_r
+
+
+@jit
+def _straight(fx0, f_max):
+    """The pair at alpha = 0 (straight running): both tyres see the same slips, alpha* = -0
+    and +0 entering the formulas only through alpha* + S_H and squares. So G_xa = 1
+    (eq. 4.E50 at alpha_S = S_Hxa: the weight over itself), and the two tyres' side forces
+    and aligning torques, the same numbers, cancel exactly: nothing but F_x0 is evaluated."""
+    fx, fy = _friction_bound(fx0 + fx0, 0.0, f_max)
+    return fx, fy, 0.0
+
+
+@jit
+def _pair_fx(fx0, kn, tn, dfz, c, o):
+    """(F_x of the left tyre, of the right) = G_xa(-+alpha* / mu_road) F_x0. Where F_x0 = 0
+    (no slip) the weights are not evaluated: G_xa is finite and >= 0, so G_xa F_x0 is
+    that zero itself."""
+    if fx0 == 0.0:
+        return fx0, fx0
+    bxa, cxa, exa, shxa, gxa0 = _combined_x_terms(kn, dfz, c, o)
+    return _g_xa(-tn, bxa, cxa, exa, shxa, gxa0) * fx0, _g_xa(tn, bxa, cxa, exa, shxa, gxa0) * fx0
 
 
 @jit

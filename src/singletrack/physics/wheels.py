@@ -10,7 +10,11 @@ Vehicle Dynamics* (2006), sec. 7.2 (eq. 7.8, 7.9):
 
 with the low-speed damping of sec. 8.6 (and Bernard & Clover, SAE 950311): below v_low
 the tyre force sees kappa_eff = kappa' + d (omega r - v_cx), d = k_low / C_kappa (1 +
-cos(pi |v_cx| / v_low)) / 2, which damps the wheel-tyre spring at rest.
+cos(pi |v_cx| / v_low)) / 2, which damps the wheel-tyre spring at rest, and the carcass
+damper d_c = k_cx / C_kappa in parallel with the carcass spring (``carcass_damping``):
+sigma (1 + d_c |v_cx|) dkappa'/dt + |v_cx| kappa' = omega r - v_cx and kappa_eff =
+(kappa' + (d + d_c)(omega r - v_cx)) / (1 + d_c |v_cx|), which damps the wheel on that
+spring at any speed (vehicle.py passes sigma (1 + d_c |v|) and k / (1 + d_c |v|) here).
 
 The wheel-slip loop is stiff (sqrt(C r^2 / (J sigma)) ~ 150 rad/s at rest, |v_cx|/sigma ~
 200 1/s at 60 m/s), so it is advanced by backward Euler, linear in (omega, kappa') with the
@@ -30,6 +34,13 @@ def low_speed_damping(v_cx, v_low, d_max):
     if s >= v_low:
         return 0.0
     return d_max * 0.5 * (1.0 + math.cos(math.pi * s / v_low))
+
+
+@jit
+def carcass_damping(inertia, r, sigma, c_kappa, zeta):
+    """d_c = k_cx / C_kappa [s/m] of the carcass damper k_cx that gives the wheel's own mode on
+    the tyre's carcass spring (C_kappa / sigma against J / r^2) the damping ratio ``zeta``."""
+    return 2.0 * zeta * math.sqrt(inertia / (r * r * sigma * c_kappa))
 
 
 @jit

@@ -8,7 +8,6 @@ explained in the check's ``justification``.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -24,23 +23,6 @@ KMH = 1.0 / 3.6
 
 def _car(ctx: Context) -> theory.Car:
     return theory.Car.from_vehicle(ctx.vehicle, ctx.variant)
-
-
-#: Note of the checks that run the axle-mode model of a car with wheel spin states.
-AXLE_MODE_NOTE = (
-    "this car has wheel spin states (docs/model.md): this check's power-balance and mu F_z references are "
-    "those of the axle-mode model, so it runs the same car with [wheels] spin_states = false; the wheel model's "
-    "braking, launch, energy and friction bound are the wheels check"
-)
-
-
-def _axle_mode(ctx: Context) -> tuple[Context, list[str]]:
-    """The context on the axle-mode model when the car has wheel spin states, and its note."""
-    if ctx.variant == "default" and ctx.vehicle.values.get("wheels.spin_states", False):
-        return dataclasses.replace(ctx, vehicle=ctx.vehicle.with_values({"wheels.spin_states": False})), [
-            AXLE_MODE_NOTE
-        ]
-    return ctx, []
 
 
 def _gear_for(car: theory.Car, v: float) -> int:
@@ -359,9 +341,20 @@ def check_coast_down(ctx: Context) -> CheckResult:
 
 
 # ---- 4. acceleration and top speed ---------------------------------------------------------
+#: How the acceleration check reads a car with wheel spin states.
+WHEELS_ACCEL_NOTE = (
+    "wheel spin states (docs/tyres.md): the engine turns with the driven wheels, which slip ahead of the "
+    "road by the PAC2002 tyre's kappa at the force they pass (solved on the independent evaluation), and "
+    "with them their inertia weighs (1 + kappa) times; the automatic shifts on road speed; the launch "
+    "clutch's traction limit is the tyre's peak F_x; a wheelspin launch is bounded by that peak (the "
+    "wheels check compares it with and without traction control); the in-gear runs are timed from "
+    "85 km/h, after the free-rolling wheels have spun up to their drive slip (about 0.2 s)"
+)
+
+
 def check_acceleration(ctx: Context) -> CheckResult:
-    ctx, mode_note = _axle_mode(ctx)
     car = _car(ctx)
+    wheels = car.pac is not None
     metrics = []
     # 0-100 km/h, automatic, full throttle from rest
     res = ctx.run("full_throttle", 15.0, {"gear_type_switch": 1, "automatic_gear": 6, "throttle_pedal": 1.0})
@@ -370,7 +363,22 @@ def check_acceleration(ctx: Context) -> CheckResult:
     t_r = theory.time_to(t_ref, v_ref, 100.0 * KMH)
     n_events = max(1, len(events))
     tol_0100 = n_events * ctx.dt + 5e-4 * t_r
-    metrics.append(Metric("0–100 km/h, automatic, full throttle", t_r, t_m, tol_0100, "s"))
+    driven = res["slip_ratio_rear" if car.driven_rear else "slip_ratio_front"]
+    if wheels and float(np.max(driven)) > car.peak_drive_slip():
+        # the tyres pass their peak (and traction control acts): no power balance holds, but
+        # nothing beats the peak traction the reference assumes
+        metrics.append(
+            Metric(
+                "0–100 km/h, automatic, tyres past their peak: no faster than at the peak",
+                t_r,
+                t_m,
+                tol_0100,
+                "s",
+                "min",
+            )
+        )
+    else:
+        metrics.append(Metric("0–100 km/h, automatic, full throttle", t_r, t_m, tol_0100, "s"))
     # launch at the traction limit: manual, engine revved, clutch dropped
     launch = ctx.run(
         "launch",
@@ -381,7 +389,21 @@ def check_acceleration(ctx: Context) -> CheckResult:
     vx = launch["vx_mps"]
     wheel = launch["wheel_speed_rpm"] * theory.RPM * car.r
     spin = (wheel > vx * 1.02 + 0.1) & (vx > 0.5) & (launch["time_s"] > 1.6)
-    if spin.any() and not car.thesis:
+    if spin.any() and wheels:
+        # past its peak a spinning PAC2002 tyre gives less than the peak: the peak is a bound
+        v_grid = np.linspace(float(vx[spin].min()), float(vx[spin].max()), 17)
+        a_ref = np.interp(vx[spin], v_grid, [car.traction_limited_accel(v) for v in v_grid])
+        metrics.append(
+            Metric(
+                "wheelspin launch: mean acceleration at most the tyre's peak traction allows",
+                float(np.mean(a_ref)),
+                float(np.mean(launch["ax_mps2"][spin])),
+                0.0,
+                "m/s²",
+                "max",
+            )
+        )
+    elif spin.any() and not car.thesis:
         a_ref = np.array([car.traction_limited_accel(v) for v in vx[spin]])
         dev = float(np.max(np.abs(launch["ax_mps2"][spin] / a_ref - 1.0)))
         a_mean_ref = float(np.mean(a_ref))
@@ -394,14 +416,18 @@ def check_acceleration(ctx: Context) -> CheckResult:
         metrics.append(Metric("launch: driven tyres reach their limit", 1.0, 0.0, 0.0, "", "abs"))
     # 80-120 km/h in 4th and 5th
     in_gear = {}
+    # free-rolling wheels at the start take about 0.2 s to reach their drive slip: time them from 85 km/h
+    v_from = 85.0 if wheels else 80.0
     for g in (4, 5):
         r = ctx.run(
             f"in_gear_{g}", 20.0, {"manual_gear_stick": g, "throttle_pedal": 1.0}, {"vx_mps": 80.0 * KMH, "gear": g}
         )
-        tm = theory.time_to(r["time_s"], r["vx_mps"], 120.0 * KMH)
+        t_from = theory.time_to(r["time_s"], r["vx_mps"], v_from * KMH)
+        tm = theory.time_to(r["time_s"], r["vx_mps"], 120.0 * KMH) - t_from
         tr, tt, vv = theory.gear_acceleration(car, g, 80.0 * KMH, 120.0 * KMH)
+        tr -= theory.time_to(tt, vv, v_from * KMH)
         in_gear[g] = (r, tt, vv)
-        metrics.append(Metric(f"80–120 km/h in {g}th gear", tr, tm, 2e-4, "s", "rel"))
+        metrics.append(Metric(f"{v_from:.0f}–120 km/h in {g}th gear", tr, tm, 2e-4, "s", "rel"))
     # top speed in each gear
     gears = (2, 5) if ctx.quick else tuple(range(1, len(car.ratios) + 1))
     tops = []
@@ -420,7 +446,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
     notes = [
         "0–100 km/h reference phases: " + ", ".join(f"{m} {g} at {t:.2f} s" for t, m, g in events),
         f"top speed {best[1] * 3.6:.1f} km/h in gear {best[0]} (power balance)",
-        *mode_note,
+        *([WHEELS_ACCEL_NOTE] if wheels else []),
     ]
 
     def plot(plt):
@@ -481,9 +507,31 @@ def check_acceleration(ctx: Context) -> CheckResult:
 
 
 # ---- 5. braking and the handbrake --------------------------------------------------------------
+#: How the braking check reads a car with wheel spin states.
+WHEELS_BRAKE_NOTE = (
+    "wheel spin states (docs/tyres.md): brakes are torques on the wheels and the tyre's force follows its "
+    "slip with the relaxation length sigma_kappa, so the stop may run up to sigma_kappa beyond the "
+    "power-balance distance; on the handbrake run the rear wheels stop turning under the handbrake and "
+    "then slide at kappa = -1, where the force is compared with the independent PAC2002 evaluation and "
+    "the friction use with its mu_peak"
+)
+
+
+def _locked_rear_forces(car: theory.Car, hb) -> tuple[np.ndarray, np.ndarray]:
+    """Independent rear-axle force and mu_peak of a PAC2002 car on the handbrake run's rows:
+    the locked wheel slides at kappa = -1, the slip angle from the body's motion."""
+    from . import pac2002_reference as ref
+
+    assert car.pac is not None
+    u = hb["vx_mps"]
+    tan_a = -(hb["vy_mps"] - car.b * np.radians(hb["yaw_rate_dps"])) / np.maximum(np.abs(u), 0.1)
+    fx, fy, _, _, _, mu_peak = ref.axle(car.pac[1], -np.ones_like(u), np.arctan(tan_a), hb["fz_rear_n"], car.mu)
+    return np.hypot(fx, fy), mu_peak
+
+
 def check_braking(ctx: Context) -> CheckResult:
-    ctx, mode_note = _axle_mode(ctx)
     car = _car(ctx)
+    wheels = car.pac is not None
     v0 = 100.0 * KMH
     t_b = 0.0
     res = ctx.run("brake_100", 6.0, {"brake_pedal": 1.0}, {"vx_mps": v0})
@@ -497,8 +545,39 @@ def check_braking(ctx: Context) -> CheckResult:
     else:
         s_meas = t_stop = float("nan")
     s_ref, s_simple = theory.stopping_distance(car, v0)
+    mus = (car.braking_mu(True), car.braking_mu(False)) if wheels else ((car.mu, car.mu), (car.mu, car.mu))
+    if wheels and (car.brake_f >= mus[0][0] or car.brake_r >= mus[1][0]):
+        # brakes beyond the tyres' peak: ABS holds near the peak, locked wheels slide; the stop
+        # lies between the peak and the sliding friction's v0^2 / (2 g mu), less 3 % for the
+        # resistance and load transfer (as the wheels check)
+        m_g = car.m * car.g
+        fz1, fz2 = car.static_loads()
+        mu_peak = (mus[0][0] * fz1 + mus[1][0] * fz2) / m_g
+        mu_slide = (min(car.brake_f, mus[0][1]) * fz1 + min(car.brake_r, mus[1][1]) * fz2) / m_g
+        band = (0.97 * v0 * v0 / (2.0 * car.g * mu_peak), v0 * v0 / (2.0 * car.g * mu_slide))
+        stop = Metric(
+            "stopping distance from 100 km/h, brakes beyond the tyres' peak: within [peak, sliding] bounds",
+            band,
+            s_meas,
+            0.0,
+            "m",
+            "band",
+        )
+    elif wheels:
+        # the tyres' force builds over their relaxation length: the car runs at most sigma further
+        sigma = max(car.relaxation_length(True), car.relaxation_length(False))
+        stop = Metric(
+            "stopping distance from 100 km/h, full pedal (within the relaxation length sigma_kappa beyond)",
+            (s_ref * (1.0 - 5e-4), s_ref + sigma),
+            s_meas,
+            0.0,
+            "m",
+            "band",
+        )
+    else:
+        stop = Metric("stopping distance from 100 km/h, full pedal", s_ref, s_meas, 5e-4, "m", "rel")
     metrics = [
-        Metric("stopping distance from 100 km/h, full pedal", s_ref, s_meas, 5e-4, "m", "rel"),
+        stop,
         Metric(
             "stays stopped (min speed after the stop)",
             0.0,
@@ -514,19 +593,36 @@ def check_braking(ctx: Context) -> CheckResult:
         "handbrake_turn", 4.0, {"steer_deg": 3.0, "handbrake": [[0.0, 0.0], [1.0, 0.0], [1.2, 1.0]]}, {"vx_mps": v1}
     )
     th = hb["time_s"]
-    locked = (th >= 1.2) & (np.hypot(hb["vx_mps"], hb["vy_mps"]) > 2.0)
-    ratio = np.hypot(hb["fx_rear_n"], hb["fy_rear_n"]) / (car.mu * hb["fz_rear_n"])
-    before = (th > 0.5) & (th < 1.0)
-    metrics.append(
-        Metric(
-            "rear force / (μ F_z2) while the handbrake locks the rear",
-            1.0,
-            float(np.max(np.abs(ratio[locked] - 1.0))) + 1.0 if locked.any() else 0.0,
-            1e-6,
-            "",
-            "abs",
+    force = np.hypot(hb["fx_rear_n"], hb["fy_rear_n"])
+    if wheels:
+        # the handbrake stops the rear wheels within a second; 0.3 s later (over 5 relaxation
+        # times sigma / V) their slip is -1, and while the car still runs forwards the axle's
+        # force is the independent PAC2002 axle's at kappa = -1
+        f_ref, mu_rows = _locked_rear_forces(car, hb)
+        stood = hb["wheel_speed_rear_rpm"] == 0.0
+        k_lock = int(np.argmax(stood)) if stood.any() else len(th)
+        locked = stood & (th >= th[min(k_lock, len(th) - 1)] + 0.3) & (hb["vx_mps"] > 2.0)
+        limit = mu_rows * hb["fz_rear_n"]
+        ratio = force / limit
+        dev = float(np.max(np.abs(force[locked] / f_ref[locked] - 1.0))) if locked.any() else 1.0
+        metrics.append(
+            Metric("locked rear: force against the PAC2002 axle at kappa = -1", 0.0, dev * 100.0, 0.05, "%", "max")
         )
-    )
+    else:
+        locked = (th >= 1.2) & (np.hypot(hb["vx_mps"], hb["vy_mps"]) > 2.0)
+        limit = car.mu * hb["fz_rear_n"]
+        ratio = force / limit
+        metrics.append(
+            Metric(
+                "rear force / (μ F_z2) while the handbrake locks the rear",
+                1.0,
+                float(np.max(np.abs(ratio[locked] - 1.0))) + 1.0 if locked.any() else 0.0,
+                1e-6,
+                "",
+                "abs",
+            )
+        )
+    before = (th > 0.5) & (th < 1.0)
     metrics.append(
         Metric("rear friction use before the pull (below the limit)", 1.0, float(np.max(ratio[before])), 0.0, "", "max")
     )
@@ -548,7 +644,7 @@ def check_braking(ctx: Context) -> CheckResult:
         axs[0].set_ylabel("speed [km/h]")
         axs[0].set_title("full braking from 100 km/h")
         phi = np.linspace(0, 2 * np.pi, 200)
-        lim = car.mu * hb["fz_rear_n"]
+        lim = limit
         axs[1].plot(np.cos(phi), np.sin(phi), "--", label="friction circle |F| = μ F_z2")
         show = th < 1.2
         axs[1].plot(
@@ -588,7 +684,10 @@ def check_braking(ctx: Context) -> CheckResult:
         ],
         metrics,
         plot,
-        [f"simple v²/(2a) with a = μ_b g m/m_app: {s_simple:.2f} m; stop after {t_stop:.3f} s", *mode_note],
+        [
+            f"simple v²/(2a) with a = μ_b g m/m_app: {s_simple:.2f} m; stop after {t_stop:.3f} s",
+            *([WHEELS_BRAKE_NOTE] if wheels else []),
+        ],
     )
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -94,6 +94,10 @@ class Car:
     #: the linear theory then takes the tyre's own stiffnesses, evaluated independently
     #: (pac2002_reference), at the axle loads; None: the vehicle file's Magic Formula (eq. 1-30).
     pac: tuple[dict[str, float], dict[str, float]] | None = None
+    #: the driven tyre's F_x(kappa, F_z) on a grid, built on first use (:meth:`driven_slip`)
+    _slip_grid: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    #: per gear, the locked engine speed over road speed, built on first use (:meth:`locked_engine_speed`)
+    _locked_tables: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def from_vehicle(cls, v: Vehicle, variant: str = "default") -> Car:
@@ -228,18 +232,23 @@ class Car:
 
     def drive_slip(self, fx: float, fz: float, front: bool) -> float:
         """Longitudinal slip kappa at which an axle's PAC2002 tyre gives F_x = fx at load fz
-        (bisection on the independent evaluation, within the peak); 0 without PAC2002 tyres."""
+        (Newton on the independent evaluation from kappa = 0: below the peak F_x(kappa) is
+        concave, so the iterates rise monotonically to the root); 0 without PAC2002 tyres."""
         if self.pac is None or fx == 0.0:
             return 0.0
         coeffs = self.pac[0] if front else self.pac[1]
-        lo, hi = (0.0, 0.15) if fx > 0.0 else (-0.15, 0.0)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if _pac_axle(coeffs, mid, 0.0, fz, self.mu)[0] < fx:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
+        h = 1e-7
+        kappa = 0.0
+        for _ in range(30):
+            f0 = _pac_axle(coeffs, kappa, 0.0, fz, self.mu)[0]
+            slope = (_pac_axle(coeffs, kappa + h, 0.0, fz, self.mu)[0] - f0) / h
+            if slope <= 0.0:  # at or past the peak: the force cannot be reached
+                return kappa
+            step = (fx - f0) / slope
+            kappa += step
+            if abs(step) < 1e-10:
+                break
+        return kappa
 
     def slip_stiffness(self, fz: float, front: bool = False) -> float:
         """dF_x/dkappa of an axle's PAC2002 tyre at zero slip and load fz [N]."""
@@ -320,11 +329,141 @@ class Car:
         return float(np.interp(w, xs, ys))
 
     def engine_speed(self, v: float, gear: int) -> float:
+        """Engine speed of a rolling car in ``gear``, the driven wheels at the road's speed."""
         return v * self.ratios[gear - 1] * self.i_fd / self.r
 
-    def drive_force(self, v: float, gear: int) -> float:
-        """Full-throttle traction force with the clutch locked: eta T_max i_g i_fd / r (eq. 1-6 ... 1-11)."""
-        return self.eta * self.full_load(self.engine_speed(v, gear)) * self.ratios[gear - 1] * self.i_fd / self.r
+    def drive_force(self, v: float, gear: int, tabulated: bool = False) -> float:
+        """Full-throttle traction force with the clutch locked: eta T_max i_g i_fd / r (eq. 1-6 ... 1-11)
+        at the engine speed the driven tyre's slip gives (solved, or from the table of
+        :meth:`locked_engine_speed` inside integrations)."""
+        ig = self.ratios[gear - 1] * self.i_fd
+        w = self.locked_engine_speed(v, gear) if tabulated else self.solve_locked_engine_speed(v, gear)
+        return self.eta * self.full_load(w) * ig / self.r
+
+    # ---- the driven tyre's slip, for cars with wheel spin states (docs/tyres.md) -----------------------------
+    def axle_loads(self, v: float, ax: float) -> tuple[float, float]:
+        """Axle loads with lift and the load transfer of acceleration ax (eq. 1-24, 1-25)."""
+        w = self.m * self.g - self.lift(v)
+        shift = self.m * ax * self.h / self.L
+        return (w * self.b - self.m * ax * self.h) / self.L, w * self.a / self.L + shift
+
+    def driven_tyre_force(self, v: float, ax: float) -> float:
+        """Longitudinal force the driven tyres carry at speed v and acceleration ax: the body's
+        m a plus drag plus what the undriven wheels take (their rolling resistance, a moment
+        on the wheel, and their inertia J a / r^2)."""
+        fz1, fz2 = self.axle_loads(v, ax)
+        f = self.f0 + self.k_roll * v * v
+        roll_undriven = f * (fz1 if self.driven_rear else fz2)
+        drag = 0.5 * self.rho * self.area * self.cx * v * v
+        return (self.m + 0.5 * self.j_w / self.r**2) * ax + drag + roll_undriven
+
+    def driven_slip(self, v: float, ax: float) -> float:
+        """Slip kappa of the driven tyres at speed v and acceleration ax (0 without PAC2002 tyres),
+        read off the driven tyre's F_x(kappa, F_z) tabulated once from the independent
+        evaluation (401 slips up to the peak, 41 loads over 0.4 ... 1.6 of the static load:
+        the interpolation errs by < 1e-6 in kappa, far inside every tolerance that uses it),
+        so the integrations below can call it at every right-hand-side evaluation."""
+        if self.pac is None:
+            return 0.0
+        fz = self.axle_loads(v, ax)[1 if self.driven_rear else 0]
+        fx = self.driven_tyre_force(v, ax)
+        if self._slip_grid is None:
+            self._slip_grid = self._tabulate_driven_tyre()
+        kappas, loads, forces = self._slip_grid
+        j = int(np.clip(np.searchsorted(loads, fz) - 1, 0, loads.size - 2))
+        w = (fz - loads[j]) / (loads[j + 1] - loads[j])
+        row = (1.0 - w) * forces[j] + w * forces[j + 1]
+        if not 0.0 <= fx < row[-1] or not loads[0] <= fz <= loads[-1]:
+            return self.drive_slip(fx, fz, not self.driven_rear)  # off the table: solve directly
+        return float(np.interp(fx, row, kappas))
+
+    def _tabulate_driven_tyre(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(kappa grid, loads, F_x rows) of the driven tyre, each row made non-decreasing (held
+        at its peak beyond it), from one call of the independent evaluation."""
+        assert self.pac is not None
+        from . import pac2002_reference as ref
+
+        coeffs = self.pac[1] if self.driven_rear else self.pac[0]
+        fz_static = self.static_loads()[1 if self.driven_rear else 0]
+        loads = np.linspace(0.4, 1.6, 41) * fz_static
+        kappas = np.linspace(0.0, 0.5, 2001)
+        k2, f2 = np.meshgrid(kappas, loads)
+        forces = ref.axle(coeffs, k2, np.zeros_like(k2), f2, self.mu)[0]
+        return kappas, loads, np.maximum.accumulate(forces, axis=1)
+
+    def locked_engine_speed(self, v: float, gear: int) -> float:
+        """Engine speed at full throttle with the clutch locked, with the driven tyre's slip
+        (:meth:`solve_locked_engine_speed`), tabulated once per gear over 241 road speeds up
+        to the rev limit and interpolated (the solution is smooth in v: the interpolation errs
+        by < 1e-7 relative, so the integrations can call it at every evaluation)."""
+        if self.pac is None or v <= 0.0:
+            return self.engine_speed(v, gear)
+        table = self._locked_tables.get(gear)
+        if table is None:
+            v_top = 1.05 * self.w_max * self.r / (self.ratios[gear - 1] * self.i_fd)
+            grid = np.linspace(0.0, v_top, 241)
+            table = (grid, np.array([self.solve_locked_engine_speed(x, gear) for x in grid]))
+            self._locked_tables[gear] = table
+        if v > table[0][-1]:
+            return self.solve_locked_engine_speed(v, gear)
+        return float(np.interp(v, *table))
+
+    def solve_locked_engine_speed(self, v: float, gear: int) -> float:
+        """The w with w = v (1 + kappa) i / r, kappa the driven tyre's slip at the force the
+        engine gives at w (Brent's method between the rolling speed and 30 % above it: near
+        the rev limiter's fade the torque changes too fast for a fixed-point iteration)."""
+        w0 = self.engine_speed(v, gear)
+        if self.pac is None or v <= 0.0:
+            return w0
+        ig = self.ratios[gear - 1] * self.i_fd
+        m = self.m_app(gear)
+
+        def mismatch(w: float) -> float:
+            ax = (self.eta * self.full_load(w) * ig / self.r - self.resistance(v)) / m
+            return w - v * (1.0 + self.driven_slip(v, ax)) * ig / self.r
+
+        lo, hi = w0 * 0.9, w0 * 1.3
+        if mismatch(lo) * mismatch(hi) > 0.0:
+            return w0
+        return float(_scipy().optimize.brentq(mismatch, lo, hi, xtol=1e-9))
+
+    def braking_mu(self, front: bool) -> tuple[float, float]:
+        """(peak, sliding) F_x / F_z of an axle's PAC2002 tyre braking at its static load
+        (pure slip, the largest |F_x| over kappa in [-1, 0] and the force at kappa = -1)."""
+        assert self.pac is not None
+        from . import pac2002_reference as ref
+
+        fz = self.static_loads()[0 if front else 1]
+        kappa = np.linspace(-1.0, 0.0, 4001)
+        fx = ref.axle(self.pac[0] if front else self.pac[1], kappa, np.zeros_like(kappa), fz, self.mu)[0]
+        return float(np.max(-fx)) / fz, float(-fx[0]) / fz
+
+    def peak_drive_slip(self) -> float:
+        """Slip kappa of the driven tyre's peak F_x at its static load."""
+        if self._slip_grid is None:
+            self._slip_grid = self._tabulate_driven_tyre()
+        kappas, loads, forces = self._slip_grid
+        j = int(np.argmin(np.abs(loads - self.static_loads()[1 if self.driven_rear else 0])))
+        return float(kappas[int(np.argmax(forces[j]))])
+
+    def peak_drive_force(self, fz: float) -> float:
+        """Largest F_x of the driven axle's PAC2002 tyre at load fz (pure slip; the tabulated
+        peaks interpolated in load, or a direct grid off the table)."""
+        assert self.pac is not None
+        if self._slip_grid is None:
+            self._slip_grid = self._tabulate_driven_tyre()
+        _, loads, forces = self._slip_grid
+        if loads[0] <= fz <= loads[-1]:
+            return float(np.interp(fz, loads, forces[:, -1]))
+        from . import pac2002_reference as ref
+
+        kappa = np.linspace(0.0, 0.5, 2001)
+        coeffs = self.pac[1] if self.driven_rear else self.pac[0]
+        return float(np.max(ref.axle(coeffs, kappa, np.zeros_like(kappa), fz, self.mu)[0]))
+
+        kappa = np.linspace(0.0, 0.5, 2001)
+        coeffs = self.pac[1] if self.driven_rear else self.pac[0]
+        return float(np.max(ref.axle(coeffs, kappa, np.zeros_like(kappa), fz, self.mu)[0]))
 
     def m_spin(self) -> float:
         """Apparent mass while the driven (rear) wheels spin: they turn with the
@@ -343,13 +482,36 @@ class Car:
         arm = self.a if self.driven_rear else self.b
         sign = 1.0 if self.driven_rear else -1.0
         fz = (self.m * self.g - self.lift(v)) * arm / self.L
+        if self.pac is not None:
+            # the tyre's peak force at the transferred load: a fixed point (the peak grows about
+            # linearly with load, by less than mu h / L per unit a: it converges)
+            ax = 0.0
+            for _ in range(60):
+                ax_new = (self.driven_limit(v, ax) - self.resistance(v)) / self.m_spin()
+                if abs(ax_new - ax) < 1e-12:
+                    break
+                ax = ax_new
+            return ax
         return (self.mu * fz - self.resistance(v)) / (self.m_spin() - sign * self.mu * self.m * self.h / self.L)
 
+    def relaxation_length(self, front: bool) -> float:
+        """Longitudinal relaxation length sigma_kappa of an axle's PAC2002 tyre at its static load
+        (MF-Tyre 5.2: F_z (PTX1 + PTX2 df_z) exp(-PTX3 df_z) R0 / F_z0, per tyre at half the load)."""
+        assert self.pac is not None
+        c = self.pac[0] if front else self.pac[1]
+        fz = 0.5 * self.static_loads()[0 if front else 1]
+        fz0 = c["FNOMIN"] * c["LFZO"]
+        dfz = (fz - fz0) / fz0
+        sigma = fz * (c["PTX1"] + c["PTX2"] * dfz) * math.exp(-c["PTX3"] * dfz) * c["UNLOADED_RADIUS"] / c["FNOMIN"]
+        return sigma * c["LSGKP"]
+
     def driven_limit(self, v: float, ax: float) -> float:
-        """mu F_z of the driven axle at acceleration ax (eq. 1-24, 1-25 with lift)."""
+        """mu F_z of the driven axle at acceleration ax (eq. 1-24, 1-25 with lift); with PAC2002
+        tyres their peak F_x at that load."""
         arm = self.a if self.driven_rear else self.b
         sign = 1.0 if self.driven_rear else -1.0
-        return self.mu * ((self.m * self.g - self.lift(v)) * arm / self.L + sign * self.m * ax * self.h / self.L)
+        fz = (self.m * self.g - self.lift(v)) * arm / self.L + sign * self.m * ax * self.h / self.L
+        return self.peak_drive_force(fz) if self.pac is not None else self.mu * fz
 
 
 def _pac_tyres(v: Vehicle, variant: str) -> tuple[dict[str, float], dict[str, float]] | None:
@@ -413,16 +575,25 @@ def coast_down(car: Car, v0: float, t_end: float, t_eval: np.ndarray) -> np.ndar
 
 
 def gear_acceleration(car: Car, gear: int, v0: float, v1: float) -> tuple[float, np.ndarray, np.ndarray]:
-    """Time from v0 to v1 at full throttle in ``gear`` (clutch locked), scipy-integrated."""
+    """Time from v0 to v1 at full throttle in ``gear`` (clutch locked), scipy-integrated. With
+    PAC2002 tyres the driven wheels and the engine turn (1 + kappa) faster than the road, so
+    their inertia weighs (1 + kappa) times in the apparent mass."""
     sp = _scipy()
-    m = car.m_app(gear)
+    ig = car.ratios[gear - 1] * car.i_fd
+    j_driven = 0.5 * car.j_w + car.j_e * ig * ig
+
+    def rhs(_t, y):
+        w = car.locked_engine_speed(y[0], gear)
+        kappa = w / car.engine_speed(y[0], gear) - 1.0 if y[0] > 0.0 else 0.0
+        m = car.m_app(gear) + kappa * j_driven / car.r**2
+        return [(car.eta * car.full_load(w) * ig / car.r - car.resistance(y[0])) / m]
 
     @_terminal_event()
     def reached(t, y):
         return y[0] - v1
 
     sol = sp.integrate.solve_ivp(
-        lambda t, y: [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m],
+        rhs,
         (0.0, 200.0),
         [v0],
         method="DOP853",
@@ -532,8 +703,10 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
                 return [a_free, (car.full_load(we) - t_cl) / j]
 
             @_terminal_event(-1)
-            def synced(_t, y, ig=ig):
-                return y[1] - y[0] * ig / car.r
+            def synced(_t, y, ig=ig, rhs_slip=rhs_slip):
+                # the gearbox input turns with the driven wheels, which slip ahead of the road
+                kappa = car.driven_slip(y[0], rhs_slip(_t, y)[0])
+                return y[1] - y[0] * (1.0 + kappa) * ig / car.r
 
             sol = sp.integrate.solve_ivp(rhs_slip, (t, t_end), [v, w_e], events=synced, **opts)
             mode = "locked"
@@ -541,11 +714,12 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
             m_l = car.m_app(gear)
 
             def rhs_locked(_t, y, gear=gear, m_l=m_l):
-                return [(car.drive_force(y[0], gear) - car.resistance(y[0])) / m_l]
+                return [(car.drive_force(y[0], gear, tabulated=True) - car.resistance(y[0])) / m_l]
 
             @_terminal_event(1)
-            def upshift(_t, y, ig=ig):
-                return y[0] * ig / car.r - car.up_full
+            def upshift(_t, y, gear=gear):
+                # the shift map reads the gearbox input speed from the road speed (docs/reference/equations.md#gearbox)
+                return car.engine_speed(y[0], gear) - car.up_full
 
             @_terminal_event(1)
             def overload(_t, y, rhs_locked=rhs_locked):
@@ -568,7 +742,7 @@ def automatic_launch(car: Car, v_target: float, t_end: float = 30.0) -> tuple[np
         vs.append(sol.y[0][1:])
         t = float(sol.t[-1])
         v = float(sol.y[0][-1])
-        w_e = float(sol.y[1][-1]) if sol.y.shape[0] > 1 else v * ig / car.r
+        w_e = float(sol.y[1][-1]) if sol.y.shape[0] > 1 else car.locked_engine_speed(v, gear)
         events.append((t, mode, gear))
         if t >= t_end - 1e-9:
             break

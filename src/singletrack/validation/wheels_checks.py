@@ -115,6 +115,7 @@ def check_wheels(ctx: Context) -> CheckResult:
     a_engine = max(v["engine.full_load_torque_nm"]) * ratio * v["final_drive.ratio"] * v["gearbox.efficiency"]
     a_engine /= v["wheels.dynamic_radius_m"] * m
     a_max = min(a_traction, a_engine)
+    a_off = float("nan")  # the launch without TCS, the first of the two
     for aid in (False, True):
         res = ctx.run_with(
             veh,
@@ -138,17 +139,20 @@ def check_wheels(ctx: Context) -> CheckResult:
             )
         )
         if aid:
-            metrics.append(
-                Metric(
-                    "launch with TCS: mean a_x >= 80 % of the traction/torque limit (advisory: see notes)",
-                    0.8 * a_max,
-                    a_mean,
-                    0.0,
-                    "m/s^2",
-                    "min",
-                    advisory=True,
-                )
+            floors = (
+                ("mean a_x >= 80 % of the traction/torque limit", 0.8 * a_max, a_mean, "m/s^2"),
+                ("mean a_x >= the launch without TCS (wheels spinning)", a_off, a_mean, "m/s^2"),
+                (
+                    "lowest engine speed after the clutch dump >= the stall speed",
+                    v["engine.stall_speed_rpm"],
+                    float(np.min(res["engine_speed_rpm"][t > 0.5])),
+                    "rpm",
+                ),
             )
+            for name, floor, value, unit in floors:
+                metrics.append(Metric(f"launch with TCS: {name}", floor, value, 0.0, unit, "min"))
+        else:
+            a_off = a_mean
     # energy in spins, clutch pressed, no throttle, at 1 ms and 10 ms
     jz = v["body.yaw_inertia_kgm2"]
     jw = 2.0 * v["wheels.inertia_each_kgm2"]
@@ -204,15 +208,17 @@ def check_wheels(ctx: Context) -> CheckResult:
             "locked wheels slide at the tyre's F_x(kappa = -1): 5 % covers load transfer (mu falls with load), "
             "rolling resistance and drag, which shorten the stop; ABS cannot beat the peak friction (3 % for the "
             "same effects) and must beat the locked stop (less 3 %); the launch cannot exceed the rear tyre's "
-            "peak with load transfer, and TCS holds it within 20 % of it; the tyres' elastic deflection may give "
+            "peak with load transfer, and TCS holds it within 20 % of it and is not slower than spinning the tyres; "
+            "the tyres' elastic deflection may give "
             "back up to F^2 / (2 C / sigma) < 300 J; mu_peak grows by a few % at the lighter loads of a spin."
         ],
         metrics,
         plot,
         [
             "the E90 brakes (0.9 F_z) cannot lock the wheels on dry asphalt: the braking runs use 2.0 F_z",
-            "TCS on a clutch-dump launch cuts the engine torque but the spinning wheels and engine take about "
-            "0.5 s to slow down, and the locked driveline then rings on the tyre's longitudinal spring: the "
-            "mean acceleration stays below the untreated launch. Known weakness, shown and not counted.",
+            "TCS on a clutch-dump launch brakes the driven wheels (pressure rate limited, PI on the measured "
+            "slip around the peak slip) while the clutch still slips, so the tyres work near their peak and the "
+            "engine comes down on the clutch, not into a stall; the engine torque is cut only with the clutch "
+            "locked and the brake at full pressure, never below what keeps the engine above idle (docs/model.md).",
         ],
     )

@@ -11,6 +11,7 @@ importing never fails because of the cache.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import stat
@@ -101,6 +102,11 @@ def test_jit_switch_really_switches(plain_python):
 # ---- numba cache fallback --------------------------------------------------------------------
 
 _CACHE_CHILD = r"""
+from singletrack.physics import road
+print("GRADE", road.grade_angle(0.3, 0.3, 0.0, 0.0, 3.0))
+"""
+
+_RUN_CHILD = r"""
 import singletrack
 r = singletrack.simulate("stop_and_go", dt=0.01)
 print("ROWS", len(r), float(r["vx_mps"][-1]))
@@ -154,12 +160,13 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
         home_ro = root / "home_ro"
         home_ro.mkdir()
         os.chmod(home_ro, 0o555)
-        # both children at once (each compiles the core from scratch):
-        # 1. package read-only, home writable: numba caches under ~/.cache, import and run work
-        # 2. package and home read-only (no cache location at all): still imports and runs
+        # both children at once:
+        # 1. package read-only, home writable: a compiled function is cached under ~/.cache
+        # 2. package and home read-only (no cache location at all): the whole core compiles
+        #    (about 95 s of CPU) and runs as it does here
         procs = [
             subprocess.Popen(
-                [sys.executable, "-c", _CACHE_CHILD],
+                [sys.executable, "-c", child],
                 env=_child_env(h, pkgpath),
                 cwd=root,
                 stdout=subprocess.PIPE,
@@ -167,18 +174,18 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
                 text=True,
                 preexec_fn=demote,
             )
-            for h in (home, home_ro)
+            for h, child in ((home, _CACHE_CHILD), (home_ro, _RUN_CHILD))
         ]
-        # each child compiles the core cold (about 95 s of CPU), two at once beside the other test
-        # workers: the limit only catches a hang, it times nothing
+        # the limit only catches a hang, it times nothing
         (out1, err1), (out2, err2) = [p.communicate(timeout=900) for p in procs]
         assert procs[0].returncode == 0, err1[-2000:]
-        assert "ROWS 3001" in out1
-        cached = list((home / ".cache").rglob("*.nbi"))
+        assert out1.split() == ["GRADE", repr(math.atan2(0.3, 3.0))]
+        cached = list((home / ".cache").rglob("*grade_angle*.nbi"))
         assert cached, "numba did not fall back to the user cache folder"
         assert not list(pkgpath.rglob("*.nbi")), "cache files appeared in the read-only package"
         assert procs[1].returncode == 0, err2[-2000:]
-        assert out2 == out1  # same rows and final speed, bit for bit
+        here = singletrack.simulate("stop_and_go", dt=0.01)
+        assert out2.split() == ["ROWS", str(len(here)), repr(float(here["vx_mps"][-1]))], "bit for bit as here"
     finally:
         for dirpath, _dirnames, _filenames in os.walk(root):
             os.chmod(dirpath, stat.S_IRWXU)

@@ -10,7 +10,7 @@ that held actions keep every car driving) it times three things:
 
 - ``raw``: the physics alone, ``vehicle_step`` 20 times per car in a ``prange`` loop (a plain
   loop below the env's own parallel threshold), inputs held, nothing else;
-- ``kernel``: the environment's compiled step (the same physics plus the scratch step for the
+- ``kernel``: the environment's compiled step (the same physics plus the outputs row of the
   observation, the projection on the track, the preview, reward and termination);
 - ``env``: the whole ``VectorEnv.step`` as a learner calls it (action checks, copies, info).
 
@@ -81,7 +81,7 @@ def measure_serial(n: int, rounds: int) -> dict:
 
     def kernel():
         K.step_envs_serial(
-            a, c.p_pool, c.tab_pool, c.x0_pool, c.X, c.XS, c.U, c.Y, c.E, c.rng, c.tr, c.cfg,
+            a, c.p_pool, c.tab_pool, c.x0_pool, c.X, c.U, c.Y, c.E, c.rng, c.tr, c.cfg,
             c.obs, c.reward, c.terminated, c.truncated, c.out, OUTPUT_SCALE,
         )  # fmt: skip
 

@@ -255,6 +255,24 @@ def loads_phase(p, vx, ax_prev, grade, bank):
     return max(fz1, 0.0), max(fz2, 0.0), drag
 
 
+@jit_inline
+def boundary_phase(p, x0, x, u, dt):
+    """What every step does first, in the block diagram's order: reset, key and starter, gear
+    selection, road, axle loads. Returns (src, reset, gearbox_in, timers, road_in, kin0, loads):
+    gearbox_in = (gear, clutch mode, engine mode, automatic, shift interrupted), timers =
+    (crank time, shift timer), road_in = :func:`road_phase`'s, kin0 = (u, v, yaw rate, road
+    wheel angle), loads = :func:`loads_phase`'s."""
+    src, reset = reset_source(x0, x, u)
+    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
+    engine_mode, crank_time = engine_start(p, src, u, automatic)
+    gear, mode, shift_timer = select_gear(p, src, u, automatic)
+    road_in = road_phase(p, src, u, dt)
+    loads = loads_phase(p, src[S.VX], src[S.AX_PREV], road_in[0], road_in[1])
+    gearbox_in = (gear, mode, engine_mode, automatic, automatic and shift_timer > 0.0)
+    kin0 = (src[S.VX], src[S.VY], src[S.YAW_RATE], u[U.STEERING_WHEEL] * p[P.DELTA_MAX])
+    return src, reset, gearbox_in, (crank_time, shift_timer), road_in, kin0, loads
+
+
 # ---- engine, brakes, clutch -----------------------------------------------------------------
 
 
@@ -1095,20 +1113,13 @@ def body_phase(p, gear, kin, modes, along_x, limits, locks, slides, bank, dt):
 def evaluate(p, tab, x0, x, u, dt, y, advance):
     """One step's phases: outputs of the current row into ``y`` and, with ``advance``,
     the next state into ``x``."""
-    src, reset = reset_source(x0, x, u)
-    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
+    src, reset, gearbox_in, timers, road_in, kin0, loads = boundary_phase(p, x0, x, u, dt)
+    gear, mode, engine_mode, _, _ = gearbox_in
+    crank_time, shift_timer = timers
+    grade, bank, road_out, filters = road_in
+    (vx, vy, yaw_rate, delta), (fz1, fz2, drag) = kin0, loads
     dynamic = p[P.F_ENGINE_DYNAMIC] > 0.5
-    engine_mode, crank_time = engine_start(p, src, u, automatic)
-    gear, mode, shift_timer = select_gear(p, src, u, automatic)
-    interrupted = automatic and shift_timer > 0.0
-    grade, bank, road_out, filters = road_phase(p, src, u, dt)
-    vx = src[S.VX]
-    vy = src[S.VY]
-    yaw_rate = src[S.YAW_RATE]
-    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
-    fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
     limits = (p[P.MU] * fz1, p[P.MU] * fz2)
-    gearbox_in = (gear, mode, engine_mode, automatic, interrupted)
     mode, engine_in, brakes_in = drive_phase(p, tab, src, u, gearbox_in, (fz1, fz2), limits, dt)
     w_e, w_e_joined, w_in, t_e, gov_at_limit, cap, _, standing = engine_in
     fb1, fb2, locked1, locked2, driven_locked, _, _ = brakes_in
@@ -1652,18 +1663,11 @@ def wheel_body_phase(p, src, drivetrain, kin, loads, front, rear, w_e_new, t_fri
 def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
     """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids
     (``c``: ``tab`` flat, see :func:`vehicle_step_flat`)."""
-    src, reset = reset_source(x0, x, u)
-    automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
-    engine_mode, crank_time = engine_start(p, src, u, automatic)
-    gear, mode, shift_timer = select_gear(p, src, u, automatic)
-    interrupted = automatic and shift_timer > 0.0
-    grade, bank, road_out, filters = road_phase(p, src, u, dt)
-    vx = src[S.VX]
-    vy = src[S.VY]
-    yaw_rate = src[S.YAW_RATE]
-    delta = u[U.STEERING_WHEEL] * p[P.DELTA_MAX]
-    fz1, fz2, drag = loads_phase(p, vx, src[S.AX_PREV], grade, bank)
-    gearbox_in = (gear, mode, engine_mode, automatic, interrupted)
+    src, reset, gearbox_in, timers, road_in, kin0, loads = boundary_phase(p, x0, x, u, dt)
+    gear, mode, engine_mode, _, _ = gearbox_in
+    crank_time, shift_timer = timers
+    grade, bank, road_out, filters = road_in
+    (vx, vy, yaw_rate, delta), (fz1, fz2, drag) = kin0, loads
     engine_in, gov_at_limit, mode = wheel_engine_phase(p, tab, src, u, gearbox_in, dt)
     t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
     tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)

@@ -198,7 +198,6 @@ class CarCore:
         t = self.track
         self.tr = track_rows(t)
         self.X = np.zeros((n, N_STATE))
-        self.XS = np.zeros((n, N_STATE))
         self.U = np.zeros((n, N_INPUTS))
         self.Y = np.zeros((n, N_OUTPUTS))
         self.E = np.zeros((n, K.E_N))
@@ -255,7 +254,6 @@ class CarCore:
             self.tab_pool,
             self.x0_pool,
             self.X,
-            self.XS,
             self.U,
             self.Y,
             self.E,

@@ -13,9 +13,9 @@ origin, heading 0), and the environment keeps a per-car rigid transform from tha
 the track's frame: on a flat road the physics do not depend on where the car is, so a start
 anywhere on the track is a start at the origin seen through the transform. The observation is
 the outputs row of the control instant (the state after the substeps, with the inputs held),
-taken with a scratch copy of the state like ``Simulator.outputs_array``.
+taken with the model's output function of the state, as ``Simulator.outputs_array`` does.
 
-Arrays per car (first index the car): ``X`` state, ``XS`` scratch state, ``U`` cockpit inputs,
+Arrays per car (first index the car): ``X`` state, ``U`` cockpit inputs,
 ``YO`` outputs (SI), ``E`` episode memory (index ``E_*``), ``RNG`` one xorshift64 word.
 Shared: the parameter pool ``P_POOL``, ``TAB_POOL``, ``X0_POOL``; the track ``TR`` (rows
 ``TR_*``); the configuration ``CFG`` (index ``C_*``).
@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from .._jit import JIT_ENABLED, jit, jit_parallel, prange
-from ..model import model_step
+from ..model import model_outputs, model_step_flat
 from ..params import P, T
 from ..signals import CLUTCH_LOCKED, N_OUTPUTS, U, Y
 
@@ -358,13 +358,11 @@ def by_wire_pedals(p, t_peak, a_request, ax_measured, vx, gear, clutch_locked, i
 
 
 @jit_inline
-def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
-    """Outputs row of the control instant (scratch step), projection, observation and the
-    outputs in edge units with the pose in the track frame. Returns the arc-length change."""
-    for k in range(X.shape[1]):
-        XS[i, k] = X[i, k]
-    dt = CFG[C_DT]
-    model_step(p, tab, x0, XS[i], Uin[i], dt, YO[i])
+def _observe(i, p, tab, x0, X, Uin, YO, E, TR, CFG, OBS, OUT, scale):
+    """Outputs row of the control instant (the model's output function of the state),
+    projection, observation and the outputs in edge units with the pose in the track frame.
+    Returns the arc-length change."""
+    model_outputs(p, tab, x0, X[i], Uin[i], CFG[C_DT], YO[i])
     y = YO[i]
     c = E[i, E_ORIGIN_COS]
     sn = E[i, E_ORIGIN_SIN]
@@ -411,7 +409,7 @@ def _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale):
 
 
 @jit
-def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
     """Car i to a new start: draw its parameter set and start pose, state = that set's start
     state, inputs at rest in D, and the observation there."""
     r_pool = uniform(RNG, i)
@@ -451,7 +449,7 @@ def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS
     E[i, E_POOL] = k
     E[i, E_NEEDS_RESET] = 0.0
     E[i, E_LAP_TIME] = math.nan
-    _observe(i, P_POOL[k], TAB_POOL[k], X0_POOL[k], X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
+    _observe(i, P_POOL[k], TAB_POOL[k], X0_POOL[k], X, Uin, YO, E, TR, CFG, OBS, OUT, scale)
     E[i, E_PROGRESS] = 0.0
 
 
@@ -487,11 +485,11 @@ def _reward_and_end(i, ds, vx, E, CFG, REW, TERM, TRUNC):
 
 
 @jit
-def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
+def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
     """One control period of car i (or, after the end of its episode, its reset: Gymnasium's
     next-step autoreset, reward 0, not terminated, not truncated)."""
     if E[i, E_NEEDS_RESET] > 0.5:
-        reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+        reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
         REW[i] = 0.0
         TERM[i] = False
         TRUNC[i] = False
@@ -515,6 +513,7 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
     t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
     x = X[i]
     y = YO[i]
+    flat = tab.reshape(tab.size)
     for _ in range(int(CFG[C_N_SUB])):
         if by_wire:
             E[i, E_AX_FILTERED] += (y[Y.AX_MPS2] - E[i, E_AX_FILTERED]) * dt / (BW_FILTER_S + dt)
@@ -531,9 +530,9 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
             )
             u[U.THROTTLE_PEDAL] = thr
             u[U.BRAKE_PEDAL] = brk
-        model_step(p, tab, x0, x, u, dt, y)
+        model_step_flat(p, tab, flat, x0, x, u, dt, y)
     E[i, E_STEPS] += 1.0
-    ds = _observe(i, p, tab, x0, X, XS, Uin, YO, E, TR, CFG, OBS, OUT, scale)
+    ds = _observe(i, p, tab, x0, X, Uin, YO, E, TR, CFG, OBS, OUT, scale)
     _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
 
 
@@ -541,31 +540,29 @@ def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, O
 
 
 @jit_parallel
-def step_envs_parallel(
-    A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale
-):
+def step_envs_parallel(A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
     for i in prange(X.shape[0]):
-        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
+        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
 
 
 @jit
-def step_envs_serial(A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
+def step_envs_serial(A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
     for i in range(X.shape[0]):
-        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
+        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
 
 
 @jit_parallel
-def reset_envs_parallel(mask, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+def reset_envs_parallel(mask, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
     for i in prange(X.shape[0]):
         if mask[i]:
-            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
 
 
 @jit
-def reset_envs_serial(mask, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+def reset_envs_serial(mask, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
     for i in range(X.shape[0]):
         if mask[i]:
-            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, XS, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
 
 
 @jit
@@ -586,12 +583,13 @@ def raw_steps_parallel(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
     p = P_POOL[0]
     tab = TAB_POOL[0]
     x0 = X0_POOL[0]
+    flat = tab.reshape(tab.size)
     for i in prange(X.shape[0]):
         x = X[i]
         u = Uin[i]
         y = YO[i]
         for _ in range(n_sub):
-            model_step(p, tab, x0, x, u, dt, y)
+            model_step_flat(p, tab, flat, x0, x, u, dt, y)
 
 
 @jit
@@ -600,9 +598,10 @@ def raw_steps_serial(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
     p = P_POOL[0]
     tab = TAB_POOL[0]
     x0 = X0_POOL[0]
+    flat = tab.reshape(tab.size)
     for i in range(X.shape[0]):
         x = X[i]
         u = Uin[i]
         y = YO[i]
         for _ in range(n_sub):
-            model_step(p, tab, x0, x, u, dt, y)
+            model_step_flat(p, tab, flat, x0, x, u, dt, y)

@@ -3,6 +3,7 @@
     python benchmarks/gym_bench.py              # under a minute
     python benchmarks/gym_bench.py --markdown   # also the table as Markdown (docs/gym.md)
     python benchmarks/gym_bench.py --json FILE  # and the raw figures
+    python benchmarks/gym_bench.py --variant thesis  # the report's model instead of the default car
 
 For N = 1, 64 and 1024 cars of ``singletrack/PathFollow-v0`` (cockpit mode, 20 ms control
 period = 20 physics steps of 1 ms, on a 2 km straight with the circuit's 4 m point spacing so
@@ -66,11 +67,16 @@ def straight_track():
     return track_from_dict({"schema_version": 1, "name": "straight_2km", "width_m": 10.0, "centre_line_m": points})
 
 
-def measure_serial(n: int, rounds: int) -> dict:
+def measure_serial(n: int, rounds: int, variant: str) -> dict:
     """The compiled per-car cost on one thread (no thread start-up or scheduling in it): the
     environment's step kernel against the bare physics, both as plain loops over n cars."""
     envs = gymnasium.make_vec(
-        ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9, track=straight_track()
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=10**9,
+        track=straight_track(),
+        variant=variant,
     )
     envs.reset(seed=0)
     c = envs.core
@@ -100,9 +106,14 @@ def measure_serial(n: int, rounds: int) -> dict:
     }
 
 
-def measure(n: int, rounds: int) -> dict:
+def measure(n: int, rounds: int, variant: str) -> dict:
     envs = gymnasium.make_vec(
-        ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=10**9, track=straight_track()
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=10**9,
+        track=straight_track(),
+        variant=variant,
     )
     envs.reset(seed=0)
     core = envs.core
@@ -182,10 +193,14 @@ def main() -> None:
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--no-check", action="store_true", help="skip the 1024-car bit-for-bit check")
+    ap.add_argument(
+        "--variant", default="default", help="model variant of the cars: default (wheel model) or thesis (the report's)"
+    )
     args = ap.parse_args()
-    rows = [measure(n, args.rounds) for n in (1, 64, 1024)]
+    rows = [measure(n, args.rounds, args.variant) for n in (1, 64, 1024)]
     print(
-        f"cores {os.cpu_count()}, numba threads {numba.get_num_threads()} ({numba.threading_layer()}), "
+        f"variant {args.variant}, cores {os.cpu_count()}, "
+        f"numba threads {numba.get_num_threads()} ({numba.threading_layer()}), "
         f"load average {os.getloadavg()[0]:.2f}"
     )
     for r in rows:
@@ -195,7 +210,7 @@ def main() -> None:
             f"step() {r['env_env_steps_per_s']:10,.0f} env-steps/s = "
             f"{r['env_vehicle_steps_per_s'] / 1e6:6.2f} M vehicle-steps/s ({100 * r['env_overhead']:+5.1f} %)"
         )
-    one = measure_serial(1024, max(10, args.rounds // 5))
+    one = measure_serial(1024, max(10, args.rounds // 5), args.variant)
     print(
         f"one thread, 1024 cars: raw {one['raw_vehicle_steps_per_s'] / 1e6:.2f} M vehicle-steps/s, env kernel "
         f"{one['kernel_vehicle_steps_per_s'] / 1e6:.2f} M ({100 * one['kernel_overhead']:+.1f} %, "
@@ -209,7 +224,7 @@ def main() -> None:
         f"{big['env_vehicle_steps_per_s']:.3g} ({speed_met}); "
         f"overhead <= {100 * TARGET_OVERHEAD:.0f} %: {100 * big['env_overhead']:.1f} % ({overhead_met})"
     )
-    result = {"rows": rows, "one_thread_1024": one, "load_1min": os.getloadavg()[0]}
+    result = {"variant": args.variant, "rows": rows, "one_thread_1024": one, "load_1min": os.getloadavg()[0]}
     if not args.no_check:
         t0 = time.perf_counter()
         same = bit_for_bit()

@@ -67,9 +67,8 @@ def straight_track():
     return track_from_dict({"schema_version": 1, "name": "straight_2km", "width_m": 10.0, "centre_line_m": points})
 
 
-def measure_serial(n: int, rounds: int, variant: str) -> dict:
-    """The compiled per-car cost on one thread (no thread start-up or scheduling in it): the
-    environment's step kernel against the bare physics, both as plain loops over n cars."""
+def driving_envs(n: int, variant: str):
+    """n cars of ``variant`` on the straight, reset with seed 0, no episode end in sight."""
     envs = gymnasium.make_vec(
         ENV_ID,
         num_envs=n,
@@ -79,6 +78,13 @@ def measure_serial(n: int, rounds: int, variant: str) -> dict:
         variant=variant,
     )
     envs.reset(seed=0)
+    return envs
+
+
+def measure_serial(n: int, rounds: int, variant: str) -> dict:
+    """The compiled per-car cost on one thread (no thread start-up or scheduling in it): the
+    environment's step kernel against the bare physics, both as plain loops over n cars."""
+    envs = driving_envs(n, variant)
     c = envs.core
     a = np.zeros((n, 3))
     a[:, 1] = 0.15
@@ -107,15 +113,7 @@ def measure_serial(n: int, rounds: int, variant: str) -> dict:
 
 
 def measure(n: int, rounds: int, variant: str) -> dict:
-    envs = gymnasium.make_vec(
-        ENV_ID,
-        num_envs=n,
-        vectorization_mode="vector_entry_point",
-        max_episode_steps=10**9,
-        track=straight_track(),
-        variant=variant,
-    )
-    envs.reset(seed=0)
+    envs = driving_envs(n, variant)
     core = envs.core
     actions = np.zeros((n, 3), dtype=np.float32)
     actions[:, 1] = 0.15  # about enough to hold 12 m/s

@@ -284,8 +284,8 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     resistance f F_z at the axle's load, and kappa' the relaxation equation's steady state, so
     omega r - v_cx = |v_cx| kappa'. No drive or brake torque: those act from the first step."""
     from .params import T, tyre_offset
-    from .physics import brakes, pac2002, resistance, road, tyre, wheels
-    from .vehicle import CARCASS_ZETA, V_LOW
+    from .physics import brakes, pac2002, resistance, road, tyre
+    from .vehicle import slip_damping
 
     c = tab.reshape(tab.size)
 
@@ -315,8 +315,7 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
                 break
             keff -= (f0 - fx) * 1e-7 / (f1 - f0)
         fx = pac2002.axle_forces_tan(keff, 0.0, fz, p[P.MU], c, o)[0]
-        d_c = wheels.carcass_damping(p[P.J_FRONT + i], r, p[P.SIGMA_F + i], p[P.C_KAPPA_F + i], CARCASS_ZETA)
-        d = wheels.low_speed_damping(v, V_LOW, p[P.D_LOW_F + i]) + d_c
+        d, d_c = slip_damping(p, i, v)
         kappa = keff * (1.0 + d_c * abs(v)) / (1.0 + d * abs(v))
         x[S.OMEGA_FRONT + i] = (v + abs(v) * kappa) / r
         x[S.KAPPA_FRONT + i] = kappa

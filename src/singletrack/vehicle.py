@@ -1198,6 +1198,16 @@ def friction_torques(p, u, src, fz1, fz2, vx):
 
 
 @jit_inline
+def slip_damping(p, i, v_cx):
+    """(d, d_c) [s/m] of axle ``i`` at the patch speed ``v_cx``: the low-speed damping plus the
+    carcass damper, and the carcass damper alone (physics/wheels.py, docs/model.md "Carcass
+    damping"). The tyre formula sees kappa_eff = (kappa' + d (omega r - v_cx)) / (1 + d_c |v_cx|)."""
+    r = p[P.WHEEL_RADIUS]
+    d_c = wheels.carcass_damping(p[P.J_FRONT + i], r, p[P.SIGMA_F + i], p[P.C_KAPPA_F + i], CARCASS_ZETA)
+    return wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i]) + d_c, d_c
+
+
+@jit_inline
 def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
     """One axle's wheel and tyre over the step (physics/wheels.py, PAC2002 forces).
 
@@ -1211,8 +1221,7 @@ def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
     c_kappa = p[P.C_KAPPA_F + i]
     sigma = p[P.SIGMA_F + i]
     k = wheels.secant_stiffness(fx_prev, keff0, c_kappa)
-    d_c = wheels.carcass_damping(p[P.J_FRONT + i], r, sigma, c_kappa, CARCASS_ZETA)
-    d = wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i]) + d_c
+    d, d_c = slip_damping(p, i, v_cx)
     e = 1.0 + d_c * abs(v_cx)
     omega1, kappa1, locked, t_fr = wheels.wheel_step(
         omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k / e, d, sigma * e, dt

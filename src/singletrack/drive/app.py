@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SingletrackError
+from ..motion.cue import head_position
 from ..params import load_vehicle
 from ..realtime import protocol as pr
 from ..realtime.cockpit import Link
@@ -534,6 +535,9 @@ class Session:
                 "max_speed_rpm": float(v.get("engine.max_speed_rpm")),
                 "max_road_wheel_angle_deg": float(v.get("steering.max_road_wheel_angle_deg")),
                 "wheel_radius_m": float(v.get("wheels.dynamic_radius_m")),
+                "head_position_m": list(head_position(v)),
+                "cg_height_m": float(v.get("body.cg_height_m")),
+                "steering_ratio": float(v.get("steering.steering_ratio")),
             },
             "variant": self.cfg.variant,
             "dt_s": self.dt,
@@ -584,10 +588,21 @@ class Session:
 # ---------------------------------------------------------------------------- HTTP
 
 
+#: The one folder under static/ whose files are served too (three.js, vendored).
+STATIC_FOLDERS = frozenset({"vendor"})
+
+
 def _static(name: str) -> bytes | None:
-    if "/" in name or "\\" in name or name.startswith("."):
+    """A file of static/ or of one of ``STATIC_FOLDERS``; no other path, no dot-file."""
+    folder, sep, leaf = name.rpartition("/")
+    if sep and folder not in STATIC_FOLDERS:
         return None
-    ref = resources.files("singletrack.drive") / "static" / name
+    if not leaf or "\\" in leaf or leaf.startswith("."):
+        return None
+    ref = resources.files("singletrack.drive") / "static"
+    if folder:
+        ref = ref / folder
+    ref = ref / leaf
     try:
         return ref.read_bytes()
     except (FileNotFoundError, IsADirectoryError, NotADirectoryError):

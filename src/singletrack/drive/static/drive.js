@@ -1,5 +1,6 @@
-// singletrack drive: the page. Sends raw device snapshots, draws the server's output frames.
-// Plain Canvas 2D, no build step, nothing fetched from elsewhere.
+// singletrack drive: the page. Sends raw device snapshots, keeps the server's output frames for the
+// 3D view (view3d.js) and the head-up display (hud.js), and draws the gauges panel in Canvas 2D.
+// No build step, nothing fetched from elsewhere.
 "use strict";
 (() => {
   const S = (window.singletrack = {
@@ -18,12 +19,12 @@
   const tab = (crypto.randomUUID && crypto.randomUUID()) || String(Math.random()).slice(2) + String(Date.now());
   const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space", "KeyR", "KeyD", "KeyN",
     "KeyM", "KeyA", "KeyZ", "KeyC", "KeyK", "Backspace"]);
+  const VIEW_KEYS = { Digit1: "chase", Digit2: "driver", Digit3: "top" };
   const keys = new Set();
   let seq = 0, inflight = 0, focused = true, lastMsgAt = 0, es = null, retryTimer = null;
-  let cfg = null, outIdx = {}, zoom = 11.0, camHeading = null, padIds = [];
-  const marks = []; // tyre marks: [x0, y0, x1, y1, alpha]
-  const lastWheel = {};
+  let cfg = null, outIdx = {}, padIds = [];
   const TRACE_S = 10;
+  const CONTROLS_EVERY_MS = 16;
   const trace = { t: [], v: [], ay: [], r: [], af: [], ar: [], sf: [], sr: [] };
   const $ = (id) => document.getElementById(id);
   const os = /win/i.test(navigator.platform) ? "windows" : /mac/i.test(navigator.platform) ? "mac" : "linux";
@@ -63,8 +64,12 @@
   window.addEventListener("keydown", (e) => {
     if (e.code === "KeyH" && !e.repeat) { toggle("help"); return; }
     if (e.code === "Escape") { hide("help"); hide("devices"); return; }
-    if (e.code === "Equal" || e.code === "NumpadAdd") { zoom = Math.min(60, zoom * 1.15); return; }
-    if (e.code === "Minus" || e.code === "NumpadSubtract") { zoom = Math.max(0.5, zoom / 1.15); return; }
+    const view = S.view3d;
+    if (e.code === "Equal" || e.code === "NumpadAdd") { if (view) view.zoom *= 1.15; return; }
+    if (e.code === "Minus" || e.code === "NumpadSubtract") { if (view) view.zoom /= 1.15; return; }
+    if (e.code === "KeyV" && !e.repeat) { if (view) view.next(); return; }
+    if (VIEW_KEYS[e.code] && !e.repeat) { if (view) view.camera = VIEW_KEYS[e.code]; return; }
+    if (e.code === "KeyG" && !e.repeat) { togglePanel(); return; }
     if (!DRIVE_KEYS.has(e.code)) return;
     e.preventDefault();
     if (!keys.has(e.code)) { keys.add(e.code); sendControls(); }
@@ -82,7 +87,7 @@
   document.addEventListener("freeze", release);
   $("world").addEventListener("wheel", (e) => {
     e.preventDefault();
-    zoom = Math.max(0.5, Math.min(60, zoom * (e.deltaY < 0 ? 1.12 : 1 / 1.12)));
+    if (S.view3d) S.view3d.zoom *= e.deltaY < 0 ? 1.12 : 1 / 1.12;
   }, { passive: false });
 
   // ------------------------------------------------------------------ frames in
@@ -113,16 +118,17 @@
     for (let i = 0; i < names.length; i++) tel[names[i]] = m.y[i];
     const inp = {};
     for (let i = 0; i < cfg.inputs.length; i++) inp[cfg.inputs[i]] = m.u[i];
-    if (S.telemetry && tel.distance_m < S.telemetry.distance_m - 1e-9) { marks.length = 0; for (const k in lastWheel) delete lastWheel[k]; }
+    if (S.telemetry && tel.distance_m < S.telemetry.distance_m - 1e-9 && S.view3d) S.view3d.reset();
     S.telemetry = tel;
     S.inputs = inp;
     S.session = { laps: m.laps, lap_s: m.lap_s, lap_done: m.lap_done, cones_hit: m.cones_hit, devices: m.devices,
-      input_lost: m.input_lost, controlled: m.controlled, bad: m.bad, flags: m.flags };
+      input_lost: m.input_lost, controlled: m.controlled, bad: m.bad, flags: m.flags,
+      off_track: m.off_track, lap_valid: m.lap_valid, paused: m.paused, best_lap_s: m.best_lap_s, delta_s: m.delta_s,
+      ghost: m.ghost, surface_front: m.surface_front, surface_rear: m.surface_rear };
     S.frames++;
     S.connected = true;
     lastMsgAt = performance.now();
     addTrace(tel);
-    addMarks(tel);
     window.dispatchEvent(new CustomEvent("singletrack-frame", { detail: tel }));
   }
   function addTrace(t) {
@@ -131,114 +137,6 @@
     trace.af.push(t.alpha_front_deg); trace.ar.push(t.alpha_rear_deg);
     trace.sf.push(get("slip_ratio_front")); trace.sr.push(get("slip_ratio_rear"));
     while (trace.t.length && (trace.t[0] < t.time_s - TRACE_S || trace.t[0] > t.time_s)) for (const k in trace) trace[k].shift();
-  }
-
-  // ------------------------------------------------------------------ geometry of the car
-  function wheelPoints(t) {
-    const v = cfg.vehicle, a = v.cg_to_front_axle_m, b = v.wheelbase_m - a;
-    const h = (t.heading_deg * Math.PI) / 180, c = Math.cos(h), s = Math.sin(h);
-    const at = (lon, lat) => [t.x_m + lon * c - lat * s, t.y_m + lon * s + lat * c];
-    return { fl: at(a, v.track_front_m / 2), fr: at(a, -v.track_front_m / 2), rl: at(-b, v.track_rear_m / 2), rr: at(-b, -v.track_rear_m / 2) };
-  }
-  function slipOf(t, axle) {
-    const alpha = Math.abs(axle === "f" ? t.alpha_front_deg : t.alpha_rear_deg) / 8;
-    const n = axle === "f" ? "slip_ratio_front" : "slip_ratio_rear";
-    const kappa = n in t ? Math.abs(t[n]) / 0.15 : 0;
-    return Math.max(alpha, kappa);
-  }
-  function addMarks(t) {
-    if (Math.abs(t.vx_mps) < 0.5) return;
-    const w = wheelPoints(t);
-    for (const k of ["fl", "fr", "rl", "rr"]) {
-      const slip = slipOf(t, k[0]) + (k[0] === "r" && S.inputs && S.inputs.handbrake > 0.5 ? 1 : 0);
-      const p = w[k], q = lastWheel[k];
-      if (slip > 0.75 && q && Math.hypot(p[0] - q[0], p[1] - q[1]) < 3) marks.push([q[0], q[1], p[0], p[1], Math.min(0.6, slip * 0.3)]);
-      if (!q || Math.hypot(p[0] - q[0], p[1] - q[1]) > 0.25 || slip <= 0.75) lastWheel[k] = p;
-    }
-    if (marks.length > 6000) marks.splice(0, marks.length - 6000);
-  }
-
-  // ------------------------------------------------------------------ drawing: world
-  const world = $("world"), wctx = world.getContext("2d");
-  function drawWorld() {
-    const dpr = window.devicePixelRatio || 1;
-    const W = world.clientWidth, H = world.clientHeight;
-    if (world.width !== Math.round(W * dpr) || world.height !== Math.round(H * dpr)) { world.width = Math.round(W * dpr); world.height = Math.round(H * dpr); }
-    const g = wctx, t = S.telemetry;
-    g.setTransform(dpr, 0, 0, dpr, 0, 0);
-    g.fillStyle = "#3c6e3c"; g.fillRect(0, 0, W, H);
-    if (!cfg) return;
-    const tr = cfg.track;
-    const x = t ? t.x_m : tr.start.x_m, y = t ? t.y_m : tr.start.y_m;
-    const h = ((t ? t.heading_deg : tr.start.heading_deg) * Math.PI) / 180;
-    if (camHeading === null) camHeading = h;
-    camHeading += 0.12 * (h - camHeading); // chase camera: follows the heading with a lag, so a slide shows
-    g.save();
-    g.translate(W / 2, H * 0.62);
-    g.scale(zoom, -zoom);
-    g.rotate(Math.PI / 2 - camHeading);
-    g.translate(-x, -y);
-    drawTrack(g, tr);
-    g.lineCap = "round";
-    for (const m of marks) { g.strokeStyle = `rgba(20,20,20,${m[4]})`; g.lineWidth = 0.22; g.beginPath(); g.moveTo(m[0], m[1]); g.lineTo(m[2], m[3]); g.stroke(); }
-    drawCones(g, tr);
-    if (t) drawCar(g, t);
-    g.restore();
-    g.fillStyle = "rgba(0,0,0,.45)"; g.fillRect(8, 8, 250, 46);
-    g.fillStyle = "#fff"; g.font = "600 13px system-ui";
-    g.fillText(`${tr.name}  ${(tr.length_m / 1000).toFixed(2)} km   zoom ${zoom.toFixed(1)} px/m`, 16, 26);
-    g.font = "12px system-ui";
-    g.fillText(S.role === "spectator" ? "watching (driven elsewhere)" : "H: help   arrows: drive", 16, 44);
-  }
-  function path(g, pts, closed) {
-    g.beginPath();
-    g.moveTo(pts[0][0], pts[0][1]);
-    for (let i = 1; i < pts.length; i++) g.lineTo(pts[i][0], pts[i][1]);
-    if (closed) g.closePath();
-  }
-  function drawTrack(g, tr) {
-    const pts = tr.centre_line_m;
-    g.lineJoin = "round"; g.lineCap = "round";
-    path(g, pts, tr.closed); g.strokeStyle = "#eeeeee"; g.lineWidth = tr.width_m + 0.5; g.stroke();
-    path(g, pts, tr.closed); g.strokeStyle = "#55595e"; g.lineWidth = tr.width_m - 0.3; g.stroke();
-    g.setLineDash([3, 6]); path(g, pts, tr.closed); g.strokeStyle = "rgba(255,255,255,.5)"; g.lineWidth = 0.12; g.stroke(); g.setLineDash([]);
-    const s = tr.start, sh = (s.heading_deg * Math.PI) / 180, hw = tr.width_m / 2;
-    g.strokeStyle = "#fff"; g.lineWidth = 0.5; g.beginPath();
-    g.moveTo(s.x_m - Math.sin(sh) * hw, s.y_m + Math.cos(sh) * hw); g.lineTo(s.x_m + Math.sin(sh) * hw, s.y_m - Math.cos(sh) * hw); g.stroke();
-  }
-  function drawCones(g, tr) {
-    const hit = new Set((S.session && S.session.cones_hit) || []);
-    tr.cones_m.forEach((c, i) => {
-      g.fillStyle = hit.has(i) ? "#b71c1c" : "#ff8f00";
-      g.beginPath(); g.arc(c[0], c[1], 0.18, 0, 2 * Math.PI); g.fill();
-    });
-  }
-  function drawCar(g, t) {
-    const v = cfg.vehicle, a = v.cg_to_front_axle_m, b = v.wheelbase_m - a, tw = Math.max(v.track_front_m, v.track_rear_m);
-    const w = tw + 0.3, front = a + v.front_overhang_m, rear = b + v.rear_overhang_m;
-    g.save();
-    g.translate(t.x_m, t.y_m);
-    g.rotate((t.heading_deg * Math.PI) / 180);
-    const wheel = (lon, lat, steer, slip) => {
-      g.save(); g.translate(lon, lat); g.rotate(steer);
-      const k = Math.min(1, slip);
-      g.fillStyle = `rgb(${Math.round(30 + 200 * k)},${Math.round(30 + 20 * (1 - k))},30)`;
-      g.fillRect(-0.32, -0.11, 0.64, 0.22); g.restore();
-    };
-    const d = (t.steer_deg * Math.PI) / 180;
-    wheel(a, v.track_front_m / 2, d, slipOf(t, "f")); wheel(a, -v.track_front_m / 2, d, slipOf(t, "f"));
-    wheel(-b, v.track_rear_m / 2, 0, slipOf(t, "r")); wheel(-b, -v.track_rear_m / 2, 0, slipOf(t, "r"));
-    g.fillStyle = "rgba(25,118,210,.88)"; g.strokeStyle = "#0d2a4a"; g.lineWidth = 0.06;
-    g.beginPath(); g.rect(-rear, -w / 2 + 0.12, front + rear, w - 0.24); g.fill(); g.stroke();
-    g.fillStyle = "rgba(200,230,255,.8)"; g.fillRect(front - 1.6, -w / 2 + 0.3, 0.55, w - 0.6); // windscreen
-    // velocity vector of the CoG: its angle to the body is the body slip angle
-    const sp = Math.hypot(t.vx_mps, t.vy_mps);
-    if (sp > 0.3) {
-      const L = Math.min(6, 0.25 * sp);
-      g.strokeStyle = "#ffeb3b"; g.lineWidth = 0.09; g.beginPath(); g.moveTo(0, 0);
-      g.lineTo((L * t.vx_mps) / sp, (L * t.vy_mps) / sp); g.stroke();
-    }
-    g.restore();
   }
 
   // ------------------------------------------------------------------ drawing: gauges, bars, traces
@@ -323,8 +221,9 @@
     g.textAlign = "right"; g.fillText(`${hi.toFixed(1)} / ${lo.toFixed(1)}`, x0 + w - 4, y0 + 2);
   }
   function drawTraces() {
-    const g = traces;
-    g.clearRect(0, 0, 420, 330);
+    const g = traces, H = Math.max(60, traces.canvas.clientHeight);
+    if (traces.canvas.height !== H) traces.canvas.height = H;
+    g.clearRect(0, 0, 420, H);
     const hasKappa = trace.sf.some(isFinite) || trace.sr.some(isFinite);
     const rows = [
       [[[trace.v, "#4fc3f7"]], [0, 5], "speed m/s"],
@@ -333,7 +232,7 @@
       [[[trace.af, "#e57373"], [trace.ar, "#ba68c8"]], [-2, 2], "slip angle front (red) rear (violet) deg"],
     ];
     if (hasKappa) rows.push([[[trace.sf, "#e57373"], [trace.sr, "#ba68c8"]], [-0.05, 0.05], "slip ratio front rear"]);
-    const h = Math.floor(330 / rows.length) - 4;
+    const h = Math.floor(H / rows.length) - 4;
     rows.forEach((r, i) => plot(g, 0, i * (h + 4), 420, h, r[0], r[1], r[2]));
   }
   function light(id, cls) { const el = $(id); el.className = "light" + (cls ? " " + cls : ""); }
@@ -360,8 +259,10 @@
   function show(id) { $(id).classList.remove("hidden"); }
   function hide(id) { $(id).classList.add("hidden"); }
   function toggle(id) { $(id).classList.toggle("hidden"); }
+  function togglePanel() { toggle("panel"); }
   document.querySelectorAll("[data-close]").forEach((b) => b.addEventListener("click", () => hide(b.dataset.close)));
   $("b-help").addEventListener("click", () => toggle("help"));
+  $("b-panel").addEventListener("click", togglePanel);
   $("b-devices").addEventListener("click", () => { renderDevices(); show("devices"); });
   const CAL_STEPS = [
     ["rest", "Release every pedal and centre the wheel (or stick)."],
@@ -427,14 +328,18 @@
     if (now - fpsT0 >= 1000) { S.fps = (frameCount * 1000) / (now - fpsT0); frameCount = 0; fpsT0 = now; }
     if (S.connected && now - lastMsgAt > 1000) S.connected = false;
     if (!S.connected && S.telemetry && now - lastMsgAt > 3000) show("offline"); else hide("offline");
-    sendControls();
-    drawWorld(); drawGauges(); drawBars(); drawTraces(); drawStatus();
+    if (S.view3d) S.view3d.draw(S.telemetry, S.inputs, S.session);
+    if (S.hud) S.hud.draw(S.telemetry, S.inputs, S.session);
+    if (!$("panel").classList.contains("hidden")) { drawGauges(); drawBars(); drawTraces(); drawStatus(); }
     requestAnimationFrame(loop);
   }
   fetch("/api/config").then((r) => r.json()).then((c) => {
     cfg = S.config = c;
     for (let i = 0; i < c.outputs.length; i++) outIdx[c.outputs[i]] = i;
+    window.dispatchEvent(new Event("singletrack-config"));
     connect();
+    // controls go out on a clock of their own: a slow 3D frame must not let them go stale
+    setInterval(sendControls, CONTROLS_EVERY_MS);
     requestAnimationFrame(loop);
   });
 })();

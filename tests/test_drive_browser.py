@@ -236,6 +236,7 @@ def test_second_tab_is_told_the_car_is_driven(drive, browser):
 
 def test_screenshot_shows_gauges_and_car(drive, browser, tmp_path):
     page = open_driver(drive, browser)
+    page.keyboard.press("Digit3")  # the top-down view (the page opens on the chase camera)
     speed_up(page, 8.0)
     page.keyboard.down("ArrowLeft")
     page.wait_for_function("window.singletrack.telemetry.yaw_rate_dps > 3", timeout=WAIT_MS)

@@ -23,8 +23,10 @@ function makeView(canvas, cfg) {
   const v = cfg.vehicle, tr = cfg.track;
   const hg = v.cg_height_m;
 
-  scene.add(new THREE.AmbientLight(0xffffff, 0.45));
-  const sun = new THREE.DirectionalLight(0xffffff, 0.6);
+  // three's lights are physical (a Lambert surface gets colour x intensity / pi): these sum to about 1 on
+  // a face up, so the top-down view shows the paint as it is
+  scene.add(new THREE.AmbientLight(0xffffff, 0.45 * Math.PI));
+  const sun = new THREE.DirectionalLight(0xffffff, 0.6 * Math.PI);
   sun.position.set(0.3, 0.2, 1.0);
   scene.add(sun);
   scene.add(sun.target);

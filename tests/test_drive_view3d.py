@@ -1,0 +1,239 @@
+"""The drive page's 3D view and HUD in headless Chromium (Debian's ``chromium``, WebGL on SwiftShader).
+
+Frames are judged from pixels read back in the page (``singletrack.view3d.probe`` renders one
+frame with a given camera and values and returns a grid of RGB samples), never from timing.
+"""
+
+import http.client
+import shutil
+
+import numpy as np
+import pytest
+
+from realtime_helpers import wait_until
+from singletrack.drive.app import Drive, DriveConfig
+
+sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed")
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium executable (apt-get install chromium)")
+
+WAIT_MS = 60_000
+GL_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+HUD_BOXES = ("#hud-laps", "#hud-map", "#hud-banners", "#hud-wheel", "#hud-dash", "#hud-info")
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("view3d")
+    d = Drive(DriveConfig(port=0, device_file=str(tmp / "devices.json")))
+    d.start()
+    yield d
+    d.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=GL_ARGS, headless=True)
+        yield b
+        b.close()
+
+
+def open_page(drive, browser, width=1280, height=800):
+    """A tab that drives the car, its 3D view and HUD up."""
+    wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
+    context = browser.new_context(viewport={"width": width, "height": height}, bypass_csp=True)
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.errors = errors
+    page.goto(drive.url)
+    page.wait_for_function(
+        "window.singletrack.role === 'driver' && window.singletrack.telemetry && window.singletrack.view3d"
+        " && window.singletrack.hud",
+        timeout=WAIT_MS,
+    )
+    return page
+
+
+def probe(page, camera, cols=48, rows=40, **override):
+    """One frame of camera from the newest telemetry (fields overridden), as rows x cols x 3."""
+    js = """([camera, cols, rows, over]) => {
+      const S = window.singletrack;
+      const r = S.view3d.probe({ ...S.telemetry, ...over }, S.inputs, S.session, camera, cols, rows);
+      return r.rgb;
+    }"""
+    rgb = page.evaluate(js, [camera, cols, rows, override])
+    return np.array(rgb, dtype=float).reshape(rows, cols, 3)
+
+
+def horizon_row(img, col):
+    """The first row from the top that is not sky (the sky dome is blue over green or grey)."""
+    r, g, b = img[:, col, 0], img[:, col, 1], img[:, col, 2]
+    sky = (b > g + 8) & (b > 150) & (b > r)
+    not_sky = np.nonzero(~sky)[0]
+    assert sky[0] and len(not_sky), "no sky over ground in this column"
+    return int(not_sky[0])
+
+
+def test_vendored_three_is_served_and_other_paths_are_not(drive):
+    host, port = drive.url.split("//")[1].rstrip("/").split(":")
+
+    def get(path):
+        c = http.client.HTTPConnection(host, int(port), timeout=10)
+        c.request("GET", path)
+        r = c.getresponse()
+        body = r.read()
+        c.close()
+        return r.status, r.getheader("Content-Type"), body
+
+    status, ctype, body = get("/static/vendor/three.module.js")
+    assert status == 200 and ctype.startswith("text/javascript") and b"three.core.js" in body
+    assert get("/static/vendor/three.LICENSE")[0] == 200
+    for bad in (
+        "/static/vendor/../app.py",
+        "/static/vendor/.hidden",
+        "/static/vendor/",
+        "/static/other/drive.js",
+        "/static/vendor/vendor/three.core.js",
+        "/static/vendor%2f..%2fapp.py",
+    ):
+        assert get(bad)[0] == 404, bad
+
+
+def test_each_camera_renders_its_own_non_blank_frame(drive, browser):
+    page = open_page(drive, browser)
+    frames = {cam: probe(page, cam) for cam in ("chase", "driver", "top")}
+    for cam, img in frames.items():
+        _, counts = np.unique(img.reshape(-1, 3).astype(int), axis=0, return_counts=True)
+        share = np.sort(counts)[::-1] / counts.sum()
+        assert len(share) >= 3 and share[1] > 0.02, cam  # not one flat colour: a second one covers 2 %
+    names = list(frames)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            assert np.abs(frames[a] - frames[b]).mean() > 10, (a, b)
+    # the top-down camera looks at the ground: no sky; the other two see the horizon
+    top = frames["top"]
+    assert ((top[:, :, 2] > top[:, :, 1] + 8) & (top[:, :, 2] > 150)).mean() < 0.05
+    horizon_row(frames["chase"], 2)
+    horizon_row(frames["driver"], 2)
+    ft = page.evaluate("window.singletrack.view3d.frameTimes()")
+    assert ft["n"] > 0 and ft["p50_ms"] >= 0
+    assert page.errors == []
+    page.context.close()
+
+
+def test_the_horizon_tilts_with_the_body_roll(drive, browser):
+    page = open_page(drive, browser)
+    rows, cols = 200, 20
+    left, right = 3, cols - 4
+    tilt = {}
+    for roll in (0.0, 8.0, -8.0):
+        img = probe(page, "driver", cols, rows, roll_deg=roll, pitch_deg=0.0)
+        tilt[roll] = horizon_row(img, left) - horizon_row(img, right)  # > 0: the horizon higher on the right
+    assert abs(tilt[0.0]) <= 2
+    # ISO roll: right side down; the driver's eye rolls with the body, so the horizon rises on the right
+    assert tilt[8.0] > 10 and tilt[-8.0] < -10
+    assert abs(tilt[8.0] + tilt[-8.0]) <= 3
+    # pitch nose down lowers the view: the horizon moves up the screen
+    nose_down = probe(page, "driver", cols, rows, roll_deg=0.0, pitch_deg=5.0)
+    level = probe(page, "driver", cols, rows, roll_deg=0.0, pitch_deg=0.0)
+    assert horizon_row(nose_down, left) < horizon_row(level, left) - 5
+    page.context.close()
+
+
+def test_hud_shows_speed_gear_and_the_camera_keys_switch_views(drive, browser):
+    page = open_page(drive, browser)
+    page.keyboard.down("ArrowUp")
+    page.wait_for_function("window.singletrack.telemetry.vx_mps > 4", timeout=WAIT_MS)
+    page.keyboard.up("ArrowUp")
+    shown = page.evaluate(
+        """() => { const S = window.singletrack, t = S.telemetry;
+          S.hud.draw(t, S.inputs, S.session);
+          return [document.getElementById('hud-speed').textContent, document.getElementById('hud-gear').textContent,
+                  Math.hypot(t.vx_mps, t.vy_mps) * 3.6, t.gear]; }"""
+    )
+    speed_text, gear_text, kmh, gear = shown
+    assert int(speed_text) == round(kmh) and kmh > 14
+    assert gear_text == str(round(gear)) and gear >= 1
+    assert page.evaluate("window.singletrack.view3d.camera") == "chase"
+    page.keyboard.press("Digit2")
+    assert page.evaluate("window.singletrack.view3d.camera") == "driver"
+    page.keyboard.press("KeyV")
+    assert page.evaluate("window.singletrack.view3d.camera") == "top"
+    page.keyboard.press("KeyV")
+    assert page.evaluate("window.singletrack.view3d.camera") == "chase"
+    page.wait_for_function("document.getElementById('hud-view').textContent.startsWith('chase')", timeout=WAIT_MS)
+    page.keyboard.down("ArrowDown")
+    page.wait_for_function("Math.abs(window.singletrack.telemetry.vx_mps) < 0.05", timeout=WAIT_MS)
+    page.keyboard.up("ArrowDown")
+    assert page.errors == []
+    page.context.close()
+
+
+def test_off_track_invalid_lap_and_pause_are_flagged(drive, browser):
+    page = open_page(drive, browser)
+    js = """(over) => { const S = window.singletrack;
+      S.hud.draw(S.telemetry, S.inputs, { ...S.session, ...over });
+      const shown = (id) => getComputedStyle(document.getElementById(id)).display !== 'none';
+      return [shown('hud-offtrack'), shown('hud-invalid'), shown('hud-paused'),
+              document.getElementById('hud-delta').textContent, document.getElementById('hud-best').textContent,
+              document.getElementById('hud-surface').textContent]; }"""
+    off = page.evaluate(
+        js,
+        {
+            "off_track": True,
+            "lap_valid": False,
+            "paused": True,
+            "best_lap_s": 83.456,
+            "delta_s": 1.25,
+            "surface_front": "grass",
+            "surface_rear": "road",
+        },
+    )
+    assert off == [True, True, True, "+1.25", "BEST 1:23.46", "on grass"]
+    on = page.evaluate(js, {"off_track": False, "lap_valid": True, "paused": False, "delta_s": -0.5})
+    assert on[:4] == [False, False, False, "−0.50"]
+    page.context.close()
+
+
+@pytest.mark.parametrize("size", [(1280, 800), (1920, 1080)])
+def test_layout_fits_the_window_without_clipping(drive, browser, size):
+    page = open_page(drive, browser, *size)
+    page.evaluate("() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    outside = page.evaluate(
+        """([W, H]) => [...document.querySelectorAll('body *')].filter((el) => {
+          if (el.closest('.hidden') || el.tagName === 'SCRIPT') return false;
+          const r = el.getBoundingClientRect();
+          if (r.width === 0 && r.height === 0) return false;
+          return r.left < -0.5 || r.top < -0.5 || r.right > W + 0.5 || r.bottom > H + 0.5;
+        }).map((el) => el.id || el.tagName)""",
+        list(size),
+    )
+    assert outside == []
+    panel = page.evaluate("(() => { const p = document.getElementById('panel'); return [p.scrollHeight, p.clientHeight]; })()")
+    assert panel[0] <= panel[1]  # the panel shows all it has, nothing scrolled out of sight
+    boxes = page.evaluate(
+        "(sels) => sels.map((s) => { const r = document.querySelector(s).getBoundingClientRect();"
+        " return [r.left, r.top, r.right, r.bottom]; })",
+        list(HUD_BOXES),
+    )
+    for i in range(len(boxes)):
+        for j in range(i + 1, len(boxes)):
+            a, b = boxes[i], boxes[j]
+            overlap = a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+            assert not overlap, (HUD_BOXES[i], HUD_BOXES[j])
+    page.context.close()
+
+
+def test_gauges_panel_hides_and_comes_back(drive, browser):
+    page = open_page(drive, browser)
+    width = page.evaluate("document.getElementById('world').clientWidth")
+    page.keyboard.press("KeyG")
+    assert page.evaluate("getComputedStyle(document.getElementById('panel')).display") == "none"
+    page.wait_for_function("document.getElementById('world').clientWidth === window.innerWidth", timeout=WAIT_MS)
+    assert page.evaluate("document.getElementById('world').clientWidth") > width
+    page.click("#b-panel")
+    assert page.evaluate("getComputedStyle(document.getElementById('panel')).display") != "none"
+    assert page.evaluate("document.getElementById('world').clientWidth") == width
+    page.context.close()

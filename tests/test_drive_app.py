@@ -302,15 +302,21 @@ def test_every_page_file_is_package_data():
     root = Path(__file__).resolve().parents[1]
     globs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["singletrack"]
     pkg = root / "src" / "singletrack"
-    files = [p.relative_to(pkg).as_posix() for p in (pkg / "drive" / "static").iterdir()]
+    files = [p.relative_to(pkg).as_posix() for p in (pkg / "drive" / "static").rglob("*") if p.is_file()]
     assert {"drive/static/index.html", "drive/static/drive.js", "drive/static/drive.css"} <= set(files)
+    assert {"drive/static/vendor/three.module.js", "drive/static/vendor/three.LICENSE"} <= set(files)
     for f in files:
         assert any(fnmatch.fnmatch(f, g) for g in globs), f"{f} is not package data"
-    for name in ("drive.js", "drive.css"):
+    for name in ("drive.js", "drive.css", "hud.js", "view3d.js"):
         assert f"/static/{name}" in (pkg / "drive" / "static" / "index.html").read_text()
-    for f in files:  # nothing is fetched from elsewhere
+    for f in files:  # nothing is fetched from elsewhere (three.js's comments cite web pages; the CSP holds it to 'self')
+        if "/vendor/" in f:
+            continue
         text = (pkg / f).read_text()
         assert "http://" not in text and "https://" not in text and "//cdn" not in text, f
+    # the VERSION note names the release the vendored file says it is
+    assert "three.js 0.188.0" in (pkg / "drive" / "static" / "vendor" / "VERSION").read_text()
+    assert "const REVISION = '188';" in (pkg / "drive" / "static" / "vendor" / "three.core.js").read_text()
 
 
 def test_drive_send_streams_the_outputs_while_the_page_drives(tmp_path):

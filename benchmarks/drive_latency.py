@@ -108,7 +108,8 @@ def main() -> int:
             for camera in ("chase", "driver", "top"):
                 for finish in (False, True):
                     page.evaluate(
-                        f"(() => {{ const v = window.singletrack.view3d; v.camera = '{camera}'; v.finish = {str(finish).lower()}; }})()"
+                        "([c, f]) => { const v = window.singletrack.view3d; v.camera = c; v.finish = f; }",
+                        [camera, finish],
                     )
                     page.wait_for_function(
                         f"window.singletrack.view3d.frameTimes().n >= {args.frames}", timeout=600_000, polling=200

@@ -309,7 +309,8 @@ def test_every_page_file_is_package_data():
         assert any(fnmatch.fnmatch(f, g) for g in globs), f"{f} is not package data"
     for name in ("drive.js", "drive.css", "hud.js", "view3d.js"):
         assert f"/static/{name}" in (pkg / "drive" / "static" / "index.html").read_text()
-    for f in files:  # nothing is fetched from elsewhere (three.js's comments cite web pages; the CSP holds it to 'self')
+    # nothing is fetched from elsewhere (three.js's comments cite web pages; the CSP holds it to 'self')
+    for f in files:
         if "/vendor/" in f:
             continue
         text = (pkg / f).read_text()

@@ -211,7 +211,9 @@ def test_layout_fits_the_window_without_clipping(drive, browser, size):
         list(size),
     )
     assert outside == []
-    panel = page.evaluate("(() => { const p = document.getElementById('panel'); return [p.scrollHeight, p.clientHeight]; })()")
+    panel = page.evaluate(
+        "(() => { const p = document.getElementById('panel'); return [p.scrollHeight, p.clientHeight]; })()"
+    )
     assert panel[0] <= panel[1]  # the panel shows all it has, nothing scrolled out of sight
     boxes = page.evaluate(
         "(sels) => sels.map((s) => { const r = document.querySelector(s).getBoundingClientRect();"
@@ -237,3 +239,22 @@ def test_gauges_panel_hides_and_comes_back(drive, browser):
     assert page.evaluate("getComputedStyle(document.getElementById('panel')).display") != "none"
     assert page.evaluate("document.getElementById('world').clientWidth") == width
     page.context.close()
+
+
+def test_the_3d_view_loads_under_the_pages_own_csp(drive, browser):
+    """No bypass here: the module scripts and three.js come from 'self' as the policy allows."""
+    wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    page = context.new_page()
+    page.add_init_script(
+        "window.__csp = [];"
+        " document.addEventListener('securitypolicyviolation', (e) => window.__csp.push(e.violatedDirective));"
+    )
+    page.goto(drive.url)
+    # polled from here: wait_for_function would evaluate with eval, which the policy forbids
+    wait_until(
+        lambda: page.evaluate("!!(window.singletrack.view3d && window.singletrack.telemetry)"), 60.0, "the 3D view"
+    )
+    assert page.evaluate("window.singletrack.view3dError || null") is None
+    assert page.evaluate("window.__csp") == []
+    context.close()

@@ -1,6 +1,6 @@
 """Screenshots of the three views of ``singletrack drive`` for docs/drive.md.
 
-    python tools/drive_screenshots.py                 # docs/img/drive_{chase,driver,top}.png
+    python tools/drive_screenshots.py                 # docs/img/drive_{chase,driver,top}.png and drive.png
     python tools/drive_screenshots.py --out /tmp/shots --size 1920x1080
 
 Starts ``singletrack drive`` on a free port, opens the page in headless Chromium (Debian's
@@ -71,6 +71,9 @@ def main() -> int:
                 path = out / f"drive_{name}.png"
                 page.screenshot(path=str(path))
                 print(f"wrote {path}")
+                if name == "chase":  # the page as it opens: README's picture
+                    shutil.copyfile(path, out / "drive.png")
+                    print(f"wrote {out / 'drive.png'}")
             page.keyboard.up("ArrowLeft")
             page.keyboard.up("ArrowDown")
             browser.close()

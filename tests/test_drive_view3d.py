@@ -123,6 +123,49 @@ def test_each_camera_renders_its_own_non_blank_frame(drive, browser):
     page.context.close()
 
 
+def _corner_and_straight(track):
+    """Centre-line poses [x, y, heading deg] at the tightest corner and on the straightest bit."""
+    c = np.column_stack([track.x_m, track.y_m])
+    d = np.diff(np.vstack([c, c[:1]]), axis=0)
+    h = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    k = np.abs(np.diff(h, append=h[-1])) / np.hypot(*d.T)  # turn per metre from each segment to the next
+
+    def pose(i):
+        return {"x_m": float(c[i, 0]), "y_m": float(c[i, 1]), "heading_deg": float(np.degrees(h[i]))}
+
+    flat = np.convolve(k, np.ones(9), mode="same")  # straight over about 36 m, not only at a point
+    return pose(int(np.argmax(k))), pose(int(np.argmin(flat[5:-5]) + 5)), 1 / k.max()
+
+
+def test_kerbs_line_the_corners_and_not_the_straights(drive, browser):
+    corner, straight, radius = _corner_and_straight(drive.session.track)
+    assert radius < 45  # the handling circuit has a corner tighter than the kerb radius
+    page = open_page(drive, browser)
+    red = {}
+    for name, pose in (("corner", corner), ("straight", straight)):
+        img = probe(page, "top", 170, 160, **pose, vx_mps=0.0, vy_mps=0.0, alpha_front_deg=0.0, alpha_rear_deg=0.0)
+        red[name] = int(((img[:, :, 0] > 150) & (img[:, :, 1] < 90) & (img[:, :, 2] < 90)).sum())
+    assert red["corner"] > 20 and red["straight"] == 0, red
+    page.context.close()
+
+
+def test_a_sliding_wheel_leaves_tyre_marks(drive, browser):
+    page = open_page(drive, browser)
+    js = """(alpha) => { const S = window.singletrack, t0 = S.telemetry, n0 = S.view3d.tyreMarks;
+      for (let i = 1; i <= 20; i++) {  // 20 frames 0.5 m apart at 5 m/s, the rear axle at alpha
+        S.telemetry = { ...t0, x_m: t0.x_m + 0.5 * i, heading_deg: 0, vx_mps: 5,
+                        alpha_front_deg: 0, alpha_rear_deg: alpha, slip_ratio_front: 0, slip_ratio_rear: 0 };
+        window.dispatchEvent(new CustomEvent("singletrack-frame", { detail: S.telemetry }));
+      }
+      S.telemetry = t0;
+      return S.view3d.tyreMarks - n0; }"""
+    assert page.evaluate(js, 1.0) == 0  # gripping: no marks
+    assert page.evaluate(js, 12.0) > 20  # past the peak (8 deg): both rear wheels mark
+    page.evaluate("window.singletrack.view3d.reset()")
+    assert page.evaluate("window.singletrack.view3d.tyreMarks") == 0
+    page.context.close()
+
+
 def test_the_horizon_tilts_with_the_body_roll(drive, browser):
     page = open_page(drive, browser)
     rows, cols = 200, 20

@@ -50,6 +50,9 @@ function makeView(canvas, cfg) {
   scene.add(car.root);
   const ghost = ghostModel(v);
   scene.add(ghost);
+  const marks = tyreMarks(v);
+  scene.add(marks.mesh);
+  window.addEventListener("singletrack-frame", () => marks.add(S.telemetry, S.inputs));
 
   // ------------------------------------------------------------ cameras
   const driverCam = new THREE.PerspectiveCamera(62, 1, 0.05, GROUND_RADIUS_M * 1.5);
@@ -99,6 +102,15 @@ function makeView(canvas, cfg) {
       const wr = "wheel_speed_rear_rpm" in t ? t.wheel_speed_rear_rpm : t.wheel_speed_rpm;
       state.spinF = (state.spinF + (wf * Math.PI / 30) * dt) % (2 * Math.PI);
       state.spinR = (state.spinR + (wr * Math.PI / 30) * dt) % (2 * Math.PI);
+    }
+    const kF = t ? slipOf(t, "f") : 0, kR = t ? slipOf(t, "r") + (u && u.handbrake > 0.5 ? 1 : 0) : 0;
+    for (const m of car.tyresF) m.color.setRGB(...tyreRGB(kF), THREE.SRGBColorSpace);
+    for (const m of car.tyresR) m.color.setRGB(...tyreRGB(kR), THREE.SRGBColorSpace);
+    const sp = t ? Math.hypot(t.vx_mps, t.vy_mps) : 0;
+    car.arrow.visible = state.camera === "top" && sp > 0.3;
+    if (car.arrow.visible) {
+      car.arrow.setDirection(new THREE.Vector3(t.vx_mps / sp, t.vy_mps / sp, 0));
+      car.arrow.setLength(Math.min(6, 0.25 * sp), 0.5, 0.3);
     }
     for (const m of car.spinF) m.rotation.y = state.spinF;
     for (const m of car.spinR) m.rotation.y = state.spinR;
@@ -180,10 +192,58 @@ function makeView(canvas, cfg) {
     next() { state.camera = CAMERAS[(CAMERAS.indexOf(state.camera) + 1) % CAMERAS.length]; return state.camera; },
     get zoom() { return state.zoom; },
     set zoom(z) { state.zoom = Math.max(0.5, Math.min(60, z)); },
-    reset() { state.lastT = null; state.camHeading = null; },
+    reset() { state.lastT = null; state.camHeading = null; marks.clear(); },
+    get tyreMarks() { return marks.count(); },
     set finish(on) { state.finish = !!on; times.length = 0; },
     draw, probe, frameTimes, renderer,
   };
+}
+
+// How hard an axle slides: slip angle against 8 deg, slip ratio against 0.15 (1 = the tyre is past its peak).
+function slipOf(t, axle) {
+  const alpha = Math.abs(axle === "f" ? t.alpha_front_deg : t.alpha_rear_deg) / 8;
+  const n = axle === "f" ? "slip_ratio_front" : "slip_ratio_rear";
+  return Math.max(alpha, n in t ? Math.abs(t[n]) / 0.15 : 0);
+}
+function tyreRGB(slip) { // black to red, as the map always drew them
+  const k = Math.min(1, slip);
+  return [(30 + 200 * k) / 255, (30 + 20 * (1 - k)) / 255, 30 / 255];
+}
+
+// Tyre marks: a ring of quads on the ground, one per frame and wheel where the wheel slides.
+function tyreMarks(v) {
+  const MAX = 6000, pos = new Float32Array(MAX * 4 * 3), idx = new Uint32Array(MAX * 6);
+  for (let q = 0; q < MAX; q++) idx.set([4 * q, 4 * q + 1, 4 * q + 2, 4 * q + 2, 4 * q + 1, 4 * q + 3], 6 * q);
+  const g = new THREE.BufferGeometry();
+  g.setAttribute("position", new THREE.BufferAttribute(pos, 3).setUsage(THREE.DynamicDrawUsage));
+  g.setIndex(new THREE.BufferAttribute(idx, 1));
+  g.setDrawRange(0, 0);
+  const mesh = new THREE.Mesh(g, new THREE.MeshBasicMaterial({ color: 0x141414, transparent: true, opacity: 0.45,
+    depthWrite: false, side: THREE.DoubleSide, polygonOffset: true, polygonOffsetFactor: -4, polygonOffsetUnits: -8 }));
+  mesh.frustumCulled = false;
+  let n = 0;
+  const last = {};
+  const a = v.cg_to_front_axle_m, b = v.wheelbase_m - a;
+  const wheels = { fl: [a, v.track_front_m / 2], fr: [a, -v.track_front_m / 2], rl: [-b, v.track_rear_m / 2], rr: [-b, -v.track_rear_m / 2] };
+  function add(t, u) {
+    if (Math.abs(t.vx_mps) < 0.5) return;
+    const h = (t.heading_deg * Math.PI) / 180, c = Math.cos(h), s = Math.sin(h), z = (t.z_m || 0) + 0.02;
+    for (const k in wheels) {
+      const [lon, lat] = wheels[k], p = [t.x_m + lon * c - lat * s, t.y_m + lon * s + lat * c];
+      const slip = slipOf(t, k[0]) + (k[0] === "r" && u && u.handbrake > 0.5 ? 1 : 0), q = last[k];
+      const d = q ? Math.hypot(p[0] - q[0], p[1] - q[1]) : 0;
+      if (slip > 0.75 && q && d > 0.25 && d < 3) {
+        const nx = (-(p[1] - q[1]) / d) * 0.11, ny = ((p[0] - q[0]) / d) * 0.11, o = (n % MAX) * 12;
+        pos.set([q[0] + nx, q[1] + ny, z, q[0] - nx, q[1] - ny, z, p[0] + nx, p[1] + ny, z, p[0] - nx, p[1] - ny, z], o);
+        n++;
+        g.attributes.position.needsUpdate = true;
+        g.setDrawRange(0, Math.min(n, MAX) * 6);
+      }
+      if (!q || d > 0.25 || slip <= 0.75) last[k] = p;
+    }
+  }
+  function clear() { n = 0; g.setDrawRange(0, 0); for (const k in last) delete last[k]; }
+  return { mesh, add, clear, count: () => Math.min(n, MAX) };
 }
 
 // A software rasteriser (SwiftShader in a headless browser, a machine without a GPU): no multisampling.
@@ -373,9 +433,11 @@ function carModel(v) {
   wheel.rotation.order = "XYZ";
   // wheels: steer about z, spin about the axle (y); a light spoke makes the spin visible
   const tyreGeo = new THREE.CylinderGeometry(r, r, 0.22, 20);
-  const tyre = new THREE.MeshLambertMaterial({ color: 0x1a1a1a }), hub = new THREE.MeshLambertMaterial({ color: 0xcfd8dc });
-  const spinF = [], spinR = [];
+  const hub = new THREE.MeshLambertMaterial({ color: 0xcfd8dc });
+  const spinF = [], spinR = [], tyresF = [], tyresR = [];
   const mkWheel = (x, y, steered) => {
+    const tyre = new THREE.MeshLambertMaterial({ color: 0x1e1e1e }); // its own: coloured by its axle's slip
+    (steered ? tyresF : tyresR).push(tyre);
     const steer = new THREE.Group();
     steer.position.set(x, y, r - hg);
     const spin = new THREE.Group();
@@ -389,7 +451,10 @@ function carModel(v) {
   };
   const steerL = mkWheel(a, v.track_front_m / 2, true), steerR = mkWheel(a, -v.track_front_m / 2, true);
   mkWheel(-b, v.track_rear_m / 2, false); mkWheel(-b, -v.track_rear_m / 2, false);
-  return { root, body, exterior, cockpit, wheel, steerL, steerR, spinF, spinR };
+  // the velocity of the CoG, drawn over the roof (the top-down view): its angle to the body is the slip angle
+  const arrow = new THREE.ArrowHelper(new THREE.Vector3(1, 0, 0), new THREE.Vector3(0, 0, 1.7), 1, 0xffeb3b, 0.5, 0.3);
+  root.add(arrow);
+  return { root, body, exterior, cockpit, wheel, steerL, steerR, spinF, spinR, tyresF, tyresR, arrow };
 }
 
 function ghostModel(v) {

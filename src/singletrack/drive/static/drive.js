@@ -67,9 +67,10 @@
     const view = S.view3d;
     if (e.code === "Equal" || e.code === "NumpadAdd") { if (view) view.zoom *= 1.15; return; }
     if (e.code === "Minus" || e.code === "NumpadSubtract") { if (view) view.zoom /= 1.15; return; }
-    if (e.code === "KeyV" && !e.repeat) { if (view) view.next(); return; }
-    if (VIEW_KEYS[e.code] && !e.repeat) { if (view) view.camera = VIEW_KEYS[e.code]; return; }
-    if (e.code === "KeyG" && !e.repeat) { togglePanel(); return; }
+    const typing = e.target instanceof HTMLInputElement; // a digit typed in the devices dialog is not a view key
+    if (e.code === "KeyV" && !e.repeat && !typing) { if (view) view.next(); return; }
+    if (VIEW_KEYS[e.code] && !e.repeat && !typing) { if (view) view.camera = VIEW_KEYS[e.code]; return; }
+    if (e.code === "KeyG" && !e.repeat && !typing) { togglePanel(); return; }
     if (!DRIVE_KEYS.has(e.code)) return;
     e.preventDefault();
     if (!keys.has(e.code)) { keys.add(e.code); sendControls(); }

@@ -409,8 +409,9 @@ function carModel(v) {
   box(1.7, w - 0.3, 0.04, -0.4, 0, 1.51, paint, exterior); // roof
   // what the driver sees: the bonnet, the dashboard, the steering wheel
   const eye = hg + v.head_position_m[2];
-  box(front - 0.9, w, 0.05, 0.9 + (front - 0.9) / 2, 0, eye - 0.34, paint, cockpit);
-  box(0.45, w - 0.1, 0.14, 0.7, 0, eye - 0.37, new THREE.MeshLambertMaterial({ color: 0x222428 }), cockpit);
+  const bonnet = box(front - 0.9, w, 0.05, 0.9 + (front - 0.9) / 2, 0, eye - 0.39, paint, cockpit);
+  bonnet.rotation.y = 0.14; // sloping down to the nose
+  box(0.45, w - 0.1, 0.14, 0.7, 0, eye - 0.42, new THREE.MeshLambertMaterial({ color: 0x222428 }), cockpit);
   const head = v.head_position_m;
   const wheelMount = new THREE.Group();
   wheelMount.position.set(head[0] + 0.55, head[1], head[2] - 0.4);

@@ -21,6 +21,10 @@ from singletrack.validation.dlc import DoubleLaneChange
 OUT = Path(__file__).resolve().parents[1] / "src" / "singletrack" / "data" / "tracks"
 SPACING_M = 4.0
 E90_WIDTH_M = 1.817  # BMW E90 body width without mirrors
+#: Beside the road of the circuit and the skidpad: grass (docs/tracks.md "Surfaces").
+GRASS_MU = 0.4
+#: The skidpad's wet half (from the east end of the circle, anticlockwise to its west end).
+WET_MU = 0.5
 
 # ("S", length or None for solved) or ("A", radius, angle deg, + left)
 CIRCUIT = [
@@ -83,13 +87,14 @@ def fmt(points):
     return "[\n" + "".join(f"  [{x:.3f}, {y:.3f}],\n" for x, y in points) + "]"
 
 
-def write(name, description, closed, width, centre, cones, start):
+def write(name, description, closed, width, centre, cones, start, surfaces=""):
     text = (
         f"# Built-in track, written by scripts/make_tracks.py.\n"
         f'schema_version = 1\nname = "{name}"\ndescription = "{description}"\n'
         f"closed = {'true' if closed else 'false'}\nwidth_m = {width}\n"
         f"centre_line_m = {fmt(centre)}\n"
         f"cones_m = {fmt(cones)}\n\n[start]\nx_m = {start[0]:.3f}\ny_m = {start[1]:.3f}\nheading_deg = {start[2]:.3f}\n"
+        f"{surfaces}"
     )
     (OUT / f"{name}.toml").write_text(text, encoding="utf-8")
 
@@ -98,15 +103,36 @@ def main():
     OUT.mkdir(parents=True, exist_ok=True)
     c = circuit_points()
     length = float(np.sum(np.hypot(*np.diff(np.vstack([c, c[:1]]), axis=0).T)))
+    grass = f'\n[off_road]\nkind = "grass"\nmu = {GRASS_MU}\n'
     write(
-        "handling_circuit", f"handling circuit, {length:.0f} m, radii 30-120 m, 8 m wide", True, 8.0, c, [], (0, 0, 0)
+        "handling_circuit",
+        f"handling circuit, {length:.0f} m, radii 30-120 m, 8 m wide",
+        True,
+        8.0,
+        c,
+        [],
+        (0, 0, 0),
+        grass,
     )
     r = 40.0
     phi = np.linspace(-math.pi / 2, 1.5 * math.pi, 64, endpoint=False)
     circle = np.column_stack([r * np.cos(phi), r + r * np.sin(phi)])
     cone_phi = np.linspace(0, 2 * math.pi, 32, endpoint=False)
     cones = np.vstack([np.column_stack([(r + s) * np.cos(cone_phi), r + (r + s) * np.sin(cone_phi)]) for s in (-3, 3)])
-    write("skidpad", "skidpad: 40 m radius circle, 6 m wide, driven anticlockwise", True, 6.0, circle, cones, (0, 0, 0))
+    wet = (
+        f'\n[[surface]]\nname = "wet_half"\nkind = "wet"\nmu = {WET_MU}\ncentre_m = [0.0, {r}]\n'
+        f"inner_radius_m = {r - 3.0}\nouter_radius_m = {r + 3.0}\nfrom_deg = 0.0\nto_deg = 180.0\n"
+    )
+    write(
+        "skidpad",
+        "skidpad: 40 m radius circle, 6 m wide, driven anticlockwise, its far half wet",
+        True,
+        6.0,
+        circle,
+        cones,
+        (0, 0, 0),
+        grass + wet,
+    )
     dlc = DoubleLaneChange(E90_WIDTH_M)
     path = np.array(dlc.path(step=2.0))
     cx, cy = dlc.cones()

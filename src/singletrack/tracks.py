@@ -11,6 +11,14 @@ cones with the same functions (this module sits on the top level, under both). A
     width_m = 6.0                 # road width, centred on the centre line
     centre_line_m = [[x, y], ...] # metres, the global frame of the model's x_m, y_m
     cones_m = [[x, y], ...]       # optional
+    [off_road]                    # optional: the friction beside the road
+    kind = "grass"
+    mu = 0.45
+    [[surface]]                   # optional, any number: friction zones
+    name = "puddle"
+    kind = "wet"
+    mu = 0.5
+    polygon_m = [[x, y], ...]     # or a ring: centre_m, inner_radius_m, outer_radius_m
     [start]
     x_m = 0.0
     y_m = 0.0
@@ -28,7 +36,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -44,8 +52,30 @@ NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
 MAX_POINTS = 100_000
 #: Coordinates beyond this are refused [m] (a typo, not a track).
 MAX_COORDINATE_M = 1e6
-TOP_KEYS = {"schema_version", "name", "description", "closed", "width_m", "centre_line_m", "cones_m", "start"}
+TOP_KEYS = {
+    "schema_version",
+    "name",
+    "description",
+    "closed",
+    "width_m",
+    "centre_line_m",
+    "cones_m",
+    "start",
+    "surface",
+    "off_road",
+}
 START_KEYS = {"x_m", "y_m", "heading_deg"}
+#: What a friction zone may be; the page colours them by kind.
+SURFACE_KINDS = ("wet", "ice", "gravel", "grass")
+#: A zone's friction: the range of the road_friction_front/_rear inputs it is sent as.
+MU_RANGE = (0.01, 1.5)
+SURFACE_KEYS = {"name", "kind", "mu", "polygon_m", "centre_m", "inner_radius_m", "outer_radius_m", "from_deg", "to_deg"}
+RING_KEYS = ("centre_m", "inner_radius_m", "outer_radius_m", "from_deg", "to_deg")
+OFF_ROAD_KEYS = {"kind", "mu"}
+MAX_SURFACES = 100
+MAX_RING_RADIUS_M = 10_000.0
+#: A ring's arcs are drawn and tested as chords of at most this angle [deg] (1 cm on a 43 m circle).
+RING_STEP_DEG = 2.5
 
 
 # ---- the compiled geometry: track rows and the projection ------------------------------------
@@ -197,6 +227,46 @@ class Projection:
 
 
 @dataclass(frozen=True)
+class Surface:
+    """A friction zone: a polygon (even-odd rule) whose road friction is ``mu``."""
+
+    name: str
+    kind: str
+    mu: float
+    polygon_m: np.ndarray = field(repr=False)  # (n, 2), not closed (the last point joins the first)
+
+    @cached_property
+    def _box(self) -> tuple[float, float, float, float]:
+        p = self.polygon_m
+        return float(p[:, 0].min()), float(p[:, 0].max()), float(p[:, 1].min()), float(p[:, 1].max())
+
+    def contains(self, x_m: float, y_m: float) -> bool:
+        """Whether (x, y) lies inside (a ray cast: odd crossings of the edges)."""
+        x0, x1, y0, y1 = self._box
+        if not (x0 <= x_m <= x1 and y0 <= y_m <= y1):
+            return False
+        xa = self.polygon_m[:, 0]
+        ya = self.polygon_m[:, 1]
+        xb = np.roll(xa, -1)
+        yb = np.roll(ya, -1)
+        spans = (ya > y_m) != (yb > y_m)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_cross = xa + (y_m - ya) * (xb - xa) / (yb - ya)
+        return bool(np.count_nonzero(spans & (x_m < x_cross)) % 2)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "kind": self.kind, "mu": self.mu, "polygon": self.polygon_m.tolist()}
+
+
+@dataclass(frozen=True)
+class OffRoad:
+    """The surface beside the road (farther from the centre line than half the width)."""
+
+    kind: str
+    mu: float
+
+
+@dataclass(frozen=True)
 class Track:
     """A validated track with its derived geometry (arc length, headings, curvature)."""
 
@@ -217,6 +287,8 @@ class Track:
     seg_len_m: np.ndarray = field(repr=False)
     s_m: np.ndarray = field(repr=False)  # arc length at each segment start
     curvature_1pm: np.ndarray = field(repr=False)  # at each segment start (signed, + left turn)
+    surfaces: tuple[Surface, ...] = ()  # friction zones, later ones over earlier ones
+    off_road: OffRoad | None = None  # the friction beside the road (None: the vehicle's)
 
     @property
     def length_m(self) -> float:
@@ -267,6 +339,22 @@ class Track:
     def on_road(self, x_m: float, y_m: float) -> bool:
         return abs(self.project(x_m, y_m).lateral_m) <= self.half_width_m
 
+    def surface_at(self, x_m: float, y_m: float) -> tuple[str, float]:
+        """(kind, friction) under the point: the last zone that holds it, else off the road
+        the ``off_road`` surface, else ``("road", 0.0)`` (0: the vehicle file's friction)."""
+        kind, mu, _ = self.ground(x_m, y_m)
+        return kind, mu
+
+    def ground(self, x_m: float, y_m: float) -> tuple[str, float, bool]:
+        """(kind, friction, on the road) of the point, with one projection (:meth:`surface_at`)."""
+        on_road = self.on_road(x_m, y_m)
+        for zone in reversed(self.surfaces):
+            if zone.contains(x_m, y_m):
+                return zone.kind, zone.mu, on_road
+        if self.off_road is not None and not on_road:
+            return self.off_road.kind, self.off_road.mu, on_road
+        return "road", 0.0, on_road
+
     def cones_inside(
         self, x_m: float, y_m: float, heading_rad: float, front_m: float, rear_m: float, half_width_m: float
     ) -> np.ndarray:
@@ -296,6 +384,8 @@ class Track:
                 "y_m": self.start_y_m,
                 "heading_deg": math.degrees(self.start_heading_rad),
             },
+            "surfaces": [z.to_dict() for z in self.surfaces],
+            "off_road": None if self.off_road is None else {"kind": self.off_road.kind, "mu": self.off_road.mu},
         }
 
 
@@ -375,7 +465,101 @@ def track_from_dict(data: dict[str, Any], label: str = "<dict>") -> Track:
     sy = _number(start, "y_m", f"{label}: start", -MAX_COORDINATE_M, MAX_COORDINATE_M, float(centre[0, 1]))
     first = math.degrees(math.atan2(centre[1, 1] - centre[0, 1], centre[1, 0] - centre[0, 0]))
     sh = _number(start, "heading_deg", f"{label}: start", -360.0, 360.0, first)
-    return _build(name, description, closed, width, centre, cones, sx, sy, math.radians(sh), label)
+    track = _build(name, description, closed, width, centre, cones, sx, sy, math.radians(sh), label)
+    surfaces = _surfaces(data.get("surface", []), label)
+    off_road = _off_road(data.get("off_road"), label)
+    if surfaces or off_road is not None:
+        track = replace(track, surfaces=surfaces, off_road=off_road)
+    return track
+
+
+def _kind_mu(data: dict[str, Any], where: str, default_kind: str | None = None) -> tuple[str, float]:
+    kind = data.get("kind", default_kind)
+    if kind not in SURFACE_KINDS:
+        raise TrackError(f"{where}: kind = {kind!r}: must be one of {', '.join(SURFACE_KINDS)}")
+    return str(kind), _number(data, "mu", where, *MU_RANGE)
+
+
+def _off_road(raw: Any, label: str) -> OffRoad | None:
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise TrackError(f"{label}: off_road must be a table with {', '.join(sorted(OFF_ROAD_KEYS))}")
+    bad = sorted(set(raw) - OFF_ROAD_KEYS)
+    if bad:
+        raise TrackError(f"{label}: unknown key 'off_road.{bad[0]}' (allowed: {', '.join(sorted(OFF_ROAD_KEYS))})")
+    kind, mu = _kind_mu(raw, f"{label}: off_road", "grass")
+    return OffRoad(kind, mu)
+
+
+def _surfaces(raw: Any, label: str) -> tuple[Surface, ...]:
+    if not isinstance(raw, list) or len(raw) > MAX_SURFACES or not all(isinstance(z, dict) for z in raw):
+        raise TrackError(f"{label}: surface must be a list of at most {MAX_SURFACES} [[surface]] tables")
+    out = []
+    names: set[str] = set()
+    for i, z in enumerate(raw):
+        where = f"{label}: surface[{i}]"
+        bad = sorted(set(z) - SURFACE_KEYS)
+        if bad:
+            raise TrackError(f"{where}: unknown key '{bad[0]}' (allowed: {', '.join(sorted(SURFACE_KEYS))})")
+        name = z.get("name")
+        if not isinstance(name, str) or not NAME_PATTERN.match(name):
+            raise TrackError(
+                f"{where}: name = {name!r}: must be 1-64 of letters, digits, '_', '-', '.', not starting with '.'"
+            )
+        if name in names:
+            raise TrackError(f"{where}: name = {name!r}: another surface has it already")
+        names.add(name)
+        kind, mu = _kind_mu(z, where)
+        ring = [k for k in RING_KEYS if k in z]
+        if "polygon_m" in z and ring:
+            raise TrackError(f"{where}: polygon_m and {ring[0]} together: a surface is a polygon or a ring")
+        if "polygon_m" in z:
+            polygon = _points(z, "polygon_m", where, 3)
+            area = 0.5 * abs(
+                np.dot(polygon[:, 0], np.roll(polygon[:, 1], -1)) - np.dot(polygon[:, 1], np.roll(polygon[:, 0], -1))
+            )
+            if area < 1e-3:
+                raise TrackError(f"{where}: polygon_m encloses {area:.3g} m^2: must enclose an area")
+        elif ring:
+            polygon = _ring(z, where)
+        else:
+            raise TrackError(f"{where}: no shape: give polygon_m, or centre_m, inner_radius_m and outer_radius_m")
+        out.append(Surface(name, kind, mu, polygon))
+    return tuple(out)
+
+
+def _ring(z: dict[str, Any], where: str) -> np.ndarray:
+    """A ring, or a sector of one from ``from_deg`` anticlockwise to ``to_deg``, as one polygon:
+    the outer arc out and the inner arc back (a full ring joins them along one radius, which the
+    even-odd rule and a polygon fill both take as the hole)."""
+    for key in ("centre_m", "outer_radius_m"):
+        if key not in z:
+            raise TrackError(f"{where}: {key} is missing (a ring needs centre_m and outer_radius_m)")
+    c = z["centre_m"]
+    ok = isinstance(c, list) and len(c) == 2
+    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= MAX_COORDINATE_M for v in c)
+    if not ok or not all(math.isfinite(v) for v in c):
+        raise TrackError(
+            f"{where}: centre_m = {c!r}: must be one [x, y] point of finite numbers within ±{MAX_COORDINATE_M:g} m"
+        )
+    cx, cy = float(c[0]), float(c[1])
+    outer = _number(z, "outer_radius_m", where, 0.1, MAX_RING_RADIUS_M)
+    inner = _number(z, "inner_radius_m", where, 0.0, MAX_RING_RADIUS_M, 0.0)
+    if inner >= outer:
+        raise TrackError(f"{where}: inner_radius_m = {inner:g}: must be below outer_radius_m = {outer:g}")
+    start = _number(z, "from_deg", where, -360.0, 360.0, 0.0)
+    end = _number(z, "to_deg", where, -360.0, 720.0, start + 360.0)
+    if not start < end <= start + 360.0:
+        raise TrackError(f"{where}: to_deg = {end:g}: must be above from_deg = {start:g} and at most 360 beyond it")
+    n = max(2, math.ceil((end - start) / RING_STEP_DEG)) + 1
+    phi = np.radians(np.linspace(start, end, n))
+    out_arc = np.column_stack([cx + outer * np.cos(phi), cy + outer * np.sin(phi)])
+    if inner == 0.0:
+        back = np.array([[cx, cy]])
+    else:
+        back = np.column_stack([cx + inner * np.cos(phi[::-1]), cy + inner * np.sin(phi[::-1])])
+    return np.vstack([out_arc, back])
 
 
 def _build(name, description, closed, width, centre, cones, sx, sy, heading, label) -> Track:
@@ -501,3 +685,124 @@ class ConeCounter:
         new = [int(i) for i in inside if int(i) not in self.hit]
         self.hit.update(new)
         return new
+
+
+@dataclass(frozen=True)
+class LapTrace:
+    """One lap as it was driven: lap time, distance from the start line, pose (the ghost)."""
+
+    time_s: np.ndarray  # from the start of the lap, increasing
+    s_m: np.ndarray  # distance along the centre line from the start line, continuous
+    x_m: np.ndarray
+    y_m: np.ndarray
+    yaw_rad: np.ndarray  # unwrapped, so it interpolates through ±180 deg
+
+    @property
+    def lap_s(self) -> float:
+        return float(self.time_s[-1])
+
+    @cached_property
+    def _first_reach(self) -> tuple[np.ndarray, np.ndarray]:
+        """(s, t) where the lap first got farther along than ever before (increasing s)."""
+        reach = np.maximum.accumulate(self.s_m)
+        keep = np.concatenate([[True], reach[1:] > reach[:-1]])
+        return reach[keep], self.time_s[keep]
+
+    def time_at(self, s_m: float) -> float:
+        """When this lap first came ``s_m`` along (held at its ends)."""
+        s, t = self._first_reach
+        return float(np.interp(s_m, s, t))
+
+    def pose_at(self, time_s: float) -> tuple[float, float, float]:
+        """(x, y, yaw) at ``time_s`` into the lap (held at its ends)."""
+        t = self.time_s
+        return (
+            float(np.interp(time_s, t, self.x_m)),
+            float(np.interp(time_s, t, self.y_m)),
+            float(math.remainder(float(np.interp(time_s, t, self.yaw_rad)), 2 * math.pi)),
+        )
+
+
+@dataclass
+class LapBook:
+    """On top of a :class:`LapTimer`: whether the lap under way is valid (it is not once the car
+    has been off the track), the best valid lap (its trace drives the ghost) and the delta to it.
+
+    ``best`` outlives ``reset``: it is the session's best lap, or the one it was given.
+    """
+
+    timer: LapTimer
+    best: LapTrace | None = None
+    valid: bool = True
+    laps_valid: list[bool] = field(default_factory=list)
+    _trace: list[tuple[float, float, float, float, float]] = field(default_factory=list)
+    _s_cont: float | None = None
+
+    def reset(self) -> None:
+        self.timer.reset()
+        self.laps_valid = []
+        self.valid = True
+        self._trace = []
+        self._s_cont = None
+
+    def _distance(self, x_m: float, y_m: float) -> float:
+        """Distance from the start line, unwrapped across the line on a closed track."""
+        s = self.timer.rel_s(x_m, y_m)
+        track = self.timer.track
+        if not track.closed:
+            return s
+        if self._s_cont is None:
+            return math.remainder(s, track.length_m)
+        return self._s_cont + math.remainder(s - self._s_cont, track.length_m)
+
+    def update(
+        self, time_s: float, x_m: float, y_m: float, yaw_rad: float, speed_mps: float, off_track: bool
+    ) -> float | None:
+        """Feed one pose; returns a lap time when one has just ended (valid or not)."""
+        done = self.timer.update(time_s, x_m, y_m, speed_mps)
+        if self.timer.t_start_s is None:
+            return None
+        s = self._distance(x_m, y_m)
+        if self._trace:
+            yaw_rad = self._trace[-1][4] + math.remainder(yaw_rad - self._trace[-1][4], 2 * math.pi)
+        if done is not None:
+            self._trace.append((done, s, x_m, y_m, yaw_rad))
+            if off_track:
+                self.valid = False
+            self.laps_valid.append(self.valid)
+            if self.valid and len(self._trace) >= 2 and (self.best is None or done < self.best.lap_s):
+                self.best = _trace_of(self._trace)
+            self.valid = not off_track
+            if self.timer.finished:
+                self._trace = []
+                return done
+            s -= self.timer.track.length_m
+            self._trace = [(0.0, s, x_m, y_m, yaw_rad)]
+            self._s_cont = s
+            return done
+        if off_track:
+            self.valid = False
+        self._trace.append((time_s - self.timer.t_start_s, s, x_m, y_m, yaw_rad))
+        self._s_cont = s
+        return None
+
+    def lap_distance_m(self) -> float | None:
+        """How far the lap under way has come (None before it starts)."""
+        return self._trace[-1][1] if self._trace else None
+
+    def delta_s(self, time_s: float) -> float | None:
+        """The lap under way's time minus the best lap's time at the same distance."""
+        if self.best is None or not self._trace:
+            return None
+        return self.timer.current_s(time_s) - self.best.time_at(self._trace[-1][1])
+
+    def ghost(self, time_s: float) -> tuple[float, float, float] | None:
+        """The best lap's pose at the time of the lap under way (its start pose before the clock runs)."""
+        if self.best is None or self.timer.finished:
+            return None
+        return self.best.pose_at(self.timer.current_s(time_s))
+
+
+def _trace_of(rows: list[tuple[float, float, float, float, float]]) -> LapTrace:
+    a = np.array(rows, dtype=float)
+    return LapTrace(a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy(), a[:, 3].copy(), a[:, 4].copy())

@@ -65,7 +65,7 @@ from ..params import load_vehicle
 from ..realtime import protocol as pr
 from ..realtime.cockpit import Link
 from ..signals import INPUT_NAMES, OUTPUT_NAMES, U, Y
-from ..tracks import ConeCounter, LapTimer, load_track
+from ..tracks import ConeCounter, LapBook, LapTimer, LapTrace, Track, load_track
 from . import devices as dev
 
 logger = logging.getLogger("singletrack.drive")
@@ -108,7 +108,9 @@ SECURITY_HEADERS = {
     "Cross-Origin-Opener-Policy": "same-origin",
 }
 GET_PATHS = frozenset({"/", "/index.html", "/favicon.ico", "/api/config", "/api/stream", "/api/devices"})
-POST_PATHS = frozenset({"/api/controls", "/api/release", "/api/calibrate", "/api/settings"})
+POST_PATHS = frozenset({"/api/controls", "/api/release", "/api/calibrate", "/api/settings", "/api/pause"})
+#: The key (``KeyboardEvent.code``) that pauses and resumes, sent with the page's controls.
+PAUSE_KEY = "KeyP"
 #: Body outline around the CoG beyond the axles [m] for cone hits (the E90's overhangs).
 FRONT_OVERHANG_M = 0.85
 REAR_OVERHANG_M = 0.95
@@ -134,6 +136,7 @@ class DriveConfig:
     server_args: list[str] = field(default_factory=list)  # more options passed through to serve
     server: tuple[str, int] | None = None  # use a running server instead of starting one (tests)
     device_file: str | None = None
+    ghost: str | None = None  # a drive --log whose best lap is the ghost to beat
     server_start_s: float = 120.0
     request_timeout_s: float = REQUEST_TIMEOUT_S
     max_connections: int = MAX_CONNECTIONS
@@ -217,6 +220,91 @@ def _die_with_parent() -> None:  # pragma: no cover (runs in the child)
         pass
 
 
+# ---------------------------------------------------------------------------- the track
+
+
+class TrackKeeper:
+    """The car on the track, from its output rows: the surface under each axle (front axle at
+    CoG + a along the heading, rear at CoG - b), off the track (either axle's centre beyond the
+    road's edge), laps with their validity, the best lap, the delta to it and its ghost, and
+    the cones. Run at ``TRACK_EVERY_S`` of sim time, so a paused car (whose time holds) is
+    not counted twice and a log gives the same laps as the drive did."""
+
+    def __init__(self, track: Track, a_m: float, b_m: float, cones: ConeCounter | None = None, best=None):
+        self.track = track
+        self.a_m = a_m
+        self.b_m = b_m
+        self.cones = cones
+        self.laps = LapBook(LapTimer(track), best=best)
+        self.surface_front = self.surface_rear = "road"
+        self.mu_front = self.mu_rear = 0.0  # 0: the vehicle file's friction
+        self.off_track = False
+        self._next_t = 0.0
+        self._distance_prev = 0.0
+
+    def update(self, y: np.ndarray) -> None:
+        t = float(y[Y.TIME_S])
+        dist = float(y[Y.DISTANCE_M])
+        if dist < self._distance_prev - 1e-9:  # the reset button put the car back
+            self.laps.reset()
+            if self.cones is not None:
+                self.cones.reset()
+            self._next_t = t
+        self._distance_prev = dist
+        if t < self._next_t:
+            return
+        self._next_t = t + TRACK_EVERY_S
+        x, yy = float(y[Y.X_M]), float(y[Y.Y_M])
+        heading = math.radians(float(y[Y.HEADING_DEG]))
+        c, s = math.cos(heading), math.sin(heading)
+        kind_f, mu_f, on_f = self.track.ground(x + self.a_m * c, yy + self.a_m * s)
+        kind_r, mu_r, on_r = self.track.ground(x - self.b_m * c, yy - self.b_m * s)
+        self.surface_front, self.mu_front = kind_f, mu_f
+        self.surface_rear, self.mu_rear = kind_r, mu_r
+        self.off_track = not (on_f and on_r)
+        self.laps.update(t, x, yy, heading, float(y[Y.VX_MPS]), self.off_track)
+        if self.cones is not None:
+            self.cones.update(x, yy, heading)
+
+    def restart(self) -> None:
+        """A new server session: the laps begin again (the best one stays)."""
+        self.laps.reset()
+        if self.cones is not None:
+            self.cones.reset()
+        self._next_t = 0.0
+        self._distance_prev = 0.0
+
+
+def axle_distances(vehicle) -> tuple[float, float]:
+    """(a, b): CoG to the front and to the rear axle [m]."""
+    a = float(vehicle.get("body.cg_to_front_axle_m"))
+    return a, float(vehicle.get("body.wheelbase_m")) - a
+
+
+def load_ghost(path: str, track: Track, vehicle) -> LapTrace:
+    """The best valid lap of a ``drive --log`` file on ``track`` (one-line DriveError else)."""
+    from ..realtime.log import read_log
+
+    try:
+        log = read_log(path)
+    except SingletrackError as exc:
+        raise DriveError(f"--ghost {path}: {exc}") from None
+    a, b = axle_distances(vehicle)
+    best: LapTrace | None = None
+    for segment in log.segments:  # each init starts the car, and its clock, again
+        keeper = TrackKeeper(track, a, b, best=best)
+        for row in segment.outputs:
+            keeper.update(row)
+        best = keeper.laps.best
+    if best is None:
+        what = "lap" if track.closed else "run"
+        raise DriveError(
+            f"--ghost {path}: no complete valid {what} of track {track.name!r} in its {log.n_rows} rows "
+            "(a lap counts once the car crosses the start line again without leaving the road)"
+        )
+    return best
+
+
 # ---------------------------------------------------------------------------- the session
 
 
@@ -229,15 +317,18 @@ class Session:
         self.ffb = ffb  # ffb.ForceFeedback or None
         self.vehicle = load_vehicle(cfg.vehicle)
         self.track = load_track(cfg.track)
+        ghost = load_ghost(cfg.ghost, self.track, self.vehicle) if cfg.ghost else None
         self.store = dev.DeviceStore(cfg.device_file)
         self.mapper = dev.ControlMapper(dev.VehicleLimits.from_vehicle(self.vehicle), self.store)
-        a = float(self.vehicle.get("body.cg_to_front_axle_m"))
-        b = float(self.vehicle.get("body.wheelbase_m")) - a
+        a, b = axle_distances(self.vehicle)
         half_w = 0.5 * max(float(self.vehicle.get("body.track_front_m")), float(self.vehicle.get("body.track_rear_m")))
         self.cones = ConeCounter(
             self.track, a + FRONT_OVERHANG_M, b + REAR_OVERHANG_M, half_w + 0.5 * BODY_WIDTH_MARGIN_M
         )
-        self.laps = LapTimer(self.track)
+        self.keeper = TrackKeeper(self.track, a, b, self.cones, best=ghost)
+        self.laps = self.keeper.laps.timer
+        self.paused = False  # asked for by the P key or /api/pause; the forwarder holds the server
+        self._pause_key = False  # the P key was down in the newest snapshot
         self.lock = threading.Lock()
         self.frame_ready = threading.Condition(self.lock)
         self.owner: str | None = None
@@ -256,8 +347,6 @@ class Session:
         self._encoded: dict[bool, tuple[int, bytes]] = {}  # spectator? -> (frame n, SSE event)
         self._stop = threading.Event()
         self._wake = threading.Event()
-        self._next_track_t = 0.0
-        self._distance_prev = 0.0
         self.sessions = 1  # server sessions this process began (1 + the ones re-established)
         self.frame_wall = -math.inf  # monotonic time of the newest output datagram
         self._session_refused = False  # the server answered "no session" or "busy"
@@ -321,6 +410,8 @@ class Session:
         u0[U.BRAKE_PEDAL] = 1.0
         u0[U.HANDBRAKE] = 0.0
         u0[U.RESET_BUTTON] = 0.0
+        u0[U.ROAD_FRICTION_FRONT] = self.keeper.mu_front
+        u0[U.ROAD_FRICTION_REAR] = self.keeper.mu_rear
         self._init_wall = now
         try:
             self.link.sock.send(pr.encode_init(self.seq, u0, pose))
@@ -336,6 +427,7 @@ class Session:
             return
         with self.lock:
             self.sessions += 1
+            self.keeper.restart()  # the new session's clock starts at 0 again
             self._init_wall = -math.inf
             self._session_refused = False  # refusals of the datagrams sent before the init
             self.frame_wall = time.monotonic()  # the outputs follow the next datagram
@@ -392,20 +484,8 @@ class Session:
             self.mapper.engaged_gear = int(y[Y.GEAR])
 
     def _track_bookkeeping(self, y: np.ndarray) -> None:
-        t = float(y[Y.TIME_S])
-        dist = float(y[Y.DISTANCE_M])
-        if dist < self._distance_prev - 1e-9:  # the reset button put the car back
-            self.laps.reset()
-            self.cones.reset()
-            self._next_track_t = t
-        self._distance_prev = dist
-        if t < self._next_track_t:
-            return
-        self._next_track_t = t + TRACK_EVERY_S
-        x, yy = float(y[Y.X_M]), float(y[Y.Y_M])
-        heading = math.radians(float(y[Y.HEADING_DEG]))
-        self.laps.update(t, x, yy, float(y[Y.VX_MPS]))
-        self.cones.update(x, yy, heading)
+        with self.lock:
+            self.keeper.update(y)
 
     def _forward_loop(self) -> None:
         period = 1.0 / FORWARD_HZ
@@ -418,6 +498,7 @@ class Session:
             extra = self._poll_pads()
             with self.lock:
                 snap = self.snapshot
+                paused = self.paused
                 fresh = (
                     snap is not None
                     and snap.active
@@ -425,17 +506,27 @@ class Session:
                     and self.owner_streams > 0
                     and now - self.snapshot_wall <= STALE_S
                 )
-                if fresh and snap is not None:
+                if paused:
+                    fresh = False
+                elif fresh and snap is not None:
                     if extra:
                         snap = dev.Snapshot(snap.seq, snap.active, snap.keys, snap.pads + extra, snap.os_name)
                     u = self.mapper.map(snap, now)
                     self.applied[:] = u
+                    self.applied[U.ROAD_FRICTION_FRONT] = self.keeper.mu_front
+                    self.applied[U.ROAD_FRICTION_REAR] = self.keeper.mu_rear
                 elif self.forwarding:
                     self.mapper.released()
                 self.forwarding = fresh
             self._feedback(fresh, now)
             if self._reinit(now):
                 last_keepalive = -math.inf  # the new session's outputs begin with the next datagram
+                continue
+            if paused:  # the server holds the car and its time while these keep coming
+                try:
+                    sock.send(pr.encode_input(self.seq, self.applied, pr.FLAG_HOLD))
+                except OSError:
+                    pass
                 continue
             if not fresh:  # the server's watchdog brings the car to rest; keep its outputs coming
                 if now - last_keepalive >= pr.KEEPALIVE_EVERY_S:
@@ -506,6 +597,25 @@ class Session:
             self.snapshot_seq = snap.seq
             self.snapshot = snap
             self.snapshot_wall = time.monotonic()
+            down = PAUSE_KEY in snap.keys
+            if down and not self._pause_key:
+                self._set_paused(not self.paused)
+            self._pause_key = down
+        self._wake.set()
+        return True
+
+    def _set_paused(self, paused: bool) -> None:
+        """Pause or resume (under the lock): the forwarder sends FLAG_HOLD inputs while paused."""
+        if paused != self.paused:
+            self.paused = paused
+            logger.info("paused: the car and its time hold" if paused else "resumed")
+
+    def pause(self, tab: str, paused: bool) -> bool:
+        """The owner tab pauses or resumes (False: another tab drives)."""
+        with self.lock:
+            if self.owner != tab:
+                return False
+            self._set_paused(paused)
         self._wake.set()
         return True
 
@@ -539,6 +649,7 @@ class Session:
             "dt_s": self.dt,
             "stale_s": STALE_S,
             "keys": dev.KEYBOARD_KEYS,
+            "pause_key": PAUSE_KEY,
             "profiles": {k: p.description for k, p in dev.PROFILES.items()},
         }
 
@@ -574,10 +685,24 @@ class Session:
                 "n": self.frame_count,
                 "devices": self.mapper.devices,
             }
-        msg["laps"] = list(self.laps.laps)
-        msg["lap_s"] = self.laps.current_s(y[Y.TIME_S])
-        msg["lap_done"] = self.laps.finished
-        msg["cones_hit"] = sorted(self.cones.hit)
+            k = self.keeper
+            book = k.laps
+            t = y[Y.TIME_S]
+            ghost = book.ghost(t)
+            msg["laps"] = list(book.timer.laps)
+            msg["laps_valid"] = list(book.laps_valid)
+            msg["lap_s"] = book.timer.current_s(t)
+            msg["lap_done"] = book.timer.finished
+            msg["lap_valid"] = book.valid
+            msg["best_lap_s"] = None if book.best is None else book.best.lap_s
+            msg["delta_s"] = book.delta_s(t)
+            msg["ghost"] = None if ghost is None else list(ghost)
+            msg["off_track"] = k.off_track
+            msg["surface_front"] = k.surface_front
+            msg["surface_rear"] = k.surface_rear
+            msg["paused"] = self.paused
+            msg["held"] = bool(self.frame_flags & pr.FLAG_HELD)
+            msg["cones_hit"] = sorted(self.cones.hit)
         return msg
 
 
@@ -772,6 +897,13 @@ class Handler(BaseHTTPRequestHandler):
             if path == "/api/release":
                 s.release(tab)
                 return self._send(204, b"")
+            if path == "/api/pause":
+                paused = data.get("paused")
+                if not isinstance(paused, bool):
+                    raise dev.DeviceError(f"pause: 'paused' = {paused!r}: must be true or false")
+                if not s.pause(tab, paused):
+                    return self._error(409, "already driven from another tab")
+                return self._json(200, {"paused": paused})
             if path == "/api/calibrate":
                 device_id = dev.check_device_id(data.get("id"))
                 samples = data.get("samples") or {}
@@ -1048,8 +1180,10 @@ class Drive:
     def __init__(self, cfg: DriveConfig, out=None, pad_source=None, ffb=None):
         self.cfg = cfg
         self.out = out if out is not None else sys.stdout
-        load_track(cfg.track)  # a bad track, vehicle or log name fails before anything starts
-        load_vehicle(cfg.vehicle)
+        track = load_track(cfg.track)  # a bad track, vehicle, log or ghost fails before anything starts
+        vehicle = load_vehicle(cfg.vehicle)
+        if cfg.ghost:
+            load_ghost(cfg.ghost, track, vehicle)
         check_log(cfg.log, cfg.log_force)
         self.http = make_http_server(cfg.host, cfg.port, cfg.request_timeout_s, cfg.max_connections, cfg.max_streams)
         self.child: ServerProcess | None = None

@@ -83,6 +83,7 @@ def cmd_drive(args) -> int:
         send=args.send,
         server_args=passthrough,
         device_file=args.device_file,
+        ghost=args.ghost,
     )
     pad_source = ffb = None
     if args.sdl:
@@ -136,6 +137,11 @@ def register(subparsers) -> None:
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--log", metavar="FILE", help="log the drive as 'singletrack serve --log' does (replayable)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --log file (or its Parquet parts)")
+    p.add_argument(
+        "--ghost",
+        metavar="LOG",
+        help="race the best lap of an earlier 'drive --log' file on the same track, drawn as a translucent car",
+    )
     p.add_argument(
         "--send", type=address, metavar="HOST:PORT", help="also stream the output datagrams to HOST:PORT while driving"
     )

@@ -72,6 +72,7 @@ KEEPALIVE_EVERY_S = 0.1
 
 # Input flags
 FLAG_SEQUENCED = 1 << 0  # lockstep client: the server steps only seq = last + 1, answers a repeat of last again
+FLAG_HOLD = 1 << 1  # pause: no step, the car and its time hold; the last output is sent again (FLAG_HELD)
 # Output flags
 FLAG_INPUT_LOST = 1 << 0  # watchdog active: the safe-stop inputs were applied, not the cockpit's
 FLAG_BAD_INPUT = 1 << 1  # at least one bad datagram arrived since the previous output
@@ -79,6 +80,7 @@ FLAG_REPEAT = 1 << 2  # an answer sent again for a repeated sequenced input (no 
 FLAG_NO_NEW_INPUT = 1 << 3  # internal clock: no new input since the previous step (last one held)
 FLAG_LATE = 1 << 4  # internal clock: this step started more than one dt after its deadline
 FLAG_SAFE_RESET = 1 << 5  # the step gave a non-finite value: this row is the car reset to rest instead
+FLAG_HELD = 1 << 6  # paused by FLAG_HOLD: no step was taken, this is the last step's row again
 # Init flags
 FLAG_WANT_OUTPUTS = 1 << 0  # the owner gets the outputs even when the server sends them to --send
 # Init-ack flags

@@ -164,6 +164,7 @@ class Stats:
     unsafe_events: int = 0  # runs of steps that gave a non-finite output (each reset the car)
     unsafe_steps: int = 0  # steps that gave a non-finite output (none of them sent)
     unsafe_cues: int = 0  # cue rows with a non-finite value (not sent; the cue was reset)
+    held_ticks: int = 0  # ticks or inputs that FLAG_HOLD paused (no step taken)
 
     def as_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -240,6 +241,7 @@ class Server:
         self._logged_reasons: Counter = Counter()
         self._refused_logged: set[tuple[tuple[str, int], int]] = set()  # (sender, reason) logged once
         self._driven = False  # internal clock: a valid input was applied since the session began
+        self._held = False  # the owner's newest input asked for a pause (FLAG_HOLD)
         self._lost_warned = False  # the watchdog's take-over was logged (so its end is too)
         self.log_error: str | None = None  # why the log stopped (a full disk ...), if it did
         self._log_failed_at: float | None = None  # sim time of that
@@ -398,6 +400,7 @@ class Server:
         self._stream_until = -1
         self._last_valid = -math.inf  # internal clock: the watchdog holds the car until the next owner
         self._driven = False
+        self._held = False
 
     def _refuse(self, seq: int, addr, reason: int, now: float, size: int) -> None:
         """Count and log a datagram the session rules do not take; answer with a refusal
@@ -472,6 +475,7 @@ class Server:
         self._have_seq = False
         self._last_valid = time.perf_counter()
         self._driven = False
+        self._held = False
         if addr != self._owner:
             self.stats.sessions += 1
             logger.info("session of %s:%s started", addr[0], addr[1])
@@ -747,8 +751,20 @@ class Server:
                     self._seq = self._in_seq
                     self._peer = addr
                     self._last_valid = now
+                    self._held = bool(self._in_flags & pr.FLAG_HOLD)
                     self._driven = True
                     fresh = True
+            if self._held and now - self._last_valid <= timeout:  # paused: the car and its time hold
+                self._send_held(self._seq, self.stats.steps <= self._stream_until)
+                k += 1
+                if now >= next_status:
+                    self._status(now, last)
+                    next_status += 1.0
+                    if now > next_status:
+                        next_status = now + 1.0
+                if self.log is not None:
+                    self._flush_log(now)
+                continue
             flags = 0
             if now - self._last_valid > timeout:
                 if not self._lost:
@@ -822,6 +838,12 @@ class Server:
                         self._bad(
                             f"sequence {seq}: expected {(self._seq + 1) & 0xFFFFFFFF} (or {self._seq} again)", addr
                         )
+                elif flags & pr.FLAG_HOLD:  # lockstep: the same row again, no step
+                    self._seq = seq
+                    self._have_seq = True
+                    self._peer = addr
+                    self._last_valid = now
+                    self._send_held(seq, True)
                 else:
                     self._u[:] = self._cand
                     self._seq = seq
@@ -835,6 +857,19 @@ class Server:
                 next_status = max(next_status + 1.0, now + 0.5)
             if self.log is not None:
                 self._flush_log(now)
+
+    def _send_held(self, seq: int, to_owner: bool) -> None:
+        """Paused (FLAG_HOLD): no step, nothing logged; the last row goes out again flagged
+        FLAG_HELD, so the client keeps seeing the car where it stands."""
+        self.stats.held_ticks += 1
+        if not self._y_ok or first_nonfinite(self._y, self._lo_out, self._hi_out, _NO_WHOLE_OUT) >= 0:
+            return
+        flags = pr.FLAG_HELD
+        if self._bad_since_out:
+            flags |= pr.FLAG_BAD_INPUT
+            self._bad_since_out = False
+        pr.pack_header(self._tx, pr.KIND_OUTPUT, seq, flags, self.stats.bad)
+        self._send_output(to_owner)
 
     def _repeat(self, seq: int) -> None:
         """Send the last answer again, unless it was not finite (then it was never sent)."""

@@ -65,8 +65,9 @@ from ..params import load_vehicle
 from ..realtime import protocol as pr
 from ..realtime.cockpit import Link
 from ..signals import INPUT_NAMES, OUTPUT_NAMES, U, Y
-from ..tracks import ConeCounter, LapBook, LapTimer, LapTrace, Track, load_track
+from ..tracks import ConeCounter, LapTimer, Track, load_track
 from . import devices as dev
+from .laps import LapBook, LapTrace
 
 logger = logging.getLogger("singletrack.drive")
 

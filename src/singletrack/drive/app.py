@@ -696,7 +696,7 @@ class Session:
             msg["lap_done"] = book.timer.finished
             msg["lap_valid"] = book.valid
             msg["best_lap_s"] = None if book.best is None else book.best.lap_s
-            msg["delta_s"] = book.delta_s(t)
+            msg["delta_s"] = book.delta_s()
             msg["ghost"] = None if ghost is None else list(ghost)
             msg["off_track"] = k.off_track
             msg["surface_front"] = k.surface_front

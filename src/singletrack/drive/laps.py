@@ -118,11 +118,13 @@ class LapBook:
         """How far the lap under way has come (None before it starts)."""
         return self._trace[-1][1] if self._trace else None
 
-    def delta_s(self, time_s: float) -> float | None:
-        """The lap under way's time minus the best lap's time at the same distance."""
+    def delta_s(self) -> float | None:
+        """The lap under way's time minus the best lap's time at the same distance, at the
+        newest pose fed (both the time and the distance of that pose)."""
         if self.best is None or not self._trace:
             return None
-        return self.timer.current_s(time_s) - self.best.time_at(self._trace[-1][1])
+        lap_t, s = self._trace[-1][0], self._trace[-1][1]
+        return lap_t - self.best.time_at(s)
 
     def ghost(self, time_s: float) -> tuple[float, float, float] | None:
         """The best lap's pose at the time of the lap under way (its start pose before the clock runs)."""

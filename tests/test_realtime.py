@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import singletrack
-from realtime_helpers import server_thread
+from realtime_helpers import server_thread, wait_until
 from singletrack.errors import ScenarioError
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.clock import LatenessStats, Pacer
@@ -278,6 +278,59 @@ def test_cockpit_warns_about_other_model_code_and_replay_notes_it(tmp_path, capl
     log.write_text(text)
     rep = replay(log)
     assert rep.code_changed and rep.identical  # same code really ran: still bit for bit
+
+
+FLAG_HOLD = 1 << 1  # docs/protocol.md: input bit 1 (pause)
+FLAG_HELD = 1 << 6  # output bit 6: no step was taken, the last row again
+
+
+def test_a_held_input_takes_no_step_and_answers_the_last_row():
+    assert (pr.FLAG_HOLD, pr.FLAG_HELD) == (FLAG_HOLD, FLAG_HELD)
+    with server_thread() as srv:
+        s = client()
+        handshake(s, srv.address)
+        u = default_inputs(throttle_pedal=0.3)
+        s.sendto(make_input(1, u), srv.address)
+        first = read_output(s)
+        s.sendto(make_input(2, u, FLAG_HOLD), srv.address)
+        held = read_output(s)
+        assert held["seq"] == 2 and held["flags"] & FLAG_HELD and np.array_equal(held["y"], first["y"])
+        s.sendto(make_input(3, u), srv.address)
+        nxt = read_output(s)
+        assert not nxt["flags"] & FLAG_HELD
+        assert nxt["y"][Y.TIME_S] - first["y"][Y.TIME_S] == pytest.approx(1e-3)  # one step, not two
+        assert srv.stats.steps == 2 and srv.stats.held_ticks == 1
+        s.close()
+
+
+def test_internal_clock_holds_the_car_while_held_inputs_come_and_not_after():
+    with server_thread(clock="internal", timeout_ms=100) as srv:
+        s = client()
+        handshake(s, srv.address, vx_mps=10.0, gear=3)
+        u = default_inputs(manual_gear_stick=3, throttle_pedal=0.2)
+        s.sendto(make_input(1, u), srv.address)
+        wait_until(lambda: srv.stats.steps > 20, 10.0, "steps")
+        s.sendto(make_input(2, u, FLAG_HOLD), srv.address)
+        wait_until(lambda: srv.stats.held_ticks > 0, 10.0, "a held tick")
+        steps = srv.stats.steps
+        for seq in range(3, 30):  # held inputs every 10 ms: no step, no watchdog
+            s.sendto(make_input(seq, u, FLAG_HOLD), srv.address)
+            time.sleep(0.01)
+        assert srv.stats.steps == steps and srv.stats.lost_steps == 0
+        outs = []
+        while True:
+            try:
+                outs.append(read_output(s))
+            except TimeoutError:
+                break
+            if outs[-1]["flags"] & FLAG_HELD and len(outs) > 100:
+                break
+        held = [o for o in outs if o["flags"] & FLAG_HELD]
+        assert len(held) > 50 and len({o["y"][Y.TIME_S] for o in held}) == 1
+        # the held inputs stop: after the watchdog's timeout the pause ends and the safe stop runs
+        wait_until(lambda: srv.stats.lost_steps > 0, 10.0, "the watchdog after the held inputs stop")
+        assert srv.stats.steps > steps
+        s.close()
 
 
 def test_sequenced_repeat_is_answered_without_a_second_step():

@@ -39,6 +39,7 @@ SERIAL_FILES = frozenset(
         "tests/test_harden_udp.py",
         "tests/test_harden_drive_http.py",
         "tests/test_drive_session.py",
+        "tests/test_drive_surfaces.py",
         "tests/test_ros2.py",
         "tests/test_ros2_bag.py",
     }

@@ -1,7 +1,7 @@
 """The drive's lap book: validity of the lap under way, the best lap, the delta to it, the ghost.
 
 On top of :class:`singletrack.tracks.LapTimer`, which finds the laps; here the drive page's
-bookkeeping of them (docs/drive.md "Laps, the ghost and pause").
+bookkeeping of them (docs/drive.md "Surfaces, off the track, laps, the ghost and pause").
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@
   const HEADERS = { "Content-Type": "application/json", "X-Singletrack-Token": token };
   const tab = (crypto.randomUUID && crypto.randomUUID()) || String(Math.random()).slice(2) + String(Date.now());
   const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space", "KeyR", "KeyD", "KeyN",
-    "KeyM", "KeyA", "KeyZ", "KeyC", "KeyK", "Backspace"]);
+    "KeyM", "KeyA", "KeyZ", "KeyC", "KeyK", "Backspace", "KeyP"]); // KeyP: pause, handled by the server
   const keys = new Set();
   let seq = 0, inflight = 0, focused = true, lastMsgAt = 0, es = null, retryTimer = null;
   let cfg = null, outIdx = {}, zoom = 11.0, camHeading = null, padIds = [];

@@ -451,7 +451,7 @@ def test_the_frictions_under_the_axles_are_forwarded_and_pause_freezes_the_car(w
     assert request(web, "POST", "/api/pause", {"tab": "tab-2", "paused": "yes"})[0] == 400
     n = web.srv.stats.steps
     wait_until(lambda: web.srv.stats.steps > n + 1200, 30.0, "a log flush (every 0.5 s)")
-    rows = np.vstack([seg.data for seg in read_log(web.log_path).segments])
+    rows = read_log(web.log_path).segments[-1].data  # the drive's session (the server steps before its init)
     front = rows[:, IN0 + U.ROAD_FRICTION_FRONT]
     rear = rows[:, IN0 + U.ROAD_FRICTION_REAR]
     time_s = rows[:, OUT0 + Y.TIME_S]
@@ -490,7 +490,7 @@ def test_ghost_from_a_drive_log(tmp_path):
     x, y, yaw = k.laps.ghost(0.0)
     assert math.hypot(x, y) < 0.1  # the ghost waits at the start line, heading east
     assert yaw == pytest.approx(0.0, abs=0.01)
-    x, y, yaw = k.laps.ghost(5.0)  # a quarter of its lap: the east end of the circle, heading north
+    x, y, yaw = best.pose_at(5.0)  # a quarter of its lap: the east end of the circle, heading north
     assert (x, y, yaw) == pytest.approx((R, R, math.pi / 2), abs=0.1)
 
 

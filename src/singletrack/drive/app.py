@@ -507,7 +507,14 @@ class Session:
                     and self.owner_streams > 0
                     and now - self.snapshot_wall <= STALE_S
                 )
+                held_u = None
                 if paused:
+                    held_u = self.applied.copy()
+                    if not fresh:  # resumed without a page, the car's pedals are let go and braked
+                        held_u[U.THROTTLE_PEDAL] = 0.0
+                        held_u[U.CLUTCH_PEDAL] = 1.0
+                        held_u[U.BRAKE_PEDAL] = 1.0
+                        held_u[U.HANDBRAKE] = 0.0
                     fresh = False
                 elif fresh and snap is not None:
                     if extra:
@@ -523,9 +530,9 @@ class Session:
             if self._reinit(now):
                 last_keepalive = -math.inf  # the new session's outputs begin with the next datagram
                 continue
-            if paused:  # the server holds the car and its time while these keep coming
+            if held_u is not None:  # the server holds the car and its time while these keep coming
                 try:
-                    sock.send(pr.encode_input(self.seq, self.applied, pr.FLAG_HOLD))
+                    sock.send(pr.encode_input(self.seq, held_u, pr.FLAG_HOLD))
                 except OSError:
                     pass
                 continue

@@ -14,6 +14,10 @@ import numpy as np
 
 from ..tracks import LapTimer
 
+#: A lap's trace keeps at most this many poses (30 min at the drive's 100 Hz); a longer lap is
+#: timed but never the best one (its ghost would jump).
+MAX_TRACE_POINTS = 180_000
+
 
 @dataclass(frozen=True)
 class LapTrace:
@@ -65,6 +69,7 @@ class LapBook:
     laps_valid: list[bool] = field(default_factory=list)
     _trace: list[tuple[float, float, float, float, float]] = field(default_factory=list)
     _s_cont: float | None = None
+    _overflow: bool = False  # this lap's trace is full (MAX_TRACE_POINTS)
 
     def reset(self) -> None:
         self.timer.reset()
@@ -72,6 +77,7 @@ class LapBook:
         self.valid = True
         self._trace = []
         self._s_cont = None
+        self._overflow = False
 
     def _distance(self, x_m: float, y_m: float) -> float:
         """Distance from the start line, unwrapped across the line on a closed track."""
@@ -98,9 +104,11 @@ class LapBook:
             if off_track:
                 self.valid = False
             self.laps_valid.append(self.valid)
-            if self.valid and len(self._trace) >= 2 and (self.best is None or done < self.best.lap_s):
+            whole = len(self._trace) >= 2 and not self._overflow
+            if self.valid and whole and (self.best is None or done < self.best.lap_s):
                 self.best = _trace_of(self._trace)
             self.valid = not off_track
+            self._overflow = False
             if self.timer.finished:
                 self._trace = []
                 return done
@@ -110,13 +118,14 @@ class LapBook:
             return done
         if off_track:
             self.valid = False
-        self._trace.append((time_s - self.timer.t_start_s, s, x_m, y_m, yaw_rad))
+        pose = (time_s - self.timer.t_start_s, s, x_m, y_m, yaw_rad)
+        if len(self._trace) < MAX_TRACE_POINTS:
+            self._trace.append(pose)
+        else:  # the newest pose still gives the delta; the lap can no longer be the best
+            self._overflow = True
+            self._trace[-1] = pose
         self._s_cont = s
         return None
-
-    def lap_distance_m(self) -> float | None:
-        """How far the lap under way has come (None before it starts)."""
-        return self._trace[-1][1] if self._trace else None
 
     def delta_s(self) -> float | None:
         """The lap under way's time minus the best lap's time at the same distance, at the

@@ -511,3 +511,23 @@ def test_bad_ghost_logs_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2
     assert err.count("\n") == 1 and err.startswith("singletrack: error: --ghost ")
+
+
+def test_drive_ghost_starts_the_session_with_the_logs_best_lap(tmp_path):
+    path = tmp_path / "laps.csv"
+    write_lap_log(path, [(21.0, None), (20.0, None), (5.0, None)])
+    with server_thread(clock="internal") as srv:
+        d = Drive(
+            DriveConfig(
+                port=0, track="skidpad", server=srv.address, ghost=str(path), device_file=str(tmp_path / "d.json")
+            )
+        )
+        try:
+            wait_until(lambda: d.session.frame is not None, 30.0, "the first output")
+            msg = d.session.frame_message()
+            assert msg["best_lap_s"] == pytest.approx(20.0, abs=0.03)
+            # the car has not moved: the ghost waits where its lap began, the first tick past the line
+            assert msg["ghost"] == pytest.approx([0.0, 0.0, 0.0], abs=0.1)
+            assert msg["delta_s"] is None  # no lap under way
+        finally:
+            d.close()

@@ -312,13 +312,14 @@ def load_ghost(path: str, track: Track, vehicle) -> LapTrace:
 class Session:
     """The car as this process sees it: the UDP link, the owner tab, the newest frame."""
 
-    def __init__(self, cfg: DriveConfig, server: tuple[str, int], pad_source=None, ffb=None):
+    def __init__(self, cfg: DriveConfig, server: tuple[str, int], pad_source=None, ffb=None, ghost=None):
         self.cfg = cfg
         self.pad_source = pad_source  # () -> list[devices.Pad]: the SDL route's controllers
         self.ffb = ffb  # ffb.ForceFeedback or None
         self.vehicle = load_vehicle(cfg.vehicle)
         self.track = load_track(cfg.track)
-        ghost = load_ghost(cfg.ghost, self.track, self.vehicle) if cfg.ghost else None
+        if ghost is None and cfg.ghost:
+            ghost = load_ghost(cfg.ghost, self.track, self.vehicle)
         self.store = dev.DeviceStore(cfg.device_file)
         self.mapper = dev.ControlMapper(dev.VehicleLimits.from_vehicle(self.vehicle), self.store)
         a, b = axle_distances(self.vehicle)
@@ -1190,8 +1191,7 @@ class Drive:
         self.out = out if out is not None else sys.stdout
         track = load_track(cfg.track)  # a bad track, vehicle, log or ghost fails before anything starts
         vehicle = load_vehicle(cfg.vehicle)
-        if cfg.ghost:
-            load_ghost(cfg.ghost, track, vehicle)
+        ghost = load_ghost(cfg.ghost, track, vehicle) if cfg.ghost else None
         check_log(cfg.log, cfg.log_force)
         self.http = make_http_server(cfg.host, cfg.port, cfg.request_timeout_s, cfg.max_connections, cfg.max_streams)
         self.child: ServerProcess | None = None
@@ -1201,7 +1201,7 @@ class Drive:
                 server = self.child.address
             else:
                 server = cfg.server
-            self.session = Session(cfg, server, pad_source, ffb)
+            self.session = Session(cfg, server, pad_source, ffb, ghost)
         except BaseException:
             self.http.server_close()
             self.shutdown_child()

@@ -11,7 +11,9 @@ Two clocks:
   returns control at once. Outputs go to the owner only while it keeps
   talking: for ``stream_grace_s`` of server time after its last input or
   keepalive datagram (an init alone opens no stream), so a silent or forged
-  client costs a bounded number of datagrams.
+  client costs a bounded number of datagrams. While the owner's newest input
+  carries FLAG_HOLD (and is younger than ``timeout_ms``) the car is paused: no
+  step, nothing logged, the last row sent again each tick (FLAG_HELD).
 - ``external``: one step per input datagram, answered at once (lockstep, for
   a simulator that owns the clock and for co-simulation). A client that sets
   FLAG_SEQUENCED gets exactly-once steps: seq = last + 1 steps, a repeat of

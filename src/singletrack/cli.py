@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "singletrack.drive.commands",
     "singletrack.motion.commands",
     "singletrack.logs.commands",
+    "singletrack.fit.commands",
     "singletrack.ros2.commands",
 )
 

@@ -1,0 +1,128 @@
+"""``singletrack fit LOG... --vehicle V --out DIR [--hold-out FRACTION] [--force]``
+(docs/fit.md): fit the vehicle to the logs, write DIR/vehicle.toml and DIR/report.{md,html}."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import SingletrackError
+
+
+class FitError(SingletrackError):
+    """A fit option or input that cannot be used."""
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value < 0.9:
+        raise argparse.ArgumentTypeError(f"{text!r}: must lie in [0, 0.9)")
+    return value
+
+
+@dataclass
+class FitRun:
+    """Everything one fit produced (what the CLI writes; tests read it directly)."""
+
+    result: object
+    fitted: object  # the fitted Vehicle, or the file's when nothing was written
+    values: dict
+    replays: list
+    split_times: list
+
+
+def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None) -> FitRun:
+    """Fit ``vehicle`` to the logs, each log's last ``hold_out`` of its time kept out of the
+    fit, and replay every log with the file's and the fitted values (same sensor offsets)."""
+    from ..logs import read_log
+    from ..params import load_vehicle
+    from .estimators import fit_log
+    from .replay import Corrections, replay
+    from .report import fitted_values, write_vehicle
+    from .segments import to_grid
+
+    vehicle = load_vehicle(vehicle)
+    grids, parts, splits = [], [], []
+    for p in paths:
+        g = to_grid(read_log(p), Path(p).name)
+        split = None
+        if hold_out > 0:
+            split = float(g.t[0] + (1.0 - hold_out) * (g.t[-1] - g.t[0]))
+            parts.append(g.part(g.t < split))
+        else:
+            parts.append(g)
+        grids.append(g)
+        splits.append(split)
+    result = fit_log(parts, vehicle)
+    values = fitted_values(result, vehicle)
+    fitted = vehicle
+    if values and out is not None:
+        fitted = write_vehicle(out / "vehicle.toml", vehicle, values, ", ".join(Path(p).name for p in paths))
+    elif values:
+        fitted = vehicle.with_values({k: v for k, (v, _) in values.items() if not k.startswith("tyre_model.")})
+    corr = Corrections(
+        result.value("steering offset", 0.0),
+        result.value("yaw-rate sensor bias", 0.0),
+        result.value("a_y sensor bias", 0.0),
+    )
+    replays = []
+    for g, split in zip(grids, splits, strict=True):
+        if not (g.has("vx_mps") and g.has("steering_wheel_angle_deg")):
+            continue
+        before = replay(g, vehicle, vehicle.get("steering.steering_ratio"), corr)
+        after = replay(g, fitted, fitted.get("steering.steering_ratio"), corr)
+        replays.append((g.source, before, after, split))
+    return FitRun(result, fitted, values, replays, splits)
+
+
+def cmd_fit(args) -> int:
+    from .report import write_report
+
+    out = Path(args.out)
+    paths = [Path(p) for p in args.logs]
+    for p in paths:
+        if not p.is_file():
+            raise FitError(f"{p}: no such log file")
+    if out.exists() and not out.is_dir():
+        raise FitError(f"--out {args.out}: is a file, not a folder")
+    if (out / "vehicle.toml").exists() and not args.force:
+        raise FitError(f"--out {args.out}: holds a vehicle.toml already; add --force to replace it")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    run = run_fit(paths, args.vehicle or "bmw_e90_320i", args.hold_out, out)
+    result = run.result
+    header = {
+        "logs": ", ".join(str(p) for p in paths),
+        "vehicle": f"{run.fitted.name} (fitted from {args.vehicle or 'bmw_e90_320i'})",
+        "held out": f"the last {100 * args.hold_out:g} % of each log" if args.hold_out else "nothing",
+        "run time": f"{time.perf_counter() - t0:.1f} s",
+    }
+    md, ht = write_report(out, result, run.values, run.replays, header)
+    for e in result.estimates:
+        if e.identified:
+            print(f"fitted {e.name} = {e.text()} (95 %)")
+    for r in result.refusals:
+        print(r.text())
+    print(f"wrote {md} and {ht}" + (f" and {out / 'vehicle.toml'}" if run.values else " (no vehicle value identified)"))
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("fit", help="fit a vehicle file to measured logs; write DIR/vehicle.toml and a report")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="log files (docs/reference/logs.md)")
+    p.add_argument("--vehicle", help="built-in vehicle name or path to a vehicle TOML file to start from")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for vehicle.toml, report.md and report.html")
+    p.add_argument(
+        "--hold-out",
+        type=_fraction,
+        default=0.3,
+        metavar="FRACTION",
+        help="keep the last FRACTION of each log out of the fit, to judge the fitted car on (default: 0.3)",
+    )
+    p.add_argument("--force", action="store_true", help="replace DIR/vehicle.toml if it exists")
+    p.set_defaults(func=cmd_fit)

@@ -1,0 +1,615 @@
+"""The estimators of ``singletrack fit`` (docs/fit.md): each a short function of the gridded
+log(s) and the vehicle file's numbers that returns estimates with 95 % intervals, the log
+segments that informed them, and one-line refusals of what the log does not inform.
+
+- gear ratios: engine speed over road speed where it holds still (a locked gear);
+- engine torque scale: logged engine torque against the full-load curve at full pedal;
+- road load and mass: linear least squares on the longitudinal force balance, the drive
+  force from the logged engine torque through the locked gear (or none in neutral);
+- lateral: the linear single track (states v_y, r) simulated over short windows from the
+  logged steering and speed, fitted to the logged yaw rate and a_y with scipy's
+  ``least_squares``; intervals from its Jacobian.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..params import Vehicle
+from ..validation.theory import Car
+from .intervals import Z95, covariance, effective_fraction, half_widths, linear_fit
+from .segments import MIN_SPEED, Grid, derivative, locked_mask, neutral_mask, ratio_clusters, runs, smooth
+
+RPM = math.pi / 30.0
+DEG = math.pi / 180.0
+
+#: the drives to log when a fit has nothing to read (docs/fit.md#which-drives-to-log)
+DRIVE_COAST = "log coast-downs in neutral from high speed on a level road, and stretches at steady speed"
+DRIVE_LATERAL = "log a slow steering ramp and steering steps at constant speed, at two or more speeds"
+DRIVE_FULL = "log full-throttle runs through the gears"
+DRIVE_LIMIT = "log a steady-state circle or a ramp steer to the limit (a closed course)"
+
+
+@dataclass
+class Estimate:
+    """One fitted number: ``value`` ± ``half`` (95 %), what it is, which fit and which
+    stretches of the log gave it; ``key`` the vehicle file key it is written to (None: not
+    a vehicle value, e.g. a sensor's offset)."""
+
+    name: str
+    value: float
+    half: float
+    unit: str
+    fit: str
+    segments: list[tuple[str, float, float]]
+    key: str | None = None
+    nominal: float | None = None
+    #: the vehicle file value written (file units) when it is not ``value`` itself
+    written: object = None
+    #: a property of the log's sensors (an offset, a bias), reported and used in the replay but
+    #: never written; it may well be near zero, so it is never refused for its interval
+    sensor: bool = False
+
+    @property
+    def identified(self) -> bool:
+        if self.sensor:
+            return math.isfinite(self.half)
+        return math.isfinite(self.half) and self.half < abs(self.value)
+
+    def text(self) -> str:
+        return f"{self.value:.5g} ± {self.half:.2g} {self.unit}".rstrip()
+
+
+@dataclass
+class Refusal:
+    """Something the log does not inform, in one line."""
+
+    what: str
+    why: str
+
+    def text(self) -> str:
+        return f"{self.what}: not identified: {self.why}"
+
+
+@dataclass
+class FitResult:
+    estimates: list[Estimate] = field(default_factory=list)
+    refusals: list[Refusal] = field(default_factory=list)
+
+    def get(self, name: str) -> Estimate | None:
+        for e in self.estimates:
+            if e.name == name and e.identified:
+                return e
+        return None
+
+    def value(self, name: str, default: float) -> float:
+        e = self.get(name)
+        return e.value if e is not None else default
+
+    def add(self, est: Estimate) -> None:
+        """Keep ``est``; one whose interval is wider than its value becomes a refusal."""
+        self.estimates.append(est)
+        if not est.identified:
+            self.refusals.append(
+                Refusal(
+                    est.name, f"its 95 % interval ±{est.half:.3g} {est.unit} is wider than its value {est.value:.3g}"
+                )
+            )
+
+    def overrides(self) -> dict[str, tuple[object, Estimate]]:
+        """vehicle file key -> (file value, the estimate) of every identified vehicle value."""
+        out: dict[str, tuple[object, Estimate]] = {}
+        for e in self.estimates:
+            if e.key and e.identified:
+                out[e.key] = (e.written if e.written is not None else e.value, e)
+        return out
+
+
+def _segments(grids: list[Grid], masks: list[np.ndarray], min_s: float = 0.5) -> list[tuple[str, float, float]]:
+    return [(g.source, a, b) for g, m in zip(grids, masks, strict=True) for a, b in runs(m, g.t, min_s)]
+
+
+# ---- gear ratios -------------------------------------------------------------------------------------------------
+
+
+def fit_gears(grids: list[Grid], car: Car, result: FitResult) -> list[tuple[int, float]]:
+    """Each locked gear the logs hold: its overall ratio omega_e / v, turned into the gearbox
+    ratio with the file's final drive and rolling radius, assigned to the nearest file gear.
+    Returns (gear, rho) pairs of the identified ones."""
+    if not all(g.has("engine_speed_rpm") and g.has("vx_mps") for g in grids):
+        result.refusals.append(Refusal("gear ratios", "the log has no engine_speed_rpm or vx_mps"))
+        return []
+    found: dict[int, list[tuple[float, list[np.ndarray]]]] = {}
+    per_grid = []
+    for g in grids:
+        rho, steady = locked_mask(g)
+        per_grid.append((rho, ratio_clusters(rho, steady, g.dt)))
+    pooled: list[tuple[float, float, float, list[tuple[str, float, float]]]] = []
+    for g, (rho, clusters) in zip(grids, per_grid, strict=True):
+        for centre, mask in clusters:
+            vals = rho[mask]
+            n_eff = max(mask.sum() * g.dt / 1.0, 1.0)  # about one independent look per second
+            half = Z95 * float(np.std(vals)) / math.sqrt(n_eff)
+            pooled.append((centre, half, float(mask.sum() * g.dt), _segments([g], [mask])))
+    out = []
+    nominal = np.array([i * car.i_fd / car.r for i in car.ratios])
+    for centre, half, seconds, segs in sorted(pooled, key=lambda x: -x[2]):
+        gear = int(np.argmin(np.abs(np.log(nominal / centre)))) + 1
+        if gear in found:
+            result.refusals.append(
+                Refusal(
+                    f"ratio {centre / RPM:.1f} rpm per m/s",
+                    f"a second locked ratio nearest gear {gear}; kept the longer one",
+                )
+            )
+            continue
+        found[gear] = []
+        i_g = centre * car.r / car.i_fd
+        est = Estimate(
+            f"gear {gear} ratio",
+            i_g,
+            half * car.r / car.i_fd,
+            "",
+            f"engine speed / wheel speed, {seconds:.1f} s locked "
+            f"(final drive {car.i_fd:g} and radius {car.r:g} m held)",
+            segs,
+            key=f"gearbox.forward_ratios[{gear}]",
+            nominal=car.ratios[gear - 1],
+        )
+        result.add(est)
+        if est.identified:
+            out.append((gear, centre))
+    unseen = [str(k + 1) for k in range(len(car.ratios)) if k + 1 not in found]
+    if unseen:
+        result.refusals.append(
+            Refusal(f"gear ratios {', '.join(unseen)}", "the log never holds these gears locked; " + DRIVE_FULL)
+        )
+    return out
+
+
+# ---- engine torque scale -----------------------------------------------------------------------------------------
+
+
+def fit_engine_scale(grids: list[Grid], car: Car, result: FitResult) -> None:
+    """Scale s of the full-load curve: T_logged + (1 - pedal) T_drag = s pedal T_max(omega_e)
+    at pedal >= 0.9, where the part-pedal map of a real car (not the model's linear one) does
+    not come in."""
+    if not all(g.has("engine_torque_nm") and g.has("throttle_pedal") for g in grids):
+        result.refusals.append(Refusal("engine torque scale", "the log has no engine_torque_nm or throttle_pedal"))
+        return
+    rows_a, rows_b, masks = [], [], []
+    for g in grids:
+        th, tq, w = g.get("throttle_pedal"), g.get("engine_torque_nm"), g.get("engine_speed_rpm") * RPM
+        with np.errstate(invalid="ignore"):
+            m = (th >= 0.9) & np.isfinite(tq) & np.isfinite(w) & (w > car.idle)
+        tmax = np.array([car.full_load(x) for x in w[m]])
+        tdrag = np.array([car.drag(x) for x in w[m]])
+        rows_a.append((th[m] * tmax)[:, None])
+        rows_b.append(tq[m] + (1.0 - th[m]) * tdrag)
+        masks.append(m)
+    a, b = np.concatenate(rows_a), np.concatenate(rows_b)
+    seconds = sum(float(m.sum()) * g.dt for g, m in zip(grids, masks, strict=True))
+    if seconds < 1.0:
+        top = max(float(np.nanmax(g.get("throttle_pedal"))) for g in grids)
+        result.refusals.append(
+            Refusal(
+                "engine torque scale",
+                f"the pedal is at 0.9 or more for {seconds:.1f} s (its maximum is {top:.2f}; a part pedal maps to "
+                f"torque through the car's own throttle map); {DRIVE_FULL}",
+            )
+        )
+        return
+    x, half, _ = linear_fit(a, b)
+    result.add(
+        Estimate(
+            "engine torque scale",
+            float(x[0]),
+            float(half[0]),
+            "",
+            f"logged engine torque against the full-load curve, {seconds:.1f} s at pedal >= 0.9",
+            _segments(grids, masks),
+            key="engine.full_load_torque_nm",
+            nominal=1.0,
+            written=[round(float(x[0]) * t, 1) for t in car.fl_torque],
+        )
+    )
+
+
+# ---- road load and mass ------------------------------------------------------------------------------------------
+
+
+#: engine torque [N m] below which a car in gear counts as coasting (the drive force it gives,
+#: through any ratio, is a few per cent of the road load)
+COAST_TORQUE = 10.0
+
+
+def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Drive force at the wheels [N] and where it is known: 0 in neutral, through the
+    locked gear otherwise (engine torque less what spins the engine up, the gearbox's
+    efficiency against the power flow)."""
+    n = len(g.t)
+    force = np.full(n, np.nan)
+    neutral = neutral_mask(g)
+    force[neutral] = 0.0
+    if not g.has("engine_speed_rpm") or not gears:
+        return force, neutral
+    rho, steady = locked_mask(g)
+    w = g.get("engine_speed_rpm") * RPM
+    wdot = derivative(w, g.dt, 0.5)
+    if g.has("engine_torque_nm"):
+        tq = g.get("engine_torque_nm")
+    elif g.has("throttle_pedal"):
+        th = g.get("throttle_pedal")
+        tq = np.array(
+            [
+                t * scale * car.full_load(x) - (1.0 - t) * car.drag(x) if np.isfinite(x) and np.isfinite(t) else np.nan
+                for t, x in zip(th, w, strict=True)
+            ]
+        )
+    else:
+        return force, neutral
+    locked = np.zeros(n, dtype=bool)
+    for _, centre in gears:
+        with np.errstate(invalid="ignore"):
+            locked |= steady & (np.abs(rho / centre - 1.0) < 0.01)
+    tc = tq - car.j_e * wdot
+    with np.errstate(invalid="ignore"):
+        through = np.where(tc >= 0.0, car.eta * tc, tc / car.eta) * rho
+    # closed throttle in gear: whatever the converter does, a torque this small moves the car little
+    with np.errstate(invalid="ignore"):
+        idle = (np.abs(tq) < COAST_TORQUE) & np.isfinite(rho) & ~locked
+    known = locked | idle
+    force[known] = through[known]
+    return force, neutral | known
+
+
+def _road_load_rows(grids: list[Grid], car: Car, gears, scale: float, coast_only: bool):
+    cols, target, masks = [], [], []
+    for g in grids:
+        v = smooth(g.get("vx_mps"), g.dt, 0.5)
+        vdot = derivative(g.get("vx_mps"), g.dt, 1.0)
+        force, known = _drive_force(g, car, gears, scale)
+        if coast_only and g.has("engine_torque_nm"):
+            with np.errstate(invalid="ignore"):
+                known &= neutral_mask(g) | (np.abs(g.get("engine_torque_nm")) < COAST_TORQUE)
+        grade = np.arctan(g.get("road_grade_pct") / 100.0) if g.has("road_grade_pct") else np.zeros(len(g.t))
+        braking = np.zeros(len(g.t), dtype=bool)
+        for name in ("brake_pressed", "brake_pedal"):
+            if g.has(name):
+                braking |= np.nan_to_num(g.get(name)) > 0
+        m = known & ~braking & (v > MIN_SPEED) & np.isfinite(vdot) & np.isfinite(force) & np.isfinite(grade)
+        cols.append(np.column_stack([vdot[m] + car.g * np.sin(grade[m]), np.ones(m.sum()), v[m] ** 2]))
+        target.append(force[m] - car.j_w / car.r**2 * vdot[m])
+        masks.append(m)
+    seconds = sum(float(m.sum()) * g.dt for g, m in zip(grids, masks, strict=True))
+    return np.concatenate(cols), np.concatenate(target), masks, seconds
+
+
+ROAD_LOAD_NAMES = ("mass", "rolling resistance A", "road load C")
+
+
+def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], result: FitResult) -> None:
+    """m (v' + g sin(grade)) + A + C v^2 = F_drive - (J_w / r^2) v', linear in (m, A, C).
+    A mass outside half to twice the file's, or one whose interval is wider than its value,
+    is held at the file's and A, C are fitted again from the coasting rows alone (the ones a
+    slipping converter or a wrong torque signal cannot spoil); A or C not identified is held
+    likewise. A -> rolling_resistance.f0 = A / (m g); C -> aero.drag_coefficient with the
+    file's speed term of the rolling resistance held."""
+    if not all(g.has("vx_mps") for g in grids):
+        result.refusals.append(Refusal("road load and mass", "the log has no vx_mps"))
+        return
+    scale = result.value("engine torque scale", 1.0)
+    nominal = np.array([car.m, car.f0 * car.m * car.g, car.k_roll * car.m * car.g + 0.5 * car.rho * car.area * car.cx])
+    free = [True, True, True]
+    a, b, masks, seconds = _road_load_rows(grids, car, gears, scale, coast_only=False)
+    while True:
+        if seconds < 5.0:
+            result.refusals.append(
+                Refusal(
+                    "road load and mass",
+                    f"{seconds:.1f} s of the log have a known drive force (neutral, coasting, or a locked gear with "
+                    f"the engine torque known); {DRIVE_COAST}",
+                )
+            )
+            return
+        idx = [k for k in range(3) if free[k]]
+        held = [k for k in range(3) if not free[k]]
+        rhs = b - (a[:, held] @ nominal[held] if held else 0.0)
+        x, half, _ = linear_fit(a[:, idx], rhs)
+        if free[0] and not (0.5 * car.m < x[0] < 2.0 * car.m and half[0] < abs(x[0])):
+            free[0] = False
+            result.refusals.append(
+                Refusal(
+                    "mass",
+                    f"the force balance gives {x[0]:.4g} ± {half[0]:.3g} kg (the drive force and the speed "
+                    f"disagree, e.g. a slipping converter); held at the file's {car.m:.4g} kg, road load fitted "
+                    f"from coasting alone; weigh the car, or {DRIVE_FULL} with the converter locked",
+                )
+            )
+            a, b, masks, seconds = _road_load_rows(grids, car, gears, scale, coast_only=True)
+            continue
+        worst = max(range(len(idx)), key=lambda j: half[j] / abs(x[j]) if x[j] != 0 else math.inf)
+        if not half[worst] < abs(x[worst]):
+            free[idx[worst]] = False
+            result.refusals.append(
+                Refusal(
+                    ROAD_LOAD_NAMES[idx[worst]],
+                    f"its 95 % interval ±{half[worst]:.3g} is wider than its value {x[worst]:.3g}; held at the "
+                    f"file's {nominal[idx[worst]]:.4g}; {DRIVE_COAST}",
+                )
+            )
+            if len(idx) == 1:
+                return
+            continue
+        break
+    segs = _segments(grids, masks)
+    how = f"longitudinal force balance over {seconds:.1f} s ({'coasting' if not free[0] else 'coasting, locked gears'})"
+    vals = dict(zip(idx, x, strict=True))
+    halves = dict(zip(idx, half, strict=True))
+    m_fit = vals.get(0, car.m)
+    if 0 in vals:
+        result.add(Estimate("mass", vals[0], halves[0], "kg", how, segs, "body.mass_kg", car.m))
+    if 1 in vals:
+        f0 = vals[1] / (m_fit * car.g)
+        result.add(
+            Estimate(
+                "rolling resistance f0", f0, halves[1] / (m_fit * car.g), "", how, segs, "rolling_resistance.f0", car.f0
+            )
+        )
+    if 2 in vals:
+        q = 0.5 * car.rho * car.area
+        cx = (vals[2] - car.k_roll * m_fit * car.g) / q
+        result.add(
+            Estimate(
+                "drag coefficient",
+                cx,
+                halves[2] / q,
+                "",
+                how + f", frontal area {car.area:g} m² held",
+                segs,
+                "aero.drag_coefficient",
+                car.cx,
+            )
+        )
+
+
+# ---- lateral: the linear single track over short windows ---------------------------------------------------------
+
+WINDOW_S = 4.0
+SETTLE_S = 0.5
+#: hand-wheel RMS about its mean [deg] below which a log counts as straight driving
+MIN_STEER_RMS_DEG = 0.3
+
+
+@dataclass
+class LateralData:
+    v: np.ndarray  # (windows, samples) m/s
+    sw: np.ndarray  # hand-wheel angle, deg
+    r: np.ndarray  # logged yaw rate, rad/s
+    ay: np.ndarray  # logged a_y, m/s^2
+    dt: float
+    segments: list[tuple[str, float, float]]
+
+
+def lateral_windows(grids: list[Grid]) -> LateralData | None:
+    """The logs cut into WINDOW_S windows where speed, hand wheel, yaw rate and a_y are all
+    logged and the car is above MIN_SPEED."""
+    parts: dict[str, list[np.ndarray]] = {"v": [], "sw": [], "r": [], "ay": []}
+    segs = []
+    dt = grids[0].dt
+    for g in grids:
+        need = ("vx_mps", "steering_wheel_angle_deg", "yaw_rate_dps", "ay_mps2")
+        if not all(g.has(c) for c in need):
+            continue
+        v = smooth(g.get("vx_mps"), g.dt, 0.2)
+        sw, r, ay = g.get("steering_wheel_angle_deg"), g.get("yaw_rate_dps") * DEG, g.get("ay_mps2")
+        ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(r) & np.isfinite(ay)
+        n = int(round(WINDOW_S / g.dt))
+        k = 0
+        while k + n <= len(g.t):
+            if ok[k : k + n].all():
+                for key, arr in (("v", v), ("sw", sw), ("r", r), ("ay", ay)):
+                    parts[key].append(arr[k : k + n])
+                segs.append((g.source, float(g.t[k]), float(g.t[k + n - 1])))
+                k += n
+            else:
+                k += 1
+    if not segs:
+        return None
+    return LateralData(*(np.array(parts[k]) for k in ("v", "sw", "r", "ay")), dt=dt, segments=segs)
+
+
+def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw rate and a_y of the linear single track over every window at once (RK4 on the
+    log's grid, steering and speed linear between samples), each window from the steady
+    state of its first sample."""
+    delta = (d.sw - offset_deg) * DEG / ratio
+    v = d.v
+
+    def rhs(vy, r, dl, u):
+        ff = cf * (dl - (vy + a * r) / u)
+        fr = cr * (-(vy - b * r) / u)
+        return (ff + fr) / m - u * r, (a * ff - b * fr) / jz, (ff + fr) / m
+
+    u0, d0 = v[:, 0], delta[:, 0]
+    a11, a12 = -(cf + cr) / (m * u0), -u0 - (a * cf - b * cr) / (m * u0)
+    a21, a22 = -(a * cf - b * cr) / (jz * u0), -(a * a * cf + b * b * cr) / (jz * u0)
+    b1, b2 = cf / m * d0, a * cf / jz * d0
+    det = a11 * a22 - a12 * a21
+    vy = (-b1 * a22 + a12 * b2) / det
+    r = (-a11 * b2 + a21 * b1) / det
+    nw, ns = v.shape
+    r_out, ay_out = np.empty((nw, ns)), np.empty((nw, ns))
+    h = d.dt
+    for k in range(ns):
+        k1 = rhs(vy, r, delta[:, k], v[:, k])
+        r_out[:, k], ay_out[:, k] = r, k1[2]
+        if k == ns - 1:
+            break
+        dm, um = 0.5 * (delta[:, k] + delta[:, k + 1]), 0.5 * (v[:, k] + v[:, k + 1])
+        k2 = rhs(vy + 0.5 * h * k1[0], r + 0.5 * h * k1[1], dm, um)
+        k3 = rhs(vy + 0.5 * h * k2[0], r + 0.5 * h * k2[1], dm, um)
+        k4 = rhs(vy + h * k3[0], r + h * k3[1], delta[:, k + 1], v[:, k + 1])
+        vy = vy + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        r = r + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return r_out, ay_out
+
+
+LATERAL_NAMES = ("steering ratio", "steering offset", "yaw-rate sensor bias", "a_y sensor bias",
+                 "front cornering stiffness", "rear cornering stiffness", "yaw inertia")  # fmt: skip
+
+
+def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> None:
+    """Steering ratio and offset, each axle's cornering stiffness and the yaw inertia from the
+    yaw-rate and a_y response to steering (the sensor biases of both fitted alongside); a
+    parameter that the windows do not inform is held at the file's value and the rest
+    fitted again. The understeer gradient follows from the two stiffnesses."""
+    from scipy.optimize import least_squares
+
+    d = lateral_windows(grids)
+    if d is None:
+        result.refusals.append(
+            Refusal(
+                "lateral",
+                f"no {WINDOW_S:g} s stretch above {MIN_SPEED:g} m/s logs steering_wheel_angle_deg, yaw_rate_dps and "
+                f"ay_mps2 together; {DRIVE_LATERAL}",
+            )
+        )
+        return
+    spread = float(np.sqrt(np.mean((d.sw - np.mean(d.sw)) ** 2)))
+    if spread < MIN_STEER_RMS_DEG:
+        result.refusals.append(
+            Refusal(
+                "lateral (steering ratio, cornering stiffnesses, yaw inertia)",
+                f"the hand wheel moves {spread:.2f} deg RMS (below {MIN_STEER_RMS_DEG:g}): straight driving says "
+                f"nothing of cornering stiffness; {DRIVE_LATERAL}",
+            )
+        )
+        return
+    c1, c2 = car.cornering_stiffness()
+    nominal = np.array([car.steering_ratio, 0.0, 0.0, 0.0, c1, c2, car.jz])
+    scale = np.array([car.steering_ratio, 1.0, 0.2, 0.2, c1, c2, car.jz])
+    settle = int(round(SETTLE_S / d.dt))
+    free = [True] * 7
+    sig = np.array([0.2 * DEG, 0.2])
+
+    def model(theta):
+        ratio, off, br, bay, cf, cr, jz = theta
+        r, ay = simulate_bicycle(d, m, jz, car.a, car.b, cf, cr, ratio, off)
+        return r + br * DEG, ay + bay
+
+    def residual_blocks(theta):
+        r, ay = model(theta)
+        return (r - d.r)[:, settle:], (ay - d.ay)[:, settle:]
+
+    # the car's values within a factor of 3 (5 for the inertia) of the file's: beyond, the
+    # linear single track goes unstable and says nothing
+    lo = np.array([0.33, -np.inf, -np.inf, -np.inf, 0.33, 0.33, 0.2])
+    hi = np.array([3.0, np.inf, np.inf, np.inf, 3.0, 3.0, 5.0])
+    x = nominal / scale
+    while True:
+        idx = [k for k in range(7) if free[k]]
+
+        def fun(z, idx=idx, sig=sig):
+            theta = nominal.copy()
+            theta[idx] = z * scale[idx]
+            er, ea = residual_blocks(theta)
+            return np.concatenate([er.ravel() / sig[0], ea.ravel() / sig[1]])
+
+        z0 = x[idx]
+        for _ in range(2):  # the second pass weighs each signal by its own residual RMS
+            sol = least_squares(fun, z0, bounds=(lo[idx], hi[idx]), method="trf", max_nfev=60)
+            z0 = sol.x
+            theta = nominal.copy()
+            theta[idx] = sol.x * scale[idx]
+            er, ea = residual_blocks(theta)
+            sig[:] = [max(float(np.sqrt(np.mean(er**2))), 1e-6), max(float(np.sqrt(np.mean(ea**2))), 1e-6)]
+        sol = least_squares(fun, z0, bounds=(lo[idx], hi[idx]), method="trf", max_nfev=20)
+        theta = nominal.copy()
+        theta[idx] = sol.x * scale[idx]
+        er, ea = residual_blocks(theta)
+        frac = min(effective_fraction(er.ravel()), effective_fraction(ea.ravel()))
+        res = sol.fun
+        cov_z = covariance(sol.jac, res, len(idx), correlated=None) * effective_fraction(res) / frac
+        half = half_widths(cov_z) * scale[idx]
+        vals = theta[idx]
+        # sensor offsets and biases may be near zero: only the car's values must beat their interval
+        car_params = [j for j, k in enumerate(idx) if k in (0, 4, 5, 6)]
+        worst = max(car_params, key=lambda j: half[j] / abs(vals[j])) if car_params else None
+        if worst is not None and not half[worst] < abs(vals[worst]):
+            free[idx[worst]] = False
+            result.refusals.append(
+                Refusal(
+                    LATERAL_NAMES[idx[worst]],
+                    f"its 95 % interval ±{half[worst]:.3g} is wider than its value {vals[worst]:.3g}; held at the "
+                    f"file's {nominal[idx[worst]]:.4g}; {DRIVE_LATERAL}",
+                )
+            )
+            x = theta / scale
+            continue
+        break
+    how = (
+        f"linear single track over {len(d.segments)} windows of {WINDOW_S:g} s (yaw rate RMS "
+        f"{sig[0] / DEG:.3g} deg/s, a_y RMS {sig[1]:.3g} m/s²)"
+    )
+    keys = {
+        0: "steering.steering_ratio",
+        4: "tyre_model.front.lky",
+        6: "body.yaw_inertia_kgm2",
+        5: "tyre_model.rear.lky",
+    }
+    units = ("", "deg", "deg/s", "m/s²", "N/rad", "N/rad", "kg m²")
+    for j, k in enumerate(idx):
+        written = None
+        if k in (4, 5):
+            written = float(vals[j] / nominal[k])  # a factor: the writer scales the file's own stiffness by it
+        result.add(
+            Estimate(
+                LATERAL_NAMES[k], float(vals[j]), float(half[j]), units[k], how, d.segments,
+                keys.get(k), float(nominal[k]), written, sensor=k in (1, 2, 3),
+            )
+        )  # fmt: skip
+    if 4 in idx and 5 in idx:
+        jf, jr = idx.index(4), idx.index(5)
+        cf, cr = vals[jf], vals[jr]
+        grad = np.array([-m / car.L * car.b / cf**2, m / car.L * car.a / cr**2])
+        sub = cov_z[np.ix_([jf, jr], [jf, jr])] * np.outer(scale[[4, 5]], scale[[4, 5]])
+        k_us = m / car.L * (car.b / cf - car.a / cr)
+        half_k = Z95 * math.sqrt(max(float(grad @ sub @ grad), 0.0)) if np.isfinite(sub).all() else math.inf
+        to_deg_g = car.g / DEG
+        result.add(Estimate("understeer gradient", k_us * to_deg_g, half_k * to_deg_g, "deg/g", how, d.segments))
+
+
+def refuse_friction(grids: list[Grid], car: Car, result: FitResult) -> None:
+    """Peak friction needs the tyres at their limit; a log that stays well inside it is refused."""
+    peak = 0.0
+    for g in grids:
+        if g.has("ay_mps2"):
+            ay = smooth(g.get("ay_mps2"), g.dt, 0.5)
+            ax = smooth(g.get("ax_mps2"), g.dt, 0.5) if g.has("ax_mps2") else np.zeros_like(ay)
+            with np.errstate(invalid="ignore"):
+                peak = max(peak, float(np.nanmax(np.hypot(ax, ay))))
+    result.refusals.append(
+        Refusal(
+            "peak friction",
+            f"the log's largest acceleration is {peak / car.g:.2f} g, well inside the tyres' limit "
+            f"({car.mu:g} of the file); {DRIVE_LIMIT}"
+            if peak < 0.8 * car.mu * car.g
+            else f"the log reaches {peak / car.g:.2f} g, but the limit fit is not written yet; {DRIVE_LIMIT}",
+        )
+    )
+
+
+def fit_log(grids: list[Grid], vehicle: Vehicle) -> FitResult:
+    """Every estimator in turn, each using what the earlier ones identified."""
+    car = Car.from_vehicle(vehicle)
+    result = FitResult()
+    gears = fit_gears(grids, car, result)
+    fit_engine_scale(grids, car, result)
+    fit_road_load(grids, car, gears, result)
+    fit_lateral(grids, car, result.value("mass", car.m), result)
+    refuse_friction(grids, car, result)
+    return result

@@ -1,0 +1,170 @@
+"""The compiled model driven by a log's inputs, compared with what the log measured.
+
+A whole minute simulated open loop drifts (an unmeasured grade, a driver closing the loop),
+so the log is replayed in short windows (multiple shooting): each starts from the logged
+speed, yaw rate and the gear the engine speed says, and runs the logged steering and pedal
+for ``window_s``, the gear held to the one the engine speed says (a manual box with the clutch
+engaged: the model's own shift map would choose other gears than the car's). The RMS errors
+over the windows measure the model, not the drift.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import Vehicle
+from ..scenario import scenario_from_dict
+from ..simulation import simulate
+from ..validation.theory import Car
+from .segments import MIN_SPEED, Grid
+
+RPM = math.pi / 30.0
+#: the compared signals: log column -> (label, unit)
+SIGNALS = {
+    "yaw_rate_dps": ("yaw rate", "deg/s"),
+    "ay_mps2": ("a_y", "m/s²"),
+    "vx_mps": ("speed", "m/s"),
+    "engine_speed_rpm": ("engine speed", "rpm"),
+}
+WINDOW_S = 10.0
+#: engine torque [N m] the car makes with the pedal at 0 in more than CRUISE_SHARE of the log:
+#: a cruise control drove, and the pedal the model gets is the one that gives the logged torque
+CRUISE_TORQUE, CRUISE_SHARE = 20.0, 0.05
+
+
+@dataclass
+class Corrections:
+    """What the fit found about the log's sensors, applied before comparing."""
+
+    steering_offset_deg: float = 0.0
+    yaw_rate_bias_dps: float = 0.0
+    ay_bias_mps2: float = 0.0
+
+
+@dataclass
+class Replay:
+    """Model outputs on the log's grid (NaN outside the replayed windows) and the windows."""
+
+    t: np.ndarray
+    model: dict[str, np.ndarray]
+    logged: dict[str, np.ndarray]
+    windows: list[tuple[float, float]]
+    pedal_from_torque: bool
+
+    def rms(self, name: str, mask: np.ndarray | None = None) -> float:
+        e = self.model[name] - self.logged[name]
+        ok = np.isfinite(e) if mask is None else np.isfinite(e) & mask
+        return float(np.sqrt(np.mean(e[ok] ** 2))) if ok.any() else math.nan
+
+
+def pedal_from_torque(grid: Grid) -> bool:
+    """True when the log's pedal misses the torque the engine made (a cruise control drove)."""
+    if not (grid.has("engine_torque_nm") and grid.has("throttle_pedal")):
+        return False
+    tq, th = grid.get("engine_torque_nm"), grid.get("throttle_pedal")
+    ok = np.isfinite(tq) & np.isfinite(th)
+    return bool(ok.any() and np.mean((th[ok] == 0) & (tq[ok] > CRUISE_TORQUE)) > CRUISE_SHARE)
+
+
+def _pedal(grid: Grid, car: Car, invert: bool) -> np.ndarray:
+    if invert:
+        w = grid.get("engine_speed_rpm") * RPM
+        tq = grid.get("engine_torque_nm")
+        out = np.full(len(grid.t), np.nan)
+        for k in np.flatnonzero(np.isfinite(w) & np.isfinite(tq)):
+            tmax, tdrag = car.full_load(w[k]), car.drag(w[k])
+            out[k] = min(max((tq[k] + tdrag) / (tmax + tdrag), 0.0), 1.0) if tmax + tdrag > 0 else 0.0
+        return out
+    if grid.has("throttle_pedal"):
+        return np.clip(grid.get("throttle_pedal"), 0.0, 1.0)
+    return np.zeros(len(grid.t))
+
+
+def gears_from_log(car: Car, v: np.ndarray, w: np.ndarray, lever: np.ndarray, dt: float) -> np.ndarray:
+    """The gear engaged at each sample: the car's gear whose overall ratio lies nearest the
+    logged engine speed over road speed (a log carries the lever, not the gear), a change
+    kept only when it lasts 0.5 s, 0 where the lever is in N; held where the ratio is unknown."""
+    ratios = np.array([i * car.i_fd / car.r for i in car.ratios])
+    n = len(v)
+    raw = np.zeros(n, dtype=int)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = w / v
+    ok = np.isfinite(rho) & (v > MIN_SPEED)
+    raw[ok] = np.argmin(np.abs(np.log(ratios[None, :] / rho[ok, None])), axis=1) + 1
+    out = np.zeros(n, dtype=int)
+    cur = next((int(x) for x in raw if x > 0), 1)
+    hold = int(round(0.5 / dt))
+    for k in range(n):
+        if raw[k] > 0 and raw[k] != cur and (raw[k : k + hold] == raw[k]).all():
+            cur = int(raw[k])
+        out[k] = cur
+    out[np.nan_to_num(lever, nan=1.0) <= 0] = 0
+    return out
+
+
+def replay(
+    grid: Grid,
+    vehicle: Vehicle,
+    steering_ratio: float,
+    corr: Corrections,
+    window_s: float = WINDOW_S,
+    dt: float = 0.002,
+) -> Replay:
+    """Replay every window of ``grid`` where speed and hand wheel are logged, above MIN_SPEED."""
+    car = Car.from_vehicle(vehicle)
+    n = len(grid.t)
+    v, sw = grid.get("vx_mps"), grid.get("steering_wheel_angle_deg")
+    w = grid.get("engine_speed_rpm") * RPM if grid.has("engine_speed_rpm") else np.full(n, np.nan)
+    r = grid.get("yaw_rate_dps") if grid.has("yaw_rate_dps") else np.zeros(n)
+    invert = pedal_from_torque(grid)
+    pedal = _pedal(grid, car, invert)
+    brake = np.clip(grid.get("brake_pedal"), 0, 1) if grid.has("brake_pedal") else np.zeros(n)
+    lever = grid.get("automatic_gear") if grid.has("automatic_gear") else np.full(n, 6.0)
+    gears = gears_from_log(car, v, w, lever, grid.dt)
+    ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(pedal)
+    model = {k: np.full(n, np.nan) for k in SIGNALS}
+    windows = []
+    m = int(round(window_s / grid.dt))
+    k = 0
+    while k + m <= n:
+        if not ok[k : k + m].all():
+            k += 1
+            continue
+        sl = slice(k, k + m)
+        tt = grid.t[sl] - grid.t[k]
+        delta = (sw[sl] - corr.steering_offset_deg) / steering_ratio
+        gear = int(gears[k])
+        data = {
+            "name": "replay",
+            "duration_s": float(tt[-1]),
+            "inputs": {
+                "steer_deg": np.column_stack([tt, delta]).tolist(),
+                "throttle_pedal": np.column_stack([tt, pedal[sl]]).tolist(),
+                "brake_pedal": np.column_stack([tt, brake[sl]]).tolist(),
+                "gear_type_switch": 0,
+                "clutch_pedal": 0,
+                "manual_gear_stick": np.column_stack([tt, gears[sl]]).tolist(),
+            },
+            "initial": {
+                "vx_mps": float(v[k]),
+                "yaw_rate_dps": float(r[k] - corr.yaw_rate_bias_dps) if np.isfinite(r[k]) else 0.0,
+                "gear": gear,
+            },
+        }
+        res = simulate(scenario_from_dict(data, "<replay>"), vehicle=vehicle, dt=dt)
+        for name in SIGNALS:
+            model[name][sl] = np.interp(tt, res["time_s"], res[name])
+        windows.append((float(grid.t[k]), float(grid.t[k + m - 1])))
+        k += m
+    logged = {}
+    for name in SIGNALS:
+        col = grid.get(name) if grid.has(name) else np.full(n, np.nan)
+        if name == "yaw_rate_dps":
+            col = col - corr.yaw_rate_bias_dps
+        elif name == "ay_mps2":
+            col = col - corr.ay_bias_mps2
+        logged[name] = col
+    return Replay(grid.t, model, logged, windows, invert)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,9 +40,10 @@ class FitRun:
 def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None) -> FitRun:
     """Fit ``vehicle`` to the logs, each log's last ``hold_out`` of its time kept out of the
     fit, and replay every log with the file's and the fitted values (same sensor offsets)."""
+    from ..errors import ParameterError
     from ..logs import read_log
     from ..params import load_vehicle
-    from .estimators import fit_log
+    from .estimators import Refusal, fit_log
     from .replay import Corrections, replay
     from .report import fitted_values, write_vehicle
     from .segments import to_grid
@@ -61,10 +63,25 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
     result = fit_log(parts, vehicle)
     values = fitted_values(result, vehicle)
     fitted = vehicle
-    if values and out is not None:
-        fitted = write_vehicle(out / "vehicle.toml", vehicle, values, ", ".join(Path(p).name for p in paths))
-    elif values:
-        fitted = vehicle.with_values({k: v for k, (v, _) in values.items() if not k.startswith("tyre_model.")})
+    target = out / "vehicle.toml" if out is not None else Path(tempfile.mkdtemp()) / "vehicle.toml"
+    while values:
+        try:
+            fitted = write_vehicle(target, vehicle, values, ", ".join(Path(p).name for p in paths))
+            break
+        except ParameterError as exc:  # a fitted value the vehicle file's own checks refuse
+            msg = str(exc)
+            bad = next((k for k in values if k in msg), None)
+            for axle in ("front", "rear"):
+                if bad is None and f"{axle} tyre" in msg:
+                    bad = next((k for k, (_, e) in values.items() if e.name.startswith(axle)), None)
+            if bad is None:
+                bad = next(iter(values))
+            est = values[bad][1]
+            for k in [k for k, (_, e) in values.items() if e is est]:
+                del values[k]
+            result.refusals.append(Refusal(est.name, f"fitted {est.text()}, not written: {exc.problems[0]}"))
+    if not values and target.exists():
+        target.unlink()
     corr = Corrections(
         result.value("steering offset", 0.0),
         result.value("yaw-rate sensor bias", 0.0),

@@ -33,6 +33,11 @@ DRIVE_FULL = "log full-throttle runs through the gears"
 DRIVE_LIMIT = "log a steady-state circle or a ramp steer to the limit (a closed course)"
 
 
+#: the narrowest interval reported, as a share of the value: a log's rounded sensor values,
+#: its interpolation onto the fit's grid and the model's tables support no finer statement
+RESOLUTION = 0.005
+
+
 @dataclass
 class Estimate:
     """One fitted number: ``value`` ± ``half`` (95 %), what it is, which fit and which
@@ -53,11 +58,16 @@ class Estimate:
     #: never written; it may well be near zero, so it is never refused for its interval
     sensor: bool = False
 
+    #: the optimiser stopped at the edge of its search range: the value says nothing
+    at_bound: bool = False
+
     @property
     def identified(self) -> bool:
+        """Its 95 % interval (2 x half) is narrower than its value; a sensor's offset only
+        needs a finite interval (it may well be 0)."""
         if self.sensor:
             return math.isfinite(self.half)
-        return math.isfinite(self.half) and self.half < abs(self.value)
+        return math.isfinite(self.half) and 2.0 * self.half < abs(self.value) and not self.at_bound
 
     def text(self) -> str:
         return f"{self.value:.5g} ± {self.half:.2g} {self.unit}".rstrip()
@@ -90,7 +100,10 @@ class FitResult:
         return e.value if e is not None else default
 
     def add(self, est: Estimate) -> None:
-        """Keep ``est``; one whose interval is wider than its value becomes a refusal."""
+        """Keep ``est``, its interval at least RESOLUTION of its value; one whose interval is
+        wider than its value becomes a refusal."""
+        if not est.sensor:
+            est.half = max(est.half, RESOLUTION * abs(est.value))
         self.estimates.append(est)
         if not est.identified:
             self.refusals.append(
@@ -125,7 +138,7 @@ def fit_gears(grids: list[Grid], car: Car, result: FitResult) -> list[tuple[int,
     found: dict[int, list[tuple[float, list[np.ndarray]]]] = {}
     per_grid = []
     for g in grids:
-        rho, steady = locked_mask(g)
+        rho, steady = locked_mask(g, car.driven_rear)
         per_grid.append((rho, ratio_clusters(rho, steady, g.dt)))
     pooled: list[tuple[float, float, float, list[tuple[str, float, float]]]] = []
     for g, (rho, clusters) in zip(grids, per_grid, strict=True):
@@ -183,8 +196,9 @@ def fit_engine_scale(grids: list[Grid], car: Car, result: FitResult) -> None:
     rows_a, rows_b, masks = [], [], []
     for g in grids:
         th, tq, w = g.get("throttle_pedal"), g.get("engine_torque_nm"), g.get("engine_speed_rpm") * RPM
+        _, steady = locked_mask(g, car.driven_rear)
         with np.errstate(invalid="ignore"):
-            m = (th >= 0.9) & np.isfinite(tq) & np.isfinite(w) & (w > car.idle)
+            m = (th >= 0.9) & steady & np.isfinite(tq) & np.isfinite(w) & (w > car.idle)
         tmax = np.array([car.full_load(x) for x in w[m]])
         tdrag = np.array([car.drag(x) for x in w[m]])
         rows_a.append((th[m] * tmax)[:, None])
@@ -209,7 +223,7 @@ def fit_engine_scale(grids: list[Grid], car: Car, result: FitResult) -> None:
             float(x[0]),
             float(half[0]),
             "",
-            f"logged engine torque against the full-load curve, {seconds:.1f} s at pedal >= 0.9",
+            f"logged engine torque against the full-load curve, {seconds:.1f} s in gear at pedal >= 0.9",
             _segments(grids, masks),
             key="engine.full_load_torque_nm",
             nominal=1.0,
@@ -236,7 +250,7 @@ def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float
     force[neutral] = 0.0
     if not g.has("engine_speed_rpm") or not gears:
         return force, neutral
-    rho, steady = locked_mask(g)
+    rho, steady = locked_mask(g, car.driven_rear)
     w = g.get("engine_speed_rpm") * RPM
     wdot = derivative(w, g.dt, 0.5)
     if g.has("engine_torque_nm"):
@@ -319,7 +333,7 @@ def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], r
         held = [k for k in range(3) if not free[k]]
         rhs = b - (a[:, held] @ nominal[held] if held else 0.0)
         x, half, _ = linear_fit(a[:, idx], rhs)
-        if free[0] and not (0.5 * car.m < x[0] < 2.0 * car.m and half[0] < abs(x[0])):
+        if free[0] and not (0.5 * car.m < x[0] < 2.0 * car.m and 2.0 * half[0] < abs(x[0])):
             free[0] = False
             result.refusals.append(
                 Refusal(
@@ -332,7 +346,7 @@ def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], r
             a, b, masks, seconds = _road_load_rows(grids, car, gears, scale, coast_only=True)
             continue
         worst = max(range(len(idx)), key=lambda j: half[j] / abs(x[j]) if x[j] != 0 else math.inf)
-        if not half[worst] < abs(x[worst]):
+        if not 2.0 * half[worst] < abs(x[worst]):
             free[idx[worst]] = False
             result.refusals.append(
                 Refusal(
@@ -380,6 +394,15 @@ def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], r
 
 WINDOW_S = 4.0
 SETTLE_S = 0.5
+#: what the linear single track leaves out of a full car (the tyres' forces at zero slip, their
+#: stiffness falling with slip angle, small-angle kinematics), as a share of each car value:
+#: added to the statistical interval in quadrature. Fits of logs made by the model itself, at
+#: a_y up to about 1 m/s^2, miss by 0.2 ... 0.6 % (tests/test_fit.py); 1 % covers them.
+MODEL_FLOOR = 0.01
+#: |dv/dt| [m/s^2] above which a window is left out: the linear single track holds each
+#: axle's static load, which a longitudinal load transfer changes
+MAX_LATERAL_AX = 1.0
+AY_WEIGHT = 1.0
 #: hand-wheel RMS about its mean [deg] below which a log counts as straight driving
 MIN_STEER_RMS_DEG = 0.3
 
@@ -390,14 +413,25 @@ class LateralData:
     sw: np.ndarray  # hand-wheel angle, deg
     r: np.ndarray  # logged yaw rate, rad/s
     ay: np.ndarray  # logged a_y, m/s^2
+    fx1: np.ndarray  # front axle's longitudinal force, N: it turns with the wheels and steers too
     dt: float
     segments: list[tuple[str, float, float]]
 
 
-def lateral_windows(grids: list[Grid]) -> LateralData | None:
+def front_force(car: Car, m: float, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
+    """F_x of the front axle from the longitudinal balance: m v' + drag + the rear's rolling
+    resistance for a front-driven car, the front's own rolling resistance otherwise."""
+    f = car.f0 + car.k_roll * v * v
+    fz1, fz2 = m * car.g * car.b / car.L, m * car.g * car.a / car.L
+    if car.driven_rear:
+        return -f * fz1
+    return m * vdot + 0.5 * car.rho * car.area * car.cx * v * v + f * fz2
+
+
+def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None:
     """The logs cut into WINDOW_S windows where speed, hand wheel, yaw rate and a_y are all
-    logged and the car is above MIN_SPEED."""
-    parts: dict[str, list[np.ndarray]] = {"v": [], "sw": [], "r": [], "ay": []}
+    logged, the car is above MIN_SPEED and neither accelerates nor brakes hard."""
+    parts: dict[str, list[np.ndarray]] = {"v": [], "sw": [], "r": [], "ay": [], "fx1": []}
     segs = []
     dt = grids[0].dt
     for g in grids:
@@ -406,12 +440,16 @@ def lateral_windows(grids: list[Grid]) -> LateralData | None:
             continue
         v = smooth(g.get("vx_mps"), g.dt, 0.2)
         sw, r, ay = g.get("steering_wheel_angle_deg"), g.get("yaw_rate_dps") * DEG, g.get("ay_mps2")
-        ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(r) & np.isfinite(ay)
+        vdot = derivative(g.get("vx_mps"), g.dt, 1.0)
+        fx1 = front_force(car, m, v, np.nan_to_num(vdot))
+        with np.errstate(invalid="ignore"):
+            steady = np.abs(vdot) < MAX_LATERAL_AX
+        ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(r) & np.isfinite(ay) & steady
         n = int(round(WINDOW_S / g.dt))
         k = 0
         while k + n <= len(g.t):
             if ok[k : k + n].all():
-                for key, arr in (("v", v), ("sw", sw), ("r", r), ("ay", ay)):
+                for key, arr in (("v", v), ("sw", sw), ("r", r), ("ay", ay), ("fx1", fx1)):
                     parts[key].append(arr[k : k + n])
                 segs.append((g.source, float(g.t[k]), float(g.t[k + n - 1])))
                 k += n
@@ -419,7 +457,7 @@ def lateral_windows(grids: list[Grid]) -> LateralData | None:
                 k += 1
     if not segs:
         return None
-    return LateralData(*(np.array(parts[k]) for k in ("v", "sw", "r", "ay")), dt=dt, segments=segs)
+    return LateralData(*(np.array(parts[k]) for k in ("v", "sw", "r", "ay", "fx1")), dt=dt, segments=segs)
 
 
 def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> tuple[np.ndarray, np.ndarray]:
@@ -428,16 +466,18 @@ def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> 
     state of its first sample."""
     delta = (d.sw - offset_deg) * DEG / ratio
     v = d.v
+    fx1 = d.fx1
 
-    def rhs(vy, r, dl, u):
-        ff = cf * (dl - (vy + a * r) / u)
+    def rhs(vy, r, dl, u, fx):
+        ff = cf * (dl - (vy + a * r) / u) + fx * dl
         fr = cr * (-(vy - b * r) / u)
         return (ff + fr) / m - u * r, (a * ff - b * fr) / jz, (ff + fr) / m
 
     u0, d0 = v[:, 0], delta[:, 0]
     a11, a12 = -(cf + cr) / (m * u0), -u0 - (a * cf - b * cr) / (m * u0)
     a21, a22 = -(a * cf - b * cr) / (jz * u0), -(a * a * cf + b * b * cr) / (jz * u0)
-    b1, b2 = cf / m * d0, a * cf / jz * d0
+    cd = cf + fx1[:, 0]
+    b1, b2 = cd / m * d0, a * cd / jz * d0
     det = a11 * a22 - a12 * a21
     vy = (-b1 * a22 + a12 * b2) / det
     r = (-a11 * b2 + a21 * b1) / det
@@ -445,14 +485,15 @@ def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> 
     r_out, ay_out = np.empty((nw, ns)), np.empty((nw, ns))
     h = d.dt
     for k in range(ns):
-        k1 = rhs(vy, r, delta[:, k], v[:, k])
+        k1 = rhs(vy, r, delta[:, k], v[:, k], fx1[:, k])
         r_out[:, k], ay_out[:, k] = r, k1[2]
         if k == ns - 1:
             break
         dm, um = 0.5 * (delta[:, k] + delta[:, k + 1]), 0.5 * (v[:, k] + v[:, k + 1])
-        k2 = rhs(vy + 0.5 * h * k1[0], r + 0.5 * h * k1[1], dm, um)
-        k3 = rhs(vy + 0.5 * h * k2[0], r + 0.5 * h * k2[1], dm, um)
-        k4 = rhs(vy + h * k3[0], r + h * k3[1], delta[:, k + 1], v[:, k + 1])
+        fm = 0.5 * (fx1[:, k] + fx1[:, k + 1])
+        k2 = rhs(vy + 0.5 * h * k1[0], r + 0.5 * h * k1[1], dm, um, fm)
+        k3 = rhs(vy + 0.5 * h * k2[0], r + 0.5 * h * k2[1], dm, um, fm)
+        k4 = rhs(vy + h * k3[0], r + h * k3[1], delta[:, k + 1], v[:, k + 1], fx1[:, k + 1])
         vy = vy + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         r = r + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
     return r_out, ay_out
@@ -469,7 +510,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
     fitted again. The understeer gradient follows from the two stiffnesses."""
     from scipy.optimize import least_squares
 
-    d = lateral_windows(grids)
+    d = lateral_windows(grids, car, m)
     if d is None:
         result.refusals.append(
             Refusal(
@@ -517,7 +558,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
             theta = nominal.copy()
             theta[idx] = z * scale[idx]
             er, ea = residual_blocks(theta)
-            return np.concatenate([er.ravel() / sig[0], ea.ravel() / sig[1]])
+            return np.concatenate([er.ravel() / sig[0], AY_WEIGHT * ea.ravel() / sig[1]])
 
         z0 = x[idx]
         for _ in range(2):  # the second pass weighs each signal by its own residual RMS
@@ -538,19 +579,30 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
         vals = theta[idx]
         # sensor offsets and biases may be near zero: only the car's values must beat their interval
         car_params = [j for j, k in enumerate(idx) if k in (0, 4, 5, 6)]
+        z = sol.x
+        edge = [j for j in car_params if min(z[j] - lo[idx[j]], hi[idx[j]] - z[j]) < 1e-3 * abs(z[j])]
         worst = max(car_params, key=lambda j: half[j] / abs(vals[j])) if car_params else None
-        if worst is not None and not half[worst] < abs(vals[worst]):
+        if edge:
+            worst = edge[0]
+        if worst is not None and (edge or not 2.0 * half[worst] < abs(vals[worst])):
             free[idx[worst]] = False
+            why = (
+                f"the fit stopped at the edge of its search range ({vals[worst]:.4g})"
+                if edge
+                else f"its 95 % interval ±{half[worst]:.3g} is wider than its value {vals[worst]:.4g}"
+            )
             result.refusals.append(
                 Refusal(
                     LATERAL_NAMES[idx[worst]],
-                    f"its 95 % interval ±{half[worst]:.3g} is wider than its value {vals[worst]:.3g}; held at the "
-                    f"file's {nominal[idx[worst]]:.4g}; {DRIVE_LATERAL}",
+                    f"{why}; held at the file's {nominal[idx[worst]]:.4g}; {DRIVE_LATERAL}",
                 )
             )
             x = theta / scale
             continue
         break
+    for j, k in enumerate(idx):
+        if k in (0, 4, 5, 6):
+            half[j] = math.hypot(half[j], MODEL_FLOOR * vals[j])
     how = (
         f"linear single track over {len(d.segments)} windows of {WINDOW_S:g} s (yaw rate RMS "
         f"{sig[0] / DEG:.3g} deg/s, a_y RMS {sig[1]:.3g} m/s²)"

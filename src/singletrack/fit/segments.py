@@ -133,10 +133,13 @@ def ratio_clusters(
     return out
 
 
-def locked_mask(grid: Grid) -> tuple[np.ndarray, np.ndarray]:
-    """(rho, steady): the engine speed over the road speed [rad/s per m/s] and where it holds
-    still within 1 % over a second, the engine running and the car above MIN_SPEED."""
-    v = grid.get("vx_mps")
+def locked_mask(grid: Grid, driven_rear: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(rho, steady): the engine speed over the driven wheels' circumferential speed (the
+    car's speed where the log has no wheel speeds) [rad/s per m/s], and where it holds still
+    within 1 % over a second, the engine running and the car above MIN_SPEED. Over the
+    driven wheels the ratio is the gearing's own, whatever the tyres' drive slip."""
+    wheel = "wheel_speed_rear_mps" if driven_rear else "wheel_speed_front_mps"
+    v = grid.get(wheel) if grid.has(wheel) else grid.get("vx_mps")
     w = grid.get("engine_speed_rpm") * (math.pi / 30.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where((v > MIN_SPEED) & (w > 50.0), w / v, np.nan)

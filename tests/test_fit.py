@@ -1,0 +1,200 @@
+"""singletrack fit (docs/fit.md): logs made by the model itself from a car with known changed
+values, with sensor noise, offsets and 83 Hz sampling, must give those values back within
+their intervals and a few per cent; straight driving must refuse the lateral fit; on the real
+RAV4 minute the fitted car must replay the held-out part no worse than the file's."""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("scipy")
+
+from singletrack.cli import main  # noqa: E402
+from singletrack.fit.commands import run_fit  # noqa: E402
+from singletrack.fit.report import _set  # noqa: E402
+from singletrack.logs import LogTable, write_log  # noqa: E402
+from singletrack.params import load_vehicle  # noqa: E402
+from singletrack.scenario import scenario_from_dict  # noqa: E402
+from singletrack.simulation import simulate  # noqa: E402
+from singletrack.validation.theory import Car  # noqa: E402
+
+BASE = "toyota_rav4_2017"
+#: the changed car: what the fit must find starting from the file's values
+CHANGE = {"mass": 1.08, "drag": 1.15, "ratio": 15.0, "engine": 0.92, "lky_front": 0.85, "lky_rear": 1.10}
+STEER_OFFSET_DEG, YAW_BIAS_DPS, AY_BIAS = 1.0, 0.3, -0.15
+LOG_HZ = 83.0
+
+
+def _changed_vehicle(tmp: Path):
+    text = (resources.files("singletrack") / "data" / "vehicles" / f"{BASE}.toml").read_text("utf-8")
+    v = load_vehicle(BASE)
+    lines = text.splitlines()
+    table = v.tyre_table or {}
+    edits = {
+        ("body", "mass_kg"): v.get("body.mass_kg") * CHANGE["mass"],
+        ("aero", "drag_coefficient"): v.get("aero.drag_coefficient") * CHANGE["drag"],
+        ("steering", "steering_ratio"): CHANGE["ratio"],
+        ("engine", "full_load_torque_nm"): [t * CHANGE["engine"] for t in v.get("engine.full_load_torque_nm")],
+        ("tyre_model.front", "lky"): table["front"]["lky"] * CHANGE["lky_front"],
+        ("tyre_model.rear", "lky"): table["rear"]["lky"] * CHANGE["lky_rear"],
+        ("tyre_front", "b_per_rad"): v.get("tyre_front.b_per_rad") * CHANGE["lky_front"],
+        ("tyre_rear", "b_per_rad"): v.get("tyre_rear.b_per_rad") * CHANGE["lky_rear"],
+    }
+    for (sec, key), value in edits.items():
+        assert _set(lines, sec, key, value, "changed for the test")
+    path = tmp / "changed.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return load_vehicle(path)
+
+
+def _steer_profile(t0: float, amp_deg: float) -> list[list[float]]:
+    """A sine at 0.5 Hz for 5 s, then steps of +-amp every 2 s (0.15 s ramps): the sine
+    gives the gains, the steps the transient. Small road-wheel angles (a_y below about
+    1 m/s^2) keep the tyres linear: a linear fit finds the secant stiffness at the slip
+    angles driven, about 1.5 % below the tyre's at zero slip for twice these angles."""
+    pts = [[t0, 0.0]]
+    for k in range(51):
+        t = k * 0.1
+        pts.append([t0 + 0.5 + t, amp_deg * math.sin(math.pi * t)])
+    t = t0 + 6.0
+    for k in range(5):
+        s = amp_deg * (1 if k % 2 == 0 else -1) * (0.6 + 0.1 * k)
+        pts += [[t, pts[-1][1]], [t + 0.15, s]]
+        t += 2.0
+    pts += [[t, pts[-1][1]], [t + 0.3, 0.0]]
+    return pts
+
+
+#: the drive's pedal, lever and brake breakpoints (time, value): shared by the scenario and the log
+THROTTLE = ([0, 12, 12.3, 26, 26.3, 66, 66.3, 88], [1, 1, 0.2, 0.2, 0, 0, 0.12, 0.12])
+BRAKE = ([0, 62.5, 63, 65.5, 65.8, 88], [0, 0, 0.2, 0.2, 0, 0])
+NEUTRAL = (26.0, 62.0)
+DURATION = 88.0
+
+
+def _drive(vehicle, steer: bool) -> dict[str, np.ndarray]:
+    """Full throttle from 10 m/s for 12 s, a steering run at speed, a neutral coast, a gentle
+    brake, a steering run at about 11 m/s."""
+    steer_pts = [[0.0, 0.0]]
+    if steer:
+        steer_pts += _steer_profile(13.0, 0.3) + _steer_profile(70.0, 0.8)
+    steer_pts.append([DURATION, 0.0])
+    a, b = NEUTRAL
+    data = {
+        "name": "fit_test",
+        "duration_s": DURATION,
+        "inputs": {
+            "gear_type_switch": 1,
+            "automatic_gear": [[0, 6], [a, 6], [a + 0.01, 0], [b, 0], [b + 0.01, 6]],
+            "throttle_pedal": [list(x) for x in zip(*THROTTLE, strict=True)],
+            "brake_pedal": [list(x) for x in zip(*BRAKE, strict=True)],
+            "steer_deg": steer_pts,
+        },
+        "initial": {"vx_mps": 10.0, "gear": 2},
+    }
+    res = simulate(scenario_from_dict(data, "<fit test>"), vehicle=vehicle)
+    out = {k: res[k] for k in ("time_s", "vx_mps", "ay_mps2", "yaw_rate_dps", "engine_speed_rpm", "engine_torque_nm")}
+    r = vehicle.get("wheels.dynamic_radius_m")
+    out["steer_deg"] = res["steer_deg"]
+    out["wheel_speed_front_mps"] = res["wheel_speed_front_rpm"] * math.pi / 30.0 * r
+    return out
+
+
+def _log(tmp: Path, name: str, vehicle, steer: bool) -> Path:
+    run = _drive(vehicle, steer)
+    rng = np.random.default_rng(20)
+    t = np.arange(0.0, run["time_s"][-1], 1.0 / LOG_HZ)
+    at = {k: np.interp(t, run["time_s"], v) for k, v in run.items()}
+    sw = np.round(at["steer_deg"] * CHANGE["ratio"] + STEER_OFFSET_DEG + rng.normal(0, 0.05, t.size), 1)
+
+    cols = {
+        "time_s": t,
+        "throttle_pedal": np.interp(t, *THROTTLE),
+        "brake_pedal": np.interp(t, *BRAKE),
+        "gear_type_switch": np.ones(t.size),
+        "automatic_gear": np.where((t > NEUTRAL[0] + 0.01) & (t < NEUTRAL[1] + 0.01), 0.0, 6.0),
+        "vx_mps": np.round(at["vx_mps"] + rng.normal(0, 0.01, t.size), 3),
+        "ay_mps2": at["ay_mps2"] + AY_BIAS + rng.normal(0, 0.08, t.size),
+        "yaw_rate_dps": at["yaw_rate_dps"] + YAW_BIAS_DPS + rng.normal(0, 0.08, t.size),
+        "engine_speed_rpm": at["engine_speed_rpm"] + rng.normal(0, 3.0, t.size),
+        "engine_torque_nm": at["engine_torque_nm"] + rng.normal(0, 1.5, t.size),
+        "steering_wheel_angle_deg": sw,
+        "wheel_speed_front_mps": np.round(at["wheel_speed_front_mps"] + rng.normal(0, 0.01, t.size), 3),
+    }
+    path = tmp / name
+    write_log(path, LogTable(list(cols), np.column_stack(list(cols.values()))))
+    return path
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("fit")
+    changed = _changed_vehicle(tmp)
+    return tmp, changed, _log(tmp, "synthetic.csv", changed, steer=True)
+
+
+def test_fit_recovers_changed_values_within_interval(synthetic):
+    tmp, changed, path = synthetic
+    run = run_fit([path], BASE, hold_out=0.0, out=tmp)
+    base_car, car = Car.from_vehicle(load_vehicle(BASE)), Car.from_vehicle(changed)
+    truth = {
+        "mass": car.m,
+        "drag coefficient": car.cx,
+        "steering ratio": CHANGE["ratio"],
+        "engine torque scale": CHANGE["engine"],
+        "front cornering stiffness": car.cornering_stiffness()[0],
+        "rear cornering stiffness": car.cornering_stiffness()[1],
+        "steering offset": STEER_OFFSET_DEG,
+        "yaw-rate sensor bias": YAW_BIAS_DPS,
+    }
+    assert truth["mass"] != base_car.m and truth["front cornering stiffness"] != base_car.cornering_stiffness()[0]
+    for name, want in truth.items():
+        est = run.result.get(name)
+        assert est is not None, f"{name} not identified: {[r.text() for r in run.result.refusals]}"
+        assert abs(est.value - want) <= est.half, f"{name}: {est.text()} misses {want:.5g}"
+        if name not in ("steering offset", "yaw-rate sensor bias"):
+            assert abs(est.value / want - 1.0) < 0.05, f"{name}: {est.text()} vs {want:.5g}"
+    fitted = load_vehicle(tmp / "vehicle.toml")
+    assert abs(fitted.get("body.mass_kg") / car.m - 1.0) < 0.05
+    assert "fitted: synthetic.csv" in (tmp / "vehicle.toml").read_text("utf-8")
+
+
+def test_straight_driving_refuses_the_lateral_fit(synthetic, tmp_path, capsys):
+    _, changed, _ = synthetic
+    path = _log(tmp_path, "straight.csv", changed, steer=False)
+    out = tmp_path / "fit"
+    assert main(["fit", str(path), "--vehicle", BASE, "--out", str(out), "--hold-out", "0"]) == 0
+    printed = capsys.readouterr().out
+    lateral = [line for line in printed.splitlines() if line.startswith("lateral")]
+    assert len(lateral) == 1 and "straight driving says nothing of cornering stiffness" in lateral[0]
+    assert "fitted steering ratio" not in printed and "fitted front cornering stiffness" not in printed
+    assert "fitted mass" in printed  # the longitudinal fits do not need steering
+    report = (out / "report.md").read_text("utf-8")
+    assert "straight driving says nothing" in report and (out / "report.html").is_file()
+    assert (out / "replay_1.png").is_file()
+    toml = (out / "vehicle.toml").read_text("utf-8")
+    assert "steering_ratio = 16.88" in toml
+    assert next(line for line in toml.splitlines() if line.startswith("mass_kg")).count("fitted: straight.csv") == 1
+
+
+def test_fit_refuses_bad_input_in_one_line(tmp_path, capsys):
+    assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing.csv: no such log file" in err[0]
+
+
+def test_rav4_held_out_replay_no_worse_after_the_fit():
+    with resources.as_file(resources.files("singletrack") / "data/logs/comma2k19_rav4_2017.csv") as path:
+        run = run_fit([path], BASE, hold_out=0.3)
+    (name, before, after, split) = run.replays[0]
+    held = after.t >= split
+    assert held.any() and np.isfinite(after.model["yaw_rate_dps"][held]).any()
+    assert after.rms("yaw_rate_dps", held) <= before.rms("yaw_rate_dps", held)
+    assert after.rms("vx_mps", held) <= before.rms("vx_mps", held) * 1.001
+    whats = " ".join(r.what for r in run.result.refusals)
+    assert "peak friction" in whats and "engine torque scale" in whats

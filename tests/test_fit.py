@@ -195,6 +195,24 @@ def test_rav4_held_out_replay_no_worse_after_the_fit():
     held = after.t >= split
     assert held.any() and np.isfinite(after.model["yaw_rate_dps"][held]).any()
     assert after.rms("yaw_rate_dps", held) <= before.rms("yaw_rate_dps", held)
-    assert after.rms("vx_mps", held) <= before.rms("vx_mps", held) * 1.001
+    assert after.rms("vx_mps", held) <= before.rms("vx_mps", held)
     whats = " ".join(r.what for r in run.result.refusals)
     assert "peak friction" in whats and "engine torque scale" in whats
+
+
+def test_validate_log_passes_a_log_of_the_car_itself(tmp_path, capsys):
+    path = _log(tmp_path, "own.csv", load_vehicle(BASE), steer=True)
+    out = tmp_path / "val"
+    code = main(["validate", "--log", str(path), "--vehicle", BASE, "--out", str(out), "--no-figures"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    report = (out / "report.md").read_text("utf-8")
+    for what in ("yaw rate RMS error", "a_y RMS error", "speed RMS error", "engine speed RMS error"):
+        assert what in report
+    assert "1 of 1 checks pass" in printed
+
+
+def test_validate_log_refuses_a_missing_log_in_one_line(tmp_path, capsys):
+    code = main(["validate", "--log", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "v")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "nope.csv: no such log file" in err[0]

@@ -9,7 +9,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from ..errors import SingletrackError
+
+if TYPE_CHECKING:
+    from ..params import Vehicle
+    from .estimators import FitResult
 
 
 class FitError(SingletrackError):
@@ -30,8 +36,8 @@ def _fraction(text: str) -> float:
 class FitRun:
     """Everything one fit produced (what the CLI writes; tests read it directly)."""
 
-    result: object
-    fitted: object  # the fitted Vehicle, or the file's when nothing was written
+    result: FitResult
+    fitted: Vehicle  # the fitted car, or the file's when nothing was written
     values: dict
     replays: list
     split_times: list

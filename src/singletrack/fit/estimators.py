@@ -457,7 +457,8 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
                 k += 1
     if not segs:
         return None
-    return LateralData(*(np.array(parts[k]) for k in ("v", "sw", "r", "ay", "fx1")), dt=dt, segments=segs)
+    arr = {k: np.array(v) for k, v in parts.items()}
+    return LateralData(arr["v"], arr["sw"], arr["r"], arr["ay"], arr["fx1"], dt=dt, segments=segs)
 
 
 def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> tuple[np.ndarray, np.ndarray]:

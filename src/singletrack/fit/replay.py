@@ -19,7 +19,7 @@ from ..params import Vehicle
 from ..scenario import scenario_from_dict
 from ..simulation import simulate
 from ..validation.theory import Car
-from .segments import MIN_SPEED, Grid
+from .segments import MIN_SPEED, Grid, smooth
 
 RPM = math.pi / 30.0
 #: the compared signals: log column -> (label, unit)
@@ -127,11 +127,13 @@ def replay(
     ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(pedal)
     model = {k: np.full(n, np.nan) for k in SIGNALS}
     windows = []
-    m = int(round(window_s / grid.dt))
+    m_full = int(round(window_s / grid.dt))
     k = 0
-    while k + m <= n:
-        if not ok[k : k + m].all():
-            k += 1
+    while k + m_full // 2 <= n:
+        bad = np.flatnonzero(~ok[k : k + m_full])
+        m = int(bad[0]) if bad.size else min(m_full, n - k)  # a window cut short by a gap or the log's end
+        if m < m_full // 2:
+            k += m + 1
             continue
         sl = slice(k, k + m)
         tt = grid.t[sl] - grid.t[k]
@@ -168,3 +170,72 @@ def replay(
             col = col - corr.ay_bias_mps2
         logged[name] = col
     return Replay(grid.t, model, logged, windows, invert)
+
+
+#: validate --log: a replay passes when its RMS error in each signal is at most this share
+#: of the logged signal's own RMS about its mean (the model explains at least 75 % of its
+#: variance over the replayed windows)
+VALIDATE_SHARE = 0.5
+#: the logged yaw rate and a_y are compared as centred means over this many seconds
+SMOOTH_S = 0.5
+
+
+def check_log_replay(path, vehicle: Vehicle):
+    """``singletrack validate --log``: the log's inputs replayed on ``vehicle`` (no sensor
+    corrections: a validation takes the log as measured) against its yaw rate, a_y, speed and
+    engine speed."""
+    from ..logs import read_log
+    from ..validation.core import CheckResult, Metric
+    from .segments import to_grid
+
+    name = getattr(path, "name", str(path))
+    grid = to_grid(read_log(path), name)
+    if not (grid.has("vx_mps") and grid.has("steering_wheel_angle_deg")):
+        from ..logs.format import LogError
+
+        raise LogError(f"{path}: validate --log needs vx_mps and steering_wheel_angle_deg to replay the log")
+    rp = replay(grid, vehicle, vehicle.get("steering.steering_ratio"), Corrections())
+    for col in ("yaw_rate_dps", "ay_mps2"):  # an inertial sensor's vibration is not the car's motion
+        rp.logged[col] = smooth(rp.logged[col], grid.dt, SMOOTH_S)
+    metrics = []
+    for col, (label, unit) in SIGNALS.items():
+        logged = rp.logged[col]
+        ok = np.isfinite(rp.model[col]) & np.isfinite(logged)
+        if not ok.any():
+            continue
+        spread = float(np.std(logged[ok]))
+        err = rp.model[col][ok] - logged[ok]
+        if col in ("yaw_rate_dps", "ay_mps2"):
+            # a constant offset is the sensor's (its mount, its drift), not the car's: shown, not counted
+            metrics.append(Metric(f"{label} mean error", 0.0, float(err.mean()), 0.0, unit, "abs", advisory=True))
+            err = err - err.mean()
+        rms = float(np.sqrt(np.mean(err**2)))
+        metrics.append(Metric(f"{label} RMS error", VALIDATE_SHARE * spread, rms, 0.0, unit, "max"))
+
+    def plot(plt):
+        fig, axes = plt.subplots(len(SIGNALS), 1, figsize=(9, 2.0 * len(SIGNALS)), sharex=True)
+        for ax, (col, (label, unit)) in zip(axes, SIGNALS.items(), strict=True):
+            ax.plot(rp.t, rp.logged[col], color="0.6", lw=0.8, label="log")
+            ax.plot(rp.t, rp.model[col], color="tab:blue", lw=1.0, label="model")
+            ax.set_ylabel(f"{label} [{unit}]")
+        axes[0].legend(loc="upper right", fontsize=7)
+        axes[-1].set_xlabel("time [s]")
+        fig.tight_layout()
+        return fig
+
+    return CheckResult(
+        key="log_replay",
+        title=f"Replay of the log {name}",
+        reference=f"the measured drive {name}",
+        justification=[
+            f"The log's steering, pedal and gear replayed in windows of {WINDOW_S:g} s, each from the logged "
+            "speed, yaw rate and gear (docs/fit.md#replay); the log's sensors taken as they are, the yaw rate "
+            f"and a_y as {SMOOTH_S:g} s centred means (a sensor's vibration is not the car's motion) and their "
+            "errors about their mean (a constant offset is the sensor's bias; it is shown, not counted).",
+            f"Each RMS error at most {VALIDATE_SHARE:g} of the logged signal's RMS about its mean: the model "
+            "explains at least 75 % of each signal's variance.",
+        ],
+        metrics=metrics,
+        plot=plot,
+        notes=["pedal from the logged engine torque (a cruise control drove)"] if rp.pedal_from_torque else [],
+    )

@@ -1,4 +1,4 @@
-"""``singletrack validate [--vehicle V] [--variant thesis] [--out DIR] [--quick]``."""
+"""``singletrack validate [--vehicle V] [--variant thesis] [--out DIR] [--quick] [--log LOG...]``."""
 
 from __future__ import annotations
 
@@ -34,6 +34,8 @@ def cmd_validate(args) -> int:
         if not any(n.startswith(term) or term in n for n in names):
             raise ValidationInputError(f"--only {term!r}: no such check; the checks are {', '.join(names)}")
     t0 = time.perf_counter()
+    if args.log:
+        return _validate_logs(args, vehicle, variant, out, t0)
 
     def progress(c, seconds):
         n_bad = sum(not m.passed for m in c.metrics if not m.advisory)
@@ -58,6 +60,31 @@ def cmd_validate(args) -> int:
     return 0 if n_fail == 0 else 1
 
 
+def _validate_logs(args, vehicle, variant, out: Path, t0: float) -> int:
+    """``validate --log LOG...``: each log's replay as a check (docs/fit.md#validate-log)."""
+    from ..fit.replay import check_log_replay
+    from .report import write_report
+
+    if variant != "default":
+        raise ValidationInputError(f"--variant {variant}: a log replays on the default variant only")
+    checks = []
+    for log in args.log:
+        c = check_log_replay(Path(log), vehicle)
+        status = "pass" if c.passed else "FAIL"
+        print(f"{c.title:70.70s} {status}", flush=True)
+        checks.append(c)
+    header = {
+        "vehicle": f"{vehicle.name} ({vehicle.path})",
+        "logs": ", ".join(args.log),
+        "run time": f"{time.perf_counter() - t0:.1f} s",
+    }
+    md, ht = write_report(checks, out, header, figures=not args.no_figures)
+    n_fail = sum(not c.passed for c in checks)
+    print(f"wrote {md} and {ht}")
+    print(f"{len(checks) - n_fail} of {len(checks)} checks pass" + ("" if n_fail == 0 else f", {n_fail} FAIL"))
+    return 0 if n_fail == 0 else 1
+
+
 def register(subparsers) -> None:
     from ..argtypes import add_model_options
 
@@ -72,4 +99,10 @@ def register(subparsers) -> None:
         "tyre_forces, wheels, shifts, engine_restarts, limit_balance, motion_filters, motion_tilt, motion_drives",
     )
     p.add_argument("--no-figures", action="store_true", help="write the tables without figures")
+    p.add_argument(
+        "--log",
+        nargs="+",
+        metavar="LOG",
+        help="replay these measured logs (docs/reference/logs.md) on the vehicle instead of the battery",
+    )
     p.set_defaults(func=cmd_validate)

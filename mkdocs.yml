@@ -24,6 +24,7 @@ nav:
   - Guides:
       - Model choices: model.md
       - Tyres: tyres.md
+      - Fitting a car to a log: fit.md
       - Driving it in a browser: drive.md
       - Tracks: tracks.md
       - Motion cueing: motion.md

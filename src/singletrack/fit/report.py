@@ -19,24 +19,32 @@ _LKY = {"tyre_model.front.lky": "tyre_front.b_per_rad", "tyre_model.rear.lky": "
 
 
 def _fmt(value) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
     if isinstance(value, list):
         return "[" + ", ".join(_fmt(v) for v in value) + "]"
     return f"{float(value):.6g}"
 
 
 def _set(lines: list[str], section: str, key: str, value, comment: str) -> bool:
-    """Replace ``key = ...`` in ``[section]`` of a TOML text (one line per value)."""
-    inside = False
+    """Replace ``key = ...`` in ``[section]`` of a TOML text (one line per value), or add it
+    at the top of the section when the section lacks it; False when there is no section."""
+    inside, header = False, None
     for i, line in enumerate(lines):
         head = re.match(r"\s*\[([^\]]+)\]", line)
         if head:
             inside = head.group(1).strip() == section
+            if inside:
+                header = i
             continue
         m = re.match(rf"(\s*{re.escape(key)}\s*=\s*)", line)
         if inside and m:
             lines[i] = f"{m.group(1)}{_fmt(value)}  # {comment}"
             return True
-    return False
+    if header is None:
+        return False
+    lines.insert(header + 1, f"{key} = {_fmt(value)}  # {comment}")
+    return True
 
 
 def fitted_values(result: FitResult, vehicle: Vehicle) -> dict[str, tuple[object, Estimate]]:
@@ -63,6 +71,8 @@ def fitted_values(result: FitResult, vehicle: Vehicle) -> dict[str, tuple[object
             out[key] = (value, est)
     if gear_est is not None:
         out["gearbox.forward_ratios"] = (ratios, gear_est)
+        if vehicle.get("gearbox.ratio_method") != "manual":  # the ratios written are used only then
+            out["gearbox.ratio_method"] = ("manual", gear_est)
     return out
 
 
@@ -179,7 +189,8 @@ def write_report(
 
 def _html(md: list[str]) -> str:
     """A plain HTML rendering of the report's Markdown (headings, lists, tables, images)."""
-    body, table = [], False
+    body: list[str] = []
+    table = listing = False
     for line in md:
         if line.startswith("|"):
             cells = [c.strip() for c in line.strip("|").split("|")]
@@ -195,11 +206,17 @@ def _html(md: list[str]) -> str:
         if table:
             body.append("</table>")
             table = False
+        if listing and not line.startswith("- "):
+            body.append("</ul>")
+            listing = False
         img = re.match(r"!\[(.*)\]\((.*)\)", line)
         if line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
             body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
         elif line.startswith("- "):
+            if not listing:
+                body.append("<ul>")
+                listing = True
             text = html.escape(line[2:]).replace("**", "")
             body.append(f"<li>{text}</li>")
         elif img:
@@ -208,6 +225,8 @@ def _html(md: list[str]) -> str:
             body.append(f"<p>{html.escape(line)}</p>")
     if table:
         body.append("</table>")
+    if listing:
+        body.append("</ul>")
     style = (
         "body{font-family:sans-serif;max-width:1000px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:3px 6px;font-size:90%}"

@@ -103,9 +103,9 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
 
 
 def cmd_fit(args) -> int:
-    from .report import write_report
-
     import importlib.util
+
+    from .report import write_report
 
     if importlib.util.find_spec("scipy") is None:
         raise FitError("singletrack fit needs scipy (its least_squares): pip install 'singletrack[fit]'")

@@ -58,16 +58,13 @@ class Estimate:
     #: never written; it may well be near zero, so it is never refused for its interval
     sensor: bool = False
 
-    #: the optimiser stopped at the edge of its search range: the value says nothing
-    at_bound: bool = False
-
     @property
     def identified(self) -> bool:
         """Its 95 % interval (2 x half) is narrower than its value; a sensor's offset only
         needs a finite interval (it may well be 0)."""
         if self.sensor:
             return math.isfinite(self.half)
-        return math.isfinite(self.half) and 2.0 * self.half < abs(self.value) and not self.at_bound
+        return math.isfinite(self.half) and 2.0 * self.half < abs(self.value)
 
     def text(self) -> str:
         return f"{self.value:.5g} ± {self.half:.2g} {self.unit}".rstrip()
@@ -106,11 +103,7 @@ class FitResult:
             est.half = max(est.half, RESOLUTION * abs(est.value))
         self.estimates.append(est)
         if not est.identified:
-            self.refusals.append(
-                Refusal(
-                    est.name, f"its 95 % interval ±{est.half:.3g} {est.unit} is wider than its value {est.value:.3g}"
-                )
-            )
+            self.refusals.append(Refusal(est.name, wider(est.half, est.value, est.unit)))
 
     def overrides(self) -> dict[str, tuple[object, Estimate]]:
         """vehicle file key -> (file value, the estimate) of every identified vehicle value."""
@@ -119,6 +112,12 @@ class FitResult:
             if e.key and e.identified:
                 out[e.key] = (e.written if e.written is not None else e.value, e)
         return out
+
+
+def wider(half: float, value: float, unit: str = "") -> str:
+    """The refusal of a value whose 95 % interval (2 x half) is wider than itself."""
+    u = f" {unit}" if unit else ""
+    return f"its 95 % interval ±{half:.3g}{u} ({2 * half:.3g}{u} wide) is wider than its value {value:.4g}{u}"
 
 
 def _segments(grids: list[Grid], masks: list[np.ndarray], min_s: float = 0.5) -> list[tuple[str, float, float]]:
@@ -135,7 +134,7 @@ def fit_gears(grids: list[Grid], car: Car, result: FitResult) -> list[tuple[int,
     if not all(g.has("engine_speed_rpm") and g.has("vx_mps") for g in grids):
         result.refusals.append(Refusal("gear ratios", "the log has no engine_speed_rpm or vx_mps"))
         return []
-    found: dict[int, list[tuple[float, list[np.ndarray]]]] = {}
+    found: set[int] = set()
     per_grid = []
     for g in grids:
         rho, steady = locked_mask(g, car.driven_rear)
@@ -159,7 +158,7 @@ def fit_gears(grids: list[Grid], car: Car, result: FitResult) -> list[tuple[int,
                 )
             )
             continue
-        found[gear] = []
+        found.add(gear)
         i_g = centre * car.r / car.i_fd
         est = Estimate(
             f"gear {gear} ratio",
@@ -248,7 +247,7 @@ def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float
     force = np.full(n, np.nan)
     neutral = neutral_mask(g)
     force[neutral] = 0.0
-    if not g.has("engine_speed_rpm") or not gears:
+    if not g.has("engine_speed_rpm"):
         return force, neutral
     rho, steady = locked_mask(g, car.driven_rear)
     w = g.get("engine_speed_rpm") * RPM
@@ -351,8 +350,7 @@ def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], r
             result.refusals.append(
                 Refusal(
                     ROAD_LOAD_NAMES[idx[worst]],
-                    f"its 95 % interval ±{half[worst]:.3g} is wider than its value {x[worst]:.3g}; held at the "
-                    f"file's {nominal[idx[worst]]:.4g}; {DRIVE_COAST}",
+                    f"{wider(half[worst], x[worst])}; held at the file's {nominal[idx[worst]]:.4g}; {DRIVE_COAST}",
                 )
             )
             if len(idx) == 1:
@@ -590,7 +588,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
             why = (
                 f"the fit stopped at the edge of its search range ({vals[worst]:.4g})"
                 if edge
-                else f"its 95 % interval ±{half[worst]:.3g} is wider than its value {vals[worst]:.4g}"
+                else wider(half[worst], vals[worst])
             )
             result.refusals.append(
                 Refusal(

@@ -1,7 +1,8 @@
 """singletrack fit (docs/fit.md): logs made by the model itself from a car with known changed
 values, with sensor noise, offsets and 83 Hz sampling, must give those values back within
 their intervals and a few per cent; straight driving must refuse the lateral fit; on the real
-RAV4 minute the fitted car must replay the held-out part no worse than the file's."""
+RAV4 minute the fitted car must replay the held-out part with smaller errors than the file's.
+``singletrack validate --log`` must pass a log of the car itself."""
 
 from __future__ import annotations
 
@@ -188,16 +189,19 @@ def test_fit_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert len(err) == 1 and "missing.csv: no such log file" in err[0]
 
 
-def test_rav4_held_out_replay_no_worse_after_the_fit():
+def test_rav4_fitted_car_replays_the_held_out_part_with_smaller_errors():
+    """The issue's hold-out check on the real minute: the last 30 % unseen by the fit. The
+    margins are small (about 1 % in yaw rate, docs/fit.md), the check deterministic."""
     with resources.as_file(resources.files("singletrack") / "data/logs/comma2k19_rav4_2017.csv") as path:
         run = run_fit([path], BASE, hold_out=0.3)
     (name, before, after, split) = run.replays[0]
     held = after.t >= split
-    assert held.any() and np.isfinite(after.model["yaw_rate_dps"][held]).any()
-    assert after.rms("yaw_rate_dps", held) <= before.rms("yaw_rate_dps", held)
-    assert after.rms("vx_mps", held) <= before.rms("vx_mps", held)
+    assert np.isfinite(after.model["yaw_rate_dps"][held]).sum() > 0.8 * held.sum()
+    assert after.rms("yaw_rate_dps", held) < before.rms("yaw_rate_dps", held)
+    assert after.rms("vx_mps", held) < before.rms("vx_mps", held)
+    assert run.values, "nothing was fitted"
     whats = " ".join(r.what for r in run.result.refusals)
-    assert "peak friction" in whats and "engine torque scale" in whats
+    assert "peak friction" in whats and "engine torque scale" in whats and "mass" in whats
 
 
 def test_validate_log_passes_a_log_of_the_car_itself(tmp_path, capsys):

@@ -220,3 +220,12 @@ def test_validate_log_refuses_a_missing_log_in_one_line(tmp_path, capsys):
     code = main(["validate", "--log", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "v")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "nope.csv: no such log file" in err[0]
+
+
+def test_toml_writer_replaces_a_value_in_its_section_and_adds_a_missing_one():
+    lines = ["[body]", "mass_kg = 1500.0  # old", "[aero]", "drag_coefficient = 0.3"]
+    assert _set(lines, "body", "mass_kg", 1600.0, "fitted: x")
+    assert lines[1] == "mass_kg = 1600  # fitted: x" and lines[3] == "drag_coefficient = 0.3"
+    assert _set(lines, "aero", "lift_coefficient", 0.1, "fitted: y")
+    assert lines[3:5] == ["lift_coefficient = 0.1  # fitted: y", "drag_coefficient = 0.3"]
+    assert not _set(lines, "steering", "steering_ratio", 15.0, "z")

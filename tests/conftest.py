@@ -41,6 +41,7 @@ SERIAL_FILES = frozenset(
         "tests/test_drive_session.py",
         "tests/test_ros2.py",
         "tests/test_ros2_bag.py",
+        "tests/test_ros2_rclpy.py",
     }
 )
 

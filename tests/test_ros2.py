@@ -62,6 +62,7 @@ CLIENT = textwrap.dedent(
     qos = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)), Policy.History.KeepLast(10))
     rd = {n: DataReader(dp, Topic(dp, "rt" + name, t), qos=qos) for n, name, t in (
         ("odom", "/singletrack/odom", msgs.Odometry), ("imu", "/singletrack/imu", msgs.Imu),
+        ("tf", "/tf", msgs.TFMessage),
         ("joints", "/singletrack/joint_states", msgs.JointState),
         ("outputs", "/singletrack/outputs", msgs.Float64MultiArray), ("clock", "/clock", msgs.Clock))}
     wr = DataWriter(dp, Topic(dp, "rt/singletrack/" + plan["topic"], msgs.Float64MultiArray), qos=qos)
@@ -70,7 +71,8 @@ CLIENT = textwrap.dedent(
     def drain():
         for k, r in rd.items():
             for s in r.take(N=100):
-                if not isinstance(s, (msgs.Odometry, msgs.Imu, msgs.JointState, msgs.Float64MultiArray, msgs.Clock)):
+                if not isinstance(s, (msgs.Odometry, msgs.Imu, msgs.JointState, msgs.Float64MultiArray, msgs.Clock,
+                                      msgs.TFMessage)):
                     continue
                 if k == "odom":
                     p, q, tw = s.pose.pose.position, s.pose.pose.orientation, s.twist.twist
@@ -78,6 +80,12 @@ CLIENT = textwrap.dedent(
                         "frame": [s.header.frame_id, s.child_frame_id], "p": [p.x, p.y, p.z],
                         "q": [q.x, q.y, q.z, q.w], "v": [tw.linear.x, tw.linear.y, tw.linear.z],
                         "w": [tw.angular.x, tw.angular.y, tw.angular.z]})
+                elif k == "tf":
+                    got[k].append([{"stamp": [t.header.stamp.sec, t.header.stamp.nanosec],
+                        "frame": [t.header.frame_id, t.child_frame_id],
+                        "p": [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z],
+                        "q": [t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+                              t.transform.rotation.w]} for t in s.transforms])
                 elif k == "imu":
                     a = s.linear_acceleration
                     got[k].append([a.x, a.y, a.z])
@@ -115,7 +123,8 @@ CLIENT = textwrap.dedent(
             t_end = time.monotonic() + cmd["sleep"]
             until(lambda: time.monotonic() > t_end)
     if plan.get("lockstep"):
-        until(lambda: len(got["clock"]) >= stepped and len(got["imu"]) >= stepped and len(got["joints"]) >= stepped)
+        until(lambda: len(got["clock"]) >= stepped and len(got["imu"]) >= stepped and len(got["joints"]) >= stepped
+              and len(got["tf"]) >= stepped)
     print(json.dumps({"client": got}), flush=True)
     """
 )
@@ -194,6 +203,10 @@ def test_lockstep_odometry_matches_the_same_inputs_stepped_in_process(tmp_path):
         assert 2 * math.atan2(qz, qw) == pytest.approx(math.radians(row[col["heading_deg"]]), abs=1e-12)
         assert odom["stamp"][0] * 1e9 + odom["stamp"][1] == round(row[col["time_s"]] * 1e9)
         assert got["clock"][k] == odom["stamp"]
+        # /tf: one odom -> base_link transform per round, the same run's pose to the last bit
+        (tf,) = got["tf"][k]
+        assert tf["frame"] == ["odom", "base_link"] and tf["stamp"] == odom["stamp"]
+        assert tf["p"] == [row[col["x_m"]], row[col["y_m"]], row[col["z_m"]]] and tf["q"] == odom["q"]
     labels, data = got["outputs"][-1]
     assert labels == list(OUTPUT_NAMES) and data == ref[-1].tolist()
     assert ref[-1, col["vx_mps"]] > ref[0, col["vx_mps"]]  # the throttle drives the car forward
@@ -269,21 +282,79 @@ def test_cli_defaults_to_loopback_and_domain_from_environment(monkeypatch):
         domain_from_env({"ROS_DOMAIN_ID": "999"})
 
 
-def test_by_wire_maps_to_pedals_and_steering_as_documented(tmp_path):
+def by_wire_reference(steering_angle: float, request: float, n: int, initial=None) -> np.ndarray:
+    """The by-wire command stepped in-process without DDS: the steering as the documented
+    share of the road-wheel stop, the pedals from the gym's controller (singletrack.by_wire)
+    fed with the outputs of the step before, as the gym's kernel feeds it."""
+    from singletrack.by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque
+    from singletrack.signals import CLUTCH_LOCKED
+
+    sim = Simulator("bmw_e90_320i", dt=0.001, initial=initial)
+    u = sim.inputs
+    col = {c: i for i, c in enumerate(OUTPUT_NAMES)}
+    for name, v in (("steering_wheel", steering_angle / math.radians(33.0)), ("gear_type_switch", 1.0)):
+        u[INPUT_NAMES.index(name)] = v
+    u[INPUT_NAMES.index("automatic_gear")] = 6.0
+    u[INPUT_NAMES.index("clutch_pedal")] = 0.0
+    y = sim.outputs_array(u, np.zeros(N_OUTPUTS))
+    t_peak, ax_f, integral, rows = peak_engine_torque(sim.p, sim.tab), 0.0, 0.0, []
+    for _ in range(n):
+        ax_f = ax_low_pass(ax_f, y[col["ax_mps2"]], 0.001)
+        thr, brk, integral = by_wire_pedals(
+            sim.p,
+            t_peak,
+            request,
+            ax_f,
+            y[col["vx_mps"]],
+            int(y[col["gear"]]),
+            y[col["clutch_state"]] == CLUTCH_LOCKED,
+            integral,
+            0.001,
+        )
+        u[INPUT_NAMES.index("throttle_pedal")], u[INPUT_NAMES.index("brake_pedal")] = thr, brk
+        y = sim.step_array(u.copy(), np.zeros(N_OUTPUTS)).copy()
+        rows.append(y)
+    return np.array(rows)
+
+
+def test_by_wire_drives_through_the_gyms_controller(tmp_path):
     n = 150
-    delta_max = math.radians(33.0)  # the default car's max road-wheel angle
     wire = [{"labels": ["steering_angle", "acceleration"], "data": [0.05, 1.5]} for _ in range(n)]
-    wire.insert(1, {"labels": ["acceleration"], "data": [5.0], "step": False})  # above 3 m/s^2: dropped
+    wire.insert(1, {"labels": ["acceleration"], "data": [12.0], "step": False})  # beyond 1 g: dropped
     wire.insert(2, {"labels": ["steering_angle"], "data": [0.7], "step": False})  # beyond 33 deg: dropped
+    wire.insert(3, {"labels": ["acceleration"], "data": [float("nan")], "step": False})
     got, summary = run_in_netns(
         tmp_path, {"topic": "by_wire", "commands": wire, "lockstep": True}, f"--lockstep --duration {n * 0.001}"
     )
-    assert summary["steps"] == n and summary["bad"] == 2 and summary["by_topic"]["by_wire"] == n
-    # docs/ros2.md: throttle = a / 3, steering_wheel = angle / max, automatic D, clutch released
-    same = cockpit(
-        steering_wheel=0.05 / delta_max, throttle_pedal=0.5, brake_pedal=0.0, gear_type_switch=1, automatic_gear=6
-    )
-    assert [d for _, d in got["outputs"]] == reference([same] * n).tolist()
+    assert summary["steps"] == n and summary["bad"] == 3 and summary["by_topic"]["by_wire"] == n
+    ref = by_wire_reference(0.05, 1.5, n)
+    assert [d for _, d in got["outputs"]] == ref.tolist()
+    thr = OUTPUT_NAMES.index("engine_torque_nm")
+    assert ref[-1, thr] > 0 and ref[-1, OUTPUT_NAMES.index("vx_mps")] > 0  # the request pulls the car off
+
+
+@pytest.mark.parametrize("request_g", [0.0, -0.3])
+def test_the_bridges_by_wire_holds_the_request_like_the_gym(request_g):
+    """No DDS: the bridge's ByWire on a Simulator at 20 m/s in 6th, judged from 1.5 s to 3 s
+    as the gym's test judges its by-wire mode (docs/gym.md#actions)."""
+    from singletrack.ros2.bridge import ByWire
+
+    sim = Simulator("bmw_e90_320i", dt=0.001, initial={"vx_mps": 20.0, "gear": 6})
+    u = sim.inputs
+    u[INPUT_NAMES.index("gear_type_switch")], u[INPUT_NAMES.index("automatic_gear")] = 1.0, 6.0
+    y = sim.outputs_array(u, np.zeros(N_OUTPUTS))
+    bw = ByWire(sim)
+    bw.request = request_g * 9.81
+    ax = []
+    for k in range(3000):
+        bw.pedals(y, u)
+        sim.step_array(u, y)
+        if k >= 1500:
+            ax.append(y[OUTPUT_NAMES.index("ax_mps2")])
+    assert np.mean(ax) == pytest.approx(request_g * 9.81, abs=0.1)
+    # and the very pedals of the reference loop above (the gym kernel's wiring of the controller)
+    ref = by_wire_reference(0.0, request_g * 9.81, 3000, initial={"vx_mps": 20.0, "gear": 6})
+    assert y.tolist() == ref[-1].tolist()
 
 
 def test_a_cyclonedds_uri_in_the_environment_does_not_open_the_bridge(tmp_path):
@@ -339,9 +410,12 @@ def test_commands_are_refused_with_a_reason():
     with pytest.raises(CommandError, match="given twice"):
         cockpit_inputs(u, ["brake_pedal", "brake_pedal"], [0.1, 0.2])
     with pytest.raises(CommandError, match="acceleration = -12.0"):
-        by_wire_inputs(u, ["acceleration"], [-12.0], 0.5)
-    v = by_wire_inputs(u, ["acceleration"], [-5.0], 0.5)
-    assert v[INPUT_NAMES.index("brake_pedal")] == 0.5 and v[INPUT_NAMES.index("throttle_pedal")] == 0.0
+        by_wire_inputs(u, ["acceleration"], [-12.0], 0.5, 9.81)
+    with pytest.raises(CommandError, match="steering_angle = 0.6"):
+        by_wire_inputs(u, ["steering_angle"], [0.6], 0.5, 9.81)
+    v, a = by_wire_inputs(u, ["acceleration", "steering_angle"], [-5.0, 0.25], 0.5, 9.81)
+    assert a == -5.0 and v[INPUT_NAMES.index("steering_wheel")] == 0.5  # the pedals are the controller's
+    assert by_wire_inputs(u, ["steering_angle"], [0.0], 0.5, 9.81)[1] is None
     assert not u.any()  # the inputs given are never changed
 
 
@@ -353,50 +427,6 @@ def test_cli_refuses_a_bad_domain_in_one_line(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--domain" in err and "0 ... 232" in err
-
-
-# A real ROS 2 node: rclpy on its default RMW (Fast DDS), from the PyPI ros-rclpy wheels.
-RCLPY_CLIENT = textwrap.dedent(
-    """
-    import json, sys, time
-    import rclpy
-    from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-    plan = json.loads(sys.argv[1])
-    rclpy.init()
-    node = rclpy.create_node("singletrack_test")
-    got = {"odom": [], "joints": [], "rmw": rclpy.get_rmw_implementation_identifier()}
-    node.create_subscription(Odometry, "/singletrack/odom", lambda m: got["odom"].append(
-        [m.header.frame_id, m.child_frame_id, m.pose.pose.position.x, m.twist.twist.linear.x]), 10)
-    node.create_subscription(JointState, "/singletrack/joint_states", lambda m: got["joints"].append(
-        [list(m.name), list(m.velocity)]), 10)
-    pub = node.create_publisher(Float64MultiArray, "/singletrack/cockpit", 10)
-
-    def until(cond, limit=60.0):
-        end = time.monotonic() + limit  # a hang guard only
-        while not cond():
-            if time.monotonic() > end:
-                raise SystemExit("timed out: " + json.dumps({k: len(v) for k, v in got.items()}))
-            rclpy.spin_once(node, timeout_sec=0.01)
-
-    until(lambda: pub.get_subscription_count() > 0 and node.count_publishers("/singletrack/odom") > 0
-          and node.count_publishers("/singletrack/joint_states") > 0)
-    # real time: the command again every 20 ms (a volatile topic: one sent before the bridge
-    # matched this writer is not seen), until the car moves off
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=l, size=1, stride=1) for l in plan["labels"]]
-    msg.data = [float(v) for v in plan["data"]]
-    end = time.monotonic() + 60.0  # a hang guard only
-    while not (got["odom"] and got["odom"][-1][3] > 0.5) and time.monotonic() < end:
-        pub.publish(msg)
-        t_next = time.monotonic() + 0.02
-        while time.monotonic() < t_next:
-            rclpy.spin_once(node, timeout_sec=0.005)
-    print(json.dumps({"client": got}), flush=True)
-    """
-)
 
 
 def test_cli_refuses_a_bad_interface_before_starting_anything(capsys):

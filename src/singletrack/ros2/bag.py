@@ -22,6 +22,7 @@ STORE = "ros2_jazzy"
 #: Bridge topic key -> (ROS 2 topic, ROS 2 type).
 BAG_TOPICS = {
     "odom": ("/singletrack/odom", "nav_msgs/msg/Odometry"),
+    "tf": ("/tf", "tf2_msgs/msg/TFMessage"),
     "imu": ("/singletrack/imu", "sensor_msgs/msg/Imu"),
     "joint_states": ("/singletrack/joint_states", "sensor_msgs/msg/JointState"),
     "outputs": ("/singletrack/outputs", "std_msgs/msg/Float64MultiArray"),

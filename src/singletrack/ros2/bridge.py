@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque
 from ..errors import InputError
 from ..realtime.clock import LatenessStats, Pacer, reduce_timer_slack
 from ..realtime.server import ServerConfig
-from ..signals import INPUT_NAMES, N_OUTPUTS, OUTPUT_NAMES
+from ..signals import CLUTCH_LOCKED, INPUT_NAMES, N_OUTPUTS, OUTPUT_NAMES
 from ..simulation import Simulator
 from . import convert
 from .config import DEFAULT_INTERFACE, Ros2Error, cyclone_config
@@ -27,6 +28,7 @@ log = logging.getLogger("singletrack.ros2")
 #: ROS 2 topic names; DDS names prefix "rt" (topic /x is DDS topic rt/x).
 TOPICS = {
     "odom": "/singletrack/odom",
+    "tf": "/tf",
     "imu": "/singletrack/imu",
     "joint_states": "/singletrack/joint_states",
     "outputs": "/singletrack/outputs",
@@ -78,6 +80,44 @@ class BridgeStats:
     by_topic: dict = field(default_factory=lambda: {"cockpit": 0, "by_wire": 0})
 
 
+class ByWire:
+    """The by-wire request held between commands and the state of the controller that turns
+    it into pedals at every physics step: the gym's by-wire controller (singletrack.by_wire),
+    called the way its kernel calls it, on the outputs row of the step before."""
+
+    _AX, _VX, _GEAR, _CLUTCH = (OUTPUT_NAMES.index(n) for n in ("ax_mps2", "vx_mps", "gear", "clutch_state"))
+    _THR, _BRK = (INPUT_NAMES.index(n) for n in ("throttle_pedal", "brake_pedal"))
+
+    def __init__(self, sim: Simulator):
+        self.p, self.dt = sim.p, sim.dt
+        self.t_peak = peak_engine_torque(sim.p, sim.tab)
+        self.active = False  # a by-wire command came last (a cockpit command hands the pedals back)
+        self.request = 0.0  # [m/s^2]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the filter and the integral (the gym does so at a reset; here: after a safe stop)."""
+        self.ax_filtered = 0.0
+        self.integral = 0.0
+
+    def pedals(self, y, u) -> None:
+        """Throttle and brake of ``u`` from the request and the outputs row ``y``."""
+        self.ax_filtered = ax_low_pass(self.ax_filtered, y[self._AX], self.dt)
+        thr, brk, self.integral = by_wire_pedals(
+            self.p,
+            self.t_peak,
+            self.request,
+            self.ax_filtered,
+            y[self._VX],
+            int(y[self._GEAR]),
+            y[self._CLUTCH] == CLUTCH_LOCKED,
+            self.integral,
+            self.dt,
+        )
+        u[self._THR] = thr
+        u[self._BRK] = brk
+
+
 class Bridge:
     """Owns the Simulator and the DDS entities; ``run()`` until the duration or a signal."""
 
@@ -90,8 +130,9 @@ class Bridge:
         self.delta_max = math.radians(float(self.sim.vehicle.get("steering.max_road_wheel_angle_deg")))
         self.stats = BridgeStats()
         self._u = self.sim.inputs
-        self._y = np.zeros(N_OUTPUTS)
+        self._y = self.sim.outputs_array(self._u, np.zeros(N_OUTPUTS))  # what the by-wire controller sees first
         self._scratch = np.zeros(N_OUTPUTS)
+        self.by_wire = ByWire(self.sim)
         self._stop = False
         self._stamp_offset = 0.0  # lockstep: sim time; real time: wall time at start
         self.lateness: LatenessStats | None = None  # real time: the wake-ups' lateness
@@ -126,6 +167,7 @@ class Bridge:
         )
         kinds = {
             "odom": msgs.Odometry,
+            "tf": msgs.TFMessage,
             "imu": msgs.Imu,
             "joint_states": msgs.JointState,
             "outputs": msgs.Float64MultiArray,
@@ -146,10 +188,11 @@ class Bridge:
         labels = [d.label for d in msg.layout.dim]
         data = list(msg.data)
         try:
+            a_request = None
             if kind == "cockpit":
                 u = convert.cockpit_inputs(self._u, labels, data)
             else:
-                u = convert.by_wire_inputs(self._u, labels, data, self.delta_max)
+                u, a_request = convert.by_wire_inputs(self._u, labels, data, self.delta_max, self.g)
             self.sim.outputs_array(u, self._scratch)  # raises InputError on a value out of range
         except (convert.CommandError, InputError) as exc:
             self.stats.bad += 1
@@ -158,6 +201,9 @@ class Bridge:
             self.stats.last_error = str(exc)
             return False
         self._u = u
+        self.by_wire.active = kind == "by_wire"
+        if a_request is not None:
+            self.by_wire.request = a_request
         self.stats.commands += 1
         self.stats.by_topic[kind] += 1
         return True
@@ -205,8 +251,18 @@ class Bridge:
             name=list(convert.JOINT_NAMES),
             velocity=convert.joint_speeds(y),
         )
+        tf = m.TFMessage(
+            [
+                m.TransformStamped(
+                    header=m.Header(m.Time(sec, nsec), "odom"),
+                    child_frame_id="base_link",
+                    transform=m.Transform(m.Vector3(px, py, pz), quat),
+                )
+            ]
+        )
         out = [
             ("odom", odom),
+            ("tf", tf),
             ("imu", imu),
             ("joint_states", joints),
             ("outputs", m.labelled(dict(zip(OUTPUT_NAMES, y.tolist(), strict=True)))),
@@ -245,6 +301,8 @@ class Bridge:
                 if limit is not None and self.stats.steps >= limit:
                     break
                 if self._apply(kind, msg):
+                    if self.by_wire.active:
+                        self.by_wire.pedals(self._y, self._u)
                     self.sim.step_array(self._u, self._y)
                     self.stats.steps += 1
                     self._publish(self._y, with_clock=True)
@@ -271,6 +329,7 @@ class Bridge:
             if pacer.clock() - last_valid > STALE_S:
                 if not stale:
                     stale, stale_k, brake0 = True, k, float(self._u[i_brk])
+                    self.by_wire.reset()
                     self.stats.stale_events += 1
                     if last_valid > -math.inf:
                         log.warning("no valid command for %.0f ms: safe stop", STALE_S * 1e3)
@@ -281,6 +340,8 @@ class Bridge:
                 self.stats.stale_steps += 1
             else:
                 stale = False
+                if self.by_wire.active:
+                    self.by_wire.pedals(self._y, self._u)
                 applied[:] = self._u
             self.sim.step_array(applied, self._y)
             if k % every == 0:

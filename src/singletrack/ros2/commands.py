@@ -56,7 +56,7 @@ def cmd_ros2(args) -> int:
     mode = "lockstep (one step per command, /clock)" if cfg.lockstep else f"real time, outputs at {cfg.rate_hz:g} Hz"
     sys.stderr.write(
         f"singletrack ros2: domain {cfg.domain}, interface {cfg.interface}, {mode}; "
-        f"publishing {', '.join(TOPICS[k] for k in ('odom', 'imu', 'joint_states', 'outputs'))}"
+        f"publishing {', '.join(TOPICS[k] for k in ('odom', 'tf', 'imu', 'joint_states', 'outputs'))}"
         f"{', /clock' if cfg.lockstep else ''}; commands on {TOPICS['cockpit']}, {TOPICS['by_wire']}\n"
     )
     summary = run_bridge(cfg)

@@ -20,9 +20,6 @@ RPM = math.pi / 30.0
 #: JointState names on /singletrack/joint_states, in this order.
 JOINT_NAMES = ("front_wheel", "rear_wheel", "engine")
 
-#: By-wire: the acceleration that stands for a full throttle pedal and a full brake pedal [m/s^2].
-BY_WIRE_FULL_THROTTLE_MPS2 = 3.0
-BY_WIRE_FULL_BRAKE_MPS2 = 10.0
 BY_WIRE_LABELS = ("steering_angle", "acceleration")
 
 
@@ -112,10 +109,12 @@ def cockpit_inputs(u, labels: list[str], data: list[float]):
     return out
 
 
-def by_wire_inputs(u, labels: list[str], data: list[float], max_road_wheel_angle: float):
-    """A copy of ``u`` with a /singletrack/by_wire message applied: steering_angle [rad,
-    road wheel] -> steering_wheel; acceleration [m/s^2] -> pedal positions (open loop:
-    a >= 0 is throttle a/3, a < 0 brake -a/10); automatic gearbox in D, clutch released."""
+def by_wire_inputs(u, labels: list[str], data: list[float], max_road_wheel_angle: float, gravity: float):
+    """A copy of ``u`` with the steering of a /singletrack/by_wire message applied, and the
+    message's acceleration request [m/s^2] (None when it has none). steering_angle [rad, road
+    wheel] -> steering_wheel; the request goes to the by-wire controller (singletrack.by_wire),
+    which sets the pedals at every step; automatic gearbox in D, clutch released. The ranges
+    are the gym's by-wire action box: the vehicle's road-wheel stop and +-1 g."""
     values = labelled_values(labels, data, BY_WIRE_LABELS)
     out = u.copy()
     if "steering_angle" in values:
@@ -126,15 +125,10 @@ def by_wire_inputs(u, labels: list[str], data: list[float], max_road_wheel_angle
                 "(the vehicle's max road-wheel angle)"
             )
         out[_I["steering_wheel"]] = d / max_road_wheel_angle
-    if "acceleration" in values:
-        a = values["acceleration"]
-        if not -BY_WIRE_FULL_BRAKE_MPS2 <= a <= BY_WIRE_FULL_THROTTLE_MPS2:
-            raise CommandError(
-                f"acceleration = {a!r} m/s^2: allowed [-{BY_WIRE_FULL_BRAKE_MPS2:g}, {BY_WIRE_FULL_THROTTLE_MPS2:g}]"
-            )
-        out[_I["throttle_pedal"]] = max(a, 0.0) / BY_WIRE_FULL_THROTTLE_MPS2
-        out[_I["brake_pedal"]] = max(-a, 0.0) / BY_WIRE_FULL_BRAKE_MPS2
+    a = values.get("acceleration")
+    if a is not None and abs(a) > gravity:
+        raise CommandError(f"acceleration = {a!r} m/s^2: allowed [-{gravity:g}, {gravity:g}] (+-1 g)")
     out[_I["gear_type_switch"]] = 1.0
     out[_I["automatic_gear"]] = 6.0
     out[_I["clutch_pedal"]] = 0.0
-    return out
+    return out, a

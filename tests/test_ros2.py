@@ -66,6 +66,9 @@ CLIENT = textwrap.dedent(
         ("joints", "/singletrack/joint_states", msgs.JointState),
         ("outputs", "/singletrack/outputs", msgs.Float64MultiArray), ("clock", "/clock", msgs.Clock))}
     wr = DataWriter(dp, Topic(dp, "rt/singletrack/" + plan["topic"], msgs.Float64MultiArray), qos=qos)
+    # a second node (participant) with its own writer, which sends plan["intruder"] after the first step
+    dp2 = DomainParticipant(plan.get("domain", 0))
+    wr2 = DataWriter(dp2, Topic(dp2, "rt/singletrack/" + plan["topic"], msgs.Float64MultiArray), qos=qos)
     got = {k: [] for k in rd}
 
     def drain():
@@ -105,17 +108,25 @@ CLIENT = textwrap.dedent(
             time.sleep(0.001)
 
     until(lambda: wr.get_publication_matched_status().current_count > 0
+          and wr2.get_publication_matched_status().current_count > 0
           and all(r.get_subscription_matched_status().current_count > 0 for k, r in rd.items()
                   if k != "clock" or plan.get("lockstep")))
     # the writer can match the bridge's reader a moment before the bridge matches it back, and a
     # volatile topic drops what is written before that: a short settle (docs/ros2.md#commands)
     t_settle = time.monotonic() + 0.5
     until(lambda: time.monotonic() > t_settle)
+    def message(cmd):
+        return msgs.Float64MultiArray(msgs.MultiArrayLayout(
+            [msgs.MultiArrayDimension(l, 1, 1) for l in cmd["labels"]], 0), [float(v) for v in cmd["data"]])
+
     stepped = 0
-    for cmd in plan["commands"]:
-        labels, data = cmd["labels"], [float(v) for v in cmd["data"]]
-        wr.write(msgs.Float64MultiArray(msgs.MultiArrayLayout(
-            [msgs.MultiArrayDimension(l, 1, 1) for l in labels], 0), data))
+    for k, cmd in enumerate(plan["commands"]):
+        wr.write(message(cmd))
+        if k == 1:
+            for c in plan.get("intruder", []):
+                wr2.write(message(c))
+            t_end = time.monotonic() + 0.2
+            until(lambda: time.monotonic() > t_end)
         if cmd.get("step", True):
             stepped += 1
             until(lambda: len(got["odom"]) >= stepped and len(got["outputs"]) >= stepped)
@@ -243,6 +254,15 @@ def test_bad_commands_are_dropped_and_counted(tmp_path):
     good = [cmds[0], cmds[4]]
     ref = reference(good)
     assert [d for _, d in got["outputs"]] == ref.tolist()  # never applied: as if only the good ones came
+
+
+def test_a_second_commanding_node_is_refused_while_the_first_commands(tmp_path):
+    cmds = [cockpit(throttle_pedal=0.3), cockpit(throttle_pedal=0.3), cockpit(throttle_pedal=0.5)]
+    intruder = [cockpit(brake_pedal=1.0), cockpit(throttle_pedal=1.0, steering_wheel=-1.0)]
+    plan = {"topic": "cockpit", "commands": cmds, "intruder": intruder, "lockstep": True}
+    got, summary = run_in_netns(tmp_path, plan, "--lockstep --duration 0.003")
+    assert summary["refused"] == 2 and summary["commands"] == 3 and summary["bad"] == 0 and summary["steps"] == 3
+    assert [d for _, d in got["outputs"]] == reference(cmds).tolist()  # as if the second node had said nothing
 
 
 def test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it(tmp_path):

@@ -73,6 +73,7 @@ class BridgeStats:
     steps: int = 0
     commands: int = 0  # applied
     bad: int = 0  # dropped: NaN, out of range, unknown label
+    refused: int = 0  # dropped: from a node other than the one in command
     published: int = 0  # publish rounds (one message on each output topic)
     stale_events: int = 0
     stale_steps: int = 0
@@ -134,6 +135,9 @@ class Bridge:
         self._scratch = np.zeros(N_OUTPUTS)
         self.by_wire = ByWire(self.sim)
         self._stop = False
+        self._owner = None  # the DDS participant (ROS 2 node) in command: the first to send a valid command
+        self._owner_silent = False  # real time: no valid command from it for STALE_S (it may be replaced)
+        self._node_of: dict[int, object] = {}  # writer handle -> its participant key
         self._stamp_offset = 0.0  # lockstep: sim time; real time: wall time at start
         self.lateness: LatenessStats | None = None  # real time: the wake-ups' lateness
         self.bag = None
@@ -180,11 +184,41 @@ class Bridge:
         }
 
     # ------------------------------------------------------------------ commands
+    def _node(self, kind: str, handle: int):
+        """The participant key (one per ROS 2 node) of the writer ``handle`` of a command topic."""
+        if handle not in self._node_of:
+            ep = self.readers[kind].get_matched_publication_data(handle)
+            if ep is None:  # not (or no longer) matched: no node to name
+                return handle
+            self._node_of[handle] = ep.participant_key
+        return self._node_of[handle]
+
+    def _owner_present(self) -> bool:
+        """Whether the node in command may still command: in real time it has not been silent
+        for STALE_S, and in both modes one of its writers is still matched."""
+        if self._owner is None or self._owner_silent:
+            return False
+        return any(
+            self._node(kind, h) == self._owner
+            for kind, reader in self.readers.items()
+            for h in reader.get_matched_publications()
+        )
+
     def _apply(self, kind: str, msg) -> bool:
-        """Check one command and make it the inputs; a bad one is counted and dropped (and
-        recorded all the same, stamped with the bridge's time when it is taken up)."""
+        """Check one command and make it the inputs; a bad one, or one from a node other than the
+        one in command, is counted and dropped (and recorded all the same, stamped with the
+        bridge's time when it is taken up)."""
         if self.bag is not None:
             self.bag.record(kind, msg, round((self.sim.time_s + self._stamp_offset) * 1e9))
+        info = getattr(msg, "sample_info", None)
+        node = None if info is None else self._node(kind, info.publication_handle)
+        if self._owner is not None and node != self._owner and self._owner_present():
+            if self.stats.refused == 0:
+                log.warning(
+                    "/singletrack/%s: a second node sends commands: refused while the first is in command", kind
+                )
+            self.stats.refused += 1
+            return False
         labels = [d.label for d in msg.layout.dim]
         data = list(msg.data)
         try:
@@ -201,6 +235,7 @@ class Bridge:
             self.stats.last_error = str(exc)
             return False
         self._u = u
+        self._owner, self._owner_silent = node, False
         self.by_wire.active = kind == "by_wire"
         if a_request is not None:
             self.by_wire.request = a_request
@@ -327,6 +362,7 @@ class Bridge:
                 if self._apply(kind, msg):
                     last_valid = pacer.clock()
             if pacer.clock() - last_valid > STALE_S:
+                self._owner_silent = True
                 if not stale:
                     stale, stale_k, brake0 = True, k, float(self._u[i_brk])
                     self.by_wire.reset()
@@ -356,6 +392,7 @@ class Bridge:
             "sim_time_s": self.sim.time_s,
             "commands": s.commands,
             "bad": s.bad,
+            "refused": s.refused,
             "last_error": s.last_error,
             "published": s.published,
             "stale_events": s.stale_events,

@@ -65,6 +65,12 @@ def test_bag_odometry_is_what_the_client_received(recorded):
     assert rows.tolist() == reference(good).tolist()
     assert [d.label for d in msgs["/singletrack/outputs"][0][1].layout.dim] == list(OUTPUT_NAMES)
     assert len(msgs["/clock"]) == len(msgs["/singletrack/imu"]) == len(msgs["/singletrack/joint_states"]) == N
+    # /tf: the odometry's pose, stamp for stamp, odom -> base_link
+    for (t_tf, tf), (t_odom, m) in zip(msgs["/tf"], odom, strict=True):
+        (ts,) = tf.transforms
+        tr, pos = ts.transform.translation, m.pose.pose.position
+        assert t_tf == t_odom and (ts.header.frame_id, ts.child_frame_id) == ("odom", "base_link")
+        assert [tr.x, tr.y, tr.z] == [pos.x, pos.y, pos.z] and ts.transform.rotation == m.pose.pose.orientation
 
 
 def test_bag_holds_every_command_taken_including_the_dropped_one(recorded):

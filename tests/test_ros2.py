@@ -343,10 +343,11 @@ def test_by_wire_drives_through_the_gyms_controller(tmp_path):
     wire.insert(1, {"labels": ["acceleration"], "data": [12.0], "step": False})  # beyond 1 g: dropped
     wire.insert(2, {"labels": ["steering_angle"], "data": [0.7], "step": False})  # beyond 33 deg: dropped
     wire.insert(3, {"labels": ["acceleration"], "data": [float("nan")], "step": False})
+    wire.insert(4, {"labels": ["speed"], "data": [150.0], "step": False})  # above 100 m/s: dropped
     got, summary = run_in_netns(
         tmp_path, {"topic": "by_wire", "commands": wire, "lockstep": True}, f"--lockstep --duration {n * 0.001}"
     )
-    assert summary["steps"] == n and summary["bad"] == 3 and summary["by_topic"]["by_wire"] == n
+    assert summary["steps"] == n and summary["bad"] == 4 and summary["by_topic"]["by_wire"] == n
     ref = by_wire_reference(0.05, 1.5, n)
     assert [d for _, d in got["outputs"]] == ref.tolist()
     thr = OUTPUT_NAMES.index("engine_torque_nm")
@@ -375,6 +376,28 @@ def test_the_bridges_by_wire_holds_the_request_like_the_gym(request_g):
     # and the very pedals of the reference loop above (the gym kernel's wiring of the controller)
     ref = by_wire_reference(0.0, request_g * 9.81, 3000, initial={"vx_mps": 20.0, "gear": 6})
     assert y.tolist() == ref[-1].tolist()
+
+
+@pytest.mark.parametrize("target", [15.0, 20.0])
+def test_a_by_wire_speed_command_reaches_and_holds_the_speed(target):
+    """No DDS: the bridge's ByWire with a speed command at 20 m/s in 6th, 12 s."""
+    from singletrack.ros2.bridge import ByWire
+
+    sim = Simulator("bmw_e90_320i", dt=0.001, initial={"vx_mps": 20.0, "gear": 6})
+    u = sim.inputs
+    u[INPUT_NAMES.index("gear_type_switch")], u[INPUT_NAMES.index("automatic_gear")] = 1.0, 6.0
+    y = sim.outputs_array(u, np.zeros(N_OUTPUTS))
+    bw = ByWire(sim)
+    bw.command(("speed", target))
+    vx = []
+    for _ in range(12000):
+        bw.pedals(y, u)
+        sim.step_array(u, y)
+        vx.append(y[OUTPUT_NAMES.index("vx_mps")])
+    assert max(abs(v - target) for v in vx[-2000:]) < 0.2  # the last 2 s
+    assert min(vx) > target - 1.0  # no large undershoot on the way
+    bw.command(("acceleration", 0.0))  # an acceleration request ends the speed command
+    assert bw.speed is None and bw.request == 0.0
 
 
 def test_a_cyclonedds_uri_in_the_environment_does_not_open_the_bridge(tmp_path):
@@ -433,8 +456,13 @@ def test_commands_are_refused_with_a_reason():
         by_wire_inputs(u, ["acceleration"], [-12.0], 0.5, 9.81)
     with pytest.raises(CommandError, match="steering_angle = 0.6"):
         by_wire_inputs(u, ["steering_angle"], [0.6], 0.5, 9.81)
-    v, a = by_wire_inputs(u, ["acceleration", "steering_angle"], [-5.0, 0.25], 0.5, 9.81)
-    assert a == -5.0 and v[INPUT_NAMES.index("steering_wheel")] == 0.5  # the pedals are the controller's
+    with pytest.raises(CommandError, match="speed = -1.0 m/s: allowed"):
+        by_wire_inputs(u, ["speed"], [-1.0], 0.5, 9.81)
+    with pytest.raises(CommandError, match="acceleration and speed in one message"):
+        by_wire_inputs(u, ["speed", "acceleration"], [10.0, 1.0], 0.5, 9.81)
+    v, request = by_wire_inputs(u, ["acceleration", "steering_angle"], [-5.0, 0.25], 0.5, 9.81)
+    assert request == ("acceleration", -5.0) and v[INPUT_NAMES.index("steering_wheel")] == 0.5  # pedals: controller's
+    assert by_wire_inputs(u, ["speed"], [12.5], 0.5, 9.81)[1] == ("speed", 12.5)
     assert by_wire_inputs(u, ["steering_angle"], [0.0], 0.5, 9.81)[1] is None
     assert not u.any()  # the inputs given are never changed
 

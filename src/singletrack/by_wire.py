@@ -17,6 +17,8 @@ BW_KI = 4.0
 BW_INTEGRAL_LIMIT = 5.0
 #: Time constant of the low-pass on the measured acceleration [s] (clutch-lock and shift jerks).
 BW_FILTER_S = 0.05
+#: A speed command's acceleration request per m/s of speed error [1/s] (a 2 s time constant).
+BW_SPEED_GAIN = 0.5
 
 
 @jit
@@ -73,3 +75,10 @@ def ax_low_pass(ax_filtered, ax_measured, dt):
     """One step of the first-order low-pass (time constant BW_FILTER_S) on the measured
     ``ax_mps2`` that the controller compares the request with."""
     return ax_filtered + (ax_measured - ax_filtered) * dt / (BW_FILTER_S + dt)
+
+
+def speed_request(v_target: float, vx: float, gravity: float) -> float:
+    """The acceleration request [m/s^2] of a speed command: proportional to the speed error,
+    within +-1 g (the acceleration requests' range); the pedal controller's integral then
+    holds the speed against the resistances."""
+    return min(max(BW_SPEED_GAIN * (v_target - vx), -gravity), gravity)

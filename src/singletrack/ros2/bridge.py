@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque
+from ..by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque, speed_request
 from ..errors import InputError
 from ..realtime.clock import LatenessStats, Pacer, reduce_timer_slack
 from ..realtime.server import ServerConfig
@@ -91,9 +91,11 @@ class ByWire:
 
     def __init__(self, sim: Simulator):
         self.p, self.dt = sim.p, sim.dt
+        self.g = float(sim.vehicle.get("environment.gravity_mps2"))
         self.t_peak = peak_engine_torque(sim.p, sim.tab)
         self.active = False  # a by-wire command came last (a cockpit command hands the pedals back)
         self.request = 0.0  # [m/s^2]
+        self.speed: float | None = None  # a speed command [m/s]: the request follows from it at every step
         self.reset()
 
     def reset(self) -> None:
@@ -101,8 +103,18 @@ class ByWire:
         self.ax_filtered = 0.0
         self.integral = 0.0
 
+    def command(self, request: tuple[str, float]) -> None:
+        """Take an ("acceleration", m/s^2) or ("speed", m/s) request (convert.by_wire_inputs)."""
+        kind, value = request
+        if kind == "speed":
+            self.speed = value
+        else:
+            self.speed, self.request = None, value
+
     def pedals(self, y, u) -> None:
         """Throttle and brake of ``u`` from the request and the outputs row ``y``."""
+        if self.speed is not None:
+            self.request = speed_request(self.speed, y[self._VX], self.g)
         self.ax_filtered = ax_low_pass(self.ax_filtered, y[self._AX], self.dt)
         thr, brk, self.integral = by_wire_pedals(
             self.p,
@@ -222,11 +234,11 @@ class Bridge:
         labels = [d.label for d in msg.layout.dim]
         data = list(msg.data)
         try:
-            a_request = None
+            request = None
             if kind == "cockpit":
                 u = convert.cockpit_inputs(self._u, labels, data)
             else:
-                u, a_request = convert.by_wire_inputs(self._u, labels, data, self.delta_max, self.g)
+                u, request = convert.by_wire_inputs(self._u, labels, data, self.delta_max, self.g)
             self.sim.outputs_array(u, self._scratch)  # raises InputError on a value out of range
         except (convert.CommandError, InputError) as exc:
             self.stats.bad += 1
@@ -237,8 +249,8 @@ class Bridge:
         self._u = u
         self._owner, self._owner_silent = node, False
         self.by_wire.active = kind == "by_wire"
-        if a_request is not None:
-            self.by_wire.request = a_request
+        if request is not None:
+            self.by_wire.command(request)
         self.stats.commands += 1
         self.stats.by_topic[kind] += 1
         return True

@@ -20,7 +20,9 @@ RPM = math.pi / 30.0
 #: JointState names on /singletrack/joint_states, in this order.
 JOINT_NAMES = ("front_wheel", "rear_wheel", "engine")
 
-BY_WIRE_LABELS = ("steering_angle", "acceleration")
+BY_WIRE_LABELS = ("steering_angle", "acceleration", "speed")
+#: By-wire speed commands: allowed [0, this] m/s.
+BY_WIRE_MAX_SPEED_MPS = 100.0
 
 
 class CommandError(ValueError):
@@ -111,10 +113,11 @@ def cockpit_inputs(u, labels: list[str], data: list[float]):
 
 def by_wire_inputs(u, labels: list[str], data: list[float], max_road_wheel_angle: float, gravity: float):
     """A copy of ``u`` with the steering of a /singletrack/by_wire message applied, and the
-    message's acceleration request [m/s^2] (None when it has none). steering_angle [rad, road
-    wheel] -> steering_wheel; the request goes to the by-wire controller (singletrack.by_wire),
-    which sets the pedals at every step; automatic gearbox in D, clutch released. The ranges
-    are the gym's by-wire action box: the vehicle's road-wheel stop and +-1 g."""
+    message's longitudinal request: ("acceleration", m/s^2), ("speed", m/s) or None. The
+    steering_angle [rad, road wheel] sets steering_wheel; the request goes to the by-wire
+    controller (singletrack.by_wire), which sets the pedals at every step; automatic gearbox
+    in D, clutch released. The ranges are the gym's by-wire action box (the vehicle's
+    road-wheel stop, +-1 g) and 0 ... BY_WIRE_MAX_SPEED_MPS."""
     values = labelled_values(labels, data, BY_WIRE_LABELS)
     out = u.copy()
     if "steering_angle" in values:
@@ -125,10 +128,20 @@ def by_wire_inputs(u, labels: list[str], data: list[float], max_road_wheel_angle
                 "(the vehicle's max road-wheel angle)"
             )
         out[_I["steering_wheel"]] = d / max_road_wheel_angle
-    a = values.get("acceleration")
-    if a is not None and abs(a) > gravity:
-        raise CommandError(f"acceleration = {a!r} m/s^2: allowed [-{gravity:g}, {gravity:g}] (+-1 g)")
+    if "acceleration" in values and "speed" in values:
+        raise CommandError("acceleration and speed in one message: give one of them")
+    request = None
+    if "acceleration" in values:
+        a = values["acceleration"]
+        if abs(a) > gravity:
+            raise CommandError(f"acceleration = {a!r} m/s^2: allowed [-{gravity:g}, {gravity:g}] (+-1 g)")
+        request = ("acceleration", a)
+    elif "speed" in values:
+        v = values["speed"]
+        if not 0.0 <= v <= BY_WIRE_MAX_SPEED_MPS:
+            raise CommandError(f"speed = {v!r} m/s: allowed [0, {BY_WIRE_MAX_SPEED_MPS:g}]")
+        request = ("speed", v)
     out[_I["gear_type_switch"]] = 1.0
     out[_I["automatic_gear"]] = 6.0
     out[_I["clutch_pedal"]] = 0.0
-    return out, a
+    return out, request

@@ -83,7 +83,7 @@ NODE = textwrap.dedent(
     node.create_subscription(Float64MultiArray, "/singletrack/outputs", lambda m: got["outputs"].append(
         [[d.label for d in m.layout.dim], list(m.data)]), 10)
     node.create_subscription(Clock, "/clock", lambda m: got["clock"].append([m.clock.sec, m.clock.nanosec]), 10)
-    pub = node.create_publisher(Float64MultiArray, "/singletrack/cockpit", 10)
+    pub = node.create_publisher(Float64MultiArray, "/singletrack/" + plan.get("topic", "cockpit"), 10)
 
     def spin_until(cond, limit=60.0):
         end = time.monotonic() + limit  # a hang guard only
@@ -218,8 +218,15 @@ def test_lockstep_with_the_node_twice_gives_identical_messages(lockstep_run, tmp
         assert again[key] == first[key], key
 
 
-def test_real_time_the_nodes_throttle_drives_the_car_off(tmp_path):
-    plan = {"lockstep": False, "commands": [cockpit(throttle_pedal=0.8, gear_type_switch=1, automatic_gear=6)]}
+@pytest.mark.parametrize(
+    "topic, command",
+    [
+        ("cockpit", cockpit(throttle_pedal=0.8, gear_type_switch=1, automatic_gear=6)),
+        ("by_wire", {"labels": ["steering_angle", "speed"], "data": [0.0, 3.0]}),  # the gym's controller
+    ],
+)
+def test_real_time_the_nodes_command_drives_the_car_off(tmp_path, topic, command):
+    plan = {"lockstep": False, "topic": topic, "commands": [command]}
     got, summary = run_in_netns(tmp_path, plan, "--rate 50 --duration 60", code=NODE, python=ros_python())
-    assert got["rmw"] == "rmw_fastrtps_cpp" and summary["commands"] > 0 and summary["bad"] == 0
+    assert got["rmw"] == "rmw_fastrtps_cpp" and summary["by_topic"][topic] > 0 and summary["bad"] == 0
     assert got["odom"][-1]["v"][0] > 0.5 and {tuple(o["frame"]) for o in got["odom"]} == {("odom", "base_link")}

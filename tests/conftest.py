@@ -42,6 +42,7 @@ SERIAL_FILES = frozenset(
         "tests/test_drive_surfaces.py",
         "tests/test_ros2.py",
         "tests/test_ros2_bag.py",
+        "tests/test_ros2_rclpy.py",
     }
 )
 

@@ -29,16 +29,20 @@ class CueOptionError(SingletrackError, ValueError):
     """A cueing option of ``cue``, ``serve`` or ``drive`` that cannot be used."""
 
 
-#: ``--cueing`` choices; only the classical washout is implemented so far.
+#: ``--cueing`` choices: the classical washout and the optimal cueing (``mpc.py``, offline ``cue`` only so far).
 CUEING_METHODS = ("classical", "mpc")
 
 
-def check_cueing(cueing: str | None) -> None:
-    """A one-line CueOptionError for a ``--cueing`` other than classical (``None`` is classical)."""
-    if cueing is None or cueing == "classical":
+def check_cueing(cueing: str | None, offline: bool = False) -> None:
+    """A one-line CueOptionError for a ``--cueing`` the command cannot run (``None`` is
+    classical; ``mpc`` only on the offline ``cue``)."""
+    if cueing is None or cueing == "classical" or (cueing == "mpc" and offline):
         return
     if cueing == "mpc":
-        raise CueOptionError("--cueing mpc: not available yet; the cue is --cueing classical (the default)")
+        raise CueOptionError(
+            "--cueing mpc: not available yet for serve and drive (only singletrack cue --cueing mpc); "
+            "the live cue is --cueing classical (the default)"
+        )
     raise CueOptionError(f"--cueing {cueing!r}: allowed values are {', '.join(CUEING_METHODS)}")
 
 
@@ -181,7 +185,15 @@ def row_step(meta: dict, segments: list[np.ndarray], path) -> float:
 
 
 def cue_drive(
-    path, platform=None, vehicle=None, out="results", plot=True, fmt="csv", every=1, precision="full"
+    path,
+    platform=None,
+    vehicle=None,
+    out="results",
+    plot=True,
+    fmt="csv",
+    every=1,
+    precision="full",
+    cueing="classical",
 ) -> list[Path]:
     """Cue a drive file and write ``<name>_cue.csv`` (or ``.parquet``), ``<name>_cue.json``
     (and figures), each to a temporary name renamed when complete. The input is checked
@@ -191,6 +203,7 @@ def cue_drive(
     from ..params import load_vehicle
     from ..results import check_output_choice, require_pyarrow, write_table
     from .cue import CUE_COLUMNS, CUE_DECIMALS_BY_NAME, Cue, check_rows, head_position
+    from .mpc import MpcCue
     from .perception import perception_figures
 
     check_output_choice(fmt, precision, every)
@@ -205,7 +218,11 @@ def cue_drive(
         first += rows.shape[0]
     dt = row_step(meta, segments, path)
     car = load_vehicle(vehicle if vehicle is not None else meta.get("vehicle"))
-    cue = Cue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")))
+    cue: Cue | MpcCue
+    if cueing == "mpc":
+        cue = MpcCue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")))
+    else:
+        cue = Cue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")))
     table = np.vstack([cue.run(rows) for rows in segments])
     name = Path(path).name.removesuffix(".parquet").removesuffix(".csv")
     out = Path(out)
@@ -262,11 +279,13 @@ def cue_summary(cue, table: np.ndarray, figures) -> dict:
 
     pf = cue.platform
     w = cue.washout
+    extra = cue.summary() if hasattr(cue, "summary") else {}
     return {
         "platform": pf.name,
         "platform_file": pf.path,
         "platform_tables": {**washout_tables(w), "limiter": {"knee": pf.knee}},
-        "cueing": "classical",
+        "cueing": getattr(cue, "cueing", "classical"),
+        **extra,
         "leg_min_m": pf.leg_min_m,
         "leg_max_m": pf.leg_max_m,
         "leg_neutral_m": [float(x) for x in pf.neutral_legs()],
@@ -283,9 +302,17 @@ def cue_summary(cue, table: np.ndarray, figures) -> dict:
 
 
 def cmd_cue(args) -> int:
-    check_cueing(args.cueing)
+    check_cueing(args.cueing, offline=True)
+    if args.fit_platform is not None:
+        return _cmd_fit(args)
+    if args.stroke_share is not None:
+        raise CueOptionError("--stroke-share: needs --fit-platform OUT.toml")
+    if len(args.file) != 1:
+        raise CueOptionError(
+            f"cue: {len(args.file)} files given: give one run CSV or log (or --fit-platform OUT.toml and any drives)"
+        )
     paths = cue_drive(
-        args.file,
+        args.file[0],
         platform=args.platform,
         vehicle=args.vehicle,
         out=args.out,
@@ -293,11 +320,26 @@ def cmd_cue(args) -> int:
         fmt=args.fmt,
         every=args.every,
         precision=args.precision,
+        cueing=args.cueing or "classical",
     )
     for p in paths:
         print(f"wrote {p}")
     summary = json.loads(paths[1].read_text(encoding="utf-8"))
     print(format_perception(summary))
+    return 0
+
+
+def _cmd_fit(args) -> int:
+    from .tune import fit_platform
+
+    share = 0.9 if args.stroke_share is None else args.stroke_share
+    path, fit = fit_platform(args.fit_platform, args.file, args.platform, args.vehicle, share)
+    print(f"wrote {path}")
+    capped = " (capped at the largest gain a file allows)" if fit.capped else ""
+    print(
+        f"gains x{fit.factor:.4g}{capped}: largest stroke share {fit.share:.4f} (asked <= {fit.target:g}) "
+        f"on {len(fit.drives)} drives: {', '.join(fit.drives)}"
+    )
     return 0
 
 
@@ -318,7 +360,7 @@ def add_cueing_option(p) -> None:
     p.add_argument(
         "--cueing",
         choices=CUEING_METHODS,
-        help="motion cueing algorithm (default classical: the washout; mpc is not available yet)",
+        help="motion cueing algorithm (default classical: the washout; mpc: the optimal cueing, cue only so far)",
     )
 
 
@@ -328,7 +370,25 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "cue", help="motion cue of a run CSV or server log: DIR/<name>_cue.csv, .json and figures (docs/motion.md)"
     )
-    p.add_argument("file", help="run CSV (singletrack run) or server log (serve --log: CSV or .parquet folder)")
+    p.add_argument(
+        "file",
+        nargs="*",
+        help="run CSV (singletrack run) or server log (serve --log: CSV or .parquet folder); with --fit-platform "
+        "the reference drives: any of those, built-in scenario names or scenario TOML files (default: every "
+        "built-in scenario)",
+    )
+    p.add_argument(
+        "--fit-platform",
+        metavar="OUT",
+        help="scale the washout gains of --platform so the reference drives use at most --stroke-share of the "
+        "stroke, and write the tuned platform file OUT (docs/motion.md#fitting-the-gains)",
+    )
+    p.add_argument(
+        "--stroke-share",
+        type=float,
+        metavar="S",
+        help="with --fit-platform: the largest share of each leg's stroke (from neutral) to use (default 0.9)",
+    )
     p.add_argument(
         "--platform",
         metavar="FILE",

@@ -48,6 +48,7 @@ def test_quick_battery_passes_on_the_default_car(quick_battery):
         "motion_filters",
         "motion_tilt",
         "motion_drives",
+        "motion_mpc",
         "wheels",
         "limit_balance",
         "shifts",

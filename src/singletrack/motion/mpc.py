@@ -85,7 +85,7 @@ class MpcSettings:
     rate_hz: float = 100.0
     reference_tau_s: float = 1.0
     box_share: float = 0.2
-    tilt_box_share: float = 0.45
+    tilt_box_share: float = 0.6
     yaw_box_share: float = 0.45
     brake_mps2: float = 3.0
     yaw_brake_dps2: float = 30.0
@@ -94,6 +94,8 @@ class MpcSettings:
     w_velocity: float = 0.05
     w_tilt: float = 0.02
     w_tilt_rate: float = 0.5
+    sway_w_position: float = 3.0
+    sway_w_tilt_rate: float = 3.0
     w_acceleration: float = 1e-3
     w_yaw_angle: float = 0.3
     w_yaw_rate: float = 0.01
@@ -198,6 +200,8 @@ def translational_group(
     rate_max: float,
     st: MpcSettings,
     dt: float,
+    w_position: float,
+    w_tilt_rate: float,
 ) -> Group:
     """States [p, v, tilt, d0, d1, f_car, w_car], inputs [a, tilt rate]; platform force
     a + tilt_sign g tilt (pitch: -, roll: +); d the otolith states of platform minus car.
@@ -222,14 +226,14 @@ def translational_group(
     unit = np.eye(n)
     rows = [
         (e / thr, z, st.w_perceived),
-        (unit[0] / box, z, st.w_position),
+        (unit[0] / box, z, w_position),
         (unit[1] / box, z, st.w_velocity),
         (np.zeros(n), np.array([1.0, 0.0]) / g, st.w_acceleration),
     ]
     if tilt_sign != 0.0:
         rows += [
             (unit[2] / tilt_max, z, st.w_tilt),
-            (-unit[6] / rate_max, np.array([0.0, 1.0]) / rate_max, st.w_tilt_rate),
+            (-unit[6] / rate_max, np.array([0.0, 1.0]) / rate_max, w_tilt_rate),
         ]
     else:
         rows += [(unit[2], np.array([0.0, 1.0]), 1.0)]
@@ -358,9 +362,26 @@ class MpcCue:
         scc = canal(per.canal_tau_a_s, per.canal_tau_l_s, per.canal_tau_s_s)
         st, dtm = self.mpc, self.dt_mpc
         self.groups = [
-            translational_group("surge", -1.0, g, oto, thr[0], self.boxes[0], tilt_max, rate_max, st, dtm),
-            translational_group("sway", 1.0, g, oto, thr[1], self.boxes[1], tilt_max, rate_max, st, dtm),
-            translational_group("heave", 0.0, g, oto, thr[2], self.boxes[2], tilt_max, rate_max, st, dtm),
+            translational_group(
+                "surge", -1.0, g, oto, thr[0], self.boxes[0], tilt_max, rate_max, st, dtm, st.w_position, st.w_tilt_rate
+            ),
+            translational_group(
+                "sway",
+                1.0,
+                g,
+                oto,
+                thr[1],
+                self.boxes[1],
+                tilt_max,
+                rate_max,
+                st,
+                dtm,
+                st.sway_w_position,
+                st.sway_w_tilt_rate,
+            ),
+            translational_group(
+                "heave", 0.0, g, oto, thr[2], self.boxes[2], tilt_max, rate_max, st, dtm, st.w_position, st.w_tilt_rate
+            ),
             yaw_group(scc, thr[5], self.boxes[5], st, dtm),
         ]
         self.timing = timing

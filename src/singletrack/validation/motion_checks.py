@@ -296,4 +296,109 @@ def check_motion_drives(ctx: Context) -> CheckResult:
     )
 
 
-MOTION_CHECKS = (check_motion_filters, check_motion_tilt, check_motion_drives)
+def cueing_comparison(ctx: Context, drives: dict | None = None) -> dict:
+    """Per drive: the perception figures, leg use and (mpc) fallbacks of both cueings
+    on the built-in platform (benchmarks/cueing.py prints the same table)."""
+    from ..motion.mpc import MpcCue
+
+    head, g = head_position(ctx.vehicle), float(ctx.vehicle.get("environment.gravity_mps2"))
+    out = {}
+    for name, res in (drives if drives is not None else motion_drives(ctx)).items():
+        rows = np.ascontiguousarray(res.data)
+        row = {}
+        for label, cue in (("classical", Cue(ctx.dt, None, head, g)), ("mpc", MpcCue(ctx.dt, None, head, g))):
+            tab = cue.run(rows)
+            fig = perception_figures(tab, CUE_COLUMNS, cue.washout.tilt_rate_limit_dps, cue.settings.perception)
+            legs = tab[:, COL["leg1_m"] : COL["leg6_m"] + 1]
+            pf = cue.platform
+            neutral = pf.neutral_legs()
+            d = legs - neutral
+            fig["stroke_share_max"] = float(
+                np.max(np.where(d >= 0.0, d / (pf.leg_max_m - neutral), -d / (neutral - pf.leg_min_m)))
+            )
+            fig["fallbacks"] = getattr(cue, "fallbacks", 0)
+            row[label] = fig
+        out[name] = row
+    return out
+
+
+#: The drives of the quick battery's mpc check: one per excited axis mix (surge, sway and yaw; sway and yaw; surge).
+MPC_QUICK_DRIVES = ("test1", "iso3888_80", "full_brake_100")
+
+
+def check_motion_mpc(ctx: Context) -> CheckResult:
+    drives = motion_drives(ctx)
+    if ctx.quick:
+        drives = {k: v for k, v in drives.items() if k in MPC_QUICK_DRIVES}
+    table = cueing_comparison(ctx, drives)
+    metrics = []
+    for name, row in table.items():
+        c, m = row["classical"], row["mpc"]
+        metrics.append(
+            Metric(f"{name}: mpc, largest share of a leg's stroke", 1.0, m["stroke_share_max"], 0.0, "", "max")
+        )
+        metrics.append(
+            Metric(f"{name}: mpc, largest tilt rate, deg/s", m["tilt_rate_limit_dps"], m["tilt_rate_max_dps"], 1e-6,
+                   "deg/s", "max")
+        )  # fmt: skip
+        metrics.append(
+            Metric(f"{name}: mpc, rows given to the classical fallback", 0.0, m["fallbacks"], 0.0, "", "max")
+        )
+        for axis in EXCITED_AXES:
+            if c["axes"][axis]["excited"]:
+                metrics.append(
+                    Metric(
+                        f"{name}: RMS perceived {axis} error, mpc vs classical",
+                        c["axes"][axis]["rms_error"],
+                        m["axes"][axis]["rms_error"],
+                        0.0,
+                        c["axes"][axis]["unit"],
+                        "max",
+                    )
+                )
+
+    def plot(plt):
+        names = list(table)
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        x = np.arange(len(names))
+        for k, axis in enumerate(EXCITED_AXES):
+            ratio = [
+                table[n]["mpc"]["axes"][axis]["rms_error"] / table[n]["classical"]["axes"][axis]["rms_error"]
+                if table[n]["classical"]["axes"][axis]["excited"]
+                else np.nan
+                for n in names
+            ]
+            ax.bar(x + (k - 1) * 0.27, ratio, 0.27, label=axis)
+        ax.axhline(1.0, color="k", ls="--", lw=0.9, label="classical washout")
+        ax.set_xticks(x, names, rotation=30, ha="right")
+        ax.set_ylabel("RMS perceived error, mpc / classical")
+        ax.set_title("Optimal cueing (mpc) against the classical washout (excited axes)")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(loc="lower right")
+        return fig
+
+    return CheckResult(
+        "motion_mpc",
+        "Motion cueing: the optimal cueing (mpc) against the classical washout",
+        "the classical washout's RMS perceived error on the same drive and platform; the stroke; the tilt-rate limit",
+        [
+            "the optimal cueing minimises the perceived error the figures measure, under the same stroke and tilt "
+            "limits, so on every axis a drive excites it must feel no worse than the classical washout; its legs "
+            "stay inside the stroke and its tilt within the rate limit, with no row left to the fallback"
+        ],
+        metrics,
+        plot,
+        notes=[
+            f"{k}: "
+            + ", ".join(
+                f"{a} {v['mpc']['axes'][a]['rms_error']:.4f}/{v['classical']['axes'][a]['rms_error']:.4f}"
+                for a in EXCITED_AXES
+                if v["classical"]["axes"][a]["excited"]
+            )
+            + f"; stroke {v['mpc']['stroke_share_max']:.3f}/{v['classical']['stroke_share_max']:.3f}"
+            for k, v in table.items()
+        ],
+    )
+
+
+MOTION_CHECKS = (check_motion_filters, check_motion_tilt, check_motion_drives, check_motion_mpc)

@@ -181,8 +181,8 @@ def test_cue_platform_uses_the_rig_and_its_metadata_names_it(tmp_path, capsys):
     assert np.array_equal(_bits(table), _bits(direct))
     builtin = Cue(DT, None, head_position(car), float(car.get("environment.gravity_mps2"))).run(rows)
     assert np.abs(table[:, C["surge_m"]]).max() < 0.6 * np.abs(builtin[:, C["surge_m"]]).max()
-    assert main(["cue", str(csv), "--cueing", "mpc", "--out", str(out)]) == 2
-    assert "--cueing mpc: not available yet" in capsys.readouterr().err
+    assert main(["cue", str(csv), "--cueing", "mpc", "--out", str(out / "mpc"), "--no-plot"]) == 0
+    assert json.loads((out / "mpc" / "drive_cue.json").read_text())["cueing"] == "mpc"
 
 
 DRIVE = {

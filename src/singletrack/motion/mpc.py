@@ -272,12 +272,13 @@ def yaw_group(scc, thr: float, box: float, st: MpcSettings, dt: float) -> Group:
 
 def safe_acceleration(p: float, v: float, a: float, box: float, brake: float, T: float) -> float:
     """``a``, or the acceleration nearest to it, that leaves the state after a hold of T
-    able to stop inside [-box, box] braking at ``brake``: its stopping point
-    p1 + v1 |v1| / (2 brake) rises with a, so a bisection finds the boundary."""
+    able to stop inside [-box, box] braking at ``brake`` in holds of T: its stopping point
+    p1 + v1 |v1| / (2 brake) + v1 T / 2 (the braking curve in held steps) rises with a,
+    so a bisection finds the boundary."""
 
     def stop(x: float) -> float:
         v1 = v + x * T
-        return p + v * T + 0.5 * x * T * T + v1 * abs(v1) / (2.0 * brake)
+        return p + v * T + 0.5 * x * T * T + v1 * abs(v1) / (2.0 * brake) + 0.5 * v1 * T
 
     s = stop(a)
     if -box <= s <= box:

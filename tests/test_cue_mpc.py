@@ -1,0 +1,154 @@
+"""``--cueing mpc`` (motion/mpc.py): the Riccati solution against scipy's, the stroke
+guard, determinism, the classical fallback, perceived error against the classical
+washout on a short drive, and the ``cue`` command."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import singletrack
+from singletrack.cli import main
+from singletrack.errors import ParameterError
+from singletrack.motion.cue import CUE_COLUMNS, Cue
+from singletrack.motion.mpc import MpcCue, MpcSettings, dare, lqr, safe_acceleration, zoh
+from singletrack.motion.perception import PerceptionParams, perception_figures
+
+C = {n: i for i, n in enumerate(CUE_COLUMNS)}
+DRIVE = """
+name = "short_mix"
+duration_s = 8.0
+[initial]
+vx_mps = 15.0
+gear = 3
+[inputs]
+manual_gear_stick = 3
+throttle_pedal = [[0, 0.6], [2.5, 0.6], [2.6, 0]]
+brake_pedal = [[0, 0], [5.5, 0], [5.7, 0.7]]
+steering_wheel = [[0, 0], [2.5, 0], [3.0, 0.8], [3.8, -0.8], [4.6, 0]]
+"""
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory) -> tuple[Path, np.ndarray]:
+    path = tmp_path_factory.mktemp("drive") / "short_mix.toml"
+    path.write_text(DRIVE)
+    return path, np.ascontiguousarray(singletrack.simulate(str(path)).data)
+
+
+def _bits(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def test_riccati_solution_and_gain_match_scipy():
+    linalg = pytest.importorskip("scipy.linalg")
+    rng = np.random.default_rng(3)
+    # a double integrator with a stable perception-like part and a cross term, as the groups have
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -0.5]])
+    B = np.array([[0.0], [1.0], [0.3]])
+    Ad, Bd = zoh(A, B, 0.01)
+    Q = np.diag([2.0, 0.1, 5.0])
+    R = np.array([[0.01]])
+    N = rng.normal(size=(3, 1)) * 1e-3
+    P = dare(Ad, Bd, Q, R, N)
+    ref = linalg.solve_discrete_are(Ad, Bd, Q, R, s=N)
+    assert np.allclose(P, ref, rtol=1e-8, atol=1e-10)
+    K = lqr(Ad, Bd, Q, R, N)
+    assert np.allclose(K, np.linalg.solve(R + Bd.T @ ref @ Bd, Bd.T @ ref @ Ad + N.T), rtol=1e-8)
+    # and the gains of the cue's own groups (8 to 7 states, two inputs)
+    for g in MpcCue(0.001).groups:
+        assert np.max(np.abs(np.linalg.eigvals(g.Ad - g.Bd @ g.K))) < 1.0, g.name  # the loop is stable
+
+
+def test_zoh_matches_scipy_cont2discrete():
+    signal = pytest.importorskip("scipy.signal")
+    A = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    B = np.array([[0.0], [2.0]])
+    Ad, Bd = zoh(A, B, 0.05)
+    ref = signal.cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), 0.05, method="zoh")
+    assert np.allclose(Ad, ref[0], rtol=1e-12) and np.allclose(Bd, ref[1], rtol=1e-12)
+
+
+def test_safe_acceleration_keeps_a_double_integrator_inside_its_box():
+    box, brake, T, dt = 0.1, 3.0, 0.01, 0.001
+    p = v = 0.0
+    worst = 0.0
+    for k in range(300):  # 3 s of holds: a wish to accelerate outwards at 2 m/s^2, then inwards at 5
+        wish = 2.0 if k < 200 else -5.0
+        a = safe_acceleration(p, v, wish, box, brake, T)
+        for _ in range(10):
+            p += v * dt + 0.5 * a * dt * dt
+            v += a * dt
+        worst = max(worst, abs(p))
+    assert worst <= box * (1.0 + 1e-9)
+    assert worst > 0.95 * box  # it used the box, not stopped short
+    assert safe_acceleration(0.0, 0.0, 0.7, box, brake, T) == 0.7  # far from the edge: untouched
+
+
+def test_mpc_cue_feels_closer_than_the_classical_washout_and_keeps_its_limits(drive):
+    _, rows = drive
+    per = PerceptionParams()
+    classical = Cue(0.001).run(rows)
+    cue = MpcCue(0.001)
+    mpc = cue.run(rows)
+    fc = perception_figures(classical, CUE_COLUMNS, 3.0, per)
+    fm = perception_figures(mpc, CUE_COLUMNS, 3.0, per)
+    excited = [a for a in ("surge", "sway", "yaw") if fc["axes"][a]["excited"]]
+    assert excited == ["surge", "sway", "yaw"]
+    for axis in excited:
+        assert fm["axes"][axis]["rms_error"] < fc["axes"][axis]["rms_error"], axis
+    legs = mpc[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert legs.min() > 0.8 and legs.max() < 1.2
+    assert fm["tilt_rate_max_dps"] <= 3.0 * (1 + 1e-9)
+    assert cue.fallbacks == 0
+    # the controller runs at 100 Hz: its accelerations are held for ten 1 ms rows
+    assert cue.every == 10 and cue.dt_mpc == pytest.approx(0.01)
+
+
+def test_mpc_cue_is_deterministic_bit_for_bit(drive):
+    _, rows = drive
+    rows = rows[:3000]
+    a = MpcCue(0.001).run(rows)
+    cue = MpcCue(0.001)
+    b = cue.run(rows)
+    c = cue.run(rows)  # run() starts again from a fresh state
+    assert np.array_equal(_bits(a), _bits(b)) and np.array_equal(_bits(b), _bits(c))
+
+
+def test_a_failed_solve_falls_back_to_the_classical_row(drive):
+    _, rows = drive
+    rows = rows[:500]
+    cue = MpcCue(0.001)
+    cue.groups[0] = replace(cue.groups[0], K=np.full_like(cue.groups[0].K, np.nan))
+    table = cue.run(rows)
+    classical = Cue(0.001).run(rows)
+    solves = (rows.shape[0] + cue.every - 1) // cue.every
+    assert cue.fallbacks == solves  # each row of a failed solve, and only those
+    for k in range(0, rows.shape[0], cue.every):
+        assert np.array_equal(_bits(table[k]), _bits(classical[k]))
+    assert np.all(np.isfinite(table))
+
+
+def test_bad_mpc_settings_are_one_line_each():
+    with pytest.raises(ParameterError) as err:
+        MpcCue(0.001, mpc=MpcSettings(rate_hz=5.0, w_position=-1.0))
+    lines = str(err.value).splitlines()
+    assert any("mpc rate_hz = 5.0: out of range, allowed [10, 1000]" in x for x in lines)
+    assert any("mpc w_position = -1.0: out of range" in x for x in lines)
+
+
+def test_cue_command_with_cueing_mpc(tmp_path, capsys):
+    csv = tmp_path / "reverse.csv"
+    assert main(["run", "reverse", "--out", str(tmp_path), "--quiet"]) == 0
+    assert main(["cue", str(csv), "--cueing", "mpc", "--out", str(tmp_path / "cue"), "--no-plot"]) == 0
+    summary = json.loads((tmp_path / "cue" / "reverse_cue.json").read_text())
+    assert summary["cueing"] == "mpc" and summary["mpc"]["fallbacks"] == 0
+    assert summary["mpc"]["rate_hz"] == 100.0 and summary["legs_inside_stroke"]
+    table = np.loadtxt(tmp_path / "cue" / "reverse_cue.csv", delimiter=",", skiprows=1)
+    direct = MpcCue(0.001).run(np.ascontiguousarray(singletrack.simulate("reverse").data))
+    assert np.allclose(table, direct, rtol=0, atol=0)
+    assert "RMS perceived error" in capsys.readouterr().out

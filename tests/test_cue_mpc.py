@@ -152,3 +152,58 @@ def test_cue_command_with_cueing_mpc(tmp_path, capsys):
     direct = MpcCue(0.001).run(np.ascontiguousarray(singletrack.simulate("reverse").data))
     assert np.allclose(table, direct, rtol=0, atol=0)
     assert "RMS perceived error" in capsys.readouterr().out
+
+
+LIVE = {
+    "name": "mpc_live",
+    "duration_s": 2.0,
+    "initial": {"vx_mps": 20.0, "gear": 4},
+    "inputs": {
+        "manual_gear_stick": 4,
+        "throttle_pedal": [[0, 0.3], [0.6, 0.3], [0.7, 0.0]],
+        "brake_pedal": [[0, 0], [0.8, 0], [0.9, 0.6]],
+        "steer_deg": [[0, 0], [0.3, 2.0], [0.9, -2.0], [1.4, 0.0]],
+    },
+}
+
+
+def test_serve_motion_cueing_mpc_live_cue_equals_the_offline_cue_of_its_log(tmp_path):
+    import re
+    import struct
+    import subprocess
+    import sys
+
+    from realtime_helpers import Receiver
+    from singletrack.motion.commands import cue_drive
+    from singletrack.realtime.cockpit import run_cockpit
+    from singletrack.realtime.log import read_log
+    from singletrack.scenario import scenario_from_dict
+
+    fmt = struct.Struct("<4sHHIIII13d")  # docs/protocol.md, "Motion cue datagram"
+    log = tmp_path / "live.csv"
+    rx = Receiver()
+    cmd = [
+        sys.executable, "-m", "singletrack.cli", "serve", "--listen", "127.0.0.1:0", "--clock", "external",
+        "--motion", "--cueing", "mpc", "--cue-send", f"{rx.address[0]}:{rx.address[1]}", "--log", str(log), "--quiet",
+    ]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"listening on ([\d.]+):(\d+)", line)
+        assert m, f"no listening line: {line!r}"
+        run_cockpit(scenario_from_dict(LIVE, "<test>"), (m.group(1), int(m.group(2))), timeout_s=2.0)
+    finally:
+        proc.terminate()
+        proc.wait(20)
+        rx.stop()
+    live = np.array([fmt.unpack(d)[7:] for d in rx.datagrams if len(d) == fmt.size])
+    assert live.shape == (int(round(LIVE["duration_s"] / 0.001)) + 1, 13)
+    assert read_log(log).meta["motion_cueing"] == "mpc"
+    offline_paths = cue_drive(log, out=tmp_path / "cue", plot=False)  # the log's cueing
+    assert json.loads(offline_paths[1].read_text())["cueing"] == "mpc"
+    offline = np.loadtxt(offline_paths[0], delimiter=",", skiprows=1)
+    assert np.array_equal(_bits(live), _bits(offline[:, :13]))
+    classical = np.loadtxt(
+        cue_drive(log, out=tmp_path / "c", plot=False, cueing="classical")[0], delimiter=",", skiprows=1
+    )
+    assert not np.array_equal(live[:, C["sway_m"]], classical[:, C["sway_m"]])

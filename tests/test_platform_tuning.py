@@ -249,9 +249,7 @@ def test_drive_motion_platform_passes_through_to_the_serve_child(tmp_path, capsy
     for argv, message in (
         (["drive", "--platform", "rig.toml", "--no-browser"], "--platform rig.toml: needs --motion"),
         (["drive", "--motion", "a.toml", "--platform", "b.toml"], "--motion a.toml and --platform b.toml"),
-        (["drive", "--motion", "--cueing", "mpc"], "--cueing mpc: not available yet"),
         (["serve", "--platform", "rig.toml"], "--platform rig.toml: needs --motion"),
-        (["serve", "--motion", "--cueing", "mpc"], "--cueing mpc: not available yet"),
     ):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err.strip()

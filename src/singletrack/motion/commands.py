@@ -29,20 +29,14 @@ class CueOptionError(SingletrackError, ValueError):
     """A cueing option of ``cue``, ``serve`` or ``drive`` that cannot be used."""
 
 
-#: ``--cueing`` choices: the classical washout and the optimal cueing (``mpc.py``, offline ``cue`` only so far).
+#: ``--cueing`` choices: the classical washout and the optimal cueing (``mpc.py``).
 CUEING_METHODS = ("classical", "mpc")
 
 
-def check_cueing(cueing: str | None, offline: bool = False) -> None:
-    """A one-line CueOptionError for a ``--cueing`` the command cannot run (``None`` is
-    classical; ``mpc`` only on the offline ``cue``)."""
-    if cueing is None or cueing == "classical" or (cueing == "mpc" and offline):
+def check_cueing(cueing: str | None) -> None:
+    """A one-line CueOptionError for a ``--cueing`` other than classical or mpc (``None`` is classical)."""
+    if cueing is None or cueing in CUEING_METHODS:
         return
-    if cueing == "mpc":
-        raise CueOptionError(
-            "--cueing mpc: not available yet for serve and drive (only singletrack cue --cueing mpc); "
-            "the live cue is --cueing classical (the default)"
-        )
     raise CueOptionError(f"--cueing {cueing!r}: allowed values are {', '.join(CUEING_METHODS)}")
 
 
@@ -193,12 +187,13 @@ def cue_drive(
     fmt="csv",
     every=1,
     precision="full",
-    cueing="classical",
+    cueing=None,
 ) -> list[Path]:
     """Cue a drive file and write ``<name>_cue.csv`` (or ``.parquet``), ``<name>_cue.json``
     (and figures), each to a temporary name renamed when complete. The input is checked
     first (``check_rows``, ``row_step``); ``every`` keeps every N-th cue row in the table
-    (the cue itself, the summary and the figures use every row)."""
+    (the cue itself, the summary and the figures use every row). ``cueing`` None is the
+    log's ``motion_cueing`` (a server log of ``serve --motion --cueing``), else classical."""
     from ..files import replaced_when_complete
     from ..params import load_vehicle
     from ..results import check_output_choice, require_pyarrow, write_table
@@ -217,6 +212,12 @@ def cue_drive(
         check_rows(rows, str(path), first)
         first += rows.shape[0]
     dt = row_step(meta, segments, path)
+    if cueing is None:
+        cueing = meta.get("motion_cueing", "classical")
+        if cueing not in CUEING_METHODS:
+            raise CueInputError(
+                f"{path}: meta motion_cueing = {cueing!r}: allowed values are {', '.join(CUEING_METHODS)}"
+            )
     car = load_vehicle(vehicle if vehicle is not None else meta.get("vehicle"))
     cue: Cue | MpcCue
     if cueing == "mpc":
@@ -302,7 +303,7 @@ def cue_summary(cue, table: np.ndarray, figures) -> dict:
 
 
 def cmd_cue(args) -> int:
-    check_cueing(args.cueing, offline=True)
+    check_cueing(args.cueing)
     if args.fit_platform is not None:
         return _cmd_fit(args)
     if args.stroke_share is not None:
@@ -320,7 +321,7 @@ def cmd_cue(args) -> int:
         fmt=args.fmt,
         every=args.every,
         precision=args.precision,
-        cueing=args.cueing or "classical",
+        cueing=args.cueing,
     )
     for p in paths:
         print(f"wrote {p}")
@@ -360,7 +361,7 @@ def add_cueing_option(p) -> None:
     p.add_argument(
         "--cueing",
         choices=CUEING_METHODS,
-        help="motion cueing algorithm (default classical: the washout; mpc: the optimal cueing, cue only so far)",
+        help="motion cueing algorithm (default classical: the washout; mpc: the optimal cueing, docs/motion.md)",
     )
 
 

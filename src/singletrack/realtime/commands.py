@@ -46,6 +46,7 @@ def cmd_serve(args) -> int:
         rt_priority=args.rt_priority,
         status=not args.quiet,
         motion=motion,
+        cueing=args.cueing or "classical",
         cue_send=args.cue_send,
         stream_grace_s=args.stream_grace_ms * 1e-3,
     )

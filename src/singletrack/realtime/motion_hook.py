@@ -35,8 +35,11 @@ class CueHook:
     #: the log's names for the cue row (prefixed: the log already has an output ``time_s``)
     columns = tuple(f"cue_{name}" for name in CUE_COLUMNS)
 
-    def __init__(self, platform, vehicle, dt: float):
-        self.cue = Cue(dt, platform, head_position(vehicle), float(vehicle.get("environment.gravity_mps2")))
+    def __init__(self, platform, vehicle, dt: float, cueing: str = "classical"):
+        from ..motion.mpc import MpcCue
+
+        kind = MpcCue if cueing == "mpc" else Cue
+        self.cue = kind(dt, platform, head_position(vehicle), float(vehicle.get("environment.gravity_mps2")))
         self.platform = self.cue.platform
         self.packet = bytearray(CUE_SIZE)
         self._values = np.frombuffer(self.packet, dtype="<f8", count=len(CUE_FIELDS), offset=pr.HEADER_SIZE)
@@ -70,11 +73,12 @@ class CueHook:
         self.steps = 0
 
 
-def make_cue_hook(motion: str | None, vehicle, dt: float) -> CueHook | None:
-    """``None`` without ``--motion``; ``motion`` is a platform file or '' for the built-in one."""
+def make_cue_hook(motion: str | None, vehicle, dt: float, cueing: str = "classical") -> CueHook | None:
+    """``None`` without ``--motion``; ``motion`` is a platform file or '' for the built-in one;
+    ``cueing`` classical (the washout) or mpc (the optimal cueing)."""
     if motion is None:
         return None
-    return CueHook(motion or None, vehicle, dt)
+    return CueHook(motion or None, vehicle, dt, cueing)
 
 
 def decode_cue(buf) -> tuple[pr.Header, np.ndarray]:

@@ -105,6 +105,7 @@ class ServerConfig:
     brake_hold: float = 0.8
     log_flush_s: float = 0.5
     motion: str | None = None  # None: no cue; "" the built-in platform; else a platform file
+    cueing: str = "classical"  # the cueing algorithm: classical or mpc (docs/motion.md#optimal-cueing)
     cue_send: tuple[str, int] | None = None  # where cue datagrams go (default: the outputs' destination)
     log_force: bool = False  # overwrite an existing log (else refused)
     session_timeout_s: float = 5.0  # the owner quiet this long ends its session
@@ -188,7 +189,7 @@ class Server:
         self.dt = self.sim.dt
         self.digest = self.sim.parameter_digest()
         self.code = pr.model_digest()
-        self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt)  # a bad platform file fails here
+        self.cue = make_cue_hook(config.motion, self.sim.vehicle, self.dt, config.cueing)  # a bad platform fails here
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -263,6 +264,7 @@ class Server:
             if self.cue is not None:
                 meta["motion_platform"] = self.cue.platform.name
                 meta["motion_platform_file"] = self.cue.platform.path  # what `cue --platform` needs for the same cue
+                meta["motion_cueing"] = config.cueing  # and `cue --cueing`
             cue_columns = self.cue.columns if self.cue is not None else ()
             try:
                 self.log = open_log(

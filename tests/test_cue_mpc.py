@@ -133,6 +133,19 @@ def test_a_failed_solve_falls_back_to_the_classical_row(drive):
     assert np.all(np.isfinite(table))
 
 
+def test_a_rig_without_tilt_gets_no_tilt_and_a_finite_cue(drive):
+    from singletrack.motion.platform import load_platform
+
+    _, rows = drive
+    rig = load_platform()
+    rig = replace(rig, washout=replace(rig.washout, tilt_angle_limit_deg=0.0, tilt_rate_limit_dps=0.0))
+    cue = MpcCue(0.001, rig)
+    table = cue.run(rows[:3000])
+    assert np.all(np.isfinite(table)) and cue.fallbacks == 0
+    assert np.all(table[:, C["roll_deg"]] == 0.0) and np.all(table[:, C["pitch_deg"]] == 0.0)
+    assert np.abs(table[:, C["surge_m"]]).max() > 1e-3  # it still cues by translation
+
+
 def test_bad_mpc_settings_are_one_line_each():
     with pytest.raises(ParameterError) as err:
         MpcCue(0.001, mpc=MpcSettings(rate_hz=5.0, w_position=-1.0))

@@ -357,7 +357,7 @@ class MpcCue:
         tilt_boxes = dof_boxes(self.platform, self.mpc.tilt_box_share)[3:5]
         self.boxes[3:5] = np.minimum(tilt_boxes, w.tilt_angle_limit_deg * DEG)
         self.boxes[5] = dof_boxes(self.platform, self.mpc.yaw_box_share)[5]
-        tilt_max = w.tilt_angle_limit_deg * DEG
+        tilt_max = max(w.tilt_angle_limit_deg * DEG, 1e-3)  # the cost's scale; a rig without tilt keeps it at 0
         rate_max = max(w.tilt_rate_limit_dps * DEG, 1e-6)
         oto = otolith(per.otolith_gain, per.otolith_tau_a_s, per.otolith_tau_l_s, per.otolith_tau_s_s)
         scc = canal(per.canal_tau_a_s, per.canal_tau_l_s, per.canal_tau_s_s)

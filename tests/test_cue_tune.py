@@ -99,6 +99,14 @@ def test_a_longer_stroke_gets_larger_gains(tmp_path, drive):
     assert cue_share(tuned, drive) <= 0.9
 
 
+def test_a_run_csv_of_the_drive_fits_as_its_scenario_file(tmp_path, drive):
+    assert main(["run", str(drive), "--out", str(tmp_path), "--quiet"]) == 0
+    _, from_csv = fit_platform(tmp_path / "a.toml", [str(tmp_path / "short_mix.csv")], None, None, 0.7)
+    _, from_toml = fit_platform(tmp_path / "b.toml", [str(drive)], None, None, 0.7)
+    assert from_csv.drives == ("short_mix.csv",) and from_toml.drives == ("short_mix",)
+    assert from_csv.factor == pytest.approx(from_toml.factor, rel=2e-3)  # the CSV's rounding, then the bisection
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [

@@ -14,9 +14,12 @@ and inputs. The infinite-horizon optimum of that cost is a constant state feedba
 by the structured doubling algorithm in numpy (no extra package, deterministic).
 It is the unconstrained limit of a model-predictive controller over an infinite
 horizon with the same model and cost; the constraints are enforced after the
-solve: the tilt rate, its change and the tilt angle are clipped to the platform
-file's ``[limits]``, and the pose goes through the classical stroke limiter and
-the exact inverse kinematics.
+solve: each degree of freedom has a box (the excursion that alone uses a share of
+the stroke, ``dof_boxes``) and an acceleration that would leave a state unable to
+stop inside it is replaced by the nearest one that can (``safe_acceleration``);
+the tilt rate, its change and the tilt angle keep the platform file's
+``[limits]``; the pose goes through the classical stroke limiter (tilt kept, the
+rest scaled) and the exact inverse kinematics.
 
 The controller runs at ``rate_hz`` (100 Hz by default, the rate a platform is
 commanded at); between its updates the inputs are held and the platform's states

@@ -478,17 +478,21 @@ class MpcCue:
         self.yaw[0] += self.yaw[1] * dt + 0.5 * self.yaw_acc * dt * dt
         self.yaw[1] += self.yaw_acc * dt
 
-    def step(self, row: np.ndarray) -> np.ndarray:
-        """The cue row for one output row (edge units); the returned array is reused."""
-        cl = self.classical
-        classic = cl.step(row)
-        c, s, out, f = cl.c, self.s, self.out, self._f
+    # The two methods below are the only users of cue.py's compiled step parts: they
+    # mirror steps 1 and 3-4 of ``cue_step`` (the car's force at the head; the pose to
+    # legs, platform motion and perception), so both cueings give the same columns.
+
+    def _car_force(self, row: np.ndarray) -> np.ndarray:
+        """Step 1 of ``cue_step``: the specific force at the driver's head, car frame."""
+        head_specific_force(self.classical.c, self.s, row, self._f)
+        return self._f
+
+    def _cue_row(self, row: np.ndarray, f: np.ndarray) -> float:
+        """Steps 3-4 of ``cue_step`` for this cue's pose (tilt kept, the rest through the
+        stroke limiter): legs, platform motion, perception into ``out``; the limiter's factor."""
+        cl, s, out = self.classical, self.s, self.out
+        c = cl.c
         started = s[S_STARTED] != 0.0
-        head_specific_force(c, s, row, f)
-        ok = True
-        if self.k % self.every == 0:
-            ok = self._solve(f, row)
-        self.k += 1
         rest, fixed, R, legs, pose = self._rest, self._fixed, self._R, self._legs, self._pose
         rest[0], rest[1], rest[2] = self.pos
         rest[5] = self.yaw[0]
@@ -497,7 +501,6 @@ class MpcCue:
         pose[:] = rest
         if scale != 1.0:
             pose *= scale
-            self.limited_rows += 1
         pose += fixed
         out[0] = row[_T]
         out[1:4] = pose[:3]
@@ -513,8 +516,21 @@ class MpcCue:
         s[S_CAR_ROLL] += row[_P] * DEG * c[C_DT]
         s[S_CAR_PITCH] += row[_P + 1] * DEG * c[C_DT]
         s[S_STARTED] = 1.0
+        return scale
+
+    def step(self, row: np.ndarray) -> np.ndarray:
+        """The cue row for one output row (edge units); the returned array is reused."""
+        classic = self.classical.step(row)
+        f = self._car_force(row)
+        ok = True
+        if self.k % self.every == 0:
+            ok = self._solve(f, row)
+        self.k += 1
+        if self._cue_row(row, f) != 1.0:
+            self.limited_rows += 1
         self._advance()
-        inside = stroke_used(cl.geo, legs) < 1.0
+        out = self.out
+        inside = stroke_used(self.classical.geo, self._legs) < 1.0
         if not (ok and inside and math.isfinite(float(out.sum()))):
             self.fallbacks += 1
             out[:] = classic

@@ -181,8 +181,8 @@ def test_cue_platform_uses_the_rig_and_its_metadata_names_it(tmp_path, capsys):
     assert np.array_equal(_bits(table), _bits(direct))
     builtin = Cue(DT, None, head_position(car), float(car.get("environment.gravity_mps2"))).run(rows)
     assert np.abs(table[:, C["surge_m"]]).max() < 0.6 * np.abs(builtin[:, C["surge_m"]]).max()
-    assert main(["cue", str(csv), "--cueing", "mpc", "--out", str(out)]) == 2
-    assert "--cueing mpc: not available yet" in capsys.readouterr().err
+    assert main(["cue", str(csv), "--cueing", "mpc", "--out", str(out / "mpc"), "--no-plot"]) == 0
+    assert json.loads((out / "mpc" / "drive_cue.json").read_text())["cueing"] == "mpc"
 
 
 DRIVE = {
@@ -249,9 +249,7 @@ def test_drive_motion_platform_passes_through_to_the_serve_child(tmp_path, capsy
     for argv, message in (
         (["drive", "--platform", "rig.toml", "--no-browser"], "--platform rig.toml: needs --motion"),
         (["drive", "--motion", "a.toml", "--platform", "b.toml"], "--motion a.toml and --platform b.toml"),
-        (["drive", "--motion", "--cueing", "mpc"], "--cueing mpc: not available yet"),
         (["serve", "--platform", "rig.toml"], "--platform rig.toml: needs --motion"),
-        (["serve", "--motion", "--cueing", "mpc"], "--cueing mpc: not available yet"),
     ):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err.strip()

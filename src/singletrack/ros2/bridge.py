@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque, speed_request
 from ..errors import InputError
 from ..realtime.clock import LatenessStats, Pacer, reduce_timer_slack
 from ..realtime.server import ServerConfig
-from ..signals import INPUT_NAMES, N_OUTPUTS, OUTPUT_NAMES
+from ..signals import CLUTCH_LOCKED, INPUT_NAMES, N_OUTPUTS, OUTPUT_NAMES
 from ..simulation import Simulator
 from . import convert
 from .config import DEFAULT_INTERFACE, Ros2Error, cyclone_config
@@ -27,6 +28,7 @@ log = logging.getLogger("singletrack.ros2")
 #: ROS 2 topic names; DDS names prefix "rt" (topic /x is DDS topic rt/x).
 TOPICS = {
     "odom": "/singletrack/odom",
+    "tf": "/tf",
     "imu": "/singletrack/imu",
     "joint_states": "/singletrack/joint_states",
     "outputs": "/singletrack/outputs",
@@ -71,11 +73,62 @@ class BridgeStats:
     steps: int = 0
     commands: int = 0  # applied
     bad: int = 0  # dropped: NaN, out of range, unknown label
+    refused: int = 0  # dropped: from a node other than the one in command
     published: int = 0  # publish rounds (one message on each output topic)
     stale_events: int = 0
     stale_steps: int = 0
     last_error: str = ""
     by_topic: dict = field(default_factory=lambda: {"cockpit": 0, "by_wire": 0})
+
+
+class ByWire:
+    """The by-wire request held between commands and the state of the controller that turns
+    it into pedals at every physics step: the gym's by-wire controller (singletrack.by_wire),
+    called the way its kernel calls it, on the outputs row of the step before."""
+
+    _AX, _VX, _GEAR, _CLUTCH = (OUTPUT_NAMES.index(n) for n in ("ax_mps2", "vx_mps", "gear", "clutch_state"))
+    _THR, _BRK = (INPUT_NAMES.index(n) for n in ("throttle_pedal", "brake_pedal"))
+
+    def __init__(self, sim: Simulator):
+        self.p, self.dt = sim.p, sim.dt
+        self.g = float(sim.vehicle.get("environment.gravity_mps2"))
+        self.t_peak = peak_engine_torque(sim.p, sim.tab)
+        self.active = False  # a by-wire command came last (a cockpit command hands the pedals back)
+        self.request = 0.0  # [m/s^2]
+        self.speed: float | None = None  # a speed command [m/s]: the request follows from it at every step
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the filter and the integral (the gym does so at a reset; here: after a safe stop)."""
+        self.ax_filtered = 0.0
+        self.integral = 0.0
+
+    def command(self, request: tuple[str, float]) -> None:
+        """Take an ("acceleration", m/s^2) or ("speed", m/s) request (convert.by_wire_inputs)."""
+        kind, value = request
+        if kind == "speed":
+            self.speed = value
+        else:
+            self.speed, self.request = None, value
+
+    def pedals(self, y, u) -> None:
+        """Throttle and brake of ``u`` from the request and the outputs row ``y``."""
+        if self.speed is not None:
+            self.request = speed_request(self.speed, y[self._VX], self.g)
+        self.ax_filtered = ax_low_pass(self.ax_filtered, y[self._AX], self.dt)
+        thr, brk, self.integral = by_wire_pedals(
+            self.p,
+            self.t_peak,
+            self.request,
+            self.ax_filtered,
+            y[self._VX],
+            int(y[self._GEAR]),
+            y[self._CLUTCH] == CLUTCH_LOCKED,
+            self.integral,
+            self.dt,
+        )
+        u[self._THR] = thr
+        u[self._BRK] = brk
 
 
 class Bridge:
@@ -90,9 +143,13 @@ class Bridge:
         self.delta_max = math.radians(float(self.sim.vehicle.get("steering.max_road_wheel_angle_deg")))
         self.stats = BridgeStats()
         self._u = self.sim.inputs
-        self._y = np.zeros(N_OUTPUTS)
+        self._y = self.sim.outputs_array(self._u, np.zeros(N_OUTPUTS))  # what the by-wire controller sees first
         self._scratch = np.zeros(N_OUTPUTS)
+        self.by_wire = ByWire(self.sim)
         self._stop = False
+        self._owner = None  # the DDS participant (ROS 2 node) in command: the first to send a valid command
+        self._owner_silent = False  # real time: no valid command from it for STALE_S (it may be replaced)
+        self._node_of: dict[int, object] = {}  # writer handle -> its participant key
         self._stamp_offset = 0.0  # lockstep: sim time; real time: wall time at start
         self.lateness: LatenessStats | None = None  # real time: the wake-ups' lateness
         self.bag = None
@@ -126,6 +183,7 @@ class Bridge:
         )
         kinds = {
             "odom": msgs.Odometry,
+            "tf": msgs.TFMessage,
             "imu": msgs.Imu,
             "joint_states": msgs.JointState,
             "outputs": msgs.Float64MultiArray,
@@ -138,18 +196,49 @@ class Bridge:
         }
 
     # ------------------------------------------------------------------ commands
+    def _node(self, kind: str, handle: int):
+        """The participant key (one per ROS 2 node) of the writer ``handle`` of a command topic."""
+        if handle not in self._node_of:
+            ep = self.readers[kind].get_matched_publication_data(handle)
+            if ep is None:  # not (or no longer) matched: no node to name
+                return handle
+            self._node_of[handle] = ep.participant_key
+        return self._node_of[handle]
+
+    def _owner_present(self) -> bool:
+        """Whether the node in command may still command: in real time it has not been silent
+        for STALE_S, and in both modes one of its writers is still matched."""
+        if self._owner is None or self._owner_silent:
+            return False
+        return any(
+            self._node(kind, h) == self._owner
+            for kind, reader in self.readers.items()
+            for h in reader.get_matched_publications()
+        )
+
     def _apply(self, kind: str, msg) -> bool:
-        """Check one command and make it the inputs; a bad one is counted and dropped (and
-        recorded all the same, stamped with the bridge's time when it is taken up)."""
+        """Check one command and make it the inputs; a bad one, or one from a node other than the
+        one in command, is counted and dropped (and recorded all the same, stamped with the
+        bridge's time when it is taken up)."""
         if self.bag is not None:
             self.bag.record(kind, msg, round((self.sim.time_s + self._stamp_offset) * 1e9))
+        info = getattr(msg, "sample_info", None)
+        node = None if info is None else self._node(kind, info.publication_handle)
+        if self._owner is not None and node != self._owner and self._owner_present():
+            if self.stats.refused == 0:
+                log.warning(
+                    "/singletrack/%s: a second node sends commands: refused while the first is in command", kind
+                )
+            self.stats.refused += 1
+            return False
         labels = [d.label for d in msg.layout.dim]
         data = list(msg.data)
         try:
+            request = None
             if kind == "cockpit":
                 u = convert.cockpit_inputs(self._u, labels, data)
             else:
-                u = convert.by_wire_inputs(self._u, labels, data, self.delta_max)
+                u, request = convert.by_wire_inputs(self._u, labels, data, self.delta_max, self.g)
             self.sim.outputs_array(u, self._scratch)  # raises InputError on a value out of range
         except (convert.CommandError, InputError) as exc:
             self.stats.bad += 1
@@ -158,6 +247,10 @@ class Bridge:
             self.stats.last_error = str(exc)
             return False
         self._u = u
+        self._owner, self._owner_silent = node, False
+        self.by_wire.active = kind == "by_wire"
+        if request is not None:
+            self.by_wire.command(request)
         self.stats.commands += 1
         self.stats.by_topic[kind] += 1
         return True
@@ -205,8 +298,18 @@ class Bridge:
             name=list(convert.JOINT_NAMES),
             velocity=convert.joint_speeds(y),
         )
+        tf = m.TFMessage(
+            [
+                m.TransformStamped(
+                    header=m.Header(m.Time(sec, nsec), "odom"),
+                    child_frame_id="base_link",
+                    transform=m.Transform(m.Vector3(px, py, pz), quat),
+                )
+            ]
+        )
         out = [
             ("odom", odom),
+            ("tf", tf),
             ("imu", imu),
             ("joint_states", joints),
             ("outputs", m.labelled(dict(zip(OUTPUT_NAMES, y.tolist(), strict=True)))),
@@ -245,6 +348,8 @@ class Bridge:
                 if limit is not None and self.stats.steps >= limit:
                     break
                 if self._apply(kind, msg):
+                    if self.by_wire.active:
+                        self.by_wire.pedals(self._y, self._u)
                     self.sim.step_array(self._u, self._y)
                     self.stats.steps += 1
                     self._publish(self._y, with_clock=True)
@@ -269,8 +374,10 @@ class Bridge:
                 if self._apply(kind, msg):
                     last_valid = pacer.clock()
             if pacer.clock() - last_valid > STALE_S:
+                self._owner_silent = True
                 if not stale:
                     stale, stale_k, brake0 = True, k, float(self._u[i_brk])
+                    self.by_wire.reset()
                     self.stats.stale_events += 1
                     if last_valid > -math.inf:
                         log.warning("no valid command for %.0f ms: safe stop", STALE_S * 1e3)
@@ -281,6 +388,8 @@ class Bridge:
                 self.stats.stale_steps += 1
             else:
                 stale = False
+                if self.by_wire.active:
+                    self.by_wire.pedals(self._y, self._u)
                 applied[:] = self._u
             self.sim.step_array(applied, self._y)
             if k % every == 0:
@@ -295,6 +404,7 @@ class Bridge:
             "sim_time_s": self.sim.time_s,
             "commands": s.commands,
             "bad": s.bad,
+            "refused": s.refused,
             "last_error": s.last_error,
             "published": s.published,
             "stale_events": s.stale_events,

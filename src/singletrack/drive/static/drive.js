@@ -18,7 +18,7 @@
   const HEADERS = { "Content-Type": "application/json", "X-Singletrack-Token": token };
   const tab = (crypto.randomUUID && crypto.randomUUID()) || String(Math.random()).slice(2) + String(Date.now());
   const DRIVE_KEYS = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight", "Space", "KeyR", "KeyD", "KeyN",
-    "KeyM", "KeyA", "KeyZ", "KeyC", "KeyK", "Backspace"]);
+    "KeyM", "KeyA", "KeyZ", "KeyC", "KeyK", "Backspace", "KeyP"]); // KeyP: pause, handled by the server
   const VIEW_KEYS = { Digit1: "chase", Digit2: "driver", Digit3: "top" };
   const keys = new Set();
   let seq = 0, inflight = 0, focused = true, lastMsgAt = 0, es = null, retryTimer = null;

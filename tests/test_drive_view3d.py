@@ -301,3 +301,32 @@ def test_the_3d_view_loads_under_the_pages_own_csp(drive, browser):
     assert page.evaluate("window.singletrack.view3dError || null") is None
     assert page.evaluate("window.__csp") == []
     context.close()
+
+
+@pytest.fixture(scope="module")
+def skidpad(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("view3d_skidpad")
+    d = Drive(DriveConfig(port=0, track="skidpad", device_file=str(tmp / "devices.json")))
+    d.start()
+    yield d
+    d.close()
+
+
+def test_driving_off_the_road_raises_the_warning(skidpad, browser):
+    """Straight on from the skidpad's start the circle turns away: the server flags the car off
+    the road and the HUD shows it, with the lap marked invalid."""
+    page = open_page(skidpad, browser)
+    assert page.evaluate("getComputedStyle(document.getElementById('hud-offtrack')).display") == "none"
+    page.keyboard.down("ArrowUp")
+    page.wait_for_function("window.singletrack.session.off_track === true", timeout=WAIT_MS)
+    page.keyboard.up("ArrowUp")
+    page.wait_for_function(
+        "getComputedStyle(document.getElementById('hud-offtrack')).display !== 'none'"
+        " && getComputedStyle(document.getElementById('hud-invalid')).display !== 'none'",
+        timeout=WAIT_MS,
+    )
+    page.keyboard.down("ArrowDown")
+    page.wait_for_function("Math.abs(window.singletrack.telemetry.vx_mps) < 0.05", timeout=WAIT_MS)
+    page.keyboard.up("ArrowDown")
+    assert page.errors == []
+    page.context.close()

@@ -1,7 +1,7 @@
 """Screenshots of the three views of ``singletrack drive`` for docs/drive.md.
 
     python tools/drive_screenshots.py                 # docs/img/drive_{chase,driver,top}.png and drive.png
-    python tools/drive_screenshots.py --out /tmp/shots --size 1920x1080
+    python tools/drive_screenshots.py --out /tmp/shots --size 1920x1080 --track skidpad
 
 Starts ``singletrack drive`` on a free port, opens the page in headless Chromium (Debian's
 ``chromium`` through Playwright, WebGL on SwiftShader), drives onto the handling circuit and
@@ -31,6 +31,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "docs" / "img"), help="folder for drive_<view>.png")
     ap.add_argument("--size", default="1280x800", help="viewport WIDTHxHEIGHT in CSS pixels")
+    ap.add_argument("--track", default="handling_circuit", help="a built-in track or a track file")
     args = ap.parse_args()
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
@@ -45,7 +46,7 @@ def main() -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    drive = Drive(DriveConfig(port=0))
+    drive = Drive(DriveConfig(port=0, track=args.track))
     drive.start()
     try:
         with sync_playwright() as p:

@@ -330,3 +330,15 @@ def test_driving_off_the_road_raises_the_warning(skidpad, browser):
     page.keyboard.up("ArrowDown")
     assert page.errors == []
     page.context.close()
+
+
+def test_the_lap_list_marks_invalid_laps(drive, browser):
+    page = open_page(drive, browser)
+    text = page.evaluate(
+        """() => { const S = window.singletrack;
+          S.session = { ...S.session, laps: [61.25, 58.5], laps_valid: [false, true] };
+          S.drawStatus();
+          return document.getElementById('lap-list').textContent; }"""
+    )
+    assert text == "1: 61.25 s (invalid)   2: 58.50 s"
+    page.context.close()

@@ -125,7 +125,7 @@
     S.session = { laps: m.laps, lap_s: m.lap_s, lap_done: m.lap_done, cones_hit: m.cones_hit, devices: m.devices,
       input_lost: m.input_lost, controlled: m.controlled, bad: m.bad, flags: m.flags,
       off_track: m.off_track, lap_valid: m.lap_valid, paused: m.paused, best_lap_s: m.best_lap_s, delta_s: m.delta_s,
-      ghost: m.ghost, surface_front: m.surface_front, surface_rear: m.surface_rear };
+      ghost: m.ghost, surface_front: m.surface_front, surface_rear: m.surface_rear, laps_valid: m.laps_valid || [] };
     S.frames++;
     S.connected = true;
     lastMsgAt = performance.now();
@@ -250,11 +250,12 @@
     }
     if (s) {
       $("lap-now").textContent = `${cfg.track.closed ? "lap" : "run"} ${s.lap_s.toFixed(2)} s` + (s.lap_done ? " (finished: Backspace to retry)" : "");
-      $("lap-list").textContent = s.laps.map((x, i) => `${i + 1}: ${x.toFixed(2)} s`).join("   ");
+      $("lap-list").textContent = s.laps.map((x, i) => `${i + 1}: ${x.toFixed(2)} s` + (s.laps_valid[i] === false ? " (invalid)" : "")).join("   ");
       $("cones").textContent = `cones hit: ${s.cones_hit.length} of ${cfg.track.cones_m.length}`;
       $("devices-line").textContent = s.devices.length ? s.devices.map((d) => `${d.profile}${d.calibrated ? " (calibrated)" : ""}`).join(", ") : "keyboard";
     }
   }
+  S.drawStatus = drawStatus; // the tests draw a session of their own
 
   // ------------------------------------------------------------------ overlays, devices and calibration
   function show(id) { $(id).classList.remove("hidden"); }

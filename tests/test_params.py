@@ -245,7 +245,7 @@ def test_pack_against_a_hand_conversion_of_the_file(variant):
     )
     speeds = f["engine"]["full_load_speed_rpm"]
     assert tab[0, : len(speeds)] == pytest.approx([s * rpm for s in speeds], rel=1e-15)
-    flags = [m for m in P if m.name.startswith("F_") and m is not P.F_WHEELS]
+    flags = [m for m in P if m.name.startswith("F_")]
     assert all(p[m] == (1.0 if variant == "default" else 0.0) for m in flags)
 
 

@@ -77,33 +77,25 @@ class P(IntEnum):
     DRIVEN_REAR = 66  # 1.0 = rear-wheel drive, 0.0 = front (final_drive.driven_axle)
     WHEEL_INERTIA_TOTAL = 67  # four wheels: 4 x wheels.inertia_each_kgm2 [kg m^2]
     F_ENGINE_DYNAMIC = 68  # engine inertia, friction clutch, drag torque, idle governor, stall
-    F_ROT_INERTIA = 69  # wheel and engine inertia in the apparent mass
-    F_TRACTION_LIMIT = 70  # traction capped at the driven axle's grip
-    F_LOAD_TYRE = 71  # Magic Formula D from the dynamic axle load
-    F_EXACT_SLIP = 72  # exact slip angles in the tyre frame
-    F_KIN_BLEND = 73  # kinematic blend at low speed instead of the velocity floor
-    F_COUPLED = 74  # longitudinal single-track coupling
-    F_BANK = 75  # gravity term of the bank angle
-    F_ELLIPSE = 76  # friction ellipse between longitudinal and side force
-    F_TRAIL_FALLOFF = 77  # pneumatic trail falling to zero at the grip limit
-    F_FULL_LOADS = 78  # grade, bank and lift in the axle loads
-    F_EFFICIENCY_BOTH_WAYS = 79  # gearbox losses opposing the power flow both ways
-    F_WHEELS = 80  # wheel spin states and PAC2002 combined-slip tyres (wheels.spin_states, docs/model.md)
-    ABS_ON = 81  # anti-lock brakes (1.0 = on; only with F_WHEELS)
-    TCS_ON = 82  # traction control (1.0 = on; only with F_WHEELS)
-    J_FRONT = 83  # wheel inertia of the front axle [kg m^2]
-    J_REAR = 84  # wheel inertia of the rear axle [kg m^2]
-    C_KAPPA_F = 85  # axle slip stiffness at the static load [N]
-    C_KAPPA_R = 86
-    C_ALPHA_F = 87  # axle cornering stiffness at the static load [N/rad]
-    C_ALPHA_R = 88
-    D_LOW_F = 89  # low-speed slip damping at rest [s/m]
-    D_LOW_R = 90
-    KAPPA_PEAK_F = 91  # slip of peak F_x at the static load on a road of friction 1 (x the axle's mu: the aids' target)
-    KAPPA_PEAK_R = 92
-    SIGMA_F = 93  # longitudinal relaxation length at the static load [m]
-    SIGMA_R = 94
-    LAUNCH_TORQUE = 95  # T_max at the automatic clutch's launch speed [N m]
-    BRAKE_TORQUE_F = 96  # front axle's brake torque at full pedal [N m] (wheel model); 0: the coefficient rule
-    BRAKE_TORQUE_R = 97
-    N = 98  # length of the vector
+    F_BANK = 69  # gravity term of the bank angle
+    F_FULL_LOADS = 70  # grade, bank and lift in the axle loads
+    F_EFFICIENCY_BOTH_WAYS = 71  # gearbox losses opposing the power flow both ways
+    F_WHEELS = 72  # wheel spin states and PAC2002 combined-slip tyres: the default variant's model (docs/model.md)
+    ABS_ON = 73  # anti-lock brakes (1.0 = on; only with F_WHEELS)
+    TCS_ON = 74  # traction control (1.0 = on; only with F_WHEELS)
+    J_FRONT = 75  # wheel inertia of the front axle [kg m^2]
+    J_REAR = 76  # wheel inertia of the rear axle [kg m^2]
+    C_KAPPA_F = 77  # axle slip stiffness at the static load [N]
+    C_KAPPA_R = 78
+    C_ALPHA_F = 79  # axle cornering stiffness at the static load [N/rad]
+    C_ALPHA_R = 80
+    D_LOW_F = 81  # low-speed slip damping at rest [s/m]
+    D_LOW_R = 82
+    KAPPA_PEAK_F = 83  # slip of peak F_x at the static load on a road of friction 1 (x the axle's mu: the aids' target)
+    KAPPA_PEAK_R = 84
+    SIGMA_F = 85  # longitudinal relaxation length at the static load [m]
+    SIGMA_R = 86
+    LAUNCH_TORQUE = 87  # T_max at the automatic clutch's launch speed [N m]
+    BRAKE_TORQUE_F = 88  # front axle's brake torque at full pedal [N m] (wheel model); 0: the coefficient rule
+    BRAKE_TORQUE_R = 89
+    N = 90  # length of the vector

@@ -219,7 +219,13 @@ SCHEMA: tuple[Key, ...] = (
     ),
     _f("low_speed", "kinematic_below_mps", 0.01, 30.0, "KIN_BELOW"),
     _f("low_speed", "dynamic_above_mps", 0.02, 60.0, "DYN_ABOVE"),
-    Key("wheels", "spin_states", "bool", required=False, doc="wheel spin states and PAC2002 tyres (docs/model.md)"),
+    Key(
+        "wheels",
+        "spin_states",
+        "bool",
+        required=False,
+        doc="true or absent: the default variant always runs the wheel model (docs/model.md); false is refused",
+    ),
     Key("driver_aids", "abs", "bool", required=False, doc="anti-lock brakes (default variant only)"),
     Key("driver_aids", "tcs", "bool", required=False, doc="traction control (default variant only)"),
     _f("thesis", "velocity_floor_min_mps", 0.1, 30.0, "FLOOR_MIN", "velocity floor of the thesis variant (eq. 3-1)"),
@@ -256,18 +262,10 @@ DERIVED: tuple[tuple[str, str], ...] = (
     ("WHEEL_INERTIA_TOTAL", "four wheels: 4 x wheels.inertia_each_kgm2 [kg m^2]"),
     # variant switches (1.0 = on): docs/reference/variants.md, every [beyond] item of the default model
     ("F_ENGINE_DYNAMIC", "engine inertia, friction clutch, drag torque, idle governor, stall"),
-    ("F_ROT_INERTIA", "wheel and engine inertia in the apparent mass"),
-    ("F_TRACTION_LIMIT", "traction capped at the driven axle's grip"),
-    ("F_LOAD_TYRE", "Magic Formula D from the dynamic axle load"),
-    ("F_EXACT_SLIP", "exact slip angles in the tyre frame"),
-    ("F_KIN_BLEND", "kinematic blend at low speed instead of the velocity floor"),
-    ("F_COUPLED", "longitudinal single-track coupling"),
     ("F_BANK", "gravity term of the bank angle"),
-    ("F_ELLIPSE", "friction ellipse between longitudinal and side force"),
-    ("F_TRAIL_FALLOFF", "pneumatic trail falling to zero at the grip limit"),
     ("F_FULL_LOADS", "grade, bank and lift in the axle loads"),
     ("F_EFFICIENCY_BOTH_WAYS", "gearbox losses opposing the power flow both ways"),
-    ("F_WHEELS", "wheel spin states and PAC2002 combined-slip tyres (wheels.spin_states, docs/model.md)"),
+    ("F_WHEELS", "wheel spin states and PAC2002 combined-slip tyres: the default variant's model (docs/model.md)"),
     ("ABS_ON", "anti-lock brakes (1.0 = on; only with F_WHEELS)"),
     ("TCS_ON", "traction control (1.0 = on; only with F_WHEELS)"),
     ("J_FRONT", "wheel inertia of the front axle [kg m^2]"),
@@ -333,12 +331,17 @@ def full_load_torque_at(p, tab, w_e):
     )
 
 
+#: Why ``wheels.spin_states = false`` is refused: the axle-mode model it chose is gone.
+SPIN_STATES_OFF = (
+    "the axle-mode model is no longer offered: the default variant runs the wheel model for every file "
+    "and the thesis variant the report's model (docs/model.md); remove the key or set it to true"
+)
+
 #: Damping ratio of the body on its tyres' longitudinal compliance at rest (docs/model.md).
 REST_DAMPING_RATIO = 0.7
 
 VARIANT_FLAGS = {
-    # F_WHEELS is the vehicle file's choice (wheels.spin_states) within the default variant
-    "default": {f: 1.0 for f in P.__members__ if f.startswith("F_") and f != "F_WHEELS"},
+    "default": {f: 1.0 for f in P.__members__ if f.startswith("F_")},
     "thesis": {f: 0.0 for f in P.__members__ if f.startswith("F_")},
 }
 
@@ -460,6 +463,8 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Pat
         elif k.kind == "bool":
             if not isinstance(v, bool):
                 problems.append(f"{label}: {k.path} = {v!r}: must be true or false")
+            elif k.path == "wheels.spin_states" and not v:
+                problems.append(f"{label}: {k.path} = false: {SPIN_STATES_OFF}")
         elif k.kind == "str":
             if not isinstance(v, str):
                 problems.append(f"{label}: {k.path} = {v!r}: must be a string")
@@ -689,8 +694,7 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
     p[P.WHEEL_INERTIA_TOTAL] = 4.0 * v["wheels.inertia_each_kgm2"]
     for flag, on in VARIANT_FLAGS[variant].items():
         p[P[flag]] = on
-    if variant == "default":  # wheels and driver aids: default variant only (thesis ignores them)
-        p[P.F_WHEELS] = 1.0 if v.get("wheels.spin_states", False) and vehicle.tyre_model is not None else 0.0
+    if variant == "default":  # driver aids: default variant only (thesis ignores them)
         p[P.ABS_ON] = 1.0 if v.get("driver_aids.abs", False) else 0.0
         p[P.TCS_ON] = 1.0 if v.get("driver_aids.tcs", False) else 0.0
     tab = np.zeros((T.N, TABLE_WIDTH), dtype=np.float64)

@@ -23,8 +23,6 @@ consistent one.
 
 import math
 
-import numpy as np
-
 from ._jit import jit_inline
 from .params import P, T, full_load_torque_at, gear_ratio
 from .physics import (
@@ -32,7 +30,6 @@ from .physics import (
     clutch,
     driveline,
     engine,
-    final_drive,
     gearbox,
     lateral,
     load_transfer,
@@ -48,7 +45,6 @@ from .signals import (
     CLUTCH_LOCKED,
     CLUTCH_OPEN,
     CLUTCH_SLIPPING,
-    CLUTCH_TYRE_SLIP,
     ENGINE_CRANKING,
     ENGINE_OFF,
     ENGINE_RUNNING,
@@ -68,12 +64,8 @@ CLUTCH_PRESSED = 0.9
 ENGINE_REST_SPEED = 0.5
 #: A car held at rest whose v [m/s] and r [rad/s] are below this is set exactly at rest.
 REST_SNAP = 1e-4
-#: Clutch/tyre/stiction modes tried per step before the last one is kept.
-MODE_TRIES = 4
 #: Wheels turning slower than this at the rim [m/s] count as standing for the rest hold.
 REST_ROLL = 1e-3
-#: Relative slip between wheel and road speed that is only rounding (u -> omega_in -> u).
-SPIN_ROUNDING = 1e-12
 #: Low-speed slip damping fades out at this contact-patch speed [m/s] (MF-Tyre's VXLOW).
 V_LOW = 1.0
 #: Damping ratio of each wheel's own mode on its tyre's carcass spring (C_kappa / sigma against
@@ -359,20 +351,6 @@ def clutch_capacity_phase(p, automatic, interrupted, clutch_pedal, w_e, clutch_m
 
 
 @jit_inline
-def clutch_mode_at_boundary(dynamic, gear, clutch_mode, pedal_eff, driven_locked):
-    """The first clutch mode to try this step."""
-    if gear == 0:
-        return CLUTCH_OPEN
-    if not dynamic:
-        return CLUTCH_OPEN if pedal_eff >= 1.0 else (CLUTCH_SLIPPING if pedal_eff > 0.0 else CLUTCH_LOCKED)
-    if clutch_mode == CLUTCH_OPEN:
-        clutch_mode = CLUTCH_SLIPPING
-    if driven_locked and clutch_mode != CLUTCH_SLIPPING:
-        clutch_mode = CLUTCH_SLIPPING
-    return clutch_mode
-
-
-@jit_inline
 def matched_speeds(p, w_e, w_in, cap, dt):
     """The automatic clutch closes the slip within this step (its capacity against the
     engine's inertia): it is locked from the step's start, not after a step of full
@@ -380,39 +358,34 @@ def matched_speeds(p, w_e, w_in, cap, dt):
     return cap > 0.0 and w_in >= 0.0 and abs(w_e - w_in) * p[P.ENGINE_INERTIA] <= dt * cap
 
 
-# ---- tyres ------------------------------------------------------------------------------------
+# ---- the thesis variant's longitudinal model ---------------------------------------------------
 
 
 @jit_inline
-def slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, mus, dt):
-    """Patch velocities and slip angles (docs/reference/equations.md#slip-angles, #zero-speed): (alpha1, alpha2, vfx,
-    vfy, vrx, vry). mus = the axles' road friction (:func:`road_friction_phase`)."""
+def thesis_clutch_mode(gear, pedal_eff):
+    """The report's rigid clutch (eq. 1-1) as a shown state: open in neutral or with the pedal
+    down, slipping part way, locked released."""
+    if gear == 0:
+        return CLUTCH_OPEN
+    return CLUTCH_OPEN if pedal_eff >= 1.0 else (CLUTCH_SLIPPING if pedal_eff > 0.0 else CLUTCH_LOCKED)
+
+
+@jit_inline
+def slip_angles_phase(p, vx, vy, yaw_rate, delta):
+    """Patch velocities and the report's small-angle slip angles on the velocity floor (eq. 3-1,
+    docs/reference/equations.md#slip-angles): (alpha1, alpha2, vfx, vfy, vrx, vry)."""
     a = p[P.CG_A]
     b = p[P.CG_B]
     vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
     vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
-    if p[P.F_EXACT_SLIP] > 0.5:
-        mass = p[P.MASS]
-        g = p[P.GRAVITY]
-        L = p[P.WHEELBASE]
-        on_load = p[P.F_LOAD_TYRE] > 0.5
-        d1 = mus[0] * (fz1 if on_load else mass * g * b / L)
-        d2 = mus[1] * (fz2 if on_load else mass * g * a / L)
-        floor1 = tyre.patch_speed_floor(p[P.TF_B] * p[P.TF_C] * d1, dt, mass, p[P.YAW_INERTIA], a)
-        floor2 = tyre.patch_speed_floor(p[P.TR_B] * p[P.TR_C] * d2, dt, mass, p[P.YAW_INERTIA], b)
-        alpha1 = tyre.slip_angle_floored(vfx, vfy, floor1)
-        alpha2 = tyre.slip_angle_floored(vrx, vry, floor2)
-    else:
-        u_eff = tyre.velocity_floor(vx, p[P.FLOOR_MIN], p[P.FLOOR_END])
-        alpha1, alpha2 = tyre.slip_angles_small(vx, vy, yaw_rate, a, b, delta, u_eff)
+    u_eff = tyre.velocity_floor(vx, p[P.FLOOR_MIN], p[P.FLOOR_END])
+    alpha1, alpha2 = tyre.slip_angles_small(vx, vy, yaw_rate, a, b, delta, u_eff)
     return alpha1, alpha2, vfx, vfy, vrx, vry
 
 
 @jit_inline
-def peak_lateral_forces(p, fz1, fz2, mus):
-    """Magic Formula peak D = mu F_z of each axle before the ellipse (docs/reference/equations.md#tyre-force) [N]."""
-    if p[P.F_LOAD_TYRE] > 0.5:
-        return mus[0] * fz1, mus[1] * fz2
+def peak_lateral_forces(p, mus):
+    """Magic Formula peak D = mu F_z,static of each axle (docs/reference/equations.md#tyre-force) [N]."""
     mass = p[P.MASS]
     g = p[P.GRAVITY]
     L = p[P.WHEELBASE]
@@ -450,120 +423,37 @@ def friction_capacities(p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx,
 
 
 @jit_inline
-def axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y):
-    """Lateral axle forces: Magic Formula within the friction ellipse, or sliding when
-    locked (docs/reference/equations.md#tyre-force): (fy1, fy2, phi1)."""
-    ellipse = p[P.F_ELLIPSE] > 0.5
-    phi1 = 0.0
+def axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, locked1, locked2, s1y, s2y):
+    """Lateral axle forces: Magic Formula at the peaks ``d*_max``, or sliding when locked
+    (docs/reference/equations.md#tyre-force): (fy1, fy2)."""
     if locked1:
         fy1 = s1y
     else:
-        dy1 = tyre.ellipse_lateral_capacity(d1_max, fx1_est) if ellipse else d1_max
-        fy1, phi1 = tyre.magic_formula(alpha1, p[P.TF_B], p[P.TF_C], dy1, p[P.TF_E])
+        fy1, _ = tyre.magic_formula(alpha1, p[P.TF_B], p[P.TF_C], d1_max, p[P.TF_E])
     if locked2:
         fy2 = s2y
     else:
-        dy2 = tyre.ellipse_lateral_capacity(d2_max, fx2_est) if ellipse else d2_max
-        fy2, _ = tyre.magic_formula(alpha2, p[P.TR_B], p[P.TR_C], dy2, p[P.TR_E])
-    return fy1, fy2, phi1
-
-
-# ---- driveline modes and the body along x -----------------------------------------------------
+        fy2, _ = tyre.magic_formula(alpha2, p[P.TR_B], p[P.TR_C], d2_max, p[P.TR_E])
+    return fy1, fy2
 
 
 @jit_inline
-def mode_traction(p, mode, gear, driven_locked, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last):
-    """Traction force at the driven axle in a clutch mode (docs/reference/equations.md#clutch, #final-drive).
-
-    ``brake`` = (driven axle's brake force, the way it pulls). Returns (f_trac, t_load,
-    engine inertia on the body, mode, spin hint, retry): retry with the returned mode
-    when this one is inconsistent, unless it is the ``last`` try."""
-    fb_driven, brake_dir = brake
-    ratio = ratio_of(p, gear)
-    eta = p[P.ETA]
-    i_fd = p[P.FINAL_DRIVE]
-    radius = p[P.WHEEL_RADIUS]
-    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
+def thesis_traction(p, gear, driven_locked, pedal_eff, t_e):
+    """Traction force at the driven axle through the rigid clutch, T_cl = (1 - pedal) T_e
+    (eq. 1-1), gearbox and final drive (docs/reference/equations.md#final-drive) [N]."""
     if gear == 0 or driven_locked:
-        return 0.0, np.nan, False, mode, hint, False
-    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
-        t_in = clutch.thesis_torque(pedal_eff, t_e)
-        return (
-            driveline.traction_of_input_torque(t_in, ratio, eta, False, i_fd, radius),
-            np.nan,
-            False,
-            mode,
-            hint,
-            False,
-        )
-    if mode == CLUTCH_LOCKED:
-        return (
-            driveline.traction_of_input_torque(t_e, ratio, eta, both_ways, i_fd, radius),
-            np.nan,
-            True,
-            mode,
-            hint,
-            False,
-        )
-    if mode == CLUTCH_TYRE_SLIP:
-        v_wheel = driveline.road_speed_of_input(w_e, driveline.wheel_to_engine(i_fd, radius), ratio)
-        spin_dir = _sign(v_wheel - vx)
-        if spin_dir == 0.0 or (hint != 0.0 and abs(v_wheel - vx) <= SPIN_ROUNDING * abs(vx)):
-            # a spin starting this step from a locked clutch goes the way the driveline pushes,
-            # not the way the rounding of u -> omega_in -> u points
-            spin_dir = hint
-        f_trac = final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, spin_dir) * spin_dir
-        t_load = driveline.input_torque_of_traction(f_trac, ratio, eta, both_ways, i_fd, radius)
-        retry = abs(t_load) > cap and not last
-        return f_trac, t_load, False, (CLUTCH_SLIPPING if retry else mode), hint, retry
-    t_cl = clutch.slipping_torque(cap, w_e, w_in)
-    f_trac = driveline.traction_of_input_torque(t_cl, ratio, eta, both_ways, i_fd, radius)
-    if (
-        p[P.F_TRACTION_LIMIT] > 0.5
-        and not last
-        and abs(f_trac) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_trac))
-    ):
-        return f_trac, np.nan, False, CLUTCH_TYRE_SLIP, _sign(f_trac), True
-    return f_trac, np.nan, False, mode, hint, False
-
-
-@jit_inline
-def body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass):
-    """Wheel inertia rolling with the body and the apparent mass (docs/reference/equations.md#final-drive): (j1, j2,
-    m_app).
-
-    Only wheels that roll with the road add their inertia to the body: an axle locked by its
-    brakes does not turn, and driven wheels spinning on the road belong to the driveline."""
-    mass = p[P.MASS]
-    if p[P.F_ROT_INERTIA] <= 0.5:
-        return 0.0, 0.0, mass
-    driven_rear = p[P.DRIVEN_REAR] > 0.5
-    j_front = 0.0 if locked1 else 0.5 * p[P.WHEEL_INERTIA_TOTAL]
-    j_rear = 0.0 if locked2 else 0.5 * p[P.WHEEL_INERTIA_TOTAL]
-    if mode == CLUTCH_TYRE_SLIP and p[P.F_ENGINE_DYNAMIC] > 0.5 and gear != 0 and not driven_locked:
-        if driven_rear:
-            j_rear = 0.0
-        else:
-            j_front = 0.0
-    i_total = ratio_of(p, gear) * p[P.FINAL_DRIVE]
-    m_app = final_drive.apparent_mass(
-        mass, j_front + j_rear, p[P.ENGINE_INERTIA], i_total, p[P.WHEEL_RADIUS], locked_mass
+        return 0.0
+    t_in = clutch.thesis_torque(pedal_eff, t_e)
+    return driveline.traction_of_input_torque(
+        t_in, ratio_of(p, gear), p[P.ETA], False, p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS]
     )
-    return j_front, j_rear, m_app
 
 
 @jit_inline
-def longitudinal_motion(p, stuck, motion, forces, caps, fbs, d_max, locked1, locked2, dt):
-    """u' with stiction (docs/reference/equations.md#longitudinal-motion): m_app u' - m v r = F_x1 cos d - F_y1 sin d +
-    F_x2 - R.
-
-    motion = (vx, vy, yaw_rate, delta, cos d, sin d, w_blend, m_app); forces = (f_trac, fy1,
-    fy2, grade, drag); caps = (cap1, cap2, roll, friction_cap); fbs = (fb1, fb2).
-    Returns (udot, vx_new, stuck_new, friction force, fbe1, fbe2, friction_cap)."""
-    vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, m_app = motion
-    f_trac, fy1, fy2, grade, drag = forces
-    cap1, cap2, roll, friction_cap = caps
-    fb1, fb2 = fbs
+def longitudinal_motion(p, stuck, vx, cos_d, f_trac, grade, drag, friction_cap, dt):
+    """u' with stiction (docs/reference/equations.md#longitudinal-motion): m u' = F_x1 cos d + F_x2 - R,
+    the friction elements (brakes, rolling resistance) holding a car at rest up to ``friction_cap``.
+    Returns (udot, vx_new, stuck_new, friction force)."""
     mass = p[P.MASS]
     sgn_u = _sign(vx)
     f_nonfric = (
@@ -571,172 +461,41 @@ def longitudinal_motion(p, stuck, motion, forces, caps, fbs, d_max, locked1, loc
         - resistance.grade_force(mass, p[P.GRAVITY], grade)
         - sgn_u * drag
     )
-    if p[P.F_COUPLED] > 0.5:
-        f_nonfric += w_blend * (mass * vy * yaw_rate - fy1 * sin_d)
-    fbe1 = fb1
-    fbe2 = fb2
     if stuck:
-        if p[P.F_ELLIPSE] > 0.5:
-            # At rest along x the lateral forces were given the whole ellipse (no F_x estimate);
-            # static friction along x gets what they leave.
-            fbe1 = fb1 if locked1 else min(fb1, tyre.ellipse_lateral_capacity(d_max[0], fy1))
-            fbe2 = fb2 if locked2 else min(fb2, tyre.ellipse_lateral_capacity(d_max[1], fy2))
-            friction_cap = (cap1 if locked1 else fbe1 * cos_d) + (cap2 if locked2 else fbe2) + roll
         if abs(f_nonfric) <= friction_cap:
-            return 0.0, 0.0, True, -f_nonfric, fbe1, fbe2, friction_cap
+            return 0.0, 0.0, True, -f_nonfric
         fric = -_sign(f_nonfric) * friction_cap
-        udot = (f_nonfric + fric) / m_app
-        return udot, udot * dt, False, fric, fbe1, fbe2, friction_cap
+        udot = (f_nonfric + fric) / mass
+        return udot, udot * dt, False, fric
     fric = -sgn_u * friction_cap
-    udot = (f_nonfric + fric) / m_app
+    udot = (f_nonfric + fric) / mass
     vx_new = vx + udot * dt
     if vx_new * vx <= 0.0 and abs(f_nonfric) <= friction_cap:
         udot = -vx / dt
-        return udot, 0.0, True, udot * m_app - f_nonfric, fbe1, fbe2, friction_cap
-    return udot, vx_new, False, fric, fbe1, fbe2, friction_cap
+        return udot, 0.0, True, udot * mass - f_nonfric
+    return udot, vx_new, False, fric
 
 
 @jit_inline
-def locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last):
-    """A locked clutch holds within its static capacity and the tyre within grip
-    (docs/reference/equations.md#clutch, #final-drive): (mode, spin hint, retry)."""
-    if p[P.F_ENGINE_DYNAMIC] <= 0.5 or gear == 0 or mode != CLUTCH_LOCKED:
-        return mode, hint, False
-    fb_driven, brake_dir = brake
-    ratio = ratio_of(p, gear)
-    i_fd = p[P.FINAL_DRIVE]
-    radius = p[P.WHEEL_RADIUS]
-    j_e = p[P.ENGINE_INERTIA]
-    to_engine = driveline.wheel_to_engine(i_fd, radius)
-    w_in_new = driveline.input_speed(vx_new, to_engine, ratio)
-    t_needed = t_e - j_e * to_engine * ratio * udot
-    if (not clutch.stays_locked(t_needed, cap) or w_in_new < 0.0) and not last:
-        return CLUTCH_SLIPPING, hint, True
-    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
-    f_tyre = driveline.traction_of_input_torque(t_needed, ratio, p[P.ETA], both_ways, i_fd, radius)
-    if (
-        p[P.F_TRACTION_LIMIT] > 0.5
-        and not last
-        and abs(f_tyre) > final_drive.traction_capacity(limit_driven, fb_driven, brake_dir, _sign(f_tyre))
-    ):
-        return CLUTCH_TYRE_SLIP, _sign(f_tyre), True
-    return mode, hint, False
+def applied_longitudinal_forces(p, share, limits, fbs, locked1, locked2, slides, at_rest, f_trac):
+    """Longitudinal axle forces that reach the road (docs/reference/equations.md#brakes, #longitudinal-motion):
+    (fx1, fx2). share = friction force / its capacity; slides = (s1x, s2x)."""
+    if locked1:
+        fx1 = share * limits[0] if at_rest else slides[0]
+    else:
+        fx1 = share * fbs[0]
+    if locked2:
+        fx2 = share * limits[1] if at_rest else slides[1]
+    else:
+        fx2 = share * fbs[1]
+    if p[P.DRIVEN_REAR] > 0.5:
+        fx2 += f_trac
+    else:
+        fx1 += f_trac
+    return fx1, fx2
 
 
-@jit_inline
-def mode_response(p, gear, mode, traction, body, tyres, brake_state, dt):
-    """The body's answer to one mode's traction, which that mode's checks then judge.
-
-    The inertia rolling with the body, the lateral forces within what the traction leaves of
-    the ellipse, u' with stiction (docs/reference/equations.md#final-drive, #tyre-force,
-    #longitudinal-motion). traction = (f_trac, locked_mass, driven axle locked); the rest as
-    :func:`longitudinal_modes`. Returns ((j_front, j_rear, fy1, fy2, phi1), the tuple of
-    :func:`longitudinal_motion`)."""
-    f_trac, locked_mass, driven_locked = traction
-    stuck, vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, grade, drag = body
-    alpha1, alpha2, d1_max, d2_max, s1y, s2y = tyres
-    fb1, fb2, locked1, locked2, cap1, cap2, roll, _ = brake_state
-    driven_rear = p[P.DRIVEN_REAR] > 0.5
-    sgn_u = _sign(vx)
-    j_front, j_rear, m_app = body_inertia(p, gear, mode, locked1, locked2, driven_locked, locked_mass)
-    fx1_est = -sgn_u * fb1 + (0.0 if driven_rear else f_trac)
-    fx2_est = -sgn_u * fb2 + (f_trac if driven_rear else 0.0)
-    fy1, fy2, phi1 = axle_lateral_forces(
-        p, alpha1, alpha2, d1_max, d2_max, fx1_est, fx2_est, locked1, locked2, s1y, s2y
-    )
-    motion = (vx, vy, yaw_rate, delta, cos_d, sin_d, w_blend, m_app)
-    along_x = longitudinal_motion(
-        p,
-        stuck,
-        motion,
-        (f_trac, fy1, fy2, grade, drag),
-        (cap1, cap2, roll, cap1 + cap2 + roll),
-        (fb1, fb2),
-        (d1_max, d2_max),
-        locked1,
-        locked2,
-        dt,
-    )
-    return (j_front, j_rear, fy1, fy2, phi1), along_x
-
-
-@jit_inline
-def longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt):
-    """Clutch/tyre modes x stiction: the first consistent mode wins, so a step's mode is deterministic.
-
-    Each try (docs/reference/equations.md#clutch, #longitudinal-motion): the mode's traction
-    (:func:`mode_traction`, which may name another mode to try), the body's answer
-    (:func:`mode_response`), then whether a locked clutch holds (:func:`locked_clutch_check`).
-    drive = (pedal_eff, t_e, w_e, w_in, cap, standing engine); body = (stuck, vx, vy, yaw_rate, delta, cos d,
-    sin d, w_blend, grade, drag); tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y);
-    brake_state = (fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven).
-    Returns the mode, its forces and the new u (see the names below)."""
-    pedal_eff, t_e, w_e, w_in, cap, standing = drive
-    vx = body[1]
-    fb1, fb2, locked1, locked2, cap1, cap2, roll, limit_driven = brake_state
-    driven_locked = locked2 if p[P.DRIVEN_REAR] > 0.5 else locked1
-    brake = (fb2 if p[P.DRIVEN_REAR] > 0.5 else fb1, -_sign(vx))
-    no_drive = driven_locked or standing  # the driven wheels locked, or a standing engine: no traction
-    hint = 0.0  # direction the driveline pushes when the tyres start to spin in this step
-    t_load = 0.0
-    f_trac = 0.0
-    locked_mass = False
-    lateral_forces = (0.0, 0.0, 0.0, 0.0, 0.0)  # j_front, j_rear, fy1, fy2, phi1
-    along_x = (0.0, vx, False, 0.0, fb1, fb2, cap1 + cap2 + roll)  # udot ... friction_cap
-    for attempt in range(MODE_TRIES):
-        last = attempt == MODE_TRIES - 1
-        f_trac, t_l, locked_mass, mode, hint, retry = mode_traction(
-            p, mode, gear, no_drive, pedal_eff, t_e, w_e, w_in, vx, cap, limit_driven, brake, hint, last
-        )
-        if not math.isnan(t_l):
-            t_load = t_l
-        if retry:
-            continue
-        traction = (f_trac, locked_mass, driven_locked)
-        lateral_forces, along_x = mode_response(p, gear, mode, traction, body, tyres, brake_state, dt)
-        if standing:
-            break
-        udot, vx_new = along_x[0], along_x[1]
-        mode, hint, retry = locked_clutch_check(p, gear, mode, vx_new, udot, t_e, cap, limit_driven, brake, hint, last)
-        if not retry:
-            break
-    j_front, j_rear, fy1, fy2, phi1 = lateral_forces
-    return (mode, hint, f_trac, t_load, locked_mass, j_front, j_rear, fy1, fy2, phi1), along_x
-
-
-# ---- engine speed and mode ------------------------------------------------------------------
-
-
-@jit_inline
-def engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt):
-    """Engine speed at the end of the step and the clutch mode it leaves
-    (docs/reference/equations.md#engine, #clutch)."""
-    ratio = ratio_of(p, gear)
-    i_fd = p[P.FINAL_DRIVE]
-    to_engine = driveline.wheel_to_engine(i_fd, p[P.WHEEL_RADIUS])
-    w_in_new = 0.0 if driven_locked else driveline.input_speed(vx_new, to_engine, ratio)
-    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
-        return abs(w_in_new), mode
-    if gear != 0 and mode == CLUTCH_LOCKED:
-        return max(w_in_new, 0.0), mode
-    j_e = p[P.ENGINE_INERTIA]
-    if gear != 0 and mode == CLUTCH_TYRE_SLIP:
-        # the spinning driven wheels turn with the engine: their inertia is on its side
-        i_total = ratio * i_fd
-        j_spin = j_e + (0.5 * p[P.WHEEL_INERTIA_TOTAL] / (i_total * i_total) if p[P.F_ROT_INERTIA] > 0.5 else 0.0)
-        w_e_new = w_e + dt * engine.engine_speed_rate(t_e, t_load, j_spin)
-        # grip returns when the wheel speed reaches the road speed against the spin direction
-        spin_dir = _sign(w_e - w_in) * _sign(ratio)
-        if spin_dir == 0.0:
-            spin_dir = hint
-        if spin_dir * (w_e_new - w_in_new) * _sign(ratio) <= 0.0:
-            return w_in_new, CLUTCH_LOCKED
-        return w_e_new, mode
-    t_cl = clutch.slipping_torque(cap, w_e, w_in) if gear != 0 else 0.0
-    w_e_new = w_e + dt * engine.engine_speed_rate(t_e, t_cl, j_e)
-    if gear != 0 and cap > 1e-9 and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
-        return w_in_new, CLUTCH_LOCKED
-    return w_e_new, mode
+# ---- engine mode, lateral motion (both models) -----------------------------------------------
 
 
 @jit_inline
@@ -774,68 +533,6 @@ def restart_phase(p, engine_mode, w_e, w_e_before, key_on):
     if engine.fires_when_turned(key_on, w_e, w_start) and w_e_before >= w_start:
         return ENGINE_RUNNING
     return engine_mode
-
-
-@jit_inline
-def standing_engine_hold(p, gear, cap, fb1, fb2, limits):
-    """A standing engine that is off, in gear with the clutch engaged, is a friction element
-    on the driven axle: its breakaway torque (or the clutch capacity, if less) through the
-    gears, min(T_cap, T_break) |i_g i_fd| / r, added to that axle's brake force within
-    mu F_z (docs/model.md). Returns the axles' friction forces (fb1, fb2) [N]."""
-    hold = min(cap, p[P.BREAKAWAY]) * abs(ratio_of(p, gear) * p[P.FINAL_DRIVE]) / p[P.WHEEL_RADIUS]
-    if p[P.DRIVEN_REAR] > 0.5:
-        return fb1, min(fb2 + hold, limits[1])
-    return min(fb1 + hold, limits[0]), fb2
-
-
-@jit_inline
-def standing_engine_speed(p, gear, cap, vx_new, stuck_new):
-    """Engine speed and clutch mode after a step with the engine standing: held with the car
-    (locked), turned forward with the wheels once they break it loose (locked, when the
-    clutch holds more than the breakaway), or standing against a slipping clutch (the
-    engine does not turn backwards)."""
-    if stuck_new:
-        return 0.0, CLUTCH_LOCKED
-    to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
-    w_in_new = driveline.input_speed(vx_new, to_engine, ratio_of(p, gear))
-    if w_in_new > 0.0 and cap >= p[P.BREAKAWAY]:
-        return w_in_new, CLUTCH_LOCKED
-    return 0.0, CLUTCH_SLIPPING
-
-
-# ---- forces on the body and lateral motion ---------------------------------------------------
-
-
-@jit_inline
-def applied_longitudinal_forces(p, gear, share, limits, fbes, locked1, locked2, slides, at_rest, drive):
-    """Longitudinal axle forces that reach the road (docs/reference/equations.md#brakes, #longitudinal-motion): (fx1,
-    fx2).
-
-    share = friction force / its capacity; slides = (s1x, s2x); drive = (f_trac, j_front,
-    j_rear, locked_mass, udot). The rotating parts' share of the force is taken off, so
-    the body alone obeys m u' - m v r = F_x1 cos d - F_y1 sin d + F_x2 - R."""
-    f_trac, j_front, j_rear, locked_mass, udot = drive
-    if locked1:
-        fx1 = share * limits[0] if at_rest else slides[0]
-    else:
-        fx1 = share * fbes[0]
-    if locked2:
-        fx2 = share * limits[1] if at_rest else slides[1]
-    else:
-        fx2 = share * fbes[1]
-    driven_rear = p[P.DRIVEN_REAR] > 0.5
-    if driven_rear:
-        fx2 += f_trac
-    else:
-        fx1 += f_trac
-    if p[P.F_ROT_INERTIA] > 0.5:
-        radius = p[P.WHEEL_RADIUS]
-        r2 = radius * radius
-        i_total = ratio_of(p, gear) * p[P.FINAL_DRIVE]
-        j_engine = driveline.reflected_engine_inertia(p[P.ENGINE_INERTIA], i_total) if locked_mass else 0.0
-        fx1 -= (j_front + (0.0 if driven_rear else j_engine)) / r2 * udot
-        fx2 -= (j_rear + (j_engine if driven_rear else 0.0)) / r2 * udot
-    return fx1, fx2
 
 
 @jit_inline
@@ -908,13 +605,13 @@ def write_outputs(p, src, y, t, motion, road_out, powertrain, forces, slips):
 
     motion = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot); road_out as :func:`road_phase`
     returns it; powertrain = (wheel speed, w_e, t_e, brake force, gear, clutch mode); forces =
-    (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1); slips = (alpha1, alpha2)."""
+    (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, unused); the aligning torque is the
+    trail's, constant (the wheel model writes PAC2002's over it); slips = (alpha1, alpha2)."""
     delta, vx, vy, yaw_rate, ax, vy_dot, r_dot = motion
     pitch, roll, z_cg, vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc = road_out
     wheel, w_e, t_e, brake_force, gear, mode = powertrain
-    fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1 = forces
-    trail = tyre.pneumatic_trail(p[P.TRAIL], phi1, p[P.F_TRAIL_FALLOFF] > 0.5)
-    mz1 = tyre.self_aligning_torque(trail, fy1)
+    fx1, fx2, fy1, fyb1, fy2, fz1, fz2, _ = forces
+    mz1 = tyre.self_aligning_torque(p[P.TRAIL], fy1)
     y[Y.TIME_S] = t
     y[Y.STEER_DEG] = delta
     y[Y.VX_MPS] = vx
@@ -940,7 +637,7 @@ def write_outputs(p, src, y, t, motion, road_out, powertrain, forces, slips):
     y[Y.Y_M] = src[S.Y]
     y[Y.HEADING_DEG] = src[S.HEADING]
     y[Y.GEAR] = gear
-    y[Y.CLUTCH_STATE] = CLUTCH_LOCKED if mode == CLUTCH_TYRE_SLIP else mode
+    y[Y.CLUTCH_STATE] = mode
     y[Y.ALPHA_FRONT_DEG] = slips[0]
     y[Y.ALPHA_REAR_DEG] = slips[1]
     y[Y.BETA_DEG] = math.atan2(vy, abs(vx))
@@ -1010,184 +707,66 @@ def commit(src, xn, steps, dt, velocities, powertrain, flags, filters):
     xn[S.DROLL_F] = drf
 
 
-# ---- the step ---------------------------------------------------------------------------------
-
-
-@jit_inline
-def automatic_lock_phase(p, automatic, mode, w_e, w_in, cap, dt):
-    """The automatic's clutch locks once engine and gearbox input speeds meet within what the
-    clutch can close in a step (:func:`matched_speeds`): (mode, the engine speed the clutch
-    sees, which is the input speed once locked)."""
-    if automatic and mode == CLUTCH_SLIPPING and matched_speeds(p, w_e, w_in, cap, dt):
-        return CLUTCH_LOCKED, w_in
-    return mode, w_e
-
-
-@jit_inline
-def engine_speed_after(p, standing, gear, mode, engine_in, vx_new, stuck_new, driven_locked, dt):
-    """Engine speed after the step and the clutch mode: an engine that stands against the
-    clutch (:func:`standing_engine_speed`), else the engine's own balance
-    (:func:`engine_speed_phase`). engine_in = (w_e, w_in, t_e, t_load, cap, hint)."""
-    w_e, w_in, t_e, t_load, cap, hint = engine_in
-    if standing:
-        return standing_engine_speed(p, gear, cap, vx_new, stuck_new)
-    return engine_speed_phase(p, gear, mode, w_e, w_in, vx_new, driven_locked, t_e, t_load, cap, hint, dt)
-
-
-@jit_inline
-def standing_engine_phase(p, engine_off, gear, driven_locked, cap, w_e, w_in, fb1, fb2, limits, dt):
-    """Whether an engine that is off stands against the clutch this step (in gear, the driven
-    wheels turning, the clutch passing torque, and not rolling faster than the clutch can
-    match in a step: then the wheels bump-start it), and the brake forces each axle holds
-    with its breakaway added (:func:`standing_engine_hold`): (standing, fb1, fb2)."""
-    standing = engine_off and gear != 0 and not driven_locked
-    standing = standing and cap > 0.0 and w_e < ENGINE_REST_SPEED and w_in * p[P.ENGINE_INERTIA] <= dt * cap
-    if standing:
-        fb1, fb2 = standing_engine_hold(p, gear, cap, fb1, fb2, limits)
-    return standing, fb1, fb2
-
-
-@jit_inline
-def drive_phase(p, tab, src, u, gearbox_in, fzs, limits, dt):
-    """The drive and the brakes at the step's start, which the longitudinal modes are tried with.
-
-    Engine torque, brakes, clutch capacity, the clutch mode to try first, and whether an
-    engine that is off stands against the clutch (docs/reference/equations.md#engine, #brakes,
-    #clutch). gearbox_in = (gear, clutch mode, engine mode, automatic, shift interrupted).
-    Returns (clutch mode, (w_e, the engine speed the clutch sees, w_in, t_e, governor at its
-    limit, cap, pedal_eff, standing), (fb1, fb2, locked1, locked2, driven axle locked, fb1
-    and fb2 with a standing engine's hold))."""
-    gear, mode, engine_mode, automatic, interrupted = gearbox_in
-    dynamic = p[P.F_ENGINE_DYNAMIC] > 0.5
-    ratio = ratio_of(p, gear)
-    w_in = driveline.input_speed(src[S.VX], driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS]), ratio)
-    w_e = src[S.ENGINE_SPEED] if dynamic else abs(w_in)
-    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
-    if interrupted and dynamic and gear >= 1 and engine_mode == ENGINE_RUNNING:
-        t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
-    fb1, fb2, locked1, locked2 = brakes_phase(p, u, fzs[0], fzs[1], limits)
-    driven_locked = locked2 if p[P.DRIVEN_REAR] > 0.5 else locked1
-    cap, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
-    if driven_locked:
-        w_in = 0.0
-    engine_off = dynamic and engine_mode == ENGINE_OFF
-    standing, fb1_hold, fb2_hold = standing_engine_phase(
-        p, engine_off, gear, driven_locked, cap, w_e, w_in, fb1, fb2, limits, dt
-    )
-    mode = clutch_mode_at_boundary(dynamic, gear, mode, pedal_eff, driven_locked)
-    mode, w_e_joined = automatic_lock_phase(p, automatic and dynamic, mode, w_e, w_in, cap, dt)
-    engine_in = (w_e, w_e_joined, w_in, t_e, gov_at_limit, cap, pedal_eff, standing)
-    return mode, engine_in, (fb1, fb2, locked1, locked2, driven_locked, fb1_hold, fb2_hold)
-
-
-@jit_inline
-def modes_phase(p, src, gear, mode, kin, loads, engine_in, brakes_in, limits, mus, dt):
-    """The tyres' side of the longitudinal modes, and the mode they settle on.
-
-    Slip angles, the friction each element can hold and the peak lateral forces, then
-    :func:`longitudinal_modes`. kin = (vx, vy, yaw_rate, delta, speed, w_blend); loads = (fz1, fz2, grade, drag);
-    engine_in and brakes_in as :func:`drive_phase` returns them. Returns ((alpha1, alpha2),
-    (s1x, s2x), and longitudinal_modes' two tuples)."""
-    vx, vy, yaw_rate, delta, speed, w_blend = kin
-    fz1, fz2, grade, drag = loads
-    _, w_e_joined, w_in, t_e, _, cap, pedal_eff, standing = engine_in
-    _, _, locked1, locked2, _, fb1_hold, fb2_hold = brakes_in
-    alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta, fz1, fz2, mus, dt)
-    stuck = src[S.STUCK] > 0.5 or vx == 0.0
-    roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
-        p, vx, grade, fz1, fz2, fb1_hold, fb2_hold, locked1, locked2, vfx, vfy, vrx, vry, delta, speed, limits
-    )
-    d1_max, d2_max = peak_lateral_forces(p, fz1, fz2, mus)
-    body = (stuck, vx, vy, yaw_rate, delta, math.cos(delta), math.sin(delta), w_blend, grade, drag)
-    limit_driven = limits[1] if p[P.DRIVEN_REAR] > 0.5 else limits[0]
-    brake_state = (fb1_hold, fb2_hold, locked1, locked2, cap1, cap2, roll, limit_driven)
-    tyres = (alpha1, alpha2, d1_max, d2_max, s1y, s2y)
-    drive = (pedal_eff, t_e, w_e_joined, w_in, cap, standing)
-    modes, along_x = longitudinal_modes(p, gear, mode, drive, body, tyres, brake_state, dt)
-    return (alpha1, alpha2), (s1x, s2x), modes, along_x
-
-
-@jit_inline
-def body_phase(p, gear, kin, modes, along_x, limits, locks, slides, bank, dt):
-    """The settled mode's forces on the road, and the lateral and yaw motion they drive.
-
-    docs/reference/equations.md#brakes, #equations-of-motion. kin, modes and along_x as
-    :func:`modes_phase` has them, locks = (locked1, locked2), slides = (s1x, s2x).
-    Returns (fx1, fx2, vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2)."""
-    vx, vy, yaw_rate, delta, speed, w_blend = kin
-    _, _, f_trac, _, locked_mass, j_front, j_rear, fy1, fy2, _ = modes
-    udot, _, stuck_new, fric, fbe1, fbe2, friction_cap = along_x
-    share = fric / friction_cap if friction_cap > 0.0 else 0.0
-    drive = (f_trac, j_front, j_rear, locked_mass, udot)
-    at_rest = stuck_new or speed <= 1e-9
-    fx1, fx2 = applied_longitudinal_forces(
-        p, gear, share, limits, (fbe1, fbe2), locks[0], locks[1], slides, at_rest, drive
-    )
-    vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = lateral_motion(
-        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt
-    )
-    return fx1, fx2, vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2
+# ---- the thesis variant's step ----------------------------------------------------------------
 
 
 @jit_inline
 def evaluate(p, tab, x0, x, u, dt, y, advance):
-    """One step's phases: outputs of the current row into ``y`` and, with ``advance``,
-    the next state into ``x``."""
+    """The thesis variant's step (the report's model): outputs of the current row into ``y``
+    and, with ``advance``, the next state into ``x``. The engine turns with the wheels, the
+    clutch is rigid (eq. 1-1), the tyres are the vehicle file's Magic Formula at the static
+    axle loads, and the car is held at rest by its friction elements (stiction)."""
     src, reset, gearbox_in, timers, road_in, kin0, loads = boundary_phase(p, x0, x, u, dt)
-    gear, mode, engine_mode, _, _ = gearbox_in
+    gear, mode, engine_mode, automatic, interrupted = gearbox_in
     crank_time, shift_timer = timers
     grade, bank, road_out, filters = road_in
     (vx, vy, yaw_rate, delta), (fz1, fz2, drag) = kin0, loads
-    dynamic = p[P.F_ENGINE_DYNAMIC] > 0.5
     mus = road_friction_phase(p, u)
     limits = (mus[0] * fz1, mus[1] * fz2)
-    mode, engine_in, brakes_in = drive_phase(p, tab, src, u, gearbox_in, (fz1, fz2), limits, dt)
-    w_e, w_e_joined, w_in, t_e, gov_at_limit, cap, _, standing = engine_in
-    fb1, fb2, locked1, locked2, driven_locked, _, _ = brakes_in
+    ratio = ratio_of(p, gear)
+    to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
+    w_e = abs(driveline.input_speed(vx, to_engine, ratio))
+    t_e, _ = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
+    fb1, fb2, locked1, locked2 = brakes_phase(p, u, fz1, fz2, limits)
+    driven_locked = locked2 if p[P.DRIVEN_REAR] > 0.5 else locked1
+    _, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    mode = thesis_clutch_mode(gear, pedal_eff)
 
     speed = math.sqrt(vx * vx + vy * vy)
-    w_blend = lateral.blend_weight(speed, p[P.KIN_BELOW], p[P.DYN_ABOVE]) if p[P.F_KIN_BLEND] > 0.5 else 1.0
-    kin = (vx, vy, yaw_rate, delta, speed, w_blend)
-    alphas, slides, modes, along_x = modes_phase(
-        p, src, gear, mode, kin, (fz1, fz2, grade, drag), engine_in, brakes_in, limits, mus, dt
+    alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta)
+    stuck = src[S.STUCK] > 0.5 or vx == 0.0
+    roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
+        p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed, limits
     )
-    mode, hint, t_load, phi1 = modes[0], modes[1], modes[3], modes[9]
-    udot, vx_new, stuck_new = along_x[0], along_x[1], along_x[2]
+    d1_max, d2_max = peak_lateral_forces(p, mus)
+    f_trac = thesis_traction(p, gear, driven_locked, pedal_eff, t_e)
+    fy1, fy2 = axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, locked1, locked2, s1y, s2y)
+    friction_cap = cap1 + cap2 + roll
+    udot, vx_new, stuck_new, fric = longitudinal_motion(
+        p, stuck, vx, math.cos(delta), f_trac, grade, drag, friction_cap, dt
+    )
 
-    engine_in = (w_e_joined, w_in, t_e, t_load, cap, hint)
-    w_e_new, mode = engine_speed_after(p, standing, gear, mode, engine_in, vx_new, stuck_new, driven_locked, dt)
+    w_in_new = 0.0 if driven_locked else driveline.input_speed(vx_new, to_engine, ratio)
     engine_mode, crank_time, w_e_new = engine_mode_phase(
-        p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt
+        p, engine_mode, crank_time, w_e, abs(w_in_new), False, mode, dt
     )
-    fx1, fx2, vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = body_phase(
-        p, gear, kin, modes, along_x, limits, (locked1, locked2), slides, bank, dt
+    share = fric / friction_cap if friction_cap > 0.0 else 0.0
+    at_rest = stuck_new or speed <= 1e-9
+    fx1, fx2 = applied_longitudinal_forces(p, share, limits, (fb1, fb2), locked1, locked2, (s1x, s2x), at_rest, f_trac)
+    vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = lateral_motion(
+        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, 1.0, stuck_new, dt
     )
 
-    ax = udot - vy * yaw_rate if p[P.F_COUPLED] > 0.5 else udot
-    wheel = driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked)
-    kinematics = (delta, vx, vy, yaw_rate, ax, vy_dot, r_dot)
-    # the clutch passes nothing in neutral, pressed or during an automatic shift: open, truthfully
-    shown = CLUTCH_OPEN if dynamic and (gear == 0 or cap <= 0.0) else mode
-    meters = (wheel, w_e, t_e, fb1 + fb2, gear, shown)
-    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, phi1)
-    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_out, meters, forces, alphas)
+    wheel = 0.0 if driven_locked else vx / p[P.WHEEL_RADIUS]
+    kinematics = (delta, vx, vy, yaw_rate, udot, vy_dot, r_dot)
+    meters = (wheel, w_e, t_e, fb1 + fb2, gear, mode)
+    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, 0.0)
+    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_out, meters, forces, (alpha1, alpha2))
     if not advance:
         return
     powertrain = (w_e_new, engine_mode, crank_time, gear, mode, shift_timer)
-    flags = (stuck_new, ax, u[U.CONTACT_KEY] > 0.5, reset)
+    flags = (stuck_new, udot, u[U.CONTACT_KEY] > 0.5, reset)
     commit(src, x, x[S.STEP_COUNT], dt, (vx_new, vy_new, r_new), powertrain, flags, filters)
-
-
-@jit_inline
-def driven_wheel_speed(p, gear, mode, vx, w_e, driven_locked):
-    """Driven-wheel speed [rad/s]: locked by the brakes, spinning with the engine, or rolling."""
-    radius = p[P.WHEEL_RADIUS]
-    if driven_locked:
-        return 0.0
-    if gear != 0 and p[P.F_ENGINE_DYNAMIC] > 0.5 and mode == CLUTCH_TYRE_SLIP:
-        to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], radius)
-        return driveline.road_speed_of_input(w_e, to_engine, ratio_of(p, gear)) / radius
-    return vx / radius
 
 
 # ---- the default variant: wheels that spin and slip ---------------------------------------

@@ -140,24 +140,19 @@ def test_summary_matches_numpy_on_the_trace():
     assert 55.0 < s["stop_time_s"] < 75.0  # the report's drives brake to a stop after 60 s
 
 
-AXLE_MODE = {"wheels.spin_states": False}
-
-
-@pytest.mark.parametrize("variant", ["thesis", "default"])
 @pytest.mark.parametrize("mu", [0.3, 0.6, 0.85])
-def test_locked_wheel_stopping_distance_is_v0_squared_over_two_mu_g(mu, variant):
-    """No drag or rolling resistance, neutral: both axles lock (brake
-    coefficient 0.9 >= mu), locked wheels do not turn (no rotating inertia),
-    so the car decelerates at mu g whatever its mass and stops after
-    v0^2 / (2 mu g); semi-implicit Euler is within v0 dt."""
+def test_locked_wheel_stopping_distance_is_v0_squared_over_two_mu_g(mu):
+    """The report's model (thesis): no drag or rolling resistance, neutral: both axles lock
+    (brake coefficient 0.9 >= mu), locked axles slide at mu F_z (eq. 1-27) and do not turn,
+    so the car decelerates at mu g whatever its mass and stops after v0^2 / (2 mu g);
+    semi-implicit Euler is within v0 dt. (The wheel model's locked wheels slide at the
+    PAC2002 force at kappa = -1: tests/test_physics_brakes.py.)"""
     v0, dt = 20.0, 0.001
     jobs = [
         Job(
             brake_scenario(v0),
-            # the axle-mode model, whose locked axles slide at mu F_z (the default E90's wheel
-            # model locks to the tyre's sliding force: tests/test_physics_brakes.py)
-            overrides={**NO_RESISTANCE, "environment.road_friction": mu, "body.mass_kg": m, **AXLE_MODE},
-            variant=variant,
+            overrides={**NO_RESISTANCE, "environment.road_friction": mu, "body.mass_kg": m},
+            variant="thesis",
             dt=dt,
         )
         for m in (1200.0, 1800.0)

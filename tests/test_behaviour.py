@@ -9,7 +9,6 @@ import pytest
 
 import singletrack
 from singletrack import Simulator
-from singletrack.params import load_vehicle
 from singletrack.scenario import scenario_from_dict
 from singletrack.signals import INPUT_NAMES, OUTPUT_NAMES
 
@@ -20,9 +19,6 @@ R_DYN, I_FD = 0.308, 3.38
 DMAX = math.radians(33.0)
 IDLE_RPM, MAX_RPM = 750.0, 6500.0
 M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # default: wheels spin with the car (docs/reference/equations.md#final-drive)
-#: The axle-mode model (grip / spin / lock per axle): the default E90 has wheel spin states on,
-#: so tests of that model's own equations ask for it.
-AXLE_MODE_E90 = load_vehicle("bmw_e90_320i").with_values({"wheels.spin_states": False})
 
 
 class Drive:
@@ -368,12 +364,11 @@ def test_automatic_selector_limits_the_highest_gear(variant):
 # ---- handbrake (docs/reference/equations.md#brakes) ------------------------------------------------------------------
 
 
-@both
 @steps
-def test_handbrake_locks_the_rear_axle(variant, dt):
-    """Axle-mode model: a locked axle slides at once with mu F_z against its patch velocity.
-    (The wheel model's locked wheels: tests/test_physics_brakes.py, validation "wheels".)"""
-    d = Drive(variant, dt, vehicle=AXLE_MODE_E90, vx_mps=15.0)
+def test_handbrake_locks_the_rear_axle(dt):
+    """The report's model: a locked axle slides at once with mu F_z against its patch velocity.
+    (The wheel model's locked wheels: tests/test_physics_brakes.py, validation "braking".)"""
+    d = Drive("thesis", dt, vx_mps=15.0)
     y = d.hold(1.5, handbrake=1.0, steering_wheel=0.1)
     fx2, fy2, fz2 = y["fx_rear_n"], y["fy_rear_n"], y["fz_rear_n"]
     moving = np.hypot(y["vx_mps"], y["vy_mps"]) > 0.5
@@ -396,24 +391,39 @@ def test_handbrake_holds_a_parked_car_on_a_slope(variant):
     assert np.all(y["vx_mps"] == 0.0)
 
 
+def _engine_drag(rpm):
+    """The E90's closed-throttle drag torque [N m] between its table points 3000 and 4000 rpm."""
+    return 22.0 + (28.0 - 22.0) * (rpm - 3000.0) / 1000.0
+
+
+def _resistance(v):
+    q = 0.5 * 1.2 * 2.18 * v * v
+    return (F0 + 5.2e-7 * v * v) * (M * G - 0.1 * q) + 0.29 * q
+
+
 def test_engine_braking_in_gear_by_hand():
     """20 m/s in 3rd, clutch locked, throttle 0: omega_e = 20 / 0.308 * 1.66 * 3.38 = 364.3 rad/s
     (3479 rpm), drag 24.87 N m from the table; the wheels drive the engine, so the force is
-    T_drag i_g i_fd / (eta r) = 503.5 N (docs/reference/equations.md#gearbox both ways) and with R(20) = 332.4 N,
-    a_x = -(503.5 + 332.4) / m_app, m_app = 1400 + 4.8/r^2 + 0.15 (1.66 * 3.38)^2 / r^2."""
-    d = Drive("default", vehicle=AXLE_MODE_E90, vx_mps=20.0, gear=3)  # the apparent mass: axle mode
-    y = d.hold(0.001, manual_gear_stick=3)
-    w_e = 20.0 / R_DYN * 1.66 * I_FD
-    rpm = w_e * 30 / math.pi
-    drag = 22.0 + (28.0 - 22.0) * (rpm - 3000.0) / 1000.0
-    assert y["engine_speed_rpm"][0] == pytest.approx(rpm)
-    assert y["engine_torque_nm"][0] == pytest.approx(-drag)
-    f_engine = drag * 1.66 * I_FD / (0.9 * R_DYN)
-    q = 0.5 * 1.2 * 2.18 * 400.0
-    resist = (F0 + 5.2e-7 * 400.0) * (M * G - 0.1 * q) + 0.29 * q
+    T_drag i_g i_fd / (eta r) = 503.5 N (docs/reference/equations.md#gearbox both ways). The
+    wheel model: once the tyres have taken the drag up (their relaxation, some 0.1 s), the car,
+    the wheels and the engine turning with them decelerate together,
+    a_x = -(F_engine + R(V)) / m_app with m_app = m + J_w/r^2 + J_e (i_g i_fd)^2 / r^2, at the
+    row's engine speed and road speed (the tyres' slip of a few tenths of a percent makes the
+    wheels turn a little slower than u / r: within 1e-3)."""
+    d = Drive("default", vx_mps=20.0, gear=3)
+    y = d.hold(0.6, manual_gear_stick=3)
+    rpm0 = 20.0 / R_DYN * 1.66 * I_FD * 30 / math.pi
+    assert y["engine_speed_rpm"][0] == pytest.approx(rpm0)
+    assert y["engine_torque_nm"][0] == pytest.approx(-_engine_drag(rpm0))
+    assert _engine_drag(rpm0) * 1.66 * I_FD / (0.9 * R_DYN) == pytest.approx(503.5, abs=0.5)
     m_app = M + 4.8 / R_DYN**2 + 0.15 * (1.66 * I_FD) ** 2 / R_DYN**2
-    assert y["ax_mps2"][0] == pytest.approx(-(f_engine + resist) / m_app, rel=1e-9)
-    assert f_engine == pytest.approx(503.5, abs=0.5)
+    for k in range(300, 600, 50):
+        rpm = y["engine_speed_rpm"][k]
+        assert y["clutch_state"][k] == 2
+        assert rpm == pytest.approx(y["wheel_speed_rear_rpm"][k] * 1.66 * I_FD, rel=1e-12)
+        assert y["engine_torque_nm"][k] == pytest.approx(-_engine_drag(rpm), rel=1e-12)
+        f_engine = _engine_drag(rpm) * 1.66 * I_FD / (0.9 * R_DYN)
+        assert y["ax_mps2"][k] == pytest.approx(-(f_engine + _resistance(y["vx_mps"][k])) / m_app, rel=1e-3)
 
 
 @both

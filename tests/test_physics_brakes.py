@@ -13,9 +13,6 @@ from singletrack.validation import pac2002_reference as ref
 
 M, G, A, B, H = 1400.0, 9.81, 1.38, 1.38, 0.52
 L = A + B
-#: The axle-mode model (grip / spin / lock per axle), whose brakes saturate at mu F_z per
-#: axle as the report's eq. 1-27; the default E90 has wheel spin states on.
-AXLE_MODE = {"wheels.spin_states": False}
 
 
 def test_dynamic_axle_loads_at_minus_5_mps2():
@@ -75,10 +72,10 @@ def test_unsaturated_braking_force_is_coefficient_times_weight(variant):
     assert y["ax_mps2"] < -y["brake_force_n"] / m_app  # brakes plus resistance
 
 
-@pytest.mark.parametrize("variant", ["default", "thesis"])
-def test_saturated_brakes_give_the_friction_limit(variant):
-    # mu = 0.5 < 0.9: each axle saturates at mu F_z; total = mu m g (no lift in the thesis)
-    rows = _brake_run(variant, 0.5, 1.0, values=AXLE_MODE)
+def test_saturated_brakes_give_the_friction_limit():
+    # the report's model: mu = 0.5 < 0.9: each axle saturates at mu F_z; total = mu m g (no
+    # lift in the thesis). The wheel model's brakes are torques: the tests above and below.
+    rows = _brake_run("thesis", 0.5, 1.0)
     y = rows[-1]
     total = y["fz_front_n"] + y["fz_rear_n"]
     assert y["brake_force_n"] == pytest.approx(0.5 * total, rel=1e-9)
@@ -98,14 +95,13 @@ def test_no_oscillation_of_the_load_transfer():
     assert np.all(np.abs(d) < 5.0)
 
 
-@pytest.mark.parametrize("variant", ["default", "thesis"])
-def test_locked_wheels_decelerate_at_mu_g(variant):
-    """Both axles locked (mu = 0.5 < 0.9 pedal coefficient): the tyres slide, so the whole
-    friction force is mu F_z (no rolling resistance on top: it would exceed the friction
-    limit) and the wheels do not turn (their inertia takes no part):
-    m a_x = -mu (F_z1 + F_z2) - F_aero exactly. (The axle-mode model; the wheel model's
-    locked wheels are the next test.)"""
-    rows = _brake_run(variant, 0.5, 1.0, v0=20.0, seconds=0.5, values=AXLE_MODE)
+def test_locked_wheels_decelerate_at_mu_g():
+    """The report's model: both axles locked (mu = 0.5 < 0.9 pedal coefficient): the tyres
+    slide, so the whole friction force is mu F_z (no rolling resistance on top: it would
+    exceed the friction limit) and the wheels do not turn (their inertia takes no part):
+    m a_x = -mu (F_z1 + F_z2) - F_aero exactly. (The wheel model's locked wheels are the
+    next test.)"""
+    rows = _brake_run("thesis", 0.5, 1.0, v0=20.0, seconds=0.5)
     for y in rows[10::50]:
         v = y["vx_mps"]
         drag = 0.5 * 1.2 * 2.18 * 0.29 * v * v
@@ -141,16 +137,28 @@ def test_a_slope_steeper_than_the_grip_slides_down_with_locked_wheels(variant):
     """mu = 0.3 on a 40 % slope, brakes fully on: mu cos(a) < sin(a), the car slides down with
     a = -g (sin a - mu cos a) (less the tiny aero drag), docs/reference/equations.md#longitudinal-motion "on a slope
     steeper than the
-    holding force, the car rolls". The axle-mode model (mu F_z per locked axle)."""
-    veh = load_vehicle().with_values({"environment.road_friction": 0.3, **AXLE_MODE})
+    holding force, the car rolls". Thesis: mu F_z per locked axle, exactly. Default (the wheel
+    model): the tyres can hold no more than their peak, mu_peak F_z with mu_peak of the
+    independent PAC2002 evaluation, and mu_peak cos(a) < sin(a) too, so it slides down."""
+    veh = load_vehicle().with_values({"environment.road_friction": 0.3})
     sim = Simulator(vehicle=veh, variant=variant)
     zf = 0.4 * L
     rows = [sim.step({"z_fr": zf, "z_fl": zf, "brake_pedal": 1.0}) for _ in range(1000)]
     al = math.atan(0.4)
+    tm = veh.tyre_model
+    kappas = np.linspace(-1.0, 1.0, 2001)
     for y in rows[1::100]:
         drag = 0.5 * 1.2 * 2.18 * 0.29 * y["vx_mps"] ** 2
         fz = y["fz_front_n"] + y["fz_rear_n"]
         # default: F_z1 + F_z2 = m g cos(a) - lift; thesis: the report's static loads, m g
         assert fz == pytest.approx(M * G * (math.cos(al) if variant == "default" else 1.0), rel=1e-3)
-        assert M * y["ax_mps2"] == pytest.approx(-M * G * math.sin(al) + 0.3 * fz + drag, rel=1e-9)
+        if variant == "thesis":
+            assert M * y["ax_mps2"] == pytest.approx(-M * G * math.sin(al) + 0.3 * fz + drag, rel=1e-9)
+        else:
+            peak = sum(
+                float(np.max(np.abs(ref.axle(c, kappas, np.zeros_like(kappas), y[f"fz_{axle}_n"], 0.3)[0])))
+                for c, axle in ((tm.front, "front"), (tm.rear, "rear"))
+            )
+            assert peak < M * G * math.sin(al)
+            assert abs(M * y["ax_mps2"] + M * G * math.sin(al) - drag) <= peak * (1.0 + 1e-9)
     assert rows[-1]["vx_mps"] < -0.5

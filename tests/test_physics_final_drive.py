@@ -1,19 +1,11 @@
 """Final drive, traction and rotating inertia (docs/reference/equations.md#final-drive, eq. 1-9 ... 1-11)."""
 
+import numpy as np
 import pytest
 
 from singletrack.physics import final_drive
 
 M, JW, JE, R = 1400.0, 4 * 1.2, 0.15, 0.308
-#: The axle-mode model (grip / spin / lock per axle, apparent mass): the default E90 has wheel
-#: spin states on, so the tests of that model's own equations ask for it.
-AXLE_MODE = {"wheels.spin_states": False}
-
-
-def _vehicle(axle_mode):
-    from singletrack.params import load_vehicle
-
-    return load_vehicle().with_values(AXLE_MODE) if axle_mode else load_vehicle()
 
 
 def test_wheel_torque_traction_force_and_wheel_speed():
@@ -41,10 +33,10 @@ def test_traction_limit_and_first_gear_reaches_it():
     assert peak > limit
 
 
-def _launch(variant, gear=1, seconds=3.0, axle_mode=False):
+def _launch(variant, gear=1, seconds=3.0):
     from singletrack import Simulator
 
-    sim = Simulator(vehicle=_vehicle(axle_mode), variant=variant)
+    sim = Simulator(variant=variant)
     for _ in range(500):
         sim.step({"manual_gear_stick": gear, "clutch_pedal": 1.0})
     for _ in range(300):
@@ -74,23 +66,41 @@ def test_axle_forces_obey_newton_on_the_body(variant):
         assert lhs == pytest.approx(rhs, rel=1e-6, abs=1e-6)
 
 
-def test_traction_never_exceeds_the_friction_limit_in_a_full_throttle_launch():
-    """Axle-mode model: traction saturates at mu F_z and the spinning wheels turn with the engine."""
-    rows = _launch("default", axle_mode=True)
-    ratio = max(y["fx_rear_n"] / y["fz_rear_n"] for y in rows)
-    assert ratio <= 1.0 + 1e-9
-    assert ratio > 0.99  # docs/reference/equations.md#final-drive: first gear at full throttle reaches the limit
-    # wheelspin: the engine (and the driven wheels) turn faster than the road speed gives
-    flare = [y for y in rows if y["engine_speed_rpm"] > y["vx_mps"] / R * 4.35 * 3.38 * 30 / 3.141592653589793 * 1.05]
-    assert flare and all(
-        abs(y["wheel_speed_rpm"] * 4.35 * 3.38 - y["engine_speed_rpm"]) < 1e-6 * y["engine_speed_rpm"] for y in flare
+def test_traction_never_exceeds_the_tyres_peak_in_a_full_throttle_launch():
+    """The wheel model, clutch dropped at full throttle in 1st: the rear tyres' force stays
+    within the peak F_x of the independent PAC2002 evaluation at the row's rear load (two tyres
+    at half of it each, no side force), gets within 2 % of it, and the driven wheels spin:
+    faster than the road speed gives, with the engine turning with them once the clutch locks."""
+    from singletrack.params import load_vehicle
+    from singletrack.validation import pac2002_reference as ref
+
+    rear = {**load_vehicle().tyre_model.rear, "PHX1": 0.0, "PHX2": 0.0, "PVX1": 0.0, "PVX2": 0.0}
+    kappas = np.linspace(0.0, 1.0, 20001)
+    rows = _launch("default")
+    use = []
+    for y in rows[::10]:
+        peak = float(np.max(ref.axle(rear, kappas, np.zeros_like(kappas), y["fz_rear_n"], 1.0)[0]))
+        use.append(y["fx_rear_n"] / peak)
+    assert max(use) <= 1.0 + 1e-6
+    assert max(use) > 0.98
+    # a row shows the state the step starts from, and the clutch mode that step ends in
+    spin = [
+        y
+        for y_prev, y in zip(rows[:-1], rows[1:], strict=True)
+        if y["wheel_speed_rear_rpm"] > 1.05 * y["vx_mps"] / R * 30 / np.pi and y["vx_mps"] > 1.0
+        if y_prev["clutch_state"] == 2
+    ]
+    assert len(spin) > 100
+    assert all(
+        abs(y["wheel_speed_rear_rpm"] * 4.35 * 3.38 - y["engine_speed_rpm"]) < 1e-9 * y["engine_speed_rpm"]
+        for y in spin
     )
 
 
 def _row0(variant, **inputs):
     from singletrack import Simulator
 
-    sim = Simulator(vehicle=_vehicle(variant == "default"), variant=variant, initial={"vx_mps": 10.0, "gear": 2})
+    sim = Simulator(variant=variant, initial={"vx_mps": 10.0, "gear": 2})
     return sim.step(dict({"manual_gear_stick": 2, "throttle_pedal": 1.0}, **inputs))
 
 
@@ -120,33 +130,31 @@ def test_thesis_rigid_driveline_by_hand():
     assert y["ax_mps2"] == pytest.approx((0.5 * F_DRIVE - R10) / M, rel=1e-9)
 
 
-def test_default_locked_clutch_by_hand():
-    """Clutch locked: the engine's inertia joins the apparent mass through (i_g i_fd)^2 / r^2."""
-    y = _row0("default")
-    m_app = M + JW / R**2 + JE * (2.5 * 3.38) ** 2 / R**2
-    assert y["clutch_state"] == 2
-    assert y["ax_mps2"] == pytest.approx((F_DRIVE - R10) / m_app, rel=1e-9)
-
-
 def test_default_slipping_clutch_passes_its_capacity():
     """Clutch pedal at 0.8 in 1st with the engine revving above the gearbox: the clutch passes
-    T_cap = 0.2 * 320 = 64 N m, F = 64 * 4.35 * 0.9 * 3.38 / 0.308 = 2749.6 N, engine inertia
-    not in the apparent mass (axle-mode model)."""
+    T_cap = 0.2 * 320 = 64 N m, T = 64 * 4.35 * 0.9 * 3.38 N m at the rear wheels (the wheel
+    model). Row by row the rear wheels obey J_rear (omega_k+1 - omega_k) / dt = T - r F_x2 -
+    f(u) r F_z2 (the rolling resistance a friction torque on the wheels, docs/model.md), the
+    engine outside their inertia, and it turns faster than they do."""
     from singletrack import Simulator
 
-    sim = Simulator(vehicle=_vehicle(True))
+    sim = Simulator()
     for _ in range(500):
         sim.step({"manual_gear_stick": 1, "clutch_pedal": 1.0})
     for _ in range(300):
         sim.step({"throttle_pedal": 1.0})
     rows = [sim.step({"clutch_pedal": 0.8}) for _ in range(1500)]
-    slipping = [y for y in rows if y["clutch_state"] == 1 and y["vx_mps"] > 0.5]
-    assert len(slipping) > 100
-    f = 64.0 * 4.35 * 0.9 * 3.38 / R
-    assert f == pytest.approx(2749.6, abs=0.5)
-    for y in slipping[::50]:
+    rpm = np.pi / 30.0
+    torque = 64.0 * 4.35 * 0.9 * 3.38
+    assert torque / R == pytest.approx(2749.6, abs=0.5)
+    checked = 0
+    for y, y1 in zip(rows[:-1:50], rows[1::50], strict=True):
+        if not (y["clutch_state"] == 1 and y1["clutch_state"] == 1 and y["vx_mps"] > 0.5):
+            continue
         v = y["vx_mps"]
-        q = 0.5 * 1.2 * 2.18 * v * v
-        res = (0.013 + 5.2e-7 * v * v) * (M * 9.81 - 0.1 * q) + 0.29 * q
-        assert y["ax_mps2"] == pytest.approx((f - res) / (M + JW / R**2), rel=1e-9)
-        assert y["engine_speed_rpm"] > y["wheel_speed_rpm"] * 4.35 * 3.38
+        roll = (0.013 + 5.2e-7 * v * v) * R * y["fz_rear_n"]
+        w_dot = (y1["wheel_speed_rear_rpm"] - y["wheel_speed_rear_rpm"]) * rpm / sim.dt
+        assert 0.5 * JW * w_dot == pytest.approx(torque - R * y["fx_rear_n"] - roll, rel=1e-9, abs=1e-6)
+        assert y["engine_speed_rpm"] > y["wheel_speed_rear_rpm"] * 4.35 * 3.38
+        checked += 1
+    assert checked > 10

@@ -1,4 +1,4 @@
-"""Powertrain edges of the default car, on the wheel model and the axle-mode one: kickdown in
+"""Powertrain edges of the default car (the wheel model): kickdown in
 the automatic, the engine stalled on a slope, and a car parked in gear with the engine off
 (docs/model.md).
 
@@ -29,21 +29,18 @@ M_APP_FREE = M + 4 * 1.2 / R_DYN**2  # wheels turn with the car, the engine stan
 RPM = math.pi / 30.0
 UP_FULL, DOWN_FULL = 6200.0 * RPM, 3000.0 * RPM  # shift map at full throttle [rad/s]
 LOCKED, SLIPPING = 2, 1
-#: The default E90 has wheel spin states on; "axle" is the axle-mode model (grip / spin / lock
-#: per axle), which these edges were first written for.
-MODELS = {"wheels": {}, "axle": {"wheels.spin_states": False}}
 
 
-def e90(model):
-    return load_vehicle("bmw_e90_320i").with_values(MODELS[model])
+def e90():
+    return load_vehicle("bmw_e90_320i")
 
 
 class Drive:
     """A simulator plus the cockpit state: ``hold(seconds, **changes)`` keeps the inputs
     (changed ones updated) for a while and returns the rows as a dict of columns."""
 
-    def __init__(self, dt, variant="default", vehicle=None, model="axle", **initial):
-        self.sim = Simulator(vehicle=vehicle or e90(model), variant=variant, dt=dt, initial=initial or None)
+    def __init__(self, dt, variant="default", vehicle=None, **initial):
+        self.sim = Simulator(vehicle=vehicle or e90(), variant=variant, dt=dt, initial=initial or None)
         self.u = np.zeros(len(INPUT_NAMES))
         self.u[INPUT_NAMES.index("contact_key")] = 1.0
 
@@ -87,8 +84,8 @@ KICKDOWNS = [(20.0, 6, 3), (25.0, 6, 4), (10.0, 4, 1)]
 kickdowns = pytest.mark.parametrize("v0, gear0, target", KICKDOWNS)
 
 
-def kickdown(dt, variant="default", v0=20.0, gear0=6, model="axle"):
-    d = Drive(dt, variant, model=model, vx_mps=v0, gear=gear0)
+def kickdown(dt, variant="default", v0=20.0, gear0=6):
+    d = Drive(dt, variant, vx_mps=v0, gear=gear0)
     before = d.hold(1.0, gear_type_switch=1, automatic_gear=6, throttle_pedal=0.1)
     return before, d.hold(3.0, throttle_pedal=1.0)
 
@@ -120,32 +117,30 @@ def until_upshift(y):
     return ups[0] + 1 if len(ups) else len(y["gear"])
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @kickdowns
-def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target, model):
+def test_kickdown_has_no_deceleration_spike(dt, v0, gear0, target):
     """While the clutch is open the car coasts; when it closes in the new gear the engine
     already turns at the gear's speed, so a_x up to the next upshift is never below the
     coasting deceleration at the kickdown speed (less a 0.1 m/s^2 margin). Before, the
     re-lock in 3rd from 20 m/s jolted at -4.3 m/s^2. (At an upshift the wheel model's rear
     tyres give back their drive deflection, a ring of the wheel on the tyre's spring.)"""
-    before, y = kickdown(dt, "default", v0, gear0, model)
+    before, y = kickdown(dt, "default", v0, gear0)
     bound = -coasting_deceleration(before["vx_mps"][-1]) - 0.1
     assert y["ax_mps2"][: until_upshift(y)].min() >= bound
     # and it drives: in 3rd at full throttle the car speeds up by the end
     assert y["vx_mps"][-1] > before["vx_mps"][-1] + 2.0
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @kickdowns
-def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target, model):
+def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target):
     """The engine is brought to the new gear's input speed during the 0.3 s shift by its own
     torque: up to the next upshift no step of the engine speed exceeds dt T_max / J_e (the
     most its full-load torque can give it), and when the shift ends it turns at the new
     gear's input speed (the driven wheels' speed through the gears: with wheel spin states
     they turn faster than u / r by the tyre's drive slip) with the clutch locked."""
-    before, y = kickdown(dt, "default", v0, gear0, model)
+    before, y = kickdown(dt, "default", v0, gear0)
     ups = np.nonzero(np.diff(y["gear"]) > 0)[0]
     n = len(before["gear"]) + (ups[0] if len(ups) else len(y["gear"]))
     w_e = np.concatenate([before["engine_speed_rpm"], y["engine_speed_rpm"]])[:n] * RPM
@@ -154,7 +149,7 @@ def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target, m
     w_in = input_speed(y["vx_mps"][k_end], target)
     w_wheels = y["wheel_speed_rpm"][k_end] * RPM * I_FD * RATIOS[target - 1]
     assert y["engine_speed_rpm"][k_end] * RPM == pytest.approx(w_wheels, rel=1e-9)
-    assert w_wheels == pytest.approx(w_in, rel=0.005 if model == "axle" else 0.05)
+    assert w_wheels == pytest.approx(w_in, rel=0.05)
     assert y["clutch_state"][k_end] == LOCKED
     # the flare takes the engine up from the old gear's speed: it is needed, not a coincidence
     assert before["engine_speed_rpm"][-1] * RPM < 0.8 * w_in
@@ -163,43 +158,41 @@ def test_kickdown_flare_revs_the_engine_up_continuously(dt, v0, gear0, target, m
 # ---- stall on a slope -------------------------------------------------------------------------
 
 
-def stalled_on(grade, dt, model):
+def stalled_on(grade, dt):
     """1st gear on the slope, brakes held, clutch dumped: the engine stalls; then the brakes
     are let go. Returns the 4.5 s after the release."""
     z = grade_height(grade)
-    d = Drive(dt, model=model)
+    d = Drive(dt)
     d.hold(0.5, manual_gear_stick=1, clutch_pedal=1.0, brake_pedal=1.0, z_fr=z, z_fl=z)
     stall = d.hold(0.5, clutch_pedal=0.0)
     assert stall["engine_speed_rpm"][-1] == 0.0
     return d.hold(4.5, brake_pedal=0.0)
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_stalled_uphill_the_car_settles_without_chatter(dt, model):
+def test_stalled_uphill_the_car_settles_without_chatter(dt):
     """Stalled in 1st on 10 %: the standing engine's breakaway through 1st holds
     60 * 4.35 * 3.38 / 0.308 = 2864 N, more than the grade's m g sin(atan 0.1) = 1367 N, so the
     car stands, the clutch state does not change, and a_x is exactly 0. Before: 1,685 clutch
     toggles in 4.5 s and 1.9 m/s^2 RMS of a_x at 1 ms."""
     hold = T_BREAK * RATIOS[0] * I_FD / R_DYN
     assert M * G * math.sin(math.atan(0.10)) < hold
-    y = stalled_on(0.10, dt, model)
+    y = stalled_on(0.10, dt)
     assert np.count_nonzero(np.diff(y["clutch_state"])) <= 2
     assert np.sqrt(np.mean(y["ax_mps2"] ** 2)) < 0.05
     assert np.all(y["vx_mps"] == 0.0)
     assert y["clutch_state"][-1] == LOCKED
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_key_off_while_climbing_stops_once_and_stays(dt, model):
+def test_key_off_while_climbing_stops_once_and_stays(dt):
     """Key off at 2 m/s in 1st up a 10 % slope: the car slows, stops once and stands (the
     engine's breakaway holds it); u changes sign at most once and the clutch state at most
     twice; once stopped a_x is exactly 0. (Before, on the wheel model: the hold was refused
     when the front wheel's momentum exceeded its rolling resistance, and the car rocked back
     on its tyres to -0.10 m/s; the engine's breakaway also braked it while turning.)"""
     z = grade_height(0.10)
-    d = Drive(dt, model=model, vx_mps=2.0, gear=1)
+    d = Drive(dt, vx_mps=2.0, gear=1)
     d.hold(1.0, manual_gear_stick=1, throttle_pedal=0.3, z_fr=z, z_fl=z)
     y = d.hold(4.5, contact_key=0, throttle_pedal=0.0)
     vx = y["vx_mps"]
@@ -212,12 +205,11 @@ def test_key_off_while_climbing_stops_once_and_stays(dt, model):
     assert np.all(y["ax_mps2"][:k] < 0.0)
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt, model):
+def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt):
     """On 25 % the grade (3333 N) beats the breakaway hold (2864 N) and the rolling resistance:
     the car rolls back at the constant a = -(m g sin - hold - f0 m g cos) / m_app, the engine
-    standing against a slipping clutch; no chatter. m_app = m + J_wheels / r^2 in both models
+    standing against a slipping clutch; no chatter. m_app = m + J_wheels / r^2
     (the engine stands, the wheels turn with the car); with wheel spin states the rear tyre
     carries the hold at a constant slip kappa ~ 0.02, so the wheels turn (1 + kappa) u / r and
     their share of m_app grows by J_wheels kappa / r^2 ~ 1 kg: 0.07 %, within the 1 %.
@@ -225,7 +217,7 @@ def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt, model)
     theta = math.atan(0.25)
     hold = T_BREAK * RATIOS[0] * I_FD / R_DYN
     a_hand = -(M * G * math.sin(theta) - hold - F0 * M * G * math.cos(theta)) / M_APP_FREE
-    y = stalled_on(0.25, dt, model)
+    y = stalled_on(0.25, dt)
     ax = y["ax_mps2"]
     k1 = int(round(0.5 / dt))
     assert ax[k1:] == pytest.approx(a_hand, rel=0.01)
@@ -236,10 +228,9 @@ def test_stalled_on_a_slope_steeper_than_the_hold_rolls_back_smoothly(dt, model)
 # ---- parked in gear, engine off -----------------------------------------------------------------
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
 @pytest.mark.parametrize("grade", [0.15, -0.15, 0.03, -0.03])
-def test_parked_in_gear_with_the_engine_off_holds(dt, grade, model):
+def test_parked_in_gear_with_the_engine_off_holds(dt, grade):
     """Key off with the clutch pressed (the engine stops), 1st gear, the clutch released on
     the foot brake, then the brake let go: on 15 % the grade asks m g sin(atan 0.15) = 2036 N,
     within the 2864 N the breakaway holds through 1st, so the car stands for 20 s (before: it
@@ -248,7 +239,7 @@ def test_parked_in_gear_with_the_engine_off_holds(dt, grade, model):
     wheels, more than their brakes' 1903 N m)."""
     assert M * G * math.sin(math.atan(abs(grade))) < T_BREAK * RATIOS[0] * I_FD / R_DYN
     z = grade_height(grade)
-    d = Drive(dt, gear=1, model=model)
+    d = Drive(dt, gear=1)
     stop = d.hold(6.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, clutch_pedal=1.0, z_fr=z, z_fl=z)
     assert stop["engine_speed_rpm"][-1] == 0.0  # its drag has stopped it (in about 5.3 s)
     d.hold(0.5, clutch_pedal=0.0)
@@ -258,12 +249,11 @@ def test_parked_in_gear_with_the_engine_off_holds(dt, grade, model):
     assert np.all(y["clutch_state"] == LOCKED)
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt, model):
+def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt):
     """The same car with ``engine.breakaway_torque_nm = 0`` rolls down 15 %: it is the
     breakaway torque that holds, nothing else."""
-    vehicle = e90(model).with_values({"engine.breakaway_torque_nm": 0.0})
+    vehicle = e90().with_values({"engine.breakaway_torque_nm": 0.0})
     z = grade_height(-0.15)
     d = Drive(dt, vehicle=vehicle, gear=1)
     d.hold(1.0, contact_key=0, manual_gear_stick=1, brake_pedal=1.0, z_fr=z, z_fl=z)
@@ -271,13 +261,12 @@ def test_without_breakaway_torque_a_parked_car_rolls_downhill(dt, model):
     assert y["x_m"][-1] > 5.0
 
 
-@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("dt", STEPS)
-def test_clutch_let_in_at_speed_with_the_engine_off_turns_it_up_through_the_clutch(dt, model):
+def test_clutch_let_in_at_speed_with_the_engine_off_turns_it_up_through_the_clutch(dt):
     """Rolling at 5 m/s in 2nd with the engine off and the clutch pressed, then released: the
     slipping clutch brings the engine up to the input speed (5 / 0.308 * 3.38 * 2.5 = 137 rad/s)
     over several steps, each no larger than dt (T_cl,max + T_drag) / J_e, not in one jump."""
-    d = Drive(dt, model=model, vx_mps=5.0, gear=2)
+    d = Drive(dt, vx_mps=5.0, gear=2)
     d.hold(0.5, contact_key=0, manual_gear_stick=2, clutch_pedal=1.0)
     y = d.hold(1.0, clutch_pedal=0.0)
     w_e = y["engine_speed_rpm"] * RPM
@@ -287,4 +276,4 @@ def test_clutch_let_in_at_speed_with_the_engine_off_turns_it_up_through_the_clut
     # (about 14 N m * 8.45 / 0.308 m over C_kappa = 149 kN: 0.3 %)
     w_wheels = y["wheel_speed_rpm"][-1] * RPM * I_FD * RATIOS[1]
     assert w_e[-1] == pytest.approx(w_wheels, rel=1e-9)
-    assert w_wheels == pytest.approx(input_speed(y["vx_mps"][-1], 2), rel=1e-6 if model == "axle" else 0.01)
+    assert w_wheels == pytest.approx(input_speed(y["vx_mps"][-1], 2), rel=0.01)

@@ -8,7 +8,7 @@ import pytest
 import singletrack
 from singletrack.cli import main
 from singletrack.errors import ScenarioError
-from singletrack.params import load_vehicle
+from singletrack.params import Vehicle, load_vehicle, vehicle_from_dict
 from singletrack.scenario import load_scenario, scenario_from_dict
 from singletrack.validation import run_battery, theory
 from singletrack.validation.core import Metric
@@ -131,15 +131,26 @@ def test_coast_down_reference_is_linear_without_speed_terms():
     assert np.allclose(v, 20.0 - a * t, rtol=0, atol=1e-8)
 
 
+def _coefficient_brakes(overrides: dict) -> Vehicle:
+    """The E90 with ``overrides`` and without its brake torques: the report's coefficient
+    brakes (eq. 1-23), as a file without [brakes] front/rear_torque_max_nm brakes."""
+    values = load_vehicle().with_values(overrides).values
+    data: dict = {}
+    for path, value in values.items():
+        if path not in ("brakes.front_torque_max_nm", "brakes.rear_torque_max_nm"):
+            section, _, key = path.rpartition(".")
+            (data.setdefault(section, {}) if section else data)[key] = value
+    return vehicle_from_dict(data)
+
+
 def test_stopping_distance_reference_is_v2_over_2a_without_resistance():
     car = theory.Car.from_vehicle(
-        load_vehicle().with_values(
+        _coefficient_brakes(
             {
                 "aero.drag_coefficient": 0.0,
                 "aero.lift_coefficient": 0.0,
                 "rolling_resistance.k_s2pm2": 0.0,
                 "rolling_resistance.f0": 0.0,
-                "wheels.spin_states": False,  # the report's coefficient brakes (the wheel model's torques: below)
             }
         )
     )
@@ -153,8 +164,8 @@ def test_linear_single_track_reference_matches_the_textbook_forms():
     c1, c2 = car.cornering_stiffness()
     # the E90's PAC2002 tyre (wheel spin states), its LKY (4 digits) scaled to B C F_z of [tyre_front]
     assert c1 == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76, rel=1e-4)
-    axle_mode = theory.Car.from_vehicle(load_vehicle().with_values({"wheels.spin_states": False}))
-    assert axle_mode.cornering_stiffness()[0] == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76)
+    report = theory.Car.from_vehicle(load_vehicle(), variant="thesis")  # B C mu F_z,static itself
+    assert report.cornering_stiffness()[0] == pytest.approx(11.2 * 1.3 * 1400 * 9.81 * 1.38 / 2.76)
     k = car.understeer_gradient()
     assert math.degrees(k) * 9.81 == pytest.approx(0.916, abs=0.001)  # deg/g, docs/reference/vehicle-data.md says ~0.9
     u = 25.0
@@ -251,13 +262,8 @@ def test_bad_paths_are_rejected_naming_the_key(data, message):
 
 def test_locked_wheel_stopping_reference_is_v2_over_2_mu_g():
     car = theory.Car.from_vehicle(
-        load_vehicle().with_values(
-            {
-                "aero.drag_coefficient": 0.0,
-                "aero.lift_coefficient": 0.0,
-                "environment.road_friction": 0.5,
-                "wheels.spin_states": False,  # the coefficient brakes; the wheel model's: pac_stopping_distance
-            }
+        _coefficient_brakes(
+            {"aero.drag_coefficient": 0.0, "aero.lift_coefficient": 0.0, "environment.road_friction": 0.5}
         )
     )
     s, _ = theory.stopping_distance(car, 20.0)

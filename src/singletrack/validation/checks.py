@@ -147,12 +147,9 @@ def check_steady_state(ctx: Context) -> CheckResult:
 
 
 def _has_transfer(ctx: Context) -> bool:
-    """Whether the car's axles see the lateral load transfer (the wheel model's PAC2002 pairs)."""
-    return (
-        ctx.variant == "default"
-        and ctx.vehicle.tyre_model is not None
-        and bool(ctx.vehicle.values.get("wheels.spin_states", False))
-    )
+    """Whether the car's axles see the lateral load transfer (the wheel model's PAC2002 pairs:
+    every file in the default variant)."""
+    return ctx.variant == "default" and ctx.vehicle.tyre_model is not None
 
 
 def check_understeer_ramp(ctx: Context) -> CheckResult:

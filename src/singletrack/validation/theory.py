@@ -543,9 +543,9 @@ class Car:
 
 
 def _pac_tyres(v: Vehicle, variant: str) -> tuple[dict[str, float], dict[str, float]] | None:
-    """The PAC2002 coefficients of a default-variant car with wheel spin states, with the
-    longitudinal shifts the model drops (docs/model.md "Tyre shifts dropped")."""
-    if variant != "default" or v.tyre_model is None or not v.values.get("wheels.spin_states", False):
+    """The PAC2002 coefficients of a default-variant car (the wheel model, every file), with
+    the longitudinal shifts the model drops (docs/model.md "Tyre shifts dropped")."""
+    if variant != "default" or v.tyre_model is None:
         return None
     no_shift = {"PHX1": 0.0, "PHX2": 0.0, "PVX1": 0.0, "PVX2": 0.0}
     return {**v.tyre_model.front, **no_shift}, {**v.tyre_model.rear, **no_shift}

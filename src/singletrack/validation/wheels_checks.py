@@ -1,4 +1,4 @@
-"""Validation of the wheels that spin and slip (``[wheels] spin_states = true``).
+"""Validation of the wheels that spin and slip (the default variant's wheel model).
 
 References use no model code: straight-line stopping distances integrated with load transfer
 and drag, the tyre's sliding (kappa = -1) and peak force taken from the independent numpy
@@ -58,12 +58,7 @@ def check_wheels(ctx: Context) -> CheckResult:
             None,
             ["the thesis variant has no wheel spin states"],
         )
-    # the default E90 has them on; a vehicle file that has not is checked with them switched on
-    veh = (
-        ctx.vehicle
-        if ctx.vehicle.values.get("wheels.spin_states", False)
-        else ctx.vehicle.with_values({"wheels.spin_states": True})
-    )
+    veh = ctx.vehicle  # every file runs the wheel model in the default variant
     # a file with brake torques brakes as it is (the E90's lock its wheels on dry); one with the
     # report's coefficients cannot lock them, and is checked with PANIC_BRAKES
     torques = "brakes.front_torque_max_nm" in veh.values

@@ -9,6 +9,8 @@ locked, J_e (i_g i_fd / r)^2 joins the mass. The shift map by hand gives the kic
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..results import Result
@@ -31,6 +33,32 @@ def _balance(car: theory.Car, w_e: np.ndarray, v: np.ndarray, gear: int, locked:
     ig = car.ratios[gear - 1] * car.i_fd
     force = np.array([car.eta * car.full_load(w) * ig / car.r - car.resistance(x) for w, x in zip(w_e, v, strict=True)])
     return force / car.m_app(gear if locked else None)
+
+
+def early_lock(car: theory.Car, slip0: float, rise: float, w_lock: float, dt: float) -> float:
+    """How long before the end of the inertia phase [s] its clutch may lock. The engine is
+    planned to lose the slip s in the time left tau (docs/model.md "Automatic gearbox"),
+    s' = -s / tau, while the new gear's input speed rises at ``rise`` = c [rad/s^2], so
+    s(tau) = tau (s0 / T - c ln(T / tau)) (T the inertia phase); the clutch locks once
+    J_e s <= dt T_cap, what its capacity (the driver's T_max at ``w_lock``) closes in a step."""
+    big_t = car.inertia_phase
+    c = max(rise, 0.0)
+    limit = dt * car.full_load(w_lock) / car.j_e
+
+    def slip(tau: float) -> float:
+        return tau * (slip0 / big_t - c * math.log(big_t / tau))
+
+    lo = big_t * math.exp(-slip0 / (c * big_t)) if c > 0.0 else 0.0  # where s reaches 0
+    hi = big_t
+    if slip(hi) <= limit:
+        return big_t
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid <= 0.0 or slip(mid) <= limit:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def _upshift(res, dt: float, old: int, torque_phase: float):
@@ -79,6 +107,13 @@ def check_shifts(ctx: Context) -> CheckResult:
             a_new = float(_balance(car, w_e[lock : lock + 1], v[lock : lock + 1], old + 1, locked=True)[0])
             end = lock + int(round(0.5 / dt))
             shift = f"{old}-{old + 1} at {dt * 1e3:g} ms"
+            i_new = car.ratios[old] * car.i_fd
+            slip0 = float(w_e[k_i] - v[k_i] / car.r * i_new)
+            # the new gear's input speed: the driven wheels', which speed up with the car and their slip
+            w_in = res["wheel_speed_rear_rpm" if car.driven_rear else "wheel_speed_front_rpm"] * theory.RPM * i_new
+            half = (k_i + lock) // 2
+            rise = float((w_in[lock] - w_in[half]) / ((lock - half) * dt)) if lock > half else 0.0
+            early = early_lock(car, slip0, rise, float(w_in[lock]), dt)
             metrics += [
                 Metric(
                     f"{shift}: inertia phase a_x, largest deviation from the slipping clutch's balance",
@@ -88,7 +123,13 @@ def check_shifts(ctx: Context) -> CheckResult:
                     "m/s²",
                     "max",
                 ),
-                Metric(f"{shift}: inertia phase duration", car.inertia_phase, (lock - k_i) * dt, 2.001 * dt, "s"),
+                Metric(
+                    f"{shift}: inertia phase duration",
+                    car.inertia_phase,
+                    (lock - k_i) * dt,
+                    max(2.001 * dt, early + 1.001 * dt),
+                    "s",
+                ),
                 Metric(
                     f"{shift}: largest a_x from the inertia phase on, over the new gear's locked balance",
                     0.0,
@@ -172,9 +213,11 @@ def check_shifts(ctx: Context) -> CheckResult:
         [
             "inertia-phase a_x ±0.1 m/s²: the rear tyre's force follows the clutch torque with its relaxation "
             "length (σ/u ≈ 25 ms), and the balance leaves out the tyre's slip changing;",
-            "inertia phase ±2 steps: it starts at a step boundary and the clutch locks once the slip is "
-            "within what its capacity closes in one step (dt T_cap / J_e: at 10 ms about 1.5 steps of the "
-            "slip's fall);",
+            "inertia phase ±2 steps, or one step more than the clutch may lock early: it starts at a step "
+            "boundary and the clutch locks once the slip is within what its capacity closes in one step, "
+            "J_e s ≤ dt T_max, the slip s(τ) = τ (s0/T − c ln(T/τ)) of the engine planned to lose it in the "
+            "time τ left while the new gear's input speed (the driven wheels', measured over the phase's second "
+            "half) rises at c (at 10 ms about 1.5 steps of the E90's slip fall; a stronger engine locks earlier);",
             "surge ≤ 0.5 m/s² and dip ≥ 40 % of the old gear's drive: what a driver feels as a smooth "
             "full-throttle upshift (issue #19), the slipping clutch's level lying above the locked one by the "
             "engine's inertia share of the mass;",

@@ -6,19 +6,20 @@ and writes the outputs of the *current* row into ``y`` (index ``Y``, SI units).
 Everything the car remembers is in ``x``; ``x0`` is the state a reset returns to.
 ``vehicle_outputs`` gives the same row without touching ``x``.
 
-The step is a sequence of phases, as the report's block diagram: events (reset,
-key, gear) -> road -> steering -> axle loads -> engine -> brakes -> clutch ->
-tyre kinematics -> longitudinal modes (driveline, tyres, body with stiction) ->
-engine speed -> applied forces -> lateral and yaw motion -> outputs -> integration.
-Each phase reads the state the step starts from (``src``: ``x``, or ``x0`` on a
-reset) and returns its results; only the last phase writes the next state.
+Two models, one per variant: :func:`evaluate_wheels` (default, every vehicle file: wheel
+spin states, transient slip, PAC2002 tyres, driver aids) and :func:`evaluate` (thesis, the
+report's model: rigid driveline, Magic Formula axles at the static loads, stiction). Both
+are a sequence of phases, as the report's block diagram: events (reset, key, gear) -> road
+-> steering -> axle loads -> engine -> brakes -> clutch -> tyres and wheels (or the
+report's driveline and body with stiction) -> engine speed -> lateral and yaw motion ->
+outputs -> integration; what they share is written once. Each phase reads the state the
+step starts from (``src``: ``x``, or ``x0`` on a reset) and returns its results; only the
+last phase writes the next state.
 
 Integration is semi-implicit (symplectic) Euler: velocities and engine speed
 are advanced with the forces at t_k, then positions with the new velocities
 (heading at the midpoint). One force evaluation per step; discrete modes
-(clutch locked/slipping, tyre spinning, car held at rest) are decided at the
-step boundary by trying them in a fixed order and keeping the first
-consistent one.
+(clutch locked/slipping, wheel or car held at rest) are decided at the step boundary.
 """
 
 import math

@@ -438,16 +438,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
                 "max",
             )
         )
-    elif spin.any() and not car.thesis:
-        a_ref = np.array([car.traction_limited_accel(v) for v in vx[spin]])
-        dev = float(np.max(np.abs(launch["ax_mps2"][spin] / a_ref - 1.0)))
-        a_mean_ref = float(np.mean(a_ref))
-        a_mean = float(np.mean(launch["ax_mps2"][spin]))
-        metrics.append(
-            Metric("launch acceleration at the traction limit (mean)", a_mean_ref, a_mean, 1e-4, "m/s²", "rel")
-        )
-        metrics.append(Metric("largest deviation while the tyres spin", 0.0, dev * 100.0, 0.01, "%", "max"))
-    elif not car.thesis:
+    elif wheels:
         metrics.append(Metric("launch: driven tyres reach their limit", 1.0, 0.0, 0.0, "", "abs"))
     # 80-120 km/h in 4th and 5th
     in_gear = {}
@@ -521,16 +512,14 @@ def check_acceleration(ctx: Context) -> CheckResult:
         "Acceleration and top speed",
         "power balance from the parameter file: m_app dV/dt = η T_max(ω) i_g i_fd / r − R(V) with m_app of "
         "docs/reference/equations.md#final-drive, the automatic's shift speed and interruption and its launch clutch, "
-        "the driven axle limited "
-        "to μ F_z with load transfer (rear-driven wheelspin: a = (μ m g a/L − R)/(m_spin − μ m h/L), m_spin = "
-        "m + J_w,front/r², the spinning wheels turning with the engine, J_e + J_w,rear/(η i²)), integrated with "
+        "the driven axle limited (default) "
+        "to the PAC2002 tyre's peak F_x with load transfer (a wheelspin launch bounded by it; the engine speed "
+        "carries the tyre's slip at the force it passes), integrated with "
         "scipy; top speed where η T_max i/r = R (brentq)",
         [
             f"0–100 km/h ±{tol_0100:.3f} s: each of the {n_events} mode changes (lock, shift, resume) happens at a "
             "step boundary, up to one step late, plus 0.05 % for the O(dt) integration error;",
-            "wheelspin acceleration ±0.01 %: the load transfer uses the previous step's a_x "
-            "(docs/reference/equations.md#brakes), which "
-            "changes by less than that per step;",
+            "wheelspin launch: at most what the tyre's peak traction allows (past the peak a PAC2002 tyre gives less);",
             "80–120 km/h ±0.02 %: one locked gear, smooth torque curve, only the O(dt) integration error "
             "(dt/2 over a 9 s run ≈ 0.006 %);",
             "top speed ±0.01 %: an equilibrium, no integration error; 200 s are > 10 time constants of the approach.",

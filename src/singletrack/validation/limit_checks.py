@@ -54,8 +54,9 @@ def skip(ctx: Context) -> str | None:
 def check_limit_balance(ctx: Context) -> CheckResult:
     key, title = "limit_balance", "Limit balance: understeer at the limit"
     reference = (
-        "steady-state limit of a single track with load-sensitive axles: axle i's peak side force at its "
-        "loads after the lateral transfer φ_i m a_y h / t_i (reference PAC2002 tyres), over m a_y w_i"
+        "limit of a single track with load-sensitive axles: axle i's peak side force at its "
+        "loads after the lateral transfer φ_i m a_y h / t_i (reference PAC2002 tyres), over m a_y w_i "
+        "± J_z r' / L (the share a car still turning in at yaw acceleration r' puts on each axle)"
     )
     why = skip(ctx)
     if why is not None:
@@ -72,7 +73,7 @@ def check_limit_balance(ctx: Context) -> CheckResult:
         ay = res["ay_mps2"]
         k = int(np.argmax(ay))
         at = (float(res["vx_mps"][k]), float(res["ax_mps2"][k]), math.radians(float(res["steer_deg"][k])))
-        f_k, r_k = theory.lateral_limit(v, *at)
+        f_k, r_k = theory.lateral_limit(v, *at, yaw_acc=math.radians(float(res["yaw_acc_dps2"][k])))
         metrics.append(Metric(f"ramp, {ms}: peak a_y", min(f_k, r_k), float(ay[k]), 0.03, "m/s²", "rel"))
         # past the peak the front slides more than the rear: the car runs wide, it does not spin
         late = res["time_s"] >= res["time_s"][k]
@@ -111,9 +112,9 @@ def check_limit_balance(ctx: Context) -> CheckResult:
         title,
         reference,
         [
-            "peak a_y ±3 %: the ramp is quasi-static (1°/s road wheel), the reference takes the speed, a_x and "
-            "steer of the peak's row and neglects the drive force's combined slip on the rear (not the limiting "
-            "axle) and the transfer's one-step lag;",
+            "peak a_y ±3 %: the ramp is slow (1°/s road wheel), the reference takes the speed, a_x, steer and "
+            "yaw acceleration of the peak's row and neglects the drive force's combined slip on the rear "
+            "(not the limiting axle) and the transfer's one-step lag;",
             "|α_front| ≥ |α_rear| past the peak: understeer at the limit (the front saturates first);",
             f"the issue's drive holds a slide: |β| ≤ {BETA_MAX_DEG:g}° over {STEP_S:g} s and the yaw rate "
             "within 10 % of a_y / u (a spin yaws faster than the path turns).",

@@ -907,7 +907,12 @@ def _pair_peak_fy(coeffs: dict[str, float], fz_axle: float, dfz: float, mu: floa
 
 
 def lateral_limit(
-    v: Vehicle, speed: float, ax: float = 0.0, steer: float = 0.0, share_front: float | None = None
+    v: Vehicle,
+    speed: float,
+    ax: float = 0.0,
+    steer: float = 0.0,
+    share_front: float | None = None,
+    yaw_acc: float = 0.0,
 ) -> tuple[float, float]:
     """Steady-state lateral-acceleration limit [m/s^2] of each axle of a single track with
     load-sensitive axles, (front, rear); the car's limit is the smaller, and the front's being
@@ -917,7 +922,9 @@ def lateral_limit(
     with lift and longitudinal transfer; in steady cornering the axles carry m a_y b/L (the
     front's side force at cos(steer) of it) and m a_y a/L; each axle's lateral load
     transfer is phi_i m a_y h / t_i (Gillespie ch. 6). Axle i's limit solves
-    F_y,max,i(a_y) = m a_y w_i, by fixed-point iteration (F_y,max falls with a_y)."""
+    F_y,max,i(a_y) = m a_y w_i, by fixed-point iteration (F_y,max falls with a_y). A car
+    still turning in, at a yaw acceleration ``yaw_acc`` [rad/s^2], loads the front by
+    J_z r' / L more and the rear by as much less (eq. 1-32, 1-33)."""
     tyres = _pac_tyres(v, "default")
     if tyres is None:
         raise ValueError(f"vehicle {v.name}: the limit balance needs PAC2002 tyres and wheel spin states")
@@ -932,13 +939,15 @@ def lateral_limit(
     fz = ((m * grav - lift) * b / L - m * ax * h / L, (m * grav - lift) * a / L + m * ax * h / L)
     shares = (phi, 1.0 - phi)
     weights = (b / L / math.cos(steer), a / L)
+    moment = g["body.yaw_inertia_kgm2"] * yaw_acc / L
+    offsets = (moment / math.cos(steer), -moment)
     tracks = (g["body.track_front_m"], g["body.track_rear_m"])
     out = []
     for i in (0, 1):
         ay = mu * grav
         for _ in range(40):
             dfz = shares[i] * m * ay * h / tracks[i]
-            ay_new = _pair_peak_fy(tyres[i], fz[i], dfz, mu) / (m * weights[i])
+            ay_new = (_pair_peak_fy(tyres[i], fz[i], dfz, mu) - offsets[i]) / (m * weights[i])
             if abs(ay_new - ay) < 1e-6:
                 break
             ay = ay_new

@@ -58,7 +58,14 @@ def test_cue_command_on_test3_and_a_full_brake_stop(tmp_path, capsys):
     for name, excited in (("test3", ("surge", "yaw")), ("brake_100", ("surge",))):
         out = tmp_path / "cue"
         assert main(["cue", str(tmp_path / f"{name}.csv"), "--out", str(out)]) == 0
-        for suffix in ("_cue.csv", "_cue.json", "_cue_specific_force.png", "_cue_perceived.png", "_cue_legs.png"):
+        for suffix in (
+            "_cue.csv",
+            "_cue.json",
+            "_cue_specific_force.png",
+            "_cue_perceived.png",
+            "_cue_legs.png",
+            "_cue_workspace.png",
+        ):
             assert (out / f"{name}{suffix}").stat().st_size > 1000
         summary = json.loads((out / f"{name}_cue.json").read_text())
         table = read_cue(out / f"{name}_cue.csv")

@@ -17,16 +17,22 @@ import pytest
 
 from realtime_helpers import Receiver
 from singletrack.motion.commands import cue_drive
+from singletrack.motion.cue import CUE_COLUMNS
 from singletrack.realtime.cockpit import run_cockpit
 from singletrack.realtime.log import read_log
 from singletrack.scenario import scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-# docs/protocol.md, "Motion cue datagram": the common header, then 13 float64
-CUE_FMT = struct.Struct("<4sHHIIII13d")
-CUE_FIELDS = ("time_s", "surge_m", "sway_m", "heave_m", "roll_deg", "pitch_deg", "yaw_deg") + tuple(
-    f"leg{i}_m" for i in range(1, 7)
+# docs/protocol.md, "Motion cue datagram": the common header, then 25 float64
+CUE_FMT = struct.Struct("<4sHHIIII25d")
+CUE_FIELDS = (
+    ("time_s", "surge_m", "sway_m", "heave_m", "roll_deg", "pitch_deg", "yaw_deg")
+    + tuple(f"leg{i}_m" for i in range(1, 7))
+    + ("head_vx_mps", "head_vy_mps", "head_vz_mps")
+    + ("centroid_x_m", "centroid_y_m", "centroid_z_m", "centroid_vx_mps", "centroid_vy_mps", "centroid_vz_mps")
+    + ("platform_roll_rate_dps", "platform_pitch_rate_dps", "platform_yaw_rate_dps")
 )
+N_CUE_FIELDS = len(CUE_FIELDS)
 KIND_CUE = 8
 
 DRIVE = {
@@ -68,14 +74,15 @@ def test_live_cue_equals_offline_cue_of_the_log(tmp_path):
     assert all(p[0] == b"STRK" and p[2] == KIND_CUE for p in packets)
     live = np.array([p[7:] for p in packets])
     n_rows = int(round(DRIVE["duration_s"] / 0.001)) + 1
-    assert live.shape == (n_rows, 13)
+    assert live.shape == (n_rows, N_CUE_FIELDS)
     assert [p[6] for p in packets] == list(range(1, n_rows + 1))  # count: steps since the reset
 
     paths = cue_drive(log, out=tmp_path / "cue", plot=False)
     offline = np.loadtxt(paths[0], delimiter=",", skiprows=1)
     header = paths[0].read_text().split("\n", 1)[0].split(",")
-    assert tuple(header[:13]) == CUE_FIELDS
-    assert np.array_equal(_bits(live), _bits(offline[:, :13]))
+    assert tuple(header[:13]) == CUE_FIELDS[:13]
+    carried = [header.index(n) for n in CUE_FIELDS]
+    assert np.array_equal(_bits(live), _bits(offline[:, carried]))
     logged = read_log(log)
     assert logged.extra_columns == tuple(f"cue_{n}" for n in header)
     extra = np.vstack([s.extra for s in logged.segments])
@@ -92,7 +99,7 @@ def test_protocol_doc_lists_the_cue_datagram():
 
     text = (ROOT / "docs" / "protocol.md").read_text()
     section = text[text.index("## Motion cue datagram") :]
-    assert fields == CUE_FIELDS and kind == KIND_CUE and CUE_SIZE == CUE_FMT.size == 128
+    assert fields == CUE_FIELDS and kind == KIND_CUE and CUE_SIZE == CUE_FMT.size == 224
     for i, name in enumerate(fields):
         assert re.search(rf"\|\s*{24 + 8 * i}\s*\|\s*8\s*\|\s*float64\s*\|\s*`{name}`", section), name
     assert f"{CUE_LAYOUT_CRC:#010x}" in section and "kind **8**" in section
@@ -143,7 +150,8 @@ def test_cue_goes_to_the_sender_by_default_and_into_a_parquet_log(tmp_path):
     extra = np.vstack([s.extra for s in logged.segments])
     offline = np.loadtxt(cue_drive(log, out=tmp_path / "cue", plot=False)[0], delimiter=",", skiprows=1)
     assert np.array_equal(_bits(extra), _bits(offline))
-    assert np.array_equal(_bits(live), _bits(offline[:, :13]))
+    header = list(CUE_COLUMNS)
+    assert np.array_equal(_bits(live), _bits(offline[:, [header.index(n) for n in CUE_FIELDS]]))
     assert np.abs(offline[:, CUE_FIELDS.index("pitch_deg")]).max() > 0.1
 
 

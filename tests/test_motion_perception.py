@@ -71,13 +71,15 @@ def test_figures_use_the_car_signal_as_the_no_motion_error():
     plat = 0.5 * car
     table[:, C["perceived_car_fy_mps2"]] = car
     table[:, C["perceived_platform_fy_mps2"]] = plat
-    table[:, C["roll_deg"]] = np.arange(n) * DT * 2.0  # 2 deg/s
+    table[:, C["tilt_roll_deg"]] = np.arange(n) * DT * 2.0  # the tilt channel: 2 deg/s
+    table[:, C["roll_deg"]] = np.arange(n) * DT * 5.0  # tilt plus the rotational channel: 5 deg/s
     f = perception_figures(table, CUE_COLUMNS, 3.0, PerceptionParams())
     assert f["axes"]["sway"]["rms_error_no_motion"] == pytest.approx(np.sqrt(np.mean(car**2)))
     assert f["axes"]["sway"]["rms_error"] == pytest.approx(0.5 * np.sqrt(np.mean(car**2)))
     assert f["beats_no_motion"] == {"sway": True}  # peak of |N(0, 1)| over 500 samples > 0.17
     assert f["tilt_rate_max_dps"] == pytest.approx(2.0)
-    assert f["share_over_tilt_rate_limit"] == 0.0
-    table[:, C["roll_deg"]] = np.arange(n) * DT * 4.0
+    assert f["share_over_tilt_rate_limit"] == 0.0  # the rotational channel is not the tilt's
+    assert f["angle_rate_max_dps"] == pytest.approx(5.0)
+    table[:, C["tilt_roll_deg"]] = np.arange(n) * DT * 4.0
     assert perception_figures(table, CUE_COLUMNS, 3.0, PerceptionParams())["share_over_tilt_rate_limit"] == 1.0
     assert rms(np.array([3.0, -4.0])) == pytest.approx(np.sqrt(12.5))

@@ -15,7 +15,7 @@ linalg = pytest.importorskip("scipy.linalg")
 
 from singletrack.errors import ParameterError  # noqa: E402
 from singletrack.motion import washout as wo  # noqa: E402
-from singletrack.motion.cue import CUE_COLUMNS  # noqa: E402
+from singletrack.motion.cue import CUE_COLUMNS, Cue  # noqa: E402
 from singletrack.validation.motion_checks import filter_errors, sustained_force_cue  # noqa: E402
 
 DT = 0.001
@@ -88,13 +88,17 @@ def test_third_order_channel_washes_back_second_order_does_not():
 def test_sustained_force_tilts_to_asin_within_rate_and_angle_limit_and_surge_returns():
     w = wo.WashoutParams()
     g = 9.81
+    # the tilt-angle limit of the built-in rig: the washout's 10 deg, or less where the rig's
+    # stroke needs it (test_cue_limits checks that limit against the inverse kinematics)
+    lim = Cue(DT).limits.tilt_angle_limit_deg
+    assert lim <= w.tilt_angle_limit_deg
     for f_x in (-1.0, -3.0, 2.0):
         tab = sustained_force_cue(f_x, 40.0, DT)
         pitch = np.radians(tab[:, COL["pitch_deg"]])
         target = -math.asin(
             max(
-                -math.sin(math.radians(w.tilt_angle_limit_deg)),
-                min(math.sin(math.radians(w.tilt_angle_limit_deg)), w.tilt_gain_x * f_x / g),
+                -math.sin(math.radians(lim)),
+                min(math.sin(math.radians(lim)), w.tilt_gain_x * f_x / g),
             )
         )
         assert pitch[-1] == pytest.approx(target, rel=1e-6)
@@ -103,11 +107,11 @@ def test_sustained_force_tilts_to_asin_within_rate_and_angle_limit_and_surge_ret
         assert rate.max() >= 0.999 * w.tilt_rate_limit_dps  # the limit was reached: the check can fail
         acc = np.abs(np.diff(np.degrees(pitch), 2)) / DT**2
         assert acc.max() <= 1.25 * w.tilt_acc_limit_dps2  # the rate ramps, never jumps
-        assert np.abs(np.degrees(pitch)).max() <= w.tilt_angle_limit_deg + 1e-9
+        assert np.abs(np.degrees(pitch)).max() <= lim + 1e-9
         assert abs(tab[-1, COL["surge_m"]]) < 2e-3
         assert np.abs(tab[:, COL["surge_m"]]).max() > 0.01  # it moved first
         # the tilted, resting platform reproduces g sin(theta) = k f_x (inside the angle limit)
-        if abs(w.tilt_gain_x * f_x) < g * math.sin(math.radians(w.tilt_angle_limit_deg)):
+        if abs(w.tilt_gain_x * f_x) < g * math.sin(math.radians(lim)):
             assert tab[-1, COL["platform_fx_mps2"]] == pytest.approx(w.tilt_gain_x * f_x, rel=1e-5)
         # braking (f_x < 0) pitches the nose down: ISO pitch > 0
         assert np.sign(pitch[-1]) == -np.sign(f_x)

@@ -96,8 +96,9 @@ def test_a_platform_file_without_the_tables_gets_the_defaults(tmp_path):
 def test_a_faster_surge_washout_gives_the_documented_shorter_stroke(tmp_path):
     a = 0.5
     rows = surge_step_rows(a)
-    fast = Cue(DT, rig(tmp_path, FAST_SURGE)).run(rows)
-    slow = Cue(DT).run(rows)
+    bare = CueSettings(limits=False)  # the filters alone: the input scaling shrinks a 0.5 m/s^2 step by 1 %
+    fast = Cue(DT, rig(tmp_path, FAST_SURGE), settings=bare).run(rows)
+    slow = Cue(DT, settings=bare).run(rows)
     t = rows[:, 0] - 0.5
     on = t >= 0.0
     for table, w in ((slow, 1.5), (fast, 3.0)):
@@ -205,7 +206,7 @@ def test_serve_motion_platform_live_cue_equals_offline_cue_platform(tmp_path):
     from singletrack.realtime.log import read_log
     from singletrack.scenario import scenario_from_dict
 
-    fmt = struct.Struct("<4sHHIIII13d")  # docs/protocol.md, "Motion cue datagram"
+    fmt = struct.Struct("<4sHHIIII25d")  # docs/protocol.md, "Motion cue datagram"
     path = rig(tmp_path, FAST_SURGE + "[limits]\ntilt_rate_dps = 2.0\n", "live rig")
     log = tmp_path / "live.csv"
     rx = Receiver()
@@ -226,11 +227,13 @@ def test_serve_motion_platform_live_cue_equals_offline_cue_platform(tmp_path):
         rx.stop()
     packets = [fmt.unpack(d) for d in rx.datagrams if len(d) == fmt.size]
     live = np.array([p[7:] for p in packets])
-    assert live.shape == (int(round(DRIVE["duration_s"] / 0.001)) + 1, 13)
+    assert live.shape == (int(round(DRIVE["duration_s"] / 0.001)) + 1, 25)
     meta = read_log(log).meta
     assert meta["motion_platform"].startswith("live rig") and meta["motion_platform_file"] == str(path)
     offline = np.loadtxt(cue_drive(log, platform=path, out=tmp_path / "rig", plot=False)[0], delimiter=",", skiprows=1)
-    assert np.array_equal(_bits(live), _bits(offline[:, :13]))
+    from singletrack.realtime.motion_hook import CUE_FIELDS  # the datagram's 25 columns, docs/protocol.md
+
+    assert np.array_equal(_bits(live), _bits(offline[:, [C[n] for n in CUE_FIELDS]]))
     builtin = np.loadtxt(cue_drive(log, out=tmp_path / "builtin", plot=False)[0], delimiter=",", skiprows=1)
     assert not np.array_equal(live[:, C["surge_m"]], builtin[:, C["surge_m"]])  # the rig's washout, not the built-in's
 

@@ -48,6 +48,8 @@ def test_quick_battery_passes_on_the_default_car(quick_battery):
         "motion_filters",
         "motion_tilt",
         "motion_drives",
+        "motion_bare_filters",
+        "motion_limits",
         "wheels",
         "limit_balance",
         "shifts",

@@ -151,7 +151,17 @@ def _validation_readme() -> str:
     return "\n\n" + "\n".join(lines) + "\n\n"
 
 
+def _motion_table() -> str:
+    """docs/motion.md's table of the cue on the reference drives (the motion_drives check's drives)."""
+    from singletrack.params import load_vehicle
+    from singletrack.validation.core import Context
+    from singletrack.validation.motion_checks import motion_table
+
+    return "\n\n" + "\n".join(motion_table(Context(load_vehicle()))) + "\n\n"
+
+
 FIGURES: dict[str, Callable[[], str]] = {
+    "motion_table": _motion_table,
     "validation_table": _validation_table,
     "validation_readme": _validation_readme,
     "vehicle_table": _vehicle_table,

@@ -206,7 +206,7 @@ def cue_drive(
     dt = row_step(meta, segments, path)
     car = load_vehicle(vehicle if vehicle is not None else meta.get("vehicle"))
     cue = Cue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")))
-    table = np.vstack([cue.run(rows) for rows in segments])
+    table = np.vstack([cue.run(rows, after_reset=k > 0) for k, rows in enumerate(segments)])
     name = Path(path).name.removesuffix(".parquet").removesuffix(".csv")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -240,7 +240,7 @@ def cue_drive(
     if plot:
         from .figures import plot_cue
 
-        paths += plot_cue(table, summary, out, name)
+        paths += plot_cue(table, summary, out, name, cue.platform)
     return paths
 
 
@@ -274,11 +274,50 @@ def cue_summary(cue, table: np.ndarray, figures) -> dict:
         "legs_max_m": [float(x) for x in legs.max(axis=0)],
         "legs_inside_stroke": bool((legs > pf.leg_min_m).all() and (legs < pf.leg_max_m).all()),
         "limiter_active_share": float(np.mean(table[:, ix["limiter_scale"]] < 1.0)),
+        "stroke_used_max": float(table[:, ix["stroke_used"]].max()),
+        **leg_motion(table, cue.dt),
+        "limits": cue_limits_summary(cue),
         "surge_final_m": float(table[-1, ix["surge_m"]]),
         "surge_max_abs_m": float(np.abs(table[:, ix["surge_m"]]).max()),
         "perception": figures(table, CUE_COLUMNS, w.tilt_rate_limit_dps, cue.settings.perception),
         "washout": asdict(w),
         "perception_model": asdict(cue.settings.perception),
+    }
+
+
+def leg_motion(table: np.ndarray, dt: float) -> dict:
+    """The legs' largest step, speed and acceleration (differences of the rows): a limiter
+    that switched branches or bound a new leg abruptly shows here as a jump or a spike."""
+    from .cue import CUE_COLUMNS
+
+    a = CUE_COLUMNS.index("leg1_m")
+    legs = table[:, a : a + 6]
+    step = np.abs(np.diff(legs, axis=0))
+    acc = np.abs(np.diff(legs, 2, axis=0)) / (dt * dt)
+    return {
+        "leg_step_max_m": float(step.max()) if step.size else 0.0,
+        "leg_speed_max_mps": float(step.max() / dt) if step.size else 0.0,
+        "leg_acceleration_max_mps2": float(acc.max()) if acc.size else 0.0,
+    }
+
+
+def cue_limits_summary(cue) -> dict:
+    """The limits as they act on this platform (docs/motion.md#limits), or off."""
+    from . import cue as cm
+
+    lim = cue.limits
+    if lim is None:
+        return {"on": False}
+    names = ("surge_mps2", "sway_mps2", "heave_mps2", "roll_rate_dps", "pitch_rate_dps", "yaw_rate_dps")
+    return {
+        "on": True,
+        "tilt_angle_limit_deg": lim.tilt_angle_limit_deg,
+        "rig_tilt_limit_deg": lim.rig_tilt_limit_deg,
+        "input_saturation": dict(zip(names, lim.saturation, strict=True)),
+        "tilt_share": cm.TILT_SHARE,
+        "translation_share": list(cm.TRANSLATION_SHARE),
+        "rotation_share": cm.ROTATION_SHARE,
+        "hold_s": cm.HOLD_S,
     }
 
 
@@ -302,9 +341,12 @@ def cmd_cue(args) -> int:
 
 
 def format_perception(summary: dict) -> str:
-    lines = ["axis    RMS perceived error   no motion"]
+    lines = ["axis    RMS perceived error   no motion   false cue  missing cue"]
     for axis, e in summary["perception"]["axes"].items():
-        lines.append(f"{axis:6s}  {e['rms_error']:10.4f}   {e['rms_error_no_motion']:10.4f}  {e['unit']}")
+        lines.append(
+            f"{axis:6s}  {e['rms_error']:10.4f}   {e['rms_error_no_motion']:10.4f}  {e['unit']:6s}"
+            f"{100 * e['false_cue_share']:6.1f} %  {100 * e['missing_cue_share']:6.1f} %"
+        )
     p = summary["perception"]
     lines.append(
         f"tilt rate max {p['tilt_rate_max_dps']:.4f} deg/s (limit {p['tilt_rate_limit_dps']:g}), "

@@ -33,8 +33,18 @@ from .._jit import jit
 from ..errors import ParameterError
 from ..signals import OUTPUT_NAMES
 from .perception import PerceptionParams
-from .platform import Platform, limit_pose, load_platform
-from .washout import N_STATES, WashoutParams, discretise
+from .platform import (
+    G_HEAD,
+    STROKE_ASYMPTOTE,
+    Platform,
+    leg_lengths,
+    limit_pose,
+    load_platform,
+    rotation,
+    stroke_used,
+    stroke_used_smooth,
+)
+from .washout import N_STATES, WashoutParams, discretise, step_peak
 
 DEG = math.pi / 180.0
 RAD_TO_DEG = 180.0 / math.pi
@@ -55,7 +65,11 @@ N_FILTERS = 20
 # parameter vector
 C_DT, C_G, C_HEAD, C_TILT_GAIN_X, C_TILT_GAIN_Y, C_TILT_RATE, C_TILT_MAX, C_THR = 0, 1, 2, 5, 6, 7, 8, 9
 C_TILT_ACC = 15
-C_N = 16
+C_LIMITS = 16  # 1: the limits (input scaling, tilt limits, stroke limiter, hold) act; 0: the bare filters
+C_SAT = 17  # 6 values: 1 / saturation level of the surge, sway, heave force and roll, pitch, yaw rate inputs (0: none)
+C_HOLD_S = 23  # how long a reset or a fade-out takes the last pose back to neutral [s]
+C_FRAME = 24  # translational channels on the force in 0: the car's frame, 1: the inertial frame (Reid & Nahon)
+C_N = 25
 
 # state vector: filter states, then the rest
 S_TILT_ROLL = 3 * N_FILTERS  # tilt roll angle, then its rate
@@ -66,7 +80,15 @@ S_POS1 = S_TILT_ROLL + 6  # limited head displacement one step back (3), then tw
 S_POS2 = S_POS1 + 3
 S_ANG1 = S_POS2 + 3  # limited angles one step back (3)
 S_STARTED = S_ANG1 + 3
-S_N = S_STARTED + 1
+S_ANG2 = S_STARTED + 1  # limited angles two steps back (3)
+S_CEN1 = S_ANG2 + 3  # upper-joint centroid displacement one step back (3)
+S_HAS_POSE = S_CEN1 + 3  # 1 once a pose was output: a reset then starts from it
+S_HOLD = S_HAS_POSE + 1  # the pose at the last reset or fade-out (6), then its velocity (6)
+S_HOLDV = S_HOLD + 6
+S_HOLD_T = S_HOLDV + 6  # time since that reset or fade-out [s]
+S_STOPPED = S_HOLD_T + 1  # 1 after fade_out(): the washout's pose is no longer followed
+S_RATE1 = S_STOPPED + 1  # the car's roll and pitch rate one step back [rad/s] (2)
+S_N = S_RATE1 + 2
 
 CUE_COLUMNS: tuple[str, ...] = (
     ("time_s", "surge_m", "sway_m", "heave_m", "roll_deg", "pitch_deg", "yaw_deg")
@@ -78,6 +100,9 @@ CUE_COLUMNS: tuple[str, ...] = (
     + ("perceived_car_roll_rate_dps", "perceived_car_pitch_rate_dps", "perceived_car_yaw_rate_dps")
     + ("perceived_platform_roll_rate_dps", "perceived_platform_pitch_rate_dps", "perceived_platform_yaw_rate_dps")
     + ("limiter_scale",)
+    + ("tilt_roll_deg", "tilt_pitch_deg", "stroke_used")
+    + ("head_vx_mps", "head_vy_mps", "head_vz_mps")
+    + ("centroid_x_m", "centroid_y_m", "centroid_z_m", "centroid_vx_mps", "centroid_vy_mps", "centroid_vz_mps")
 )
 N_CUE = len(CUE_COLUMNS)
 #: The leading columns the cue datagram carries: time, pose, legs.
@@ -92,6 +117,7 @@ O_CAR_F, O_PLAT_F, O_PLAT_W, O_PERC_CAR_F, O_PERC_PLAT_F, O_PERC_CAR_W, O_PERC_P
     31,
     34,
 )
+O_TILT, O_STROKE, O_HEAD_V, O_CEN, O_CEN_V = 35, 37, 38, 41, 44
 
 #: The cue's step [s]: from the model's smallest step to 10 Hz (docs/motion.md).
 CUE_DT_MIN_S = 1e-5
@@ -119,6 +145,10 @@ CUE_DECIMALS_BY_NAME: dict[str, int] = {
     **{n: 6 for n in ("surge_m", "sway_m", "heave_m")},
     **{f"leg{i}_m": 6 for i in range(1, 7)},
     "limiter_scale": 6,
+    "stroke_used": 6,
+    **{f"head_v{a}_mps": 6 for a in "xyz"},
+    **{f"centroid_{a}_m": 6 for a in "xyz"},
+    **{f"centroid_v{a}_mps": 6 for a in "xyz"},
 }
 
 
@@ -194,10 +224,26 @@ def dead_zone(x: float, threshold: float) -> float:
 
 
 @jit
-def head_specific_force(c, s, y, f) -> None:
-    """Specific force at the driver's head in the car frame [m/s^2] (step 1)."""
+def soft_limit(x: float, inverse_level: float) -> float:
+    """``L tanh(x / L)`` with 1 / L given (0: x unchanged): slope 1 at zero, never beyond
+    +-L, and the sign of x kept, so a sustained force is scaled, never reversed."""
+    if inverse_level == 0.0:
+        return x
+    return math.tanh(x * inverse_level) / inverse_level
+
+
+@jit
+def head_specific_force(c, s, y, started: bool, f) -> None:
+    """Specific force at the driver's head in the car frame [m/s^2] (step 1). The roll and
+    pitch accelerations are the backward difference of the car's rates (the model's
+    roll_acc_dps2 and pitch_acc_dps2 are low-passed over road bumps), lag dt / 2."""
     p, q, r = y[_P] * DEG, y[_Q] * DEG, y[_R] * DEG
-    pd, qd, rd = y[_PD] * DEG, y[_QD] * DEG, y[_RD] * DEG
+    if started:
+        pd, qd = (p - s[S_RATE1]) / c[C_DT], (q - s[S_RATE1 + 1]) / c[C_DT]
+    else:
+        pd, qd = y[_PD] * DEG, y[_QD] * DEG
+    rd = y[_RD] * DEG
+    s[S_RATE1], s[S_RATE1 + 1] = p, q
     hx, hy, hz = c[C_HEAD], c[C_HEAD + 1], c[C_HEAD + 2]
     wrx, wry, wrz = q * hz - r * hy, r * hx - p * hz, p * hy - q * hx
     g = c[C_G]
@@ -229,12 +275,16 @@ def tilt_axis(c, s, k: int, target: float) -> None:
 
 @jit
 def tilt_step(c, s, target_roll: float, target_pitch: float, started: bool) -> None:
-    """Rate- and acceleration-limited tilt towards the (angle-limited) targets."""
-    if not started:
+    """Rate- and acceleration-limited tilt towards the (angle-limited) targets, from
+    neutral at rest on the first step (the fade-in: the tilt ramps up under its own
+    limits). Without limits the tilt is the target itself."""
+    if c[C_LIMITS] == 0.0:
         s[S_TILT_ROLL] = target_roll
         s[S_TILT_PITCH] = target_pitch
-        s[S_TILT_ROLL + 1] = 0.0
-        s[S_TILT_PITCH + 1] = 0.0
+        return
+    if not started:
+        for j in range(4):
+            s[S_TILT_ROLL + j] = 0.0
         return
     tilt_axis(c, s, S_TILT_ROLL, target_roll)
     tilt_axis(c, s, S_TILT_PITCH, target_pitch)
@@ -253,17 +303,29 @@ def tilt_target(c, f_lp: float) -> float:
 
 
 @jit
-def platform_motion(c, s, pose, R, started: bool, out) -> None:
-    """Head acceleration, specific force and body rates of the limited pose (step 4)."""
+def platform_motion(c, geo, s, pose, R, started: bool, out) -> None:
+    """Head acceleration, specific force and body rates of the limited pose, and the head's
+    and the upper-joint centroid's velocity (step 4). The first pose of a cue (not of a
+    reset: the pose carries on from the last one) starts at rest."""
     dt = c[C_DT]
-    if not started:
+    hx, hy, hz = geo[G_HEAD], geo[G_HEAD + 1], geo[G_HEAD + 2]
+    cen = np.empty(3)
+    for j in range(3):  # centroid displacement d + h - R h, base frame
+        cen[j] = pose[j] + geo[G_HEAD + j] - (R[j, 0] * hx + R[j, 1] * hy + R[j, 2] * hz)
+    if s[S_HAS_POSE] == 0.0:
         for j in range(3):
             s[S_POS1 + j] = pose[j]
             s[S_POS2 + j] = pose[j]
             s[S_ANG1 + j] = pose[3 + j]
+            s[S_ANG2 + j] = pose[3 + j]
+            s[S_CEN1 + j] = cen[j]
+        s[S_HAS_POSE] = 1.0
     a = np.empty(3)
     for j in range(3):
         a[j] = (pose[j] - 2.0 * s[S_POS1 + j] + s[S_POS2 + j]) / (dt * dt)
+        out[O_HEAD_V + j] = (pose[j] - s[S_POS1 + j]) / dt
+        out[O_CEN + j] = cen[j]
+        out[O_CEN_V + j] = (cen[j] - s[S_CEN1 + j]) / dt
     a[2] += c[C_G]
     for j in range(3):  # R^T (a + g)
         out[O_PLAT_F + j] = R[0, j] * a[0] + R[1, j] * a[1] + R[2, j] * a[2]
@@ -277,7 +339,9 @@ def platform_motion(c, s, pose, R, started: bool, out) -> None:
     for j in range(3):
         s[S_POS2 + j] = s[S_POS1 + j]
         s[S_POS1 + j] = pose[j]
+        s[S_ANG2 + j] = s[S_ANG1 + j]
         s[S_ANG1 + j] = pose[3 + j]
+        s[S_CEN1 + j] = cen[j]
 
 
 @jit
@@ -299,18 +363,53 @@ def perceive(c, Ad, Bd, Cd, Dd, G, s, started: bool, out) -> None:
 
 
 @jit
+def hold_pose(c, s, rest) -> None:
+    """Adds to ``rest`` the pose of the last reset or fade-out, taken back to neutral by a
+    cubic Hermite curve from its position and velocity to rest at neutral over C_HOLD_S:
+    position and velocity stay continuous through a reset."""
+    T = c[C_HOLD_S]
+    t = s[S_HOLD_T] + c[C_DT]
+    if t > T:
+        return
+    tau = t / T
+    h00 = (2.0 * tau - 3.0) * tau * tau + 1.0
+    h10 = ((tau - 2.0) * tau + 1.0) * tau
+    for j in range(6):
+        rest[j] += s[S_HOLD + j] * h00 + s[S_HOLDV + j] * T * h10
+    s[S_HOLD_T] = t
+
+
+@jit
+def inertial_force(c, s, f, R, fi) -> None:
+    """The translational channels' force: ``f`` itself, or with C_FRAME = 1 (Reid & Nahon's
+    inertial frame) ``R f`` with R the platform's last attitude, so the head is moved only
+    by the part of the force the tilt does not already give."""
+    if c[C_FRAME] == 0.0 or s[S_HAS_POSE] == 0.0:
+        for j in range(3):
+            fi[j] = f[j]
+        return
+    rotation(s[S_ANG1], s[S_ANG1 + 1], s[S_ANG1 + 2], R)
+    for j in range(3):
+        fi[j] = R[j, 0] * f[0] + R[j, 1] * f[1] + R[j, 2] * f[2]
+
+
+@jit
 def cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, y, out) -> None:
     """One cue row ``out`` (CUE_COLUMNS) from one output row ``y`` (edge units); ``s`` is the state."""
     started = s[S_STARTED] != 0.0
+    limits = c[C_LIMITS] != 0.0
     f = np.empty(3)
     o = np.empty(3)
     pose = np.empty(6)
     R = np.empty((3, 3))
     legs = np.empty(6)
-    head_specific_force(c, s, y, f)
+    head_specific_force(c, s, y, started, f)
     g = c[C_G]
+    fi = np.empty(3)
+    inertial_force(c, s, f, R, fi)
     for j in range(3):
-        filter_step(F_SURGE + j, f[j] - (g if j == 2 else 0.0), Ad, Bd, Cd, Dd, G, s, started, o)
+        u = soft_limit(fi[j] - (g if j == 2 else 0.0), c[C_SAT + j])
+        filter_step(F_SURGE + j, u, Ad, Bd, Cd, Dd, G, s, started, o)
         pose[j] = o[0]
     filter_step(F_TILT_X, c[C_TILT_GAIN_X] * f[0], Ad, Bd, Cd, Dd, G, s, started, o)
     tp = -tilt_target(c, o[0])
@@ -318,12 +417,21 @@ def cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, y, out) -> None:
     tr = tilt_target(c, o[0])
     tilt_step(c, s, tr, tp, started)
     for j in range(3):
-        filter_step(F_ROLL + j, y[_P + j] * DEG, Ad, Bd, Cd, Dd, G, s, started, o)
+        filter_step(F_ROLL + j, soft_limit(y[_P + j] * DEG, c[C_SAT + 3 + j]), Ad, Bd, Cd, Dd, G, s, started, o)
         pose[3 + j] = o[0]
     tilt = np.zeros(6)
     tilt[3] = s[S_TILT_ROLL]
     tilt[4] = s[S_TILT_PITCH]
-    scale = limit_pose(geo, tilt, pose, R, legs)
+    if s[S_STOPPED] != 0.0:
+        tilt[3] = tilt[4] = 0.0
+        for j in range(6):
+            pose[j] = 0.0
+    scale = 1.0
+    if limits:
+        hold_pose(c, s, pose)
+        scale = limit_pose(geo, tilt, pose, R, legs)
+    else:
+        leg_lengths(geo, tilt, pose, 1.0, R, legs)
     for j in range(6):
         pose[j] = tilt[j] + scale * pose[j]
     out[0] = y[_T]
@@ -334,7 +442,10 @@ def cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, y, out) -> None:
         out[O_PERC_CAR_W + j] = y[_P + j] * DEG  # the canals' input, replaced by their output in perceive()
     for i in range(6):
         out[7 + i] = legs[i]
-    platform_motion(c, s, pose, R, started, out)
+    out[O_TILT] = tilt[3] * RAD_TO_DEG
+    out[O_TILT + 1] = tilt[4] * RAD_TO_DEG
+    out[O_STROKE] = stroke_used(geo, legs)
+    platform_motion(c, geo, s, pose, R, started, out)
     perceive(c, Ad, Bd, Cd, Dd, G, s, started, out)
     out[O_SCALE] = scale
     dt = c[C_DT]
@@ -355,12 +466,57 @@ def head_position(vehicle) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
+#: Stroke budgets of the limits, as shares of the way from a leg's neutral length to its end
+#: (docs/motion.md#limits): the tilt alone (any roll and pitch within the tilt-angle limit)
+#: stays inside TILT_SHARE, a sustained force's displacement alone inside TRANSLATION_SHARE,
+#: a sustained rate's angle alone inside ROTATION_SHARE; what a drive adds up beyond is
+#: the stroke limiter's.
+TILT_SHARE = 0.7
+TRANSLATION_SHARE = (0.5, 3.0, 0.5)
+ROTATION_SHARE = 0.3
+#: How long a reset or a fade-out takes the platform from its last pose to neutral [s].
+HOLD_S = 1.5
+#: CueSettings.translational_frame choices, in the order of C_FRAME.
+TRANSLATIONAL_FRAMES = ("car", "inertial")
+
+
 @dataclass
 class CueSettings:
-    """Washout and perception settings; ``washout=None`` takes the platform file's."""
+    """Washout and perception settings; ``washout=None`` takes the platform file's.
+    ``limits=False`` runs the bare documented filters: no input scaling, no tilt-rate or
+    angle limit (the tilt is asin of the low-passed force), no stroke limiter, no fade."""
 
     washout: WashoutParams | None = None
     perception: PerceptionParams = field(default_factory=PerceptionParams)
+    limits: bool = True
+    #: the translational channels' input: "car" (the car-frame specific force) or "inertial"
+    #: (Reid & Nahon: rotated by the platform's attitude, so the tilt's share is not cued twice)
+    translational_frame: str = "car"
+
+
+@dataclass(frozen=True)
+class CueLimits:
+    """What the limits of one cue come to on its platform (docs/motion.md#limits)."""
+
+    tilt_angle_limit_deg: float  # the tilt-angle limit used: the washout's, or less where the rig needs it
+    rig_tilt_limit_deg: float  # the largest tilt (roll and pitch together) inside TILT_SHARE
+    saturation: tuple[float, ...]  # input levels: surge, sway, heave [m/s^2]; roll, pitch, yaw [deg/s]
+
+
+def cue_limits(platform: Platform, w: WashoutParams) -> CueLimits:
+    """The tilt-angle limit and the input saturation levels of ``w`` on ``platform``: a
+    channel's level is its stroke budget over its step peak (washout.step_peak), so a
+    sustained input at the level moves that axis alone by its budget."""
+    rig_tilt = platform.tilt_limit_deg(TILT_SHARE)
+    filters = w.filters()
+    levels = []
+    for axis, index in ((0, F_SURGE), (1, F_SWAY), (2, F_HEAVE), (3, F_ROLL), (4, F_PITCH), (5, F_YAW)):
+        share, top = (TRANSLATION_SHARE[axis], 2.0) if axis < 3 else (ROTATION_SHARE, math.radians(45.0))
+        budget = platform.budget(axis, share, top)
+        peak = step_peak(filters[index])
+        level = budget / peak if peak > 0.0 else math.inf
+        levels.append(level if axis < 3 else math.degrees(level))
+    return CueLimits(min(w.tilt_angle_limit_deg, rig_tilt), rig_tilt, tuple(levels))
 
 
 class Cue:
@@ -382,7 +538,14 @@ class Cue:
         w = given.washout if given.washout is not None else self.platform.washout
         w.check()
         self.washout: WashoutParams = w
-        self.settings = CueSettings(washout=w, perception=given.perception)
+        if given.translational_frame not in TRANSLATIONAL_FRAMES:
+            raise CueError(
+                f"translational_frame = {given.translational_frame!r}: allowed values are "
+                + ", ".join(TRANSLATIONAL_FRAMES)
+            )
+        self.settings = CueSettings(
+            washout=w, perception=given.perception, limits=given.limits, translational_frame=given.translational_frame
+        )
         self.dt = check_dt(dt)
         per = self.settings.perception
         self.c = np.zeros(C_N)
@@ -392,8 +555,18 @@ class Cue:
         self.c[C_TILT_GAIN_X] = w.tilt_gain_x
         self.c[C_TILT_GAIN_Y] = w.tilt_gain_y
         self.c[C_TILT_RATE] = w.tilt_rate_limit_dps * DEG
-        self.c[C_TILT_MAX] = w.tilt_angle_limit_deg * DEG
         self.c[C_TILT_ACC] = w.tilt_acc_limit_dps2 * DEG
+        self.c[C_FRAME] = TRANSLATIONAL_FRAMES.index(given.translational_frame)
+        self.limits: CueLimits | None = cue_limits(self.platform, w) if given.limits else None
+        if self.limits is not None:
+            self.c[C_LIMITS] = 1.0
+            self.c[C_TILT_MAX] = self.limits.tilt_angle_limit_deg * DEG
+            for j, level in enumerate(self.limits.saturation):
+                si = level if j < 3 else level * DEG
+                self.c[C_SAT + j] = 1.0 / si if math.isfinite(si) and si > 0.0 else 0.0
+            self.c[C_HOLD_S] = HOLD_S
+        else:
+            self.c[C_TILT_MAX] = 0.5 * math.pi
         self.c[C_THR : C_THR + 6] = per.thresholds_si()
         self.geo = self.platform.geometry()
         filters = w.filters() + per.filters() + per.filters()
@@ -408,19 +581,82 @@ class Cue:
         self.s = np.zeros(S_N)
         self.out = np.zeros(N_CUE)
 
-    def reset(self) -> None:
-        self.s[:] = 0.0
+    def reset(self, smooth: bool = True) -> None:
+        """Start again from the next row (the drive restarted). ``smooth``: the platform goes
+        from its last pose back to neutral over HOLD_S, position and velocity continuous,
+        while the new drive's cue fades in from neutral; else the cue starts as new."""
+        s = self.s
+        if not (smooth and s[S_HAS_POSE] != 0.0):
+            s[:] = 0.0
+            return
+        kept = s[S_POS1 : S_HAS_POSE + 1].copy()
+        hold = self._last_pose()
+        s[:] = 0.0
+        s[S_POS1 : S_HAS_POSE + 1] = kept
+        s[S_STARTED] = 0.0
+        s[S_HOLD:S_HOLD_T] = hold
+
+    def fade_out(self) -> None:
+        """Take the platform smoothly back to neutral over HOLD_S and hold it there: the rows
+        after this follow the car no more (the drive stopped); ``reset()`` starts a new drive."""
+        if self.s[S_HAS_POSE] == 0.0:
+            self.s[S_STOPPED] = 1.0
+            self.s[S_HOLD_T] = HOLD_S
+            return
+        self.s[S_HOLD:S_HOLD_T] = self._last_pose()
+        self.s[S_HOLD_T] = 0.0
+        self.s[S_STOPPED] = 1.0
+
+    def _last_pose(self) -> np.ndarray:
+        """The last output pose (6) and its velocity (6), from the state, as the command the
+        stroke limiter turns back into that pose: a pose the soft limit already shrank is
+        stretched along its ray by the inverse of the soft limit, so the platform carries on
+        from where it was."""
+        s = self.s
+        pos, ang = s[S_POS1 : S_POS1 + 3], s[S_ANG1 : S_ANG1 + 3]
+        vel = (pos - s[S_POS2 : S_POS2 + 3]) / self.dt
+        rate = (ang - s[S_ANG2 : S_ANG2 + 3]) / self.dt
+        pose = np.concatenate([pos, ang])
+        k = self._stretch(pose) if self.limits is not None else 1.0
+        return np.concatenate([k * pose, k * vel, k * rate])
+
+    def _stretch(self, pose: np.ndarray) -> float:
+        """k >= 1 with soft_limit(share(k pose)) = share(pose) (bisection), 1 inside the knee."""
+        g = self.geo
+        R, legs = np.empty((3, 3)), np.empty(6)
+        zero = np.zeros(6)
+
+        def share(k: float) -> float:
+            leg_lengths(g, zero, pose, k, R, legs)
+            return float(stroke_used_smooth(g, legs))
+
+        knee, top = self.platform.knee, STROKE_ASYMPTOTE
+        u0 = share(1.0)
+        if u0 <= knee:
+            return 1.0
+        want = knee + (top - knee) * math.atanh(min((u0 - knee) / (top - knee), 1.0 - 1e-12))
+        lo, hi = 1.0, 2.0
+        while share(hi) < want and hi < 1e3:
+            lo, hi = hi, 2.0 * hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if share(mid) < want:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
 
     def step(self, row: np.ndarray) -> np.ndarray:
         """The cue row for one output row (edge units); the returned array is reused."""
         cue_step(self.c, self.geo, self.Ad, self.Bd, self.Cd, self.Dd, self.G, self.s, row, self.out)
         return self.out
 
-    def run(self, rows: np.ndarray) -> np.ndarray:
-        """Cue rows for consecutive output rows, from a fresh state, one ``step`` each (the
-        rows checked first: a NaN would make every later row NaN)."""
+    def run(self, rows: np.ndarray, after_reset: bool = False) -> np.ndarray:
+        """Cue rows for consecutive output rows, one ``step`` each (the rows checked first: a
+        NaN would make every later row NaN), from a fresh state, or with ``after_reset`` from
+        ``reset()`` of the cue so far (the next segment of a log, as the live server does)."""
         check_rows(rows)
-        self.reset()
+        self.reset(smooth=after_reset)
         table = np.empty((rows.shape[0], N_CUE))
         for k in range(rows.shape[0]):
             table[k] = self.step(np.ascontiguousarray(rows[k]))

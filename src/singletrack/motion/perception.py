@@ -115,14 +115,37 @@ EXCITED_PEAK = 1.0
 RATE_SLACK = 1e-9
 
 
+def cue_shares(car: np.ndarray, platform: np.ndarray) -> tuple[float, float]:
+    """(false-cue share, missing-cue share) of one axis's perceived signals (thresholds
+    applied): a false cue is a platform cue the driver feels that the car's motion does
+    not give or gives the other way; a missing cue is a car cue the platform does not give."""
+    if car.size == 0:
+        return 0.0, 0.0
+    felt_car = car != 0.0
+    felt_platform = platform != 0.0
+    false = felt_platform & (~felt_car | (np.sign(car) != np.sign(platform)))
+    missing = felt_car & ~felt_platform
+    return float(np.mean(false)), float(np.mean(missing))
+
+
+def _angle_rate(table: np.ndarray, ix: dict, roll: str, pitch: str) -> np.ndarray:
+    """max(|d roll / dt|, |d pitch / dt|) per step [deg/s]."""
+    t = table[:, ix["time_s"]]
+    if t.size < 2:
+        return np.zeros(0)
+    dt = np.diff(t)
+    return np.maximum(np.abs(np.diff(table[:, ix[roll]])) / dt, np.abs(np.diff(table[:, ix[pitch]])) / dt)
+
+
 def perception_figures(
     table: np.ndarray, columns: tuple[str, ...], tilt_rate_limit_dps: float, perception: PerceptionParams
 ) -> dict:
     """Per-axis RMS perceived errors of the cue and of "no motion" (a still
-    platform perceives nothing, so its error is the car's perceived signal); which
-    axes the drive excites and whether the cue beats no motion there; the largest
-    tilt rate (rate of the platform's roll and pitch angles) and the share of time
-    over the tilt-rate limit."""
+    platform perceives nothing, so its error is the car's perceived signal), the false-
+    and missing-cue shares (``cue_shares``); which axes the drive excites and whether the
+    cue beats no motion there; the largest rate of the tilt channel alone
+    (``tilt_roll_deg``, ``tilt_pitch_deg``) and the share of time over its limit, and the
+    largest rate of the platform's roll and pitch angles (tilt plus rotational channels)."""
     ix = {n: i for i, n in enumerate(columns)}
     errors = {}
     beats = {}
@@ -131,17 +154,20 @@ def perception_figures(
         e = rms(table[:, ix[car]] - table[:, ix[plat]])
         peak = float(np.abs(table[:, ix[car]]).max()) if table.shape[0] else 0.0
         excited = axis in EXCITED_AXES and peak >= EXCITED_PEAK * getattr(perception, thr)
-        errors[axis] = {"rms_error": e, "rms_error_no_motion": base, "unit": unit, "excited": bool(excited)}
+        false, missing = cue_shares(table[:, ix[car]], table[:, ix[plat]])
+        errors[axis] = {
+            "rms_error": e,
+            "rms_error_no_motion": base,
+            "unit": unit,
+            "excited": bool(excited),
+            "false_cue_share": false,
+            "missing_cue_share": missing,
+        }
         if excited:
             beats[axis] = bool(e < base)
-    t = table[:, ix["time_s"]]
-    if t.size > 1:
-        dt = np.diff(t)
-        roll = np.abs(np.diff(table[:, ix["roll_deg"]])) / dt
-        pitch = np.abs(np.diff(table[:, ix["pitch_deg"]])) / dt
-        tilt = np.maximum(roll, pitch)
-    else:
-        tilt = np.zeros(0)
+    tilt_cols = ("tilt_roll_deg", "tilt_pitch_deg") if "tilt_roll_deg" in ix else ("roll_deg", "pitch_deg")
+    tilt = _angle_rate(table, ix, *tilt_cols)
+    angles = _angle_rate(table, ix, "roll_deg", "pitch_deg")
     over = tilt > tilt_rate_limit_dps * (1.0 + RATE_SLACK)
     return {
         "axes": errors,
@@ -149,4 +175,5 @@ def perception_figures(
         "tilt_rate_max_dps": float(tilt.max()) if tilt.size else 0.0,
         "tilt_rate_limit_dps": tilt_rate_limit_dps,
         "share_over_tilt_rate_limit": float(np.mean(over)) if over.size else 0.0,
+        "angle_rate_max_dps": float(angles.max()) if angles.size else 0.0,
     }

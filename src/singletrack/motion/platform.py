@@ -11,13 +11,18 @@ the platform rotates about the head and the head moves by the washout's
 displacement, so ``O = (0, 0, h0) + h + d - R h`` with h the head in the platform
 frame.
 
-Limiter: the commanded pose (displacement and angles) is scaled towards neutral
-by the largest factor lambda in [0, 1] whose legs use at most a soft-limited share
-of the stroke: below ``knee`` the pose passes unchanged; above, the share used
-follows ``knee + (m - knee) tanh((u - knee) / (m - knee))`` with m = 0.995, which
-is continuous with a continuous slope and stays below m even for a pose far
-outside, so no leg ever goes beyond 99.5 % of the way to its end and the
-commanded legs never jump.
+Limiter (the backstop behind the cue's stroke-aware input scaling, cue.py): the
+commanded pose ``tilt + rest`` is scaled, ``tilt + lambda rest``, by the largest
+lambda in [0, 1] whose legs use at most a soft-limited share of the stroke: below
+``knee`` the pose passes unchanged; above, the share used follows
+``knee + (m - knee) tanh((u - knee) / (m - knee))`` with m = 0.995. The share u is a
+smooth maximum over the legs (log-sum-exp, at most ln 6 / 30 = 0.06 above the true
+maximum, never below it), so lambda is a smooth function of the pose: the legs'
+velocity stays continuous when the binding leg changes, and no leg goes beyond
+99.5 % of the way to its end, however far outside the command is. The tilt alone
+is kept inside the knee by the cue's tilt-angle limit (``tilt_limit_deg``), so
+lambda = 0 is always feasible; a tilt that would not be (only a tilt limit set
+past the rig's) is scaled along the same continuous path.
 
 The file also carries the cue's tuning: the tables ``[washout]``, ``[tilt]`` and
 ``[limits]`` (keys in ``washout.CUEING_TABLES``), each key optional with today's
@@ -70,6 +75,13 @@ PLATFORM_SCHEMA: tuple[tuple[str, str, str, float, float, bool], ...] = (
 DEFAULT_KNEE = 0.8
 #: The soft limit's asymptote: no leg goes more than this share of the way from neutral to its end.
 STROKE_ASYMPTOTE = 0.995
+#: Sharpness of the smooth maximum over the legs' shares (log-sum-exp): the binding leg
+#: hands over to the next within about 1 / 30 of the stroke, smoothly.
+SMOOTH_MAX_SHARPNESS = 30.0
+#: Bisection steps of the limiter's factor (2^-40: far below a micrometre of leg).
+LIMIT_BISECTIONS = 40
+#: Steps the limiter marches along its path before it bisects (finds the first crossing).
+LIMIT_MARCH = 32
 
 
 @dataclass(frozen=True)
@@ -103,6 +115,49 @@ class Platform:
     def neutral_legs(self) -> np.ndarray:
         origin = np.array([0.0, 0.0, self.neutral_height_m])
         return np.linalg.norm(origin + self.platform_joints_m - self.base_joints_m, axis=1)
+
+    def share_of_pose(self, pose) -> float:
+        """Largest share of the stroke (0 neutral, 1 an end) the legs of ``pose`` use: head
+        displacement [m] and roll, pitch, yaw [rad]."""
+        g = self.geometry()
+        R, legs = np.empty((3, 3)), np.empty(6)
+        leg_lengths(g, np.zeros(6), np.asarray(pose, dtype=np.float64), 1.0, R, legs)
+        return float(stroke_used(g, legs))
+
+    def tilt_limit_deg(self, share: float) -> float:
+        """The largest tilt angle a [deg] such that every roll and pitch within +-a together
+        (a 9 x 9 grid of the square, corners included) uses at most ``share`` of the stroke."""
+        grid = np.linspace(-1.0, 1.0, 9)
+
+        def worst(a: float) -> float:
+            return max(self.share_of_pose([0, 0, 0, r * a, p * a, 0]) for r in grid for p in grid)
+
+        return math.degrees(_largest_within(worst, share, math.radians(45.0)))
+
+    def budget(self, axis: int, share: float, top: float) -> float:
+        """The largest displacement [m] (axis 0-2) or angle [rad] (3-5) along one axis, either
+        sign, whose legs use at most ``share`` of the stroke (at most ``top``)."""
+
+        def worst(x: float) -> float:
+            e = np.zeros(6)
+            e[axis] = x
+            return max(self.share_of_pose(e), self.share_of_pose(-e))
+
+        return _largest_within(worst, share, top)
+
+
+def _largest_within(worst, share: float, top: float) -> float:
+    """Largest x in [0, top] (bisection, 1e-9 of top) with worst(x) <= share; worst rises with x."""
+    if worst(top) <= share:
+        return top
+    lo, hi = 0.0, top
+    while hi - lo > 1e-9 * top:
+        mid = 0.5 * (lo + hi)
+        if worst(mid) <= share:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def builtin_platform_names() -> list[str]:
@@ -304,22 +359,64 @@ def stroke_used(g: np.ndarray, legs: np.ndarray) -> float:
     """Largest share of the way from the neutral length to a leg's end, over the legs."""
     u = 0.0
     for i in range(6):
-        n = g[G_LEG_NEUTRAL + i]
-        d = legs[i] - n
-        s = d / (g[G_LEG_MAX] - n) if d >= 0.0 else -d / (n - g[G_LEG_MIN])
+        s = _leg_share(g, legs, i)
         if s > u:
             u = s
     return u
 
 
 @jit
-def _largest_scale(g, fixed, var, target: float, R, legs) -> float:
-    """Largest s in [0, 1] (bisection to 2^-32) with the legs of fixed + s var using <= target."""
-    lo, hi = 0.0, 1.0
-    for _ in range(32):
+def _leg_share(g: np.ndarray, legs: np.ndarray, i: int) -> float:
+    n = g[G_LEG_NEUTRAL + i]
+    d = legs[i] - n
+    return d / (g[G_LEG_MAX] - n) if d >= 0.0 else -d / (n - g[G_LEG_MIN])
+
+
+@jit
+def stroke_used_smooth(g: np.ndarray, legs: np.ndarray) -> float:
+    """Smooth maximum (log-sum-exp) of the legs' shares: >= the largest, by at most ln 6 / k."""
+    k = SMOOTH_MAX_SHARPNESS
+    top = stroke_used(g, legs)
+    acc = 0.0
+    for i in range(6):
+        acc += math.exp(k * (_leg_share(g, legs, i) - top))
+    return top + math.log(acc) / k
+
+
+@jit
+def _path(tilt, rest, lam: float, out) -> None:
+    """The limiter's path through pose space: lam in [0, 1] scales the tilt with no rest,
+    lam in [1, 2] keeps the tilt and adds (lam - 1) rest; continuous in lam."""
+    a = min(lam, 1.0)
+    b = max(lam - 1.0, 0.0)
+    for j in range(6):
+        out[j] = a * tilt[j] + b * rest[j]
+
+
+@jit
+def _share_on_path(g, tilt, rest, lam: float, pose, R, legs) -> float:
+    _path(tilt, rest, lam, pose)
+    leg_lengths(g, np.zeros(6), pose, 1.0, R, legs)
+    return stroke_used_smooth(g, legs)
+
+
+@jit
+def _first_crossing(g, tilt, rest, target: float, pose, R, legs) -> float:
+    """The first lam on the path [0, 2] from neutral whose share exceeds ``target``: marched
+    in LIMIT_MARCH steps, then bisected. The first crossing, not any crossing: the share
+    need not rise monotonically along the path (a translation may first undo a tilt), and
+    only the first moves continuously with the pose."""
+    lo = 0.0
+    hi = 2.0
+    for k in range(1, LIMIT_MARCH + 1):
+        lam = 2.0 * k / LIMIT_MARCH
+        if _share_on_path(g, tilt, rest, lam, pose, R, legs) > target:
+            hi = lam
+            break
+        lo = lam
+    for _ in range(LIMIT_BISECTIONS):
         mid = 0.5 * (lo + hi)
-        leg_lengths(g, fixed, var, mid, R, legs)
-        if stroke_used(g, legs) <= target:
+        if _share_on_path(g, tilt, rest, mid, pose, R, legs) <= target:
             lo = mid
         else:
             hi = mid
@@ -329,25 +426,23 @@ def _largest_scale(g, fixed, var, target: float, R, legs) -> float:
 @jit
 def limit_pose(g: np.ndarray, tilt: np.ndarray, rest: np.ndarray, R: np.ndarray, legs: np.ndarray) -> float:
     """Scale the pose ``tilt + rest`` so its legs use at most the soft-limited share of the
-    stroke (module docstring). The translational and high-passed part ``rest`` goes
-    first, so the tilt keeps its rate limit; only if the tilt alone is too much is it
-    scaled too (then ``tilt`` is scaled in place). Returns the factor of ``rest``;
-    leaves the limited pose's legs in ``legs`` and its rotation in R."""
+    stroke (module docstring), along the path neutral -> tilt -> tilt + rest: the
+    translational and high-passed part ``rest`` goes first, so the tilt keeps its rate
+    limit; only if the tilt alone is too much is it scaled too (then ``tilt`` is scaled
+    in place). Returns the factor of ``rest``; leaves the limited pose's legs in ``legs``
+    and its rotation in R."""
     leg_lengths(g, tilt, rest, 1.0, R, legs)
-    u = stroke_used(g, legs)
+    u = stroke_used_smooth(g, legs)
     knee = g[G_KNEE]
     if u <= knee:
         return 1.0
     top = STROKE_ASYMPTOTE
     target = knee + (top - knee) * math.tanh((u - knee) / (top - knee))
-    leg_lengths(g, tilt, rest, 0.0, R, legs)
-    scale = 0.0
-    if stroke_used(g, legs) <= target:
-        scale = _largest_scale(g, tilt, rest, target, R, legs)
-    else:
-        zero = np.zeros(6)
-        k = _largest_scale(g, zero, tilt, target, R, legs)
+    pose = np.empty(6)
+    lam = _first_crossing(g, tilt, rest, target, pose, R, legs)
+    if lam < 1.0:
         for j in range(6):
-            tilt[j] *= k
+            tilt[j] *= lam
+    scale = max(lam - 1.0, 0.0)
     leg_lengths(g, tilt, rest, scale, R, legs)
     return scale

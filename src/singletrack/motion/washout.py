@@ -27,6 +27,7 @@ so one compiled loop runs every filter at about 30 flops each.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -286,3 +287,27 @@ def washout_tables(w: WashoutParams) -> dict[str, dict[str, float]]:
     for section, key, _lo, _hi, _unit, target in CUEING_TABLES:
         out.setdefault(section, {})[key] = _field(w, target)
     return out
+
+
+def step_peak(ss: StateSpace, dt: float = 0.01) -> float:
+    """Largest |output 0| of the filter's response to a unit step, from rest: for a
+    translational channel the largest head displacement per m/s^2 of sustained force
+    [m / (m/s^2)], for a rotational one the largest angle per rad/s of sustained rate.
+    Exact samples every ``dt`` (ZOH of a held step) until the response has died away
+    (60 time constants of the slowest pole)."""
+    return _step_peak(ss.A.tobytes(), ss.A.shape[0], ss.B.tobytes(), ss.C[0].tobytes(), float(ss.D[0]), dt)
+
+
+@functools.lru_cache(maxsize=64)
+def _step_peak(a: bytes, n: int, b: bytes, c: bytes, d: float, dt: float) -> float:
+    A = np.frombuffer(a).reshape(n, n)
+    ss = StateSpace(A, np.frombuffer(b), np.frombuffer(c).reshape(1, n), np.array([d]))
+    disc = discretise(ss, dt)
+    slowest = float(np.min(np.abs(np.linalg.eigvals(A).real)))
+    steps = int(math.ceil(60.0 / max(slowest, 1e-3) / dt))
+    x = np.zeros(N_STATES)
+    peak = abs(d)
+    for _ in range(min(steps, 200_000)):
+        x = disc.Ad @ x + disc.Bd
+        peak = max(peak, abs(float(disc.Cd[0] @ x) + d))
+    return peak

@@ -10,8 +10,9 @@ cue of the server's log bit for bit.
 
 Cue datagram: the 24-byte header of every datagram (kind ``KIND_CUE``, seq and
 flags of the output datagram of the same step, layout = CRC-32 of the cue field
-names, count = steps since the last reset) and 13 little-endian float64: time_s,
-surge_m, sway_m, heave_m, roll_deg, pitch_deg, yaw_deg, leg1_m ... leg6_m.
+names, count = steps since the last reset) and 25 little-endian float64 (CUE_FIELDS):
+time_s, the head's pose, the six legs, the head's velocity, the upper-joint
+centroid's displacement and velocity, and the platform's body rates.
 """
 
 from __future__ import annotations
@@ -24,7 +25,14 @@ from ..motion.cue import CUE_COLUMNS, N_POSE_LEGS, Cue, head_position
 from . import protocol as pr
 
 KIND_CUE = 8
-CUE_FIELDS: tuple[str, ...] = CUE_COLUMNS[:N_POSE_LEGS]
+#: The cue row's columns the datagram carries, in order (docs/protocol.md#motion-cue-datagram-serve-motion).
+CUE_FIELDS: tuple[str, ...] = (
+    CUE_COLUMNS[:N_POSE_LEGS]
+    + ("head_vx_mps", "head_vy_mps", "head_vz_mps")
+    + ("centroid_x_m", "centroid_y_m", "centroid_z_m", "centroid_vx_mps", "centroid_vy_mps", "centroid_vz_mps")
+    + ("platform_roll_rate_dps", "platform_pitch_rate_dps", "platform_yaw_rate_dps")
+)
+_CUE_INDEX = np.array([CUE_COLUMNS.index(n) for n in CUE_FIELDS])
 CUE_LAYOUT_CRC = zlib.crc32(";".join(CUE_FIELDS).encode("utf-8")) & 0xFFFFFFFF
 CUE_SIZE = pr.HEADER_SIZE + 8 * len(CUE_FIELDS)
 
@@ -57,12 +65,12 @@ class CueHook:
             CUE_LAYOUT_CRC,
             self.steps & 0xFFFFFFFF,
         )
-        self._values[:] = row[:N_POSE_LEGS]
+        self._values[:] = row[_CUE_INDEX]
         return row
 
     @property
     def values(self) -> np.ndarray:
-        """The 13 values of ``packet`` (a view): the server checks them before sending."""
+        """The values of ``packet`` (a view): the server checks them before sending."""
         return self._values
 
     def reset(self) -> None:
@@ -78,5 +86,5 @@ def make_cue_hook(motion: str | None, vehicle, dt: float) -> CueHook | None:
 
 
 def decode_cue(buf) -> tuple[pr.Header, np.ndarray]:
-    """Header and the 13 values of a cue datagram."""
+    """Header and the values (CUE_FIELDS) of a cue datagram."""
     return pr.decode_header(buf), np.frombuffer(buf, dtype="<f8", count=len(CUE_FIELDS), offset=pr.HEADER_SIZE)

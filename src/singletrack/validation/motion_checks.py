@@ -3,7 +3,10 @@ functions (scipy.signal, independent of the code under test), tilt coordination
 under a sustained force, and the cue of every built-in drive plus an ISO 3888-1
 lane change, a full-throttle launch and a full-brake stop from 100 km/h
 (legs inside the stroke, tilt rate within its limit, perceived error below "no
-motion" on the axes the car excites)."""
+motion" on the axes the car excites); the cue with its limits off against a
+scipy.signal simulation of the documented transfer functions; and with its limits on,
+legs in stroke with continuous velocity on those drives, on the built-in rig and on a
+0.24 m-stroke one."""
 
 from __future__ import annotations
 
@@ -149,13 +152,14 @@ def check_motion_tilt(ctx: Context) -> CheckResult:
     tab = sustained_force_cue(f_x, dt=ctx.dt)
     pitch = tab[:, COL["pitch_deg"]]
     rate = np.abs(np.diff(pitch)) / ctx.dt
-    expect = math.degrees(-math.asin(max(-math.sin(math.radians(w.tilt_angle_limit_deg)), w.tilt_gain_x * f_x / g)))
+    limits = Cue(ctx.dt).limits
+    assert limits is not None
+    lim = limits.tilt_angle_limit_deg  # the washout's 10 deg, or what the rig's stroke allows (motion_limits)
+    expect = math.degrees(-math.asin(max(-math.sin(math.radians(lim)), w.tilt_gain_x * f_x / g)))
     metrics = [
         Metric("pitch after 40 s, deg (-asin(k f_x / g))", expect, float(pitch[-1]), 1e-3 * abs(expect), "deg"),
         Metric("largest pitch rate, deg/s", w.tilt_rate_limit_dps, float(rate.max()), 1e-6, "deg/s", "max"),
-        Metric(
-            "largest |pitch|, deg (angle limit)", w.tilt_angle_limit_deg, float(np.abs(pitch).max()), 1e-9, "deg", "max"
-        ),
+        Metric("largest |pitch|, deg (angle limit)", lim, float(np.abs(pitch).max()), 1e-9, "deg", "max"),
         Metric("surge after 40 s, m (washed back)", 0.0, float(tab[-1, COL["surge_m"]]), 2e-3, "m"),
     ]
 
@@ -190,9 +194,21 @@ def check_motion_tilt(ctx: Context) -> CheckResult:
     )
 
 
+_DRIVES: dict[tuple, dict] = {}
+
+
 def motion_drives(ctx: Context) -> dict:
     """The drives the cue is checked on: every built-in scenario, an ISO 3888-1
-    lane change at 80 km/h, a full-throttle launch and a full-brake stop from 100 km/h."""
+    lane change at 80 km/h, a full-throttle launch and a full-brake stop from 100 km/h
+    (simulated once per car, variant and step, shared by the motion checks)."""
+    key = (getattr(ctx.vehicle, "path", None), ctx.vehicle.name, ctx.variant, ctx.dt)
+    if key not in _DRIVES:
+        _DRIVES.clear()
+        _DRIVES[key] = _simulate_motion_drives(ctx)
+    return _DRIVES[key]
+
+
+def _simulate_motion_drives(ctx: Context) -> dict:
     drives = {name: ctx.run_builtin(name) for name in builtin_scenario_names()}
     dlc = DoubleLaneChange(theory.Car.from_vehicle(ctx.vehicle, ctx.variant).track + 0.30)  # as the lane-change check
     v = 80.0 * KMH
@@ -213,14 +229,47 @@ def motion_drives(ctx: Context) -> dict:
 
 
 def cue_result(ctx: Context, result) -> dict:
-    """Perception figures and leg use of one drive's cue."""
+    """Perception figures, leg use and the limiter's share of one drive's cue."""
     cue = Cue(ctx.dt, None, head_position(ctx.vehicle), float(ctx.vehicle.get("environment.gravity_mps2")))
     tab = cue.run(np.ascontiguousarray(result.data))
     legs = tab[:, COL["leg1_m"] : COL["leg6_m"] + 1]
     fig = perception_figures(tab, CUE_COLUMNS, cue.washout.tilt_rate_limit_dps, cue.settings.perception)
     fig["leg_min_m"], fig["leg_max_m"] = cue.platform.leg_min_m, cue.platform.leg_max_m
     fig["legs_min_m"], fig["legs_max_m"] = float(legs.min()), float(legs.max())
+    fig["limiter_active_share"] = float(np.mean(tab[:, COL["limiter_scale"]] < 1.0))
     return fig
+
+
+def motion_table(ctx: Context) -> list[str]:
+    """The docs' table of the cue on the drives of ``motion_drives`` (docs/motion.md, written
+    by tools/doc_figures.py): per excited axis the RMS perceived error of the cue and of no
+    motion and the false- and missing-cue shares, the tilt channel's largest rate, the legs'
+    range and the limiter's active share."""
+    lines = [
+        "| drive | surge cue / no motion [m/s²] | sway cue / no motion [m/s²] | yaw cue / no motion [deg/s] "
+        "| false / missing cue, surge · sway · yaw [%] | max tilt rate [deg/s] | legs min … max [m] | limiter active |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, res in motion_drives(ctx).items():
+        f = cue_result(ctx, res)
+        cells = [name]
+        for axis in EXCITED_AXES:
+            e = f["axes"][axis]
+            cell = f"{e['rms_error']:.3f} / {e['rms_error_no_motion']:.3f}"
+            cells.append(cell if e["excited"] else cell + " (not excited)")
+        cells.append(
+            " · ".join(
+                f"{100 * f['axes'][a]['false_cue_share']:.1f} / {100 * f['axes'][a]['missing_cue_share']:.1f}"
+                for a in EXCITED_AXES
+            )
+        )
+        cells += [
+            f"{f['tilt_rate_max_dps']:.3f}",
+            f"{f['legs_min_m']:.3f} … {f['legs_max_m']:.3f}",
+            f"{100 * f['limiter_active_share']:.1f} %",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 def check_motion_drives(ctx: Context) -> CheckResult:
@@ -296,4 +345,173 @@ def check_motion_drives(ctx: Context) -> CheckResult:
     )
 
 
-MOTION_CHECKS = (check_motion_filters, check_motion_tilt, check_motion_drives)
+def _smooth_rows(n: int, dt: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Output rows with smooth random accelerations and rates that start at zero (so every
+    filter starts at rest), all other columns zero; and those columns by name."""
+    t = np.arange(n) * dt
+    rng = np.random.default_rng(23)
+    cols = {}
+    for name, scale in (("ax_mps2", 2.0), ("ay_mps2", 2.0), ("az_mps2", 1.0)) + tuple(
+        (f"{a}_rate_dps", s) for a, s in (("roll", 3.0), ("pitch", 3.0), ("yaw", 10.0))
+    ):
+        x = np.cumsum(rng.normal(size=n)) * math.sqrt(dt)
+        cols[name] = scale * (x - x[0]) * np.minimum(t, 1.0)
+    rows = np.zeros((n, len(OUTPUT_NAMES)))
+    rows[:, OUTPUT_NAMES.index("time_s")] = t
+    for name, v in cols.items():
+        rows[:, OUTPUT_NAMES.index(name)] = v
+    return rows, cols
+
+
+def bare_filter_errors(dt: float = 0.001, duration: float = 8.0) -> dict[str, float]:
+    """Per pose column: the largest difference, over its peak, between the cue with its limits
+    off and the documented channels simulated here with scipy.signal.lsim (zero-order hold)
+    from their transfer functions: translational k s / ((s^2 + 2 zeta w s + w^2)(s + w_b)) of
+    the specific force, rotational k s / (s^2 + 2 zeta w s + w^2) of the rate, the tilt
+    asin(w_t^2 / (s^2 + 2 zeta_t w_t s + w_t^2) of k_t f, over g). Head at the CoG: the
+    specific force is the acceleration plus the gravity of the integrated roll and pitch."""
+    from scipy import signal
+
+    from ..motion.cue import CueSettings
+
+    g = 9.81
+    n = int(round(duration / dt))
+    rows, cols = _smooth_rows(n, dt)
+    t = rows[:, OUTPUT_NAMES.index("time_s")]
+    cue = Cue(dt, head_position_m=(0.0, 0.0, 0.0), gravity_mps2=g, settings=CueSettings(limits=False))
+    tab = cue.run(rows)
+    w = WashoutParams()
+    p, q, r = (np.radians(cols[f"{a}_rate_dps"]) for a in ("roll", "pitch", "yaw"))
+    phi = np.concatenate([[0.0], np.cumsum(p)[:-1] * dt])
+    theta = np.concatenate([[0.0], np.cumsum(q)[:-1] * dt])
+    f = (
+        cols["ax_mps2"] - g * np.sin(theta),
+        cols["ay_mps2"] + g * np.sin(phi) * np.cos(theta),
+        cols["az_mps2"] + g * np.cos(phi) * np.cos(theta) - g,
+    )
+
+    def lsim(num, den, u):
+        return signal.lsim((num, den), u, t, interp=False)[1]
+
+    out = {}
+    for j, (name, ax) in enumerate((("surge_m", w.surge), ("sway_m", w.sway), ("heave_m", w.heave))):
+        den = np.polymul([1.0, 2.0 * ax.zeta * ax.w_rad_s, ax.w_rad_s**2], [1.0, ax.wb_rad_s])
+        ref = lsim([ax.gain, 0.0], den, f[j])
+        out[name] = float(np.abs(tab[:, COL[name]] - ref).max() / np.abs(ref).max())
+
+    def tilt(wl, k, u):
+        return np.arcsin(lsim([wl * wl], [1.0, 2.0 * w.tilt_zeta * wl, wl * wl], k * u) / g)
+
+    tilts = (tilt(w.tilt_y_w_rad_s, w.tilt_gain_y, f[1]), -tilt(w.tilt_x_w_rad_s, w.tilt_gain_x, f[0]), 0.0)
+    channels = zip(("roll_deg", "pitch_deg", "yaw_deg"), (w.roll, w.pitch, w.yaw), (p, q, r), tilts, strict=True)
+    for name, rot, rate, tl in channels:
+        ref = np.degrees(lsim([rot.gain, 0.0], [1.0, 2.0 * rot.zeta * rot.w_rad_s, rot.w_rad_s**2], rate) + tl)
+        out[name] = float(np.abs(tab[:, COL[name]] - ref).max() / np.abs(ref).max())
+    return out
+
+
+def check_motion_bare_filters(ctx: Context) -> CheckResult:
+    errors = bare_filter_errors(ctx.dt)
+    metrics = [Metric(f"{name}: largest error / peak", 0.0, e, 1e-9, "", "max") for name, e in errors.items()]
+    return CheckResult(
+        "motion_bare_filters",
+        "Motion cueing, limits off: the pose against the documented transfer functions",
+        "scipy.signal.lsim of each channel's transfer function (zero-order hold), written out from the parameters, "
+        "and the tilt asin(low-passed k_t f / g)",
+        [
+            "with its limits off (no input scaling, no tilt-rate or angle limit, no stroke limiter) the classical cue "
+            "is nothing but the documented linear filters and the tilt's asin; on 8 s of smooth random accelerations "
+            "and rates both sample the same zero-order-hold responses, so only rounding remains (1e-9 of the peak)"
+        ],
+        metrics,
+    )
+
+
+#: The legs' largest acceleration [m/s^2] a continuous-velocity cue stays under on the drives:
+#: a velocity step of 1 cm/s in one 1 ms step is 10 m/s^2 (the limiter before issue #23 gave
+#: up to 270 m/s^2 on the built-in rig and 1e5 on a narrow one).
+LEG_ACCELERATION_BOUND = 10.0
+#: The narrow-stroke rig of the check: the built-in hexapod with a 0.24 m stroke.
+NARROW_STROKE = (0.88, 1.12)
+
+
+def narrow_platform():
+    """The built-in hexapod with actuators of 0.88 ... 1.12 m (0.24 m of stroke)."""
+    from dataclasses import replace
+
+    from ..motion.platform import load_platform
+
+    pf = load_platform()
+    return replace(pf, name="generic hexapod, 0.24 m stroke", leg_min_m=NARROW_STROKE[0], leg_max_m=NARROW_STROKE[1])
+
+
+def limits_result(ctx: Context, result, platform) -> dict:
+    """Leg use, leg acceleration and the braking cue of one drive on one rig."""
+    cue = Cue(ctx.dt, platform, head_position(ctx.vehicle), float(ctx.vehicle.get("environment.gravity_mps2")))
+    tab = cue.run(np.ascontiguousarray(result.data))
+    legs = tab[:, COL["leg1_m"] : COL["leg6_m"] + 1]
+    braking = tab[:, COL["car_fx_mps2"]] < -1.0
+    return {
+        "legs_min_m": float(legs.min()),
+        "legs_max_m": float(legs.max()),
+        "leg_acc_max_mps2": float((np.abs(np.diff(legs, 2, axis=0)) / ctx.dt**2).max()),
+        "braking_fx_max_mps2": float(tab[braking, COL["platform_fx_mps2"]].max()) if braking.sum() > 100 else None,
+        "limiter_active_share": float(np.mean(tab[:, COL["limiter_scale"]] < 1.0)),
+        "platform": cue.platform,
+    }
+
+
+def check_motion_limits(ctx: Context) -> CheckResult:
+    metrics = []
+    notes = []
+    for rig, platform in (("built-in", None), ("0.24 m stroke", narrow_platform())):
+        for name, res in motion_drives(ctx).items():
+            f = limits_result(ctx, res, platform)
+            pf = f["platform"]
+            tag = f"{rig}, {name}"
+            metrics.append(Metric(f"{tag}: shortest leg, m", pf.leg_min_m, f["legs_min_m"], 0.0, "m", "min"))
+            metrics.append(Metric(f"{tag}: longest leg, m", pf.leg_max_m, f["legs_max_m"], 0.0, "m", "max"))
+            metrics.append(
+                Metric(
+                    f"{tag}: largest leg acceleration, m/s²",
+                    LEG_ACCELERATION_BOUND,
+                    f["leg_acc_max_mps2"],
+                    0.0,
+                    "m/s²",
+                    "max",
+                )
+            )
+            if name == "full_brake_100" and f["braking_fx_max_mps2"] is not None:
+                metrics.append(
+                    Metric(
+                        f"{tag}: largest platform f_x while the car brakes (< -1 m/s²)",
+                        0.0,
+                        f["braking_fx_max_mps2"],
+                        0.0,
+                        "m/s²",
+                        "max",
+                    )
+                )
+            notes.append(f"{tag}: limiter active {100 * f['limiter_active_share']:.1f} % of the time")
+    return CheckResult(
+        "motion_limits",
+        "Motion cueing, limits on: legs in stroke with continuous velocity, no false braking cue",
+        "the rig's actuator lengths; a velocity step of 1 cm/s per 1 ms step; the sign of the car's braking force",
+        [
+            "on every reference drive, on the built-in rig and on the same rig with a 0.24 m stroke, every leg stays "
+            "inside its stroke and no leg's velocity steps (its second difference stays under 10 m/s², where a branch "
+            "switch or a new binding leg gave hundreds to 1e5); while the car brakes harder than 1 m/s² in the full "
+            "stop from 100 km/h, the platform's specific force never points forward"
+        ],
+        metrics,
+        notes=notes,
+    )
+
+
+MOTION_CHECKS = (
+    check_motion_filters,
+    check_motion_tilt,
+    check_motion_drives,
+    check_motion_bare_filters,
+    check_motion_limits,
+)

@@ -116,10 +116,10 @@ class Platform:
         origin = np.array([0.0, 0.0, self.neutral_height_m])
         return np.linalg.norm(origin + self.platform_joints_m - self.base_joints_m, axis=1)
 
-    def share_of_pose(self, pose) -> float:
+    def share_of_pose(self, pose, g: np.ndarray | None = None) -> float:
         """Largest share of the stroke (0 neutral, 1 an end) the legs of ``pose`` use: head
-        displacement [m] and roll, pitch, yaw [rad]."""
-        g = self.geometry()
+        displacement [m] and roll, pitch, yaw [rad]; ``g`` is ``geometry()`` if at hand."""
+        g = self.geometry() if g is None else g
         R, legs = np.empty((3, 3)), np.empty(6)
         leg_lengths(g, np.zeros(6), np.asarray(pose, dtype=np.float64), 1.0, R, legs)
         return float(stroke_used(g, legs))
@@ -128,30 +128,32 @@ class Platform:
         """The largest tilt angle a [deg] such that every roll and pitch within +-a together
         (a 9 x 9 grid of the square, corners included) uses at most ``share`` of the stroke."""
         grid = np.linspace(-1.0, 1.0, 9)
+        g = self.geometry()
 
         def worst(a: float) -> float:
-            return max(self.share_of_pose([0, 0, 0, r * a, p * a, 0]) for r in grid for p in grid)
+            return max(self.share_of_pose([0, 0, 0, r * a, p * a, 0], g) for r in grid for p in grid)
 
         return math.degrees(_largest_within(worst, share, math.radians(45.0)))
 
     def budget(self, axis: int, share: float, top: float) -> float:
         """The largest displacement [m] (axis 0-2) or angle [rad] (3-5) along one axis, either
         sign, whose legs use at most ``share`` of the stroke (at most ``top``)."""
+        g = self.geometry()
 
         def worst(x: float) -> float:
             e = np.zeros(6)
             e[axis] = x
-            return max(self.share_of_pose(e), self.share_of_pose(-e))
+            return max(self.share_of_pose(e, g), self.share_of_pose(-e, g))
 
         return _largest_within(worst, share, top)
 
 
-def _largest_within(worst, share: float, top: float) -> float:
-    """Largest x in [0, top] (bisection, 1e-9 of top) with worst(x) <= share; worst rises with x."""
+def _largest_within(worst, share: float, top: float, rel: float = 1e-9) -> float:
+    """Largest x in [0, top] (bisection, to ``rel`` of top) with worst(x) <= share; worst rises with x."""
     if worst(top) <= share:
         return top
     lo, hi = 0.0, top
-    while hi - lo > 1e-9 * top:
+    while hi - lo > rel * top:
         mid = 0.5 * (lo + hi)
         if worst(mid) <= share:
             lo = mid

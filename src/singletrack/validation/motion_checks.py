@@ -363,13 +363,14 @@ def _smooth_rows(n: int, dt: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return rows, cols
 
 
-def bare_filter_errors(dt: float = 0.001, duration: float = 8.0) -> dict[str, float]:
+def bare_filter_errors(dt: float = 0.001, duration: float = 8.0, curves: dict | None = None) -> dict[str, float]:
     """Per pose column: the largest difference, over its peak, between the cue with its limits
     off and the documented channels simulated here with scipy.signal.lsim (zero-order hold)
     from their transfer functions: translational k s / ((s^2 + 2 zeta w s + w^2)(s + w_b)) of
     the specific force, rotational k s / (s^2 + 2 zeta w s + w^2) of the rate, the tilt
     asin(w_t^2 / (s^2 + 2 zeta_t w_t s + w_t^2) of k_t f, over g). Head at the CoG: the
-    specific force is the acceleration plus the gravity of the integrated roll and pitch."""
+    specific force is the acceleration plus the gravity of the integrated roll and pitch.
+    ``curves``, if given, gets the time and each column's (cue, reference) for the figure."""
     from scipy import signal
 
     from ..motion.cue import CueSettings
@@ -398,6 +399,8 @@ def bare_filter_errors(dt: float = 0.001, duration: float = 8.0) -> dict[str, fl
         den = np.polymul([1.0, 2.0 * ax.zeta * ax.w_rad_s, ax.w_rad_s**2], [1.0, ax.wb_rad_s])
         ref = lsim([ax.gain, 0.0], den, f[j])
         out[name] = float(np.abs(tab[:, COL[name]] - ref).max() / np.abs(ref).max())
+        if curves is not None:
+            curves[name] = (tab[:, COL[name]], ref)
 
     def tilt(wl, k, u):
         return np.arcsin(lsim([wl * wl], [1.0, 2.0 * w.tilt_zeta * wl, wl * wl], k * u) / g)
@@ -407,12 +410,36 @@ def bare_filter_errors(dt: float = 0.001, duration: float = 8.0) -> dict[str, fl
     for name, rot, rate, tl in channels:
         ref = np.degrees(lsim([rot.gain, 0.0], [1.0, 2.0 * rot.zeta * rot.w_rad_s, rot.w_rad_s**2], rate) + tl)
         out[name] = float(np.abs(tab[:, COL[name]] - ref).max() / np.abs(ref).max())
+        if curves is not None:
+            curves[name] = (tab[:, COL[name]], ref)
+    if curves is not None:
+        curves["time_s"] = t
     return out
 
 
 def check_motion_bare_filters(ctx: Context) -> CheckResult:
-    errors = bare_filter_errors(ctx.dt)
+    curves: dict = {}
+    errors = bare_filter_errors(ctx.dt, curves=curves)
     metrics = [Metric(f"{name}: largest error / peak", 0.0, e, 1e-9, "", "max") for name, e in errors.items()]
+
+    def plot(plt):
+        t = curves["time_s"]
+        fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for ax, names, unit in (
+            (axs[0], ("surge_m", "sway_m", "heave_m"), "m"),
+            (axs[1], ("roll_deg", "pitch_deg", "yaw_deg"), "deg"),
+        ):
+            for name in names:
+                cue, ref = curves[name]
+                (line,) = ax.plot(t, cue, lw=1.2, label=f"{name}, cue (limits off)")
+                ax.plot(t, ref, "--", color=line.get_color(), lw=0.9)
+            ax.set_ylabel(unit)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7, loc="best")
+        axs[0].set_title("Limits off: the cue (solid) vs scipy.signal.lsim of the documented channels (dashed)")
+        axs[1].set_xlabel("time [s]")
+        return fig
+
     return CheckResult(
         "motion_bare_filters",
         "Motion cueing, limits off: the pose against the documented transfer functions",
@@ -424,6 +451,7 @@ def check_motion_bare_filters(ctx: Context) -> CheckResult:
             "and rates both sample the same zero-order-hold responses, so only rounding remains (1e-9 of the peak)"
         ],
         metrics,
+        plot,
     )
 
 
@@ -464,9 +492,11 @@ def limits_result(ctx: Context, result, platform) -> dict:
 def check_motion_limits(ctx: Context) -> CheckResult:
     metrics = []
     notes = []
+    acc: dict[str, dict[str, float]] = {}
     for rig, platform in (("built-in", None), ("0.24 m stroke", narrow_platform())):
         for name, res in motion_drives(ctx).items():
             f = limits_result(ctx, res, platform)
+            acc.setdefault(rig, {})[name] = f["leg_acc_max_mps2"]
             pf = f["platform"]
             tag = f"{rig}, {name}"
             metrics.append(Metric(f"{tag}: shortest leg, m", pf.leg_min_m, f["legs_min_m"], 0.0, "m", "min"))
@@ -493,6 +523,20 @@ def check_motion_limits(ctx: Context) -> CheckResult:
                     )
                 )
             notes.append(f"{tag}: limiter active {100 * f['limiter_active_share']:.1f} % of the time")
+
+    def plot(plt):
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        for k, (rig, values) in enumerate(acc.items()):
+            x = np.arange(len(values))
+            ax.bar(x + (k - 0.5) * 0.4, list(values.values()), 0.4, label=rig)
+            ax.set_xticks(x, list(values), rotation=30, ha="right")
+        ax.axhline(LEG_ACCELERATION_BOUND, color="k", ls="--", lw=0.9, label="bound (a velocity step)")
+        ax.set_ylabel("largest leg acceleration [m/s²]")
+        ax.set_title("Legs' largest acceleration on the drives, limits on")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(loc="best")
+        return fig
+
     return CheckResult(
         "motion_limits",
         "Motion cueing, limits on: legs in stroke with continuous velocity, no false braking cue",
@@ -504,6 +548,7 @@ def check_motion_limits(ctx: Context) -> CheckResult:
             "stop from 100 km/h, the platform's specific force never points forward"
         ],
         metrics,
+        plot,
         notes=notes,
     )
 

@@ -270,3 +270,19 @@ def test_unknown_translational_frame_is_one_line():
 
     with pytest.raises(CueError, match=r"^translational_frame = 'body': allowed values are car, inertial$"):
         Cue(DT, settings=CueSettings(translational_frame="body"))
+
+
+def test_a_reset_after_a_broken_step_starts_afresh():
+    """The server resets the cue after a non-finite cue row: with nothing finite to carry on
+    from, the next rows are those of a fresh cue, bit for bit."""
+    rows = hard_drive(3000)
+    cue = Cue(DT)
+    for k in range(1500):
+        cue.step(np.ascontiguousarray(rows[k]))
+    bad = np.ascontiguousarray(rows[1500]).copy()
+    bad[OUTPUT_NAMES.index("ax_mps2")] = math.nan
+    assert not np.isfinite(cue.step(bad)).all()
+    cue.reset()
+    after = np.array([cue.step(np.ascontiguousarray(rows[k])).copy() for k in range(1501, 3000)])
+    fresh = Cue(DT).run(rows[1501:3000])
+    assert np.array_equal(after, fresh)

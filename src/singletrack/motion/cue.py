@@ -586,11 +586,11 @@ class Cue:
         from its last pose back to neutral over HOLD_S, position and velocity continuous,
         while the new drive's cue fades in from neutral; else the cue starts as new."""
         s = self.s
-        if not (smooth and s[S_HAS_POSE] != 0.0):
+        hold = self._last_pose() if smooth and s[S_HAS_POSE] != 0.0 else None
+        if hold is None or not np.isfinite(hold).all():  # nothing to carry on from (or a broken step)
             s[:] = 0.0
             return
         kept = s[S_POS1 : S_HAS_POSE + 1].copy()
-        hold = self._last_pose()
         s[:] = 0.0
         s[S_POS1 : S_HAS_POSE + 1] = kept
         s[S_STARTED] = 0.0
@@ -599,11 +599,13 @@ class Cue:
     def fade_out(self) -> None:
         """Take the platform smoothly back to neutral over HOLD_S and hold it there: the rows
         after this follow the car no more (the drive stopped); ``reset()`` starts a new drive."""
-        if self.s[S_HAS_POSE] == 0.0:
+        hold = self._last_pose() if self.s[S_HAS_POSE] != 0.0 else None
+        if hold is None or not np.isfinite(hold).all():
+            self.reset(smooth=False)
             self.s[S_STOPPED] = 1.0
             self.s[S_HOLD_T] = HOLD_S
             return
-        self.s[S_HOLD:S_HOLD_T] = self._last_pose()
+        self.s[S_HOLD:S_HOLD_T] = hold
         self.s[S_HOLD_T] = 0.0
         self.s[S_STOPPED] = 1.0
 

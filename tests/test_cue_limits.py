@@ -110,9 +110,8 @@ def test_first_row_is_neutral_and_the_tilt_fades_in():
 
 def test_reset_and_fade_out_are_smooth():
     """A reset in the middle of a hard drive and a fade-out: no leg jumps, the velocity
-    continuous through the reset, the platform back at neutral HOLD_S after the fade-out
-    and staying there. (At a fade-out inside the soft limit the velocity steps by the
-    limit's lost slope, known and left.)"""
+    continuous through both, the platform back at neutral HOLD_S after the fade-out and
+    staying there."""
     cue = Cue(DT)
     rows = hard_drive(8000)
     out = []
@@ -125,8 +124,7 @@ def test_reset_and_fade_out_are_smooth():
     table = np.array(out)
     legs = legs_of(table)
     assert np.abs(np.diff(legs, axis=0)).max() < 1e-3  # no jump, a reset or a fade-out included
-    acc = np.abs(np.diff(legs, 2, axis=0)).max(axis=1) / DT**2
-    assert acc[:5990].max() < 5.0  # the reset's velocity carries on
+    assert np.abs(np.diff(legs, 2, axis=0)).max() / DT**2 < 5.0  # the velocity carries on through both
     back = int(6000 + HOLD_S / DT) + 1
     assert np.abs(legs[back:] - cue.platform.neutral_legs()).max() < 1e-9
 

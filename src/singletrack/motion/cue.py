@@ -39,6 +39,7 @@ from .platform import (
     Platform,
     leg_lengths,
     limit_pose,
+    limit_pose_from,
     load_platform,
     rotation,
     stroke_used,
@@ -88,7 +89,8 @@ S_HOLDV = S_HOLD + 6
 S_HOLD_T = S_HOLDV + 6  # time since that reset or fade-out [s]
 S_STOPPED = S_HOLD_T + 1  # 1 after fade_out(): the washout's pose is no longer followed
 S_RATE1 = S_STOPPED + 1  # the car's roll and pitch rate one step back [rad/s] (2)
-S_N = S_RATE1 + 2
+S_HOLD_KNEE = S_RATE1 + 2  # after fade_out(): where the soft stroke limit starts (the last pose's share or the knee)
+S_N = S_HOLD_KNEE + 1
 
 CUE_COLUMNS: tuple[str, ...] = (
     ("time_s", "surge_m", "sway_m", "heave_m", "roll_deg", "pitch_deg", "yaw_deg")
@@ -427,7 +429,10 @@ def cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, y, out) -> None:
         for j in range(6):
             pose[j] = 0.0
     scale = 1.0
-    if limits:
+    if limits and s[S_STOPPED] != 0.0:
+        hold_pose(c, s, pose)  # the last pose itself: the soft limit starts where it was
+        scale = limit_pose_from(geo, s[S_HOLD_KNEE], tilt, pose, R, legs)
+    elif limits:
         hold_pose(c, s, pose)
         scale = limit_pose(geo, tilt, pose, R, legs)
     else:
@@ -476,6 +481,8 @@ TRANSLATION_SHARE = (0.5, 3.0, 0.5)
 ROTATION_SHARE = 0.3
 #: How long a reset or a fade-out takes the platform from its last pose to neutral [s].
 HOLD_S = 1.5
+#: The highest share where the soft stroke limit may start after a fade-out (below its asymptote).
+FADE_KNEE_MAX = 0.99
 #: CueSettings.translational_frame choices, in the order of C_FRAME.
 TRANSLATIONAL_FRAMES = ("car", "inertial")
 
@@ -563,7 +570,8 @@ class Cue:
             self.c[C_TILT_MAX] = self.limits.tilt_angle_limit_deg * DEG
             for j, level in enumerate(self.limits.saturation):
                 si = level if j < 3 else level * DEG
-                self.c[C_SAT + j] = 1.0 / si if math.isfinite(si) and si > 0.0 else 0.0
+                # no level (a channel with zero gain): nothing to saturate; a zero level: no input at all
+                self.c[C_SAT + j] = 0.0 if not math.isfinite(si) else 1.0 / max(si, 1e-12)
             self.c[C_HOLD_S] = HOLD_S
         else:
             self.c[C_TILT_MAX] = 0.5 * math.pi
@@ -605,21 +613,26 @@ class Cue:
             self.s[S_STOPPED] = 1.0
             self.s[S_HOLD_T] = HOLD_S
             return
-        self.s[S_HOLD:S_HOLD_T] = hold
+        self.s[S_HOLD:S_HOLD_T] = self._last_pose(stretch=False)
+        R, legs = np.empty((3, 3)), np.empty(6)
+        leg_lengths(self.geo, np.zeros(6), self.s[S_HOLD : S_HOLD + 6].copy(), 1.0, R, legs)
+        # the last pose passes the soft limit unchanged, so the velocity carries on; what the
+        # way back to neutral overshoots is soft-limited from there
+        self.s[S_HOLD_KNEE] = min(max(self.platform.knee, float(stroke_used_smooth(self.geo, legs))), FADE_KNEE_MAX)
         self.s[S_HOLD_T] = 0.0
         self.s[S_STOPPED] = 1.0
 
-    def _last_pose(self) -> np.ndarray:
-        """The last output pose (6) and its velocity (6), from the state, as the command the
-        stroke limiter turns back into that pose: a pose the soft limit already shrank is
-        stretched along its ray by the inverse of the soft limit, so the platform carries on
-        from where it was."""
+    def _last_pose(self, stretch: bool = True) -> np.ndarray:
+        """The last output pose (6) and its velocity (6), from the state; with ``stretch`` as
+        the command the soft stroke limit turns back into that pose (a pose the soft limit
+        already shrank is stretched along its ray by its inverse), so a reset carries on from
+        where the platform was. A fade-out takes the pose itself (no soft limit after it)."""
         s = self.s
         pos, ang = s[S_POS1 : S_POS1 + 3], s[S_ANG1 : S_ANG1 + 3]
         vel = (pos - s[S_POS2 : S_POS2 + 3]) / self.dt
         rate = (ang - s[S_ANG2 : S_ANG2 + 3]) / self.dt
         pose = np.concatenate([pos, ang])
-        k = self._stretch(pose) if self.limits is not None else 1.0
+        k = self._stretch(pose) if stretch and self.limits is not None else 1.0
         return np.concatenate([k * pose, k * vel, k * rate])
 
     def _stretch(self, pose: np.ndarray) -> float:

@@ -403,7 +403,7 @@ def _share_on_path(g, tilt, rest, lam: float, pose, R, legs) -> float:
 
 
 @jit
-def _first_crossing(g, tilt, rest, target: float, pose, R, legs) -> float:
+def first_crossing(g, tilt, rest, target: float, pose, R, legs) -> float:
     """The first lam on the path [0, 2] from neutral whose share exceeds ``target``: marched
     in LIMIT_MARCH steps, then bisected. The first crossing, not any crossing: the share
     need not rise monotonically along the path (a translation may first undo a tilt), and
@@ -433,15 +433,22 @@ def limit_pose(g: np.ndarray, tilt: np.ndarray, rest: np.ndarray, R: np.ndarray,
     limit; only if the tilt alone is too much is it scaled too (then ``tilt`` is scaled
     in place). Returns the factor of ``rest``; leaves the limited pose's legs in ``legs``
     and its rotation in R."""
+    return limit_pose_from(g, g[G_KNEE], tilt, rest, R, legs)
+
+
+@jit
+def limit_pose_from(
+    g: np.ndarray, knee: float, tilt: np.ndarray, rest: np.ndarray, R: np.ndarray, legs: np.ndarray
+) -> float:
+    """``limit_pose`` with the soft limit starting at ``knee`` (< STROKE_ASYMPTOTE)."""
     leg_lengths(g, tilt, rest, 1.0, R, legs)
     u = stroke_used_smooth(g, legs)
-    knee = g[G_KNEE]
     if u <= knee:
         return 1.0
     top = STROKE_ASYMPTOTE
     target = knee + (top - knee) * math.tanh((u - knee) / (top - knee))
     pose = np.empty(6)
-    lam = _first_crossing(g, tilt, rest, target, pose, R, legs)
+    lam = first_crossing(g, tilt, rest, target, pose, R, legs)
     if lam < 1.0:
         for j in range(6):
             tilt[j] *= lam

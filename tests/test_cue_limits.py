@@ -284,3 +284,23 @@ def test_a_reset_after_a_broken_step_starts_afresh():
     after = np.array([cue.step(np.ascontiguousarray(rows[k])).copy() for k in range(1501, 3000)])
     fresh = Cue(DT).run(rows[1501:3000])
     assert np.array_equal(after, fresh)
+
+
+def test_platform_file_sets_the_translational_frame(tmp_path):
+    """``[washout] translational_frame`` travels with the rig (serve and drive read the same
+    file); CueSettings overrides it; a value outside car, inertial is one line naming it."""
+    from singletrack.errors import ParameterError
+
+    text = BUILTIN.read_text()
+    assert "[washout]\n" in text
+    rig = tmp_path / "rig.toml"
+    rig.write_text(text.replace("[washout]\n", '[washout]\ntranslational_frame = "inertial"\n'))
+    assert Cue(DT, rig).settings.translational_frame == "inertial"
+    assert Cue(DT, rig, settings=CueSettings(translational_frame="car")).settings.translational_frame == "car"
+    assert Cue(DT).settings.translational_frame == "car"
+    rig.write_text(text.replace("[washout]\n", '[washout]\ntranslational_frame = "body"\n'))
+    with pytest.raises(ParameterError) as exc:
+        load_platform(rig)
+    message = str(exc.value)
+    assert "\n" not in message and str(rig) in message
+    assert "washout.translational_frame = 'body': allowed values are car, inertial" in message

@@ -266,6 +266,7 @@ def cue_summary(cue, table: np.ndarray, figures) -> dict:
         "platform": pf.name,
         "platform_file": pf.path,
         "platform_tables": {**washout_tables(w), "limiter": {"knee": pf.knee}},
+        "translational_frame": cue.settings.translational_frame,
         "cueing": "classical",
         "leg_min_m": pf.leg_min_m,
         "leg_max_m": pf.leg_max_m,

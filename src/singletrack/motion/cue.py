@@ -36,6 +36,7 @@ from .perception import PerceptionParams
 from .platform import (
     G_HEAD,
     STROKE_ASYMPTOTE,
+    TRANSLATIONAL_FRAMES,
     Platform,
     leg_lengths,
     limit_pose,
@@ -483,8 +484,6 @@ ROTATION_SHARE = 0.3
 HOLD_S = 1.5
 #: The highest share where the soft stroke limit may start after a fade-out (below its asymptote).
 FADE_KNEE_MAX = 0.99
-#: CueSettings.translational_frame choices, in the order of C_FRAME.
-TRANSLATIONAL_FRAMES = ("car", "inertial")
 
 
 @dataclass
@@ -497,8 +496,9 @@ class CueSettings:
     perception: PerceptionParams = field(default_factory=PerceptionParams)
     limits: bool = True
     #: the translational channels' input: "car" (the car-frame specific force) or "inertial"
-    #: (Reid & Nahon: rotated by the platform's attitude, so the tilt's share is not cued twice)
-    translational_frame: str = "car"
+    #: (Reid & Nahon: rotated by the platform's attitude, so the tilt's share is not cued twice);
+    #: None takes the platform file's ``[washout] translational_frame`` (default car)
+    translational_frame: str | None = None
 
 
 @dataclass(frozen=True)
@@ -545,13 +545,13 @@ class Cue:
         w = given.washout if given.washout is not None else self.platform.washout
         w.check()
         self.washout: WashoutParams = w
-        if given.translational_frame not in TRANSLATIONAL_FRAMES:
-            raise CueError(
-                f"translational_frame = {given.translational_frame!r}: allowed values are "
-                + ", ".join(TRANSLATIONAL_FRAMES)
-            )
+        frame = (
+            given.translational_frame if given.translational_frame is not None else self.platform.translational_frame
+        )
+        if frame not in TRANSLATIONAL_FRAMES:
+            raise CueError(f"translational_frame = {frame!r}: allowed values are " + ", ".join(TRANSLATIONAL_FRAMES))
         self.settings = CueSettings(
-            washout=w, perception=given.perception, limits=given.limits, translational_frame=given.translational_frame
+            washout=w, perception=given.perception, limits=given.limits, translational_frame=frame
         )
         self.dt = check_dt(dt)
         per = self.settings.perception
@@ -563,7 +563,7 @@ class Cue:
         self.c[C_TILT_GAIN_Y] = w.tilt_gain_y
         self.c[C_TILT_RATE] = w.tilt_rate_limit_dps * DEG
         self.c[C_TILT_ACC] = w.tilt_acc_limit_dps2 * DEG
-        self.c[C_FRAME] = TRANSLATIONAL_FRAMES.index(given.translational_frame)
+        self.c[C_FRAME] = TRANSLATIONAL_FRAMES.index(frame)
         self.limits: CueLimits | None = cue_limits(self.platform, w) if given.limits else None
         if self.limits is not None:
             self.c[C_LIMITS] = 1.0

@@ -71,8 +71,12 @@ PLATFORM_SCHEMA: tuple[tuple[str, str, str, float, float, bool], ...] = (
     ("limiter", "knee", "float", 0.1, 0.99, False),  # below STROKE_ASYMPTOTE
     # the cueing tables [washout], [tilt], [limits] (washout.CUEING_TABLES), each key optional
     *((section, key, "float", lo, hi, False) for section, key, lo, hi, _unit, _target in CUEING_TABLES),
+    ("washout", "translational_frame", "str", 0, 0, False),  # one of TRANSLATIONAL_FRAMES
 )
 DEFAULT_KNEE = 0.8
+#: ``[washout] translational_frame``: the translational channels' input is the car-frame
+#: specific force, or (Reid & Nahon) that force in the inertial frame of the tilted platform.
+TRANSLATIONAL_FRAMES = ("car", "inertial")
 #: The soft limit's asymptote: no leg goes more than this share of the way from neutral to its end.
 STROKE_ASYMPTOTE = 0.995
 #: Sharpness of the smooth maximum over the legs' shares (log-sum-exp): the binding leg
@@ -98,6 +102,8 @@ class Platform:
     knee: float
     #: the cue's washout, tilt and tilt limits from the file's [washout], [tilt], [limits]
     washout: WashoutParams = field(default_factory=WashoutParams)
+    #: ``[washout] translational_frame`` (TRANSLATIONAL_FRAMES)
+    translational_frame: str = "car"
 
     def geometry(self) -> np.ndarray:
         """The flat vector the compiled inverse kinematics reads (layout G_*)."""
@@ -255,7 +261,13 @@ def platform_from_dict(data: dict[str, Any], label: str = "<dict>") -> Platform:
         leg_max_m=hi,
         knee=float(v.get("limiter.knee", DEFAULT_KNEE)),
         washout=washout_from_tables(v),
+        translational_frame=str(v.get("washout.translational_frame", "car")),
     )
+    if plat.translational_frame not in TRANSLATIONAL_FRAMES:
+        problems.append(
+            f"{label}: washout.translational_frame = {plat.translational_frame!r}: allowed values are "
+            + ", ".join(TRANSLATIONAL_FRAMES)
+        )
     _check_geometry(plat, label, problems)
     for i, length in enumerate(plat.neutral_legs()):
         if not lo < length < hi:

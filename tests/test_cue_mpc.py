@@ -146,6 +146,55 @@ def test_a_rig_without_tilt_gets_no_tilt_and_a_finite_cue(drive):
     assert np.abs(table[:, C["surge_m"]]).max() > 1e-3  # it still cues by translation
 
 
+def test_mpc_first_row_is_neutral_with_the_classical_columns(drive):
+    """A start in the middle of a drive (the car at 15 m/s, braking and steering): the
+    first row at neutral with the classical cue's columns, tilt columns equal to the pose's
+    tilt and the stroke column equal to the legs' share."""
+    _, rows = drive
+    rows = np.ascontiguousarray(rows[5700:7700])
+    cue = MpcCue(0.001)
+    table = cue.run(rows)
+    assert table.shape == (rows.shape[0], len(CUE_COLUMNS))
+    neutral = cue.platform.neutral_legs()
+    legs = table[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert np.abs(legs[0] - neutral).max() < 1e-12
+    assert np.all(table[0, C["surge_m"] : C["yaw_deg"] + 1] == 0.0)
+    assert np.array_equal(table[:, C["tilt_pitch_deg"]], table[:, C["pitch_deg"]]) or cue.limited_rows > 0
+    pf = cue.platform
+    d = legs - neutral
+    share = np.max(np.where(d >= 0.0, d / (pf.leg_max_m - neutral), -d / (neutral - pf.leg_min_m)), axis=1)
+    assert np.allclose(table[:, C["stroke_used"]], share, rtol=0, atol=1e-12)
+    assert np.abs(table[:, C["tilt_pitch_deg"]]).max() > 0.1  # and it does tilt
+
+
+def test_mpc_reset_and_fade_out_are_smooth(drive):
+    """As the classical cue: a reset (the next segment of a log) and a fade-out keep the legs
+    continuous in position and velocity; HOLD_S after the fade-out the platform is at neutral."""
+    from singletrack.motion.cue import HOLD_S
+
+    _, rows = drive
+    cue = MpcCue(0.001)
+    first = cue.run(np.ascontiguousarray(rows[:3500]))
+    second = cue.run(np.ascontiguousarray(rows[3500:6000]), after_reset=True)
+    out = []
+    for k in range(6000, 8000):
+        if k == 6100:
+            cue.fade_out()
+        out.append(cue.step(np.ascontiguousarray(rows[k])).copy())
+    table = np.vstack([first, second, np.array(out)])
+    legs = table[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert np.abs(legs[3499] - cue.platform.neutral_legs()).max() > 1e-3  # the reset happens away from neutral
+    speed = np.abs(np.diff(legs, axis=0)) / 0.001
+    assert speed[3498].max() > 0.05 and speed[6099].max() > 0.05  # legs moving at both: a stop would show
+    assert np.abs(np.diff(legs, axis=0)).max() < 1e-3
+    # the velocity carries on: a leg's velocity changes by at most 2 cm/s a row (its held
+    # accelerations, a new controller's included), against the 5 cm/s or more it moves at
+    assert np.abs(np.diff(legs, 2, axis=0)).max() / 0.001 < 0.02
+    back = int(6100 + HOLD_S / 0.001) + 1
+    assert np.abs(legs[back:] - cue.platform.neutral_legs()).max() < 1e-9
+    assert cue.fallbacks == 0
+
+
 def test_bad_mpc_settings_are_one_line_each():
     with pytest.raises(ParameterError) as err:
         MpcCue(0.001, mpc=MpcSettings(rate_hz=5.0, w_position=-1.0))
@@ -192,7 +241,7 @@ def test_serve_motion_cueing_mpc_live_cue_equals_the_offline_cue_of_its_log(tmp_
     from singletrack.realtime.log import read_log
     from singletrack.scenario import scenario_from_dict
 
-    fmt = struct.Struct("<4sHHIIII13d")  # docs/protocol.md, "Motion cue datagram"
+    fmt = struct.Struct("<4sHHIIII25d")  # docs/protocol.md, "Motion cue datagram": time, pose, legs first
     log = tmp_path / "live.csv"
     rx = Receiver()
     cmd = [
@@ -209,7 +258,7 @@ def test_serve_motion_cueing_mpc_live_cue_equals_the_offline_cue_of_its_log(tmp_
         proc.terminate()
         proc.wait(20)
         rx.stop()
-    live = np.array([fmt.unpack(d)[7:] for d in rx.datagrams if len(d) == fmt.size])
+    live = np.array([fmt.unpack(d)[7:20] for d in rx.datagrams if len(d) == fmt.size])
     assert live.shape == (int(round(LIVE["duration_s"] / 0.001)) + 1, 13)
     assert read_log(log).meta["motion_cueing"] == "mpc"
     offline_paths = cue_drive(log, out=tmp_path / "cue", plot=False)  # the log's cueing

@@ -593,8 +593,12 @@ class Cue:
         """Start again from the next row (the drive restarted). ``smooth``: the platform goes
         from its last pose back to neutral over HOLD_S, position and velocity continuous,
         while the new drive's cue fades in from neutral; else the cue starts as new."""
-        s = self.s
-        hold = self._last_pose() if smooth and s[S_HAS_POSE] != 0.0 else None
+        self.restart_state(self.s, smooth)
+
+    def restart_state(self, s: np.ndarray, smooth: bool = True) -> None:
+        """``reset`` of a state vector ``s`` (S_* layout) on this cue's rig: the optimal
+        cueing keeps its own and fades it the same way."""
+        hold = self._last_pose(s) if smooth and s[S_HAS_POSE] != 0.0 else None
         if hold is None or not np.isfinite(hold).all():  # nothing to carry on from (or a broken step)
             s[:] = 0.0
             return
@@ -607,27 +611,30 @@ class Cue:
     def fade_out(self) -> None:
         """Take the platform smoothly back to neutral over HOLD_S and hold it there: the rows
         after this follow the car no more (the drive stopped); ``reset()`` starts a new drive."""
-        hold = self._last_pose() if self.s[S_HAS_POSE] != 0.0 else None
+        self.fade_state(self.s)
+
+    def fade_state(self, s: np.ndarray) -> None:
+        """``fade_out`` of a state vector ``s`` (S_* layout) on this cue's rig."""
+        hold = self._last_pose(s) if s[S_HAS_POSE] != 0.0 else None
         if hold is None or not np.isfinite(hold).all():
-            self.reset(smooth=False)
-            self.s[S_STOPPED] = 1.0
-            self.s[S_HOLD_T] = HOLD_S
+            self.restart_state(s, smooth=False)
+            s[S_STOPPED] = 1.0
+            s[S_HOLD_T] = HOLD_S
             return
-        self.s[S_HOLD:S_HOLD_T] = self._last_pose(stretch=False)
+        s[S_HOLD:S_HOLD_T] = self._last_pose(s, stretch=False)
         R, legs = np.empty((3, 3)), np.empty(6)
-        leg_lengths(self.geo, np.zeros(6), self.s[S_HOLD : S_HOLD + 6].copy(), 1.0, R, legs)
+        leg_lengths(self.geo, np.zeros(6), s[S_HOLD : S_HOLD + 6].copy(), 1.0, R, legs)
         # the last pose passes the soft limit unchanged, so the velocity carries on; what the
         # way back to neutral overshoots is soft-limited from there
-        self.s[S_HOLD_KNEE] = min(max(self.platform.knee, float(stroke_used_smooth(self.geo, legs))), FADE_KNEE_MAX)
-        self.s[S_HOLD_T] = 0.0
-        self.s[S_STOPPED] = 1.0
+        s[S_HOLD_KNEE] = min(max(self.platform.knee, float(stroke_used_smooth(self.geo, legs))), FADE_KNEE_MAX)
+        s[S_HOLD_T] = 0.0
+        s[S_STOPPED] = 1.0
 
-    def _last_pose(self, stretch: bool = True) -> np.ndarray:
+    def _last_pose(self, s: np.ndarray, stretch: bool = True) -> np.ndarray:
         """The last output pose (6) and its velocity (6), from the state; with ``stretch`` as
         the command the soft stroke limit turns back into that pose (a pose the soft limit
         already shrank is stretched along its ray by its inverse), so a reset carries on from
         where the platform was. A fade-out takes the pose itself (no soft limit after it)."""
-        s = self.s
         pos, ang = s[S_POS1 : S_POS1 + 3], s[S_ANG1 : S_ANG1 + 3]
         vel = (pos - s[S_POS2 : S_POS2 + 3]) / self.dt
         rate = (ang - s[S_ANG2 : S_ANG2 + 3]) / self.dt

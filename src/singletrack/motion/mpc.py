@@ -59,20 +59,25 @@ from .cue import (
     O_CAR_F,
     O_PERC_CAR_W,
     O_SCALE,
+    O_STROKE,
+    O_TILT,
     RAD_TO_DEG,
     S_CAR_PITCH,
     S_CAR_ROLL,
+    S_HOLD_KNEE,
     S_N,
     S_STARTED,
+    S_STOPPED,
     Cue,
     CueSettings,
     check_rows,
     head_specific_force,
+    hold_pose,
     perceive,
     platform_motion,
 )
 from .perception import canal, otolith
-from .platform import leg_lengths, limit_pose, stroke_used
+from .platform import leg_lengths, limit_pose, limit_pose_from, stroke_used
 from .washout import expm
 
 
@@ -348,6 +353,7 @@ class MpcCue:
         self.classical = Cue(dt, platform, head_position_m, gravity_mps2, settings)
         cl = self.classical
         self.platform, self.washout, self.settings, self.dt = cl.platform, cl.washout, cl.settings, cl.dt
+        self.limits = cl.limits
         self.mpc = mpc or MpcSettings()
         self.mpc.check()
         self.every = max(1, int(round(1.0 / (self.mpc.rate_hz * self.dt))))
@@ -410,10 +416,18 @@ class MpcCue:
         self.yaw_acc = 0.0
         self.k = 0
 
-    def reset(self) -> None:
-        self.classical.reset()
-        self.s[:] = 0.0
+    def reset(self, smooth: bool = True) -> None:
+        """Start again from the next row, as ``Cue.reset``: with ``smooth`` the last pose goes
+        back to neutral over the hold (its own state, faded by the classical cue's rules) while
+        the controller starts again from neutral at rest."""
+        self.classical.reset(smooth)
+        self.classical.restart_state(self.s, smooth)
         self._reset_platform()
+
+    def fade_out(self) -> None:
+        """As ``Cue.fade_out``: back to neutral over the hold, the car no longer followed."""
+        self.classical.fade_out()
+        self.classical.fade_state(self.s)
 
     def _perception_error(self, i_car: int, i_plat: int, n: int, u_car: float, G: np.ndarray) -> np.ndarray:
         """States of filter i_plat minus i_car (before this row's update); at the first
@@ -479,25 +493,35 @@ class MpcCue:
         self.yaw[1] += self.yaw_acc * dt
 
     # The two methods below are the only users of cue.py's compiled step parts: they
-    # mirror steps 1 and 3-4 of ``cue_step`` (the car's force at the head; the pose to
-    # legs, platform motion and perception), so both cueings give the same columns.
+    # mirror steps 1 and 3-4 of ``cue_step`` (the car's force at the head; the pose through
+    # the hold and the stroke limiter to legs, platform motion and perception), so both
+    # cueings give the same columns.
 
     def _car_force(self, row: np.ndarray) -> np.ndarray:
         """Step 1 of ``cue_step``: the specific force at the driver's head, car frame."""
-        head_specific_force(self.classical.c, self.s, row, self._f)
+        head_specific_force(self.classical.c, self.s, row, self.s[S_STARTED] != 0.0, self._f)
         return self._f
 
     def _cue_row(self, row: np.ndarray, f: np.ndarray) -> float:
-        """Steps 3-4 of ``cue_step`` for this cue's pose (tilt kept, the rest through the
-        stroke limiter): legs, platform motion, perception into ``out``; the limiter's factor."""
+        """Steps 3-4 of ``cue_step`` for this cue's pose (tilt kept, the rest plus the pose a
+        reset or fade-out holds through the stroke limiter; after ``fade_out`` only the held
+        pose): legs, platform motion, perception into ``out``; the limiter's factor."""
         cl, s, out = self.classical, self.s, self.out
         c = cl.c
         started = s[S_STARTED] != 0.0
         rest, fixed, R, legs, pose = self._rest, self._fixed, self._R, self._legs, self._pose
-        rest[0], rest[1], rest[2] = self.pos
-        rest[5] = self.yaw[0]
-        fixed[3], fixed[4] = self.tilt
-        scale = limit_pose(cl.geo, fixed, rest, R, legs)
+        stopped = s[S_STOPPED] != 0.0
+        rest[:] = 0.0
+        fixed[:] = 0.0
+        if not stopped:
+            rest[0], rest[1], rest[2] = self.pos
+            rest[5] = self.yaw[0]
+            fixed[3], fixed[4] = self.tilt
+        hold_pose(c, s, rest)
+        if stopped:
+            scale = limit_pose_from(cl.geo, s[S_HOLD_KNEE], fixed, rest, R, legs)
+        else:
+            scale = limit_pose(cl.geo, fixed, rest, R, legs)
         pose[:] = rest
         if scale != 1.0:
             pose *= scale
@@ -510,7 +534,10 @@ class MpcCue:
         out[O_CAR_F : O_CAR_F + 3] = f
         out[O_PERC_CAR_W : O_PERC_CAR_W + 3] = row[_P : _P + 3]
         out[O_PERC_CAR_W : O_PERC_CAR_W + 3] *= DEG
-        platform_motion(c, s, pose, R, started, out)
+        out[O_TILT] = fixed[3] * RAD_TO_DEG
+        out[O_TILT + 1] = fixed[4] * RAD_TO_DEG
+        out[O_STROKE] = stroke_used(cl.geo, legs)
+        platform_motion(c, cl.geo, s, pose, R, started, out)
         perceive(c, cl.Ad, cl.Bd, cl.Cd, cl.Dd, cl.G, s, started, out)
         out[O_SCALE] = scale
         s[S_CAR_ROLL] += row[_P] * DEG * c[C_DT]
@@ -530,7 +557,7 @@ class MpcCue:
             self.limited_rows += 1
         self._advance()
         out = self.out
-        inside = stroke_used(self.classical.geo, self._legs) < 1.0
+        inside = out[O_STROKE] < 1.0
         if not (ok and inside and math.isfinite(float(out.sum()))):
             self.fallbacks += 1
             out[:] = classic
@@ -547,10 +574,11 @@ class MpcCue:
             }
         }
 
-    def run(self, rows: np.ndarray) -> np.ndarray:
-        """Cue rows for consecutive output rows, from a fresh state (rows checked first)."""
+    def run(self, rows: np.ndarray, after_reset: bool = False) -> np.ndarray:
+        """Cue rows for consecutive output rows (rows checked first), from a fresh state, or
+        with ``after_reset`` from ``reset()`` of the cue so far (as ``Cue.run``)."""
         check_rows(rows)
-        self.reset()
+        self.reset(smooth=after_reset)
         table = np.empty((rows.shape[0], N_CUE))
         for k in range(rows.shape[0]):
             table[k] = self.step(np.ascontiguousarray(rows[k]))

@@ -30,6 +30,11 @@ controller acts on the perceived error the figures report.
 A row whose solve gives a non-finite input, or whose legs would leave the stroke,
 is replaced by the classical washout's row for the same input (the classical cue
 runs alongside); ``fallbacks`` counts them.
+
+The cue starts at neutral and at rest (the first row's pose is zero); a reset or a
+fade-out takes the last pose back to neutral over the classical cue's hold
+(``Cue.restart_state``, ``Cue.fade_state`` on this cue's own state), and the table
+has the classical cue's columns (tilt angles, stroke used, head and centroid velocity).
 """
 
 from __future__ import annotations

@@ -58,8 +58,8 @@ def reference_drives(sources: list[str] | None = None, vehicle=None) -> list[Dri
     from ..scenario import builtin_scenario_names
     from ..signals import OUTPUT_NAMES
     from ..simulation import simulate
-    from .commands import read_drive, row_step
     from .cue import check_rows
+    from .drives import read_drive, row_step
 
     names = builtin_scenario_names()
     drives = []

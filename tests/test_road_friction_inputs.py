@@ -138,11 +138,13 @@ def test_an_input_equals_a_vehicle_file_of_that_friction_bit_for_bit(mu, variant
 
 
 def front_force(sim, deg: float, mu: float) -> float:
-    """F_y of the front axle at road-wheel angle ``deg`` with no side slip or yaw (alpha = delta)."""
+    """F_y of the front axle at road-wheel angle ``deg`` with no side slip or yaw (alpha = delta),
+    started there (so the side force's relaxation is at its steady state, docs/tyres.md)."""
     u = np.zeros(N_INPUTS)
     u[U.CONTACT_KEY] = 1.0
     u[U.STEERING_WHEEL] = deg / st.load_vehicle().get("steering.max_road_wheel_angle_deg")
     u[U.ROAD_FRICTION_FRONT] = mu
+    sim.set_initial({"vx_mps": 15.0}, u)
     out = np.empty(N_OUTPUTS)
     sim.outputs_array(u, out)
     assert out[Y.ALPHA_FRONT_DEG] == pytest.approx(deg, rel=1e-9)

@@ -121,3 +121,7 @@ class S(IntEnum):
     PEDAL_PEAK = 38
     PEDAL_STILL_TIME = 39
     FY_PREV = 40
+    FY_FRONT = 41
+    FY_REAR = 42
+    SIGMA_KAPPA_FRONT = 43
+    SIGMA_KAPPA_REAR = 44

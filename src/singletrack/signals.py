@@ -181,6 +181,10 @@ STATE_NAMES: tuple[str, ...] = (
     "pedal_peak",  # the throttle pedal's highest value since it last fell (kickdown)
     "pedal_still_time",  # s since the throttle pedal last rose (kickdown)
     "fy_prev",  # the tyres' total side force of the previous step [N], for the lateral load transfer
+    "fy_front",  # transient side force of the front axle [N] (lateral relaxation, wheel frame)
+    "fy_rear",
+    "sigma_kappa_front",  # relaxation length [m] the last step integrated kappa' with: its deflection / kappa'
+    "sigma_kappa_rear",
 )
 
 INPUT_NAMES = tuple(s.name for s in INPUTS)

@@ -291,9 +291,10 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     """Wheel speeds and transient slips of the wheel model at t = 0 (docs/model.md): each
     axle in its free-rolling balance, the PAC2002 tyre's F_x(kappa_eff) against the rolling
     resistance f F_z at the axle's load, and kappa' the relaxation equation's steady state, so
-    omega r - v_cx = |v_cx| kappa'. No drive or brake torque: those act from the first step."""
+    omega r - v_cx = |v_cx| kappa'; the transient side force the PAC2002 force at the kinematic
+    slip angle. No drive or brake torque: those act from the first step."""
     from .params import T, tyre_offset
-    from .physics import pac2002, resistance, tyre
+    from .physics import pac2002, resistance, tyre, wheels
     from .vehicle import loads_phase, road_friction_phase, road_phase, slip_damping
 
     c = tab.reshape(tab.size)
@@ -305,7 +306,9 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     fzs = loads_phase(p, vx, x[S.AX_PREV], grade, bank)[:2]
     mus = road_friction_phase(p, u0)
     delta = u0[U.STEERING_WHEEL] * p[P.DELTA_MAX]
-    v_cx = (tyre.front_patch_velocity(vx, vy, yaw_rate, p[P.CG_A], delta)[0], vx)
+    front = tyre.front_patch_velocity(vx, vy, yaw_rate, p[P.CG_A], delta)
+    v_cx = (front[0], vx)
+    v_cy = (front[1], tyre.rear_patch_velocity(vx, vy, yaw_rate, p[P.CG_B])[1])
     f_roll = resistance.rolling_coefficient(p[P.F0], p[P.K_ROLL], vx)
     for i in (0, 1):
         v = v_cx[i]
@@ -323,12 +326,16 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
                 break
             keff -= (f0 - fx) * 1e-7 / (f1 - f0)
         fx = pac2002.axle_forces_tan(keff, 0.0, fz, mu, c, o)[0]
-        d, d_c = slip_damping(p, i, v)
+        d, d_c = slip_damping(p, i, v, p[P.J_FRONT + i])
         kappa = keff * (1.0 + d_c * abs(v)) / (1.0 + d * abs(v))
         x[S.OMEGA_FRONT + i] = (v + abs(v) * kappa) / r
         x[S.KAPPA_FRONT + i] = kappa
         x[S.KEFF_FRONT + i] = keff
         x[S.FX_FRONT + i] = fx
+        k = wheels.secant_stiffness(fx, keff, p[P.C_KAPPA_F + i])
+        x[S.SIGMA_KAPPA_FRONT + i] = wheels.secant_relaxation_length(p[P.SIGMA_F + i], k, p[P.C_KAPPA_F + i])
+        # the side force's steady state at the kinematic slip angle (no transient at t = 0)
+        x[S.FY_FRONT + i] = pac2002.axle_forces_tan(keff, -v_cy[i] / abs(v), fz, mu, c, o)[1]
 
 
 def resolve_run(scenario, vehicle, variant, dt):

@@ -79,8 +79,11 @@ V_LOW = 1.0
 #: Damping ratio of each wheel's own mode on its tyre's carcass spring (C_kappa / sigma against
 #: J / r^2), which sizes the carcass damper k_cx (physics/wheels.py).
 CARCASS_ZETA = 0.5
-#: Transient slip kappa' is kept within +-this (a sliding tyre's deflection saturates).
-KAPPA_MAX = 2.0
+#: Transient slip kappa' is kept within +-this. The secant relaxation length keeps the carcass
+#: deflection within F_x / c_x, so this binds only where the patch barely moves and kappa is
+#: near infinite (a spin at rest), where the tyre curve is flat: F_x(1000) is within 0.4 % of
+#: F_x(100) on the default tyres.
+KAPPA_MAX = 1000.0
 #: ABS: the brake-torque factor moves at ABS_GAIN (target - |kappa|) / target [1/s], at most
 #: ABS_RELEASE_RATE down and ABS_APPLY_RATE up; target = ABS_TARGET * the peak slip.
 ABS_GAIN = 40.0
@@ -1239,12 +1242,15 @@ def friction_torques(p, u, src, fz1, fz2, vx):
 
 
 @jit_inline
-def slip_damping(p, i, v_cx):
+def slip_damping(p, i, v_cx, inertia):
     """(d, d_c) [s/m] of axle ``i`` at the patch speed ``v_cx``: the low-speed damping plus the
     carcass damper, and the carcass damper alone (physics/wheels.py, docs/model.md "Carcass
-    damping"). The tyre formula sees kappa_eff = (kappa' + d (omega r - v_cx)) / (1 + d_c |v_cx|)."""
+    damping"). The tyre formula sees kappa_eff = (kappa' + d (omega r - v_cx)) / (1 + d_c |v_cx|).
+    ``inertia`` [kg m^2] is what turns with the wheels in this step (the wheels alone, or with
+    the engine through a locked clutch): the damper is sized for the mode that is on the
+    carcass spring, so a locked driveline does not shunt on it."""
     r = p[P.WHEEL_RADIUS]
-    d_c = wheels.carcass_damping(p[P.J_FRONT + i], r, p[P.SIGMA_F + i], p[P.C_KAPPA_F + i], CARCASS_ZETA)
+    d_c = wheels.carcass_damping(inertia, r, p[P.SIGMA_F + i], p[P.C_KAPPA_F + i], CARCASS_ZETA)
     return wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i]) + d_c, d_c
 
 
@@ -1264,10 +1270,11 @@ def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
     c_kappa = p[P.C_KAPPA_F + i]
     sigma = p[P.SIGMA_F + i]
     k = wheels.secant_stiffness(fx_prev, keff0, c_kappa)
-    d, d_c = slip_damping(p, i, v_cx)
+    d, d_c = slip_damping(p, i, v_cx, inertia)
     e = 1.0 + d_c * abs(v_cx)
+    sigma_k = wheels.secant_relaxation_length(sigma, k, c_kappa)
     omega1, kappa1, locked, t_fr = wheels.wheel_step(
-        omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k / e, d, sigma * e, dt
+        omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k / e, d, sigma_k * e, dt
     )
     kappa1 = min(max(kappa1, -KAPPA_MAX), KAPPA_MAX)
     keff = (kappa1 + d * (omega1 * r - v_cx)) / e
@@ -1453,7 +1460,46 @@ def wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt):
     vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
     floor1 = tyre.patch_speed_floor(p[P.C_ALPHA_F], dt, p[P.MASS], p[P.YAW_INERTIA], a)
     floor2 = tyre.patch_speed_floor(p[P.C_ALPHA_R], dt, p[P.MASS], p[P.YAW_INERTIA], b)
-    return -vfy / max(abs(vfx), floor1), -vry / max(abs(vrx), floor2), vfx, vrx
+    v1 = max(abs(vfx), floor1)
+    v2 = max(abs(vrx), floor2)
+    return (-vfy / v1, -vry / v2), (vfx, vrx), (v1, v2)
+
+
+#: Least lateral relaxation length [m] (an axle whose tyres have lifted carries nothing).
+SIGMA_ALPHA_MIN = 0.02
+
+
+@jit_inline
+def lateral_relaxation_phase(p, c, src, fys, fxs, tans, v_effs, loads, mus, dt):
+    """The axles' transient side forces (docs/tyres.md "Transient side force"): each lags
+    the PAC2002 force at the kinematic slip ``fys`` on the relaxation length sigma_alpha of
+    the axle's load, scaled by the secant stiffness F_y / (C_alpha tan alpha) as the
+    longitudinal one is (physics/wheels.py), and stays within what the road holds beside
+    F_x. loads = ((F_z, Delta F_z) front, rear). Returns ((mean front, mean rear): the
+    forces of the step, (end front, end rear): the next state)."""
+    w = tab_width(c)
+    front = (src[S.FY_FRONT], fys[0], fxs[0], tans[0], v_effs[0])
+    rear = (src[S.FY_REAR], fys[1], fxs[1], tans[1], v_effs[1])
+    f1 = lateral_lag_axle(p, c, T.TYRE_FRONT * w, 0, front, loads[0], mus[0], dt)
+    f2 = lateral_lag_axle(p, c, T.TYRE_REAR * w, 1, rear, loads[1], mus[1], dt)
+    return (f1[0], f2[0]), (f1[1], f2[1])
+
+
+@jit_inline
+def lateral_lag_axle(p, c, o, i, forces, load, mu, dt):
+    """(mean over the step, end) of one axle's transient side force (lateral_relaxation_phase);
+    forces = (F_y at the step's start, F_y at the kinematic slip, F_x, tan alpha, v_eff)."""
+    fy0, fy_ss, fx, tan_a, v_eff = forces
+    fz, dfz = load
+    sigma = max(pac2002.lateral_relaxation_length(fz, c, o), SIGMA_ALPHA_MIN)
+    c_alpha = p[P.C_ALPHA_F + i]
+    ratio = 1.0
+    if abs(tan_a) > 1e-9:
+        ratio = min(max(fy_ss / (c_alpha * tan_a), wheels.SECANT_RATIO_MIN), 1.0)
+    end, mean = wheels.relaxation_lag(fy0, fy_ss, v_eff, sigma * ratio, dt)
+    peak = pac2002.axle_lateral_peak(fz, dfz, mu, c, o)
+    cap = math.sqrt(max(peak * peak - fx * fx, 0.0))
+    return min(max(mean, -cap), cap), min(max(end, -cap), cap)
 
 
 @jit_inline
@@ -1592,15 +1638,29 @@ def wheel_axles_phase(p, c, src, gear, mode, engine_in, axle1, axle2, dt):
     """Both axles' wheels and tyres over the step, the driven one joined to the engine
     (:func:`driven_axle_step`): ((omega, kappa', kappa_eff, F_x, F_y) front, the same rear,
     front M_z, new engine speed, clutch mode)."""
-    slip1 = (src[S.OMEGA_FRONT], src[S.KAPPA_FRONT], src[S.KEFF_FRONT], src[S.FX_FRONT])
-    slip2 = (src[S.OMEGA_REAR], src[S.KAPPA_REAR], src[S.KEFF_REAR], src[S.FX_REAR])
+    slip1, sk1 = slip_at_start(p, src, 0, axle1[2])
+    slip2, sk2 = slip_at_start(p, src, 1, axle2[2])
     if p[P.DRIVEN_REAR] > 0.5:
         om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
         om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)
     else:
         om1, ka1, ke1, fx1, fy1, mz1, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle1, slip1, dt)
         om2, ka2, ke2, fx2, fy2, _ = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
-    return (om1, ka1, ke1, fx1, fy1), (om2, ka2, ke2, fx2, fy2), mz1, w_e_new, mode
+    return (om1, ka1, ke1, fx1, fy1), (om2, ka2, ke2, fx2, fy2), mz1, w_e_new, mode, (sk1, sk2)
+
+
+@jit_inline
+def slip_at_start(p, src, i, v_cx):
+    """Axle ``i``'s (omega, kappa', kappa_eff, F_x) the step starts from, kappa' unwound at its
+    carcass deflection (physics/wheels.py ``unwound_slip``), and the secant relaxation length
+    sigma k / C_kappa of the step (axle_slip_step integrates with it)."""
+    omega = src[S.OMEGA_FRONT + i]
+    c_kappa = p[P.C_KAPPA_F + i]
+    k = wheels.secant_stiffness(src[S.FX_FRONT + i], src[S.KEFF_FRONT + i], c_kappa)
+    sigma_k = wheels.secant_relaxation_length(p[P.SIGMA_F + i], k, c_kappa)
+    v_slip = omega * p[P.WHEEL_RADIUS] - v_cx
+    kappa = wheels.unwound_slip(src[S.KAPPA_FRONT + i], src[S.SIGMA_KAPPA_FRONT + i], sigma_k, v_slip)
+    return (omega, kappa, src[S.KEFF_FRONT + i], src[S.FX_FRONT + i]), sigma_k
 
 
 @jit_inline
@@ -1797,12 +1857,19 @@ def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
         p, tab, src, u, gearbox_in, upshift, shift_timer, dt
     )
     t_fric1, t_fric2, brake_force = friction_torques(p, u, src, fz1, fz2, vx)
-    tan1, tan2, vfx, vrx = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
+    (tan1, tan2), (vfx, vrx), v_effs = wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt)
     mus = road_friction_phase(p, u)
     dfz1, dfz2 = lateral_transfers(p, src[S.FY_PREV])
     axle1 = (0, (fz1, dfz1), vfx, tan1, t_fric1, mus[0])
     axle2 = (1, (fz2, dfz2), vrx, tan2, t_fric2, mus[1])
-    front, rear, mz1, w_e_new, mode = wheel_axles_phase(p, c, src, gear_step, mode, engine_in, axle1, axle2, dt)
+    front, rear, mz1, w_e_new, mode, sigma_k = wheel_axles_phase(
+        p, c, src, gear_step, mode, engine_in, axle1, axle2, dt
+    )
+    (fy1, fy2), fy_end = lateral_relaxation_phase(
+        p, c, src, (front[4], rear[4]), (front[3], rear[3]), (tan1, tan2), v_effs, (axle1[1], axle2[1]), mus, dt
+    )
+    front = (front[0], front[1], front[2], front[3], fy1)
+    rear = (rear[0], rear[1], rear[2], rear[3], fy2)
     if upshift and gear_step == gear and mode == CLUTCH_LOCKED:
         shift_ends = True
     if shift_ends:
@@ -1838,6 +1905,8 @@ def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
     commit(src, x, x[S.STEP_COUNT], dt, (vx_new, vy_new, r_new), powertrain, flags, filters)
     commit_wheels(x, (om1, ka1, ke1, fx_state[0]), (om2, ka2, ke2, fx_state[1]), aids)
     x[S.FY_PREV] = forces[3] + forces[4]
+    x[S.FY_FRONT], x[S.FY_REAR] = fy_end
+    x[S.SIGMA_KAPPA_FRONT], x[S.SIGMA_KAPPA_REAR] = sigma_k
     x[S.UPSHIFT] = 1.0 if upshift else 0.0
     x[S.PEDAL_PEAK], x[S.PEDAL_STILL_TIME] = shifts.pedal_motion(
         u[U.THROTTLE_PEDAL], src[S.PEDAL_PEAK], src[S.PEDAL_STILL_TIME], dt

@@ -20,7 +20,9 @@ offset ``o``, so a standalone array (o = 0) and a slice of a larger table both w
   dFy/dalpha of the axle at zero slip (independent of mu_road).
 - ``axle_peak_mu(fz_axle, mu_road, c, o)``: the larger of peak |Fx|/Fz and peak |Fy|/Fz
   (mu_peak; an upper bound: D + |S_V| of the Magic Formula).
-- ``relaxation_lengths(fz_axle, c, o) -> (sigma_kappa_m, sigma_alpha_m)``.
+- ``relaxation_lengths(fz_axle, c, o) -> (sigma_kappa_m, sigma_alpha_m)``;
+  ``lateral_relaxation_length(fz_axle, c, o) -> sigma_alpha_m`` alone.
+- ``axle_lateral_peak(fz_axle, dfz_lat, mu_road, c, o)``: the axle's peak side force [N].
 - ``tyre_forces_iso(kappa, alpha_star, fz, mu_road, c, o) -> (fx, fy, mz)``: one tyre as
   the file describes it (ISO signs, alpha_star = tan of the ISO slip angle).
 
@@ -587,6 +589,42 @@ def relaxation_lengths(fz_axle, c, o):
         / c[o + TC.FNOMIN]
         * c[o + TC.LSGKP]
     )
+    return sk, lateral_relaxation_length(fz_axle, c, o)
+
+
+@jit
+def lateral_relaxation_length(fz_axle, c, o):
+    """sigma_alpha [m] of the axle's tyres at F_z = fz_axle / 2 (MF-Tyre 5.2, without camber):
+    PTY1 sin(2 atan(F_z / (PTY2 F_z0'))) R0 LFZO LSGAL, the sine written as 2 q / (1 + q^2)
+    (no transcendental call: the wheel model evaluates it at every step's load)."""
+    if fz_axle <= 0.0:
+        return 0.0
+    fz = _tyre_load(fz_axle, c, o)
+    fz0p = c[o + TC.FNOMIN] * c[o + TC.LFZO]
     q = fz / (c[o + TC.PTY2] * fz0p)
-    sa = c[o + TC.PTY1] * (2.0 * q / (1.0 + q * q)) * r0 * c[o + TC.LFZO] * c[o + TC.LSGAL]
-    return sk, sa
+    return c[o + TC.PTY1] * (2.0 * q / (1.0 + q * q)) * c[o + TC.UNLOADED_RADIUS] * c[o + TC.LFZO] * c[o + TC.LSGAL]
+
+
+@jit
+def _lateral_peak(fz_tyre, mu_road, c, o):
+    """D_y + |S_Vy| of one tyre at its own load [N] (eq. 4.E22, 4.E29): what its side force
+    never exceeds in pure slip."""
+    if fz_tyre <= 0.0:
+        return 0.0
+    fz = min(fz_tyre, c[o + TC.FZMAX])
+    fz0p, dfz = _load(fz, c, o)
+    lmuy = mu_road * c[o + TC.LMUY]
+    dy = (c[o + TC.PDY1] + c[o + TC.PDY2] * dfz) * lmuy * fz
+    svy = fz * (c[o + TC.PVY1] + c[o + TC.PVY2] * dfz) * c[o + TC.LVY] * lmuy
+    return abs(dy) + abs(svy)
+
+
+@jit
+def axle_lateral_peak(fz_axle, dfz_lat, mu_road, c, o):
+    """Peak side force of the axle [N] with its lateral load transfer (the tyres at
+    F_z / 2 -+ dfz_lat, as :func:`axle_forces_split`): the bound of a transient side force,
+    polynomial in the loads (no Magic Formula call)."""
+    if fz_axle <= 0.0 or mu_road <= 0.0:
+        return 0.0
+    d = min(abs(dfz_lat), 0.5 * fz_axle)
+    return _lateral_peak(0.5 * fz_axle - d, mu_road, c, o) + _lateral_peak(0.5 * fz_axle + d, mu_road, c, o)

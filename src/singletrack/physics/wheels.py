@@ -108,3 +108,50 @@ def corrected_speed(omega0, omega1, locked, r, inertia, t_drive, t_fr, fx, dt):
     if t_fr != 0.0 and omega * omega1 < 0.0:
         return 0.0
     return omega
+
+
+@jit
+def unwound_slip(kappa0, sigma_old, sigma_new, v_slip):
+    """kappa' at the step's start: the stored one, or, while the patch slips against the
+    carcass deflection (v_slip kappa' < 0: it unwinds), the one that keeps that deflection
+    u = sigma kappa' across the change of the secant relaxation length. Unwinding is the
+    carcass spring giving back what it stored, so it must follow u: through kappa' alone the
+    force would climb the tyre curve's falling branch back to its peak and the spring would
+    return more work than it took (``sigma_old`` <= 0: no record, kept as it is)."""
+    if kappa0 * v_slip < 0.0 and sigma_old > 0.0:
+        return kappa0 * sigma_old / sigma_new
+    return kappa0
+
+
+#: Least k / C_kappa the relaxation length is scaled by (a division guard: the slip cap
+#: KAPPA_MAX of vehicle.py gives about 6e-5 on the default tyres).
+SECANT_RATIO_MIN = 1e-7
+
+
+@jit
+def secant_relaxation_length(sigma, k, c_kappa):
+    """sigma k / C_kappa [m]: the longitudinal relaxation length at the secant stiffness k.
+
+    The carcass is a spring c_x = C_kappa / sigma whatever the slip, so its deflection
+    u = F_x / c_x = sigma_eff kappa' with F_x = k kappa' gives sigma_eff = sigma k / C_kappa
+    (Pacejka 2006, sec. 7.2.2): a sliding tyre, k << C_kappa, relaxes fast and works at the
+    wheel's own slip, and the wheel-tyre spring C / sigma stays the same. The floor only
+    keeps the division finite."""
+    return sigma * max(k / c_kappa, SECANT_RATIO_MIN)
+
+
+@jit
+def relaxation_lag(f0, f_ss, v_eff, sigma, dt):
+    """(value after ``dt``, mean over the step) of the first-order lag of a tyre force on its
+    relaxation length, sigma df/dt + v_eff f = v_eff f_ss, solved exactly for the step's
+    steady-state force f_ss (docs/tyres.md "Transient side force").
+
+    v_eff >= the patch-speed floor > 0, so the time constant sigma / v_eff is finite and
+    nothing divides by zero at rest; the update is a decay by exp(-v_eff dt / sigma), stable
+    at any step. The mean over the step is the force's exact impulse."""
+    x = v_eff * dt / sigma
+    if not x > 0.0:
+        return f0, f0
+    em = math.expm1(-x)
+    gap = f0 - f_ss
+    return f_ss + gap * (1.0 + em), f_ss - gap * em / x

@@ -52,6 +52,7 @@ def test_quick_battery_passes_on_the_default_car(quick_battery):
         "limit_balance",
         "shifts",
         "engine_restarts",
+        "relaxation",
     }
 
 

@@ -17,6 +17,7 @@ from .core import CheckResult, Context, Metric
 from .dlc import DoubleLaneChange
 from .limit_checks import check_limit_balance
 from .motion_checks import MOTION_CHECKS
+from .relax_checks import check_relaxation
 from .restart_checks import check_engine_restarts
 from .shift_checks import check_shifts
 from .wheels_checks import check_wheels
@@ -1409,4 +1410,5 @@ ALL_CHECKS = (
     check_limit_balance,
     check_shifts,
     check_engine_restarts,
+    check_relaxation,
 ) + MOTION_CHECKS

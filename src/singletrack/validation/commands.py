@@ -69,7 +69,8 @@ def register(subparsers) -> None:
         "--only",
         help="comma-separated names (or parts of names) of checks to run: steady_state, understeer_ramp, "
         "step_steer, coast_down, acceleration, braking, low_speed, lane_change, report_drives, step_size, "
-        "tyre_forces, wheels, shifts, engine_restarts, limit_balance, motion_filters, motion_tilt, motion_drives",
+        "tyre_forces, wheels, shifts, engine_restarts, relaxation, limit_balance, motion_filters, motion_tilt, "
+        "motion_drives",
     )
     p.add_argument("--no-figures", action="store_true", help="write the tables without figures")
     p.set_defaults(func=cmd_validate)

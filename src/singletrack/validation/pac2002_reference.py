@@ -112,3 +112,11 @@ def axle(p: dict[str, float], kappa, alpha, fz_axle, mu_road):
     fx, fy = lx + rx, ly - ry
     scale = np.minimum(1.0, 2 * peak / np.maximum(np.hypot(fx, fy), 1e-300))
     return fx * scale, fy * scale, lm - rm, lx0 + rx0, ly0 - ry0, peak / fz  # fz: the real half load
+
+
+def lateral_relaxation_length(p: dict[str, float], fz_tyre):
+    """sigma_alpha [m] of one tyre at load ``fz_tyre`` (MF-Tyre 5.2 without camber, the load
+    limited to FZMAX as above): PTY1 sin(2 atan(F_z / (PTY2 F_z0'))) R0 LFZO LSGAL."""
+    fz = np.minimum(np.asarray(fz_tyre, dtype=float), p["FZMAX"])
+    fz0 = p["FNOMIN"] * p["LFZO"]
+    return p["PTY1"] * np.sin(2 * np.arctan(fz / (p["PTY2"] * fz0))) * p["UNLOADED_RADIUS"] * p["LFZO"] * p["LSGAL"]

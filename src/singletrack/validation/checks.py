@@ -309,12 +309,22 @@ def check_step_steer(ctx: Context) -> CheckResult:
         ax.set_title(f"ISO 7401 step steer at 80 km/h, δ = {math.degrees(delta):.3f}° road wheel")
         return fig
 
+    lagged = car.relaxation_times(vx)[0] > 0.0
+    reference = (
+        "analytic response of the linear single track (second-order transfer function r/δ = "
+        "G (1 + T_z s)/(1 + 2ζ s/ω_n + s²/ω_n²), solved exactly with scipy.signal.lsim for the same "
+        f"{1000 * ramp:.0f} ms steer ramp)"
+    )
+    if lagged:
+        t1, t2 = car.relaxation_times(vx)
+        reference += (
+            f"; each axle's side force lagging on its relaxation length, τ_i = σ_α,i / u = {1000 * t1:.1f}, "
+            f"{1000 * t2:.1f} ms (PTY1, PTY2 of the tyre file; the ω_n, ζ shown are without it)"
+        )
     return CheckResult(
         "step_steer",
         "ISO 7401 step steer: yaw-rate response",
-        "analytic response of the linear single track (second-order transfer function r/δ = "
-        "G (1 + T_z s)/(1 + 2ζ s/ω_n + s²/ω_n²), solved exactly with scipy.signal.lsim for the same "
-        f"{1000 * ramp:.0f} ms steer ramp)",
+        reference,
         [
             f"gain ±{100 * g_tol:.2f} %: Magic Formula curvature at a_y = {AY_LINEAR:g} m/s², on the understeer "
             "term only, as in the steady-state check; "
@@ -551,8 +561,9 @@ WHEELS_BRAKE_NOTE = (
     "wheel spin states (docs/tyres.md): brakes are torques on the wheels and the tyre's force follows its "
     "slip with the relaxation length sigma_kappa, so the stop may run up to sigma_kappa beyond the "
     "power-balance distance; on the handbrake run the rear wheels stop turning under the handbrake and "
-    "then slide at kappa = -1, where the force is compared with the independent PAC2002 evaluation and "
-    "the friction use with its mu_peak"
+    "then slide at kappa = -1, where the force is compared with the independent PAC2002 evaluation (within "
+    "0.3 %: the side force follows the turning slip angle after its relaxation time, a few ms while it "
+    "slides) and the friction use with its mu_peak"
 )
 
 
@@ -665,7 +676,7 @@ def check_braking(ctx: Context) -> CheckResult:
         ratio = force / limit
         dev = float(np.max(np.abs(force[locked] / f_ref[locked] - 1.0))) if locked.any() else 1.0
         metrics.append(
-            Metric("locked rear: force against the PAC2002 axle at kappa = -1", 0.0, dev * 100.0, 0.05, "%", "max")
+            Metric("locked rear: force against the PAC2002 axle at kappa = -1", 0.0, dev * 100.0, 0.3, "%", "max")
         )
     else:
         locked = (th >= 1.2) & (np.hypot(hb["vx_mps"], hb["vy_mps"]) > 2.0)

@@ -299,12 +299,51 @@ class Car:
         B = np.array([cd / m, a * cd / jz])
         return A, B
 
+    def relaxation_times(self, v: float) -> tuple[float, float]:
+        """sigma_alpha / v of each axle [s]: the lag of the wheel model's side forces on the tyres'
+        relaxation length at the static loads (PTY1, PTY2 of the tyre file, pac2002_reference);
+        (0, 0) for a car without PAC2002 wheels, whose side forces follow the slip at once."""
+        if self.pac is None or v <= 0.0:
+            return 0.0, 0.0
+        from . import pac2002_reference as ref
+
+        fz1, fz2 = self.static_loads(v)
+        s1 = float(ref.lateral_relaxation_length(self.pac[0], 0.5 * fz1))
+        s2 = float(ref.lateral_relaxation_length(self.pac[1], 0.5 * fz2))
+        return s1 / v, s2 / v
+
+    def lagged_matrices(self, v: float, fx_drive: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """The linear single track with each axle's side force a first-order lag on its
+        relaxation time tau_i (Pacejka 2006, sec. 7.2): states (v_y, r, F_y1, F_y2), tau_i F_i' =
+        C_i alpha_i - F_i; the front drive force's share F_x1 sin(delta) turns with the wheels at once."""
+        c1, c2 = self.cornering_stiffness(v, fx_drive)
+        cd = self.steer_stiffness(v, fx_drive)
+        m, jz, a, b = self.m, self.jz, self.a, self.b
+        t1, t2 = self.relaxation_times(v)
+        A = np.array(
+            [
+                [0.0, -v, 1.0 / m, 1.0 / m],
+                [0.0, 0.0, a / jz, -b / jz],
+                [-c1 / (v * t1), -a * c1 / (v * t1), -1.0 / t1, 0.0],
+                [-c2 / (v * t2), b * c2 / (v * t2), 0.0, -1.0 / t2],
+            ]
+        )
+        B = np.array([(cd - c1) / m, a * (cd - c1) / jz, c1 / t1, 0.0])
+        return A, B
+
     def yaw_response(self, v: float, t: np.ndarray, delta: np.ndarray, fx_drive: float = 0.0) -> np.ndarray:
         """Yaw rate of the linear single track for the steer history delta(t)
-        (piecewise linear between samples), exact for a linear system (scipy lsim)."""
+        (piecewise linear between samples), exact for a linear system (scipy lsim); with the
+        side forces' relaxation (:meth:`lagged_matrices`) where the car has PAC2002 wheels."""
         sp = _scipy()
-        A, B = self.bicycle_matrices(v, fx_drive)
-        sys = sp.signal.StateSpace(A, B.reshape(2, 1), np.array([[0.0, 1.0]]), np.zeros((1, 1)))
+        if self.relaxation_times(v)[0] > 0.0:
+            A, B = self.lagged_matrices(v, fx_drive)
+        else:
+            A, B = self.bicycle_matrices(v, fx_drive)
+        n = B.size
+        out = np.zeros((1, n))
+        out[0, 1] = 1.0
+        sys = sp.signal.StateSpace(A, B.reshape(n, 1), out, np.zeros((1, 1)))
         _, y, _ = sp.signal.lsim(sys, delta, t, interp=True)
         return np.asarray(y)
 

@@ -3,7 +3,7 @@
 References use no model code but the lag's own step function: the analytic first-order lag
 1 - exp(-v t / sigma_alpha) with sigma_alpha from the tyre file's PTY1, PTY2 and FNOMIN
 (:func:`.pac2002_reference.lateral_relaxation_length`); the PAC2002 curve restated in numpy at
-the wheel's kinematic slip (omega r - u) / u, the slip a sliding tyre works at; and the sign
+the driven wheels' kinematic slip (omega r - u) / u, the slip a sliding tyre works at; and the sign
 of a_x at full throttle once a launch's clutch has locked.
 """
 
@@ -115,8 +115,9 @@ def check_relaxation(ctx: Context) -> CheckResult:
         metrics.append(
             Metric(f"sigma_alpha of the {axle} tyres at the static load", sigmas[axle], model, 1e-12, "m", "rel")
         )
-    # the rear tyres' sliding curve as the model has it: no F_x shifts at zero slip (docs/model.md)
-    rear = {**tm.rear, **{k: 0.0 for k in ("PHX1", "PHX2", "PVX1", "PVX2")}}
+    # the driven tyres' sliding curve as the model has it: no F_x shifts at zero slip (docs/model.md)
+    driven = "rear" if v["final_drive.driven_axle"] == "rear" else "front"
+    curve = {**(tm.rear if driven == "rear" else tm.front), **{k: 0.0 for k in ("PHX1", "PHX2", "PVX1", "PVX2")}}
     r_w = v["wheels.dynamic_radius_m"]
     traces = {}
     for dt in STEPS:
@@ -133,11 +134,11 @@ def check_relaxation(ctx: Context) -> CheckResult:
         metrics.append(Metric(f"{tag}: off the ice, a_y back to 90 % within", 3.0 * tau, t90, 0.0, "s", "max"))
         dump = ctx.run_with(veh, "clutch_dump", 1.5, launch_inputs(), None, {"tcs": False}, dt)
         u = dump["vx_mps"]
-        slip = (dump["wheel_speed_rear_rpm"] * RPM * r_w - u) / np.maximum(u, 1e-9)
+        slip = (dump[f"wheel_speed_{driven}_rpm"] * RPM * r_w - u) / np.maximum(u, 1e-9)
         sel = (u >= SLIDE_SPEED) & (slip >= SLIDE_SLIP)
-        fz2 = dump["fz_rear_n"][sel]
-        pac = ref.axle(rear, slip[sel], np.zeros(int(sel.sum())), fz2, mu_road)[0]
-        dev = float(np.max(np.abs(dump["fx_rear_n"][sel] - pac) / fz2)) if sel.any() else math.inf
+        fz = dump[f"fz_{driven}_n"][sel]
+        pac = ref.axle(curve, slip[sel], np.zeros(int(sel.sum())), fz, mu_road)[0]
+        dev = float(np.max(np.abs(dump[f"fx_{driven}_n"][sel] - pac) / fz)) if sel.any() else math.inf
         metrics.append(
             Metric(
                 f"{tag}: clutch dump, |F_x - PAC2002 at the kinematic slip| / F_z (slip >= 2)",
@@ -157,10 +158,10 @@ def check_relaxation(ctx: Context) -> CheckResult:
         metrics.append(
             Metric(f"{tag}: TCS launch, lowest a_x once the clutch has locked", 0.0, ax_min, 0.0, "m/s^2", "min")
         )
-        stood = (launch["wheel_speed_rear_rpm"] == 0.0) & (launch["vx_mps"] > 0.5)
+        stood = (launch[f"wheel_speed_{driven}_rpm"] == 0.0) & (launch["vx_mps"] > 0.5)
         metrics.append(
             Metric(
-                f"{tag}: TCS launch, time the rear wheels stand while the car rolls",
+                f"{tag}: TCS launch, time the driven wheels stand while the car rolls",
                 0.0,
                 float(stood.sum()) * dt,
                 0.0,
@@ -176,11 +177,12 @@ def check_relaxation(ctx: Context) -> CheckResult:
             lab = f"dt {dt * 1e3:g} ms"
             w = (ice["time_s"] > ICE_OFF - 0.05) & (ice["time_s"] < ICE_OFF + 0.15)
             axs[0].step(ice["time_s"][w], ice["ay_mps2"][w], where="post", label=lab)
-            axs[1].plot(dump["time_s"][sel], dump["fx_rear_n"][sel] / dump["fz_rear_n"][sel], label=f"model, {lab}")
-            axs[1].plot(dump["time_s"][sel], pac / dump["fz_rear_n"][sel], "k--", lw=0.8)
+            fz = dump[f"fz_{driven}_n"][sel]
+            axs[1].plot(dump["time_s"][sel], dump[f"fx_{driven}_n"][sel] / fz, label=f"model, {lab}")
+            axs[1].plot(dump["time_s"][sel], pac / fz, "k--", lw=0.8)
             axs[2].plot(launch["time_s"], launch["ax_mps2"], label=lab)
         axs[0].set(xlabel="time [s]", ylabel="a_y [m/s^2]", title="off the ice patch at 3 s")
-        axs[1].set(xlabel="time [s]", ylabel="F_x / F_z rear", title="clutch dump: model vs PAC2002 (dashed)")
+        axs[1].set(xlabel="time [s]", ylabel=f"F_x / F_z {driven}", title="clutch dump: model vs PAC2002 (dashed)")
         axs[2].set(xlabel="time [s]", ylabel="a_x [m/s^2]", title="TCS launch, full throttle")
         for ax in axs:
             ax.grid(True)

@@ -141,9 +141,13 @@ def check_wheels(ctx: Context) -> CheckResult:
     a_engine = max(v["engine.full_load_torque_nm"]) * ratio * v["final_drive.ratio"] * v["gearbox.efficiency"]
     a_engine /= v["wheels.dynamic_radius_m"] * m
     a_max = min(a_traction, a_engine)
-    # the same balance at the rear tyre's sliding friction (kappa = 100, the curve's flat end)
-    mu_slide = abs(float(ref.axle(tm.rear, np.array([100.0]), np.zeros(1), fz2, mu_road)[0][0])) / fz2
-    a_slide = mu_slide * g * (a_cg / L) / (1.0 - mu_slide * h / L)
+    # the driven axle's traction balance at its tyre's sliding friction (kappa = 100, the curve's flat end)
+    if v["final_drive.driven_axle"] == "rear":
+        mu_slide = abs(float(ref.axle(tm.rear, np.array([100.0]), np.zeros(1), fz2, mu_road)[0][0])) / fz2
+        a_slide = mu_slide * g * (a_cg / L) / (1.0 - mu_slide * h / L)
+    else:
+        mu_slide = abs(float(ref.axle(tm.front, np.array([100.0]), np.zeros(1), fz1, mu_road)[0][0])) / fz1
+        a_slide = mu_slide * g * (1.0 - a_cg / L) / (1.0 + mu_slide * h / L)
     a_off = float("nan")  # the launch without TCS, the first of the two
     for aid in (False, True):
         res = ctx.run_with(

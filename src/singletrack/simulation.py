@@ -312,12 +312,14 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     f_roll = resistance.rolling_coefficient(p[P.F0], p[P.K_ROLL], vx)
     for i in (0, 1):
         v = v_cx[i]
-        if v == 0.0:
-            continue
         fz = fzs[i]
-        fx = -math.copysign(f_roll * fz, v)
         o = tyre_offset(T.TYRE_FRONT if i == 0 else T.TYRE_REAR)
         mu = mus[i]
+        if v == 0.0:
+            if v_cy[i] != 0.0:  # a patch sliding straight sideways: the force at 90 deg, where the curve is flat
+                x[S.FY_FRONT + i] = pac2002.axle_forces_tan(0.0, -math.copysign(1e6, v_cy[i]), fz, mu, c, o)[1]
+            continue
+        fx = -math.copysign(f_roll * fz, v)
         keff = fx / p[P.C_KAPPA_F + i]
         for _ in range(4):  # Newton on F_x(kappa) = fx, from the linear guess
             f0 = pac2002.axle_forces_tan(keff, 0.0, fz, mu, c, o)[0]

@@ -1497,6 +1497,8 @@ def lateral_lag_axle(p, c, o, i, forces, load, mu, dt):
     if abs(tan_a) > 1e-9:
         ratio = min(max(fy_ss / (c_alpha * tan_a), wheels.SECANT_RATIO_MIN), 1.0)
     end, mean = wheels.relaxation_lag(fy0, fy_ss, v_eff, sigma * ratio, dt)
+    if abs(end) <= abs(fy_ss) and abs(mean) <= abs(fy_ss):
+        return mean, end  # no more than the tyre gives at its slip: within the road's grip
     peak = pac2002.axle_lateral_peak(fz, dfz, mu, c, o)
     cap = math.sqrt(max(peak * peak - fx * fx, 0.0))
     return min(max(mean, -cap), cap), min(max(end, -cap), cap)

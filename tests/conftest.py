@@ -31,6 +31,7 @@ SLOW_TESTS = frozenset(
 SERIAL_FILES = frozenset(
     {
         "tests/test_drive_browser.py",
+        "tests/test_drive_view3d.py",
         "tests/test_drive_app.py",
         "tests/test_realtime.py",
         "tests/test_harden_lateness.py",
@@ -39,8 +40,10 @@ SERIAL_FILES = frozenset(
         "tests/test_harden_udp.py",
         "tests/test_harden_drive_http.py",
         "tests/test_drive_session.py",
+        "tests/test_drive_surfaces.py",
         "tests/test_ros2.py",
         "tests/test_ros2_bag.py",
+        "tests/test_ros2_rclpy.py",
     }
 )
 

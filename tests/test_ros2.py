@@ -62,15 +62,20 @@ CLIENT = textwrap.dedent(
     qos = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)), Policy.History.KeepLast(10))
     rd = {n: DataReader(dp, Topic(dp, "rt" + name, t), qos=qos) for n, name, t in (
         ("odom", "/singletrack/odom", msgs.Odometry), ("imu", "/singletrack/imu", msgs.Imu),
+        ("tf", "/tf", msgs.TFMessage),
         ("joints", "/singletrack/joint_states", msgs.JointState),
         ("outputs", "/singletrack/outputs", msgs.Float64MultiArray), ("clock", "/clock", msgs.Clock))}
     wr = DataWriter(dp, Topic(dp, "rt/singletrack/" + plan["topic"], msgs.Float64MultiArray), qos=qos)
+    # a second node (participant) with its own writer, which sends plan["intruder"] after the first step
+    dp2 = DomainParticipant(plan.get("domain", 0))
+    wr2 = DataWriter(dp2, Topic(dp2, "rt/singletrack/" + plan["topic"], msgs.Float64MultiArray), qos=qos)
     got = {k: [] for k in rd}
 
     def drain():
         for k, r in rd.items():
             for s in r.take(N=100):
-                if not isinstance(s, (msgs.Odometry, msgs.Imu, msgs.JointState, msgs.Float64MultiArray, msgs.Clock)):
+                if not isinstance(s, (msgs.Odometry, msgs.Imu, msgs.JointState, msgs.Float64MultiArray, msgs.Clock,
+                                      msgs.TFMessage)):
                     continue
                 if k == "odom":
                     p, q, tw = s.pose.pose.position, s.pose.pose.orientation, s.twist.twist
@@ -78,6 +83,12 @@ CLIENT = textwrap.dedent(
                         "frame": [s.header.frame_id, s.child_frame_id], "p": [p.x, p.y, p.z],
                         "q": [q.x, q.y, q.z, q.w], "v": [tw.linear.x, tw.linear.y, tw.linear.z],
                         "w": [tw.angular.x, tw.angular.y, tw.angular.z]})
+                elif k == "tf":
+                    got[k].append([{"stamp": [t.header.stamp.sec, t.header.stamp.nanosec],
+                        "frame": [t.header.frame_id, t.child_frame_id],
+                        "p": [t.transform.translation.x, t.transform.translation.y, t.transform.translation.z],
+                        "q": [t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+                              t.transform.rotation.w]} for t in s.transforms])
                 elif k == "imu":
                     a = s.linear_acceleration
                     got[k].append([a.x, a.y, a.z])
@@ -97,17 +108,25 @@ CLIENT = textwrap.dedent(
             time.sleep(0.001)
 
     until(lambda: wr.get_publication_matched_status().current_count > 0
+          and wr2.get_publication_matched_status().current_count > 0
           and all(r.get_subscription_matched_status().current_count > 0 for k, r in rd.items()
                   if k != "clock" or plan.get("lockstep")))
     # the writer can match the bridge's reader a moment before the bridge matches it back, and a
     # volatile topic drops what is written before that: a short settle (docs/ros2.md#commands)
     t_settle = time.monotonic() + 0.5
     until(lambda: time.monotonic() > t_settle)
+    def message(cmd):
+        return msgs.Float64MultiArray(msgs.MultiArrayLayout(
+            [msgs.MultiArrayDimension(l, 1, 1) for l in cmd["labels"]], 0), [float(v) for v in cmd["data"]])
+
     stepped = 0
-    for cmd in plan["commands"]:
-        labels, data = cmd["labels"], [float(v) for v in cmd["data"]]
-        wr.write(msgs.Float64MultiArray(msgs.MultiArrayLayout(
-            [msgs.MultiArrayDimension(l, 1, 1) for l in labels], 0), data))
+    for k, cmd in enumerate(plan["commands"]):
+        wr.write(message(cmd))
+        if k == 1:
+            for c in plan.get("intruder", []):
+                wr2.write(message(c))
+            t_end = time.monotonic() + 0.2
+            until(lambda: time.monotonic() > t_end)
         if cmd.get("step", True):
             stepped += 1
             until(lambda: len(got["odom"]) >= stepped and len(got["outputs"]) >= stepped)
@@ -115,7 +134,8 @@ CLIENT = textwrap.dedent(
             t_end = time.monotonic() + cmd["sleep"]
             until(lambda: time.monotonic() > t_end)
     if plan.get("lockstep"):
-        until(lambda: len(got["clock"]) >= stepped and len(got["imu"]) >= stepped and len(got["joints"]) >= stepped)
+        until(lambda: len(got["clock"]) >= stepped and len(got["imu"]) >= stepped and len(got["joints"]) >= stepped
+              and len(got["tf"]) >= stepped)
     print(json.dumps({"client": got}), flush=True)
     """
 )
@@ -194,6 +214,10 @@ def test_lockstep_odometry_matches_the_same_inputs_stepped_in_process(tmp_path):
         assert 2 * math.atan2(qz, qw) == pytest.approx(math.radians(row[col["heading_deg"]]), abs=1e-12)
         assert odom["stamp"][0] * 1e9 + odom["stamp"][1] == round(row[col["time_s"]] * 1e9)
         assert got["clock"][k] == odom["stamp"]
+        # /tf: one odom -> base_link transform per round, the same run's pose to the last bit
+        (tf,) = got["tf"][k]
+        assert tf["frame"] == ["odom", "base_link"] and tf["stamp"] == odom["stamp"]
+        assert tf["p"] == [row[col["x_m"]], row[col["y_m"]], row[col["z_m"]]] and tf["q"] == odom["q"]
     labels, data = got["outputs"][-1]
     assert labels == list(OUTPUT_NAMES) and data == ref[-1].tolist()
     assert ref[-1, col["vx_mps"]] > ref[0, col["vx_mps"]]  # the throttle drives the car forward
@@ -230,6 +254,15 @@ def test_bad_commands_are_dropped_and_counted(tmp_path):
     good = [cmds[0], cmds[4]]
     ref = reference(good)
     assert [d for _, d in got["outputs"]] == ref.tolist()  # never applied: as if only the good ones came
+
+
+def test_a_second_commanding_node_is_refused_while_the_first_commands(tmp_path):
+    cmds = [cockpit(throttle_pedal=0.3), cockpit(throttle_pedal=0.3), cockpit(throttle_pedal=0.5)]
+    intruder = [cockpit(brake_pedal=1.0), cockpit(throttle_pedal=1.0, steering_wheel=-1.0)]
+    plan = {"topic": "cockpit", "commands": cmds, "intruder": intruder, "lockstep": True}
+    got, summary = run_in_netns(tmp_path, plan, "--lockstep --duration 0.003")
+    assert summary["refused"] == 2 and summary["commands"] == 3 and summary["bad"] == 0 and summary["steps"] == 3
+    assert [d for _, d in got["outputs"]] == reference(cmds).tolist()  # as if the second node had said nothing
 
 
 def test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it(tmp_path):
@@ -269,21 +302,102 @@ def test_cli_defaults_to_loopback_and_domain_from_environment(monkeypatch):
         domain_from_env({"ROS_DOMAIN_ID": "999"})
 
 
-def test_by_wire_maps_to_pedals_and_steering_as_documented(tmp_path):
+def by_wire_reference(steering_angle: float, request: float, n: int, initial=None) -> np.ndarray:
+    """The by-wire command stepped in-process without DDS: the steering as the documented
+    share of the road-wheel stop, the pedals from the gym's controller (singletrack.by_wire)
+    fed with the outputs of the step before, as the gym's kernel feeds it."""
+    from singletrack.by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque
+    from singletrack.signals import CLUTCH_LOCKED
+
+    sim = Simulator("bmw_e90_320i", dt=0.001, initial=initial)
+    u = sim.inputs
+    col = {c: i for i, c in enumerate(OUTPUT_NAMES)}
+    for name, v in (("steering_wheel", steering_angle / math.radians(33.0)), ("gear_type_switch", 1.0)):
+        u[INPUT_NAMES.index(name)] = v
+    u[INPUT_NAMES.index("automatic_gear")] = 6.0
+    u[INPUT_NAMES.index("clutch_pedal")] = 0.0
+    y = sim.outputs_array(u, np.zeros(N_OUTPUTS))
+    t_peak, ax_f, integral, rows = peak_engine_torque(sim.p, sim.tab), 0.0, 0.0, []
+    for _ in range(n):
+        ax_f = ax_low_pass(ax_f, y[col["ax_mps2"]], 0.001)
+        thr, brk, integral = by_wire_pedals(
+            sim.p,
+            t_peak,
+            request,
+            ax_f,
+            y[col["vx_mps"]],
+            int(y[col["gear"]]),
+            y[col["clutch_state"]] == CLUTCH_LOCKED,
+            integral,
+            0.001,
+        )
+        u[INPUT_NAMES.index("throttle_pedal")], u[INPUT_NAMES.index("brake_pedal")] = thr, brk
+        y = sim.step_array(u.copy(), np.zeros(N_OUTPUTS)).copy()
+        rows.append(y)
+    return np.array(rows)
+
+
+def test_by_wire_drives_through_the_gyms_controller(tmp_path):
     n = 150
-    delta_max = math.radians(33.0)  # the default car's max road-wheel angle
     wire = [{"labels": ["steering_angle", "acceleration"], "data": [0.05, 1.5]} for _ in range(n)]
-    wire.insert(1, {"labels": ["acceleration"], "data": [5.0], "step": False})  # above 3 m/s^2: dropped
+    wire.insert(1, {"labels": ["acceleration"], "data": [12.0], "step": False})  # beyond 1 g: dropped
     wire.insert(2, {"labels": ["steering_angle"], "data": [0.7], "step": False})  # beyond 33 deg: dropped
+    wire.insert(3, {"labels": ["acceleration"], "data": [float("nan")], "step": False})
+    wire.insert(4, {"labels": ["speed"], "data": [150.0], "step": False})  # above 100 m/s: dropped
     got, summary = run_in_netns(
         tmp_path, {"topic": "by_wire", "commands": wire, "lockstep": True}, f"--lockstep --duration {n * 0.001}"
     )
-    assert summary["steps"] == n and summary["bad"] == 2 and summary["by_topic"]["by_wire"] == n
-    # docs/ros2.md: throttle = a / 3, steering_wheel = angle / max, automatic D, clutch released
-    same = cockpit(
-        steering_wheel=0.05 / delta_max, throttle_pedal=0.5, brake_pedal=0.0, gear_type_switch=1, automatic_gear=6
-    )
-    assert [d for _, d in got["outputs"]] == reference([same] * n).tolist()
+    assert summary["steps"] == n and summary["bad"] == 4 and summary["by_topic"]["by_wire"] == n
+    ref = by_wire_reference(0.05, 1.5, n)
+    assert [d for _, d in got["outputs"]] == ref.tolist()
+    thr = OUTPUT_NAMES.index("engine_torque_nm")
+    assert ref[-1, thr] > 0 and ref[-1, OUTPUT_NAMES.index("vx_mps")] > 0  # the request pulls the car off
+
+
+@pytest.mark.parametrize("request_g", [0.0, -0.3])
+def test_the_bridges_by_wire_holds_the_request_like_the_gym(request_g):
+    """No DDS: the bridge's ByWire on a Simulator at 20 m/s in 6th, judged from 1.5 s to 3 s
+    as the gym's test judges its by-wire mode (docs/gym.md#actions)."""
+    from singletrack.ros2.bridge import ByWire
+
+    sim = Simulator("bmw_e90_320i", dt=0.001, initial={"vx_mps": 20.0, "gear": 6})
+    u = sim.inputs
+    u[INPUT_NAMES.index("gear_type_switch")], u[INPUT_NAMES.index("automatic_gear")] = 1.0, 6.0
+    y = sim.outputs_array(u, np.zeros(N_OUTPUTS))
+    bw = ByWire(sim)
+    bw.request = request_g * 9.81
+    ax = []
+    for k in range(3000):
+        bw.pedals(y, u)
+        sim.step_array(u, y)
+        if k >= 1500:
+            ax.append(y[OUTPUT_NAMES.index("ax_mps2")])
+    assert np.mean(ax) == pytest.approx(request_g * 9.81, abs=0.1)
+    # and the very pedals of the reference loop above (the gym kernel's wiring of the controller)
+    ref = by_wire_reference(0.0, request_g * 9.81, 3000, initial={"vx_mps": 20.0, "gear": 6})
+    assert y.tolist() == ref[-1].tolist()
+
+
+@pytest.mark.parametrize("target", [15.0, 20.0])
+def test_a_by_wire_speed_command_reaches_and_holds_the_speed(target):
+    """No DDS: the bridge's ByWire with a speed command at 20 m/s in 6th, 12 s."""
+    from singletrack.ros2.bridge import ByWire
+
+    sim = Simulator("bmw_e90_320i", dt=0.001, initial={"vx_mps": 20.0, "gear": 6})
+    u = sim.inputs
+    u[INPUT_NAMES.index("gear_type_switch")], u[INPUT_NAMES.index("automatic_gear")] = 1.0, 6.0
+    y = sim.outputs_array(u, np.zeros(N_OUTPUTS))
+    bw = ByWire(sim)
+    bw.command(("speed", target))
+    vx = []
+    for _ in range(12000):
+        bw.pedals(y, u)
+        sim.step_array(u, y)
+        vx.append(y[OUTPUT_NAMES.index("vx_mps")])
+    assert max(abs(v - target) for v in vx[-2000:]) < 0.2  # the last 2 s
+    assert min(vx) > target - 1.0  # no large undershoot on the way
+    bw.command(("acceleration", 0.0))  # an acceleration request ends the speed command
+    assert bw.speed is None and bw.request == 0.0
 
 
 def test_a_cyclonedds_uri_in_the_environment_does_not_open_the_bridge(tmp_path):
@@ -339,9 +453,17 @@ def test_commands_are_refused_with_a_reason():
     with pytest.raises(CommandError, match="given twice"):
         cockpit_inputs(u, ["brake_pedal", "brake_pedal"], [0.1, 0.2])
     with pytest.raises(CommandError, match="acceleration = -12.0"):
-        by_wire_inputs(u, ["acceleration"], [-12.0], 0.5)
-    v = by_wire_inputs(u, ["acceleration"], [-5.0], 0.5)
-    assert v[INPUT_NAMES.index("brake_pedal")] == 0.5 and v[INPUT_NAMES.index("throttle_pedal")] == 0.0
+        by_wire_inputs(u, ["acceleration"], [-12.0], 0.5, 9.81)
+    with pytest.raises(CommandError, match="steering_angle = 0.6"):
+        by_wire_inputs(u, ["steering_angle"], [0.6], 0.5, 9.81)
+    with pytest.raises(CommandError, match="speed = -1.0 m/s: allowed"):
+        by_wire_inputs(u, ["speed"], [-1.0], 0.5, 9.81)
+    with pytest.raises(CommandError, match="acceleration and speed in one message"):
+        by_wire_inputs(u, ["speed", "acceleration"], [10.0, 1.0], 0.5, 9.81)
+    v, request = by_wire_inputs(u, ["acceleration", "steering_angle"], [-5.0, 0.25], 0.5, 9.81)
+    assert request == ("acceleration", -5.0) and v[INPUT_NAMES.index("steering_wheel")] == 0.5  # pedals: controller's
+    assert by_wire_inputs(u, ["speed"], [12.5], 0.5, 9.81)[1] == ("speed", 12.5)
+    assert by_wire_inputs(u, ["steering_angle"], [0.0], 0.5, 9.81)[1] is None
     assert not u.any()  # the inputs given are never changed
 
 
@@ -353,50 +475,6 @@ def test_cli_refuses_a_bad_domain_in_one_line(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--domain" in err and "0 ... 232" in err
-
-
-# A real ROS 2 node: rclpy on its default RMW (Fast DDS), from the PyPI ros-rclpy wheels.
-RCLPY_CLIENT = textwrap.dedent(
-    """
-    import json, sys, time
-    import rclpy
-    from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-    plan = json.loads(sys.argv[1])
-    rclpy.init()
-    node = rclpy.create_node("singletrack_test")
-    got = {"odom": [], "joints": [], "rmw": rclpy.get_rmw_implementation_identifier()}
-    node.create_subscription(Odometry, "/singletrack/odom", lambda m: got["odom"].append(
-        [m.header.frame_id, m.child_frame_id, m.pose.pose.position.x, m.twist.twist.linear.x]), 10)
-    node.create_subscription(JointState, "/singletrack/joint_states", lambda m: got["joints"].append(
-        [list(m.name), list(m.velocity)]), 10)
-    pub = node.create_publisher(Float64MultiArray, "/singletrack/cockpit", 10)
-
-    def until(cond, limit=60.0):
-        end = time.monotonic() + limit  # a hang guard only
-        while not cond():
-            if time.monotonic() > end:
-                raise SystemExit("timed out: " + json.dumps({k: len(v) for k, v in got.items()}))
-            rclpy.spin_once(node, timeout_sec=0.01)
-
-    until(lambda: pub.get_subscription_count() > 0 and node.count_publishers("/singletrack/odom") > 0
-          and node.count_publishers("/singletrack/joint_states") > 0)
-    # real time: the command again every 20 ms (a volatile topic: one sent before the bridge
-    # matched this writer is not seen), until the car moves off
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=l, size=1, stride=1) for l in plan["labels"]]
-    msg.data = [float(v) for v in plan["data"]]
-    end = time.monotonic() + 60.0  # a hang guard only
-    while not (got["odom"] and got["odom"][-1][3] > 0.5) and time.monotonic() < end:
-        pub.publish(msg)
-        t_next = time.monotonic() + 0.02
-        while time.monotonic() < t_next:
-            rclpy.spin_once(node, timeout_sec=0.005)
-    print(json.dumps({"client": got}), flush=True)
-    """
-)
 
 
 def test_cli_refuses_a_bad_interface_before_starting_anything(capsys):

@@ -60,8 +60,8 @@ def test_sigma_alpha_is_the_tyre_files_formula_at_every_load(car, fz_axle):
 @pytest.mark.parametrize("dt", DTS)
 @pytest.mark.parametrize("speed", [0.5, 5.0, 40.0])
 def test_the_lag_is_the_analytic_first_order_lag(dt, speed):
-    """A unit step in the steady force: the end of each step is 1 - exp(-v t / sigma), the
-    step's mean is the exact mean of that curve over the step."""
+    """A unit step in the steady force: after each step 1 - exp(-v t / sigma), and the step's
+    force the exact mean of that curve over the step."""
     sigma = 0.45
     f, ends, means = 0.0, [], []
     for _ in range(int(round(0.5 / dt))):
@@ -75,13 +75,15 @@ def test_the_lag_is_the_analytic_first_order_lag(dt, speed):
     assert np.max(np.abs(np.array(means) - exact_mean)) < 1e-12
 
 
-def test_the_lag_holds_at_rest_and_is_stable_at_any_step():
+def test_the_lag_holds_at_rest_is_stable_at_any_step_and_unwinds_at_its_end_value():
     assert wheels.relaxation_lag(123.0, -50.0, 0.0, 0.45, 0.01) == (123.0, 123.0)  # no drift, no 0 / 0
-    end, mean = wheels.relaxation_lag(1.0, -2.0, 1e6, 1e-3, 0.01)  # a time constant far below the step
-    assert end == -2.0 and abs(mean + 2.0) < 1e-6
+    end, mean = wheels.relaxation_lag(1.0, 2.0, 1e6, 1e-3, 0.01)  # a time constant far below the step
+    assert end == 2.0 and abs(mean - 2.0) < 1e-6
     for x in (1e-12, 1e-6, 0.3, 3.0, 30.0):
-        end, mean = wheels.relaxation_lag(1.0, 0.0, x, 1.0, 1.0)
-        assert 0.0 < end < 1.0 and end <= mean <= 1.0  # decays monotonically, never past the target
+        end, mean = wheels.relaxation_lag(1.0, 0.1, x, 1.0, 1.0)
+        assert 0.1 < end < 1.0 and end <= mean <= 1.0  # decays monotonically, never past the target
+        end, step = wheels.relaxation_lag(1.0, -0.5, x, 1.0, 1.0)  # the slip turns the force round
+        assert step == end == -0.5 + 1.5 * math.exp(-x)
 
 
 def ice_patch(dt):

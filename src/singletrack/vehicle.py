@@ -1051,12 +1051,12 @@ SIGMA_ALPHA_MIN = 0.02
 
 @jit_inline
 def lateral_relaxation_phase(p, c, src, fys, fxs, tans, v_effs, loads, mus, dt):
-    """The axles' transient side forces (docs/tyres.md "Transient side force"): each lags
-    the PAC2002 force at the kinematic slip ``fys`` on the relaxation length sigma_alpha of
-    the axle's load, scaled by the secant stiffness F_y / (C_alpha tan alpha) as the
-    longitudinal one is (physics/wheels.py), and stays within what the road holds beside
-    F_x. loads = ((F_z, Delta F_z) front, rear). Returns ((mean front, mean rear): the
-    forces of the step, (end front, end rear): the next state)."""
+    """The axles' transient side forces after the step (docs/tyres.md "Transient forces"):
+    each lags the PAC2002 force at the kinematic slip ``fys`` on the relaxation length
+    sigma_alpha of the axle's load, scaled by the secant stiffness F_y / (C_alpha tan alpha)
+    as the longitudinal one is (physics/wheels.py), and above that force stays within what the
+    road holds beside F_x. loads = ((F_z, Delta F_z) front, rear). Returns ((front, rear) of
+    the step, (front, rear) after it: the next state)."""
     w = tab_width(c)
     front = (src[S.FY_FRONT], fys[0], fxs[0], tans[0], v_effs[0])
     rear = (src[S.FY_REAR], fys[1], fxs[1], tans[1], v_effs[1])
@@ -1067,8 +1067,9 @@ def lateral_relaxation_phase(p, c, src, fys, fxs, tans, v_effs, loads, mus, dt):
 
 @jit_inline
 def lateral_lag_axle(p, c, o, i, forces, load, mu, dt):
-    """(mean over the step, end) of one axle's transient side force (lateral_relaxation_phase);
-    forces = (F_y at the step's start, F_y at the kinematic slip, F_x, tan alpha, v_eff)."""
+    """(force of the step, force after it) of one axle's transient side force
+    (lateral_relaxation_phase); forces = (F_y at the step's start, F_y at the kinematic slip,
+    F_x, tan alpha, v_eff)."""
     fy0, fy_ss, fx, tan_a, v_eff = forces
     fz, dfz = load
     sigma = max(pac2002.lateral_relaxation_length(fz, c, o), SIGMA_ALPHA_MIN)
@@ -1076,12 +1077,12 @@ def lateral_lag_axle(p, c, o, i, forces, load, mu, dt):
     ratio = 1.0
     if abs(tan_a) > 1e-9:
         ratio = min(max(fy_ss / (c_alpha * tan_a), wheels.SECANT_RATIO_MIN), 1.0)
-    end, mean = wheels.relaxation_lag(fy0, fy_ss, v_eff, sigma * ratio, dt)
-    if abs(end) <= abs(fy_ss) and abs(mean) <= abs(fy_ss):
-        return mean, end  # no more than the tyre gives at its slip: within the road's grip
+    end, fy = wheels.relaxation_lag(fy0, fy_ss, v_eff, sigma * ratio, dt)
+    if abs(end) <= abs(fy_ss) and abs(fy) <= abs(fy_ss):
+        return fy, end  # no more than the tyre gives at its slip: within the road's grip
     peak = pac2002.axle_lateral_peak(fz, dfz, mu, c, o)
     cap = math.sqrt(max(peak * peak - fx * fx, 0.0))
-    return min(max(mean, -cap), cap), min(max(end, -cap), cap)
+    return min(max(fy, -cap), cap), min(max(end, -cap), cap)
 
 
 @jit_inline

@@ -142,16 +142,23 @@ def secant_relaxation_length(sigma, k, c_kappa):
 
 @jit
 def relaxation_lag(f0, f_ss, v_eff, sigma, dt):
-    """(value after ``dt``, mean over the step) of the first-order lag of a tyre force on its
+    """(force after ``dt``, force of the step) of the first-order lag of a tyre force on its
     relaxation length, sigma df/dt + v_eff f = v_eff f_ss, solved exactly for the step's
-    steady-state force f_ss (docs/tyres.md "Transient side force").
+    steady-state force f_ss (docs/tyres.md "Transient forces"): a decay by
+    exp(-v_eff dt / sigma), stable at any step.
 
-    v_eff >= the patch-speed floor > 0, so the time constant sigma / v_eff is finite and
-    nothing divides by zero at rest; the update is a decay by exp(-v_eff dt / sigma), stable
-    at any step. The mean over the step is the force's exact impulse."""
+    The step's force is the lag's exact mean over the step, its impulse; while the slip turns
+    the force round (f0 and f_ss of opposite signs: the carcass unwinds) it is the end value,
+    as backward Euler takes it, so the unwinding never gives back more than the carcass
+    stored (the mean, extrapolating a slip that reverses within a long step, gave a spinning
+    car energy at 50 ms steps). v_eff >= the patch-speed floor > 0, so the time constant
+    sigma / v_eff is finite and nothing divides by zero at rest (a zero rate keeps f0)."""
     x = v_eff * dt / sigma
     if not x > 0.0:
         return f0, f0
     em = math.expm1(-x)
     gap = f0 - f_ss
-    return f_ss + gap * (1.0 + em), f_ss - gap * em / x
+    end = f_ss + gap * (1.0 + em)
+    if f0 * f_ss < 0.0:
+        return end, end
+    return end, f_ss - gap * em / x

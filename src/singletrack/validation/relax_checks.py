@@ -45,21 +45,17 @@ def _static_loads(v) -> tuple[float, float]:
     return m * g * (L - a) / L, m * g * a / L
 
 
-def lag_errors(sigma: float, dt: float) -> tuple[float, float]:
-    """Largest |error| of the compiled lag's end-of-step values and step means against the
-    analytic unit step response at patch speed LAG_SPEED on ``sigma`` [m]."""
+def lag_error(sigma: float, dt: float) -> float:
+    """Largest |error| of the compiled lag's values after each step against the analytic unit
+    step response at patch speed LAG_SPEED on ``sigma`` [m]."""
     n = int(round(LAG_S / dt))
     ends = np.empty(n)
-    means = np.empty(n)
     f = 0.0
     for k in range(n):
-        f, means[k] = wheels.relaxation_lag(f, 1.0, LAG_SPEED, sigma, dt)
+        f, _ = wheels.relaxation_lag(f, 1.0, LAG_SPEED, sigma, dt)
         ends[k] = f
-    t1 = dt * np.arange(1, n + 1)
-    rate = LAG_SPEED / sigma
-    exact_end = 1.0 - np.exp(-rate * t1)
-    exact_mean = 1.0 - (np.exp(-rate * (t1 - dt)) - np.exp(-rate * t1)) / (rate * dt)
-    return float(np.max(np.abs(ends - exact_end))), float(np.max(np.abs(means - exact_mean)))
+    exact = 1.0 - np.exp(-LAG_SPEED / sigma * dt * np.arange(1, n + 1))
+    return float(np.max(np.abs(ends - exact)))
 
 
 def ice_inputs() -> dict:
@@ -122,14 +118,13 @@ def check_relaxation(ctx: Context) -> CheckResult:
     traces = {}
     for dt in STEPS:
         tag = f"dt {dt * 1e3:g} ms"
-        end_err, mean_err = lag_errors(sigmas["front"], dt)
-        metrics.append(Metric(f"{tag}: lateral lag, end of each step vs 1 - exp(-v t / sigma)", 0.0, end_err, 1e-12))
-        metrics.append(Metric(f"{tag}: lateral lag, mean over each step vs the exact mean", 0.0, mean_err, 1e-12))
+        err = lag_error(sigmas["front"], dt)
+        metrics.append(Metric(f"{tag}: lateral lag, each step vs 1 - exp(-v t / sigma)", 0.0, err, 1e-12))
         ice = ctx.run("ice_patch", 3.6, ice_inputs(), {"vx_mps": 15.0, "gear": 3}, dt=dt)
         first, t90 = ice_recovery(ice, dt)
         tau = sigmas["front"] / 15.0
         metrics.append(
-            Metric(f"{tag}: off the ice, share of a_y's recovery in the first row", 0.5, first, 0.0, "", "max")
+            Metric(f"{tag}: off the ice, share of a_y's recovery in the first row", 0.5, first, 0.0, "", "max"),
         )
         metrics.append(Metric(f"{tag}: off the ice, a_y back to 90 % within", 3.0 * tau, t90, 0.0, "s", "max"))
         dump = ctx.run_with(veh, "clutch_dump", 1.5, launch_inputs(), None, {"tcs": False}, dt)

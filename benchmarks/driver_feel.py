@@ -261,7 +261,8 @@ def drive_steer(dt: float) -> list[Row]:
             passed = float(m)
             lateral = at(res, "y_m", SWD_T0 + 1.07) - at(res, "y_m", SWD_T0)
         else:
-            worst = f"{m:g} A: {f(r1 * 100, 0)} % / {f(r175 * 100, 0)} %"
+            beta = f(float(np.abs(res["beta_deg"]).max()), 1)
+            worst = f"{m:g} A: {f(r1 * 100, 0)} % / {f(r175 * 100, 0)} %, largest \\|β\\| {beta}°"
             break
     rows.append(
         (
@@ -270,7 +271,7 @@ def drive_steer(dt: float) -> list[Row]:
             "none" if math.isnan(passed) else f"{passed:g} A",
         )
     )
-    rows.append(("4 sine with dwell", "first failing: yaw ratio at 1 s / 1.75 s", worst or "none fails"))
+    rows.append(("4 sine with dwell", "first failing: yaw ratio at 1 s / 1.75 s, \\|β\\|", worst or "none fails"))
     rows.append(("4 sine with dwell", "lateral displacement 1.07 s, largest passing [m]", f(lateral)))
     return rows
 

@@ -469,7 +469,9 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
     if not progress:
         return run.run()
     if not is_cached("run_loop_path"):
-        sys.stderr.write("compiling the model (first run after an install or an edit, about 30 s on 2 cores; cached afterwards)\n")
+        sys.stderr.write(
+            "compiling the model (first run after an install or an edit, about 30 s on 2 cores; cached afterwards)\n"
+        )
         sys.stderr.flush()
     return run.run(progress=ProgressBar(run.scenario.name, unit=None, show_after_s=1.0, restart_at_first=True))
 

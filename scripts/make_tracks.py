@@ -2,7 +2,8 @@
 
 The handling circuit is built like a turtle walk from straights and constant-radius arcs
 (the arc angles sum to 360 deg); the lengths of two non-parallel straights are solved so
-the loop closes exactly. The skidpad is a 40 m circle (ISO 4138 allows any radius of at
+the loop closes exactly. Its back straight (the 250 m one) carries a crest: the road rises
+and falls as a raised cosine (``HILL``), so the drive's road heights pitch the car. The skidpad is a 40 m circle (ISO 4138 allows any radius of at
 least 30 m; 40 m is common). The lane change is ISO 3888-1 for the E90's 1.817 m width,
 its centre line the reference path of the validation's lane-change driver.
 
@@ -25,6 +26,10 @@ E90_WIDTH_M = 1.817  # BMW E90 body width without mirrors
 GRASS_MU = 0.4
 #: The skidpad's wet half (from the east end of the circle, anticlockwise to its west end).
 WET_MU = 0.5
+
+#: The circuit's crest: (start on the back straight [m from its beginning], length [m], height [m]).
+#: Its steepest grade is pi * height / length (6.3 %).
+HILL = (25.0, 200.0, 4.0)
 
 # ("S", length or None for solved) or ("A", radius, angle deg, + left)
 CIRCUIT = [
@@ -80,20 +85,31 @@ def circuit_points():
     assert np.all(free > 20.0), free
     pts, end = walk(CIRCUIT, list(free))
     assert np.hypot(*end) < 1e-6, end
-    return pts[:-1]  # the closed track joins the last point to the first
+    return pts[:-1], free  # the closed track joins the last point to the first
+
+
+def circuit_elevation(points, free):
+    """The road height at each point of the circuit: 0, but the raised-cosine crest ``HILL``
+    on the back straight (its beginning at the first straight plus the 90 m, 90 deg arc)."""
+    start, length, height = HILL
+    s0 = free[0] + 90.0 * math.pi / 2 + start
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    phase = np.clip((s - s0) / length, 0.0, 1.0)
+    return 0.5 * height * (1.0 - np.cos(2.0 * math.pi * phase))
 
 
 def fmt(points):
     return "[\n" + "".join(f"  [{x:.3f}, {y:.3f}],\n" for x, y in points) + "]"
 
 
-def write(name, description, closed, width, centre, cones, start, surfaces=""):
+def write(name, description, closed, width, centre, cones, start, surfaces="", elevation=None):
+    heights = "" if elevation is None else "elevation_m = [\n" + "".join(f"  {z:.3f},\n" for z in elevation) + "]\n"
     text = (
         f"# Built-in track, written by scripts/make_tracks.py.\n"
         f'schema_version = 1\nname = "{name}"\ndescription = "{description}"\n'
         f"closed = {'true' if closed else 'false'}\nwidth_m = {width}\n"
         f"centre_line_m = {fmt(centre)}\n"
-        f"cones_m = {fmt(cones)}\n\n[start]\nx_m = {start[0]:.3f}\ny_m = {start[1]:.3f}\nheading_deg = {start[2]:.3f}\n"
+        f"cones_m = {fmt(cones)}\n{heights}\n[start]\nx_m = {start[0]:.3f}\ny_m = {start[1]:.3f}\nheading_deg = {start[2]:.3f}\n"
         f"{surfaces}"
     )
     (OUT / f"{name}.toml").write_text(text, encoding="utf-8")
@@ -101,18 +117,19 @@ def write(name, description, closed, width, centre, cones, start, surfaces=""):
 
 def main():
     OUT.mkdir(parents=True, exist_ok=True)
-    c = circuit_points()
+    c, free = circuit_points()
     length = float(np.sum(np.hypot(*np.diff(np.vstack([c, c[:1]]), axis=0).T)))
     grass = f'\n[off_road]\nkind = "grass"\nmu = {GRASS_MU}\n'
     write(
         "handling_circuit",
-        f"handling circuit, {length:.0f} m, radii 30-120 m, 8 m wide",
+        f"handling circuit, {length:.0f} m, radii 30-120 m, 8 m wide, a {HILL[2]:g} m crest on the back straight",
         True,
         8.0,
         c,
         [],
         (0, 0, 0),
         grass,
+        circuit_elevation(c, free),
     )
     r = 40.0
     phi = np.linspace(-math.pi / 2, 1.5 * math.pi, 64, endpoint=False)

@@ -11,6 +11,7 @@ cones with the same functions (this module sits on the top level, under both). A
     width_m = 6.0                 # road width, centred on the centre line
     centre_line_m = [[x, y], ...] # metres, the global frame of the model's x_m, y_m
     cones_m = [[x, y], ...]       # optional
+    elevation_m = [z, ...]        # optional: road height at each centre-line point [m]
     [off_road]                    # optional: the friction beside the road
     kind = "grass"
     mu = 0.45
@@ -63,6 +64,7 @@ TOP_KEYS = {
     "start",
     "surface",
     "off_road",
+    "elevation_m",
 }
 START_KEYS = {"x_m", "y_m", "heading_deg"}
 #: What a friction zone may be; the page colours them by kind.
@@ -76,6 +78,10 @@ MAX_SURFACES = 100
 MAX_RING_RADIUS_M = 10_000.0
 #: A ring's arcs are drawn and tested as chords of at most this angle [deg] (1 cm on a 43 m circle).
 RING_STEP_DEG = 2.5
+#: Road heights beyond this are refused [m] (the range of the z_* road-height inputs).
+MAX_ELEVATION_M = 1e4
+#: The steepest grade between two centre-line points (rise over run).
+MAX_GRADE = 0.30
 
 
 # ---- the compiled geometry: track rows and the projection ------------------------------------
@@ -289,6 +295,7 @@ class Track:
     curvature_1pm: np.ndarray = field(repr=False)  # at each segment start (signed, + left turn)
     surfaces: tuple[Surface, ...] = ()  # friction zones, later ones over earlier ones
     off_road: OffRoad | None = None  # the friction beside the road (None: the vehicle's)
+    elevation_m: np.ndarray | None = field(default=None, repr=False)  # road height per centre point (None: flat)
 
     @property
     def length_m(self) -> float:
@@ -355,6 +362,24 @@ class Track:
             return self.off_road.kind, self.off_road.mu, on_road
         return "road", 0.0, on_road
 
+    def elevation_at(self, x_m: float, y_m: float) -> float:
+        """Road height under (x, y) [m]: the centre line's, linear between its points at the
+        point's projection, level across the road and beside it (0 on a flat track)."""
+        if self.elevation_m is None:
+            return 0.0
+        p = self.project(x_m, y_m)
+        return self.elevation_along(p.s_m, p.segment)
+
+    def elevation_along(self, s_m: float, segment: int) -> float:
+        """Road height at arc length s on segment ``segment`` [m]."""
+        z = self.elevation_m
+        if z is None:
+            return 0.0
+        j = segment
+        t = min(max((s_m - self.s_m[j]) / self.seg_len_m[j], 0.0), 1.0)
+        k = (j + 1) % len(z)
+        return float(z[j] + t * (z[k] - z[j]))
+
     def cones_inside(
         self, x_m: float, y_m: float, heading_rad: float, front_m: float, rear_m: float, half_width_m: float
     ) -> np.ndarray:
@@ -386,6 +411,7 @@ class Track:
             },
             "surfaces": [z.to_dict() for z in self.surfaces],
             "off_road": None if self.off_road is None else {"kind": self.off_road.kind, "mu": self.off_road.mu},
+            "elevation_m": None if self.elevation_m is None else self.elevation_m.tolist(),
         }
 
 
@@ -470,7 +496,32 @@ def track_from_dict(data: dict[str, Any], label: str = "<dict>") -> Track:
     off_road = _off_road(data.get("off_road"), label)
     if surfaces or off_road is not None:
         track = replace(track, surfaces=surfaces, off_road=off_road)
+    if "elevation_m" in data:
+        track = replace(track, elevation_m=_elevation(data["elevation_m"], track, label))
     return track
+
+
+def _elevation(raw: Any, track: Track, label: str) -> np.ndarray:
+    """The road heights, one per centre-line point, no grade between two points steeper than
+    ``MAX_GRADE`` (for a closed track the closing segment too)."""
+    n = len(track.x_m)
+    if not isinstance(raw, list) or len(raw) != n:
+        got = f"{len(raw)} values" if isinstance(raw, list) else repr(raw)
+        raise TrackError(f"{label}: elevation_m has {got}: must be a list of {n} heights, one per centre_line_m point")
+    z = np.zeros(n)
+    for i, v in enumerate(raw):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > MAX_ELEVATION_M:
+            raise TrackError(f"{label}: elevation_m[{i}] = {v!r}: must be a finite number within ±{MAX_ELEVATION_M:g} m")
+        z[i] = v
+    rise = np.diff(np.append(z, z[0]) if track.closed else z)
+    grade = np.abs(rise) / track.seg_len_m
+    if np.any(grade > MAX_GRADE):
+        i = int(np.argmax(grade))
+        raise TrackError(
+            f"{label}: elevation_m[{i}] = {z[i]:g} to elevation_m[{(i + 1) % n}] = {z[(i + 1) % n]:g} m "
+            f"over {track.seg_len_m[i]:.3g} m is a {100 * grade[i]:.1f} % grade: must be at most {100 * MAX_GRADE:g} %"
+        )
+    return z
 
 
 def _kind_mu(data: dict[str, Any], where: str, default_kind: str | None = None) -> tuple[str, float]:

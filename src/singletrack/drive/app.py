@@ -227,15 +227,26 @@ def _die_with_parent() -> None:  # pragma: no cover (runs in the child)
 
 class TrackKeeper:
     """The car on the track, from its output rows: the surface under each axle (front axle at
-    CoG + a along the heading, rear at CoG - b), off the track (either axle's centre beyond the
+    CoG + a along the heading, rear at CoG - b), the road height under each tyre (for the
+    z_fr, z_fl, z_rr, z_rl inputs; each axle's tyres half its track either side), off the track (either axle's centre beyond the
     road's edge), laps with their validity, the best lap, the delta to it and its ghost, and
     the cones. Run at ``TRACK_EVERY_S`` of sim time, so a paused car (whose time holds) is
     not counted twice and a log gives the same laps as the drive did."""
 
-    def __init__(self, track: Track, a_m: float, b_m: float, cones: ConeCounter | None = None, best=None):
+    def __init__(
+        self,
+        track: Track,
+        a_m: float,
+        b_m: float,
+        cones: ConeCounter | None = None,
+        best=None,
+        half_tracks_m: tuple[float, float] = (0.75, 0.75),
+    ):
         self.track = track
         self.a_m = a_m
         self.b_m = b_m
+        self.half_tracks_m = half_tracks_m
+        self.heights_m = self.start_heights()  # under the fr, fl, rr, rl tyres
         self.cones = cones
         self.laps = LapBook(LapTimer(track), best=best)
         self.surface_front = self.surface_rear = "road"
@@ -264,12 +275,31 @@ class TrackKeeper:
         self.surface_front, self.mu_front = kind_f, mu_f
         self.surface_rear, self.mu_rear = kind_r, mu_r
         self.off_track = not (on_f and on_r)
+        if self.track.elevation_m is not None:
+            self.heights_m = self.tyre_heights(x, yy, heading)
         self.laps.update(t, x, yy, heading, float(y[Y.VX_MPS]), self.off_track)
         if self.cones is not None:
             self.cones.update(x, yy, heading)
 
+    def tyre_heights(self, x_m: float, y_m: float, heading_rad: float) -> tuple[float, float, float, float]:
+        """The road height under the fr, fl, rr, rl tyres of a car at this pose [m]."""
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        out = []
+        for lon, half in ((self.a_m, self.half_tracks_m[0]), (-self.b_m, self.half_tracks_m[1])):
+            for side in (-half, half):  # right, then left (+y is left)
+                out.append(self.track.elevation_at(x_m + lon * c - side * s, y_m + lon * s + side * c))
+        return out[0], out[1], out[2], out[3]
+
+    def start_heights(self) -> tuple[float, float, float, float]:
+        """The tyres' road heights at the track's start pose, where a new session puts the car."""
+        t = self.track
+        if t.elevation_m is None:
+            return (0.0, 0.0, 0.0, 0.0)
+        return self.tyre_heights(t.start_x_m, t.start_y_m, t.start_heading_rad)
+
     def restart(self) -> None:
         """A new server session: the laps begin again (the best one stays)."""
+        self.heights_m = self.start_heights()
         self.laps.reset()
         if self.cones is not None:
             self.cones.reset()
@@ -328,7 +358,8 @@ class Session:
         self.cones = ConeCounter(
             self.track, a + FRONT_OVERHANG_M, b + REAR_OVERHANG_M, half_w + 0.5 * BODY_WIDTH_MARGIN_M
         )
-        self.keeper = TrackKeeper(self.track, a, b, self.cones, best=ghost)
+        half_tracks = (0.5 * float(self.vehicle.get("body.track_front_m")), 0.5 * float(self.vehicle.get("body.track_rear_m")))
+        self.keeper = TrackKeeper(self.track, a, b, self.cones, best=ghost, half_tracks_m=half_tracks)
         self.laps = self.keeper.laps.timer
         self.paused = False  # asked for by the P key or /api/pause; the forwarder holds the server
         self._pause_key = False  # the P key was down in the newest snapshot
@@ -525,6 +556,8 @@ class Session:
                     self.applied[:] = u
                     self.applied[U.ROAD_FRICTION_FRONT] = self.keeper.mu_front
                     self.applied[U.ROAD_FRICTION_REAR] = self.keeper.mu_rear
+                    zs = self.keeper.heights_m
+                    self.applied[U.Z_FR], self.applied[U.Z_FL], self.applied[U.Z_RR], self.applied[U.Z_RL] = zs
                 elif self.forwarding:
                     self.mapper.released()
                 self.forwarding = fresh

@@ -3,9 +3,10 @@
 The handling circuit is built like a turtle walk from straights and constant-radius arcs
 (the arc angles sum to 360 deg); the lengths of two non-parallel straights are solved so
 the loop closes exactly. Its back straight (the 250 m one) carries a crest: the road rises
-and falls as a raised cosine (``HILL``), so the drive's road heights pitch the car. The skidpad is a 40 m circle (ISO 4138 allows any radius of at
-least 30 m; 40 m is common). The lane change is ISO 3888-1 for the E90's 1.817 m width,
-its centre line the reference path of the validation's lane-change driver.
+and falls as a raised cosine (``HILL``), so the drive's road heights pitch the car. The
+skidpad is a 40 m circle (ISO 4138 allows any radius of at least 30 m; 40 m is common).
+The lane change is ISO 3888-1 for the E90's 1.817 m width, its centre line the reference
+path of the validation's lane-change driver.
 
 Run: python scripts/make_tracks.py
 """
@@ -109,7 +110,8 @@ def write(name, description, closed, width, centre, cones, start, surfaces="", e
         f'schema_version = 1\nname = "{name}"\ndescription = "{description}"\n'
         f"closed = {'true' if closed else 'false'}\nwidth_m = {width}\n"
         f"centre_line_m = {fmt(centre)}\n"
-        f"cones_m = {fmt(cones)}\n{heights}\n[start]\nx_m = {start[0]:.3f}\ny_m = {start[1]:.3f}\nheading_deg = {start[2]:.3f}\n"
+        f"cones_m = {fmt(cones)}\n{heights}"
+        f"\n[start]\nx_m = {start[0]:.3f}\ny_m = {start[1]:.3f}\nheading_deg = {start[2]:.3f}\n"
         f"{surfaces}"
     )
     (OUT / f"{name}.toml").write_text(text, encoding="utf-8")

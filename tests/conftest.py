@@ -41,6 +41,7 @@ SERIAL_FILES = frozenset(
         "tests/test_harden_drive_http.py",
         "tests/test_drive_session.py",
         "tests/test_drive_surfaces.py",
+        "tests/test_track_elevation.py",
         "tests/test_ros2.py",
         "tests/test_ros2_bag.py",
         "tests/test_ros2_rclpy.py",

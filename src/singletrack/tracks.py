@@ -511,7 +511,9 @@ def _elevation(raw: Any, track: Track, label: str) -> np.ndarray:
     z = np.zeros(n)
     for i, v in enumerate(raw):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > MAX_ELEVATION_M:
-            raise TrackError(f"{label}: elevation_m[{i}] = {v!r}: must be a finite number within ±{MAX_ELEVATION_M:g} m")
+            raise TrackError(
+                f"{label}: elevation_m[{i}] = {v!r}: must be a finite number within ±{MAX_ELEVATION_M:g} m"
+            )
         z[i] = v
     rise = np.diff(np.append(z, z[0]) if track.closed else z)
     grade = np.abs(rise) / track.seg_len_m

@@ -228,10 +228,11 @@ def _die_with_parent() -> None:  # pragma: no cover (runs in the child)
 class TrackKeeper:
     """The car on the track, from its output rows: the surface under each axle (front axle at
     CoG + a along the heading, rear at CoG - b), the road height under each tyre (for the
-    z_fr, z_fl, z_rr, z_rl inputs; each axle's tyres half its track either side), off the track (either axle's centre beyond the
-    road's edge), laps with their validity, the best lap, the delta to it and its ghost, and
-    the cones. Run at ``TRACK_EVERY_S`` of sim time, so a paused car (whose time holds) is
-    not counted twice and a log gives the same laps as the drive did."""
+    z_fr, z_fl, z_rr, z_rl inputs; each axle's tyres half its track either side), off the
+    track (either axle's centre beyond the road's edge), laps with their validity, the best
+    lap, the delta to it and its ghost, and the cones. Run at ``TRACK_EVERY_S`` of sim time,
+    so a paused car (whose time holds) is not counted twice and a log gives the same laps as
+    the drive did."""
 
     def __init__(
         self,
@@ -358,8 +359,8 @@ class Session:
         self.cones = ConeCounter(
             self.track, a + FRONT_OVERHANG_M, b + REAR_OVERHANG_M, half_w + 0.5 * BODY_WIDTH_MARGIN_M
         )
-        half_tracks = (0.5 * float(self.vehicle.get("body.track_front_m")), 0.5 * float(self.vehicle.get("body.track_rear_m")))
-        self.keeper = TrackKeeper(self.track, a, b, self.cones, best=ghost, half_tracks_m=half_tracks)
+        tf, tr = (float(self.vehicle.get(f"body.track_{axle}_m")) for axle in ("front", "rear"))
+        self.keeper = TrackKeeper(self.track, a, b, self.cones, best=ghost, half_tracks_m=(0.5 * tf, 0.5 * tr))
         self.laps = self.keeper.laps.timer
         self.paused = False  # asked for by the P key or /api/pause; the forwarder holds the server
         self._pause_key = False  # the P key was down in the newest snapshot

@@ -185,6 +185,23 @@ def test_the_horizon_tilts_with_the_body_roll(drive, browser):
     page.context.close()
 
 
+def test_the_road_climbs_the_handling_circuits_crest(drive, browser):
+    """The driver's eye, level, at the foot of the crest looking up it (north along x = 173.433 m,
+    the crest from y = 115 m to 315 m, 4 m high): the road ahead rises above the horizon, so the
+    centre of the view meets the ground higher than its sides; on the flat start straight they meet
+    it on one row."""
+    page = open_page(drive, browser)
+    rows, cols = 200, 40
+    level = {"z_m": 0.0, "pitch_deg": 0.0, "roll_deg": 0.0, "vx_mps": 0.0}
+    foot = probe(page, "driver", cols, rows, x_m=173.433, y_m=105.0, heading_deg=90.0, **level)
+    flat = probe(page, "driver", cols, rows, x_m=0.0, y_m=0.0, heading_deg=0.0, **level)
+    side, centre = (2, cols - 3), cols // 2
+    assert all(abs(horizon_row(flat, c) - horizon_row(flat, centre)) <= 1 for c in side)
+    assert all(horizon_row(foot, centre) <= horizon_row(foot, c) - 3 for c in side)
+    assert page.errors == []
+    page.context.close()
+
+
 def test_hud_shows_speed_gear_and_the_camera_keys_switch_views(drive, browser):
     page = open_page(drive, browser)
     page.keyboard.down("ArrowUp")

@@ -148,19 +148,19 @@ def bench_step(repeats: int) -> tuple[float, float, float]:
     return best_map * 1e6, best_arr * 1e6, cpu_map * 1e6
 
 
-def bench_simulate(repeats: int, vehicle=None) -> tuple[float, float, int]:
+def bench_simulate(repeats: int, vehicle=None, variant=None) -> tuple[float, float, int]:
     """Best wall time and best CPU time of a whole simulate('test1') call at
     dt = 1 ms (scenario and vehicle loading, output allocation and the compiled
     loop), and its rows. On a shared machine the CPU time is the steadier one."""
     import singletrack
 
-    r = singletrack.simulate("test1", vehicle=vehicle, dt=0.001)
+    r = singletrack.simulate("test1", vehicle=vehicle, variant=variant, dt=0.001)
     best = math.inf
     cpu = math.inf
     for _ in range(repeats):
         t = time.perf_counter()
         c = time.process_time()
-        r = singletrack.simulate("test1", vehicle=vehicle, dt=0.001)
+        r = singletrack.simulate("test1", vehicle=vehicle, variant=variant, dt=0.001)
         best = min(best, time.perf_counter() - t)
         cpu = min(cpu, time.process_time() - c)
     return best, cpu, len(r)
@@ -179,6 +179,123 @@ def bench_loop(repeats: int) -> float:
         run.run()
         best = min(best, time.perf_counter() - t)
     return best / (run.n_rows - 1) * 1e9
+
+
+#: A steady circle: drive off in first gear, steer in over 5 s and hold it at part throttle.
+CIRCLE = {
+    "name": "steady_circle",
+    "duration_s": 40.0,
+    "inputs": {
+        "contact_key": 1,
+        "manual_gear_stick": [[0, 0], [0.5, 1]],
+        "clutch_pedal": [[0, 1], [1.0, 1], [3.0, 0]],
+        "throttle_pedal": [[0, 0], [1.0, 0], [3.0, 0.3]],
+        "steer_deg": [[0, 0], [5, 0], [10, 4]],
+    },
+}
+
+
+def bench_circle(repeats: int) -> float:
+    """CPU ns per step of the compiled loop over the steady circle (``CIRCLE``): the
+    cornering part, where every tyre works in combined slip."""
+    from singletrack.scenario import scenario_from_dict
+    from singletrack.simulation import PreparedRun
+
+    run = PreparedRun(scenario_from_dict(CIRCLE, "steady_circle"), dt=0.001)
+    run.run()
+    best = math.inf
+    for _ in range(repeats):
+        c = time.process_time()
+        run.run()
+        best = min(best, time.process_time() - c)
+    return best / (run.n_rows - 1) * 1e9
+
+
+# ---- the libm floor: transcendental calls per step x what one call costs ------------------------------
+
+LIBM = ("atan", "atan2", "sin", "cos", "tan", "exp", "expm1", "sqrt")
+
+_COUNT_CHILD = r"""
+import json, math, sys
+counts = {}
+def counted(name, f):
+    def g(*a):
+        counts[name] = counts.get(name, 0) + 1
+        return f(*a)
+    return g
+for name in sys.argv[2].split(","):
+    setattr(math, name, counted(name, getattr(math, name)))
+import singletrack
+from singletrack.scenario import scenario_from_dict
+scenario = json.loads(sys.argv[1]) if sys.argv[1] != "test1" else "test1"
+if scenario != "test1":
+    scenario = scenario_from_dict(scenario, "circle")
+r = singletrack.simulate(scenario, dt=0.01)
+print(json.dumps({"steps": len(r) - 1, "counts": counts}))
+"""
+
+
+def libm_counts(scenario) -> dict[str, float]:
+    """Calls per step of each ``math`` function in the step of the default car, counted by
+    running the step as plain Python (``SINGLETRACK_JIT=0``, the same source) in a child whose
+    ``math`` functions count their calls; dt = 10 ms to keep it short (the count per step does
+    not depend on dt). ``**`` (integer powers: multiplications) is not counted."""
+    env = dict(os.environ, SINGLETRACK_JIT="0")
+    arg = "test1" if scenario == "test1" else json.dumps(scenario)
+    out = subprocess.run(
+        [sys.executable, "-c", _COUNT_CHILD, arg, ",".join(LIBM)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    data = json.loads(out.strip().splitlines()[-1])
+    return {k: v / data["steps"] for k, v in data["counts"].items()}
+
+
+def libm_costs(n: int = 2_000_000) -> dict[str, float]:
+    """CPU ns per call of each ``LIBM`` function, compiled (numba, the same libm the model
+    calls), over arguments that change every call (a sum keeps the calls from being dropped),
+    minus the cost of the loop with the call replaced by its argument."""
+    import numba
+
+    def make(fn):
+        @numba.njit(cache=False)
+        def loop(n):
+            acc = 0.0
+            x = 0.1
+            for _ in range(n):
+                acc += fn(x)
+                x += 1e-7
+            return acc
+
+        return loop
+
+    def ident(x):
+        return x
+
+    funcs = {
+        "atan": lambda x: math.atan(x),
+        "atan2": lambda x: math.atan2(x, 1.0 - x),
+        "sin": lambda x: math.sin(x),
+        "cos": lambda x: math.cos(x),
+        "tan": lambda x: math.tan(x),
+        "exp": lambda x: math.exp(x),
+        "expm1": lambda x: math.expm1(x),
+        "sqrt": lambda x: math.sqrt(x),
+    }
+
+    def cost(loop) -> float:
+        loop(10)
+        best = math.inf
+        for _ in range(3):
+            c = time.process_time()
+            loop(n)
+            best = min(best, time.process_time() - c)
+        return best / n * 1e9
+
+    base = cost(make(numba.njit(ident)))
+    return {k: max(0.0, cost(make(numba.njit(f))) - base) for k, f in funcs.items()}
 
 
 def bench_batch(repeats: int, threads: int | None = None) -> tuple[float, int, int]:
@@ -338,12 +455,19 @@ def main(argv=None) -> int:
     rows.append(("simulate(test1), wheel spin states + PAC2002, per step", wall_w / (n_w - 1) * 1e9, "ns", "", None))
     rows.append(("  the same, CPU time per step", cpu_w / (n_w - 1) * 1e9, "ns", "", None))
     rows.append(("  the same: real-time factor", rtf_w, "x", ">= 3,000 x", rtf_w >= 3000.0))
+    circle_ns = bench_circle(repeats)
+    rows.append(("steady circle (cornering, combined slip), compiled loop, CPU per step", circle_ns, "ns", "", None))
+    wall_t, cpu_t, n_t = bench_simulate(repeats, variant="thesis")
+    rows.append(("simulate(test1), thesis car, per step", wall_t / (n_t - 1) * 1e9, "ns", "", None))
+    rows.append(("  the same, CPU time per step", cpu_t / (n_t - 1) * 1e9, "ns", "", None))
     sys.path.insert(0, str(HERE))
     import commonroad_std
 
     std_ns, std_py_ns = commonroad_std.bench(100.0 if not args.quick else 20.0, 2.0)
     rows.append(("CommonRoad STD (wheel speeds + MF combined), numba, RK4 1 ms: per step", std_ns, "ns", "", None))
     rows.append(("  its plain-Python form: per step", std_py_ns, "ns", "", None))
+    std_euler_ns = commonroad_std.bench_euler(100.0 if not args.quick else 20.0)
+    rows.append(("CommonRoad STD, numba, explicit Euler 1 ms: per step", std_euler_ns, "ns", "", None))
     rows.append(
         (
             "wheel model CPU per step / compiled STD peer",
@@ -351,6 +475,22 @@ def main(argv=None) -> int:
             "x",
             "<= 1 x",
             cpu_w / (n_w - 1) * 1e9 <= std_ns,
+        )
+    )
+
+    costs = libm_costs(500_000 if args.quick else 2_000_000)
+    for label, scen in (("test1", "test1"), ("steady circle", CIRCLE)):
+        counts = libm_counts(scen)
+        floor = sum(counts[k] * costs[k] for k in counts)
+        calls = ", ".join(f"{counts[k]:.0f} {k}" for k in LIBM if counts.get(k))
+        rows.append((f"libm floor of the step, {label}: {calls}", floor, "ns", "", None))
+    rows.append(
+        (
+            "  cost per call: " + ", ".join(f"{k} {costs[k]:.1f}" for k in LIBM) + " ns",
+            sum(costs.values()) / len(costs),
+            "ns",
+            "(mean)",
+            None,
         )
     )
 

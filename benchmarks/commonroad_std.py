@@ -6,7 +6,8 @@ speeds, Magic Formula pure and combined slip per axle, blended with the kinemati
 track below 0.2 m/s), with the E90's mass, geometry and the same sedan tyre
 coefficients, so that it has the physics class of singletrack's wheel model. It is a
 timing reference only: the right-hand side is evaluated four times per step by classic
-RK4 at 1 ms, compiled with numba (``rhs``) and as plain Python (``rhs.py_func``).
+RK4 at 1 ms, compiled with numba (``rhs``) and as plain Python (``rhs.py_func``); and once
+per step by explicit Euler, compiled.
 
     python benchmarks/commonroad_std.py       # ns per 1 ms step, compiled and plain
 """
@@ -188,7 +189,25 @@ def make_run(fn):
     return run
 
 
+def make_run_euler(fn):
+    """Explicit Euler at dt over the drive: one right-hand side per step (the cheapest
+    fixed-step scheme, the floor of what the peer can cost)."""
+
+    def run(x, p, dt, n, u_table):
+        k1 = np.empty(9)
+        for i in range(n):
+            fn(x, u_table[i, 0], u_table[i, 1], p, k1)
+            for j in range(9):
+                x[j] += dt * k1[j]
+            x[7] = max(x[7], 0.0)
+            x[8] = max(x[8], 0.0)
+        return x
+
+    return run
+
+
 run_compiled = numba.njit(cache=False)(make_run(rhs))
+run_euler_compiled = numba.njit(cache=False)(make_run_euler(rhs))
 run_plain = make_run(rhs.py_func)
 
 
@@ -211,6 +230,25 @@ def bench(duration_s: float = 100.0, plain_s: float = 5.0, dt: float = 0.001) ->
     return best / n * 1e9, plain / n_plain * 1e9
 
 
+def bench_euler(duration_s: float = 100.0, dt: float = 0.001) -> float:
+    """ns per 1 ms step of the compiled STD peer under explicit Euler (best of three, CPU time)."""
+    p = parameters()
+    n = int(round(duration_s / dt))
+    u_table = np.array([_inputs(i * dt) for i in range(n)])
+    x0 = np.zeros(9)
+    run_euler_compiled(x0.copy(), p, dt, 10, u_table)
+    best = math.inf
+    for _ in range(3):
+        t = time.process_time()
+        run_euler_compiled(x0.copy(), p, dt, n, u_table)
+        best = min(best, time.process_time() - t)
+    return best / n * 1e9
+
+
 if __name__ == "__main__":
     c, py = bench()
-    print(f"CommonRoad STD (written here), RK4 at 1 ms: compiled {c:.0f} ns per step, plain Python {py / 1e3:.1f} us")
+    e = bench_euler()
+    print(
+        f"CommonRoad STD (written here) at 1 ms: compiled RK4 {c:.0f} ns per step, compiled Euler {e:.0f} ns, "
+        f"plain-Python RK4 {py / 1e3:.1f} us"
+    )

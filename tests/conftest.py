@@ -31,6 +31,7 @@ SLOW_TESTS = frozenset(
 SERIAL_FILES = frozenset(
     {
         "tests/test_drive_browser.py",
+        "tests/test_compile_notice.py",
         "tests/test_drive_view3d.py",
         "tests/test_drive_app.py",
         "tests/test_realtime.py",

@@ -21,11 +21,14 @@ means no cache either (``distrust``; one warning).
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import stat
 import sys
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
+from typing import TextIO
 
 JIT_ENABLED = os.environ.get("SINGLETRACK_JIT", "1") != "0"
 
@@ -164,6 +167,29 @@ def is_cached(function_name: str) -> bool:
     if CACHE_FOLDER is None:
         return False
     return any(CACHE_FOLDER.rglob(f"*.{function_name}-*.nbi"))
+
+
+COMPILE_NOTICE = "compiling the model (first run after an install or an edit, about 30 s on 2 cores; cached afterwards)"
+
+_NOTICED: set[tuple[str, bool]] = set()
+
+
+def compile_notice(kernels: Iterable[str], stream: TextIO | None = None) -> bool:
+    """Say once per process, before a door's first call, that ``kernels`` must be compiled, when
+    one of them has no code in the cache (never with ``SINGLETRACK_JIT=0``): a newcomer otherwise
+    waits half a minute in silence. ``stream`` (a CLI door: ``sys.stderr``) gets one line; without
+    it (the library) the line is an INFO record of the ``singletrack`` logger, silent unless the
+    application configures logging. Returns whether it said so."""
+    names = [k for k in kernels if (k, stream is None) not in _NOTICED]
+    if not JIT_ENABLED or not names or all(is_cached(k) for k in names):
+        return False
+    _NOTICED.update((k, stream is None) for k in names)
+    if stream is None:
+        logging.getLogger("singletrack").info(COMPILE_NOTICE)
+    else:
+        stream.write(COMPILE_NOTICE + "\n")
+        stream.flush()
+    return True
 
 
 _WARNED = [False]

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._jit import JIT_ENABLED, freeze, jit
+from ._jit import JIT_ENABLED, compile_notice, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ParameterError, ScenarioError
 from .inputs import DEFAULT_DT, check_dt, check_initial, check_state
@@ -462,16 +462,17 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
     and a note when the compiled loop must first be compiled (the first run after an install or an edit)."""
     import sys
 
-    from ._jit import is_cached
     from .progress import ProgressBar
 
     run = PreparedRun(scenario, vehicle, variant, dt)
     if not progress:
         return run.run()
-    if not is_cached("run_loop_path"):
-        sys.stderr.write("compiling the model (first run after an install or an edit, about 30 s on 2 cores; cached afterwards)\n")
-        sys.stderr.flush()
+    compile_notice(["run_loop_path"], sys.stderr)
     return run.run(progress=ProgressBar(run.scenario.name, unit=None, show_after_s=1.0, restart_at_first=True))
+
+
+#: What ``Simulator()`` compiles before its first step (named in the compile notice).
+SIMULATOR_KERNELS = ("checked_step", "checked_outputs")
 
 
 class Simulator:
@@ -495,6 +496,7 @@ class Simulator:
     ):
         check_dt(dt)
         self.vehicle = load_vehicle(vehicle)
+        compile_notice(SIMULATOR_KERNELS)
         self.variant = variant
         self.dt = float(dt)
         self._driver_aids = dict(driver_aids) if driver_aids else None

@@ -77,6 +77,7 @@ def _dask_client(scheduler: str | None, workers: int | None):
 
 def cmd_sweep(args) -> int:
     from ..signals import OUTPUT_NAMES
+    from ..simulation import compile_notice
     from . import ProgressBar, load_sweep, run_sweep, write_table
 
     out = Path(args.out)
@@ -86,6 +87,8 @@ def cmd_sweep(args) -> int:
     executor_kind = args.executor or "dask"
     if args.scheduler and executor_kind != "dask":
         raise SweepError(f"--scheduler {args.scheduler}: only with --executor dask")
+    if not args.quiet and not args.scheduler:  # a remote scheduler's workers compile there
+        compile_notice(["batch_parallel" if executor_kind == "local" else "batch_serial"], sys.stderr)
     client = cluster = None
     executor = None
     if executor_kind == "dask" and not args.scheduler:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .._jit import JIT_ENABLED
+from .._jit import JIT_ENABLED, compile_notice
 from ..errors import SingletrackError
 from ..inputs import check_dt
 from ..params import P, Vehicle, gear_ratio, load_vehicle, pack
@@ -242,6 +242,8 @@ class CarCore:
         self.parallel = parallel
         self._step_kernel = K.step_envs_parallel if parallel else K.step_envs_serial
         self._reset_kernel = K.reset_envs_parallel if parallel else K.reset_envs_serial
+        kind = "parallel" if parallel else "serial"
+        compile_notice([f"step_envs_{kind}", f"reset_envs_{kind}"])
 
     @staticmethod
     def rest_inputs() -> np.ndarray:

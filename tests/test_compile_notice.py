@@ -1,0 +1,74 @@
+"""The compile notice: a door that must first compile the model says so once, and a warm cache says nothing.
+
+One child process compiles into an empty cache folder of this test's own (the one cold compile of
+this file, about a minute); a second child, on the same folder, must then find everything cached."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from singletrack._jit import COMPILE_NOTICE, JIT_ENABLED, compile_notice
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+# The library door (Simulator) with a logging handler of its own, then the CLI door twice.
+CHILD = r"""
+import logging, sys
+records = []
+class Keep(logging.Handler):
+    def emit(self, record):
+        records.append((record.name, record.levelname, record.getMessage()))
+log = logging.getLogger("singletrack")
+log.addHandler(Keep())
+log.setLevel(logging.INFO)
+import singletrack
+from singletrack.cli import main
+singletrack.Simulator()
+print("RECORDS", repr(records))
+sys.stdout.flush()
+for _ in range(2):
+    assert main(["run", "test1", "--duration", "1", "--out", sys.argv[1]]) == 0
+"""
+
+
+def _child(cache: Path, out: Path) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "SINGLETRACK_JIT")}
+    env["SINGLETRACK_CACHE_DIR"] = str(cache)
+    env["PYTHONPATH"] = str(SRC) + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(out)], env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="the notice is about compiling; with SINGLETRACK_JIT=0 nothing compiles")
+def test_cold_cache_says_it_once_warm_cache_says_nothing(tmp_path):
+    cache = tmp_path / "cache"
+    cold = _child(cache, tmp_path / "out")
+    assert cold.stderr.count(COMPILE_NOTICE) == 1, cold.stderr[-2000:]
+    assert f"RECORDS [('singletrack', 'INFO', {COMPILE_NOTICE!r})]" in cold.stdout
+    warm = _child(cache, tmp_path / "out")
+    assert COMPILE_NOTICE not in warm.stderr, warm.stderr[-2000:]
+    assert "RECORDS []" in warm.stdout
+
+
+def test_no_notice_for_cached_kernels_or_without_jit(monkeypatch, capsys):
+    """A kernel that is cached (or everything, with JIT off) gives no line; an uncached one gives
+    it once per process and stream kind."""
+    import singletrack._jit as jit_module
+
+    monkeypatch.setattr(jit_module, "_NOTICED", set())
+    monkeypatch.setattr(jit_module, "JIT_ENABLED", True)
+    monkeypatch.setattr(jit_module, "is_cached", lambda name: name == "warm_kernel")
+    assert not compile_notice(["warm_kernel"], sys.stderr)
+    assert compile_notice(["warm_kernel", "cold_kernel"], sys.stderr)
+    assert not compile_notice(["cold_kernel"], sys.stderr)
+    assert capsys.readouterr().err == COMPILE_NOTICE + "\n"
+    monkeypatch.setattr(jit_module, "JIT_ENABLED", False)
+    monkeypatch.setattr(jit_module, "_NOTICED", set())
+    assert not compile_notice(["cold_kernel"], sys.stderr)
+    assert capsys.readouterr().err == ""

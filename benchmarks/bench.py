@@ -1,7 +1,7 @@
 """singletrack benchmark: every figure of the issue "Fast", measured in one run.
 
-    python benchmarks/bench.py              # full run, about a minute
-    python benchmarks/bench.py --quick      # fewer repeats
+    python benchmarks/bench.py              # full run, a few minutes (a cold compile included)
+    python benchmarks/bench.py --quick      # fewer repeats, no cold start: about a minute
     python benchmarks/bench.py --markdown   # also print the table as Markdown (for the README)
     python benchmarks/bench.py --json FILE  # and write the raw figures
 
@@ -75,11 +75,12 @@ print(repr(t1 - t0))
 """
 
 
-def start_time(cache_dir: str) -> tuple[float, float]:
+def start_time(cache_dir: str | None) -> tuple[float, float]:
     """Seconds from launching a fresh interpreter to the first test1 result, and
-    that process's peak resident memory [MiB]."""
+    that process's peak resident memory [MiB]; ``cache_dir`` None: the package's own cache."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
-    env["NUMBA_CACHE_DIR"] = cache_dir
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
     t0 = time.time()
     proc = subprocess.Popen(
         [sys.executable, "-c", _START_CHILD, repr(t0)],
@@ -408,7 +409,7 @@ def _fmt(v: float, unit: str) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats and no cold start")
     ap.add_argument("--markdown", action="store_true", help="also print the table as Markdown")
     ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
     args = ap.parse_args(argv)
@@ -420,14 +421,23 @@ def main(argv=None) -> int:
     print("machine: " + ", ".join(f"{k} {v}" for k, v in info.items()))
     print("measuring (targets are goals, never asserted) ...", flush=True)
 
-    # start-up first, in fresh processes: a cold cache folder, then the same folder warm
-    cache = tempfile.mkdtemp(prefix="singletrack_bench_cache_")
-    try:
-        cold, cold_rss = start_time(cache)
-        warm = min(start_time(cache)[0] for _ in range(2 if args.quick else 3))
-        warm_rss = start_time(cache)[1]
-    finally:
-        shutil.rmtree(cache, ignore_errors=True)
+    # start-up first, in fresh processes: a cold cache folder, then the same folder warm;
+    # --quick skips the cold start (a minute of compiling) and starts warm from the package cache
+    cold = cold_rss = None
+    if args.quick:
+        import singletrack
+
+        singletrack.simulate("test1", dt=0.05)  # fills the package cache if the code changed
+        warm, warm_rss = start_time(None)
+        warm = min(warm, start_time(None)[0])
+    else:
+        cache = tempfile.mkdtemp(prefix="singletrack_bench_cache_")
+        try:
+            cold, cold_rss = start_time(cache)
+            warm = min(start_time(cache)[0] for _ in range(3))
+            warm_rss = start_time(cache)[1]
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
 
     import singletrack  # noqa: F401  (this process: compiled from the package cache)
 
@@ -510,10 +520,12 @@ def main(argv=None) -> int:
     sweep_s, sweep_jobs = bench_sweep()
     rows.append((f"sweep file mass_friction.toml, {sweep_jobs} jobs, process pool, end to end", sweep_s, "s", "", None))
 
-    rows.append(("cold start to first test1 result (fresh process, empty cache)", cold, "s", "", None))
+    if cold is not None:
+        rows.append(("cold start to first test1 result (fresh process, empty cache)", cold, "s", "", None))
     rows.append(("warm start to first test1 result (cache filled)", warm, "s", "<= 1.5 s", warm <= 1.5))
     rows.append(("peak memory, warm-start process (import + test1 at 1 ms)", warm_rss, "MiB", "", None))
-    rows.append(("peak memory, cold-start process (with compilation)", cold_rss, "MiB", "", None))
+    if cold_rss is not None:
+        rows.append(("peak memory, cold-start process (with compilation)", cold_rss, "MiB", "", None))
     rows.append(
         (
             "peak memory, this benchmark process",

@@ -454,7 +454,9 @@ def simulate(
     ``vehicle``, ``variant`` and ``dt`` override the scenario's own; ``driver_aids``
     (``{"abs": bool, "tcs": bool}``) overrides the vehicle file's and the scenario's.
     """
-    return PreparedRun(scenario, vehicle, variant, dt, driver_aids).run()
+    run = PreparedRun(scenario, vehicle, variant, dt, driver_aids)
+    compile_notice(["run_loop_path"])
+    return run.run()
 
 
 def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progress=True) -> Result:

@@ -15,7 +15,7 @@ class ValidationInputError(SingletrackError):
 
 def cmd_validate(args) -> int:
     from ..params import load_vehicle
-    from ..simulation import SIMULATOR_KERNELS, compile_notice
+    from ..simulation import compile_notice
     from . import run_battery
     from .checks import ALL_CHECKS
     from .report import write_report
@@ -34,7 +34,7 @@ def cmd_validate(args) -> int:
     for term in only or ():
         if not any(n.startswith(term) or term in n for n in names):
             raise ValidationInputError(f"--only {term!r}: no such check; the checks are {', '.join(names)}")
-    compile_notice(SIMULATOR_KERNELS if args.log else ["run_loop_path"], sys.stderr)
+    compile_notice(["run_loop_path"], sys.stderr)  # the battery and a log replay both run simulate()
     t0 = time.perf_counter()
     if args.log:
         return _validate_logs(args, vehicle, variant, out, t0)

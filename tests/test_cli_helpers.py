@@ -120,6 +120,7 @@ def test_plot_of_a_file_that_is_not_a_run_says_so(tmp_path, capsys):
 def test_first_run_says_it_is_compiling(monkeypatch, tmp_path, capsys):
     import singletrack._jit as jit
 
+    monkeypatch.setattr(jit, "_NOTICED", set())  # the notice is said once per process
     monkeypatch.setattr(jit, "is_cached", lambda name: False)
     assert main(["run", "stop_and_go", "--duration", "0.1", "--out", str(tmp_path)]) == 0
     assert "compiling the model" in capsys.readouterr().err

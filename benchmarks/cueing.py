@@ -7,8 +7,8 @@ The drives are the motion checks' (every built-in scenario, an ISO 3888-1 lane c
 at 80 km/h, a full-throttle launch, a full-brake stop from 100 km/h) on the default
 car and the built-in platform, 1 ms rows. Printed, as a Markdown table for
 docs/motion.md: the RMS perceived error per excited axis of both cueings, the
-largest share of a leg's stroke each uses, the largest tilt rate and the mpc's
-fallback rows; then the time of one mpc solve (the controller update at 100 Hz,
+largest share of a leg's stroke each uses, the largest tilt rate, the legs' largest
+acceleration and the mpc's fallback rows; then the time of one mpc solve (the controller update at 100 Hz,
 p50 and p99 over every solve of every drive) and of one whole mpc cue row.
 """
 
@@ -37,6 +37,10 @@ def share(cue, table: np.ndarray) -> float:
     return float(np.max(np.where(d >= 0.0, d / (pf.leg_max_m - n), -d / (n - pf.leg_min_m))))
 
 
+def leg_acc(table: np.ndarray, dt: float) -> float:
+    return float((np.abs(np.diff(table[:, L0 : L0 + 6], 2, axis=0)) / dt**2).max())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--drives", help="comma-separated subset of the drives")
@@ -50,8 +54,8 @@ def main() -> None:
     solves: list[float] = []
     rows_total, mpc_time = 0, 0.0
     print("| drive | " + " | ".join(f"{a}: classical / mpc" for a in EXCITED_AXES) + " | stroke used | tilt rate max "
-          "[deg/s] | fallbacks |")  # fmt: skip
-    print("|---|" + "---|" * (len(EXCITED_AXES) + 3))
+          "[deg/s] | leg acceleration max [m/s²] | fallbacks |")  # fmt: skip
+    print("|---|" + "---|" * (len(EXCITED_AXES) + 4))
     for name, res in drives.items():
         rows = np.ascontiguousarray(res.data)
         classical = Cue(ctx.dt, None, head, g)
@@ -72,7 +76,8 @@ def main() -> None:
             cells.append(f"{c['rms_error']:.3f} / **{m['rms_error']:.3f}**" if c["excited"] else "(not excited)")
         print(
             f"| {name} | " + " | ".join(cells) + f" | {share(classical, tc):.3f} / {share(mpc, tm):.3f} | "
-            f"{fc['tilt_rate_max_dps']:.3f} / {fm['tilt_rate_max_dps']:.3f} | {mpc.fallbacks} |"
+            f"{fc['tilt_rate_max_dps']:.3f} / {fm['tilt_rate_max_dps']:.3f} | "
+            f"{leg_acc(tc, ctx.dt):.2f} / {leg_acc(tm, ctx.dt):.2f} | {mpc.fallbacks} |"
         )
     t = np.array(solves) * 1e6
     print()

@@ -109,6 +109,30 @@ def test_mpc_cue_feels_closer_than_the_classical_washout_and_keeps_its_limits(dr
     assert cue.every == 10 and cue.dt_mpc == pytest.approx(0.01)
 
 
+def test_mpc_legs_stay_smooth_at_a_force_step():
+    """A step of the car's force (a gear's clunk, a kerb) is where the unconstrained optimum
+    commands a pulse of tens of m/s^2; the held acceleration is bounded in size and change, so
+    the legs stay under the 10 m/s^2 the classical cue keeps (motion_limits' bound)."""
+    from singletrack.signals import OUTPUT_NAMES
+
+    n = 3000
+    rows = np.zeros((n, len(OUTPUT_NAMES)))
+    rows[:, OUTPUT_NAMES.index("time_s")] = np.arange(n) * 0.001
+    step = np.where(np.arange(n) >= 500, 1.0, 0.0) - np.where(np.arange(n) >= 1800, 1.0, 0.0)
+    rows[:, OUTPUT_NAMES.index("ax_mps2")] = -8.0 * step
+    rows[:, OUTPUT_NAMES.index("ay_mps2")] = 4.0 * step
+    settings = MpcSettings()
+    cue = MpcCue(0.001, mpc=settings)
+    table = cue.run(rows)
+    legs = table[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert np.max(np.abs(np.diff(legs, 2, axis=0))) / 0.001**2 < 10.0
+    # the unbounded controller (both bounds lifted) jolts the legs on the same steps
+    loose = MpcCue(0.001, mpc=replace(settings, acc_max_mps2=100.0, jerk_max_mps3=1e5)).run(rows)
+    loose_legs = loose[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert np.max(np.abs(np.diff(loose_legs, 2, axis=0))) / 0.001**2 > 10.0
+    assert cue.fallbacks == 0
+
+
 def test_mpc_cue_is_deterministic_bit_for_bit(drive):
     _, rows = drive
     rows = rows[:3000]

@@ -16,7 +16,10 @@ It is the unconstrained limit of a model-predictive controller over an infinite
 horizon with the same model and cost; the constraints are enforced after the
 solve: each degree of freedom has a box (the excursion that alone uses a share of
 the stroke, ``dof_boxes``) and an acceleration that would leave a state unable to
-stop inside it is replaced by the nearest one that can (``safe_acceleration``);
+stop inside it is replaced by the nearest one that can (``safe_acceleration``),
+after the commanded acceleration is held to ``acc_max_mps2`` and its change per
+update to ``jerk_max_mps3`` (the unconstrained optimum answers a force onset with a
+pulse of tens of m/s² in one update, which the legs would feel as a jolt);
 the tilt rate, its change and the tilt angle keep the platform file's
 ``[limits]``; the pose goes through the classical stroke limiter (tilt kept, the
 rest scaled) and the exact inverse kinematics.
@@ -101,6 +104,8 @@ class MpcSettings:
     tilt_box_share: float = 0.6
     yaw_box_share: float = 0.45
     brake_mps2: float = 3.0
+    acc_max_mps2: float = 5.0
+    jerk_max_mps3: float = 100.0
     yaw_brake_dps2: float = 30.0
     w_perceived: float = 1.0
     w_position: float = 0.3
@@ -125,6 +130,8 @@ class MpcSettings:
             ("tilt_box_share", 0.01, 0.99),
             ("yaw_box_share", 0.01, 0.99),
             ("brake_mps2", 0.01, 100.0),
+            ("acc_max_mps2", 0.01, 100.0),
+            ("jerk_max_mps3", 0.1, 1e5),
             ("yaw_brake_dps2", 0.01, 1000.0),
         ):
             v = getattr(self, name)
@@ -459,8 +466,11 @@ class MpcCue:
         ok = math.isfinite(sum(new_acc) + sum(new_rate) + float(u_yaw[0]))
         if ok:
             T, st, b = self.dt_mpc, self.mpc, self.boxes
+            amax_t, dmax = st.acc_max_mps2, st.jerk_max_mps3 * T
             for i in range(3):
-                new_acc[i] = safe_acceleration(self.pos[i], self.vel[i], new_acc[i], b[i], st.brake_mps2, T)
+                a = min(max(new_acc[i], self.acc[i] - dmax), self.acc[i] + dmax)
+                a = min(max(a, -amax_t), amax_t)
+                new_acc[i] = safe_acceleration(self.pos[i], self.vel[i], a, b[i], st.brake_mps2, T)
             self.acc = new_acc
             amax = c[C_TILT_ACC]
             rmax = c[C_TILT_RATE]

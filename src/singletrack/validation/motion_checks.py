@@ -346,7 +346,7 @@ def check_motion_drives(ctx: Context) -> CheckResult:
 
 
 def cueing_comparison(ctx: Context, drives: dict | None = None) -> dict:
-    """Per drive: the perception figures, leg use and (mpc) fallbacks of both cueings
+    """Per drive: the perception figures, leg use, leg acceleration and (mpc) fallbacks of both cueings
     on the built-in platform (benchmarks/cueing.py prints the same table)."""
     from ..motion.mpc import MpcCue
 
@@ -365,6 +365,7 @@ def cueing_comparison(ctx: Context, drives: dict | None = None) -> dict:
             fig["stroke_share_max"] = float(
                 np.max(np.where(d >= 0.0, d / (pf.leg_max_m - neutral), -d / (neutral - pf.leg_min_m)))
             )
+            fig["leg_acc_max_mps2"] = float((np.abs(np.diff(legs, 2, axis=0)) / ctx.dt**2).max())
             fig["fallbacks"] = getattr(cue, "fallbacks", 0)
             row[label] = fig
         out[name] = row
@@ -389,6 +390,10 @@ def check_motion_mpc(ctx: Context) -> CheckResult:
         metrics.append(
             Metric(f"{name}: mpc, largest tilt rate, deg/s", m["tilt_rate_limit_dps"], m["tilt_rate_max_dps"], 1e-6,
                    "deg/s", "max")
+        )  # fmt: skip
+        metrics.append(
+            Metric(f"{name}: mpc, largest leg acceleration, m/s²", LEG_ACCELERATION_BOUND, m["leg_acc_max_mps2"],
+                   0.0, "m/s²", "max")
         )  # fmt: skip
         metrics.append(
             Metric(f"{name}: mpc, rows given to the classical fallback", 0.0, m["fallbacks"], 0.0, "", "max")
@@ -429,11 +434,13 @@ def check_motion_mpc(ctx: Context) -> CheckResult:
     return CheckResult(
         "motion_mpc",
         "Motion cueing: the optimal cueing (mpc) against the classical washout",
-        "the classical washout's RMS perceived error on the same drive and platform; the stroke; the tilt-rate limit",
+        "the classical washout's RMS perceived error on the same drive and platform; the stroke; the tilt-rate "
+        "limit; the leg-acceleration bound of motion_limits",
         [
             "the optimal cueing minimises the perceived error the figures measure, under the same stroke and tilt "
             "limits, so on every axis a drive excites it must feel no worse than the classical washout; its legs "
-            "stay inside the stroke and its tilt within the rate limit, with no row left to the fallback"
+            "stay inside the stroke, their acceleration under the 10 m/s² motion_limits holds the classical cue to "
+            "(no velocity step at a force onset), its tilt within the rate limit, with no row left to the fallback"
         ],
         metrics,
         plot,
@@ -445,6 +452,7 @@ def check_motion_mpc(ctx: Context) -> CheckResult:
                 if v["classical"]["axes"][a]["excited"]
             )
             + f"; stroke {v['mpc']['stroke_share_max']:.3f}/{v['classical']['stroke_share_max']:.3f}"
+            + f"; leg acceleration {v['mpc']['leg_acc_max_mps2']:.2f}/{v['classical']['leg_acc_max_mps2']:.2f} m/s²"
             for k, v in table.items()
         ],
     )

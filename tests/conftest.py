@@ -37,6 +37,7 @@ SERIAL_FILES = frozenset(
         "tests/test_harden_lateness.py",
         "tests/test_harden_sessions.py",
         "tests/test_motion_live.py",
+        "tests/test_cue_fade.py",
         "tests/test_harden_udp.py",
         "tests/test_harden_drive_http.py",
         "tests/test_drive_session.py",

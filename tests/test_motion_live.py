@@ -72,6 +72,11 @@ def test_live_cue_equals_offline_cue_of_the_log(tmp_path):
         rx.stop()
     packets = [CUE_FMT.unpack(d) for d in rx.datagrams if len(d) == CUE_FMT.size]
     assert all(p[0] == b"STRK" and p[2] == KIND_CUE for p in packets)
+    # SIGTERM stops the server: the cue then fades to neutral (FLAG_FADE_OUT, bit 7, after the
+    # last step, 1.5 s at 1 ms and one more; tests/test_cue_fade.py checks them), not logged
+    fade = [p for p in packets if p[4] & (1 << 7)]
+    packets = packets[: len(packets) - len(fade)]
+    assert not any(p[4] & (1 << 7) for p in packets) and len(fade) <= 1501
     live = np.array([p[7:] for p in packets])
     n_rows = int(round(DRIVE["duration_s"] / 0.001)) + 1
     assert live.shape == (n_rows, N_CUE_FIELDS)

@@ -482,8 +482,11 @@ TRANSLATION_SHARE = (0.5, 3.0, 0.5)
 ROTATION_SHARE = 0.3
 #: How long a reset or a fade-out takes the platform from its last pose to neutral [s].
 HOLD_S = 1.5
-#: The highest share where the soft stroke limit may start after a fade-out (below its asymptote).
-FADE_KNEE_MAX = 0.99
+#: The highest share where the soft stroke limit may start after a fade-out: just below its
+#: asymptote, so a fade-out from a pose the limiter holds deep in the soft zone (a share up to
+#: the asymptote) starts at that pose and does not squash it again (a 0.99 cap gave a leg
+#: acceleration of 237 m/s^2 at a server's stop after a hard braked turn).
+FADE_KNEE_MAX = STROKE_ASYMPTOTE - 1e-6
 
 
 @dataclass

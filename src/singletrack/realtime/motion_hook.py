@@ -4,7 +4,8 @@ cue datagram (docs/protocol.md, "Motion cue datagram").
 The hook is what ``serve --motion`` (and ``drive --motion``) add to a loop: create
 it from the options with ``make_cue_hook``, call ``step(outputs, seq, flags)`` once
 per step after the model, send ``packet``, log the returned row, and ``reset()``
-when an init datagram restarts the drive. The cue is computed by the same
+when an init datagram restarts the drive; when the server stops, ``fade_out`` gives
+the datagrams that take the platform back to neutral. The cue is computed by the same
 compiled ``cue_step`` as ``singletrack cue``, so the live cue equals the offline
 cue of the server's log bit for bit.
 
@@ -17,6 +18,7 @@ centroid's displacement and velocity, and the platform's body rates.
 
 from __future__ import annotations
 
+import math
 import zlib
 
 import numpy as np
@@ -79,6 +81,25 @@ class CueHook:
     def reset(self) -> None:
         self.cue.reset()
         self.steps = 0
+
+    def fade_out(self, row: np.ndarray, seq: int, flags: int):
+        """The server stops: the datagrams (``packet``, one per yield, ``count`` going on) that
+        take the last pose back to neutral over the cue's hold, on copies of the last output
+        row with its time going on (the car is no longer followed); none if the cue never
+        stepped (the platform is at neutral). A non-finite row ends it."""
+        if self.steps == 0:
+            return
+        from ..motion.cue import _T, HOLD_S
+
+        self.cue.fade_out()
+        y = np.array(row, dtype=np.float64)
+        dt = self.cue.dt
+        for _ in range(int(math.ceil(HOLD_S / dt - 1e-9)) + 1):
+            y[_T] += dt
+            self.step(y, seq, flags)
+            if not np.isfinite(self._values).all():
+                return
+            yield self.packet
 
 
 def make_cue_hook(motion: str | None, vehicle, dt: float, cueing: str = "classical") -> CueHook | None:

@@ -81,6 +81,7 @@ FLAG_NO_NEW_INPUT = 1 << 3  # internal clock: no new input since the previous st
 FLAG_LATE = 1 << 4  # internal clock: this step started more than one dt after its deadline
 FLAG_SAFE_RESET = 1 << 5  # the step gave a non-finite value: this row is the car reset to rest instead
 FLAG_HELD = 1 << 6  # paused by FLAG_HOLD: no step was taken, this is the last step's row again
+FLAG_FADE_OUT = 1 << 7  # cue datagram only: the server stops, the cue fades to neutral (no step taken)
 # Init flags
 FLAG_WANT_OUTPUTS = 1 << 0  # the owner gets the outputs even when the server sends them to --send
 # Init-ack flags

@@ -166,6 +166,7 @@ class Stats:
     unsent_quiet: int = 0  # internal clock: steps whose output the quiet owner did not get
     unsafe_events: int = 0  # runs of steps that gave a non-finite output (each reset the car)
     unsafe_steps: int = 0  # steps that gave a non-finite output (none of them sent)
+    cue_fade_datagrams: int = 0  # cue datagrams sent after the stop, taking the platform to neutral
     unsafe_cues: int = 0  # cue rows with a non-finite value (not sent; the cue was reset)
     held_ticks: int = 0  # ticks or inputs that FLAG_HOLD paused (no step taken)
 
@@ -575,6 +576,19 @@ class Server:
             self._sendto(self.cue.packet, cue_dest)
         return cue_row
 
+    def _fade_out_cue(self) -> None:
+        """The server stops: the cue goes on for its hold, in real time, taking the platform
+        back to neutral (docs/protocol.md#motion-cue-datagram-serve-motion); not logged."""
+        dest = self.cfg.cue_send or self.cfg.send or self._peer
+        if self.cue is None or dest is None:
+            return
+        row = self._y if self._y_ok else self._y_good
+        pacer = Pacer(self.dt, (self.cfg.spin_us or 0.0) * 1e-6)
+        for k, packet in enumerate(self.cue.fade_out(row, self._seq, pr.FLAG_FADE_OUT)):
+            pacer.wait(k)
+            self._sendto(packet, dest)
+            self.stats.cue_fade_datagrams += 1
+
     def _unsafe_step(self, bad: int, u: np.ndarray, seq: int, flags: int, to_owner: bool) -> None:
         """The step gave a non-finite output: send nothing of it, put the car at rest where
         it last was (the safe-stop inputs hold it until the next valid input), and answer
@@ -677,6 +691,10 @@ class Server:
         finally:
             if self.log is not None:
                 self._flush_log(force=True)
+        try:
+            self._fade_out_cue()
+        except KeyboardInterrupt:  # a second Ctrl-C ends the fade too
+            pass
         if self.cfg.rt_priority:
             try:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

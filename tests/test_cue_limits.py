@@ -263,6 +263,38 @@ def test_inertial_frame_needs_less_surge_for_a_sustained_brake():
     assert inertial[-1, C["pitch_deg"]] == pytest.approx(car[-1, C["pitch_deg"]], abs=1e-9)  # same tilt
 
 
+def test_cue_translational_frame_flag_overrides_the_platform_file(tmp_path, capsys):
+    """``cue --translational-frame`` beats the platform file's ``[washout] translational_frame``
+    (both ways), reported in the summary; the inertial frame's table is Cue's with that setting."""
+    import json
+
+    import singletrack
+    from singletrack.cli import main
+    from singletrack.motion.platform import TRANSLATIONAL_FRAMES
+
+    rig = tmp_path / "rig.toml"
+    rig.write_text(BUILTIN.read_text().replace("[washout]\n", '[washout]\ntranslational_frame = "inertial"\n'))
+    assert main(["run", "test2", "--out", str(tmp_path), "--quiet"]) == 0
+    csv = str(tmp_path / "test2.csv")
+    for flag, want in ((None, "inertial"), ("car", "car"), ("inertial", "inertial")):
+        out = tmp_path / f"cue_{flag}"
+        extra = [] if flag is None else ["--translational-frame", flag]
+        assert main(["cue", csv, "--platform", str(rig), "--out", str(out), "--no-plot", *extra]) == 0
+        assert json.loads((out / "test2_cue.json").read_text())["translational_frame"] == want
+    car = np.loadtxt(tmp_path / "cue_car" / "test2_cue.csv", delimiter=",", skiprows=1)
+    inertial = np.loadtxt(tmp_path / "cue_inertial" / "test2_cue.csv", delimiter=",", skiprows=1)
+    rows = np.ascontiguousarray(singletrack.simulate("test2").data)
+    direct = Cue(DT, rig, settings=CueSettings(translational_frame="car")).run(rows)
+    assert np.array_equal(car, direct) and not np.allclose(car[:, C["surge_m"]], inertial[:, C["surge_m"]])
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as err:
+        main(["cue", csv, "--translational-frame", "body", "--out", str(tmp_path)])
+    assert err.value.code == 2 and "invalid choice: 'body'" in capsys.readouterr().err
+    assert main(["cue", csv, "--fit-platform", str(tmp_path / "fit.toml"), "--translational-frame", "car"]) == 2
+    assert "--translational-frame car: not with --fit-platform" in capsys.readouterr().err
+    assert TRANSLATIONAL_FRAMES == ("car", "inertial")  # the flag's choices
+
+
 def test_unknown_translational_frame_is_one_line():
     from singletrack.motion.cue import CueError
 

@@ -238,6 +238,18 @@ def test_cue_command_with_cueing_mpc(tmp_path, capsys):
     direct = MpcCue(0.001).run(np.ascontiguousarray(singletrack.simulate("reverse").data))
     assert np.allclose(table, direct, rtol=0, atol=0)
     assert "RMS perceived error" in capsys.readouterr().out
+    # "limits" says what acts on the optimal cueing (its boxes, guard and bounds), not the
+    # classical input saturation and shares; and it has no translational frame
+    lim = summary["limits"]
+    assert lim["cueing"] == "mpc" and "input_saturation" not in lim and "translation_share" not in lim
+    assert lim["acc_max_mps2"] == 5.0 and lim["jerk_max_mps3"] == 100.0 and lim["brake_mps2"] == 3.0
+    assert set(lim["boxes"]) == {"x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"}
+    assert lim["tilt_rate_limit_dps"] == 3.0 and summary["translational_frame"] is None
+    # --translational-frame is the classical cue's: refused in one line for mpc
+    capsys.readouterr()
+    assert main(["cue", str(csv), "--cueing", "mpc", "--translational-frame", "inertial", "--out", str(tmp_path)]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "--translational-frame inertial: applies to the classical" in message
 
 
 LIVE = {

@@ -56,16 +56,19 @@ def cue_drive(
     every=1,
     precision="full",
     cueing=None,
+    translational_frame=None,
 ) -> list[Path]:
     """Cue a drive file and write ``<name>_cue.csv`` (or ``.parquet``), ``<name>_cue.json``
     (and figures), each to a temporary name renamed when complete. The input is checked
     first (``check_rows``, ``row_step``); ``every`` keeps every N-th cue row in the table
     (the cue itself, the summary and the figures use every row). ``cueing`` None is the
-    log's ``motion_cueing`` (a server log of ``serve --motion --cueing``), else classical."""
+    log's ``motion_cueing`` (a server log of ``serve --motion --cueing``), else classical.
+    ``translational_frame`` (car or inertial) overrides the platform file's ``[washout]
+    translational_frame``; the optimal cueing has no such frame, so it is refused there."""
     from ..files import replaced_when_complete
     from ..params import load_vehicle
     from ..results import check_output_choice, require_pyarrow, write_table
-    from .cue import CUE_COLUMNS, CUE_DECIMALS_BY_NAME, Cue, check_rows, head_position
+    from .cue import CUE_COLUMNS, CUE_DECIMALS_BY_NAME, Cue, CueSettings, check_rows, head_position
     from .mpc import MpcCue
     from .perception import perception_figures
 
@@ -86,12 +89,18 @@ def cue_drive(
             raise CueInputError(
                 f"{path}: meta motion_cueing = {cueing!r}: allowed values are {', '.join(CUEING_METHODS)}"
             )
+    if translational_frame is not None and cueing == "mpc":
+        raise CueOptionError(
+            f"--translational-frame {translational_frame}: applies to the classical cueing only (the optimal "
+            "cueing's plant already counts the tilt's share of the force); drop it or use --cueing classical"
+        )
     car = load_vehicle(vehicle if vehicle is not None else meta.get("vehicle"))
     cue: Cue | MpcCue
     if cueing == "mpc":
         cue = MpcCue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")))
     else:
-        cue = Cue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")))
+        settings = CueSettings(translational_frame=translational_frame)
+        cue = Cue(dt, platform, head_position(car), float(car.get("environment.gravity_mps2")), settings)
     table = np.vstack([cue.run(rows, after_reset=k > 0) for k, rows in enumerate(segments)])
     name = Path(path).name.removesuffix(".parquet").removesuffix(".csv")
     out = Path(out)
@@ -140,13 +149,15 @@ def cue_summary(cue, table: np.ndarray, figures) -> dict:
 
     pf = cue.platform
     w = cue.washout
+    mpc = getattr(cue, "cueing", "classical") == "mpc"
     extra = cue.summary() if hasattr(cue, "summary") else {}
     return {
         "platform": pf.name,
         "platform_file": pf.path,
         "platform_tables": {**washout_tables(w), "limiter": {"knee": pf.knee}},
-        "translational_frame": cue.settings.translational_frame,
-        "cueing": getattr(cue, "cueing", "classical"),
+        # the optimal cueing has no translational frame (docs/motion.md#optimal-cueing)
+        "translational_frame": None if mpc else cue.settings.translational_frame,
+        "cueing": "mpc" if mpc else "classical",
         **extra,
         "leg_min_m": pf.leg_min_m,
         "leg_max_m": pf.leg_max_m,
@@ -183,9 +194,28 @@ def leg_motion(table: np.ndarray, dt: float) -> dict:
 
 
 def cue_limits_summary(cue) -> dict:
-    """The limits as they act on this platform (docs/motion.md#limits), or off."""
+    """The limits as they act on this platform (docs/motion.md#limits), or off; for the
+    optimal cueing its own (its boxes, the box guard's braking, the bounds on its commanded
+    acceleration, the tilt's limits, the stroke limiter), not the classical input saturation
+    and shares, which do not act on it."""
     from . import cue as cm
 
+    if getattr(cue, "cueing", "classical") == "mpc":
+        st, w = cue.mpc, cue.washout
+        return {
+            "on": True,
+            "cueing": "mpc",
+            "boxes": cue.summary()["mpc"]["boxes"],
+            "brake_mps2": st.brake_mps2,
+            "yaw_brake_dps2": st.yaw_brake_dps2,
+            "acc_max_mps2": st.acc_max_mps2,
+            "jerk_max_mps3": st.jerk_max_mps3,
+            "tilt_angle_limit_deg": w.tilt_angle_limit_deg,
+            "tilt_rate_limit_dps": w.tilt_rate_limit_dps,
+            "tilt_acc_limit_dps2": w.tilt_acc_limit_dps2,
+            "stroke_limiter_knee": cue.platform.knee,
+            "hold_s": cm.HOLD_S,
+        }
     lim = cue.limits
     if lim is None:
         return {"on": False}
@@ -204,6 +234,11 @@ def cue_limits_summary(cue) -> dict:
 
 def cmd_cue(args) -> int:
     check_cueing(args.cueing)
+    if args.translational_frame is not None and args.fit_platform is not None:
+        raise CueOptionError(
+            f"--translational-frame {args.translational_frame}: not with --fit-platform (the fit keeps the "
+            "platform file's [washout] translational_frame; set it there)"
+        )
     if args.fit_platform is not None:
         return _cmd_fit(args)
     if args.stroke_share is not None:
@@ -222,6 +257,7 @@ def cmd_cue(args) -> int:
         every=args.every,
         precision=args.precision,
         cueing=args.cueing,
+        translational_frame=args.translational_frame,
     )
     for p in paths:
         print(f"wrote {p}")
@@ -299,6 +335,12 @@ def register(subparsers) -> None:
         help="platform TOML file: geometry and the cue's tuning (default: the built-in generic hexapod)",
     )
     add_cueing_option(p)
+    p.add_argument(
+        "--translational-frame",
+        choices=("car", "inertial"),  # platform.TRANSLATIONAL_FRAMES (tests/test_cue_limits.py checks)
+        help="classical cueing: filter the car's force in the car's frame (car) or in the tilted platform's "
+        "(inertial); overrides the platform file's [washout] translational_frame (docs/motion.md#limits)",
+    )
     p.add_argument("--vehicle", help="vehicle for the driver's head position (default: the log's, else bmw_e90_320i)")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--no-plot", action="store_true", help="no PNG figures")

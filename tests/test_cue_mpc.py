@@ -294,7 +294,10 @@ def test_serve_motion_cueing_mpc_live_cue_equals_the_offline_cue_of_its_log(tmp_
         proc.terminate()
         proc.wait(20)
         rx.stop()
-    live = np.array([fmt.unpack(d)[7:20] for d in rx.datagrams if len(d) == fmt.size])
+    # the stepped datagrams; the fade to neutral after SIGTERM (FLAG_FADE_OUT, bit 7) is not logged
+    live = np.array(
+        [p[7:20] for p in map(fmt.unpack, (d for d in rx.datagrams if len(d) == fmt.size)) if not p[4] & 128]
+    )
     assert live.shape == (int(round(LIVE["duration_s"] / 0.001)) + 1, 13)
     assert read_log(log).meta["motion_cueing"] == "mpc"
     offline_paths = cue_drive(log, out=tmp_path / "cue", plot=False)  # the log's cueing

@@ -226,6 +226,7 @@ def test_serve_motion_platform_live_cue_equals_offline_cue_platform(tmp_path):
         proc.wait(20)
         rx.stop()
     packets = [fmt.unpack(d) for d in rx.datagrams if len(d) == fmt.size]
+    packets = [p for p in packets if not p[4] & (1 << 7)]  # the fade after SIGTERM (FLAG_FADE_OUT) is not logged
     live = np.array([p[7:] for p in packets])
     assert live.shape == (int(round(DRIVE["duration_s"] / 0.001)) + 1, 25)
     meta = read_log(log).meta

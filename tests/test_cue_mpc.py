@@ -109,6 +109,30 @@ def test_mpc_cue_feels_closer_than_the_classical_washout_and_keeps_its_limits(dr
     assert cue.every == 10 and cue.dt_mpc == pytest.approx(0.01)
 
 
+def test_mpc_legs_stay_smooth_at_a_force_step():
+    """A step of the car's force (a gear's clunk, a kerb) is where the unconstrained optimum
+    commands a pulse of tens of m/s^2; the held acceleration is bounded in size and change, so
+    the legs stay under the 10 m/s^2 the classical cue keeps (motion_limits' bound)."""
+    from singletrack.signals import OUTPUT_NAMES
+
+    n = 3000
+    rows = np.zeros((n, len(OUTPUT_NAMES)))
+    rows[:, OUTPUT_NAMES.index("time_s")] = np.arange(n) * 0.001
+    step = np.where(np.arange(n) >= 500, 1.0, 0.0) - np.where(np.arange(n) >= 1800, 1.0, 0.0)
+    rows[:, OUTPUT_NAMES.index("ax_mps2")] = -8.0 * step
+    rows[:, OUTPUT_NAMES.index("ay_mps2")] = 4.0 * step
+    settings = MpcSettings()
+    cue = MpcCue(0.001, mpc=settings)
+    table = cue.run(rows)
+    legs = table[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert np.max(np.abs(np.diff(legs, 2, axis=0))) / 0.001**2 < 10.0
+    # the unbounded controller (both bounds lifted) jolts the legs on the same steps
+    loose = MpcCue(0.001, mpc=replace(settings, acc_max_mps2=100.0, jerk_max_mps3=1e5)).run(rows)
+    loose_legs = loose[:, C["leg1_m"] : C["leg6_m"] + 1]
+    assert np.max(np.abs(np.diff(loose_legs, 2, axis=0))) / 0.001**2 > 10.0
+    assert cue.fallbacks == 0
+
+
 def test_mpc_cue_is_deterministic_bit_for_bit(drive):
     _, rows = drive
     rows = rows[:3000]
@@ -214,6 +238,18 @@ def test_cue_command_with_cueing_mpc(tmp_path, capsys):
     direct = MpcCue(0.001).run(np.ascontiguousarray(singletrack.simulate("reverse").data))
     assert np.allclose(table, direct, rtol=0, atol=0)
     assert "RMS perceived error" in capsys.readouterr().out
+    # "limits" says what acts on the optimal cueing (its boxes, guard and bounds), not the
+    # classical input saturation and shares; and it has no translational frame
+    lim = summary["limits"]
+    assert lim["cueing"] == "mpc" and "input_saturation" not in lim and "translation_share" not in lim
+    assert lim["acc_max_mps2"] == 5.0 and lim["jerk_max_mps3"] == 100.0 and lim["brake_mps2"] == 3.0
+    assert set(lim["boxes"]) == {"x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"}
+    assert lim["tilt_rate_limit_dps"] == 3.0 and summary["translational_frame"] is None
+    # --translational-frame is the classical cue's: refused in one line for mpc
+    capsys.readouterr()
+    assert main(["cue", str(csv), "--cueing", "mpc", "--translational-frame", "inertial", "--out", str(tmp_path)]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "--translational-frame inertial: applies to the classical" in message
 
 
 LIVE = {
@@ -258,7 +294,10 @@ def test_serve_motion_cueing_mpc_live_cue_equals_the_offline_cue_of_its_log(tmp_
         proc.terminate()
         proc.wait(20)
         rx.stop()
-    live = np.array([fmt.unpack(d)[7:20] for d in rx.datagrams if len(d) == fmt.size])
+    # the stepped datagrams; the fade to neutral after SIGTERM (FLAG_FADE_OUT, bit 7) is not logged
+    live = np.array(
+        [p[7:20] for p in map(fmt.unpack, (d for d in rx.datagrams if len(d) == fmt.size)) if not p[4] & 128]
+    )
     assert live.shape == (int(round(LIVE["duration_s"] / 0.001)) + 1, 13)
     assert read_log(log).meta["motion_cueing"] == "mpc"
     offline_paths = cue_drive(log, out=tmp_path / "cue", plot=False)  # the log's cueing

@@ -168,8 +168,21 @@ def test_signs_of_a_left_turn(variant):
     assert last["steering_torque_nm"] < 0.0
     if variant == "default":
         # the PAC2002 tyre's F_y and M_z at the row's slips and loads, evaluated independently
-        fy, mz = _reference_front(last, _front_transfer({k: v[-2] for k, v in y.items()}))
-        assert last["fy_front_n"] == pytest.approx(fy, rel=1e-9)
+        prev = {k: v[-2] for k, v in y.items()}
+        fy, mz = _reference_front(last, _front_transfer(prev))
+        fy_prev, _ = _reference_front(prev, _front_transfer({k: v[-3] for k, v in y.items()}))
+        # the side force lags the steady PAC2002 force on tau = sigma_alpha / v (docs/model.md
+        # "Transient side force"): behind it by tau dF/dt as the coasting car's force falls
+        # (sigma_alpha at the tyre's load from the file's PTY1, PTY2; the secant shortening
+        # makes the lag at most that)
+        from singletrack.params import load_vehicle
+        from singletrack.validation import pac2002_reference as ref
+
+        sigma = float(ref.lateral_relaxation_length(load_vehicle().tyre_model.front, last["fz_front_n"] / 2))
+        lag = sigma / last["vx_mps"] * (fy - fy_prev) / (last["time_s"] - prev["time_s"])
+        behind = last["fy_front_n"] - fy
+        assert behind * lag < 0.0
+        assert 0.5 * abs(lag) <= abs(behind) <= abs(lag) + 1e-9 * abs(fy)
         assert last["front_aligning_torque_nm"] == pytest.approx(mz, rel=1e-9)
     else:
         # M_z1 = -t_p F_y1 with the report's constant t_p

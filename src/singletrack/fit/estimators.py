@@ -459,18 +459,39 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
     return LateralData(arr["v"], arr["sw"], arr["r"], arr["ay"], arr["fx1"], dt=dt, segments=segs)
 
 
-def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> tuple[np.ndarray, np.ndarray]:
+def relaxation_lengths(car: Car) -> tuple[float, float]:
+    """Each axle's lateral relaxation length sigma_alpha [m] at its static load (the tyre file's
+    PTY1, PTY2; theory.Car.relaxation_times); (0, 0) for a car whose side forces follow the slip at
+    once (no PAC2002 wheels). The lag is a property of the tyre, not fitted."""
+    v0 = 20.0
+    t1, t2 = car.relaxation_times(v0)
+    return t1 * v0, t2 * v0
+
+
+def simulate_bicycle(
+    d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg, sigma=(0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """Yaw rate and a_y of the linear single track over every window at once (RK4 on the
     log's grid, steering and speed linear between samples), each window from the steady
-    state of its first sample."""
+    state of its first sample; with ``sigma`` > 0 each axle's side force lags its steady value
+    on sigma / u (Pacejka 2006, sec. 7.2), as the wheel model's does (docs/model.md)."""
     delta = (d.sw - offset_deg) * DEG / ratio
     v = d.v
     fx1 = d.fx1
+    s1, s2 = sigma
 
-    def rhs(vy, r, dl, u, fx):
-        ff = cf * (dl - (vy + a * r) / u) + fx * dl
-        fr = cr * (-(vy - b * r) / u)
-        return (ff + fr) / m - u * r, (a * ff - b * fr) / jz, (ff + fr) / m
+    def rhs(x, dl, u, fx):
+        vy, r, f1, f2 = x
+        ss1 = cf * (dl - (vy + a * r) / u)
+        ss2 = cr * (-(vy - b * r) / u)
+        lag1, lag2 = (ss1, ss2) if s1 <= 0.0 else (f1, f2)
+        ff, fr = lag1 + fx * dl, lag2
+        df1 = (ss1 - f1) * u / s1 if s1 > 0.0 else 0.0 * f1
+        df2 = (ss2 - f2) * u / s2 if s2 > 0.0 else 0.0 * f2
+        return (ff + fr) / m - u * r, (a * ff - b * fr) / jz, df1, df2, (ff + fr) / m
+
+    def step(x, k, dt):
+        return x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3]
 
     u0, d0 = v[:, 0], delta[:, 0]
     a11, a12 = -(cf + cr) / (m * u0), -u0 - (a * cf - b * cr) / (m * u0)
@@ -480,21 +501,25 @@ def simulate_bicycle(d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg) -> 
     det = a11 * a22 - a12 * a21
     vy = (-b1 * a22 + a12 * b2) / det
     r = (-a11 * b2 + a21 * b1) / det
+    f1 = cf * (d0 - (vy + a * r) / u0)
+    f2 = cr * (-(vy - b * r) / u0)
     nw, ns = v.shape
     r_out, ay_out = np.empty((nw, ns)), np.empty((nw, ns))
     h = d.dt
     for k in range(ns):
-        k1 = rhs(vy, r, delta[:, k], v[:, k], fx1[:, k])
-        r_out[:, k], ay_out[:, k] = r, k1[2]
+        k1 = rhs((vy, r, f1, f2), delta[:, k], v[:, k], fx1[:, k])
+        r_out[:, k], ay_out[:, k] = r, k1[4]
         if k == ns - 1:
             break
         dm, um = 0.5 * (delta[:, k] + delta[:, k + 1]), 0.5 * (v[:, k] + v[:, k + 1])
         fm = 0.5 * (fx1[:, k] + fx1[:, k + 1])
-        k2 = rhs(vy + 0.5 * h * k1[0], r + 0.5 * h * k1[1], dm, um, fm)
-        k3 = rhs(vy + 0.5 * h * k2[0], r + 0.5 * h * k2[1], dm, um, fm)
-        k4 = rhs(vy + h * k3[0], r + h * k3[1], delta[:, k + 1], v[:, k + 1], fx1[:, k + 1])
-        vy = vy + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        r = r + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        x = (vy, r, f1, f2)
+        k2 = rhs(step(x, k1, 0.5 * h), dm, um, fm)
+        k3 = rhs(step(x, k2, 0.5 * h), dm, um, fm)
+        k4 = rhs(step(x, k3, h), delta[:, k + 1], v[:, k + 1], fx1[:, k + 1])
+        vy, r, f1, f2 = (
+            xi + h / 6.0 * (q1 + 2 * q2 + 2 * q3 + q4) for xi, q1, q2, q3, q4 in zip(x, k1, k2, k3, k4, strict=False)
+        )
     return r_out, ay_out
 
 
@@ -535,10 +560,11 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
     settle = int(round(SETTLE_S / d.dt))
     free = [True] * 7
     sig = np.array([0.2 * DEG, 0.2])
+    lengths = relaxation_lengths(car)
 
     def model(theta):
         ratio, off, br, bay, cf, cr, jz = theta
-        r, ay = simulate_bicycle(d, m, jz, car.a, car.b, cf, cr, ratio, off)
+        r, ay = simulate_bicycle(d, m, jz, car.a, car.b, cf, cr, ratio, off, lengths)
         return r + br * DEG, ay + bay
 
     def residual_blocks(theta):

@@ -241,8 +241,10 @@ COAST_TORQUE = 10.0
 
 def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float) -> tuple[np.ndarray, np.ndarray]:
     """Drive force at the wheels [N] and where it is known: 0 in neutral, through the
-    locked gear otherwise (engine torque less what spins the engine up, the gearbox's
-    efficiency against the power flow)."""
+    locked gear otherwise: the engine torque with the gearbox's efficiency against the power
+    flow, less what spins the engine up, J_e w_e' through the gearing without the efficiency
+    (the engine's inertia adds J_e (i_g i_fd)^2 / r^2 to the apparent mass,
+    docs/reference/equations.md#final-drive)."""
     n = len(g.t)
     force = np.full(n, np.nan)
     neutral = neutral_mask(g)
@@ -270,20 +272,26 @@ def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float
             locked |= steady & (np.abs(rho / centre - 1.0) < 0.01)
     tc = tq - car.j_e * wdot
     with np.errstate(invalid="ignore"):
-        through = np.where(tc >= 0.0, car.eta * tc, tc / car.eta) * rho
-    # closed throttle in gear: whatever the converter does, a torque this small moves the car little
+        through = (np.where(tq >= 0.0, car.eta * tq, tq / car.eta) - car.j_e * wdot) * rho
+    # closed throttle in gear: whatever the converter does, a torque this small moves the car
+    # little; not while a shift spins the engine up or down, when J_e w_e' through a slipping
+    # clutch is no small torque and the speed ratio is not the gearing's
     with np.errstate(invalid="ignore"):
-        idle = (np.abs(tq) < COAST_TORQUE) & np.isfinite(rho) & ~locked
+        idle = (np.abs(tq) < COAST_TORQUE) & (np.abs(tc) < COAST_TORQUE) & np.isfinite(rho) & ~locked
     known = locked | idle
     force[known] = through[known]
     return force, neutral | known
+
+
+#: the span [s] of speed that each row's v' is taken over
+VDOT_S = 1.0
 
 
 def _road_load_rows(grids: list[Grid], car: Car, gears, scale: float, coast_only: bool):
     cols, target, masks = [], [], []
     for g in grids:
         v = smooth(g.get("vx_mps"), g.dt, 0.5)
-        vdot = derivative(g.get("vx_mps"), g.dt, 1.0)
+        vdot = derivative(g.get("vx_mps"), g.dt, VDOT_S)
         force, known = _drive_force(g, car, gears, scale)
         if coast_only and g.has("engine_torque_nm"):
             with np.errstate(invalid="ignore"):
@@ -293,6 +301,9 @@ def _road_load_rows(grids: list[Grid], car: Car, gears, scale: float, coast_only
         for name in ("brake_pressed", "brake_pedal"):
             if g.has(name):
                 braking |= np.nan_to_num(g.get(name)) > 0
+        # v' at a sample takes the speed VDOT_S about it: a brake applied within that window is in it
+        reach = int(round(VDOT_S / g.dt)) | 1
+        braking = np.convolve(braking.astype(float), np.ones(reach + 2), mode="same") > 0
         m = known & ~braking & (v > MIN_SPEED) & np.isfinite(vdot) & np.isfinite(force) & np.isfinite(grade)
         cols.append(np.column_stack([vdot[m] + car.g * np.sin(grade[m]), np.ones(m.sum()), v[m] ** 2]))
         target.append(force[m] - car.j_w / car.r**2 * vdot[m])
@@ -438,7 +449,7 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
             continue
         v = smooth(g.get("vx_mps"), g.dt, 0.2)
         sw, r, ay = g.get("steering_wheel_angle_deg"), g.get("yaw_rate_dps") * DEG, g.get("ay_mps2")
-        vdot = derivative(g.get("vx_mps"), g.dt, 1.0)
+        vdot = derivative(g.get("vx_mps"), g.dt, VDOT_S)
         fx1 = front_force(car, m, v, np.nan_to_num(vdot))
         with np.errstate(invalid="ignore"):
             steady = np.abs(vdot) < MAX_LATERAL_AX

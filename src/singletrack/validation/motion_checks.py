@@ -197,6 +197,21 @@ def check_motion_tilt(ctx: Context) -> CheckResult:
 _DRIVES: dict[tuple, dict] = {}
 
 
+def _ratio_bars(plt, names, ratio, baseline, ylabel, title):
+    """One bar per excited axis and drive of ``ratio(drive, axis)`` against a dashed 1 (``baseline``)."""
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    x = np.arange(len(names))
+    for k, axis in enumerate(EXCITED_AXES):
+        ax.bar(x + (k - 1) * 0.27, [ratio(n, axis) for n in names], 0.27, label=axis)
+    ax.axhline(1.0, color="k", ls="--", lw=0.9, label=baseline)
+    ax.set_xticks(x, names, rotation=30, ha="right")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(loc="lower right")
+    return fig
+
+
 def motion_drives(ctx: Context) -> dict:
     """The drives the cue is checked on: every built-in scenario, an ISO 3888-1
     lane change at 80 km/h, a full-throttle launch and a full-brake stop from 100 km/h
@@ -305,24 +320,18 @@ def check_motion_drives(ctx: Context) -> CheckResult:
                 )
 
     def plot(plt):
-        names = list(table)
-        fig, ax = plt.subplots(figsize=(9, 4.5))
-        x = np.arange(len(names))
-        for k, axis in enumerate(EXCITED_AXES):
-            ratio = [
-                table[n]["axes"][axis]["rms_error"] / table[n]["axes"][axis]["rms_error_no_motion"]
-                if table[n]["axes"][axis]["excited"]
-                else np.nan
-                for n in names
-            ]
-            ax.bar(x + (k - 1) * 0.27, ratio, 0.27, label=axis)
-        ax.axhline(1.0, color="k", ls="--", lw=0.9, label="no motion")
-        ax.set_xticks(x, names, rotation=30, ha="right")
-        ax.set_ylabel("RMS perceived error / no motion")
-        ax.set_title("Perceived error of the cue relative to no motion (excited axes)")
-        ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(loc="lower right")
-        return fig
+        def ratio(n, axis):
+            e = table[n]["axes"][axis]
+            return e["rms_error"] / e["rms_error_no_motion"] if e["excited"] else np.nan
+
+        return _ratio_bars(
+            plt,
+            list(table),
+            ratio,
+            "no motion",
+            "RMS perceived error / no motion",
+            "Perceived error of the cue relative to no motion (excited axes)",
+        )
 
     return CheckResult(
         "motion_drives",
@@ -412,24 +421,18 @@ def check_motion_mpc(ctx: Context) -> CheckResult:
                 )
 
     def plot(plt):
-        names = list(table)
-        fig, ax = plt.subplots(figsize=(9, 4.5))
-        x = np.arange(len(names))
-        for k, axis in enumerate(EXCITED_AXES):
-            ratio = [
-                table[n]["mpc"]["axes"][axis]["rms_error"] / table[n]["classical"]["axes"][axis]["rms_error"]
-                if table[n]["classical"]["axes"][axis]["excited"]
-                else np.nan
-                for n in names
-            ]
-            ax.bar(x + (k - 1) * 0.27, ratio, 0.27, label=axis)
-        ax.axhline(1.0, color="k", ls="--", lw=0.9, label="classical washout")
-        ax.set_xticks(x, names, rotation=30, ha="right")
-        ax.set_ylabel("RMS perceived error, mpc / classical")
-        ax.set_title("Optimal cueing (mpc) against the classical washout (excited axes)")
-        ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(loc="lower right")
-        return fig
+        def ratio(n, axis):
+            c, m = table[n]["classical"]["axes"][axis], table[n]["mpc"]["axes"][axis]
+            return m["rms_error"] / c["rms_error"] if c["excited"] else np.nan
+
+        return _ratio_bars(
+            plt,
+            list(table),
+            ratio,
+            "classical washout",
+            "RMS perceived error, mpc / classical",
+            "Optimal cueing (mpc) against the classical washout (excited axes)",
+        )
 
     return CheckResult(
         "motion_mpc",

@@ -529,6 +529,18 @@ def cue_limits(platform: Platform, w: WashoutParams) -> CueLimits:
     return CueLimits(min(w.tilt_angle_limit_deg, rig_tilt), rig_tilt, tuple(levels))
 
 
+def run_rows(cue, rows: np.ndarray, after_reset: bool = False) -> np.ndarray:
+    """The cue table of consecutive output rows for any cue with ``reset(smooth=)`` and ``step``
+    (the classical :class:`Cue` and the optimal ``MpcCue``): the rows checked first, then one
+    ``step`` each from a fresh state, or with ``after_reset`` from a smooth ``reset()``."""
+    check_rows(rows)
+    cue.reset(smooth=after_reset)
+    table = np.empty((rows.shape[0], N_CUE))
+    for k in range(rows.shape[0]):
+        table[k] = cue.step(np.ascontiguousarray(rows[k]))
+    return table
+
+
 class Cue:
     """The cue of one drive: parameters, platform, discrete filters and the state.
 
@@ -680,9 +692,4 @@ class Cue:
         """Cue rows for consecutive output rows, one ``step`` each (the rows checked first: a
         NaN would make every later row NaN), from a fresh state, or with ``after_reset`` from
         ``reset()`` of the cue so far (the next segment of a log, as the live server does)."""
-        check_rows(rows)
-        self.reset(smooth=after_reset)
-        table = np.empty((rows.shape[0], N_CUE))
-        for k in range(rows.shape[0]):
-            table[k] = self.step(np.ascontiguousarray(rows[k]))
-        return table
+        return run_rows(self, rows, after_reset)

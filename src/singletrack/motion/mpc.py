@@ -78,11 +78,11 @@ from .cue import (
     S_STOPPED,
     Cue,
     CueSettings,
-    check_rows,
     head_specific_force,
     hold_pose,
     perceive,
     platform_motion,
+    run_rows,
 )
 from .perception import canal, otolith
 from .platform import leg_lengths, limit_pose, limit_pose_from, stroke_used
@@ -592,12 +592,7 @@ class MpcCue:
     def run(self, rows: np.ndarray, after_reset: bool = False) -> np.ndarray:
         """Cue rows for consecutive output rows (rows checked first), from a fresh state, or
         with ``after_reset`` from ``reset()`` of the cue so far (as ``Cue.run``)."""
-        check_rows(rows)
-        self.reset(smooth=after_reset)
-        table = np.empty((rows.shape[0], N_CUE))
-        for k in range(rows.shape[0]):
-            table[k] = self.step(np.ascontiguousarray(rows[k]))
-        return table
+        return run_rows(self, rows, after_reset)
 
 
 __all__ = ["MpcCue", "MpcSettings", "dare", "lqr", "C_THR"]

@@ -779,13 +779,7 @@ class Server:
             if self._held and now - self._last_valid <= timeout:  # paused: the car and its time hold
                 self._send_held(self._seq, self.stats.steps <= self._stream_until)
                 k += 1
-                if now >= next_status:
-                    self._status(now, last)
-                    next_status += 1.0
-                    if now > next_status:
-                        next_status = now + 1.0
-                if self.log is not None:
-                    self._flush_log(now)
+                next_status = self._tick_end(now, last, next_status)
                 continue
             flags = 0
             if now - self._last_valid > timeout:
@@ -823,13 +817,19 @@ class Server:
             k += 1
             if self.log_error is not None and self._at_rest_after_failure():
                 self._stop.set()
-            if now >= next_status:
-                self._status(now, last)
-                next_status += 1.0
-                if now > next_status:
-                    next_status = now + 1.0
-            if self.log is not None:
-                self._flush_log(now)
+            next_status = self._tick_end(now, last, next_status)
+
+    def _tick_end(self, now: float, last, next_status: float) -> float:
+        """The end of a real-time tick, stepped or held: the once-a-second status line and the
+        log's flush; returns when the next status is due."""
+        if now >= next_status:
+            self._status(now, last)
+            next_status += 1.0
+            if now > next_status:
+                next_status = now + 1.0
+        if self.log is not None:
+            self._flush_log(now)
+        return next_status
 
     def _run_external(self) -> None:
         self.sock.settimeout(0.1)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -116,16 +115,12 @@ def ros_python() -> str:
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return f"{cpu}, {os.cpu_count()} logical CPUs, load {load:.1f}, {platform.system()} {platform.release()}"
+    """bench.py's machine description (the same CPU, cores, load and OS) as one line."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench import machine as machine_info
+
+    m = machine_info()
+    return f"{m['cpu']}, {m['cores']} logical CPUs, load {m.get('load_1min', float('nan')):.1f}, {m['os']}"
 
 
 def measure(client: str, rate: float, seconds: float, warmup: float) -> dict:

@@ -6,14 +6,13 @@ RAV4 minute the fitted car must replay the held-out part with smaller errors tha
 
 from __future__ import annotations
 
+import json
 import math
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-pytest.importorskip("scipy")
 
 from singletrack.cli import main  # noqa: E402
 from singletrack.fit.commands import run_fit  # noqa: E402
@@ -160,9 +159,9 @@ def test_fit_recovers_changed_values_within_interval(synthetic):
         assert abs(est.value - want) <= est.half, f"{name}: {est.text()} misses {want:.5g}"
         if name not in ("steering offset", "yaw-rate sensor bias"):
             assert abs(est.value / want - 1.0) < 0.05, f"{name}: {est.text()} vs {want:.5g}"
-    fitted = load_vehicle(tmp / "vehicle.toml")
+    fitted = load_vehicle(tmp / "fitted_vehicle.toml")
     assert abs(fitted.get("body.mass_kg") / car.m - 1.0) < 0.05
-    assert "fitted: synthetic.csv" in (tmp / "vehicle.toml").read_text("utf-8")
+    assert "fitted: synthetic.csv" in (tmp / "fitted_vehicle.toml").read_text("utf-8")
 
 
 def test_straight_driving_refuses_the_lateral_fit(synthetic, tmp_path, capsys):
@@ -175,12 +174,24 @@ def test_straight_driving_refuses_the_lateral_fit(synthetic, tmp_path, capsys):
     assert len(lateral) == 1 and "straight driving says nothing of cornering stiffness" in lateral[0]
     assert "fitted steering ratio" not in printed and "fitted front cornering stiffness" not in printed
     assert "fitted mass" in printed  # the longitudinal fits do not need steering
-    report = (out / "report.md").read_text("utf-8")
-    assert "straight driving says nothing" in report and (out / "report.html").is_file()
+    report = (out / "fit_report.md").read_text("utf-8")
+    assert "straight driving says nothing" in report and (out / "fit_report.html").is_file()
     assert (out / "replay_1.png").is_file()
-    toml = (out / "vehicle.toml").read_text("utf-8")
+    toml = (out / "fitted_vehicle.toml").read_text("utf-8")
     assert "steering_ratio = 16.88" in toml
-    assert next(line for line in toml.splitlines() if line.startswith("mass_kg")).count("fitted: straight.csv") == 1
+    mass_line = next(line for line in toml.splitlines() if line.startswith("mass_kg"))
+    assert mass_line.count("fitted: straight.csv") == 1
+    # fit.json (the fixed layout of docs/fit.md): the mass written with its interval and the
+    # stretches of the log that gave it; the lateral fit refused with the reason printed above
+    params = json.loads((out / "fit.json").read_text("utf-8"))["parameters"]
+    mass = next(q for q in params if q["key"] == "body.mass_kg")
+    lo, hi = mass["ci95"]
+    assert mass["identified"] and lo < mass["value"] < hi
+    assert float(mass_line.split("=")[1].split("#")[0]) == pytest.approx(mass["value"], rel=1e-4)
+    assert mass["segments"] and all(0.0 <= a < b for a, b in mass["segments"])
+    lateral_entry = next(q for q in params if q["key"].startswith("lateral"))
+    assert not lateral_entry["identified"] and lateral_entry["value"] is None
+    assert "straight driving says nothing" in lateral_entry["reason"]
 
 
 def test_fit_refuses_bad_input_in_one_line(tmp_path, capsys):

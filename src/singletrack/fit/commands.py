@@ -1,5 +1,6 @@
 """``singletrack fit LOG... --vehicle V --out DIR [--hold-out FRACTION] [--force]``
-(docs/fit.md): fit the vehicle to the logs, write DIR/vehicle.toml and DIR/report.{md,html}."""
+(docs/fit.md): fit the vehicle to the logs, write DIR/fit.json, DIR/fitted_vehicle.toml and
+DIR/fit_report.{md,html}."""
 
 from __future__ import annotations
 
@@ -15,6 +16,12 @@ from ..errors import SingletrackError
 if TYPE_CHECKING:
     from ..params import Vehicle
     from .estimators import FitResult
+
+
+#: The files a fit writes into its --out folder (the names are fixed: docs/fit.md).
+FIT_JSON = "fit.json"
+FITTED_VEHICLE = "fitted_vehicle.toml"
+FIT_REPORT = "fit_report"
 
 
 class FitError(SingletrackError):
@@ -68,7 +75,7 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
     result = fit_log(parts, vehicle)
     values = fitted_values(result, vehicle)
     fitted = vehicle
-    target = out / "vehicle.toml" if out is not None else Path(tempfile.mkdtemp()) / "vehicle.toml"
+    target = (out if out is not None else Path(tempfile.mkdtemp())) / FITTED_VEHICLE
     while values:
         try:
             fitted = write_vehicle(target, vehicle, values, ", ".join(Path(p).name for p in paths))
@@ -102,6 +109,54 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
     return FitRun(result, fitted, values, replays, splits)
 
 
+def fit_parameters(run: FitRun) -> list[dict]:
+    """The ``parameters`` of fit.json: one entry per estimate (``key`` its vehicle-file key, or
+    its name for a sensor's offset, which is never written) and one per refusal that has no
+    estimate; ``identified`` is true only for a value written into the fitted file (or a sensor
+    offset used in the replay), ``reason`` says why not otherwise."""
+    written = {id(e) for _, e in run.values.values()}
+    why = {r.what: r.why for r in run.result.refusals}
+    rows: list[dict] = []
+    for e in run.result.estimates:
+        ok = e.identified and (e.sensor or id(e) in written)
+        rows.append(
+            {
+                "key": e.key or e.name,
+                "name": e.name,
+                "value": float(e.value),
+                "unit": e.unit,
+                "ci95": [float(e.value - e.half), float(e.value + e.half)],
+                "identified": bool(ok),
+                "reason": "" if ok else why.get(e.name, "not written into the fitted vehicle file"),
+                "segments": [[float(t0), float(t1)] for _, t0, t1 in e.segments],
+                "logs": sorted({src for src, _, _ in e.segments}),
+                "fit": e.fit,
+            }
+        )
+    named = {e.name for e in run.result.estimates}
+    for r in run.result.refusals:
+        if r.what not in named:
+            rows.append({"key": r.what, "name": r.what, "value": None, "unit": "", "ci95": None,
+                         "identified": False, "reason": r.why, "segments": [], "logs": [], "fit": ""})  # fmt: skip
+    return rows
+
+
+def write_fit_json(path: Path, run: FitRun) -> Path:
+    """fit.json: the parameters (:func:`fit_parameters`), the logs' hold-out split times and
+    the replay RMS errors before and after the fit."""
+    import json
+
+    from .report import rms_table
+
+    doc = {
+        "parameters": fit_parameters(run),
+        "hold_out_from_s": run.split_times,
+        "replay_rms": [rms_table(source, before, after, split) for source, before, after, split in run.replays],
+    }
+    path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    return path
+
+
 def cmd_fit(args) -> int:
     import importlib.util
 
@@ -116,8 +171,8 @@ def cmd_fit(args) -> int:
             raise FitError(f"{p}: no such log file")
     if out.exists() and not out.is_dir():
         raise FitError(f"--out {args.out}: is a file, not a folder")
-    if (out / "vehicle.toml").exists() and not args.force:
-        raise FitError(f"--out {args.out}: holds a vehicle.toml already; add --force to replace it")
+    if (out / FITTED_VEHICLE).exists() and not args.force:
+        raise FitError(f"--out {args.out}: holds a {FITTED_VEHICLE} already; add --force to replace it")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     run = run_fit(paths, args.vehicle or "bmw_e90_320i", args.hold_out, out)
@@ -129,20 +184,22 @@ def cmd_fit(args) -> int:
         "run time": f"{time.perf_counter() - t0:.1f} s",
     }
     md, ht = write_report(out, result, run.values, run.replays, header)
+    js = write_fit_json(out / FIT_JSON, run)
     for e in result.estimates:
         if e.identified:
             print(f"fitted {e.name} = {e.text()} (95 %)")
     for r in result.refusals:
         print(r.text())
-    print(f"wrote {md} and {ht}" + (f" and {out / 'vehicle.toml'}" if run.values else " (no vehicle value identified)"))
+    written = f" and {out / FITTED_VEHICLE}" if run.values else " (no vehicle value identified)"
+    print(f"wrote {js}, {md} and {ht}{written}")
     return 0
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("fit", help="fit a vehicle file to measured logs; write DIR/vehicle.toml and a report")
+    p = subparsers.add_parser("fit", help="fit a vehicle file to logs: DIR/fit.json, fitted_vehicle.toml, fit_report")
     p.add_argument("logs", nargs="+", metavar="LOG", help="log files (docs/reference/logs.md)")
     p.add_argument("--vehicle", help="built-in vehicle name or path to a vehicle TOML file to start from")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for vehicle.toml, report.md and report.html")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for fit.json, fitted_vehicle.toml, fit_report")
     p.add_argument(
         "--hold-out",
         type=_fraction,
@@ -150,5 +207,5 @@ def register(subparsers) -> None:
         metavar="FRACTION",
         help="keep the last FRACTION of each log out of the fit, to judge the fitted car on (default: 0.3)",
     )
-    p.add_argument("--force", action="store_true", help="replace DIR/vehicle.toml if it exists")
+    p.add_argument("--force", action="store_true", help="replace DIR/fitted_vehicle.toml if it exists")
     p.set_defaults(func=cmd_fit)

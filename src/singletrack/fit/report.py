@@ -135,6 +135,25 @@ def rms_rows(before: Replay, after: Replay, mask_fit, mask_held) -> list[tuple[s
     return rows
 
 
+def held_mask(after: Replay, split: float | None) -> np.ndarray:
+    """The replay's rows in the held-out part (none without a split)."""
+    return after.t >= split if split is not None else np.zeros(len(after.t), dtype=bool)
+
+
+def rms_table(source: str, before: Replay, after: Replay, split: float | None) -> dict:
+    """One log's replay RMS errors as fit.json carries them (null where a signal is missing)."""
+    held = held_mask(after, split)
+
+    def num(x: float) -> float | None:
+        return float(x) if math.isfinite(x) else None
+
+    rows = [
+        {"signal": label, "unit": unit, "fitted_part": [num(bf), num(af)], "held_out_part": [num(bh), num(ah)]}
+        for label, unit, bf, af, bh, ah in rms_rows(before, after, ~held, held)
+    ]
+    return {"log": source, "before_after": rows}
+
+
 def _n(x: float) -> str:
     return "–" if not math.isfinite(x) else f"{x:.3g}"
 
@@ -146,7 +165,7 @@ def write_report(
     replays: list[tuple[str, Replay, Replay, float | None]],
     header: dict[str, str],
 ) -> tuple[Path, Path]:
-    """report.md and report.html in ``out``, one figure per log."""
+    """fit_report.md and fit_report.html in ``out``, one figure per log."""
     md = ["# Vehicle fit", ""]
     md += [f"- **{k}**: {v}" for k, v in header.items()]
     md += ["", "## Fitted values", "", "| value | fitted | 95 % interval | file | written | fit | log segments |"]
@@ -169,8 +188,7 @@ def write_report(
     ]
     figures = []
     for k, (name, before, after, split) in enumerate(replays):
-        t = after.t
-        held = t >= split if split is not None else np.zeros(len(t), dtype=bool)
+        held = held_mask(after, split)
         rows = rms_rows(before, after, ~held, held)
         md += [f"### {name}", "", "| RMS error | fitted part, before | after | held-out part, before | after |"]
         md += ["|---|---|---|---|---|"]
@@ -180,9 +198,9 @@ def write_report(
         _figure(out / fig, before, after, split, name)
         figures.append(fig)
         md += ["", f"![replay of {name}]({fig})", ""]
-    md_path = out / "report.md"
+    md_path = out / "fit_report.md"
     md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
-    ht_path = out / "report.html"
+    ht_path = out / "fit_report.html"
     ht_path.write_text(_html(md), encoding="utf-8")
     return md_path, ht_path
 

@@ -88,7 +88,14 @@ def test_spin_states_false_is_refused_in_one_line_naming_the_key():
     message = str(err.value)
     assert "\n" not in message
     assert "wheels.spin_states = false" in message and "axle-mode model" in message
-    assert load_vehicle().with_values({"wheels.spin_states": True}).values["wheels.spin_states"] is True
+    with pytest.warns(FutureWarning, match=r"wheels.spin_states = true: the key is deprecated and does nothing"):
+        kept = load_vehicle().with_values({"wheels.spin_states": True})
+    assert kept.values["wheels.spin_states"] is True
+
+
+def test_the_built_in_cars_no_longer_carry_spin_states():
+    for name in ("bmw_e90_320i", "toyota_rav4_2017"):
+        assert "wheels.spin_states" not in load_vehicle(name).values
 
 
 def _kinetic_energy(rows, veh):

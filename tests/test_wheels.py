@@ -24,8 +24,8 @@ RPM = math.pi / 30.0
 
 
 def wheeled(overrides=None):
-    """The E90 with wheel spin states and PAC2002 tyres."""
-    return load_vehicle("bmw_e90_320i").with_values({"wheels.spin_states": True, **(overrides or {})})
+    """The E90 (wheel spin states and PAC2002 tyres, as every default file)."""
+    return load_vehicle("bmw_e90_320i").with_values(dict(overrides or {}))
 
 
 def drive(fn, duration, dt, vehicle=None, initial=None, driver_aids=None):

@@ -16,6 +16,7 @@ checker and the key table of docs/reference/vehicle-data.md.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -224,7 +225,7 @@ SCHEMA: tuple[Key, ...] = (
         "spin_states",
         "bool",
         required=False,
-        doc="true or absent: the default variant always runs the wheel model (docs/model.md); false is refused",
+        doc="deprecated: leave it out (true warns once, false is refused); default always runs the wheel model",
     ),
     Key("driver_aids", "abs", "bool", required=False, doc="anti-lock brakes (default variant only)"),
     Key("driver_aids", "tcs", "bool", required=False, doc="traction control (default variant only)"),
@@ -336,6 +337,10 @@ SPIN_STATES_OFF = (
     "the axle-mode model is no longer offered: the default variant runs the wheel model for every file "
     "and the thesis variant the report's model (docs/model.md); remove the key or set it to true"
 )
+
+#: Why ``wheels.spin_states = true`` is warned about (once per place that loads it, Python's
+#: default warning filter): the key chooses nothing any more.
+SPIN_STATES_DEPRECATED = "the key is deprecated and does nothing (every default file runs the wheel model); remove it"
 
 #: Damping ratio of the body on its tyres' longitudinal compliance at rest (docs/model.md).
 REST_DAMPING_RATIO = 0.7
@@ -465,6 +470,8 @@ def vehicle_from_dict(data: dict[str, Any], label: str = "<dict>", base_dir: Pat
                 problems.append(f"{label}: {k.path} = {v!r}: must be true or false")
             elif k.path == "wheels.spin_states" and not v:
                 problems.append(f"{label}: {k.path} = false: {SPIN_STATES_OFF}")
+            elif k.path == "wheels.spin_states":
+                warnings.warn(f"{label}: {k.path} = true: {SPIN_STATES_DEPRECATED}", FutureWarning, stacklevel=2)
         elif k.kind == "str":
             if not isinstance(v, str):
                 problems.append(f"{label}: {k.path} = {v!r}: must be a string")

@@ -35,8 +35,6 @@ def skip(ctx: Context) -> str | None:
     """Why the check does not apply to this context, or None."""
     if ctx.variant != "default" or ctx.vehicle.tyre_model is None:
         return "the thesis variant has no wheel spin states and no tyre transients"
-    if not ctx.vehicle.values.get("wheels.spin_states", False):
-        return "the axle-mode model (wheels.spin_states = false) has no tyre transients"
     return None
 
 

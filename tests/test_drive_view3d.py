@@ -359,3 +359,27 @@ def test_the_lap_list_marks_invalid_laps(drive, browser):
     )
     assert text == "1: 61.25 s (invalid)   2: 58.50 s"
     page.context.close()
+
+
+def test_the_page_hooks_name_the_view_pause_off_track_and_frame_time(drive, browser):
+    page = open_page(drive, browser)
+    page.wait_for_function("window.singletrack.frameTimeMs !== null", timeout=WAIT_MS)
+    hooks = page.evaluate(
+        """() => { const S = window.singletrack;
+          const first = S.view, unknown = S.setView("bogus"), ok = S.setView("driver");
+          const after = [S.view, S.view3d.camera];
+          S.setView("top");
+          return { first, unknown, ok, after, top: S.view, frame: S.frameTimeMs,
+                   paused: S.paused, offTrack: S.offTrack }; }"""
+    )
+    assert hooks["first"] == "chase" and hooks["unknown"] is False and hooks["ok"] is True
+    assert hooks["after"] == ["driver", "driver"] and hooks["top"] == "top"
+    assert hooks["frame"] > 0.0
+    assert hooks["paused"] is False and hooks["offTrack"] is False  # a car parked on the road
+    flagged = page.evaluate(
+        """() => { const S = window.singletrack;
+          S.session = { ...S.session, paused: true, off_track: true };
+          return [S.paused, S.offTrack]; }"""
+    )
+    assert flagged == [True, True]
+    page.context.close()

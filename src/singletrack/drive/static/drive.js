@@ -13,6 +13,18 @@
     fps: 0, // page drawing rate over the last second
     session: null, // laps, cones, devices of the latest frame
   });
+  // the page's state as outside checks read it (names fixed: docs/drive.md "The page's hooks")
+  Object.defineProperties(S, {
+    view: { enumerable: true, get: () => (S.view3d ? S.view3d.camera : null) }, // "driver" | "chase" | "top"
+    paused: { enumerable: true, get: () => !!(S.session && S.session.paused) },
+    offTrack: { enumerable: true, get: () => !!(S.session && S.session.off_track) },
+    frameTimeMs: { enumerable: true, get: () => (S.view3d ? S.view3d.lastFrameMs : null) }, // the last 3D frame's render
+  });
+  S.setView = (name) => {
+    if (!S.view3d || !S.view3d.cameras.includes(name)) return false;
+    S.view3d.camera = name;
+    return true;
+  };
   // the per-run token the server wrote into this page: every POST and the stream carry it
   const token = document.querySelector('meta[name="singletrack-token"]').content;
   const HEADERS = { "Content-Type": "application/json", "X-Singletrack-Token": token };

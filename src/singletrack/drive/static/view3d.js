@@ -188,6 +188,7 @@ function makeView(canvas, cfg) {
   return {
     cameras: CAMERAS,
     get camera() { return state.camera; },
+    get lastFrameMs() { return times.length ? times[times.length - 1] : null; },
     set camera(name) { if (CAMERAS.includes(name)) state.camera = name; },
     next() { state.camera = CAMERAS[(CAMERAS.indexOf(state.camera) + 1) % CAMERAS.length]; return state.camera; },
     get zoom() { return state.zoom; },

@@ -312,11 +312,11 @@ def test_internal_clock_holds_the_car_while_held_inputs_come_and_not_after():
         wait_until(lambda: srv.stats.steps > 20, 10.0, "steps")
         s.sendto(make_input(2, u, FLAG_HOLD), srv.address)
         wait_until(lambda: srv.stats.held_ticks > 0, 10.0, "a held tick")
-        steps = srv.stats.steps
+        steps, lost = srv.stats.steps, srv.stats.lost_steps  # a tick before input 1 may be a safe-stop step
         for seq in range(3, 30):  # held inputs every 10 ms: no step, no watchdog
             s.sendto(make_input(seq, u, FLAG_HOLD), srv.address)
             time.sleep(0.01)
-        assert srv.stats.steps == steps and srv.stats.lost_steps == 0
+        assert srv.stats.steps == steps and srv.stats.lost_steps == lost
         outs = []
         while True:
             try:

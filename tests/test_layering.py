@@ -52,7 +52,7 @@ def functions_named(fname: str) -> list[str]:
 
 
 def test_the_walker_sees_relative_and_lazy_imports():
-    assert "singletrack.vehicle" in imported_modules("singletrack.simulation")  # lazy, inside a function
+    assert "singletrack.models.road" in imported_modules("singletrack.simulation")  # lazy, inside a function
     assert "singletrack.params" in imported_modules("singletrack.vehicle")
     assert "singletrack.params" in imported_modules("singletrack.gym.kernel")  # ..params
 

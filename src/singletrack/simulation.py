@@ -293,9 +293,10 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     resistance f F_z at the axle's load, and kappa' the relaxation equation's steady state, so
     omega r - v_cx = |v_cx| kappa'; the transient side force the PAC2002 force at the kinematic
     slip angle. No drive or brake torque: those act from the first step."""
+    from .models.axles import slip_damping
+    from .models.road import loads_phase, road_friction_phase, road_phase
     from .params import T, tyre_offset
     from .physics import pac2002, resistance, tyre, wheels
-    from .vehicle import loads_phase, road_friction_phase, road_phase, slip_damping
 
     c = tab.reshape(tab.size)
 

@@ -264,7 +264,17 @@ def output_values(buf) -> np.ndarray:
 
 
 #: The modules whose code decides what one step computes (the server's step path).
-MODEL_SOURCES = ("vehicle.py", "model.py", "simulation.py", "params.py", "signals.py", "_jit.py", "physics/*.py")
+MODEL_SOURCES = (
+    "vehicle.py",
+    "model.py",
+    "simulation.py",
+    "params.py",
+    "signals.py",
+    "_jit.py",
+    "physics/*.py",
+    "models/*.py",
+    "records.py",
+)
 
 
 @functools.lru_cache(maxsize=1)

@@ -303,9 +303,11 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     r = p[P.WHEEL_RADIUS]
     vx, vy, yaw_rate = x[S.VX], x[S.VY], x[S.YAW_RATE]
     # the step's own road and load phases (the step size only shapes the road filters, unused here)
-    grade, bank = road_phase(p, x, u0, 1.0)[:2]
-    fzs = loads_phase(p, vx, x[S.AX_PREV], grade, bank)[:2]
-    mus = road_friction_phase(p, u0)
+    road = road_phase(p, x, u0, 1.0)
+    loads = loads_phase(p, vx, x[S.AX_PREV], road.grade_rad, road.bank_rad)
+    fzs = (loads.fz_front_n, loads.fz_rear_n)
+    friction = road_friction_phase(p, u0)
+    mus = (friction.mu_front, friction.mu_rear)
     delta = u0[U.STEERING_WHEEL] * p[P.DELTA_MAX]
     front = tyre.front_patch_velocity(vx, vy, yaw_rate, p[P.CG_A], delta)
     v_cx = (front[0], vx)

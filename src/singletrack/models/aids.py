@@ -7,6 +7,7 @@ docs/model.md "ABS", "TCS". Factors and pressures 0..1, rates in 1/s, slips dime
 
 from .._jit import jit_inline
 from ..params import P
+from ..records import Aids
 from ..signals import S, U
 from .road import road_friction_phase
 
@@ -73,6 +74,12 @@ def aid_factor(factor, slip, target, gain, down_rate, up_rate, engaged, dt):
 
 
 @jit_inline
+def abs_factor(factor, slip, target, engaged, dt):
+    """ABS brake-torque factor 0..1 (:func:`aid_factor` at the ABS's gain and rates)."""
+    return aid_factor(factor, slip, target, ABS_GAIN, ABS_RELEASE_RATE, ABS_APPLY_RATE, engaged, dt)
+
+
+@jit_inline
 def tcs_brake_pressure(pressure, slip, slip_prev, target, engaged, guard, dt):
     """TCS brake pressure 0..1 (share of the driven axle's full service brake): a PI law on
     the measured slip's error e = (|slip| - target) / target, the pressure moving at
@@ -100,20 +107,18 @@ def stall_floor(p, w_e):
 
 
 @jit_inline
-def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt):
+def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt) -> Aids:
     """ABS per axle from the wheels' measured (kinematic) slips ``keffs``; traction control on
     the driven axle from its measured slip (docs/model.md, "TCS"): a brake
     intervention, and an engine-torque cut while the driveline is ``closed`` (the clutch does
     not slip: only then does engine torque reach the wheels), both guarded against stalling
-    the engine. ``slips_prev``: the measured slips at the step's start. New (abs_front,
-    abs_rear, tcs, tcs_brake)."""
+    the engine. ``slips_prev``: the measured slips at the step's start."""
     braking = u[U.BRAKE_PEDAL] > 0.0 and p[P.ABS_ON] > 0.5 and speed > ABS_MIN_SPEED
-    mu1, mu2 = road_friction_phase(p, u)  # the tyres' peak slip shrinks with the road's mu
-    k1 = p[P.KAPPA_PEAK_F] * mu1
-    k2 = p[P.KAPPA_PEAK_R] * mu2
-    rates = (ABS_GAIN, ABS_RELEASE_RATE, ABS_APPLY_RATE)
-    abs1 = aid_factor(src[S.ABS_FRONT], min(keffs[0], 0.0), ABS_TARGET * k1, *rates, braking, dt)
-    abs2 = aid_factor(src[S.ABS_REAR], min(keffs[1], 0.0), ABS_TARGET * k2, *rates, braking, dt)
+    mus = road_friction_phase(p, u)  # the tyres' peak slip shrinks with the road's mu
+    k1 = p[P.KAPPA_PEAK_F] * mus.mu_front
+    k2 = p[P.KAPPA_PEAK_R] * mus.mu_rear
+    abs1 = abs_factor(src[S.ABS_FRONT], min(keffs[0], 0.0), ABS_TARGET * k1, braking, dt)
+    abs2 = abs_factor(src[S.ABS_REAR], min(keffs[1], 0.0), ABS_TARGET * k2, braking, dt)
     driven_rear = p[P.DRIVEN_REAR] > 0.5
     kd = k2 if driven_rear else k1
     slip = max(keffs[1] if driven_rear else keffs[0], 0.0)
@@ -129,7 +134,7 @@ def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt):
     tcs = aid_factor(src[S.TCS], cut, TCS_TARGET * kd, TCS_GAIN, TCS_CUT_RATE, TCS_RESTORE_RATE, engaged, dt)
     if engaged:
         tcs = max(tcs, stall_floor(p, w_e))
-    return abs1, abs2, tcs, pressure
+    return Aids(abs_front=abs1, abs_rear=abs2, tcs=tcs, tcs_brake=pressure)
 
 
 @jit_inline

@@ -14,8 +14,22 @@ import math
 from .._jit import jit_inline
 from ..params import P, T, gear_ratio
 from ..physics import clutch, driveline, gearbox, pac2002, tyre, wheels
+from ..records import (
+    Axle,
+    AxleFriction,
+    AxleLoads,
+    Axles,
+    AxleStep,
+    DrivenAxle,
+    EngineLink,
+    FrictionTorques,
+    Kinematics,
+    SlipAngles,
+    WheelSlip,
+)
 from ..signals import CLUTCH_LOCKED, CLUTCH_OPEN, CLUTCH_SLIPPING, S
 from .powertrain import engine_rate
+from .road import lateral_transfers
 
 #: Low-speed slip damping fades out at this contact-patch speed [m/s] (MF-Tyre's VXLOW).
 V_LOW = 1.0
@@ -41,9 +55,13 @@ def tab_width(c):
 
 
 @jit_inline
-def wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt):
-    """Patch velocities and slip angles of the default variant (docs/reference/equations.md#slip-angles), the floor from
-    the PAC2002 cornering stiffness: (tan alpha1, tan alpha2, v_cx front, v_cx rear)."""
+def wheel_slip_angles(p, kin: Kinematics, dt) -> SlipAngles:
+    """Patch velocities and slip angles of the default variant (docs/reference/equations.md#slip-angles),
+    on the patch-speed floor from the PAC2002 cornering stiffness."""
+    vx = kin.vx_mps
+    vy = kin.vy_mps
+    yaw_rate = kin.yaw_rate_radps
+    delta = kin.delta_rad
     a = p[P.CG_A]
     b = p[P.CG_B]
     vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
@@ -52,12 +70,46 @@ def wheel_slip_angles(p, vx, vy, yaw_rate, delta, dt):
     floor2 = tyre.patch_speed_floor(p[P.C_ALPHA_R], dt, p[P.MASS], p[P.YAW_INERTIA], b)
     v1 = max(abs(vfx), floor1)
     v2 = max(abs(vrx), floor2)
-    return (-vfy / v1, -vry / v2), (vfx, vrx), (v1, v2)
+    return SlipAngles(
+        tan_alpha_front=-vfy / v1,
+        tan_alpha_rear=-vry / v2,
+        v_cx_front_mps=vfx,
+        v_cx_rear_mps=vrx,
+        v_eff_front_mps=v1,
+        v_eff_rear_mps=v2,
+    )
+
+
+@jit_inline
+def axles_at_start(p, src, loads: AxleLoads, angles: SlipAngles, frictions: FrictionTorques, mus: AxleFriction):
+    """(front, rear) :class:`records.Axle` of the step: loads with the lateral transfer of the
+    previous step's side force (:func:`models.road.lateral_transfers`), patch speeds and slip
+    angles, the wheels' friction torques, the road friction."""
+    dfz1, dfz2 = lateral_transfers(p, src[S.FY_PREV])
+    front = Axle(
+        i_axle=0,
+        fz_n=loads.fz_front_n,
+        dfz_n=dfz1,
+        v_cx_mps=angles.v_cx_front_mps,
+        tan_alpha=angles.tan_alpha_front,
+        t_friction_nm=frictions.front_nm,
+        mu=mus.mu_front,
+    )
+    rear = Axle(
+        i_axle=1,
+        fz_n=loads.fz_rear_n,
+        dfz_n=dfz2,
+        v_cx_mps=angles.v_cx_rear_mps,
+        tan_alpha=angles.tan_alpha_rear,
+        t_friction_nm=frictions.rear_nm,
+        mu=mus.mu_rear,
+    )
+    return front, rear
 
 
 @jit_inline
 def slip_at_start(p, src, i, v_cx):
-    """Axle ``i``'s (omega, kappa', kappa_eff, F_x) the step starts from, kappa' unwound at its
+    """Axle ``i``'s wheel and slip state the step starts from, kappa' unwound at its
     carcass deflection (physics/wheels.py ``unwound_slip``), and the secant relaxation length
     sigma k / C_kappa of the step (axle_slip_step integrates with it)."""
     omega = src[S.OMEGA_FRONT + i]
@@ -66,7 +118,7 @@ def slip_at_start(p, src, i, v_cx):
     sigma_k = wheels.secant_relaxation_length(p[P.SIGMA_F + i], k, c_kappa)
     v_slip = omega * p[P.WHEEL_RADIUS] - v_cx
     kappa = wheels.unwound_slip(src[S.KAPPA_FRONT + i], src[S.SIGMA_KAPPA_FRONT + i], sigma_k, v_slip)
-    return (omega, kappa, src[S.KEFF_FRONT + i], src[S.FX_FRONT + i]), sigma_k
+    return WheelSlip(omega, kappa, src[S.KEFF_FRONT + i], src[S.FX_FRONT + i]), sigma_k
 
 
 @jit_inline
@@ -83,71 +135,79 @@ def slip_damping(p, i, v_cx, inertia):
 
 
 @jit_inline
-def axle_slip_step(p, c, axle, slip, t_drive, inertia, dt):
-    """One axle's wheel and tyre over the step (physics/wheels.py, PAC2002 forces).
-
-    axle = (0 front / 1 rear, (F_z, lateral load transfer Delta F_z), patch speed v_cx, tan of
-    the slip angle, friction capacity, road friction mu); one tyre of the axle carries
-    F_z / 2 + Delta F_z, the other F_z / 2 - Delta F_z (docs/model.md "Limit balance");
-    slip = (omega, kappa', kappa_eff, F_x) of the previous step.
-    Returns (omega, kappa', kappa_eff, fx, fy, mz); mz is 0 on the rear."""
-    i, (fz, dfz), v_cx, alpha, t_fric, mu = axle
-    omega0, kappa0, keff0, fx_prev = slip
+def axle_slip_step(p, c, axle: Axle, slip: WheelSlip, t_drive, inertia, dt) -> AxleStep:
+    """One axle's wheel and tyre over the step (physics/wheels.py, PAC2002 forces), from its
+    wheel and slip state ``slip`` of the previous step, under the drive torque ``t_drive``
+    [N m] with ``inertia`` [kg m^2] turning with the wheels; one tyre of the axle carries
+    F_z / 2 + Delta F_z, the other F_z / 2 - Delta F_z (docs/model.md "Limit balance")."""
+    i = axle.i_axle
+    v_cx = axle.v_cx_mps
+    omega0 = slip.omega_radps
     o = (T.TYRE_FRONT if i == 0 else T.TYRE_REAR) * tab_width(c)
     r = p[P.WHEEL_RADIUS]
     c_kappa = p[P.C_KAPPA_F + i]
     sigma = p[P.SIGMA_F + i]
-    k = wheels.secant_stiffness(fx_prev, keff0, c_kappa)
+    k = wheels.secant_stiffness(slip.fx_n, slip.kappa_eff, c_kappa)
     d, d_c = slip_damping(p, i, v_cx, inertia)
     e = 1.0 + d_c * abs(v_cx)
     sigma_k = wheels.secant_relaxation_length(sigma, k, c_kappa)
-    omega1, kappa1, locked, t_fr = wheels.wheel_step(
-        omega0, kappa0, v_cx, r, inertia, t_drive, t_fric, k / e, d, sigma_k * e, dt
+    wheel = wheels.wheel_step(
+        omega0, slip.kappa, v_cx, r, inertia, t_drive, axle.t_friction_nm, k / e, d, sigma_k * e, dt
     )
-    kappa1 = min(max(kappa1, -KAPPA_MAX), KAPPA_MAX)
+    omega1 = wheel.omega_radps
+    kappa1 = min(max(wheel.kappa, -KAPPA_MAX), KAPPA_MAX)
     keff = (kappa1 + d * (omega1 * r - v_cx)) / e
     # the rear's aligning torque is in no output and no equation of the model
-    fx, fy, mz = pac2002.axle_forces_split(keff, alpha, fz, dfz, mu, c, o, i == 0)
-    omega = wheels.corrected_speed(omega0, omega1, locked, r, inertia, t_drive, t_fr, fx, dt)
-    return omega, kappa1, keff, fx, fy, mz
+    fx, fy, mz = pac2002.axle_forces_split(keff, axle.tan_alpha, axle.fz_n, axle.dfz_n, axle.mu, c, o, i == 0)
+    omega = wheels.corrected_speed(omega0, omega1, wheel.locked, r, inertia, t_drive, wheel.friction_nm, fx, dt)
+    return AxleStep(omega_radps=omega, kappa=kappa1, kappa_eff=keff, fx_n=fx, fy_n=fy, mz_nm=mz)
 
 
 @jit_inline
-def wheel_axles_phase(p, c, src, gear, mode, engine_in, axle1, axle2, dt):
+def wheel_axles_phase(p, c, src, gear, mode, link: EngineLink, axle1: Axle, axle2: Axle, dt) -> Axles:
     """Both axles' wheels and tyres over the step, the driven one joined to the engine
-    (:func:`driven_axle_step`): ((omega, kappa', kappa_eff, F_x, F_y) front, the same rear,
-    front M_z, new engine speed, clutch mode)."""
-    slip1, sk1 = slip_at_start(p, src, 0, axle1[2])
-    slip2, sk2 = slip_at_start(p, src, 1, axle2[2])
+    (:func:`driven_axle_step`), with the engine speed and clutch mode they leave."""
+    slip1, sk1 = slip_at_start(p, src, 0, axle1.v_cx_mps)
+    slip2, sk2 = slip_at_start(p, src, 1, axle2.v_cx_mps)
     if p[P.DRIVEN_REAR] > 0.5:
-        om1, ka1, ke1, fx1, fy1, mz1 = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
-        om2, ka2, ke2, fx2, fy2, _, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle2, slip2, dt)
-    else:
-        om1, ka1, ke1, fx1, fy1, mz1, w_e_new, mode = driven_axle_step(p, c, gear, mode, engine_in, axle1, slip1, dt)
-        om2, ka2, ke2, fx2, fy2, _ = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
-    return (om1, ka1, ke1, fx1, fy1), (om2, ka2, ke2, fx2, fy2), mz1, w_e_new, mode, (sk1, sk2)
+        front = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
+        driven = driven_axle_step(p, c, gear, mode, link, axle2, slip2, dt)
+        return Axles(front, driven.axle, driven.engine_speed_radps, driven.clutch_mode, sk1, sk2)
+    driven = driven_axle_step(p, c, gear, mode, link, axle1, slip1, dt)
+    rear = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
+    return Axles(driven.axle, rear, driven.engine_speed_radps, driven.clutch_mode, sk1, sk2)
 
 
 @jit_inline
-def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
+def with_engine_held(p, axle: Axle, cap, i_total) -> Axle:
+    """``axle`` with a standing engine's hold on its wheels added to their friction: what the
+    clutch or the engine's breakaway passes, whichever is less, through the gears [N m]."""
+    extra = min(cap, p[P.BREAKAWAY]) * abs(i_total)
+    return Axle(axle.i_axle, axle.fz_n, axle.dfz_n, axle.v_cx_mps, axle.tan_alpha, axle.t_friction_nm + extra, axle.mu)
+
+
+@jit_inline
+def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: WheelSlip, dt) -> DrivenAxle:
     """Driven axle joined to the engine through clutch, gearbox and final drive (docs/reference/equations.md#clutch,
     docs/tyres.md): clutch locked, the engine's inertia is reflected onto the wheels; slipping, the
-    clutch passes its capacity towards the slower side. engine = (t_e, cap, w_e).
-    Returns (omega, kappa', kappa_eff, fx, fy, mz, w_e_new, mode)."""
-    t_e, cap, w_e, engine_off = engine
+    clutch passes its capacity towards the slower side."""
+    t_e = link.torque_nm
+    cap = link.clutch_capacity_nm
+    w_e = link.speed_radps
+    engine_off = link.off
     ratio = gear_ratio(p, gear)
     i_fd = p[P.FINAL_DRIVE]
     i_total = ratio * i_fd
     j_e = p[P.ENGINE_INERTIA]
-    j_axle = p[P.J_REAR] if axle[0] == 1 else p[P.J_FRONT]
+    j_axle = p[P.J_REAR] if axle.i_axle == 1 else p[P.J_FRONT]
     both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
     if gear == 0 or cap <= 0.0:
-        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
-        return om, ka, ke, fx, fy, mz, w_e + dt * engine_rate(t_e, 0.0, j_e), CLUTCH_OPEN
-    w_in = slip[0] * i_total
+        free = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
+        return DrivenAxle(free, w_e + dt * engine_rate(t_e, 0.0, j_e), CLUTCH_OPEN)
+    w_in = slip.omega_radps * i_total
     if engine_off and w_e == 0.0 and mode != CLUTCH_LOCKED:
         standing = standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
-        if standing[0] * i_total <= 0.0 or cap <= p[P.BREAKAWAY]:
+        if standing.axle.omega_radps * i_total <= 0.0 or cap <= p[P.BREAKAWAY]:
             return standing
         # the engine's breakaway cannot hold the turning wheels and the clutch passes more
         # than it: the engine breaks away and the slipping clutch turns it (a bump start)
@@ -156,17 +216,15 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
     if mode == CLUTCH_LOCKED:
         t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
         j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
-        om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
-        if engine_off and (w_e == 0.0 or om * slip[0] <= 0.0):
+        step = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
+        if engine_off and (w_e == 0.0 or step.omega_radps * slip.omega_radps <= 0.0):
             # an engine that is off and stands, or stops with the wheels within the step, holds
             # them with its breakaway torque (static friction: while it turns, only its drag)
-            i, fz, v_cx, tan_a, t_fric, mu = axle
-            locked_axle = (i, fz, v_cx, tan_a, t_fric + min(cap, p[P.BREAKAWAY]) * abs(i_total), mu)
-            om, ka, ke, fx, fy, mz = axle_slip_step(p, c, locked_axle, slip, t_drive, j_locked, dt)
-        w_new = om * i_total
+            step = axle_slip_step(p, c, with_engine_held(p, axle, cap, i_total), slip, t_drive, j_locked, dt)
+        w_new = step.omega_radps * i_total
         t_needed = t_e - j_e * (w_new - w_e) / dt
         if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
-            return om, ka, ke, fx, fy, mz, w_new, CLUTCH_LOCKED
+            return DrivenAxle(step, w_new, CLUTCH_LOCKED)
         if engine_off and w_new < 0.0:
             # the engine, off, stops within the step rather than turn backwards: from then on
             # it stands, and the clutch passes its breakaway (a friction on the wheels), not
@@ -177,9 +235,9 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
     else:
         t_cl = clutch.slipping_torque(cap, w_e, w_in)
     t_drive = i_fd * gearbox.output_torque(t_cl, ratio, p[P.ETA], both_ways)
-    om, ka, ke, fx, fy, mz = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
+    step = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
     w_e_new = max(w_e + dt * engine_rate(t_e, t_cl, j_e), 0.0)
-    w_in_new = om * i_total
+    w_in_new = step.omega_radps * i_total
     if relock and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
         # The slip closes within the step. The clutch is internal to engine and wheels, so
         # they lock at one speed with their angular momentum kept: the step is taken locked
@@ -187,60 +245,57 @@ def driven_axle_step(p, c, gear, mode, engine, axle, slip, dt):
         # within its capacity (the engine then moves by no more than its torques allow);
         # else at the wheels' speed, as the slipping step found it.
         j_r = driveline.reflected_engine_inertia(j_e, i_total)
-        om_joined = (j_axle * slip[0] + j_r * w_e / i_total) / (j_axle + j_r)
+        om_joined = (j_axle * slip.omega_radps + j_r * w_e / i_total) / (j_axle + j_r)
         t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
-        joined = (om_joined, slip[1], slip[2], slip[3])
-        om_l, ka_l, ke_l, fx_l, fy_l, mz_l = axle_slip_step(p, c, axle, joined, t_drive, j_axle + j_r, dt)
-        w_lock = om_l * i_total
+        joined = WheelSlip(om_joined, slip.kappa, slip.kappa_eff, slip.fx_n)
+        locked = axle_slip_step(p, c, axle, joined, t_drive, j_axle + j_r, dt)
+        w_lock = locked.omega_radps * i_total
         if abs(t_e - j_e * (w_lock - w_e) / dt) <= cap and w_lock >= 0.0:
-            return om_l, ka_l, ke_l, fx_l, fy_l, mz_l, w_lock, CLUTCH_LOCKED
-        return om, ka, ke, fx, fy, mz, w_in_new, CLUTCH_LOCKED
-    return om, ka, ke, fx, fy, mz, w_e_new, CLUTCH_SLIPPING
+            return DrivenAxle(locked, w_lock, CLUTCH_LOCKED)
+        return DrivenAxle(step, w_in_new, CLUTCH_LOCKED)
+    return DrivenAxle(step, w_e_new, CLUTCH_SLIPPING)
 
 
 @jit_inline
-def standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt):
+def standing_engine_step(p, c, cap, i_total, axle: Axle, slip: WheelSlip, j_axle, dt) -> DrivenAxle:
     """Driven axle on a standing engine that is off, in gear, the clutch engaged: the engine is
     a friction element on the wheels, what the clutch or its breakaway passes, whichever is
     less, through the gears; it does not turn backwards. Locked while the wheels stand, else
-    slipping. Returns driven_axle_step's tuple with the engine at 0."""
-    i, fz, v_cx, tan_a, t_fric, mu = axle
-    held = (i, fz, v_cx, tan_a, t_fric + min(cap, p[P.BREAKAWAY]) * abs(i_total), mu)
-    om, ka, ke, fx, fy, mz = axle_slip_step(p, c, held, slip, 0.0, j_axle, dt)
-    return om, ka, ke, fx, fy, mz, 0.0, CLUTCH_LOCKED if om == 0.0 else CLUTCH_SLIPPING
+    slipping; the engine at 0."""
+    step = axle_slip_step(p, c, with_engine_held(p, axle, cap, i_total), slip, 0.0, j_axle, dt)
+    return DrivenAxle(step, 0.0, CLUTCH_LOCKED if step.omega_radps == 0.0 else CLUTCH_SLIPPING)
 
 
 @jit_inline
-def lateral_relaxation_phase(p, c, src, fys, fxs, tans, v_effs, loads, mus, dt):
-    """The axles' transient side forces after the step (docs/tyres.md "Transient forces"):
-    each lags the PAC2002 force at the kinematic slip ``fys`` on the relaxation length
-    sigma_alpha of the axle's load, scaled by the secant stiffness F_y / (C_alpha tan alpha)
-    as the longitudinal one is (physics/wheels.py), and above that force stays within what the
-    road holds beside F_x. loads = ((F_z, Delta F_z) front, rear). Returns ((front, rear) of
-    the step, (front, rear) after it: the next state)."""
+def lateral_relaxation_phase(p, c, src, axles: Axles, angles: SlipAngles, axle1: Axle, axle2: Axle, dt):
+    """The axles' transient side forces (docs/tyres.md "Transient forces"): each lags the
+    PAC2002 force at the kinematic slip on the relaxation length sigma_alpha of the axle's
+    load, scaled by the secant stiffness F_y / (C_alpha tan alpha) as the longitudinal one is
+    (physics/wheels.py), and above that force stays within what the road holds beside F_x.
+    Returns ((front, rear) of the step, (front, rear) after it: the next state) [N]."""
     w = tab_width(c)
-    front = (src[S.FY_FRONT], fys[0], fxs[0], tans[0], v_effs[0])
-    rear = (src[S.FY_REAR], fys[1], fxs[1], tans[1], v_effs[1])
-    f1 = lateral_lag_axle(p, c, T.TYRE_FRONT * w, 0, front, loads[0], mus[0], dt)
-    f2 = lateral_lag_axle(p, c, T.TYRE_REAR * w, 1, rear, loads[1], mus[1], dt)
+    f1 = lateral_lag_axle(p, c, T.TYRE_FRONT * w, src[S.FY_FRONT], axles.front, axle1, angles.v_eff_front_mps, dt)
+    f2 = lateral_lag_axle(p, c, T.TYRE_REAR * w, src[S.FY_REAR], axles.rear, axle2, angles.v_eff_rear_mps, dt)
     return (f1[0], f2[0]), (f1[1], f2[1])
 
 
 @jit_inline
-def lateral_lag_axle(p, c, o, i, forces, load, mu, dt):
+def lateral_lag_axle(p, c, o, fy0, step: AxleStep, axle: Axle, v_eff, dt):
     """(force of the step, force after it) of one axle's transient side force
-    (lateral_relaxation_phase); forces = (F_y at the step's start, F_y at the kinematic slip,
-    F_x, tan alpha, v_eff)."""
-    fy0, fy_ss, fx, tan_a, v_eff = forces
-    fz, dfz = load
+    (lateral_relaxation_phase), from ``fy0`` at the step's start towards the PAC2002 force at
+    the kinematic slip that ``step`` gives."""
+    fy_ss = step.fy_n
+    tan_a = axle.tan_alpha
+    fz = axle.fz_n
     sigma = max(pac2002.lateral_relaxation_length(fz, c, o), SIGMA_ALPHA_MIN)
-    c_alpha = p[P.C_ALPHA_F + i]
+    c_alpha = p[P.C_ALPHA_F + axle.i_axle]
     ratio = 1.0
     if abs(tan_a) > 1e-9:
         ratio = min(max(fy_ss / (c_alpha * tan_a), wheels.SECANT_RATIO_MIN), 1.0)
     end, fy = wheels.relaxation_lag(fy0, fy_ss, v_eff, sigma * ratio, dt)
     if abs(end) <= abs(fy_ss) and abs(fy) <= abs(fy_ss):
         return fy, end  # no more than the tyre gives at its slip: within the road's grip
-    peak = pac2002.axle_lateral_peak(fz, dfz, mu, c, o)
+    peak = pac2002.axle_lateral_peak(fz, axle.dfz_n, axle.mu, c, o)
+    fx = step.fx_n
     cap = math.sqrt(max(peak * peak - fx * fx, 0.0))
     return min(max(fy, -cap), cap), min(max(end, -cap), cap)

@@ -11,6 +11,17 @@ import math
 from .._jit import jit_inline
 from ..params import P, gear_ratio
 from ..physics import driveline, lateral, resistance, tyre
+from ..records import (
+    BodyMotion,
+    BodyStep,
+    Boundary,
+    Drivetrain,
+    Kinematics,
+    LateralMotion,
+    RestHold,
+    TyreForces,
+    WheelSpin,
+)
 from ..signals import CLUTCH_LOCKED, S
 
 #: A car held at rest whose v [m/s] and r [rad/s] are below this is set exactly at rest.
@@ -60,9 +71,15 @@ def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat
 
 
 @jit_inline
-def lateral_motion(p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt):
-    """Lateral and yaw motion (docs/reference/equations.md#equations-of-motion, #zero-speed): (vy_dot, r_dot, vy_new,
-    r_new, fy1, fyb1, fy2)."""
+def lateral_motion(p, kin: Kinematics, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt) -> LateralMotion:
+    """Lateral and yaw motion from the step's start ``kin`` under the axle forces
+    (docs/reference/equations.md#equations-of-motion, #zero-speed), blended into the kinematic
+    single track below its speed range (``w_blend`` < 1), and the lateral forces it implies;
+    limits = (mu1 F_z1, mu2 F_z2)."""
+    vx = kin.vx_mps
+    vy = kin.vy_mps
+    yaw_rate = kin.yaw_rate_radps
+    delta = kin.delta_rad
     mass = p[P.MASS]
     j_z = p[P.YAW_INERTIA]
     a = p[P.CG_A]
@@ -86,7 +103,15 @@ def lateral_motion(p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank,
         # has brought v and r close, the body is at rest, not relaxing towards it forever.
         vy_new = 0.0
         r_new = 0.0
-    return vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2
+    return LateralMotion(
+        vy_dot_mps2=vy_dot,
+        r_dot_radps2=r_dot,
+        vy_mps=vy_new,
+        yaw_rate_radps=r_new,
+        fy_front_n=fy1,
+        fy_front_body_n=fyb1,
+        fy_rear_n=fy2,
+    )
 
 
 @jit_inline
@@ -163,7 +188,7 @@ def stopped_hold(hold, omega0, omega1, inertia, r, dt, direction):
 
 
 @jit_inline
-def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt):
+def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt) -> RestHold:
     """Exact rest (docs/reference/equations.md#longitudinal-motion, docs/model.md "Rest"):
     when u reaches or crosses 0 and every wheel is held by its friction torque, or that
     torque and the tyre's push can stop it within the step, the body stops there and the
@@ -174,9 +199,7 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt):
 
     fys = (front lateral force, its body-frame lateral part) the lateral motion used; the
     hold is along the body's x, so the front's wheel-frame forces are that body force turned
-    back by delta. spins = (omega0, omega1, J) per axle. Returns (held, (fx1, fy1, fx2) of the
-    step, (fx1, fx2) left at rest: the static part, and the share of the step still moving).
-    limits = (mu1 F_z1, mu2 F_z2)."""
+    back by delta. spins = (omega0, omega1, J) per axle; limits = (mu1 F_z1, mu2 F_z2)."""
     fx1, fx2 = fxs
     fy1, fyb1 = fys
     (om01, om1, j1), (om02, om2, j2) = spins
@@ -184,19 +207,19 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt):
     cos_d = math.cos(delta)
     sin_d = math.sin(delta)
     fxb1 = fx1 * cos_d - fy1 * sin_d
-    unheld = (fx1, fy1, fx2), (fx1, fx2), 1.0
+    unheld = RestHold(False, fx1, fy1, fx2, fx1, fx2, 1.0)
     # a damped approach reaches 0 only asymptotically: a car creeping slower than REST_SNAP
     # counts as reaching it (the wheel checks below still decide whether it is held)
     creeping = abs(vx) < REST_SNAP and abs(vx_new) < REST_SNAP
     if vx * vx_new > 0.0 and not creeping:
-        return False, *unheld
+        return unheld
     f_other = p[P.MASS] * ax - fxb1 - fx2
     direction = -1.0 if f_other > 0.0 else 1.0
     # what each axle's tyre may push with once its wheel is stopped in this step
     lo1, hi1 = stopped_hold(holds[0], om01, om1, j1, r, dt, direction)
     lo2, hi2 = stopped_hold(holds[1], om02, om2, j2, r, dt, direction)
     if hi1 < 0.0 and abs(om1 * r) > REST_ROLL or hi2 < 0.0 and abs(om2 * r) > REST_ROLL:
-        return False, *unheld
+        return unheld
     hi1 = min(max(hi1, 0.0), limits[0]) * cos_d
     hi2 = min(max(hi2, 0.0), limits[1])
     lo1 = min(lo1 * cos_d, hi1)
@@ -204,7 +227,7 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt):
     need = abs(f_other)
     spare = hi1 - lo1 + hi2 - lo2
     if hi1 + hi2 <= 0.0 or need > hi1 + hi2 or need < lo1 + lo2:
-        return False, *unheld
+        return unheld
     share = (need - lo1 - lo2) / spare if spare > 0.0 else 0.0
     fxb1 = direction * (lo1 + share * (hi1 - lo1))
     fxh2 = direction * (lo2 + share * (hi2 - lo2))
@@ -216,85 +239,98 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt):
     lam = min(max(-vx / dv_step, 0.0), 1.0) if dv_step != 0.0 and vx != 0.0 else 0.0
     fxs1 = lam * (fx1 * cos_d - fy1 * sin_d) + (1.0 - lam) * fxb1
     fxs2 = lam * fx2 + (1.0 - lam) * fxh2
-    forces = (fxs1 * cos_d + fyb1 * sin_d, -fxs1 * sin_d + fyb1 * cos_d, fxs2)
-    return True, forces, (fxb1 * cos_d + fyb1 * sin_d, fxh2), lam
+    return RestHold(
+        held=True,
+        fx_front_n=fxs1 * cos_d + fyb1 * sin_d,
+        fy_front_n=-fxs1 * sin_d + fyb1 * cos_d,
+        fx_rear_n=fxs2,
+        fx_front_rest_n=fxb1 * cos_d + fyb1 * sin_d,
+        fx_rear_rest_n=fxh2,
+        moving=lam,
+    )
 
 
 @jit_inline
-def rest_phase(p, src, drivetrain, kin, motion, tyre_forces, spin, t_frics, dt):
+def rest_phase(p, src, drivetrain: Drivetrain, kin, w_blend, at_rest, motion, forces, limits, spin, frictions, dt):
     """The exact rest hold applied, so a stopped car stands instead of creeping or springing back.
 
     A car :func:`rest_hold` stops stands with its wheels, the tyres keeping the static part of
     their force; held at rest in the kinematic range, v and r snap to 0 once close
-    (docs/model.md "Rest"). drivetrain = (gear, clutch mode, cap, engine off); kin = (vx,
-    delta, w_blend, at_rest); motion = (vx_new, vy_new, r_new, a_x); tyre_forces = ((fx1, fx2),
-    (fy1, fyb1), (mu1 F_z1, mu2 F_z2)); spin = (omega1, kappa'1, kappa_eff1, omega2, kappa'2, kappa_eff2,
-    w_e_new). Returns motion, (fx1, fy1, fx2), spin after the hold and the (fx1, fx2) the tyres
-    keep."""
-    gear, mode, cap, engine_off = drivetrain
-    vx, delta, w_blend, at_rest = kin
-    vx_new, vy_new, r_new, ax = motion
-    (fx1, fx2), (fy1, _), _ = tyre_forces
-    om1, ka1, ke1, om2, ka2, ke2, w_e_new = spin
-    holds = holding_forces(p, gear, cap, engine_off, t_frics[0], t_frics[1])
-    spins = wheel_spins(p, src, gear, cap, om1, om2, engine_off and mode == CLUTCH_LOCKED)
-    held, forces_held, rest, moving = rest_hold(p, vx, vx_new, delta, *tyre_forces, spins, ax, holds, dt)
-    fx_state = (fx1, fx2)
-    if held:
+    (docs/model.md "Rest"). ``motion`` (:class:`records.BodyMotion`) and ``forces``
+    (:class:`records.TyreForces`) before the hold, limits = (mu1 F_z1, mu2 F_z2), ``spin`` the
+    :class:`records.WheelSpin` of the wheels' step, ``frictions`` their
+    :class:`records.FrictionTorques`. Returns the :class:`records.BodyStep` after the hold."""
+    gear = drivetrain.gear
+    mode = drivetrain.clutch_mode
+    cap = drivetrain.clutch_capacity_nm
+    engine_off = drivetrain.engine_off
+    fxs = (forces.fx_front_n, forces.fx_rear_n)
+    holds = holding_forces(p, gear, cap, engine_off, frictions.front_nm, frictions.rear_nm)
+    spins = wheel_spins(
+        p, src, gear, cap, spin.omega_front_radps, spin.omega_rear_radps, engine_off and mode == CLUTCH_LOCKED
+    )
+    fys = (forces.fy_front_n, forces.fy_front_body_n)
+    ax = motion.ax_mps2
+    hold = rest_hold(p, kin.vx_mps, motion.vx_mps, kin.delta_rad, fxs, fys, limits, spins, ax, holds, dt)
+    vx_new = motion.vx_mps
+    fx1, fy1, fx2 = hold.fx_front_n, hold.fy_front_n, hold.fx_rear_n
+    kept = fxs
+    if hold.held:
         vx_new = 0.0
-        fx1, fy1, fx2 = forces_held
-        ax *= moving
-        om1, om2, w_e_new, ka1, ke1, ka2, ke2 = held_wheels(p, gear, mode, w_e_new, rest)
-        fx_state = rest  # the tyres keep the static part: the stop does not spring back
-    if (held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
+        ax *= hold.moving
+        spin = held_wheels(p, gear, mode, spin.engine_speed_radps, hold.fx_front_rest_n, hold.fx_rear_rest_n)
+        kept = (hold.fx_front_rest_n, hold.fx_rear_rest_n)  # the static part: the stop does not spring back
+    vy_new = motion.vy_mps
+    r_new = motion.yaw_rate_radps
+    if (hold.held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
         vy_new = 0.0
         r_new = 0.0
-    return (vx_new, vy_new, r_new, ax), (fx1, fy1, fx2), (om1, ka1, ke1, om2, ka2, ke2, w_e_new), fx_state
+    # a_x is the body's acceleration along x, u' - v r: below the blend's top speed the (u, v)
+    # rotation is only the dynamic share of the yaw increment, so u' - v r = F_x / m - (1 - w) v r
+    ax -= (1.0 - w_blend) * kin.vy_mps * kin.yaw_rate_radps
+    after = BodyMotion(vx_new, vy_new, r_new, ax, motion.vy_dot_mps2, motion.r_dot_radps2)
+    shown = TyreForces(fx1, fx2, fy1, forces.fy_front_body_n, forces.fy_rear_n, forces.fz_front_n, forces.fz_rear_n)
+    return BodyStep(motion=after, forces=shown, spin=spin, fx_kept_front_n=kept[0], fx_kept_rear_n=kept[1])
 
 
 @jit_inline
-def held_wheels(p, gear, mode, w_e_new, rest):
+def held_wheels(p, gear, mode, w_e_new, rest_front, rest_rear) -> WheelSpin:
     """Wheel states of a car the rest hold stops: wheels standing, an engine locked to them
-    standing too, each tyre's slip the static force ``rest`` over its slip stiffness:
-    (omega1, omega2, engine speed, kappa'1, kappa_eff1, kappa'2, kappa_eff2)."""
+    standing too, each tyre's slip the static force it keeps [N] over its slip stiffness."""
     w_e = 0.0 if gear != 0 and mode == CLUTCH_LOCKED else w_e_new
-    k1 = rest[0] / p[P.C_KAPPA_F]
-    k2 = rest[1] / p[P.C_KAPPA_R]
-    return 0.0, 0.0, w_e, k1, k1, k2, k2
+    k1 = rest_front / p[P.C_KAPPA_F]
+    k2 = rest_rear / p[P.C_KAPPA_R]
+    return WheelSpin(0.0, k1, k1, 0.0, k2, k2, w_e)
 
 
 @jit_inline
-def wheel_body_phase(p, src, drivetrain, kin, loads, front, rear, w_e_new, t_frics, dt):
+def wheel_body_phase(
+    p, src, drivetrain: Drivetrain, kin: Kinematics, b: Boundary, mus, axles, side, w_e, frictions, dt
+):
     """The body's motion under the tyres' forces, once the wheels have stepped.
 
     Lateral and yaw motion, the new (u, v) (docs/tyres.md), then the exact rest hold
-    (:func:`rest_phase`). drivetrain as rest_phase takes it; kin = (vx, vy, yaw_rate, delta,
-    w_blend); loads = (fz1, fz2, grade, drag, bank, (mu1, mu2)); front, rear = (omega, kappa', kappa_eff,
-    F_x, F_y) after the wheels' step. Returns ((vx_new, vy_new, r_new, a_x, vy_dot, r_dot),
-    (fx1, fx2, fy1, fyb1, fy2, fz1, fz2), the wheels' and engine's spin as rest_phase returns
-    it, and the (fx1, fx2) the tyres keep)."""
-    vx, vy, yaw_rate, delta, w_blend = kin
-    fz1, fz2, grade, drag, bank, mus = loads
-    om1, ka1, ke1, fx1, fy1 = front
-    om2, ka2, ke2, fx2, fy2 = rear
-    limits = (mus[0] * fz1, mus[1] * fz2)
+    (:func:`rest_phase`). ``b`` the step's :class:`records.Boundary` (loads, grade, bank,
+    drag), ``mus`` its :class:`records.AxleFriction`, ``axles`` the wheels' step
+    (:class:`records.Axles`), side = the axles' transient side forces (front, rear) of the
+    step, ``w_e`` the engine speed after the engine-mode phase, ``frictions`` the wheels'
+    :class:`records.FrictionTorques`."""
+    vx = kin.vx_mps
+    fz1 = b.loads.fz_front_n
+    fz2 = b.loads.fz_rear_n
+    fx1 = axles.front.fx_n
+    fx2 = axles.rear.fx_n
+    w_blend = lateral.blend_weight(math.sqrt(vx * vx + kin.vy_mps * kin.vy_mps), p[P.KIN_BELOW], p[P.DYN_ABOVE])
+    limits = (mus.mu_front * fz1, mus.mu_rear * fz2)
     at_rest = abs(vx) < REST_SNAP
-    vy_dot, r_dot, _, r_new, fy1, fyb1, fy2 = lateral_motion(
-        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, w_blend, at_rest, dt
-    )
+    lat = lateral_motion(p, kin, fx1, fx2, side[0], side[1], limits, b.road.bank_rad, w_blend, at_rest, dt)
+    rates = (lat.vy_dot_mps2, lat.yaw_rate_radps)
+    resist = (b.road.grade_rad, b.loads.drag_n)
     vx_new, vy_new, ax = body_velocities(
-        p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, (vy_dot, r_new), (grade, drag), w_blend, dt
+        p, vx, kin.vy_mps, kin.yaw_rate_radps, kin.delta_rad, fx1, lat.fy_front_n, fx2, rates, resist, w_blend, dt
     )
-    tyre_forces = ((fx1, fx2), (fy1, fyb1), limits)
-    spin = (om1, ka1, ke1, om2, ka2, ke2, w_e_new)
-    motion = (vx_new, vy_new, r_new, ax)
-    kin_rest = (vx, delta, w_blend, at_rest)
-    motion, (fx1, fy1, fx2), spin, fx_state = rest_phase(
-        p, src, drivetrain, kin_rest, motion, tyre_forces, spin, t_frics, dt
-    )
-    vx_new, vy_new, r_new, ax = motion
-    # a_x is the body's acceleration along x, u' - v r: below the blend's top speed the (u, v)
-    # rotation is only the dynamic share of the yaw increment, so u' - v r = F_x / m - (1 - w) v r
-    ax -= (1.0 - w_blend) * vy * yaw_rate
-    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2)
-    return (vx_new, vy_new, r_new, ax, vy_dot, r_dot), forces, spin, fx_state
+    motion = BodyMotion(vx_new, vy_new, lat.yaw_rate_radps, ax, lat.vy_dot_mps2, lat.r_dot_radps2)
+    forces = TyreForces(fx1, fx2, lat.fy_front_n, lat.fy_front_body_n, lat.fy_rear_n, fz1, fz2)
+    f, r = axles.front, axles.rear
+    spin = WheelSpin(f.omega_radps, f.kappa, f.kappa_eff, r.omega_radps, r.kappa, r.kappa_eff, w_e)
+    return rest_phase(p, src, drivetrain, kin, w_blend, at_rest, motion, forces, limits, spin, frictions, dt)

@@ -9,13 +9,14 @@ torques in N m, pressures 0..1 of full line pressure.
 from .._jit import jit_inline
 from ..params import P
 from ..physics import brakes, resistance
+from ..records import BrakeForces, FrictionTorques
 from ..signals import S, U
 
 
 @jit_inline
-def brakes_phase(p, u, fz1, fz2, limits):
+def brakes_phase(p, u, fz1, fz2, limits) -> BrakeForces:
     """Service brake and handbrake, saturated per axle at ``limits`` = (mu1 F_z1, mu2 F_z2)
-    (docs/reference/equations.md#brakes): (fb1, fb2, locked1, locked2)."""
+    (docs/reference/equations.md#brakes)."""
     brake_pedal = u[U.BRAKE_PEDAL]
     demand1 = brakes.service_brake_demand(p[P.BRAKE_F], fz1, brake_pedal)
     demand2 = brakes.service_brake_demand(p[P.BRAKE_R], fz2, brake_pedal) + brakes.handbrake_demand(
@@ -23,7 +24,9 @@ def brakes_phase(p, u, fz1, fz2, limits):
     )
     fb1, locked1 = brakes.saturate(demand1, limits[0])
     fb2, locked2 = brakes.saturate(demand2, limits[1])
-    return fb1, fb2, locked1 and demand1 > 0.0, locked2 and demand2 > 0.0
+    return BrakeForces(
+        front_n=fb1, rear_n=fb2, locked_front=locked1 and demand1 > 0.0, locked_rear=locked2 and demand2 > 0.0
+    )
 
 
 @jit_inline
@@ -45,7 +48,7 @@ def service_torques(p, fz1, fz2, pressure):
 
 
 @jit_inline
-def friction_torques(p, u, src, fz1, fz2, vx):
+def friction_torques(p, u, src, fz1, fz2, vx) -> FrictionTorques:
     """Friction torque capacity of each axle's wheels [N m]: service brake (times the ABS
     factor), handbrake (rear), the traction control's brake on the driven axle (the same
     axle capacity at the TCS's pressure) and rolling resistance; and the brake force shown
@@ -68,4 +71,4 @@ def friction_torques(p, u, src, fz1, fz2, vx):
         else:
             t_tcs = tcs1
             t1 += t_tcs
-    return t1, t2, (tb1 + tb2 + thb + t_tcs) / r
+    return FrictionTorques(front_nm=t1, rear_nm=t2, brake_force_n=(tb1 + tb2 + thb + t_tcs) / r)

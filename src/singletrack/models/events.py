@@ -9,8 +9,12 @@ docs/model.md "Automatic gearbox". Speeds in rad/s, times in s.
 from .._jit import jit_inline
 from ..params import P, gear_ratio
 from ..physics import driveline, gearbox, shifts
+from ..records import Boundary, Gearbox, Kinematics
 from ..signals import CLUTCH_OPEN, CLUTCH_SLIPPING, ENGINE_CRANKING, ENGINE_OFF, ENGINE_RUNNING, S, U
 from .road import loads_phase, road_phase
+
+#: A key start needs the clutch pedal at least this far down (or neutral).
+CLUTCH_PRESSED = 0.9
 
 
 @jit_inline
@@ -98,12 +102,9 @@ def select_gear(p, src, u, automatic, waits=False):
 
 
 @jit_inline
-def boundary_phase(p, x0, x, u, dt):
+def boundary_phase(p, x0, x, u, dt) -> Boundary:
     """What every step does first, in the block diagram's order: reset, key and starter, gear
-    selection, road, axle loads. Returns (src, reset, gearbox_in, timers, road_in, kin0, loads):
-    gearbox_in = (gear, clutch mode, engine mode, automatic, shift interrupted), timers =
-    (crank time, shift timer), road_in = :func:`road_phase`'s, kin0 = (u, v, yaw rate, road
-    wheel angle), loads = :func:`loads_phase`'s."""
+    selection, road, axle loads; the state the step starts from and its velocities."""
     src, reset = reset_source(x0, x, u)
     automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
     engine_mode, crank_time = engine_start(p, src, u, automatic)
@@ -113,11 +114,26 @@ def boundary_phase(p, x0, x, u, dt):
         waits = shifts.kickdown_waits(u[U.THROTTLE_PEDAL], still, p[P.KICKDOWN_SETTLE])
     gear, mode, shift_timer = select_gear(p, src, u, automatic, waits)
     road_in = road_phase(p, src, u, dt)
-    loads = loads_phase(p, src[S.VX], src[S.AX_PREV], road_in[0], road_in[1])
-    gearbox_in = (gear, mode, engine_mode, automatic, automatic and shift_timer > 0.0)
-    kin0 = (src[S.VX], src[S.VY], src[S.YAW_RATE], u[U.STEERING_WHEEL] * p[P.DELTA_MAX])
-    return src, reset, gearbox_in, (crank_time, shift_timer), road_in, kin0, loads
-
-
-#: A key start needs the clutch pedal at least this far down (or neutral).
-CLUTCH_PRESSED = 0.9
+    gearbox_in = Gearbox(
+        gear=gear,
+        clutch_mode=mode,
+        engine_mode=engine_mode,
+        automatic=automatic,
+        shift_interrupted=automatic and shift_timer > 0.0,
+    )
+    kin = Kinematics(
+        vx_mps=src[S.VX],
+        vy_mps=src[S.VY],
+        yaw_rate_radps=src[S.YAW_RATE],
+        delta_rad=u[U.STEERING_WHEEL] * p[P.DELTA_MAX],
+    )
+    return Boundary(
+        src=src,
+        reset=reset,
+        gearbox=gearbox_in,
+        crank_time_s=crank_time,
+        shift_timer_s=shift_timer,
+        road=road_in,
+        kin=kin,
+        loads=loads_phase(p, src[S.VX], src[S.AX_PREV], road_in.grade_rad, road_in.bank_rad),
+    )

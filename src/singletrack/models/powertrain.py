@@ -10,6 +10,7 @@ docs/reference/equations.md#engine, #clutch, #gearbox; docs/model.md "Automatic 
 from .._jit import jit_inline
 from ..params import P, T, full_load_torque_at, gear_ratio
 from ..physics import clutch, engine, shifts
+from ..records import EngineLink, Gearbox, Powertrain
 from ..signals import CLUTCH_LOCKED, CLUTCH_SLIPPING, ENGINE_CRANKING, ENGINE_OFF, ENGINE_RUNNING, S, U
 
 #: An automatic downshift ends when the flare has brought the engine within this share of
@@ -118,12 +119,12 @@ def engine_rate(t_e, t_cl, j_e):
 
 
 @jit_inline
-def upshift_running(p, src, gearbox_in, shift_timer):
+def upshift_running(p, src, gearbox_in: Gearbox, shift_timer):
     """Whether an automatic upshift's phases run this step (wheel model, engine running):
     one that starts now (the gear one up, the shift timer set), or one under way in the
     same gear."""
-    gear, _, engine_mode, automatic, _ = gearbox_in
-    if p[P.F_WHEELS] <= 0.5 or not automatic or engine_mode != ENGINE_RUNNING or gear < 2:
+    gear = gearbox_in.gear
+    if p[P.F_WHEELS] <= 0.5 or not gearbox_in.automatic or gearbox_in.engine_mode != ENGINE_RUNNING or gear < 2:
         return False
     old = int(src[S.GEAR])
     if gear == old + 1 and shift_timer > 0.0 and src[S.SHIFT_TIMER] <= 0.0:
@@ -132,41 +133,45 @@ def upshift_running(p, src, gearbox_in, shift_timer):
 
 
 @jit_inline
-def upshift_phase(p, tab, src, gear, t_request, w_e, w_in, shift_timer, dt):
-    """An automatic upshift of the wheel model, clutch to clutch (:mod:`physics.shifts`):
-    (t_e, cap, the engine speed the clutch sees, the clutch mode, the gear whose ratio joins
-    engine and wheels this step, whether the shift ends this step).
+def upshift_phase(p, tab, src, gear, t_request, w_e, w_in, shift_timer, dt) -> Powertrain:
+    """An automatic upshift of the wheel model, clutch to clutch (:mod:`physics.shifts`), at
+    the driver's torque ``t_request``: the engine link, the clutch mode, the gear whose ratio
+    joins engine and wheels this step, whether the shift ends this step (the governor is set
+    by the caller).
 
     Torque phase (``shift_timer`` above ``inertia_phase_s``): the engine still locked to the
     old gear, the old gear's driveline passing the torque share the on-coming clutch has not
-    yet taken; inertia phase: the new gear's clutch slipping at the driver's torque, the
-    engine's torque cut by what brings it to the new gear's speed when the timer runs out;
-    it ends when the clutch locks on matched speeds."""
+    yet taken (the engine shows all it gives); inertia phase: the new gear's clutch slipping
+    at the driver's torque, the engine's torque cut by what brings it to the new gear's speed
+    when the timer runs out; it ends when the clutch locks on matched speeds."""
     t_torque = shift_timer - p[P.INERTIA_PHASE]
+    cap_max = p[P.CLUTCH_MAX_TORQUE]
     if t_torque > 0.0 and gear >= 2:
         progress = 1.0 - t_torque / p[P.TORQUE_PHASE]
         t_e = shifts.torque_phase_torque(t_request, progress, gear_ratio(p, gear - 1), gear_ratio(p, gear))
-        mode_old = int(src[S.CLUTCH_MODE])
-        return t_e, p[P.CLUTCH_MAX_TORQUE], w_e, mode_old, gear - 1, False
+        link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap_max, speed_radps=w_e, off=False)
+        return Powertrain(link, False, int(src[S.CLUTCH_MODE]), gear - 1, False, t_request)
     t_min, _ = engine_torque_phase(p, tab, w_e, ENGINE_RUNNING, 0.0)
     cap, t_e = shifts.inertia_phase(t_request, t_min, w_e - w_in, p[P.ENGINE_INERTIA], max(shift_timer, dt))
     if matched_speeds(p, w_e, w_in, cap, dt):
-        return t_request, p[P.CLUTCH_MAX_TORQUE], w_in, CLUTCH_LOCKED, gear, True
-    return t_e, cap, w_e, CLUTCH_SLIPPING, gear, False
+        link = EngineLink(torque_nm=t_request, clutch_capacity_nm=cap_max, speed_radps=w_in, off=False)
+        return Powertrain(link, False, CLUTCH_LOCKED, gear, True, t_request)
+    link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap, speed_radps=w_e, off=False)
+    return Powertrain(link, False, CLUTCH_SLIPPING, gear, False, t_e)
 
 
 @jit_inline
-def wheel_engine_phase(p, tab, src, u, gearbox_in, upshift, shift_timer, dt):
+def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer, dt) -> Powertrain:
     """The engine and clutch at the step's start: what the driven axle is joined to.
 
     Engine torque (the TCS factor on the pedal, the downshift flare), clutch capacity, and the
     automatic's clutch locking on matched speeds (docs/reference/equations.md#engine, #clutch),
     which ends a downshift as soon as the flare has brought the engine to the new gear's speed;
-    an automatic upshift in its phases (:func:`upshift_phase`). gearbox_in = (gear, clutch
-    mode, engine mode, automatic, shift interrupted). Returns ((t_e, cap, the engine speed
-    the clutch sees, engine off), governor at its limit, mode, the gear whose ratio joins
-    engine and wheels, whether the shift ends this step, the engine's own torque)."""
-    gear, mode, engine_mode, automatic, interrupted = gearbox_in
+    an automatic upshift in its phases (:func:`upshift_phase`)."""
+    gear = gearbox_in.gear
+    mode = gearbox_in.clutch_mode
+    engine_mode = gearbox_in.engine_mode
+    interrupted = gearbox_in.shift_interrupted
     w_e = src[S.ENGINE_SPEED]
     pedal = u[U.THROTTLE_PEDAL] * src[S.TCS]
     omega_driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
@@ -174,9 +179,9 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in, upshift, shift_timer, dt):
     if upshift:
         t_req, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, pedal)
         phase = upshift_phase(p, tab, src, gear, t_req, w_e, w_in, shift_timer, dt)
-        t_e, cap, w_e_joined, mode, gear_step, ends = phase
-        shown = t_req if gear_step != gear else t_e  # in the torque phase the engine gives it all
-        return (t_e, cap, w_e_joined, False), gov_at_limit, mode, gear_step, ends, shown
+        return Powertrain(
+            phase.link, gov_at_limit, phase.clutch_mode, phase.gear_joined, phase.shift_ends, phase.torque_shown_nm
+        )
     ends = False
     if interrupted and gear >= 1 and engine_mode == ENGINE_RUNNING:
         # a downshift ends once the flare has matched the speeds (the clutch then closes
@@ -187,9 +192,20 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in, upshift, shift_timer, dt):
     t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle)
     if interrupted and gear >= 1 and engine_mode == ENGINE_RUNNING:
         t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
-    cap, _ = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    cap, _ = clutch_capacity_phase(p, gearbox_in.automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
     w_e_joined = w_e  # the engine speed the clutch sees: the input speed once locked
-    if automatic and gear >= 1 and mode != CLUTCH_LOCKED and matched_speeds(p, w_e, w_in, cap, dt):
+    if gearbox_in.automatic and gear >= 1 and mode != CLUTCH_LOCKED and matched_speeds(p, w_e, w_in, cap, dt):
         mode = CLUTCH_LOCKED
         w_e_joined = w_in
-    return (t_e, cap, w_e_joined, engine_mode == ENGINE_OFF), gov_at_limit, mode, gear, ends, t_e
+    link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap, speed_radps=w_e_joined, off=engine_mode == ENGINE_OFF)
+    return Powertrain(link, gov_at_limit, mode, gear, ends, t_e)
+
+
+@jit_inline
+def shift_after_step(gearbox_in: Gearbox, upshift, pt: Powertrain, clutch_mode, shift_timer):
+    """(upshift still running, shift timer) after the wheels' step: an upshift ends when its
+    clutch has locked in the new gear, any shift when its phase said so (the timer then 0)."""
+    ends = pt.shift_ends or (upshift and pt.gear_joined == gearbox_in.gear and clutch_mode == CLUTCH_LOCKED)
+    if ends:
+        return False, 0.0
+    return upshift, shift_timer

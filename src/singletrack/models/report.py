@@ -12,6 +12,19 @@ import math
 from .._jit import jit_inline
 from ..params import P, gear_ratio
 from ..physics import clutch, driveline, lateral, resistance, tyre
+from ..records import (
+    Accelerations,
+    AxleLoads,
+    BrakeForces,
+    EngineState,
+    FrictionCapacity,
+    Kinematics,
+    Longitudinal,
+    Meters,
+    PatchSlip,
+    StepFlags,
+    TyreForces,
+)
 from ..signals import CLUTCH_LOCKED, CLUTCH_OPEN, CLUTCH_SLIPPING, S, U
 from .body import lateral_motion, sign
 from .brakes import brakes_phase
@@ -31,16 +44,27 @@ def thesis_clutch_mode(gear, pedal_eff):
 
 
 @jit_inline
-def slip_angles_phase(p, vx, vy, yaw_rate, delta):
+def slip_angles_phase(p, kin: Kinematics) -> PatchSlip:
     """Patch velocities and the report's small-angle slip angles on the velocity floor (eq. 3-1,
-    docs/reference/equations.md#slip-angles): (alpha1, alpha2, vfx, vfy, vrx, vry)."""
+    docs/reference/equations.md#slip-angles)."""
+    vx = kin.vx_mps
+    vy = kin.vy_mps
+    yaw_rate = kin.yaw_rate_radps
+    delta = kin.delta_rad
     a = p[P.CG_A]
     b = p[P.CG_B]
     vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
     vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
     u_eff = tyre.velocity_floor(vx, p[P.FLOOR_MIN], p[P.FLOOR_END])
     alpha1, alpha2 = tyre.slip_angles_small(vx, vy, yaw_rate, a, b, delta, u_eff)
-    return alpha1, alpha2, vfx, vfy, vrx, vry
+    return PatchSlip(
+        alpha_front_rad=alpha1,
+        alpha_rear_rad=alpha2,
+        v_front_x_mps=vfx,
+        v_front_y_mps=vfy,
+        v_rear_x_mps=vrx,
+        v_rear_y_mps=vry,
+    )
 
 
 @jit_inline
@@ -49,13 +73,20 @@ def peak_lateral_forces(p, mus):
     mass = p[P.MASS]
     g = p[P.GRAVITY]
     L = p[P.WHEELBASE]
-    return mus[0] * (mass * g * p[P.CG_B] / L), mus[1] * (mass * g * p[P.CG_A] / L)
+    return mus.mu_front * (mass * g * p[P.CG_B] / L), mus.mu_rear * (mass * g * p[P.CG_A] / L)
 
 
 @jit_inline
-def friction_capacities(p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed, limits):
+def friction_capacities(p, kin: Kinematics, grade, loads: AxleLoads, fb: BrakeForces, slip: PatchSlip, limits):
     """Static friction along x of each element (docs/reference/equations.md#brakes, #longitudinal-motion) and the
-    sliding forces of locked axles, limits = (mu1 F_z1, mu2 F_z2): (roll, cap1, cap2, s1x, s1y, s2x, s2y)."""
+    sliding forces of locked axles, limits = (mu1 F_z1, mu2 F_z2)."""
+    vx = kin.vx_mps
+    delta = kin.delta_rad
+    speed = math.sqrt(vx * vx + kin.vy_mps * kin.vy_mps)
+    fz1 = loads.fz_front_n
+    fz2 = loads.fz_rear_n
+    locked1 = fb.locked_front
+    locked2 = fb.locked_rear
     mass = p[P.MASS]
     lift = resistance.aero_lift(p[P.AIR_DENSITY], p[P.FRONTAL_AREA], p[P.CZ], vx)
     fz_total = resistance.total_normal_load(mass, p[P.GRAVITY], grade, lift)
@@ -69,31 +100,31 @@ def friction_capacities(p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx,
     s2x = 0.0
     s2y = 0.0
     if locked1:
-        s1x, s1y = tyre.sliding_force(limits[0], vfx, vfy)
+        s1x, s1y = tyre.sliding_force(limits[0], slip.v_front_x_mps, slip.v_front_y_mps)
         bx, by = lateral.front_force_body(s1x, s1y, delta)
         cap1 = abs(bx) if speed > 1e-9 else limits[0]
     else:
-        cap1 = fb1 * math.cos(delta)
+        cap1 = fb.front_n * math.cos(delta)
     if locked2:
-        s2x, s2y = tyre.sliding_force(limits[1], vrx, vry)
+        s2x, s2y = tyre.sliding_force(limits[1], slip.v_rear_x_mps, slip.v_rear_y_mps)
         cap2 = abs(s2x) if speed > 1e-9 else limits[1]
     else:
-        cap2 = fb2
-    return roll, cap1, cap2, s1x, s1y, s2x, s2y
+        cap2 = fb.rear_n
+    return FrictionCapacity(roll, cap1, cap2, s1x, s1y, s2x, s2y)
 
 
 @jit_inline
-def axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, locked1, locked2, s1y, s2y):
-    """Lateral axle forces: Magic Formula at the peaks ``d*_max``, or sliding when locked
+def axle_lateral_forces(p, slip: PatchSlip, peaks, fb: BrakeForces, fc: FrictionCapacity):
+    """Lateral axle forces: Magic Formula at the peaks (front, rear), or sliding when locked
     (docs/reference/equations.md#tyre-force): (fy1, fy2)."""
-    if locked1:
-        fy1 = s1y
+    if fb.locked_front:
+        fy1 = fc.slide_front_y_n
     else:
-        fy1, _ = tyre.magic_formula(alpha1, p[P.TF_B], p[P.TF_C], d1_max, p[P.TF_E])
-    if locked2:
-        fy2 = s2y
+        fy1, _ = tyre.magic_formula(slip.alpha_front_rad, p[P.TF_B], p[P.TF_C], peaks[0], p[P.TF_E])
+    if fb.locked_rear:
+        fy2 = fc.slide_rear_y_n
     else:
-        fy2, _ = tyre.magic_formula(alpha2, p[P.TR_B], p[P.TR_C], d2_max, p[P.TR_E])
+        fy2, _ = tyre.magic_formula(slip.alpha_rear_rad, p[P.TR_B], p[P.TR_C], peaks[1], p[P.TR_E])
     return fy1, fy2
 
 
@@ -110,10 +141,9 @@ def thesis_traction(p, gear, driven_locked, pedal_eff, t_e):
 
 
 @jit_inline
-def longitudinal_motion(p, stuck, vx, cos_d, f_trac, grade, drag, friction_cap, dt):
+def longitudinal_motion(p, stuck, vx, cos_d, f_trac, grade, drag, friction_cap, dt) -> Longitudinal:
     """u' with stiction (docs/reference/equations.md#longitudinal-motion): m u' = F_x1 cos d + F_x2 - R,
-    the friction elements (brakes, rolling resistance) holding a car at rest up to ``friction_cap``.
-    Returns (udot, vx_new, stuck_new, friction force)."""
+    the friction elements (brakes, rolling resistance) holding a car at rest up to ``friction_cap``."""
     mass = p[P.MASS]
     sgn_u = sign(vx)
     f_nonfric = (
@@ -123,31 +153,31 @@ def longitudinal_motion(p, stuck, vx, cos_d, f_trac, grade, drag, friction_cap, 
     )
     if stuck:
         if abs(f_nonfric) <= friction_cap:
-            return 0.0, 0.0, True, -f_nonfric
+            return Longitudinal(udot_mps2=0.0, vx_mps=0.0, stuck=True, friction_n=-f_nonfric)
         fric = -sign(f_nonfric) * friction_cap
         udot = (f_nonfric + fric) / mass
-        return udot, udot * dt, False, fric
+        return Longitudinal(udot_mps2=udot, vx_mps=udot * dt, stuck=False, friction_n=fric)
     fric = -sgn_u * friction_cap
     udot = (f_nonfric + fric) / mass
     vx_new = vx + udot * dt
     if vx_new * vx <= 0.0 and abs(f_nonfric) <= friction_cap:
         udot = -vx / dt
-        return udot, 0.0, True, udot * mass - f_nonfric
-    return udot, vx_new, False, fric
+        return Longitudinal(udot_mps2=udot, vx_mps=0.0, stuck=True, friction_n=udot * mass - f_nonfric)
+    return Longitudinal(udot_mps2=udot, vx_mps=vx_new, stuck=False, friction_n=fric)
 
 
 @jit_inline
-def applied_longitudinal_forces(p, share, limits, fbs, locked1, locked2, slides, at_rest, f_trac):
+def applied_longitudinal_forces(p, share, limits, fb: BrakeForces, fc: FrictionCapacity, at_rest, f_trac):
     """Longitudinal axle forces that reach the road (docs/reference/equations.md#brakes, #longitudinal-motion):
-    (fx1, fx2). share = friction force / its capacity; slides = (s1x, s2x)."""
-    if locked1:
-        fx1 = share * limits[0] if at_rest else slides[0]
+    (fx1, fx2). share = friction force / its capacity."""
+    if fb.locked_front:
+        fx1 = share * limits[0] if at_rest else fc.slide_front_x_n
     else:
-        fx1 = share * fbs[0]
-    if locked2:
-        fx2 = share * limits[1] if at_rest else slides[1]
+        fx1 = share * fb.front_n
+    if fb.locked_rear:
+        fx2 = share * limits[1] if at_rest else fc.slide_rear_x_n
     else:
-        fx2 = share * fbs[1]
+        fx2 = share * fb.rear_n
     if p[P.DRIVEN_REAR] > 0.5:
         fx2 += f_trac
     else:
@@ -161,54 +191,51 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     and, with ``advance``, the next state into ``x``. The engine turns with the wheels, the
     clutch is rigid (eq. 1-1), the tyres are the vehicle file's Magic Formula at the static
     axle loads, and the car is held at rest by its friction elements (stiction)."""
-    src, reset, gearbox_in, timers, road_in, kin0, loads = boundary_phase(p, x0, x, u, dt)
-    gear, mode, engine_mode, automatic, interrupted = gearbox_in
-    crank_time, shift_timer = timers
-    grade, bank, road_out, filters = road_in
-    (vx, vy, yaw_rate, delta), (fz1, fz2, drag) = kin0, loads
+    b = boundary_phase(p, x0, x, u, dt)
+    kin = b.kin
+    gear = b.gearbox.gear
     mus = road_friction_phase(p, u)
-    limits = (mus[0] * fz1, mus[1] * fz2)
+    limits = (mus.mu_front * b.loads.fz_front_n, mus.mu_rear * b.loads.fz_rear_n)
     ratio = gear_ratio(p, gear)
     to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
-    w_e = abs(driveline.input_speed(vx, to_engine, ratio))
-    t_e, _ = engine_torque_phase(p, tab, w_e, engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
-    fb1, fb2, locked1, locked2 = brakes_phase(p, u, fz1, fz2, limits)
-    driven_locked = locked2 if p[P.DRIVEN_REAR] > 0.5 else locked1
-    _, pedal_eff = clutch_capacity_phase(p, automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)
+    w_e = abs(driveline.input_speed(kin.vx_mps, to_engine, ratio))
+    interrupted = b.gearbox.shift_interrupted
+    t_e, _ = engine_torque_phase(p, tab, w_e, b.gearbox.engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
+    fb = brakes_phase(p, u, b.loads.fz_front_n, b.loads.fz_rear_n, limits)
+    driven_locked = fb.locked_rear if p[P.DRIVEN_REAR] > 0.5 else fb.locked_front
+    pedal = u[U.CLUTCH_PEDAL]
+    _, pedal_eff = clutch_capacity_phase(p, b.gearbox.automatic, interrupted, pedal, w_e, b.gearbox.clutch_mode)
     mode = thesis_clutch_mode(gear, pedal_eff)
 
-    speed = math.sqrt(vx * vx + vy * vy)
-    alpha1, alpha2, vfx, vfy, vrx, vry = slip_angles_phase(p, vx, vy, yaw_rate, delta)
-    stuck = src[S.STUCK] > 0.5 or vx == 0.0
-    roll, cap1, cap2, s1x, s1y, s2x, s2y = friction_capacities(
-        p, vx, grade, fz1, fz2, fb1, fb2, locked1, locked2, vfx, vfy, vrx, vry, delta, speed, limits
-    )
-    d1_max, d2_max = peak_lateral_forces(p, mus)
+    slip = slip_angles_phase(p, kin)
+    fc = friction_capacities(p, kin, b.road.grade_rad, b.loads, fb, slip, limits)
     f_trac = thesis_traction(p, gear, driven_locked, pedal_eff, t_e)
-    fy1, fy2 = axle_lateral_forces(p, alpha1, alpha2, d1_max, d2_max, locked1, locked2, s1y, s2y)
-    friction_cap = cap1 + cap2 + roll
-    udot, vx_new, stuck_new, fric = longitudinal_motion(
-        p, stuck, vx, math.cos(delta), f_trac, grade, drag, friction_cap, dt
-    )
+    fy1, fy2 = axle_lateral_forces(p, slip, peak_lateral_forces(p, mus), fb, fc)
+    friction_cap = fc.front_n + fc.rear_n + fc.roll_n
+    stuck = b.src[S.STUCK] > 0.5 or kin.vx_mps == 0.0
+    cos_d = math.cos(kin.delta_rad)
+    lon = longitudinal_motion(p, stuck, kin.vx_mps, cos_d, f_trac, b.road.grade_rad, b.loads.drag_n, friction_cap, dt)
 
-    w_in_new = 0.0 if driven_locked else driveline.input_speed(vx_new, to_engine, ratio)
+    w_in_new = 0.0 if driven_locked else driveline.input_speed(lon.vx_mps, to_engine, ratio)
     engine_mode, crank_time, w_e_new = engine_mode_phase(
-        p, engine_mode, crank_time, w_e, abs(w_in_new), False, mode, dt
+        p, b.gearbox.engine_mode, b.crank_time_s, w_e, abs(w_in_new), False, mode, dt
     )
-    share = fric / friction_cap if friction_cap > 0.0 else 0.0
-    at_rest = stuck_new or speed <= 1e-9
-    fx1, fx2 = applied_longitudinal_forces(p, share, limits, (fb1, fb2), locked1, locked2, (s1x, s2x), at_rest, f_trac)
-    vy_dot, r_dot, vy_new, r_new, fy1, fyb1, fy2 = lateral_motion(
-        p, vx, vy, yaw_rate, delta, fx1, fx2, fy1, fy2, limits, bank, 1.0, stuck_new, dt
-    )
+    share = lon.friction_n / friction_cap if friction_cap > 0.0 else 0.0
+    at_rest = lon.stuck or math.sqrt(kin.vx_mps * kin.vx_mps + kin.vy_mps * kin.vy_mps) <= 1e-9
+    fx1, fx2 = applied_longitudinal_forces(p, share, limits, fb, fc, at_rest, f_trac)
+    lat = lateral_motion(p, kin, fx1, fx2, fy1, fy2, limits, b.road.bank_rad, 1.0, lon.stuck, dt)
 
-    wheel = 0.0 if driven_locked else vx / p[P.WHEEL_RADIUS]
-    kinematics = (delta, vx, vy, yaw_rate, udot, vy_dot, r_dot)
-    meters = (wheel, w_e, t_e, fb1 + fb2, gear, mode)
-    forces = (fx1, fx2, fy1, fyb1, fy2, fz1, fz2, 0.0)
-    write_outputs(p, src, y, x[S.STEP_COUNT] * dt, kinematics, road_out, meters, forces, (alpha1, alpha2))
+    wheel = 0.0 if driven_locked else kin.vx_mps / p[P.WHEEL_RADIUS]
+    meters = Meters(wheel, w_e, t_e, fb.front_n + fb.rear_n, gear, mode)
+    forces = TyreForces(
+        fx1, fx2, lat.fy_front_n, lat.fy_front_body_n, lat.fy_rear_n, b.loads.fz_front_n, b.loads.fz_rear_n
+    )
+    acc = Accelerations(ax_mps2=lon.udot_mps2, vy_dot_mps2=lat.vy_dot_mps2, r_dot_radps2=lat.r_dot_radps2)
+    alphas = (slip.alpha_front_rad, slip.alpha_rear_rad)
+    write_outputs(p, b.src, y, x[S.STEP_COUNT] * dt, kin, acc, b.road.pose, meters, forces, alphas)
     if not advance:
         return
-    powertrain = (w_e_new, engine_mode, crank_time, gear, mode, shift_timer)
-    flags = (stuck_new, udot, u[U.CONTACT_KEY] > 0.5, reset)
-    commit(src, x, x[S.STEP_COUNT], dt, (vx_new, vy_new, r_new), powertrain, flags, filters)
+    engine_state = EngineState(w_e_new, engine_mode, crank_time, gear, mode, b.shift_timer_s)
+    flags = StepFlags(stuck=lon.stuck, ax_mps2=lon.udot_mps2, key=u[U.CONTACT_KEY] > 0.5, reset=b.reset)
+    velocities = (lon.vx_mps, lat.vy_mps, lat.yaw_rate_radps)
+    commit(b.src, x, x[S.STEP_COUNT], dt, velocities, engine_state, flags, b.road.filters)

@@ -10,18 +10,18 @@ loads); docs/model.md "Road friction per axle", "Limit balance". SI units: rad, 
 from .._jit import jit_inline
 from ..params import P
 from ..physics import brakes, load_transfer, resistance, road
+from ..records import AxleFriction, AxleLoads, Road, RoadFilters, RoadPose
 from ..signals import S, U
 
 
 @jit_inline
-def road_phase(p, src, u, dt):
+def road_phase(p, src, u, dt) -> Road:
     """Grade, bank, the body's pose and the filtered road motion (docs/reference/inputs-outputs.md#inputs,
-    #outputs): (grade, bank, road outputs, filters).
+    #outputs).
 
     The body has no suspension: its pitch, roll and height are the road's under the four
-    tyres, in ISO axes like the rates. Road outputs = (pitch = -grade (nose down +), roll =
-    bank (right side down +), the CoG's road height, vz, az, pitch_rate, pitch_acc, roll_rate,
-    roll_acc); filters = the six filter states after this step."""
+    tyres, in ISO axes like the rates: pitch = -grade (nose down +), roll = bank (right side
+    down +), the CoG's road height; the filters are the six filter states after this step."""
     z_fr = u[U.Z_FR]
     z_fl = u[U.Z_FL]
     z_rr = u[U.Z_RR]
@@ -30,31 +30,55 @@ def road_phase(p, src, u, dt):
     bank = road.bank_angle(z_fr, z_fl, z_rr, z_rl, p[P.TRACK_F], p[P.TRACK_R])
     z_cg = road.cg_height(z_fr, z_fl, z_rr, z_rl, p[P.CG_A], p[P.CG_B])
     if src[S.ROAD_INIT] < 0.5:
-        zf0, dzf0, pf0, dpf0, rf0, drf0 = z_cg, 0.0, -grade, 0.0, bank, 0.0
+        f0 = RoadFilters(z_m=z_cg, dz_mps=0.0, pitch_rad=-grade, dpitch_radps=0.0, roll_rad=bank, droll_radps=0.0)
     else:
-        zf0, dzf0 = src[S.ZCG_F], src[S.DZCG_F]
-        pf0, dpf0 = src[S.PITCH_F], src[S.DPITCH_F]
-        rf0, drf0 = src[S.ROLL_F], src[S.DROLL_F]
+        f0 = RoadFilters(
+            z_m=src[S.ZCG_F],
+            dz_mps=src[S.DZCG_F],
+            pitch_rad=src[S.PITCH_F],
+            dpitch_radps=src[S.DPITCH_F],
+            roll_rad=src[S.ROLL_F],
+            droll_radps=src[S.DROLL_F],
+        )
     tau = road.filter_time_constant(dt)
-    vz, az, zf, dzf = road.filtered_derivatives(z_cg, zf0, dzf0, tau, dt)
-    pitch_rate, pitch_acc, pf, dpf = road.filtered_derivatives(-grade, pf0, dpf0, tau, dt)
-    roll_rate, roll_acc, rf, drf = road.filtered_derivatives(bank, rf0, drf0, tau, dt)
-    road_out = (-grade, bank, z_cg, vz, az, pitch_rate, pitch_acc, roll_rate, roll_acc)
-    return grade, bank, road_out, (zf, dzf, pf, dpf, rf, drf)
+    heave = road.filtered_derivatives(z_cg, f0.z_m, f0.dz_mps, tau, dt)
+    pitch = road.filtered_derivatives(-grade, f0.pitch_rad, f0.dpitch_radps, tau, dt)
+    roll = road.filtered_derivatives(bank, f0.roll_rad, f0.droll_radps, tau, dt)
+    pose = RoadPose(
+        pitch_rad=-grade,
+        roll_rad=bank,
+        z_cg_m=z_cg,
+        vz_mps=heave.rate,
+        az_mps2=heave.acceleration,
+        pitch_rate_radps=pitch.rate,
+        pitch_acc_radps2=pitch.acceleration,
+        roll_rate_radps=roll.rate,
+        roll_acc_radps2=roll.acceleration,
+    )
+    filters = RoadFilters(
+        z_m=heave.value,
+        dz_mps=heave.derivative,
+        pitch_rad=pitch.value,
+        dpitch_radps=pitch.derivative,
+        roll_rad=roll.value,
+        droll_radps=roll.derivative,
+    )
+    return Road(grade_rad=grade, bank_rad=bank, pose=pose, filters=filters)
 
 
 @jit_inline
-def road_friction_phase(p, u):
-    """The road friction under each axle this step, (mu1, mu2): the cockpit inputs
+def road_friction_phase(p, u) -> AxleFriction:
+    """The road friction under each axle this step: the cockpit inputs
     road_friction_front / road_friction_rear, or the vehicle's where they are 0
     (docs/model.md "Road friction per axle")."""
     mu = p[P.MU]
-    return road.axle_friction(u[U.ROAD_FRICTION_FRONT], mu), road.axle_friction(u[U.ROAD_FRICTION_REAR], mu)
+    front = road.axle_friction(u[U.ROAD_FRICTION_FRONT], mu)
+    return AxleFriction(mu_front=front, mu_rear=road.axle_friction(u[U.ROAD_FRICTION_REAR], mu))
 
 
 @jit_inline
-def loads_phase(p, vx, ax_prev, grade, bank):
-    """Axle loads from the previous step's a_x (docs/reference/equations.md#brakes): (fz1, fz2, aero drag)."""
+def loads_phase(p, vx, ax_prev, grade, bank) -> AxleLoads:
+    """Axle loads from the previous step's a_x and the aero drag (docs/reference/equations.md#brakes)."""
     rho = p[P.AIR_DENSITY]
     area = p[P.FRONTAL_AREA]
     lift = resistance.aero_lift(rho, area, p[P.CZ], vx)
@@ -68,7 +92,7 @@ def loads_phase(p, vx, ax_prev, grade, bank):
         fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], ax_prev, grade, bank, lift, pitch_moment)
     else:
         fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], ax_prev, 0.0, 0.0, 0.0, 0.0)
-    return max(fz1, 0.0), max(fz2, 0.0), drag
+    return AxleLoads(fz_front_n=max(fz1, 0.0), fz_rear_n=max(fz2, 0.0), drag_n=drag)
 
 
 @jit_inline

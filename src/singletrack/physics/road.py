@@ -3,6 +3,7 @@
 import math
 
 from .._jit import jit
+from ..records import FilteredSignal
 
 
 @jit
@@ -33,12 +34,12 @@ def filter_time_constant(dt):
 def filtered_derivatives(signal, filtered, d_filtered, tau, dt):
     """First and second derivative of a sampled signal through one-pole filters.
 
-    Returns (d1, d2, filtered_next, d_filtered_next); a piecewise-linear signal
-    gives no spike, only a smooth step of the derivative.
+    Returns the rate d1, the acceleration d2 and the two filter states after the step; a
+    piecewise-linear signal gives no spike, only a smooth step of the derivative.
     """
     d1 = (signal - filtered) / tau
     d2 = (d1 - d_filtered) / tau
-    return d1, d2, filtered + dt * d1, d_filtered + dt * d2
+    return FilteredSignal(rate=d1, acceleration=d2, value=filtered + dt * d1, derivative=d_filtered + dt * d2)
 
 
 @jit

@@ -14,7 +14,7 @@ cos(pi |v_cx| / v_low)) / 2, which damps the wheel-tyre spring at rest, and the 
 damper d_c = k_cx / C_kappa in parallel with the carcass spring (``carcass_damping``):
 sigma (1 + d_c |v_cx|) dkappa'/dt + |v_cx| kappa' = omega r - v_cx and kappa_eff =
 (kappa' + (d + d_c)(omega r - v_cx)) / (1 + d_c |v_cx|), which damps the wheel on that
-spring at any speed (vehicle.py passes sigma (1 + d_c |v|) and k / (1 + d_c |v|) here).
+spring at any speed (models/axles.py passes sigma (1 + d_c |v|) and k / (1 + d_c |v|) here).
 
 The wheel-slip loop is stiff (sqrt(C r^2 / (J sigma)) ~ 150 rad/s at rest, |v_cx|/sigma ~
 200 1/s at 60 m/s), so it is advanced by backward Euler, linear in (omega, kappa') with the
@@ -25,6 +25,7 @@ tyre force F_x = k kappa_eff, k the secant stiffness F_x/kappa_eff of the previo
 import math
 
 from .._jit import jit
+from ..records import WheelStep
 
 
 @jit
@@ -68,7 +69,8 @@ def locked_step(omega0, kappa0, v_cx, r, inertia, t_drive, k, d, sigma, dt):
 
 @jit
 def wheel_step(omega0, kappa0, v_cx, r, inertia, t_drive, t_friction, k, d, sigma, dt):
-    """(omega, kappa', locked, friction torque) of an axle after ``dt``.
+    """The axle's spin omega [rad/s], transient slip kappa', whether it is held at 0 and the
+    friction torque [N m] after ``dt``.
 
     ``t_friction`` >= 0 is the capacity of the brakes and rolling resistance. A turning
     wheel gets it against its spin; a wheel that would stop within the step, or stands,
@@ -78,13 +80,13 @@ def wheel_step(omega0, kappa0, v_cx, r, inertia, t_drive, t_friction, k, d, sigm
         t_fr = -t_friction if omega0 > 0.0 else t_friction
         omega1, kappa1 = free_step(omega0, kappa0, v_cx, r, inertia, t_drive + t_fr, k, d, sigma, dt)
         if omega1 * omega0 > 0.0:
-            return omega1, kappa1, False, t_fr
+            return WheelStep(omega_radps=omega1, kappa=kappa1, locked=False, friction_nm=t_fr)
     kappa1, needed = locked_step(omega0, kappa0, v_cx, r, inertia, t_drive, k, d, sigma, dt)
     if abs(needed) <= t_friction:
-        return 0.0, kappa1, True, needed
+        return WheelStep(omega_radps=0.0, kappa=kappa1, locked=True, friction_nm=needed)
     t_fr = t_friction if needed > 0.0 else -t_friction
     omega1, kappa1 = free_step(omega0, kappa0, v_cx, r, inertia, t_drive + t_fr, k, d, sigma, dt)
-    return omega1, kappa1, False, t_fr
+    return WheelStep(omega_radps=omega1, kappa=kappa1, locked=False, friction_nm=t_fr)
 
 
 @jit
@@ -124,7 +126,7 @@ def unwound_slip(kappa0, sigma_old, sigma_new, v_slip):
 
 
 #: Least k / C_kappa the relaxation length is scaled by (a division guard: the slip cap
-#: KAPPA_MAX of vehicle.py gives about 6e-5 on the default tyres).
+#: KAPPA_MAX of models/axles.py gives about 6e-5 on the default tyres).
 SECANT_RATIO_MIN = 1e-7
 
 

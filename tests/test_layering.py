@@ -121,3 +121,75 @@ def test_the_old_tracks_module_name_still_imports_the_same_objects():
 
     for name in ("Track", "Projection", "TrackError", "LapTimer", "ConeCounter", "load_track", "track_from_dict"):
         assert getattr(old, name) is getattr(new, name)
+
+
+#: The arrays a phase reads by index (parameters, state, inputs, outputs, tables).
+STEP_ARRAYS = {"p", "x", "x0", "xn", "u", "y", "src", "c", "tab"}
+
+
+def positional_passing(name: str) -> list[str]:
+    """Where module ``name`` unpacks more than three values positionally, or reads a tuple
+    by a constant index (an array named in STEP_ARRAYS, or its shape, is not a tuple)."""
+    found = []
+    for node in ast.walk(ast.parse(MODULES[name].read_text(encoding="utf-8"))):
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.For) else []
+        found += [
+            f"{name}:{t.lineno} unpacks {len(t.elts)}" for t in targets if isinstance(t, ast.Tuple) and len(t.elts) > 3
+        ]
+        if (
+            isinstance(node, ast.Subscript)
+            and isinstance(node.slice, ast.Constant)
+            and isinstance(node.slice.value, int)
+        ):
+            base = node.value
+            array = isinstance(base, ast.Name) and base.id in STEP_ARRAYS
+            shape = isinstance(base, ast.Attribute) and base.attr == "shape"
+            if not (array or shape):
+                found.append(f"{name}:{node.lineno} {ast.unparse(node)}")
+    return found
+
+
+def test_the_phases_pass_named_records():
+    phases = [m for m in MODULES if m.startswith("singletrack.models")] + ["singletrack.vehicle"]
+    assert len(phases) > 8
+    assert [w for m in phases for w in positional_passing(m)] == []
+
+
+def test_the_positional_check_sees_an_unpacking_and_an_index(tmp_path):
+    source = "def f(q):\n    a, b, c, d = q\n    return q[2] + src[1] + c.shape[0]\n"
+    path = tmp_path / "probe.py"
+    path.write_text(source, encoding="utf-8")
+    MODULES["probe"] = path
+    try:
+        assert positional_passing("probe") == ["probe:2 unpacks 4", "probe:3 q[2]"]
+    finally:
+        del MODULES["probe"]
+
+
+def defines_code(name: str) -> bool:
+    body = ast.parse(MODULES[name].read_text(encoding="utf-8")).body
+    return any(isinstance(n, (ast.FunctionDef, ast.ClassDef, ast.Assign)) for n in body)
+
+
+def test_the_compiled_step_is_in_the_cache_digest():
+    # singletrack._jit keys the compiled-code cache on the modules that name _jit: every module
+    # the step is made of must, or an edit to it would run the old compiled step
+    from singletrack._jit import COMPILE_TIME_MODULES
+
+    step = {"singletrack.vehicle", "singletrack.records"} | {
+        m for m in MODULES if m.startswith(("singletrack.models", "singletrack.physics")) and defines_code(m)
+    }
+    missing = [
+        m
+        for m in sorted(step)
+        if b"_jit" not in MODULES[m].read_bytes() and MODULES[m].name not in COMPILE_TIME_MODULES
+    ]
+    assert missing == []
+
+
+def test_the_kernels_door_hands_out_the_models_steps():
+    from singletrack import vehicle
+    from singletrack.models import report, wheels
+
+    assert vehicle.evaluate is report.evaluate
+    assert vehicle.evaluate_wheels is wheels.evaluate_wheels

@@ -31,6 +31,21 @@ class FilteredSignal(NamedTuple):
     derivative: float
 
 
+class PerAxle(NamedTuple):
+    """One quantity of each axle, in the unit its name says where it is made (e.g. the
+    friction limits mu F_z [N], the measured slips)."""
+
+    front: float
+    rear: float
+
+
+class TransientForce(NamedTuple):
+    """An axle's transient side force: of the step, and after it (the next state)."""
+
+    fy_n: float
+    fy_end_n: float
+
+
 class Kinematics(NamedTuple):
     """The body's velocities at the step's start and the road wheel angle."""
 

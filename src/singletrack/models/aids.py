@@ -7,7 +7,7 @@ docs/model.md "ABS", "TCS". Factors and pressures 0..1, rates in 1/s, slips dime
 
 from .._jit import jit_inline
 from ..params import P
-from ..records import Aids
+from ..records import Aids, PerAxle
 from ..signals import S, U
 from .road import road_friction_phase
 
@@ -117,12 +117,12 @@ def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt) -> Aids:
     mus = road_friction_phase(p, u)  # the tyres' peak slip shrinks with the road's mu
     k1 = p[P.KAPPA_PEAK_F] * mus.mu_front
     k2 = p[P.KAPPA_PEAK_R] * mus.mu_rear
-    abs1 = abs_factor(src[S.ABS_FRONT], min(keffs[0], 0.0), ABS_TARGET * k1, braking, dt)
-    abs2 = abs_factor(src[S.ABS_REAR], min(keffs[1], 0.0), ABS_TARGET * k2, braking, dt)
+    abs1 = abs_factor(src[S.ABS_FRONT], min(keffs.front, 0.0), ABS_TARGET * k1, braking, dt)
+    abs2 = abs_factor(src[S.ABS_REAR], min(keffs.rear, 0.0), ABS_TARGET * k2, braking, dt)
     driven_rear = p[P.DRIVEN_REAR] > 0.5
     kd = k2 if driven_rear else k1
-    slip = max(keffs[1] if driven_rear else keffs[0], 0.0)
-    slip_prev = max(slips_prev[1] if driven_rear else slips_prev[0], 0.0)
+    slip = max(keffs.rear if driven_rear else keffs.front, 0.0)
+    slip_prev = max(slips_prev.rear if driven_rear else slips_prev.front, 0.0)
     engaged = p[P.TCS_ON] > 0.5 and u[U.THROTTLE_PEDAL] > 0.0
     w_e = src[S.ENGINE_SPEED]
     guard = closed and w_e < TCS_BRAKE_GUARD * p[P.IDLE_SPEED]
@@ -142,6 +142,6 @@ def sensed_slips(p, src, om1, om2, vfx, vrx):
     """What a wheel-speed sensor gives the driver aids: each wheel's kinematic slip after the
     step and at its start, ((front, rear), (front, rear))."""
     r_w = p[P.WHEEL_RADIUS]
-    after = ((om1 * r_w - vfx) / max(abs(vfx), 1.0), (om2 * r_w - vrx) / max(abs(vrx), 1.0))
+    after = PerAxle(front=(om1 * r_w - vfx) / max(abs(vfx), 1.0), rear=(om2 * r_w - vrx) / max(abs(vrx), 1.0))
     before_f = (src[S.OMEGA_FRONT] * r_w - vfx) / max(abs(vfx), 1.0)
-    return after, (before_f, (src[S.OMEGA_REAR] * r_w - vrx) / max(abs(vrx), 1.0))
+    return after, PerAxle(front=before_f, rear=(src[S.OMEGA_REAR] * r_w - vrx) / max(abs(vrx), 1.0))

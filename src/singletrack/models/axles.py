@@ -24,7 +24,9 @@ from ..records import (
     EngineLink,
     FrictionTorques,
     Kinematics,
+    PerAxle,
     SlipAngles,
+    TransientForce,
     WheelSlip,
 )
 from ..signals import CLUTCH_LOCKED, CLUTCH_OPEN, CLUTCH_SLIPPING, S
@@ -189,61 +191,83 @@ def with_engine_held(p, axle: Axle, cap, i_total) -> Axle:
 @jit_inline
 def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: WheelSlip, dt) -> DrivenAxle:
     """Driven axle joined to the engine through clutch, gearbox and final drive (docs/reference/equations.md#clutch,
-    docs/tyres.md): clutch locked, the engine's inertia is reflected onto the wheels; slipping, the
-    clutch passes its capacity towards the slower side."""
-    t_e = link.torque_nm
+    docs/tyres.md): clutch locked, the engine's inertia is reflected onto the wheels
+    (:func:`locked_clutch_step`); slipping, the clutch passes its capacity towards the slower
+    side (:func:`slipping_clutch_step`)."""
     cap = link.clutch_capacity_nm
     w_e = link.speed_radps
-    engine_off = link.off
-    ratio = gear_ratio(p, gear)
-    i_fd = p[P.FINAL_DRIVE]
-    i_total = ratio * i_fd
-    j_e = p[P.ENGINE_INERTIA]
+    i_total = gear_ratio(p, gear) * p[P.FINAL_DRIVE]
     j_axle = p[P.J_REAR] if axle.i_axle == 1 else p[P.J_FRONT]
-    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
     if gear == 0 or cap <= 0.0:
         free = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
-        return DrivenAxle(free, w_e + dt * engine_rate(t_e, 0.0, j_e), CLUTCH_OPEN)
-    w_in = slip.omega_radps * i_total
-    if engine_off and w_e == 0.0 and mode != CLUTCH_LOCKED:
+        return DrivenAxle(free, w_e + dt * engine_rate(link.torque_nm, 0.0, p[P.ENGINE_INERTIA]), CLUTCH_OPEN)
+    if link.off and w_e == 0.0 and mode != CLUTCH_LOCKED:
         standing = standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
         if standing.axle.omega_radps * i_total <= 0.0 or cap <= p[P.BREAKAWAY]:
             return standing
         # the engine's breakaway cannot hold the turning wheels and the clutch passes more
         # than it: the engine breaks away and the slipping clutch turns it (a bump start)
         mode = CLUTCH_SLIPPING
-    relock = True
     if mode == CLUTCH_LOCKED:
-        t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
-        j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
-        step = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
-        if engine_off and (w_e == 0.0 or step.omega_radps * slip.omega_radps <= 0.0):
-            # an engine that is off and stands, or stops with the wheels within the step, holds
-            # them with its breakaway torque (static friction: while it turns, only its drag)
-            step = axle_slip_step(p, c, with_engine_held(p, axle, cap, i_total), slip, t_drive, j_locked, dt)
-        w_new = step.omega_radps * i_total
-        t_needed = t_e - j_e * (w_new - w_e) / dt
-        if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
-            return DrivenAxle(step, w_new, CLUTCH_LOCKED)
-        if engine_off and w_new < 0.0:
-            # the engine, off, stops within the step rather than turn backwards: from then on
-            # it stands, and the clutch passes its breakaway (a friction on the wheels), not
-            # the clutch's whole capacity against an engine that cannot give it
-            return standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
-        t_cl = cap if t_needed > 0.0 else -cap
-        relock = False
-    else:
-        t_cl = clutch.slipping_torque(cap, w_e, w_in)
+        return locked_clutch_step(p, c, gear, link, axle, slip, j_axle, dt)
+    t_cl = clutch.slipping_torque(cap, w_e, slip.omega_radps * i_total)
+    return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, True, dt)
+
+
+@jit_inline
+def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, dt) -> DrivenAxle:
+    """The driven axle's step with the clutch locked: engine and wheels turn as one, the
+    engine's inertia reflected onto the wheels; the clutch stays locked while the torque that
+    needs is within its capacity, else it slips at its capacity this step."""
+    t_e = link.torque_nm
+    cap = link.clutch_capacity_nm
+    w_e = link.speed_radps
+    ratio = gear_ratio(p, gear)
+    i_fd = p[P.FINAL_DRIVE]
+    i_total = ratio * i_fd
+    j_e = p[P.ENGINE_INERTIA]
+    t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5)
+    j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
+    step = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
+    if link.off and (w_e == 0.0 or step.omega_radps * slip.omega_radps <= 0.0):
+        # an engine that is off and stands, or stops with the wheels within the step, holds
+        # them with its breakaway torque (static friction: while it turns, only its drag)
+        step = axle_slip_step(p, c, with_engine_held(p, axle, cap, i_total), slip, t_drive, j_locked, dt)
+    w_new = step.omega_radps * i_total
+    t_needed = t_e - j_e * (w_new - w_e) / dt
+    if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
+        return DrivenAxle(step, w_new, CLUTCH_LOCKED)
+    if link.off and w_new < 0.0:
+        # the engine, off, stops within the step rather than turn backwards: from then on
+        # it stands, and the clutch passes its breakaway (a friction on the wheels), not
+        # the clutch's whole capacity against an engine that cannot give it
+        return standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
+    t_cl = cap if t_needed > 0.0 else -cap
+    return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, False, dt)
+
+
+@jit_inline
+def slipping_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, t_cl, relock, dt):
+    """The driven axle's step with the clutch slipping at ``t_cl`` [N m]. With ``relock``, a
+    slip that closes within the step locks the clutch: the clutch is internal to engine and
+    wheels, so they lock at one speed with their angular momentum kept, the step taken locked
+    from the momentum-weighted speed when the torque the clutch passes for it is within its
+    capacity (the engine then moves by no more than its torques allow); else at the wheels'
+    speed, as the slipping step found it."""
+    t_e = link.torque_nm
+    cap = link.clutch_capacity_nm
+    w_e = link.speed_radps
+    ratio = gear_ratio(p, gear)
+    i_fd = p[P.FINAL_DRIVE]
+    i_total = ratio * i_fd
+    j_e = p[P.ENGINE_INERTIA]
+    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
+    w_in = slip.omega_radps * i_total
     t_drive = i_fd * gearbox.output_torque(t_cl, ratio, p[P.ETA], both_ways)
     step = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
     w_e_new = max(w_e + dt * engine_rate(t_e, t_cl, j_e), 0.0)
     w_in_new = step.omega_radps * i_total
     if relock and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
-        # The slip closes within the step. The clutch is internal to engine and wheels, so
-        # they lock at one speed with their angular momentum kept: the step is taken locked
-        # from the momentum-weighted speed, when the torque the clutch passes for it is
-        # within its capacity (the engine then moves by no more than its torques allow);
-        # else at the wheels' speed, as the slipping step found it.
         j_r = driveline.reflected_engine_inertia(j_e, i_total)
         om_joined = (j_axle * slip.omega_radps + j_r * w_e / i_total) / (j_axle + j_r)
         t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
@@ -276,12 +300,12 @@ def lateral_relaxation_phase(p, c, src, axles: Axles, angles: SlipAngles, axle1:
     w = tab_width(c)
     f1 = lateral_lag_axle(p, c, T.TYRE_FRONT * w, src[S.FY_FRONT], axles.front, axle1, angles.v_eff_front_mps, dt)
     f2 = lateral_lag_axle(p, c, T.TYRE_REAR * w, src[S.FY_REAR], axles.rear, axle2, angles.v_eff_rear_mps, dt)
-    return (f1[0], f2[0]), (f1[1], f2[1])
+    return PerAxle(front=f1.fy_n, rear=f2.fy_n), PerAxle(front=f1.fy_end_n, rear=f2.fy_end_n)
 
 
 @jit_inline
 def lateral_lag_axle(p, c, o, fy0, step: AxleStep, axle: Axle, v_eff, dt):
-    """(force of the step, force after it) of one axle's transient side force
+    """One axle's transient side force
     (lateral_relaxation_phase), from ``fy0`` at the step's start towards the PAC2002 force at
     the kinematic slip that ``step`` gives."""
     fy_ss = step.fy_n
@@ -294,8 +318,8 @@ def lateral_lag_axle(p, c, o, fy0, step: AxleStep, axle: Axle, v_eff, dt):
         ratio = min(max(fy_ss / (c_alpha * tan_a), wheels.SECANT_RATIO_MIN), 1.0)
     end, fy = wheels.relaxation_lag(fy0, fy_ss, v_eff, sigma * ratio, dt)
     if abs(end) <= abs(fy_ss) and abs(fy) <= abs(fy_ss):
-        return fy, end  # no more than the tyre gives at its slip: within the road's grip
+        return TransientForce(fy_n=fy, fy_end_n=end)  # no more than the tyre gives at its slip: within the grip
     peak = pac2002.axle_lateral_peak(fz, axle.dfz_n, axle.mu, c, o)
     fx = step.fx_n
     cap = math.sqrt(max(peak * peak - fx * fx, 0.0))
-    return min(max(fy, -cap), cap), min(max(end, -cap), cap)
+    return TransientForce(fy_n=min(max(fy, -cap), cap), fy_end_n=min(max(end, -cap), cap))

@@ -18,6 +18,7 @@ from ..records import (
     Drivetrain,
     Kinematics,
     LateralMotion,
+    PerAxle,
     RestHold,
     TyreForces,
     WheelSpin,
@@ -62,10 +63,10 @@ def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat
     )
     # front in its wheel frame: |F_y1| = |F_front,y - F_x1 sin d| / cos d within the ellipse
     off1 = fx1 * math.sin(delta)
-    lim1 = tyre.ellipse_lateral_capacity(limits[0], fx1) * math.cos(delta)
+    lim1 = tyre.ellipse_lateral_capacity(limits.front, fx1) * math.cos(delta)
     share_kin = min(
         lateral.friction_limited_share(f1_0 - off1, f1_1 - off1, lim1),
-        lateral.friction_limited_share(f2_0, f2_1, tyre.ellipse_lateral_capacity(limits[1], fx2)),
+        lateral.friction_limited_share(f2_0, f2_1, tyre.ellipse_lateral_capacity(limits.rear, fx2)),
     )
     return dyn_v + share_kin * kin_v, dyn_r + share_kin * kin_r
 
@@ -147,8 +148,8 @@ def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
     if engine_off and gear != 0 and cap > 0.0:
         extra = min(cap, p[P.BREAKAWAY]) * abs(gear_ratio(p, gear) * p[P.FINAL_DRIVE])
     if p[P.DRIVEN_REAR] > 0.5:
-        return t_fric1 / r, (t_fric2 + extra) / r
-    return (t_fric1 + extra) / r, t_fric2 / r
+        return PerAxle(front=t_fric1 / r, rear=(t_fric2 + extra) / r)
+    return PerAxle(front=(t_fric1 + extra) / r, rear=t_fric2 / r)
 
 
 @jit_inline
@@ -216,12 +217,12 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt) -> R
     f_other = p[P.MASS] * ax - fxb1 - fx2
     direction = -1.0 if f_other > 0.0 else 1.0
     # what each axle's tyre may push with once its wheel is stopped in this step
-    lo1, hi1 = stopped_hold(holds[0], om01, om1, j1, r, dt, direction)
-    lo2, hi2 = stopped_hold(holds[1], om02, om2, j2, r, dt, direction)
+    lo1, hi1 = stopped_hold(holds.front, om01, om1, j1, r, dt, direction)
+    lo2, hi2 = stopped_hold(holds.rear, om02, om2, j2, r, dt, direction)
     if hi1 < 0.0 and abs(om1 * r) > REST_ROLL or hi2 < 0.0 and abs(om2 * r) > REST_ROLL:
         return unheld
-    hi1 = min(max(hi1, 0.0), limits[0]) * cos_d
-    hi2 = min(max(hi2, 0.0), limits[1])
+    hi1 = min(max(hi1, 0.0), limits.front) * cos_d
+    hi2 = min(max(hi2, 0.0), limits.rear)
     lo1 = min(lo1 * cos_d, hi1)
     lo2 = min(lo2, hi2)
     need = abs(f_other)
@@ -274,12 +275,13 @@ def rest_phase(p, src, drivetrain: Drivetrain, kin, w_blend, at_rest, motion, fo
     hold = rest_hold(p, kin.vx_mps, motion.vx_mps, kin.delta_rad, fxs, fys, limits, spins, ax, holds, dt)
     vx_new = motion.vx_mps
     fx1, fy1, fx2 = hold.fx_front_n, hold.fy_front_n, hold.fx_rear_n
-    kept = fxs
+    kept_front, kept_rear = fxs
     if hold.held:
         vx_new = 0.0
         ax *= hold.moving
         spin = held_wheels(p, gear, mode, spin.engine_speed_radps, hold.fx_front_rest_n, hold.fx_rear_rest_n)
-        kept = (hold.fx_front_rest_n, hold.fx_rear_rest_n)  # the static part: the stop does not spring back
+        # the static part: the stop does not spring back
+        kept_front, kept_rear = hold.fx_front_rest_n, hold.fx_rear_rest_n
     vy_new = motion.vy_mps
     r_new = motion.yaw_rate_radps
     if (hold.held or at_rest) and w_blend == 0.0 and abs(vy_new) < REST_SNAP and abs(r_new) < REST_SNAP:
@@ -290,7 +292,7 @@ def rest_phase(p, src, drivetrain: Drivetrain, kin, w_blend, at_rest, motion, fo
     ax -= (1.0 - w_blend) * kin.vy_mps * kin.yaw_rate_radps
     after = BodyMotion(vx_new, vy_new, r_new, ax, motion.vy_dot_mps2, motion.r_dot_radps2)
     shown = TyreForces(fx1, fx2, fy1, forces.fy_front_body_n, forces.fy_rear_n, forces.fz_front_n, forces.fz_rear_n)
-    return BodyStep(motion=after, forces=shown, spin=spin, fx_kept_front_n=kept[0], fx_kept_rear_n=kept[1])
+    return BodyStep(motion=after, forces=shown, spin=spin, fx_kept_front_n=kept_front, fx_kept_rear_n=kept_rear)
 
 
 @jit_inline
@@ -321,9 +323,9 @@ def wheel_body_phase(
     fx1 = axles.front.fx_n
     fx2 = axles.rear.fx_n
     w_blend = lateral.blend_weight(math.sqrt(vx * vx + kin.vy_mps * kin.vy_mps), p[P.KIN_BELOW], p[P.DYN_ABOVE])
-    limits = (mus.mu_front * fz1, mus.mu_rear * fz2)
+    limits = PerAxle(front=mus.mu_front * fz1, rear=mus.mu_rear * fz2)
     at_rest = abs(vx) < REST_SNAP
-    lat = lateral_motion(p, kin, fx1, fx2, side[0], side[1], limits, b.road.bank_rad, w_blend, at_rest, dt)
+    lat = lateral_motion(p, kin, fx1, fx2, side.front, side.rear, limits, b.road.bank_rad, w_blend, at_rest, dt)
     rates = (lat.vy_dot_mps2, lat.yaw_rate_radps)
     resist = (b.road.grade_rad, b.loads.drag_n)
     vx_new, vy_new, ax = body_velocities(

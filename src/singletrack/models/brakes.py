@@ -22,8 +22,8 @@ def brakes_phase(p, u, fz1, fz2, limits) -> BrakeForces:
     demand2 = brakes.service_brake_demand(p[P.BRAKE_R], fz2, brake_pedal) + brakes.handbrake_demand(
         p[P.HANDBRAKE], fz2, u[U.HANDBRAKE]
     )
-    fb1, locked1 = brakes.saturate(demand1, limits[0])
-    fb2, locked2 = brakes.saturate(demand2, limits[1])
+    fb1, locked1 = brakes.saturate(demand1, limits.front)
+    fb2, locked2 = brakes.saturate(demand2, limits.rear)
     return BrakeForces(
         front_n=fb1, rear_n=fb2, locked_front=locked1 and demand1 > 0.0, locked_rear=locked2 and demand2 > 0.0
     )

@@ -20,6 +20,7 @@ from ..records import (
     EngineState,
     Kinematics,
     Meters,
+    PerAxle,
     RoadFilters,
     RoadPose,
     SlipAngles,
@@ -76,8 +77,8 @@ def write_force_outputs(p, y, vx, meters: Meters, forces: TyreForces, alphas):
     mz1 = tyre.self_aligning_torque(p[P.TRAIL], fy1)
     y[Y.YAW_MOMENT_NM] = lateral.yaw_moment(p[P.CG_A], p[P.CG_B], forces.fy_front_body_n, forces.fy_rear_n)
     y[Y.FRONT_ALIGNING_TORQUE_NM] = mz1
-    y[Y.ALPHA_FRONT_DEG] = alphas[0]
-    y[Y.ALPHA_REAR_DEG] = alphas[1]
+    y[Y.ALPHA_FRONT_DEG] = alphas.front
+    y[Y.ALPHA_REAR_DEG] = alphas.rear
     y[Y.FX_FRONT_N] = forces.fx_front_n
     y[Y.FX_REAR_N] = forces.fx_rear_n
     y[Y.FY_FRONT_N] = fy1
@@ -112,24 +113,25 @@ def write_wheel_row(
         gear=meters.gear,
         clutch_mode=shown,
     )
-    alphas = (math.atan(angles.tan_alpha_front), math.atan(angles.tan_alpha_rear))
+    alphas = PerAxle(front=math.atan(angles.tan_alpha_front), rear=math.atan(angles.tan_alpha_rear))
     # phi1 = 0: the aligning torque is PAC2002's, written over the trail model's below
     write_outputs(p, src, y, t, kin, acc, pose, powertrain, forces, alphas)
-    active = (aids.abs_front < 1.0 or aids.abs_rear < 1.0, aids.tcs < 1.0 or src[S.TCS_BRAKE] > 0.0)
-    write_wheel_outputs(p, src, y, mz1, forces.fy_front_n, keffs, active)
+    abs_active = aids.abs_front < 1.0 or aids.abs_rear < 1.0
+    tcs_active = aids.tcs < 1.0 or src[S.TCS_BRAKE] > 0.0
+    write_wheel_outputs(p, src, y, mz1, forces.fy_front_n, keffs, abs_active, tcs_active)
 
 
 @jit_inline
-def write_wheel_outputs(p, src, y, mz1, fy1, keffs, aids):
+def write_wheel_outputs(p, src, y, mz1, fy1, keffs, abs_active, tcs_active):
     """The wheel variant's own columns: PAC2002 aligning torque, wheel speeds, slips, aids."""
     y[Y.FRONT_ALIGNING_TORQUE_NM] = mz1
     y[Y.STEERING_TORQUE_NM] = tyre.steering_wheel_torque(mz1, p[P.MECH_TRAIL], fy1, p[P.STEER_RATIO])
     y[Y.WHEEL_SPEED_FRONT_RPM] = src[S.OMEGA_FRONT]
     y[Y.WHEEL_SPEED_REAR_RPM] = src[S.OMEGA_REAR]
-    y[Y.SLIP_RATIO_FRONT] = keffs[0]
-    y[Y.SLIP_RATIO_REAR] = keffs[1]
-    y[Y.ABS_ACTIVE] = 1.0 if aids[0] else 0.0
-    y[Y.TCS_ACTIVE] = 1.0 if aids[1] else 0.0
+    y[Y.SLIP_RATIO_FRONT] = keffs.front
+    y[Y.SLIP_RATIO_REAR] = keffs.rear
+    y[Y.ABS_ACTIVE] = 1.0 if abs_active else 0.0
+    y[Y.TCS_ACTIVE] = 1.0 if tcs_active else 0.0
 
 
 @jit_inline
@@ -201,7 +203,8 @@ def commit_wheel_states(xn, src, u, body: BodyStep, axles: Axles, side_end, upsh
     rear = WheelSlip(spin.omega_rear_radps, spin.kappa_rear, spin.kappa_eff_rear, body.fx_kept_rear_n)
     commit_wheels(xn, front, rear, aids)
     xn[S.FY_PREV] = body.forces.fy_front_body_n + body.forces.fy_rear_n
-    xn[S.FY_FRONT], xn[S.FY_REAR] = side_end
+    xn[S.FY_FRONT] = side_end.front
+    xn[S.FY_REAR] = side_end.rear
     xn[S.SIGMA_KAPPA_FRONT] = axles.sigma_kappa_front_m
     xn[S.SIGMA_KAPPA_REAR] = axles.sigma_kappa_rear_m
     xn[S.UPSHIFT] = 1.0 if upshift else 0.0

@@ -22,6 +22,7 @@ from ..records import (
     Longitudinal,
     Meters,
     PatchSlip,
+    PerAxle,
     StepFlags,
     TyreForces,
 )
@@ -73,7 +74,7 @@ def peak_lateral_forces(p, mus):
     mass = p[P.MASS]
     g = p[P.GRAVITY]
     L = p[P.WHEELBASE]
-    return mus.mu_front * (mass * g * p[P.CG_B] / L), mus.mu_rear * (mass * g * p[P.CG_A] / L)
+    return PerAxle(front=mus.mu_front * (mass * g * p[P.CG_B] / L), rear=mus.mu_rear * (mass * g * p[P.CG_A] / L))
 
 
 @jit_inline
@@ -100,14 +101,14 @@ def friction_capacities(p, kin: Kinematics, grade, loads: AxleLoads, fb: BrakeFo
     s2x = 0.0
     s2y = 0.0
     if locked1:
-        s1x, s1y = tyre.sliding_force(limits[0], slip.v_front_x_mps, slip.v_front_y_mps)
+        s1x, s1y = tyre.sliding_force(limits.front, slip.v_front_x_mps, slip.v_front_y_mps)
         bx, by = lateral.front_force_body(s1x, s1y, delta)
-        cap1 = abs(bx) if speed > 1e-9 else limits[0]
+        cap1 = abs(bx) if speed > 1e-9 else limits.front
     else:
         cap1 = fb.front_n * math.cos(delta)
     if locked2:
-        s2x, s2y = tyre.sliding_force(limits[1], slip.v_rear_x_mps, slip.v_rear_y_mps)
-        cap2 = abs(s2x) if speed > 1e-9 else limits[1]
+        s2x, s2y = tyre.sliding_force(limits.rear, slip.v_rear_x_mps, slip.v_rear_y_mps)
+        cap2 = abs(s2x) if speed > 1e-9 else limits.rear
     else:
         cap2 = fb.rear_n
     return FrictionCapacity(roll, cap1, cap2, s1x, s1y, s2x, s2y)
@@ -120,11 +121,11 @@ def axle_lateral_forces(p, slip: PatchSlip, peaks, fb: BrakeForces, fc: Friction
     if fb.locked_front:
         fy1 = fc.slide_front_y_n
     else:
-        fy1, _ = tyre.magic_formula(slip.alpha_front_rad, p[P.TF_B], p[P.TF_C], peaks[0], p[P.TF_E])
+        fy1, _ = tyre.magic_formula(slip.alpha_front_rad, p[P.TF_B], p[P.TF_C], peaks.front, p[P.TF_E])
     if fb.locked_rear:
         fy2 = fc.slide_rear_y_n
     else:
-        fy2, _ = tyre.magic_formula(slip.alpha_rear_rad, p[P.TR_B], p[P.TR_C], peaks[1], p[P.TR_E])
+        fy2, _ = tyre.magic_formula(slip.alpha_rear_rad, p[P.TR_B], p[P.TR_C], peaks.rear, p[P.TR_E])
     return fy1, fy2
 
 
@@ -171,11 +172,11 @@ def applied_longitudinal_forces(p, share, limits, fb: BrakeForces, fc: FrictionC
     """Longitudinal axle forces that reach the road (docs/reference/equations.md#brakes, #longitudinal-motion):
     (fx1, fx2). share = friction force / its capacity."""
     if fb.locked_front:
-        fx1 = share * limits[0] if at_rest else fc.slide_front_x_n
+        fx1 = share * limits.front if at_rest else fc.slide_front_x_n
     else:
         fx1 = share * fb.front_n
     if fb.locked_rear:
-        fx2 = share * limits[1] if at_rest else fc.slide_rear_x_n
+        fx2 = share * limits.rear if at_rest else fc.slide_rear_x_n
     else:
         fx2 = share * fb.rear_n
     if p[P.DRIVEN_REAR] > 0.5:
@@ -195,7 +196,7 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     kin = b.kin
     gear = b.gearbox.gear
     mus = road_friction_phase(p, u)
-    limits = (mus.mu_front * b.loads.fz_front_n, mus.mu_rear * b.loads.fz_rear_n)
+    limits = PerAxle(front=mus.mu_front * b.loads.fz_front_n, rear=mus.mu_rear * b.loads.fz_rear_n)
     ratio = gear_ratio(p, gear)
     to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
     w_e = abs(driveline.input_speed(kin.vx_mps, to_engine, ratio))
@@ -231,7 +232,7 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
         fx1, fx2, lat.fy_front_n, lat.fy_front_body_n, lat.fy_rear_n, b.loads.fz_front_n, b.loads.fz_rear_n
     )
     acc = Accelerations(ax_mps2=lon.udot_mps2, vy_dot_mps2=lat.vy_dot_mps2, r_dot_radps2=lat.r_dot_radps2)
-    alphas = (slip.alpha_front_rad, slip.alpha_rear_rad)
+    alphas = PerAxle(front=slip.alpha_front_rad, rear=slip.alpha_rear_rad)
     write_outputs(p, b.src, y, x[S.STEP_COUNT] * dt, kin, acc, b.road.pose, meters, forces, alphas)
     if not advance:
         return

@@ -8,7 +8,7 @@ import math
 
 from .._jit import jit_inline
 from ..params import P
-from ..records import Accelerations, Drivetrain, EngineState, StepFlags, WheelMeters
+from ..records import Accelerations, Drivetrain, EngineState, PerAxle, StepFlags, WheelMeters
 from ..signals import CLUTCH_LOCKED, ENGINE_OFF, S, U
 from .aids import driver_aids, sensed_slips
 from .axles import axles_at_start, lateral_relaxation_phase, wheel_axles_phase, wheel_slip_angles
@@ -65,7 +65,7 @@ def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
     m = body.motion
     acc = Accelerations(ax_mps2=m.ax_mps2, vy_dot_mps2=m.vy_dot_mps2, r_dot_radps2=m.r_dot_radps2)
     meters = WheelMeters(frictions.brake_force_n, gear, mode, pt.torque_shown_nm, cap)
-    keffs = (spin.kappa_eff_front, spin.kappa_eff_rear)
+    keffs = PerAxle(front=spin.kappa_eff_front, rear=spin.kappa_eff_rear)
     t = x[S.STEP_COUNT] * dt
     write_wheel_row(p, src, y, t, kin, acc, b.road.pose, meters, body.forces, angles, axles.front.mz_nm, keffs, aids)
     if not advance:

@@ -97,11 +97,91 @@ def test_understeer_gradient_is_written_once():
     assert [w.split(":")[0] for w in where] == ["singletrack.derived"]
 
 
+def _number(node: ast.AST, value: float) -> bool:
+    return isinstance(node, ast.Constant) and type(node.value) in (int, float) and node.value == value
+
+
+def _scaled_dot(node: ast.AST) -> bool:
+    """(a*b + c*d) * k or / k: a point's offset along a segment, in units of the segment."""
+
+    def dot(n: ast.AST) -> bool:
+        return (
+            isinstance(n, ast.BinOp)
+            and isinstance(n.op, ast.Add)
+            and all(isinstance(side, ast.BinOp) and isinstance(side.op, ast.Mult) for side in (n.left, n.right))
+        )
+
+    scaled = isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Mult, ast.Div))
+    return scaled and (dot(node.left) or dot(node.right))
+
+
+def projects_onto_a_segment(fn: ast.FunctionDef) -> bool:
+    """Whether ``fn`` clamps a scaled dot product to [0, 1] (the parameter t of a point's
+    projection onto a segment): by ``if t < 0 ... if t > 1`` or by a call with 0 or 1
+    (min/max, clip) on it."""
+    along = {
+        t.id
+        for n in ast.walk(fn)
+        if isinstance(n, ast.Assign) and _scaled_dot(n.value)
+        for t in n.targets
+        if isinstance(t, ast.Name)
+    }
+    low: set[str] = set()
+    high: set[str] = set()
+    for n in ast.walk(fn):
+        if isinstance(n, ast.Compare) and isinstance(n.left, ast.Name) and len(n.ops) == 1:
+            if isinstance(n.ops[0], (ast.Lt, ast.LtE)) and _number(n.comparators[0], 0):
+                low.add(n.left.id)
+            if isinstance(n.ops[0], (ast.Gt, ast.GtE)) and _number(n.comparators[0], 1):
+                high.add(n.left.id)
+        if isinstance(n, ast.Call) and any(_number(a, 0) or _number(a, 1) for a in n.args):
+            if any(_scaled_dot(a) or (isinstance(a, ast.Name) and a.id in along) for a in n.args):
+                return True
+    return bool(low & high & along)
+
+
+def test_the_segment_projection_detector_sees_the_usual_ways_of_writing_it():
+    written = [
+        "def f(px, x0, dx, py, y0, dy, ll):\n    t = ((px - x0) * dx + (py - y0) * dy) / ll\n"
+        "    if t < 0.0:\n        t = 0.0\n    elif t > 1.0:\n        t = 1.0\n    return t",
+        "def f(rx, dx, ry, dy, inv):\n    return min(max((rx * dx + ry * dy) * inv, 0.0), 1.0)",
+        "def f(rx, dx, ry, dy, ll):\n    t = (rx * dx + ry * dy) / ll\n    return np.clip(t, 0, 1)",
+    ]
+    for src in written:
+        assert projects_onto_a_segment(ast.parse(src).body[0]), src
+    assert not projects_onto_a_segment(ast.parse("def f(a, b):\n    return min(max(a * b, 0.0), 1.0)").body[0])
+
+
 def test_the_polyline_projection_is_written_once():
-    for fname in ("segment_projection", "project_global", "project_local"):
+    for fname in ("segment_projection", "nearest_segment", "project_global", "project_local"):
         assert [w.split(":")[0] for w in functions_named(fname)] == ["singletrack.tracks"], fname
+    found = [
+        f"{name}:{node.name}"
+        for name, path in MODULES.items()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        if isinstance(node, ast.FunctionDef) and projects_onto_a_segment(node)
+    ]
+    assert found == ["singletrack.tracks:segment_projection"]
+
+
+def calls_in(name: str) -> set[str]:
+    """The names of the functions and methods module ``name`` calls."""
+    return {
+        node.func.attr if isinstance(node.func, ast.Attribute) else node.func.id
+        for node in ast.walk(ast.parse(MODULES[name].read_text(encoding="utf-8")))
+        if isinstance(node, ast.Call) and isinstance(node.func, (ast.Attribute, ast.Name))
+    }
+
+
+def test_the_path_driver_and_the_drive_page_use_the_tracks_geometry():
     assert "singletrack.tracks" in imported_modules("singletrack.path_driver")
-    assert "segment_projection" in MODULES["singletrack.path_driver"].read_text(encoding="utf-8")
+    assert "nearest_segment" in calls_in("singletrack.path_driver")
+    assert "singletrack.tracks" in imported_modules("singletrack.drive.app")
+    assert {"axle_ground", "tyre_heights", "start_tyre_heights"} <= calls_in("singletrack.drive.app")
+    # nothing on the drive page's server side places points about the car itself
+    for name in MODULES:
+        if name.startswith("singletrack.drive."):
+            assert not {"cos", "sin"} & calls_in(name), name
 
 
 def test_the_gear_ratio_index_is_written_once():

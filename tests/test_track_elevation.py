@@ -144,15 +144,17 @@ def test_the_steepest_allowed_grade_loads():
 
 def test_tyre_heights_on_a_ramp_are_rise_over_run():
     grade = 0.05
-    k = keeper(ramp(grade))
-    zfr, zfl, zrr, zrl = k.tyre_heights(50.0, 0.0, 0.0)  # heading up the ramp
+    track = ramp(grade)
+    car = keeper(track).car
+    zfr, zfl, zrr, zrl = track.tyre_heights(car, 50.0, 0.0, 0.0)  # heading up the ramp
     assert (zfr, zfl) == pytest.approx((grade * (50.0 + A),) * 2)
     assert (zrr, zrl) == pytest.approx((grade * (50.0 - B),) * 2)
-    zfr, zfl, zrr, zrl = k.tyre_heights(50.0, 0.0, math.pi / 2)  # across it, heading +y: left is -x
+    zfr, zfl, zrr, zrl = track.tyre_heights(car, 50.0, 0.0, math.pi / 2)  # across it, heading +y: left is -x
     assert zfr - zfl == pytest.approx(grade * 2 * HALF_TRACKS[0])
     assert zrr - zrl == pytest.approx(grade * 2 * HALF_TRACKS[1])
-    assert k.start_heights() == pytest.approx((grade * A, grade * A, -grade * B, -grade * B))
-    assert keeper(load_track("skidpad")).tyre_heights(0.0, 0.0, 0.0) == (0.0, 0.0, 0.0, 0.0)
+    assert track.start_tyre_heights(car) == pytest.approx((grade * A, grade * A, -grade * B, -grade * B))
+    assert keeper(track).heights_m == pytest.approx((grade * A, grade * A, -grade * B, -grade * B))
+    assert load_track("skidpad").tyre_heights(car, 0.0, 0.0, 0.0) == (0.0, 0.0, 0.0, 0.0)
 
 
 def test_the_body_pitches_up_the_ramp_and_rolls_across_it():

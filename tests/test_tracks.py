@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from singletrack.tracks import TrackError, builtin_track_names, load_track, track_from_dict
+from singletrack.tracks import Footprint, TrackError, builtin_track_names, load_track, nearest_segment, track_from_dict
 from singletrack.validation.dlc import DoubleLaneChange
 
 
@@ -96,3 +96,55 @@ def test_bad_files_named(tmp_path):
         load_track(p)
     with pytest.raises(TrackError, match="not a built-in track"):
         load_track(tmp_path / "none.toml")
+
+
+# ---- the one polyline search and the car's footprint ---------------------------------------------
+
+
+def segment_distances(xs, ys, px, py):
+    """Distance of (px, py) to each segment, by numpy (an independent reference)."""
+    ax, ay, bx, by = xs[:-1], ys[:-1], xs[1:], ys[1:]
+    dx, dy = bx - ax, by - ay
+    t = np.clip(((px - ax) * dx + (py - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+    return np.hypot(ax + t * dx - px, ay + t * dy - py)
+
+
+def test_nearest_segment_on_points_and_on_rows_agree_with_a_brute_force_search():
+    track = load_track("handling_circuit")
+    xs = np.append(track.x_m, track.x_m[0])  # the closed line as points, the closing one included
+    ys = np.append(track.y_m, track.y_m[0])
+    rng = np.random.default_rng(3)
+    lo, hi = [min(xs) - 20.0, min(ys) - 20.0], [max(xs) + 20.0, max(ys) + 20.0]
+    for px, py in rng.uniform(lo, hi, (200, 2)):
+        d = segment_distances(xs, ys, px, py)
+        on_points, t = nearest_segment((xs, ys), False, 0, px, py, 0.0, math.inf, True)
+        on_rows, _ = nearest_segment(track.rows, True, 0, px, py, 0.0, math.inf, False)
+        for found in (on_points, on_rows, track.project(px, py).segment):  # a tie at a shared point may go either way
+            assert d[found] == pytest.approx(d.min(), abs=1e-9)
+        assert 0.0 <= t <= 1.0
+
+
+def test_nearest_segment_never_goes_back_and_looks_ahead_from_the_end_of_its_segment():
+    xs = np.arange(0.0, 101.0, 10.0)  # a straight line of ten 10 m segments along x
+    ys = np.zeros_like(xs)
+    # the point is over segment 2, the search starts at segment 5: without a window back it stays there
+    assert nearest_segment((xs, ys), False, 5, 25.0, 1.0, 0.0, 30.0, True)[0] == 5
+    assert nearest_segment((xs, ys), False, 5, 25.0, 1.0, 30.0, 30.0, True)[0] == 2
+    # a point over segment 9 from segment 5: 30 m beyond the end of segment 5 reaches segments 6..9
+    assert nearest_segment((xs, ys), False, 5, 95.0, 1.0, 0.0, 30.0, True)[0] == 9
+    # counted from the start of segment 5 the same 30 m reach segment 8 only
+    assert nearest_segment((xs, ys), False, 5, 95.0, 1.0, 0.0, 30.0, False)[0] == 8
+
+
+def test_the_footprint_puts_axles_and_tyres_about_the_cog():
+    car = Footprint(1.2, 1.5, (0.8, 0.7))
+    # heading +y (90 deg): ahead is +y, the car's left is -x
+    (fx, fy), (rx, ry) = car.axles(10.0, 20.0, math.pi / 2)
+    assert (fx, fy) == pytest.approx((10.0, 21.2)) and (rx, ry) == pytest.approx((10.0, 18.5))
+    fr, fl, rr, rl = car.tyres(10.0, 20.0, math.pi / 2)
+    assert fr == pytest.approx((10.8, 21.2)) and fl == pytest.approx((9.2, 21.2))
+    assert rr == pytest.approx((10.7, 18.5)) and rl == pytest.approx((9.3, 18.5))
+    skidpad = load_track("skidpad")
+    front, rear = skidpad.axle_ground(car, skidpad.start_x_m, skidpad.start_y_m, skidpad.start_heading_rad)
+    assert front[2] and rear[2]  # both axles on the road at the start pose
+    assert skidpad.start_tyre_heights(car) == (0.0, 0.0, 0.0, 0.0)  # a flat track

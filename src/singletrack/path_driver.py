@@ -22,15 +22,16 @@ import numpy as np
 from ._jit import jit
 from .derived import understeer_gradient
 from .params import P
-from .tracks import segment_projection
+from .tracks import nearest_segment
 
 #: Look-ahead distance = max(LOOKAHEAD_MIN_M, LOOKAHEAD_TIME_S * speed).
 LOOKAHEAD_TIME_S = 0.55
 LOOKAHEAD_MIN_M = 3.0
 #: Yaw-rate feedback: delta += YAW_FEEDBACK * (delta_ss(kappa) - delta_ss(r / V)).
 YAW_FEEDBACK = 1.0
-#: How far along the path ahead of its last place the driver searches for the nearest
-#: segment [m] (so a closed or self-crossing path is followed in order).
+#: How far along the path beyond the end of its last segment the driver searches for the
+#: nearest one [m], never back (:func:`tracks.nearest_segment`), so a closed or self-crossing
+#: path is followed in order.
 SEARCH_DISTANCE_M = 30.0
 
 # indices into the parameter array
@@ -63,44 +64,10 @@ def driver_params(
 
 
 @jit
-def _project(path_x, path_y, i, px, py):
-    """(squared distance, t in [0, 1]) of point (px, py) on segment i of the path
-    (:func:`tracks.segment_projection`)."""
-    x0 = path_x[i]
-    y0 = path_y[i]
-    dx = path_x[i + 1] - x0
-    dy = path_y[i + 1] - y0
-    ll = dx * dx + dy * dy
-    return segment_projection(px, py, x0, y0, dx, dy, 1.0 / ll if ll > 0.0 else 0.0)
-
-
-@jit
-def nearest_segment(path_x, path_y, px, py, cursor):
-    """Index of the segment nearest to (px, py), searched forward from ``cursor`` over
-    SEARCH_DISTANCE_M of path (the driver never goes back along the path and does not
-    jump ahead to a later pass, so a path may close or cross itself)."""
-    n_seg = path_x.shape[0] - 1
-    best = cursor
-    best_d = math.inf
-    ahead = 0.0
-    i = cursor
-    while i < n_seg and ahead <= SEARCH_DISTANCE_M:
-        d, _ = _project(path_x, path_y, i, px, py)
-        if d < best_d:
-            best_d = d
-            best = i
-        if i > cursor:
-            ahead += math.hypot(path_x[i + 1] - path_x[i], path_y[i + 1] - path_y[i])
-        i += 1
-    return best
-
-
-@jit
-def lookahead_point(path_x, path_y, seg, px, py, distance):
-    """The point a path length ``distance`` ahead of the projection of (px, py)
-    on segment ``seg``; past the end, straight on along the last segment."""
+def lookahead_point(path_x, path_y, seg, t, distance):
+    """The point a path length ``distance`` ahead of the point at ``t`` in [0, 1] along
+    segment ``seg``; past the end, straight on along the last segment."""
     n = path_x.shape[0]
-    _, t = _project(path_x, path_y, seg, px, py)
     x0 = path_x[seg]
     y0 = path_y[seg]
     dx = path_x[seg + 1] - x0
@@ -131,10 +98,10 @@ def pure_pursuit(path_x, path_y, q, x, y, heading, speed, yaw_rate, state):
     L = q[PD_WHEELBASE]
     xr = x - q[PD_CG_TO_REAR] * math.cos(heading)
     yr = y - q[PD_CG_TO_REAR] * math.sin(heading)
-    seg = nearest_segment(path_x, path_y, xr, yr, int(state[0]))
+    seg, t = nearest_segment((path_x, path_y), False, int(state[0]), xr, yr, 0.0, SEARCH_DISTANCE_M, True)
     state[0] = seg
     ld = max(q[PD_LOOKAHEAD_MIN], q[PD_LOOKAHEAD_TIME] * abs(speed))
-    tx, ty = lookahead_point(path_x, path_y, seg, xr, yr, ld)
+    tx, ty = lookahead_point(path_x, path_y, seg, t, ld)
     ex = tx - xr
     ey = ty - yr
     dist = math.sqrt(ex * ex + ey * ey)

@@ -28,7 +28,7 @@ cones with the same functions (this module sits on the top level, under both). A
 The centre line is a polyline; arc length ``s`` runs from its first point (for a closed track
 through the closing segment back to it, then wraps); the lateral offset is positive to the
 left of the direction of travel (ISO 8855, like ``y``). The projection of a point onto it is
-written once, compiled (:func:`segment_projection`, :func:`project_global`,
+written once, compiled (:func:`segment_projection`, :func:`nearest_segment`, :func:`project_global`,
 :func:`project_local` on the rows of :func:`track_rows`): ``Track.project``, the gym's kernel
 and the scenario path driver all use it.
 """
@@ -135,9 +135,37 @@ def segment_projection(px, py, x0, y0, dx, dy, inv_len2):
 
 
 @jit_inline
-def _segment_distance(tr, j, px, py):
-    """(squared distance, t in [0, 1]) of (px, py) to segment j of the track rows."""
-    return segment_projection(px, py, tr[TR_X, j], tr[TR_Y, j], tr[TR_DX, j], tr[TR_DY, j], tr[TR_INV_LEN2, j])
+def _segment_distance(line, j, px, py):
+    """(squared distance, t in [0, 1]) of (px, py) to segment j of ``line``: the track rows, or a
+    polyline's points as a tuple ``(xs, ys)`` (the path driver's path, which has no rows; the
+    compiler picks the branch by the argument's type)."""
+    if isinstance(line, tuple):
+        xs, ys = line
+        x0 = xs[j]
+        y0 = ys[j]
+        dx = xs[j + 1] - x0
+        dy = ys[j + 1] - y0
+        ll = dx * dx + dy * dy
+        return segment_projection(px, py, x0, y0, dx, dy, 1.0 / ll if ll > 0.0 else 0.0)
+    return segment_projection(
+        px, py, line[TR_X, j], line[TR_Y, j], line[TR_DX, j], line[TR_DY, j], line[TR_INV_LEN2, j]
+    )
+
+
+@jit_inline
+def _segment_length(line, j):
+    """Length of segment j of ``line`` (as :func:`_segment_distance`) [m]."""
+    if isinstance(line, tuple):
+        xs, ys = line
+        return math.hypot(xs[j + 1] - xs[j], ys[j + 1] - ys[j])
+    return line[TR_LEN, j]
+
+
+@jit_inline
+def _segment_count(line):
+    if isinstance(line, tuple):
+        return line[0].shape[0] - 1
+    return line.shape[1]
 
 
 @jit_inline
@@ -147,20 +175,61 @@ def _projection_of(tr, j, t, px, py):
     return tr[TR_S, j] + t * tr[TR_LEN, j], lateral, tr[TR_HEADING, j]
 
 
-@jit
-def project_global(tr, px, py):
-    """Nearest segment over the whole centre line: (segment, s, lateral, heading)."""
-    n = tr.shape[1]
-    best = 0
+@jit_inline
+def nearest_segment(line, closed, cursor, px, py, back_m, ahead_m, ahead_from_end):
+    """(segment, t in [0, 1]) of the segment of ``line`` nearest to (px, py), searched from
+    ``back_m`` behind segment ``cursor`` to ``ahead_m`` ahead of it (wrapping on a closed
+    line): the one polyline search of the tracks, the gym and the path driver. ``ahead_m``
+    counts from the start of segment ``cursor``, or from its end when ``ahead_from_end``; ties
+    go to the first segment searched. A car is so followed along its own pass of a line that
+    comes close to itself; ``back_m`` 0 never goes back, an infinite ``ahead_m`` from segment 0
+    searches the whole line."""
+    n = _segment_count(line)
+    start = cursor
+    back = 0.0
+    while back < back_m:
+        prev = start - 1
+        if prev < 0:
+            if not closed:
+                break
+            prev = n - 1
+        if prev == cursor:
+            break
+        back += _segment_length(line, prev)
+        start = prev
+    best = cursor
     best_d = math.inf
     best_t = 0.0
-    for j in range(n):
-        d, t = _segment_distance(tr, j, px, py)
+    j = start
+    passed = False
+    ahead = 0.0
+    for _ in range(n):
+        d, t = _segment_distance(line, j, px, py)
         if d < best_d:
             best_d = d
             best = j
             best_t = t
-    s, lat, head = _projection_of(tr, best, best_t, px, py)
+        if passed or (j == cursor and not ahead_from_end):
+            ahead += _segment_length(line, j)
+            if ahead > ahead_m:
+                break
+        if j == cursor:
+            passed = True
+        j += 1
+        if j >= n:
+            if not closed:
+                break
+            j = 0
+        if j == start:
+            break
+    return best, best_t
+
+
+@jit
+def project_global(tr, px, py):
+    """Nearest segment over the whole centre line: (segment, s, lateral, heading)."""
+    best, t = nearest_segment(tr, False, 0, px, py, 0.0, math.inf, False)
+    s, lat, head = _projection_of(tr, best, t, px, py)
     return best, s, lat, head
 
 
@@ -173,48 +242,10 @@ WINDOW_SPEED_MPS = 100.0
 
 @jit_inline
 def project_local(tr, closed, cursor, px, py, ahead_m):
-    """Nearest segment within WINDOW_BACK_M behind and ``ahead_m`` ahead of segment
-    ``cursor`` (wrapping on a closed track), so a car is followed along its own pass of a
-    track that comes close to itself: (segment, s, lateral, heading)."""
-    n = tr.shape[1]
-    start = cursor
-    back = 0.0
-    while back < WINDOW_BACK_M:
-        prev = start - 1
-        if prev < 0:
-            if not closed:
-                break
-            prev = n - 1
-        if prev == cursor:
-            break
-        back += tr[TR_LEN, prev]
-        start = prev
-    best = cursor
-    best_d = math.inf
-    best_t = 0.0
-    j = start
-    passed = False
-    ahead = 0.0
-    for _ in range(n):
-        d, t = _segment_distance(tr, j, px, py)
-        if d < best_d:
-            best_d = d
-            best = j
-            best_t = t
-        if j == cursor:
-            passed = True
-        if passed:
-            ahead += tr[TR_LEN, j]
-            if ahead > ahead_m:
-                break
-        j += 1
-        if j >= n:
-            if not closed:
-                break
-            j = 0
-        if j == start:
-            break
-    s, lat, head = _projection_of(tr, best, best_t, px, py)
+    """Nearest segment within WINDOW_BACK_M behind and ``ahead_m`` ahead of the start of
+    segment ``cursor`` (:func:`nearest_segment`): (segment, s, lateral, heading)."""
+    best, t = nearest_segment(tr, closed, cursor, px, py, WINDOW_BACK_M, ahead_m, False)
+    s, lat, head = _projection_of(tr, best, t, px, py)
     return best, s, lat, head
 
 
@@ -230,6 +261,31 @@ class Projection:
     lateral_m: float  # signed offset, + left of the direction of travel
     heading_rad: float  # direction of the centre line there
     segment: int  # index of the nearest segment
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """Where a car stands on the road relative to its CoG: the front axle ``a_m`` ahead along
+    the heading, the rear axle ``b_m`` behind, each axle's tyres half its track either side
+    (front, rear) [m]. The drive page reads the surfaces and the road heights there."""
+
+    a_m: float
+    b_m: float
+    half_tracks_m: tuple[float, float] = (0.75, 0.75)
+
+    def axles(self, x_m: float, y_m: float, heading_rad: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """((x, y) of the front axle's centre, (x, y) of the rear one's) for the CoG at this pose."""
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        return (x_m + self.a_m * c, y_m + self.a_m * s), (x_m - self.b_m * c, y_m - self.b_m * s)
+
+    def tyres(self, x_m: float, y_m: float, heading_rad: float) -> list[tuple[float, float]]:
+        """(x, y) of the fr, fl, rr, rl tyres for the CoG at this pose (+y of the car is left)."""
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        out = []
+        for lon, half in ((self.a_m, self.half_tracks_m[0]), (-self.b_m, self.half_tracks_m[1])):
+            for side in (-half, half):
+                out.append((x_m + lon * c - side * s, y_m + lon * s + side * c))
+        return out
 
 
 @dataclass(frozen=True)
@@ -369,6 +425,26 @@ class Track:
             return 0.0
         p = self.project(x_m, y_m)
         return self.elevation_along(p.s_m, p.segment)
+
+    def axle_ground(
+        self, car: Footprint, x_m: float, y_m: float, heading_rad: float
+    ) -> tuple[tuple[str, float, bool], tuple[str, float, bool]]:
+        """:meth:`ground` under the front and under the rear axle of ``car`` at this pose."""
+        front, rear = car.axles(x_m, y_m, heading_rad)
+        return self.ground(*front), self.ground(*rear)
+
+    def tyre_heights(
+        self, car: Footprint, x_m: float, y_m: float, heading_rad: float
+    ) -> tuple[float, float, float, float]:
+        """The road height under the fr, fl, rr, rl tyres of ``car`` at this pose [m]."""
+        if self.elevation_m is None:
+            return (0.0, 0.0, 0.0, 0.0)
+        fr, fl, rr, rl = (self.elevation_at(x, y) for x, y in car.tyres(x_m, y_m, heading_rad))
+        return fr, fl, rr, rl
+
+    def start_tyre_heights(self, car: Footprint) -> tuple[float, float, float, float]:
+        """:meth:`tyre_heights` at the start pose, where a new drive session puts the car."""
+        return self.tyre_heights(car, self.start_x_m, self.start_y_m, self.start_heading_rad)
 
     def elevation_along(self, s_m: float, segment: int) -> float:
         """Road height at arc length s on segment ``segment`` [m]."""

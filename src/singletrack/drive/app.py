@@ -66,7 +66,7 @@ from ..params import load_vehicle
 from ..realtime import protocol as pr
 from ..realtime.cockpit import Link
 from ..signals import INPUT_NAMES, OUTPUT_NAMES, U, Y
-from ..tracks import ConeCounter, LapTimer, Track, load_track
+from ..tracks import ConeCounter, Footprint, LapTimer, Track, load_track
 from . import devices as dev
 from .laps import LapBook, LapTrace
 
@@ -246,8 +246,8 @@ class TrackKeeper:
         self.track = track
         self.a_m = a_m
         self.b_m = b_m
-        self.half_tracks_m = half_tracks_m
-        self.heights_m = self.start_heights()  # under the fr, fl, rr, rl tyres
+        self.car = Footprint(a_m, b_m, half_tracks_m)
+        self.heights_m = track.start_tyre_heights(self.car)  # under the fr, fl, rr, rl tyres
         self.cones = cones
         self.laps = LapBook(LapTimer(track), best=best)
         self.surface_front = self.surface_rear = "road"
@@ -270,37 +270,19 @@ class TrackKeeper:
         self._next_t = t + TRACK_EVERY_S
         x, yy = float(y[Y.X_M]), float(y[Y.Y_M])
         heading = math.radians(float(y[Y.HEADING_DEG]))
-        c, s = math.cos(heading), math.sin(heading)
-        kind_f, mu_f, on_f = self.track.ground(x + self.a_m * c, yy + self.a_m * s)
-        kind_r, mu_r, on_r = self.track.ground(x - self.b_m * c, yy - self.b_m * s)
+        (kind_f, mu_f, on_f), (kind_r, mu_r, on_r) = self.track.axle_ground(self.car, x, yy, heading)
         self.surface_front, self.mu_front = kind_f, mu_f
         self.surface_rear, self.mu_rear = kind_r, mu_r
         self.off_track = not (on_f and on_r)
         if self.track.elevation_m is not None:
-            self.heights_m = self.tyre_heights(x, yy, heading)
+            self.heights_m = self.track.tyre_heights(self.car, x, yy, heading)
         self.laps.update(t, x, yy, heading, float(y[Y.VX_MPS]), self.off_track)
         if self.cones is not None:
             self.cones.update(x, yy, heading)
 
-    def tyre_heights(self, x_m: float, y_m: float, heading_rad: float) -> tuple[float, float, float, float]:
-        """The road height under the fr, fl, rr, rl tyres of a car at this pose [m]."""
-        c, s = math.cos(heading_rad), math.sin(heading_rad)
-        out = []
-        for lon, half in ((self.a_m, self.half_tracks_m[0]), (-self.b_m, self.half_tracks_m[1])):
-            for side in (-half, half):  # right, then left (+y is left)
-                out.append(self.track.elevation_at(x_m + lon * c - side * s, y_m + lon * s + side * c))
-        return out[0], out[1], out[2], out[3]
-
-    def start_heights(self) -> tuple[float, float, float, float]:
-        """The tyres' road heights at the track's start pose, where a new session puts the car."""
-        t = self.track
-        if t.elevation_m is None:
-            return (0.0, 0.0, 0.0, 0.0)
-        return self.tyre_heights(t.start_x_m, t.start_y_m, t.start_heading_rad)
-
     def restart(self) -> None:
         """A new server session: the laps begin again (the best one stays)."""
-        self.heights_m = self.start_heights()
+        self.heights_m = self.track.start_tyre_heights(self.car)
         self.laps.reset()
         if self.cones is not None:
             self.cones.reset()

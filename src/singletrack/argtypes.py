@@ -7,16 +7,26 @@ Ground floor of the command line: every ``*commands`` module imports from here, 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import TypeVar
 
 from .addresses import AddressError, parse_address
+
+N = TypeVar("N", int, float)
+
+
+def _parse(text: str, convert: Callable[[str], N], what: str) -> N:
+    """``text`` read by ``convert`` (``int`` or ``float``); argparse's one-line error naming
+    what was wanted else."""
+    try:
+        return convert(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
 
 
 def positive_float(text: str) -> float:
     """argparse type: a number > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    v = _parse(text, float, "a number")
     if not v > 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be positive")
     return v
@@ -24,10 +34,7 @@ def positive_float(text: str) -> float:
 
 def non_negative_float(text: str) -> float:
     """argparse type: a finite number >= 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    v = _parse(text, float, "a number")
     if not 0 <= v < float("inf"):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
     return v
@@ -39,10 +46,7 @@ def run_duration(text: str) -> float:
     in memory is refused later with the size it would need (docs/robustness.md)."""
     from .scenario import MAX_DURATION_S
 
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    v = _parse(text, float, "a number")
     if not 0 <= v <= MAX_DURATION_S:
         raise argparse.ArgumentTypeError(
             f"{text!r}: allowed 0 ... {MAX_DURATION_S:g} s (the range of a scenario's duration_s)"
@@ -52,10 +56,7 @@ def run_duration(text: str) -> float:
 
 def worker_count(text: str) -> int:
     """argparse type: a number of worker processes, a whole number 1-4096."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    n = _parse(text, int, "a whole number")
     if not 1 <= n <= 4096:
         raise argparse.ArgumentTypeError(f"{text!r}: allowed 1 ... 4096")
     return n
@@ -63,10 +64,7 @@ def worker_count(text: str) -> int:
 
 def port_number(text: str) -> int:
     """argparse type: a TCP/UDP port 0-65535 (0: any free port)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    v = _parse(text, int, "a port number")
     if not 0 <= v <= 65535:
         raise argparse.ArgumentTypeError(f"port {v} outside 0-65535")
     return v

@@ -214,27 +214,27 @@ def overview_figure(result: Result, plt=None):
     plt = plt or _mpl()
     t = result["time_s"]
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
-    a = axes[0, 0]
-    a.plot(t, result["vx_mps"], label="$V_x$ [m/s]")
-    a.plot(t, result["brake_force_n"] / 1000.0, label="brake force [kN]")
-    a.set_xlabel("time [s]")
-    a.set_ylabel("[m/s], [kN]")
-    a.set_title("longitudinal")
-    a.legend()
-    a = axes[0, 1]
-    a.plot(t, result["ay_mps2"], label="$a_y$ [m/s²]")
-    a.plot(t, result["yaw_rate_dps"], label="yaw rate [deg/s]")
-    a.set_xlabel("time [s]")
-    a.set_ylabel("[m/s²], [deg/s]")
-    a.set_title("lateral")
-    a.legend()
-    a = axes[1, 0]
-    a.plot(t, result["engine_speed_rpm"], label="engine speed [rpm]")
-    a.plot(t, result["gear"] * 1000.0, label="gear × 1000")
-    a.set_xlabel("time [s]")
-    a.set_ylabel("[rpm]")
-    a.set_title("engine and gear")
-    a.legend()
+    r = result
+    panels = (
+        (
+            "longitudinal",
+            "[m/s], [kN]",
+            ((r["vx_mps"], "$V_x$ [m/s]"), (r["brake_force_n"] / 1000.0, "brake force [kN]")),
+        ),
+        ("lateral", "[m/s²], [deg/s]", ((r["ay_mps2"], "$a_y$ [m/s²]"), (r["yaw_rate_dps"], "yaw rate [deg/s]"))),
+        (
+            "engine and gear",
+            "[rpm]",
+            ((r["engine_speed_rpm"], "engine speed [rpm]"), (r["gear"] * 1000.0, "gear × 1000")),
+        ),
+    )
+    for a, (title, unit, lines) in zip(axes.flat, panels, strict=False):
+        for values, label in lines:
+            a.plot(t, values, label=label)
+        a.set_xlabel("time [s]")
+        a.set_ylabel(unit)
+        a.set_title(title)
+        a.legend()
     a = axes[1, 1]
     a.plot(result["x_m"], result["y_m"])
     a.set_aspect("equal", adjustable="datalim")

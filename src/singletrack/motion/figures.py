@@ -98,36 +98,37 @@ def plot_cue(table: np.ndarray, summary: dict, out: Path, name: str, platform=No
     def col(n):
         return table[::step, ix[n]]
 
-    paths = []
-    fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
-    for ax, a in zip(axs, "xyz", strict=True):
-        ax.plot(t, col(f"car_f{a}_mps2"), label="car, at the driver's head", lw=1.1)
-        ax.plot(t, col(f"platform_f{a}_mps2"), label="platform, at the driver's head", lw=1.1)
-        ax.set_ylabel(f"$f_{a}$ [m/s²]")
-        ax.grid(True, alpha=0.3)
-    axs[0].set_title(f"{name}: specific force, car vs platform")
-    axs[0].legend(loc="best")
-    axs[-1].set_xlabel("time [s]")
-    paths.append(_save(fig, out / f"{name}_cue_specific_force.png", plt))
+    def car_and_platform(panels, labels: tuple[str, str], title: str, path: Path) -> Path:
+        """Three stacked panels over time, each the car's curve and the platform's."""
+        fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+        for ax, (ylabel, car, plat) in zip(axs, panels, strict=True):
+            ax.plot(t, col(car), label=labels[0], lw=1.1)
+            ax.plot(t, col(plat), label=labels[1], lw=1.1)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, alpha=0.3)
+        axs[0].set_title(title)
+        axs[0].legend(loc="best")
+        axs[-1].set_xlabel("time [s]")
+        return _save(fig, path, plt)
 
-    fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
-    for ax, (label, car, plat, unit) in zip(
-        axs,
-        (
-            ("surge", "perceived_car_fx_mps2", "perceived_platform_fx_mps2", "m/s²"),
-            ("sway", "perceived_car_fy_mps2", "perceived_platform_fy_mps2", "m/s²"),
-            ("yaw rate", "perceived_car_yaw_rate_dps", "perceived_platform_yaw_rate_dps", "deg/s"),
+    paths = [
+        car_and_platform(
+            [(f"$f_{a}$ [m/s²]", f"car_f{a}_mps2", f"platform_f{a}_mps2") for a in "xyz"],
+            ("car, at the driver's head", "platform, at the driver's head"),
+            f"{name}: specific force, car vs platform",
+            out / f"{name}_cue_specific_force.png",
         ),
-        strict=True,
-    ):
-        ax.plot(t, col(car), label="car", lw=1.1)
-        ax.plot(t, col(plat), label="platform", lw=1.1)
-        ax.set_ylabel(f"perceived {label} [{unit}]")
-        ax.grid(True, alpha=0.3)
-    axs[0].set_title(f"{name}: perceived (otolith, canals, thresholds)")
-    axs[0].legend(loc="best")
-    axs[-1].set_xlabel("time [s]")
-    paths.append(_save(fig, out / f"{name}_cue_perceived.png", plt))
+        car_and_platform(
+            [
+                ("perceived surge [m/s²]", "perceived_car_fx_mps2", "perceived_platform_fx_mps2"),
+                ("perceived sway [m/s²]", "perceived_car_fy_mps2", "perceived_platform_fy_mps2"),
+                ("perceived yaw rate [deg/s]", "perceived_car_yaw_rate_dps", "perceived_platform_yaw_rate_dps"),
+            ],
+            ("car", "platform"),
+            f"{name}: perceived (otolith, canals, thresholds)",
+            out / f"{name}_cue_perceived.png",
+        ),
+    ]
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for i in range(1, 7):

@@ -159,6 +159,18 @@ def run_cockpit(
         )
     inputs = scenario_inputs(run)
     link = Link(server, timeout_s)
+
+    def result(rows: np.ndarray, **meta: object) -> Result:
+        """The run's table, with what ran it and where."""
+        base = {
+            "vehicle": run.vehicle.name,
+            "variant": run.variant,
+            "dt_s": run.dt,
+            "scenario": run.scenario.source,
+            "server": f"{server[0]}:{server[1]}",
+        }
+        return Result(rows, run.scenario.name, {**base, **meta})
+
     try:
         seq = 1
         n = link.request(
@@ -191,18 +203,7 @@ def run_cockpit(
         if head.flags & pr.FLAG_INTERNAL_CLOCK:
             rows = _stream(link, inputs, run.dt)
             link.bye(inputs.shape[0] + 2)
-            return Result(
-                rows,
-                run.scenario.name,
-                {
-                    "vehicle": run.vehicle.name,
-                    "variant": run.variant,
-                    "dt_s": run.dt,
-                    "scenario": run.scenario.source,
-                    "server": f"{server[0]}:{server[1]}",
-                    "clock": "internal",
-                },
-            )
+            return result(rows, clock="internal")
         rows = np.empty((run.n_rows, pr.N_OUT))
         buf = bytearray(pr.INPUT_SIZE)
         payload = np.frombuffer(buf, dtype=np.float64, count=pr.N_IN, offset=pr.HEADER_SIZE)
@@ -220,18 +221,7 @@ def run_cockpit(
         link.bye((run.n_rows + 2) & 0xFFFFFFFF)
     finally:
         link.close()
-    return Result(
-        rows,
-        run.scenario.name,
-        {
-            "vehicle": run.vehicle.name,
-            "variant": run.variant,
-            "dt_s": run.dt,
-            "scenario": run.scenario.source,
-            "server": f"{server[0]}:{server[1]}",
-            "resends": link.resends,
-        },
-    )
+    return result(rows, resends=link.resends)
 
 
 def _stream(link: Link, inputs: np.ndarray, dt: float, spin_s: float = 200e-6) -> np.ndarray:

@@ -769,10 +769,7 @@ class Server:
                 except OSError:
                     continue
                 if self._receive(n, addr) and self.log_error is None:
-                    self._u[:] = self._cand
-                    self._seq = self._in_seq
-                    self._peer = addr
-                    self._last_valid = now
+                    self._accept(addr, now, inputs=True)
                     self._held = bool(self._in_flags & pr.FLAG_HOLD)
                     self._driven = True
                     fresh = True
@@ -819,9 +816,19 @@ class Server:
                 self._stop.set()
             next_status = self._tick_end(now, last, next_status)
 
+    def _accept(self, addr, now: float, inputs: bool) -> None:
+        """A valid datagram from the owner (either clock): its sequence number, where the answers
+        go, when input came last, and (``inputs``) its inputs for the next step."""
+        if inputs:
+            self._u[:] = self._cand
+        self._seq = self._in_seq
+        self._have_seq = True
+        self._peer = addr
+        self._last_valid = now
+
     def _tick_end(self, now: float, last, next_status: float) -> float:
-        """The end of a real-time tick, stepped or held: the once-a-second status line and the
-        log's flush; returns when the next status is due."""
+        """The end of a tick or a datagram (either clock), stepped or held: the once-a-second
+        status line and the log's flush; returns when the next status is due."""
         if now >= next_status:
             self._status(now, last)
             next_status += 1.0
@@ -861,24 +868,13 @@ class Server:
                             f"sequence {seq}: expected {(self._seq + 1) & 0xFFFFFFFF} (or {self._seq} again)", addr
                         )
                 elif flags & pr.FLAG_HOLD:  # lockstep: the same row again, no step
-                    self._seq = seq
-                    self._have_seq = True
-                    self._peer = addr
-                    self._last_valid = now
+                    self._accept(addr, now, inputs=False)
                     self._send_held(seq, True)
                 else:
-                    self._u[:] = self._cand
-                    self._seq = seq
-                    self._have_seq = True
-                    self._peer = addr
-                    self._last_valid = now
+                    self._accept(addr, now, inputs=True)
                     self._step(self._u, seq, 0, now - t0, True)
                     self.service.add(clock() - now)
-            if now >= next_status:
-                self._status(now, last)
-                next_status = max(next_status + 1.0, now + 0.5)
-            if self.log is not None:
-                self._flush_log(now)
+            next_status = self._tick_end(now, last, next_status)
 
     def _send_held(self, seq: int, to_owner: bool) -> None:
         """Paused (FLAG_HOLD): no step, nothing logged; the last row goes out again flagged

@@ -132,8 +132,9 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path, capsys):
 def test_is_cached_is_false_in_an_empty_cache(monkeypatch, tmp_path):
     import singletrack._jit as jit
 
-    if not jit.JIT_ENABLED:
-        pytest.skip("plain Python: nothing is compiled")
+    if not jit.JIT_ENABLED:  # plain Python: nothing to compile, so nothing to wait for
+        assert jit.is_cached("run_loop_path")
+        return
     monkeypatch.setattr(jit, "CACHE_FOLDER", tmp_path)
     assert not jit.is_cached("run_loop_path")
     (tmp_path / "x").mkdir()

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import singletrack
+from extras_helpers import need
 from singletrack.cli import main
 from singletrack.errors import ParameterError
 from singletrack.motion.cue import CUE_COLUMNS, Cue
@@ -45,7 +46,7 @@ def _bits(a) -> np.ndarray:
 
 
 def test_riccati_solution_and_gain_match_scipy():
-    linalg = pytest.importorskip("scipy.linalg")
+    linalg = need("scipy.linalg", "test")
     rng = np.random.default_rng(3)
     # a double integrator with a stable perception-like part and a cross term, as the groups have
     A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -0.5]])
@@ -65,7 +66,7 @@ def test_riccati_solution_and_gain_match_scipy():
 
 
 def test_zoh_matches_scipy_cont2discrete():
-    signal = pytest.importorskip("scipy.signal")
+    signal = need("scipy.signal", "test")
     A = np.array([[0.0, 1.0], [-4.0, -0.4]])
     B = np.array([[0.0], [2.0]])
     Ad, Bd = zoh(A, B, 0.05)

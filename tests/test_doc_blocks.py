@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+from extras_helpers import need
+
 ROOT = Path(__file__).resolve().parents[1]
 RUN_LANGS = {"python": "python", "bash": "shell", "sh": "shell", "shell": "shell"}
 FENCE = re.compile(r"^(?P<indent>[ \t]*)```(?P<lang>[\w+-]*)[^\n]*\n(?P<code>.*?)^(?P=indent)```[ \t]*$", re.M | re.S)
@@ -147,7 +149,7 @@ def test_there_are_blocks_to_run():
 def test_the_docs_build_strictly_and_ci_sees_every_warning(tmp_path):
     """``mkdocs build --strict`` as .ci/checks runs it: without ``--quiet``, which drops the
     WARNING lines that strict mode counts (a broken anchor then passed)."""
-    pytest.importorskip("mkdocs", reason="the docs extra: pip install -e '.[docs]'")
+    need("mkdocs", "docs")
     checks = (ROOT / ".ci" / "checks").read_text(encoding="utf-8")
     (line,) = [ln for ln in checks.splitlines() if "mkdocs build" in ln and not ln.lstrip().startswith("#")]
     assert "--strict" in line and "--quiet" not in line and " -q" not in line, line

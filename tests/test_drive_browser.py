@@ -7,20 +7,19 @@ are judged in sim time, which the server's clock keeps.
 """
 
 import json
-import shutil
 
 import numpy as np
 import pytest
 
+from extras_helpers import need, need_chromium
 from realtime_helpers import wait_until as _wait_until
 from singletrack.drive.app import Drive, DriveConfig
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.replay import replay
 from singletrack.signals import Y
 
-sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed")
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium executable (apt-get install chromium)")
+sync_api = need("playwright.sync_api", "test")
+CHROMIUM = need_chromium()
 
 WAIT_MS = 30_000
 G29 = "Logitech G29 Driving Force Racing Wheel (Vendor: 046d Product: c24f)"

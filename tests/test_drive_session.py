@@ -14,7 +14,6 @@ from __future__ import annotations
 import logging
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from extras_helpers import need, need_chromium
 from realtime_helpers import client_socket, server_thread
 from realtime_helpers import wait_until as _wait_until
 from singletrack.drive.app import SESSION_LOST_S, Drive, DriveConfig
@@ -32,8 +32,6 @@ from singletrack.realtime.replay import replay
 from singletrack.realtime.server import ServerConfig
 from singletrack.signals import N_INPUTS, U
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no chromium executable (apt-get install chromium)")
 WAIT_MS = 30_000
 #: The server's default session timeout: the drive keeps its defaults here.
 SESSION_TIMEOUT_S = ServerConfig().session_timeout_s
@@ -55,11 +53,10 @@ def drive(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed")
-    if CHROMIUM is None:
-        pytest.skip("no chromium executable")
+    sync_api = need("playwright.sync_api", "test")
+    chromium = need_chromium()
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"], headless=True)
+        b = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"], headless=True)
         yield b
         b.close()
 
@@ -98,7 +95,6 @@ def close(page):
     page.context.close()
 
 
-@needs_chromium
 @pytest.mark.slow
 def test_a_page_opened_10_s_after_start_drives_and_a_reload_drives_again(drive, browser):
     time.sleep(max(0.0, drive.started + 10.0 - time.monotonic()))  # the issue's figure, twice the session timeout
@@ -111,7 +107,6 @@ def test_a_page_opened_10_s_after_start_drives_and_a_reload_drives_again(drive, 
     close(page)
 
 
-@needs_chromium
 @pytest.mark.slow
 def test_a_page_opened_after_a_closed_one_and_the_session_timeout_drives(drive, browser):
     wait_until(lambda: drive.session.owner is None, 10.0, "no page to drive")
@@ -127,7 +122,6 @@ def test_a_page_opened_after_a_closed_one_and_the_session_timeout_drives(drive, 
     close(page)
 
 
-@needs_chromium
 def test_a_second_tab_watches_and_takes_the_car_when_the_driver_leaves(drive, browser):
     wait_until(lambda: drive.session.owner is None, 10.0, "no page to drive")
     page = new_page(browser, drive.url)
@@ -144,7 +138,6 @@ def test_a_second_tab_watches_and_takes_the_car_when_the_driver_leaves(drive, br
     close(other)
 
 
-@needs_chromium
 @pytest.mark.slow
 def test_a_session_the_server_ended_is_started_again_without_a_restart(drive, browser):
     """The server stopped for longer than its session timeout (a machine that slept) ends the

@@ -5,17 +5,16 @@ frame with a given camera and values and returns a grid of RGB samples), never f
 """
 
 import http.client
-import shutil
 
 import numpy as np
 import pytest
 
+from extras_helpers import need, need_chromium
 from realtime_helpers import wait_until
 from singletrack.drive.app import Drive, DriveConfig
 
-sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed")
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium executable (apt-get install chromium)")
+sync_api = need("playwright.sync_api", "test")
+CHROMIUM = need_chromium()
 
 WAIT_MS = 60_000
 GL_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]

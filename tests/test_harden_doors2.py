@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from extras_helpers import need
 from realtime_helpers import client_socket, server_thread
 from singletrack.cli import main
 from singletrack.errors import SingletrackError
@@ -58,10 +59,7 @@ def logs(tmp_path_factory):
     with server_thread(log=str(csv)) as srv:
         _drive(srv)
     out = {"csv": csv}
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        return out
+    need("pyarrow", "dask")
     parquet = folder / "good.parquet"
     with server_thread(log=str(parquet), log_flush_s=0.0) as srv:
         _drive(srv)
@@ -180,8 +178,6 @@ def test_the_command_line_prints_no_traceback(logs, tmp_path):
 
 
 def _parquet_copy(logs, tmp_path) -> Path:
-    if "parquet" not in logs:
-        pytest.skip("pyarrow is not installed (the Parquet log needs it)")
     out = tmp_path / "bad.parquet"
     shutil.copytree(logs["parquet"], out)
     return out
@@ -296,7 +292,7 @@ def test_run_duration_zero_is_the_start_row(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def vector_env():
-    gymnasium = pytest.importorskip("gymnasium")
+    gymnasium = need("gymnasium", "gym")
     import singletrack.gym  # noqa: F401  (registers the environments)
 
     envs = gymnasium.make_vec(
@@ -351,7 +347,7 @@ def test_a_seed_that_is_not_a_whole_number_is_one_line(vector_env, seed, needle)
 
 
 def test_the_single_env_takes_numpy_seeds_and_refuses_floats():
-    gymnasium = pytest.importorskip("gymnasium")
+    gymnasium = need("gymnasium", "gym")
     import singletrack.gym  # noqa: F401
     from singletrack.gym import GymError
 

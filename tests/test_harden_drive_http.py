@@ -13,7 +13,6 @@ import http.server
 import json
 import logging
 import select
-import shutil
 import socket
 import threading
 import time
@@ -21,6 +20,7 @@ import time
 import pytest
 
 from drive_helpers import open_stream
+from extras_helpers import need, need_chromium
 from realtime_helpers import wait_until
 from singletrack.drive import devices as dev
 from singletrack.drive.app import MAX_BODY, TOKEN_HEADER, Drive, DriveConfig
@@ -458,16 +458,12 @@ def test_controls_keep_flowing_while_streams_stall(drive):
 # ---------------------------------------------------------------------------- in Chromium
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 @pytest.fixture(scope="module")
 def chromium():
-    sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed")
-    if CHROMIUM is None:
-        pytest.skip("no chromium executable (apt-get install chromium)")
+    sync_api = need("playwright.sync_api", "test")
+    chromium = need_chromium()
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"], headless=True)
+        b = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"], headless=True)
         yield b
         b.close()
 

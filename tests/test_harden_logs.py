@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from extras_helpers import need
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.log import LogError, ParquetLogWriter, read_log
 from singletrack.realtime.server import Server, ServerConfig
 from singletrack.signals import INPUT_NAMES, N_OUTPUTS, N_STATE, U
 
-pq = pytest.importorskip("pyarrow.parquet")
+pq = need("pyarrow.parquet", "dask")
 ROOT = Path(__file__).resolve().parents[1]
 
 

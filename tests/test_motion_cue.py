@@ -11,6 +11,7 @@ import pytest
 
 import singletrack
 import singletrack.files
+from extras_helpers import need
 from singletrack.cli import main
 from singletrack.errors import ParameterError
 from singletrack.motion.commands import cue_drive
@@ -79,7 +80,7 @@ def test_cue_command_on_test3_and_a_full_brake_stop(tmp_path, capsys):
 
 
 def test_cue_of_a_server_log_csv_and_parquet_equals_the_run(tmp_path):
-    pytest.importorskip("pyarrow")
+    need("pyarrow", "dask")
     from singletrack.realtime.log import open_log
 
     res = singletrack.simulate("test3")

@@ -13,8 +13,8 @@ import threading
 from pathlib import Path
 
 import numpy as np
-import pytest
 
+from extras_helpers import need
 from realtime_helpers import Receiver
 from singletrack.motion.commands import cue_drive
 from singletrack.motion.cue import CUE_COLUMNS
@@ -113,7 +113,7 @@ def test_protocol_doc_lists_the_cue_datagram():
 def test_cue_goes_to_the_sender_by_default_and_into_a_parquet_log(tmp_path):
     """No --send, no --cue-send: output and cue datagrams both go back to the client;
     a Parquet log carries the cue columns, and cue of that log gives the same numbers."""
-    pytest.importorskip("pyarrow")
+    need("pyarrow", "dask")
     from singletrack.realtime import protocol as pr
     from singletrack.realtime.server import Server, ServerConfig
     from singletrack.signals import INPUT_NAMES

@@ -10,14 +10,14 @@ import math
 import numpy as np
 import pytest
 
-signal = pytest.importorskip("scipy.signal")
-linalg = pytest.importorskip("scipy.linalg")
+from extras_helpers import need
+from singletrack.errors import ParameterError
+from singletrack.motion import washout as wo
+from singletrack.motion.cue import CUE_COLUMNS, Cue
+from singletrack.validation.motion_checks import filter_errors, sustained_force_cue
 
-from singletrack.errors import ParameterError  # noqa: E402
-from singletrack.motion import washout as wo  # noqa: E402
-from singletrack.motion.cue import CUE_COLUMNS, Cue  # noqa: E402
-from singletrack.validation.motion_checks import filter_errors, sustained_force_cue  # noqa: E402
-
+signal = need("scipy.signal", "test")
+linalg = need("scipy.linalg", "test")
 DT = 0.001
 COL = {n: i for i, n in enumerate(CUE_COLUMNS)}
 

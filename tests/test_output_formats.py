@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from extras_helpers import need
 from singletrack.cli import main
 from singletrack.motion.cue import CUE_COLUMNS, CUE_DECIMALS_BY_NAME
 from singletrack.plots import load_run
@@ -81,7 +82,7 @@ def test_run_every_keeps_rows_0_n_2n_bit_for_bit(full, tmp_path, capsys):
 
 
 def test_run_parquet_round_trips_bit_for_bit_with_its_meta(full, tmp_path):
-    pytest.importorskip("pyarrow")
+    need("pyarrow", "dask")
     ref, _ = full
     assert main([*RUN, "--out", str(tmp_path), "--format", "parquet", "--every", "4"]) == 0
     back = Result.from_parquet(tmp_path / "stop_and_go.parquet")
@@ -146,7 +147,7 @@ def test_cue_every_precision_and_parquet(full, tmp_path):
 
 
 def test_cue_of_a_parquet_run_equals_the_cue_of_its_csv(full, tmp_path):
-    pytest.importorskip("pyarrow")
+    need("pyarrow", "dask")
     from singletrack.results import read_parquet_table
 
     _, ref_dir = full

@@ -23,7 +23,9 @@ def tracked_text_files() -> list[Path]:
         out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True, timeout=60).stdout
         names = [n for n in out.decode().split("\0") if n]
     except (OSError, subprocess.CalledProcessError):
-        pytest.skip("not a git checkout: the tracked files are unknown")
+        pytest.fail(
+            "not a git checkout: this test reads git's list of tracked files (run it in a clone)", pytrace=False
+        )
     files = []
     for name in names:
         if name.startswith(EXEMPT):

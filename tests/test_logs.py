@@ -154,6 +154,7 @@ def test_importer_writes_the_expected_columns_on_a_uniform_grid(imported):
         "engine_speed_rpm",
         "engine_torque_nm",
         "steering_wheel_angle_deg",
+        "road_grade_pct",
         "wheel_speed_front_mps",
         "wheel_speed_rear_mps",
         "brake_pressed",
@@ -262,6 +263,31 @@ def test_a_folder_that_is_not_a_segment_is_exit_2_and_one_line(tmp_path, capsys,
         missing = "data" if case == "no_raw_can_data" else "t"
         assert f"not a comma2k19 segment (no processed_log/CAN/raw_can/{missing})" in err
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_road_grade_is_the_poses_climb_over_its_ground_distance(imported):
+    """The grade from the camera pose's velocities (the importer) against its positions: the
+    height gained over the ground covered in the excerpt, up along the ellipsoid's normal
+    (x / a^2, y / a^2, z / b^2), a reference the importer does not use."""
+    pose = SEGMENT / "global_pose"
+    pos = np.load(pose / "frame_positions")
+    a, b = 6378137.0, 6356752.314245
+    n = pos.mean(axis=0) / np.array([a * a, a * a, b * b])
+    n /= np.linalg.norm(n)
+    step = np.diff(pos, axis=0)
+    climb = step @ n
+    ground = np.sqrt(np.einsum("ij,ij->i", step, step) - climb**2).sum()
+    want = 100.0 * climb.sum() / ground
+    grade = imported["road_grade_pct"]
+    assert np.isfinite(grade).mean() > 0.9
+    assert -5.0 < want < -1.0  # the excerpt runs downhill
+    assert np.nanmean(grade) == pytest.approx(want, abs=0.3)
+
+
+def test_a_segment_without_a_pose_has_no_grade_column(tmp_path):
+    folder = tmp_path / "seg"
+    shutil.copytree(SEGMENT / "processed_log", folder / "processed_log")
+    assert "road_grade_pct" not in import_log("comma2k19", folder, 100.0).columns
 
 
 def test_a_cut_array_file_is_one_line_naming_it(tmp_path):

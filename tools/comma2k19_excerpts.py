@@ -4,8 +4,8 @@
 - src/singletrack/data/logs/comma2k19_rav4_2017.csv: the whole minute converted by
   ``singletrack log import comma2k19`` at 50 Hz, each column rounded to its sensor's resolution;
 - tests/data/comma2k19_segment/: a few seconds of the segment's own arrays (the CAN frames of
-  the messages the importer decodes, the processed CAN signals and the phone IMU), for the
-  importer's tests.
+  the messages the importer decodes, the processed CAN signals, the phone IMU and
+  the camera's fused pose), for the importer's tests.
 
 Usage: python tools/comma2k19_excerpts.py SEGMENT_DIR
 """
@@ -43,9 +43,11 @@ DECIMALS = {
     "engine_speed_rpm": 2,
     "engine_torque_nm": 3,
     "steering_wheel_angle_deg": 3,
+    "road_grade_pct": 2,
 }
 TINY_SECONDS = 4.0
 _DECODED = ("STEER_ANGLE_SENSOR", "WHEEL_SPEEDS", "ENGINE_RPM", "GAS_PEDAL", "BRAKE_MODULE", "GEAR_PACKET")
+_POSE = ("frame_times", "frame_positions", "frame_velocities")
 _PROCESSED = ("CAN/speed", "CAN/steering_angle", "CAN/wheel_speed", "IMU/accelerometer", "IMU/gyro")
 
 
@@ -83,12 +85,18 @@ def tiny_segment(segment: Path) -> None:
         sel = (t >= a) & (t < b)
         _save(TINY / "processed_log" / name / "t", t[sel])
         _save(TINY / "processed_log" / name / "value", v[sel])
+    pose = segment / "global_pose"
+    ft = np.load(pose / "frame_times")
+    sel = (ft >= a) & (ft < b)
+    for name in _POSE:
+        _save(TINY / "global_pose" / name, np.load(pose / name)[sel])
     shutil.copyfile(segment / "LICENSE", TINY / "LICENSE")
     (TINY / "README.md").write_text(
         f"{TINY_SECONDS:g} s (boot clock {a:.3f} … {b:.3f} s) cut from the comma2k19 segment\n"
         "`b0c9d2329ad1606b|2018-08-02--08-34-47/40` (2017 Toyota RAV4) by tools/comma2k19_excerpts.py:\n"
         "the CAN frames of the messages the importer decodes (all buses), the processed CAN signals and\n"
-        "the phone's accelerometer and gyro. Licence: MIT, in LICENSE here (copyright 2018 comma.ai).\n",
+        "the phone's accelerometer and gyro, and the camera's fused pose (times, ECEF positions and velocities).\n"
+        "Licence: MIT, in LICENSE here (copyright 2018 comma.ai).\n",
         encoding="utf-8",
     )
     size = sum(p.stat().st_size for p in TINY.rglob("*") if p.is_file())

@@ -55,8 +55,8 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
     from ..errors import ParameterError
     from ..logs import read_log
     from ..params import load_vehicle
-    from .estimators import Refusal, fit_log
-    from .replay import Corrections, replay
+    from .estimators import Refusal, fit_log, fit_sensors
+    from .replay import replay
     from .report import fitted_values, write_vehicle
     from .segments import to_grid
 
@@ -94,19 +94,28 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
             result.refusals.append(Refusal(est.name, f"fitted {est.text()}, not written: {exc.problems[0]}"))
     if not values and target.exists():
         target.unlink()
-    corr = Corrections(
-        result.value("steering offset", 0.0),
-        result.value("yaw-rate sensor bias", 0.0),
-        result.value("a_y sensor bias", 0.0),
-    )
+    corr = corrections(result)
+    corr_file = corrections(fit_sensors(parts, vehicle)) if values else corr
     replays = []
     for g, split in zip(grids, splits, strict=True):
         if not (g.has("vx_mps") and g.has("steering_wheel_angle_deg")):
             continue
-        before = replay(g, vehicle, vehicle.get("steering.steering_ratio"), corr)
+        before = replay(g, vehicle, vehicle.get("steering.steering_ratio"), corr_file)
         after = replay(g, fitted, fitted.get("steering.steering_ratio"), corr)
         replays.append((g.source, before, after, split))
     return FitRun(result, fitted, values, replays, splits)
+
+
+def corrections(result: FitResult):
+    """The sensor terms a fit found, as the replay applies them (0 where not fitted)."""
+    from .replay import Corrections
+
+    return Corrections(
+        result.value("steering offset", 0.0),
+        result.value("yaw-rate sensor bias", 0.0),
+        result.value("a_y sensor bias", 0.0),
+        result.value("steering signal delay", 0.0),
+    )
 
 
 def fit_parameters(run: FitRun) -> list[dict]:

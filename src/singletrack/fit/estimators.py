@@ -127,6 +127,17 @@ def _segments(grids: list[Grid], masks: list[np.ndarray], min_s: float = 0.5) ->
 # ---- gear ratios -------------------------------------------------------------------------------------------------
 
 
+def _overrun(g: Grid, mask: np.ndarray) -> bool:
+    """True for a ratio an automatic (the log has ``automatic_gear``) holds with the engine at
+    closed throttle (median logged torque below COAST_TORQUE): its converter's lock-up may be
+    open, the wheels then drive the engine through the converter's slip and the ratio reads low."""
+    if not (g.has("automatic_gear") and g.has("engine_torque_nm")):
+        return False
+    tq = g.get("engine_torque_nm")[mask]
+    tq = tq[np.isfinite(tq)]
+    return bool(tq.size) and float(np.median(tq)) < COAST_TORQUE
+
+
 def fit_gears(grids: list[Grid], car: Car, result: FitResult) -> list[tuple[int, float]]:
     """Each locked gear the logs hold: its overall ratio omega_e / v, turned into the gearbox
     ratio with the file's final drive and rolling radius, assigned to the nearest file gear.
@@ -142,6 +153,16 @@ def fit_gears(grids: list[Grid], car: Car, result: FitResult) -> list[tuple[int,
     pooled: list[tuple[float, float, float, list[tuple[str, float, float]]]] = []
     for g, (rho, clusters) in zip(grids, per_grid, strict=True):
         for centre, mask in clusters:
+            if _overrun(g, mask):
+                result.refusals.append(
+                    Refusal(
+                        f"ratio {centre / RPM:.1f} rpm per m/s",
+                        f"held {mask.sum() * g.dt:.1f} s at closed throttle in an automatic, where the torque "
+                        "converter may run unlocked and the engine slower than the gearbox; not taken as a gear; "
+                        + DRIVE_FULL,
+                    )
+                )
+                continue
             vals = rho[mask]
             n_eff = max(mask.sum() * g.dt / 1.0, 1.0)  # about one independent look per second
             half = Z95 * float(np.std(vals)) / math.sqrt(n_eff)
@@ -234,6 +255,7 @@ def fit_engine_scale(grids: list[Grid], car: Car, result: FitResult) -> None:
 # ---- road load and mass ------------------------------------------------------------------------------------------
 
 
+AUTOMATIC_COAST = "; an automatic's closed-throttle rows count only in N, not in gear"
 #: engine torque [N m] below which a car in gear counts as coasting (the drive force it gives,
 #: through any ratio, is a few per cent of the road load)
 COAST_TORQUE = 10.0
@@ -278,6 +300,11 @@ def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float
     # clutch is no small torque and the speed ratio is not the gearing's
     with np.errstate(invalid="ignore"):
         idle = (np.abs(tq) < COAST_TORQUE) & (np.abs(tc) < COAST_TORQUE) & np.isfinite(rho) & ~locked
+    if g.has("automatic_gear"):
+        # an automatic coasting in gear also turns its pump, clutches and the converter's open
+        # coupling: a drag the log does not carry and the model's efficiency (a share of the
+        # torque) has no term for; its coasting counts only in N
+        idle[:] = False
     known = locked | idle
     force[known] = through[known]
     return force, neutral | known
@@ -329,13 +356,14 @@ def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], r
     nominal = np.array([car.m, car.f0 * car.m * car.g, car.k_roll * car.m * car.g + 0.5 * car.rho * car.area * car.cx])
     free = [True, True, True]
     a, b, masks, seconds = _road_load_rows(grids, car, gears, scale, coast_only=False)
+    auto = AUTOMATIC_COAST if any(g.has("automatic_gear") for g in grids) else ""
     while True:
         if seconds < 5.0:
             result.refusals.append(
                 Refusal(
                     "road load and mass",
                     f"{seconds:.1f} s of the log have a known drive force (neutral, coasting, or a locked gear with "
-                    f"the engine torque known); {DRIVE_COAST}",
+                    f"the engine torque known{auto}); {DRIVE_COAST}",
                 )
             )
             return
@@ -399,6 +427,97 @@ def fit_road_load(grids: list[Grid], car: Car, gears: list[tuple[int, float]], r
         )
 
 
+# ---- closed-throttle drag of an automatic in gear -----------------------------------------------------------------
+
+#: logged engine torque [N m] at or below which the throttle counts as closed: an engine
+#: controller's torque estimate reads about 0 at fuel cut (the RAV4's lies within ±5 N m), not
+#: the drag the engine and an automatic's driveline then make
+CLOSED_TORQUE = 5.0
+
+
+def closed_throttle(g: Grid) -> np.ndarray:
+    """Where the logged engine torque says the throttle is closed (False where it is not logged)."""
+    if not g.has("engine_torque_nm"):
+        return np.zeros(len(g.t), dtype=bool)
+    with np.errstate(invalid="ignore"):
+        return g.get("engine_torque_nm") <= CLOSED_TORQUE
+
+
+def fit_coast_drag(grids: list[Grid], car: Car, result: FitResult) -> None:
+    """Scale s of the closed-throttle drag curve from an automatic coasting in gear (lever
+    forward, the logged torque at most CLOSED_TORQUE, no brake): the force the wheels take from
+    the driveline, m (v' + g sin(grade)) + A + C v^2 + (J_w / r^2) v', against
+    -(s T_drag(w_e) / eta + J_e w_e') w_e / v (the power balance through whatever the converter
+    slips, as the road-load fit's drive force); the mass and the road load as identified, the
+    file's otherwise. What it finds is the engine's drag and the automatic's coast losses (pump,
+    clutches, the converter's coupling) referred to the engine: the model's gearbox efficiency,
+    a share of the torque, has no term for the latter."""
+    autos = [g for g in grids if g.has("automatic_gear") and g.has("engine_speed_rpm") and g.has("vx_mps")]
+    if not autos:
+        return
+    m = result.value("mass", car.m)
+    f0 = result.value("rolling resistance f0", car.f0)
+    cx = result.value("drag coefficient", car.cx)
+    a_load = f0 * m * car.g
+    c_load = car.k_roll * m * car.g + 0.5 * car.rho * car.area * cx
+    cols, target, masks = [], [], []
+    for g in autos:
+        v = smooth(g.get("vx_mps"), g.dt, 0.5)
+        vdot = derivative(g.get("vx_mps"), g.dt, VDOT_S)
+        w = smooth(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
+        wdot = derivative(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
+        grade = np.arctan(g.get("road_grade_pct") / 100.0) if g.has("road_grade_pct") else np.zeros(len(g.t))
+        grade = smooth(grade, g.dt, VDOT_S)
+        braking = np.zeros(len(g.t), dtype=bool)
+        for name in ("brake_pressed", "brake_pedal"):
+            if g.has(name):
+                braking |= np.nan_to_num(g.get(name)) > 0
+        reach = int(round(VDOT_S / g.dt)) | 1
+        braking = np.convolve(braking.astype(float), np.ones(reach + 2), mode="same") > 0
+        # closed over the whole v' window, so that no drive torque is in it
+        closed = np.convolve((~closed_throttle(g)).astype(float), np.ones(reach + 2), mode="same") == 0
+        with np.errstate(invalid="ignore"):
+            mask = (
+                closed
+                & ~braking
+                & (g.get("automatic_gear") > 0)
+                & (v > MIN_SPEED)
+                & (w > car.idle)
+                & np.isfinite(vdot + wdot + grade)
+                & (np.abs(car.j_e * wdot) < COAST_TORQUE)
+            )
+        rho = w[mask] / v[mask]
+        drag = np.array([car.drag(x) for x in w[mask]])
+        cols.append((-drag / car.eta * rho)[:, None])
+        need = m * (vdot[mask] + car.g * np.sin(grade[mask])) + a_load + c_load * v[mask] ** 2
+        target.append(need + car.j_w / car.r**2 * vdot[mask] + car.j_e * wdot[mask] * rho)
+        masks.append(mask)
+    seconds = sum(float(k.sum()) * g.dt for g, k in zip(autos, masks, strict=True))
+    if seconds < 5.0:
+        result.refusals.append(
+            Refusal(
+                "closed-throttle drag",
+                f"{seconds:.1f} s of coasting in gear at a closed throttle without the brake; {DRIVE_COAST}",
+            )
+        )
+        return
+    x, half, _ = linear_fit(np.concatenate(cols), np.concatenate(target))
+    held = "mass and road load as fitted" if result.get("mass") else "the file's mass and road load held"
+    result.add(
+        Estimate(
+            "closed-throttle drag scale",
+            float(x[0]),
+            float(half[0]),
+            "",
+            f"coasting in gear at a closed throttle, {seconds:.1f} s, force balance with the logged grade ({held})",
+            _segments(autos, masks),
+            key="engine.drag_torque_nm",
+            nominal=1.0,
+            written=[round(float(x[0]) * t, 1) for t in car.dr_torque],
+        )
+    )
+
+
 # ---- lateral: the linear single track over short windows ---------------------------------------------------------
 
 WINDOW_S = 4.0
@@ -425,6 +544,23 @@ class LateralData:
     fx1: np.ndarray  # front axle's longitudinal force, N: it turns with the wheels and steers too
     dt: float
     segments: list[tuple[str, float, float]]
+    #: per window: its times and the whole log's logged hand-wheel samples (times, deg), to read the
+    #: hand wheel a delay later (:meth:`steering`)
+    sources: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    def take(self, rows: list[int]) -> LateralData:
+        """The windows ``rows`` only."""
+        return LateralData(
+            self.v[rows], self.sw[rows], self.r[rows], self.ay[rows], self.fx1[rows], self.dt,
+            [self.segments[i] for i in rows], [self.sources[i] for i in rows] if self.sources else [],
+        )  # fmt: skip
+
+    def steering(self, delay_s: float) -> np.ndarray:
+        """The hand-wheel angle [deg] of every window as logged ``delay_s`` later: a steering
+        signal that reaches the log late by ``delay_s`` is the car's steering then."""
+        if delay_s == 0.0 or not self.sources:
+            return self.sw
+        return np.array([np.interp(t + delay_s, ts, ys) for t, ts, ys in self.sources])
 
 
 def front_force(car: Car, m: float, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
@@ -442,6 +578,7 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
     logged, the car is above MIN_SPEED and neither accelerates nor brakes hard."""
     parts: dict[str, list[np.ndarray]] = {"v": [], "sw": [], "r": [], "ay": [], "fx1": []}
     segs = []
+    sources = []
     dt = grids[0].dt
     for g in grids:
         need = ("vx_mps", "steering_wheel_angle_deg", "yaw_rate_dps", "ay_mps2")
@@ -456,18 +593,21 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
         ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(r) & np.isfinite(ay) & steady
         n = int(round(WINDOW_S / g.dt))
         k = 0
+        fin = np.isfinite(sw)
+        ts, ys = g.t[fin], sw[fin]
         while k + n <= len(g.t):
             if ok[k : k + n].all():
                 for key, arr in (("v", v), ("sw", sw), ("r", r), ("ay", ay), ("fx1", fx1)):
                     parts[key].append(arr[k : k + n])
                 segs.append((g.source, float(g.t[k]), float(g.t[k + n - 1])))
+                sources.append((g.t[k : k + n], ts, ys))
                 k += n
             else:
                 k += 1
     if not segs:
         return None
     arr = {k: np.array(v) for k, v in parts.items()}
-    return LateralData(arr["v"], arr["sw"], arr["r"], arr["ay"], arr["fx1"], dt=dt, segments=segs)
+    return LateralData(arr["v"], arr["sw"], arr["r"], arr["ay"], arr["fx1"], dt=dt, segments=segs, sources=sources)
 
 
 def relaxation_lengths(car: Car) -> tuple[float, float]:
@@ -480,13 +620,14 @@ def relaxation_lengths(car: Car) -> tuple[float, float]:
 
 
 def simulate_bicycle(
-    d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg, sigma=(0.0, 0.0)
+    d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg, sigma=(0.0, 0.0), delay_s=0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Yaw rate and a_y of the linear single track over every window at once (RK4 on the
     log's grid, steering and speed linear between samples), each window from the steady
     state of its first sample; with ``sigma`` > 0 each axle's side force lags its steady value
-    on sigma / u (Pacejka 2006, sec. 7.2), as the wheel model's does (docs/model.md)."""
-    delta = (d.sw - offset_deg) * DEG / ratio
+    on sigma / u (Pacejka 2006, sec. 7.2), as the wheel model's does (docs/model.md); the hand
+    wheel read ``delay_s`` late (:meth:`LateralData.steering`)."""
+    delta = (d.steering(delay_s) - offset_deg) * DEG / ratio
     v = d.v
     fx1 = d.fx1
     s1, s2 = sigma
@@ -535,14 +676,22 @@ def simulate_bicycle(
 
 
 LATERAL_NAMES = ("steering ratio", "steering offset", "yaw-rate sensor bias", "a_y sensor bias",
-                 "front cornering stiffness", "rear cornering stiffness", "yaw inertia")  # fmt: skip
+                 "front cornering stiffness", "rear cornering stiffness", "yaw inertia",
+                 "steering signal delay")  # fmt: skip
+#: the lateral fit's sensor terms (never written): offset, the two biases, the steering delay
+SENSOR_TERMS = (1, 2, 3, 7)
+CAR_TERMS = (0, 4, 5, 6)
+#: the steering delay's search range [s]: a bus's or a logger's lag, not the car's response
+MAX_DELAY_S = 0.3
 
 
-def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> None:
+def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult, sensors_only: bool = False) -> None:
     """Steering ratio and offset, each axle's cornering stiffness and the yaw inertia from the
-    yaw-rate and a_y response to steering (the sensor biases of both fitted alongside); a
-    parameter that the windows do not inform is held at the file's value and the rest
-    fitted again. The understeer gradient follows from the two stiffnesses."""
+    yaw-rate and a_y response to steering (the sensor biases of both and the steering signal's
+    delay fitted alongside); a parameter that the windows do not inform is held at the file's
+    value and the rest fitted again. The understeer gradient follows from the two stiffnesses.
+    ``sensors_only``: the car's values held at the file's, only the sensor terms fitted (the
+    terms the file's own car is replayed with)."""
     from scipy.optimize import least_squares
 
     d = lateral_windows(grids, car, m)
@@ -566,35 +715,58 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
         )
         return
     c1, c2 = car.cornering_stiffness()
-    nominal = np.array([car.steering_ratio, 0.0, 0.0, 0.0, c1, c2, car.jz])
-    scale = np.array([car.steering_ratio, 1.0, 0.2, 0.2, c1, c2, car.jz])
+    nominal = np.array([car.steering_ratio, 0.0, 0.0, 0.0, c1, c2, car.jz, 0.0])
+    scale = np.array([car.steering_ratio, 1.0, 0.2, 0.2, c1, c2, car.jz, 0.05])
     settle = int(round(SETTLE_S / d.dt))
-    free = [True] * 7
+    free = [not sensors_only or k in SENSOR_TERMS for k in range(8)]
     sig = np.array([0.2 * DEG, 0.2])
     lengths = relaxation_lengths(car)
 
-    def model(theta):
-        ratio, off, br, bay, cf, cr, jz = theta
-        r, ay = simulate_bicycle(d, m, jz, car.a, car.b, cf, cr, ratio, off, lengths)
-        return r + br * DEG, ay + bay
+    def residual_blocks(theta, dd=d):
+        ratio, off, br, bay, cf, cr, jz, delay = theta
+        r, ay = simulate_bicycle(dd, m, jz, car.a, car.b, cf, cr, ratio, off, lengths, delay)
+        return (r + br * DEG - dd.r)[:, settle:], (ay + bay - dd.ay)[:, settle:]
 
-    def residual_blocks(theta):
-        r, ay = model(theta)
-        return (r - d.r)[:, settle:], (ay - d.ay)[:, settle:]
+    def weighted(theta, dd, sig):
+        er, ea = residual_blocks(theta, dd)
+        return np.concatenate([er.ravel() / sig[0], AY_WEIGHT * ea.ravel() / sig[1]])
+
+    def out_of_fold(idx: list[int], sig) -> float:
+        """Weighted squared errors of each half of the windows (alternate ones) under the fit
+        of the other half, ``idx`` free: what the values do on windows the fit did not see."""
+        total = 0.0
+        n = len(d.segments)
+        for fold in (0, 1):
+            test = list(range(fold, n, 2))
+            train, held = d.take([i for i in range(n) if i % 2 != fold]), d.take(test)
+
+            def f(z, train=train):
+                theta = nominal.copy()
+                theta[idx] = z * scale[idx]
+                return weighted(theta, train, sig)
+
+            sol = least_squares(f, nominal[idx] / scale[idx], bounds=(lo[idx], hi[idx]), method="trf", max_nfev=60)
+            theta = nominal.copy()
+            theta[idx] = sol.x * scale[idx]
+            r = weighted(theta, held, sig)
+            total += float(r @ r)
+        return total
+
+    cross_checked = sensors_only or len(d.segments) < 4
 
     # the car's values within a factor of 3 (5 for the inertia) of the file's: beyond, the
     # linear single track goes unstable and says nothing
-    lo = np.array([0.33, -np.inf, -np.inf, -np.inf, 0.33, 0.33, 0.2])
-    hi = np.array([3.0, np.inf, np.inf, np.inf, 3.0, 3.0, 5.0])
+    lim = MAX_DELAY_S / scale[7]
+    lo = np.array([0.33, -np.inf, -np.inf, -np.inf, 0.33, 0.33, 0.2, -lim])
+    hi = np.array([3.0, np.inf, np.inf, np.inf, 3.0, 3.0, 5.0, lim])
     x = nominal / scale
     while True:
-        idx = [k for k in range(7) if free[k]]
+        idx = [k for k in range(8) if free[k]]
 
         def fun(z, idx=idx, sig=sig):
             theta = nominal.copy()
             theta[idx] = z * scale[idx]
-            er, ea = residual_blocks(theta)
-            return np.concatenate([er.ravel() / sig[0], AY_WEIGHT * ea.ravel() / sig[1]])
+            return weighted(theta, d, sig)
 
         z0 = x[idx]
         for _ in range(2):  # the second pass weighs each signal by its own residual RMS
@@ -614,7 +786,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
         half = half_widths(cov_z) * scale[idx]
         vals = theta[idx]
         # sensor offsets and biases may be near zero: only the car's values must beat their interval
-        car_params = [j for j, k in enumerate(idx) if k in (0, 4, 5, 6)]
+        car_params = [j for j, k in enumerate(idx) if k in CAR_TERMS]
         z = sol.x
         edge = [j for j in car_params if min(z[j] - lo[idx[j]], hi[idx[j]] - z[j]) < 1e-3 * abs(z[j])]
         worst = max(car_params, key=lambda j: half[j] / abs(vals[j])) if car_params else None
@@ -635,9 +807,42 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
             )
             x = theta / scale
             continue
+        if not cross_checked and any(k in CAR_TERMS for k in idx):
+            # the interval alone cannot tell a value the windows inform from one that trades
+            # against another along a valley of the fit: keep the car's values only where they
+            # lower the errors on windows the fit did not see; else the steering ratio alone
+            # (the steady yaw gain's own value), else none
+            cross_checked = True
+            sensors = [k for k in idx if k in SENSOR_TERMS]
+            held_cost = out_of_fold(sensors, sig.copy())
+            cars = [k for k in idx if k in CAR_TERMS]
+            keep: list[int] = []
+            costs = {}
+            for cand in (cars, [0] if 0 in cars and len(cars) > 1 else []):
+                if cand:
+                    costs[tuple(cand)] = out_of_fold(sorted(sensors + cand), sig.copy())
+                    if costs[tuple(cand)] < held_cost:
+                        keep = cand
+                        break
+            if keep != cars:
+                for k in cars:
+                    if k in keep:
+                        continue
+                    free[k] = False
+                    tried = ", ".join(f"{c:.4g}" for c in costs.values())
+                    result.refusals.append(
+                        Refusal(
+                            LATERAL_NAMES[k],
+                            f"freeing it does not lower the yaw-rate and a_y errors on windows the fit did not see "
+                            f"(2-fold cross-validation over {len(d.segments)} windows: {tried} free, "
+                            f"{held_cost:.4g} held); held at the file's {nominal[k]:.4g}; {DRIVE_LATERAL}",
+                        )
+                    )
+                x = nominal / scale
+                continue
         break
     for j, k in enumerate(idx):
-        if k in (0, 4, 5, 6):
+        if k in CAR_TERMS:
             half[j] = math.hypot(half[j], MODEL_FLOOR * vals[j])
     how = (
         f"linear single track over {len(d.segments)} windows of {WINDOW_S:g} s (yaw rate RMS "
@@ -649,7 +854,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
         6: "body.yaw_inertia_kgm2",
         5: "tyre_model.rear.lky",
     }
-    units = ("", "deg", "deg/s", "m/s²", "N/rad", "N/rad", "kg m²")
+    units = ("", "deg", "deg/s", "m/s²", "N/rad", "N/rad", "kg m²", "s")
     for j, k in enumerate(idx):
         written = None
         if k in (4, 5):
@@ -657,7 +862,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult) -> Non
         result.add(
             Estimate(
                 LATERAL_NAMES[k], float(vals[j]), float(half[j]), units[k], how, d.segments,
-                keys.get(k), float(nominal[k]), written, sensor=k in (1, 2, 3),
+                keys.get(k), float(nominal[k]), written, sensor=k in SENSOR_TERMS,
             )
         )  # fmt: skip
     if 4 in idx and 5 in idx:
@@ -691,6 +896,15 @@ def refuse_friction(grids: list[Grid], car: Car, result: FitResult) -> None:
     )
 
 
+def fit_sensors(grids: list[Grid], vehicle: Vehicle) -> FitResult:
+    """The lateral fit's sensor terms for the file's car as it is (its values held): what the
+    unfitted car is replayed with, so that neither car is judged with terms tuned to the other."""
+    car = Car.from_vehicle(vehicle)
+    result = FitResult()
+    fit_lateral(grids, car, car.m, result, sensors_only=True)
+    return result
+
+
 def fit_log(grids: list[Grid], vehicle: Vehicle) -> FitResult:
     """Every estimator in turn, each using what the earlier ones identified."""
     car = Car.from_vehicle(vehicle)
@@ -698,6 +912,7 @@ def fit_log(grids: list[Grid], vehicle: Vehicle) -> FitResult:
     gears = fit_gears(grids, car, result)
     fit_engine_scale(grids, car, result)
     fit_road_load(grids, car, gears, result)
+    fit_coast_drag(grids, car, result)
     fit_lateral(grids, car, result.value("mass", car.m), result)
     refuse_friction(grids, car, result)
     return result

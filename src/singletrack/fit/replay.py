@@ -4,7 +4,8 @@ A whole minute simulated open loop drifts (an unmeasured grade, a driver closing
 so the log is replayed in short windows (multiple shooting): each starts from the logged
 speed, yaw rate and the gear the engine speed says, and runs the logged steering and pedal
 for ``window_s``, the gear held to the one the engine speed says (a manual box with the clutch
-engaged: the model's own shift map would choose other gears than the car's). The RMS errors
+engaged: the model's own shift map would choose other gears than the car's), on the logged
+road grade where the log has one (as road heights under the front axle). The RMS errors
 over the windows measure the model, not the drift.
 """
 
@@ -19,6 +20,7 @@ from ..params import Vehicle
 from ..scenario import scenario_from_dict
 from ..simulation import simulate
 from ..validation.theory import Car
+from .estimators import closed_throttle
 from .segments import MIN_SPEED, Grid, smooth
 
 RPM = math.pi / 30.0
@@ -42,6 +44,8 @@ class Corrections:
     steering_offset_deg: float = 0.0
     yaw_rate_bias_dps: float = 0.0
     ay_bias_mps2: float = 0.0
+    #: the hand-wheel signal's lag behind the car's motion [s]: the replay reads it this much later
+    steering_delay_s: float = 0.0
 
 
 @dataclass
@@ -77,6 +81,8 @@ def _pedal(grid: Grid, car: Car, invert: bool) -> np.ndarray:
         for k in np.flatnonzero(np.isfinite(w) & np.isfinite(tq)):
             tmax, tdrag = car.full_load(w[k]), car.drag(w[k])
             out[k] = min(max((tq[k] + tdrag) / (tmax + tdrag), 0.0), 1.0) if tmax + tdrag > 0 else 0.0
+        # a torque estimate near 0 is a closed throttle: the engine drags then, which the estimate leaves out
+        out[closed_throttle(grid)] = 0.0
         return out
     if grid.has("throttle_pedal"):
         return np.clip(grid.get("throttle_pedal"), 0.0, 1.0)
@@ -117,6 +123,9 @@ def replay(
     car = Car.from_vehicle(vehicle)
     n = len(grid.t)
     v, sw = grid.get("vx_mps"), grid.get("steering_wheel_angle_deg")
+    if corr.steering_delay_s:
+        fin = np.isfinite(sw)
+        sw = np.interp(grid.t + corr.steering_delay_s, grid.t[fin], sw[fin], left=np.nan, right=np.nan)
     w = grid.get("engine_speed_rpm") * RPM if grid.has("engine_speed_rpm") else np.full(n, np.nan)
     r = grid.get("yaw_rate_dps") if grid.has("yaw_rate_dps") else np.zeros(n)
     invert = pedal_from_torque(grid)
@@ -125,6 +134,11 @@ def replay(
     lever = grid.get("automatic_gear") if grid.has("automatic_gear") else np.full(n, 6.0)
     gears = gears_from_log(car, v, w, lever, grid.dt)
     ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(pedal)
+    # the logged grade as road heights under the front axle (the rear's at 0): tan(grade) = dz / L
+    rise = None
+    if grid.has("road_grade_pct"):
+        rise = grid.get("road_grade_pct") / 100.0 * car.L
+        ok &= np.isfinite(rise)
     model = {k: np.full(n, np.nan) for k in SIGNALS}
     windows = []
     m_full = int(round(window_s / grid.dt))
@@ -156,6 +170,9 @@ def replay(
                 "gear": gear,
             },
         }
+        if rise is not None:
+            front = np.column_stack([tt, rise[sl]]).tolist()
+            data["inputs"].update({"z_fr": front, "z_fl": front, "z_rr": 0.0, "z_rl": 0.0})  # type: ignore[attr-defined]
         res = simulate(scenario_from_dict(data, "<replay>"), vehicle=vehicle, dt=dt)
         for name in SIGNALS:
             model[name][sl] = np.interp(tt, res["time_s"], res[name])

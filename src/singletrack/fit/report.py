@@ -182,8 +182,9 @@ def write_report(
     md += [f"- {r.text()}" for r in result.refusals] or ["- nothing"]
     md += ["", "## Replay: the model driven by the log's inputs", ""]
     md += [
-        "Windows of 10 s, each from the logged speed, yaw rate and gear; the log's sensor offsets from the fit "
-        "applied before and after alike, so the columns differ by the vehicle values only.",
+        "Windows of 10 s, each from the logged speed, yaw rate and gear, with the logged road grade; each car "
+        "with the sensor terms (offsets, biases, the steering signal's delay) fitted for it on the fitted part, "
+        "so that neither is judged with terms tuned to the other.",
         "",
     ]
     figures = []

@@ -4,9 +4,10 @@ arXiv:1812.05752): one minute of a car's CAN bus and a phone's IMU, as numpy arr
 
 The raw CAN frames (``processed_log/CAN/raw_can``) are decoded with opendbc's DBC of the car
 through cantools (both imported only here: ``pip install singletrack[logs]``); the phone IMU
-arrays are taken as they are. Every signal is put on one time base (0 at the segment's first
-CAN frame), resampled to a uniform rate and converted to the log format's names and units
-(docs/reference/logs.md lists each mapping).
+arrays are taken as they are; the road grade comes from the segment's fused camera pose
+(``global_pose/``) where the segment has one. Every signal is put on one time base (0 at the
+segment's first CAN frame), resampled to a uniform rate and converted to the log format's
+names and units (docs/reference/logs.md lists each mapping).
 """
 
 from __future__ import annotations
@@ -118,6 +119,44 @@ def _imu(folder: Path, name: str) -> tuple[np.ndarray, np.ndarray] | None:
     return t, value
 
 
+#: WGS84 ellipsoid: semi-major axis [m] and first eccentricity squared
+_WGS84_A, _WGS84_E2 = 6378137.0, 6.69437999014e-3
+#: below this speed [m/s] the pose's direction of travel, and so the grade, is noise
+_GRADE_MIN_SPEED = 2.0
+
+
+def _up(ecef: np.ndarray) -> np.ndarray:
+    """The local vertical (the ellipsoid's normal, unit vectors) at ECEF positions [m]: the
+    geodetic latitude by Bowring's one-step formula, good to far below a grade's resolution."""
+    x, y, z = ecef[:, 0], ecef[:, 1], ecef[:, 2]
+    p = np.hypot(x, y)
+    b = _WGS84_A * math.sqrt(1.0 - _WGS84_E2)
+    ep2 = _WGS84_E2 / (1.0 - _WGS84_E2)
+    th = np.arctan2(z * _WGS84_A, p * b)
+    lat = np.arctan2(z + ep2 * b * np.sin(th) ** 3, p - _WGS84_E2 * _WGS84_A * np.cos(th) ** 3)
+    lon = np.arctan2(y, x)
+    return np.column_stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+
+
+def _grade(folder: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """(times, road grade in %) from the segment's fused camera pose (``global_pose/``: ECEF
+    positions and velocities per video frame, GNSS-anchored): the climb rate over the speed
+    along the ground, NaN below _GRADE_MIN_SPEED. None when the segment has no pose."""
+    base = folder / "global_pose"
+    names = ("frame_times", "frame_positions", "frame_velocities")
+    if not all((base / n).is_file() for n in names):
+        return None
+    t, pos, vel = (_load(base / n) for n in names)
+    for name, arr in (("frame_positions", pos), ("frame_velocities", vel)):
+        if arr.ndim != 2 or arr.shape != (t.shape[0], 3):
+            raise LogError(f"{base / name}: shape {arr.shape}, expected ({t.shape[0]}, 3)")
+    climb = np.einsum("ij,ij->i", vel, _up(pos))
+    ground = np.sqrt(np.maximum(np.einsum("ij,ij->i", vel, vel) - climb**2, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grade = np.where(ground > _GRADE_MIN_SPEED, 100.0 * climb / ground, np.nan)
+    return t, grade
+
+
 def _resample(series: _Series, grid: np.ndarray) -> np.ndarray:
     """``series`` at the times ``grid``: linear (or held) between samples, NaN before the first,
     after the last and inside a gap of more than GAP_FACTOR median intervals."""
@@ -206,6 +245,10 @@ def import_segment(folder: Path, rate_hz: float, car: str = CAR) -> LogTable:
         series["roll_rate_dps"] = _Series(gyro[0], gyro[1][:, 0] * RAD_TO_DEG, False)
         series["pitch_rate_dps"] = _Series(gyro[0], -gyro[1][:, 1] * RAD_TO_DEG, False)
         series["yaw_rate_dps"] = _Series(gyro[0], -gyro[1][:, 2] * RAD_TO_DEG, False)
+
+    grade = _grade(folder)
+    if grade is not None:
+        series["road_grade_pct"] = _Series(grade[0], grade[1], False)
 
     t0 = float(np.min(raw["t"]))
     t_end = max(float(np.max(s.t)) for s in series.values() if s.t.size)

@@ -200,14 +200,43 @@ def test_engine_speed_equals_the_frames_decoded_by_hand(imported):
     assert 900 < np.nanmin(imported["engine_speed_rpm"]) and np.nanmax(imported["engine_speed_rpm"]) < 3000
 
 
-def test_imu_axes_become_the_models_x_forward_y_left_z_up(imported):
-    t = _boot_time(imported)
+def test_imu_axes_become_the_models_x_forward_y_left_z_up(tmp_path):
+    """Without a pose the accelerometer is taken as it is, in the model's axes."""
+    folder = tmp_path / "seg"
+    shutil.copytree(SEGMENT / "processed_log", folder / "processed_log")
+    table = import_log("comma2k19", folder, 100.0)
+    bare = {c: table.column(c) for c in table.columns}
+    t = _boot_time(bare)
     gt, gyro = _arr("IMU/gyro")
     at, acc = _arr("IMU/accelerometer")
     ok, oka = _inside(t, gt), _inside(t, at)
-    np.testing.assert_allclose(imported["yaw_rate_dps"][ok], -np.degrees(np.interp(t[ok], gt, gyro[:, 2])), atol=1e-9)
-    np.testing.assert_allclose(imported["ay_mps2"][oka], -np.interp(t[oka], at, acc[:, 1]), atol=1e-9)
-    np.testing.assert_allclose(imported["ax_mps2"][oka], np.interp(t[oka], at, acc[:, 0]), atol=1e-9)
+    np.testing.assert_allclose(bare["yaw_rate_dps"][ok], -np.degrees(np.interp(t[ok], gt, gyro[:, 2])), atol=1e-9)
+    np.testing.assert_allclose(bare["ay_mps2"][oka], -np.interp(t[oka], at, acc[:, 1]), atol=1e-9)
+    np.testing.assert_allclose(bare["ax_mps2"][oka], np.interp(t[oka], at, acc[:, 0]), atol=1e-9)
+
+
+def test_the_poses_tilt_takes_gravity_out_of_the_accelerometer(imported):
+    """With the pose the phone's a_x follows the wheel speeds' dv/dt and its a_y follows v r
+    (a car that does not slide) far better than the raw specific force does, whose share of g
+    through the grade (about 4 % here) and the mount's tilt is gone."""
+    t = _boot_time(imported)
+    at, acc = _arr("IMU/accelerometer")
+    raw_x, raw_y = np.interp(t, at, acc[:, 0]), -np.interp(t, at, acc[:, 1])
+
+    def smooth(x):
+        return np.convolve(x, np.ones(51) / 51, mode="valid")
+
+    ok = np.all([np.isfinite(imported[n]) for n in ("vx_mps", "ax_mps2", "ay_mps2", "yaw_rate_dps")], axis=0)
+    ok &= _inside(t, at)
+    v = smooth(imported["vx_mps"][ok])
+    vdot = np.gradient(v, 0.01)
+    v_r = smooth(imported["vx_mps"][ok] * np.radians(imported["yaw_rate_dps"][ok]))
+
+    def rms(x):
+        return float(np.sqrt(np.mean(x[5:-5] ** 2)))
+
+    assert rms(smooth(imported["ax_mps2"][ok]) - vdot) < 0.5 * rms(smooth(raw_x[ok]) - vdot)
+    assert rms(smooth(imported["ay_mps2"][ok]) - v_r) < rms(smooth(raw_y[ok]) - v_r)
 
 
 def test_a_left_turn_is_positive_in_steering_yaw_rate_and_lateral_acceleration(imported):

@@ -47,7 +47,7 @@ DECIMALS = {
 }
 TINY_SECONDS = 4.0
 _DECODED = ("STEER_ANGLE_SENSOR", "WHEEL_SPEEDS", "ENGINE_RPM", "GAS_PEDAL", "BRAKE_MODULE", "GEAR_PACKET")
-_POSE = ("frame_times", "frame_positions", "frame_velocities")
+_POSE = ("frame_times", "frame_positions", "frame_velocities", "frame_orientations")
 _PROCESSED = ("CAN/speed", "CAN/steering_angle", "CAN/wheel_speed", "IMU/accelerometer", "IMU/gyro")
 
 
@@ -95,7 +95,8 @@ def tiny_segment(segment: Path) -> None:
         f"{TINY_SECONDS:g} s (boot clock {a:.3f} … {b:.3f} s) cut from the comma2k19 segment\n"
         "`b0c9d2329ad1606b|2018-08-02--08-34-47/40` (2017 Toyota RAV4) by tools/comma2k19_excerpts.py:\n"
         "the CAN frames of the messages the importer decodes (all buses), the processed CAN signals and\n"
-        "the phone's accelerometer and gyro, and the camera's fused pose (times, ECEF positions and velocities).\n"
+        "the phone's accelerometer and gyro, and the camera's fused pose (times, ECEF positions,\n"
+        "velocities and orientations).\n"
         "Licence: MIT, in LICENSE here (copyright 2018 comma.ai).\n",
         encoding="utf-8",
     )

@@ -157,6 +157,29 @@ def _grade(folder: Path) -> tuple[np.ndarray, np.ndarray] | None:
     return t, grade
 
 
+#: standard gravity [m/s^2]: what the phone's accelerometer feels of the earth through its tilt
+_G = 9.80665
+
+
+def _gravity(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(times, g along the device's forward axis, g along its right axis) [m/s^2] from the
+    fused camera pose's orientation (quaternions w, x, y, z turning the device's [forward,
+    right, down] axes into ECEF), the device being the phone whose IMU the segment holds:
+    g times the up component of each axis. None without a pose."""
+    base = folder / "global_pose"
+    names = ("frame_times", "frame_positions", "frame_orientations")
+    if not all((base / n).is_file() for n in names):
+        return None
+    t, pos, quat = (_load(base / n) for n in names)
+    if quat.ndim != 2 or quat.shape != (t.shape[0], 4):
+        raise LogError(f"{base / 'frame_orientations'}: shape {quat.shape}, expected ({t.shape[0]}, 4)")
+    w, x, y, z = (quat / np.linalg.norm(quat, axis=1, keepdims=True)).T
+    forward = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)])
+    right = np.column_stack([2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)])
+    up = _up(pos)
+    return t, _G * np.einsum("ij,ij->i", forward, up), _G * np.einsum("ij,ij->i", right, up)
+
+
 def _resample(series: _Series, grid: np.ndarray) -> np.ndarray:
     """``series`` at the times ``grid``: linear (or held) between samples, NaN before the first,
     after the last and inside a gap of more than GAP_FACTOR median intervals."""
@@ -238,8 +261,16 @@ def import_segment(folder: Path, rate_hz: float, car: str = CAR) -> LogTable:
     # the phone's axes are [forward, right, down]; the model's are x forward, y left, z up
     acc = _imu(folder, "accelerometer")
     if acc is not None:
-        series["ax_mps2"] = _Series(acc[0], acc[1][:, 0], False)
-        series["ay_mps2"] = _Series(acc[0], -acc[1][:, 1], False)
+        fx, fy = acc[1][:, 0], acc[1][:, 1]
+        # an accelerometer feels the earth's pull through its tilt (the road's grade and bank,
+        # the body's pitch and roll, the mount): taken out where the pose gives the tilt
+        grav = _gravity(folder)
+        if grav is not None:
+            gt, gx, gy = grav
+            fx = fx - np.interp(acc[0], gt, gx, left=np.nan, right=np.nan)
+            fy = fy - np.interp(acc[0], gt, gy, left=np.nan, right=np.nan)
+        series["ax_mps2"] = _Series(acc[0], fx, False)
+        series["ay_mps2"] = _Series(acc[0], -fy, False)
     gyro = _imu(folder, "gyro")
     if gyro is not None:
         series["roll_rate_dps"] = _Series(gyro[0], gyro[1][:, 0] * RAD_TO_DEG, False)

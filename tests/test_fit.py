@@ -261,6 +261,34 @@ def test_replay_with_the_logged_grade_follows_the_speed_better():
     assert with_grade.rms("vx_mps") < 0.7 * without.rms("vx_mps")
 
 
+def test_replay_with_the_logged_bank_follows_the_yaw_rate_better():
+    """The camera pose's roll about its mean (0.23 deg RMS over the RAV4 minute) is the road's
+    bank: the driver steers against its pull, so a replay on a road without it turns where the
+    car did not."""
+    from singletrack.fit.replay import Corrections, replay
+    from singletrack.fit.segments import to_grid
+    from singletrack.logs import read_log
+
+    with resources.as_file(resources.files("singletrack") / RAV4_LOG) as path:
+        grid = to_grid(read_log(path), "rav4")
+        flat = to_grid(read_log(path), "rav4")
+    del flat.cols["road_bank_deg"]
+    vehicle = load_vehicle(BASE)
+    ratio = vehicle.get("steering.steering_ratio")
+    banked, level = replay(grid, vehicle, ratio, Corrections()), replay(flat, vehicle, ratio, Corrections())
+    assert banked.rms("yaw_rate_dps") < 0.97 * level.rms("yaw_rate_dps")
+
+
+def test_validate_log_passes_the_shipped_rav4_minute(tmp_path, capsys):
+    """The built-in car against its own measured minute (docs/fit.md#validating-a-vehicle-against-a-log)."""
+    with resources.as_file(resources.files("singletrack") / RAV4_LOG) as path:
+        code = main(["validate", "--log", str(path), "--vehicle", BASE, "--out", str(tmp_path), "--no-figures"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    report = (tmp_path / "report.md").read_text("utf-8")
+    assert "no model can match an a_y that its own log's kinematics do not" in report
+
+
 def test_replay_pedal_is_closed_where_the_logged_torque_is_near_zero():
     """An engine controller's torque estimate reads about 0 at fuel cut, not the drag the engine
     makes: there the replay's pedal is 0 (the model's drag curve acts), elsewhere the pedal that

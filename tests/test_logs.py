@@ -155,6 +155,7 @@ def test_importer_writes_the_expected_columns_on_a_uniform_grid(imported):
         "engine_torque_nm",
         "steering_wheel_angle_deg",
         "road_grade_pct",
+        "road_bank_deg",
         "wheel_speed_front_mps",
         "wheel_speed_rear_mps",
         "brake_pressed",

@@ -44,6 +44,7 @@ DECIMALS = {
     "engine_torque_nm": 3,
     "steering_wheel_angle_deg": 3,
     "road_grade_pct": 2,
+    "road_bank_deg": 3,
 }
 TINY_SECONDS = 4.0
 _DECODED = ("STEER_ANGLE_SENSOR", "WHEEL_SPEEDS", "ENGINE_RPM", "GAS_PEDAL", "BRAKE_MODULE", "GEAR_PACKET")

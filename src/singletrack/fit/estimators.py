@@ -547,12 +547,15 @@ class LateralData:
     #: per window: its times and the whole log's logged hand-wheel samples (times, deg), to read the
     #: hand wheel a delay later (:meth:`steering`)
     sources: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+    #: the logged road bank [rad], right side down + (0 where the log has none)
+    bank: np.ndarray | None = None
 
     def take(self, rows: list[int]) -> LateralData:
         """The windows ``rows`` only."""
         return LateralData(
             self.v[rows], self.sw[rows], self.r[rows], self.ay[rows], self.fx1[rows], self.dt,
             [self.segments[i] for i in rows], [self.sources[i] for i in rows] if self.sources else [],
+            None if self.bank is None else self.bank[rows],
         )  # fmt: skip
 
     def steering(self, delay_s: float) -> np.ndarray:
@@ -576,7 +579,7 @@ def front_force(car: Car, m: float, v: np.ndarray, vdot: np.ndarray) -> np.ndarr
 def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None:
     """The logs cut into WINDOW_S windows where speed, hand wheel, yaw rate and a_y are all
     logged, the car is above MIN_SPEED and neither accelerates nor brakes hard."""
-    parts: dict[str, list[np.ndarray]] = {"v": [], "sw": [], "r": [], "ay": [], "fx1": []}
+    parts: dict[str, list[np.ndarray]] = {"v": [], "sw": [], "r": [], "ay": [], "fx1": [], "bank": []}
     segs = []
     sources = []
     dt = grids[0].dt
@@ -588,16 +591,18 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
         sw, r, ay = g.get("steering_wheel_angle_deg"), g.get("yaw_rate_dps") * DEG, g.get("ay_mps2")
         vdot = derivative(g.get("vx_mps"), g.dt, VDOT_S)
         fx1 = front_force(car, m, v, np.nan_to_num(vdot))
+        bank = np.radians(g.get("road_bank_deg")) if g.has("road_bank_deg") else np.zeros(len(g.t))
         with np.errstate(invalid="ignore"):
             steady = np.abs(vdot) < MAX_LATERAL_AX
         ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(r) & np.isfinite(ay) & steady
+        ok &= np.isfinite(bank)
         n = int(round(WINDOW_S / g.dt))
         k = 0
         fin = np.isfinite(sw)
         ts, ys = g.t[fin], sw[fin]
         while k + n <= len(g.t):
             if ok[k : k + n].all():
-                for key, arr in (("v", v), ("sw", sw), ("r", r), ("ay", ay), ("fx1", fx1)):
+                for key, arr in (("v", v), ("sw", sw), ("r", r), ("ay", ay), ("fx1", fx1), ("bank", bank)):
                     parts[key].append(arr[k : k + n])
                 segs.append((g.source, float(g.t[k]), float(g.t[k + n - 1])))
                 sources.append((g.t[k : k + n], ts, ys))
@@ -607,7 +612,9 @@ def lateral_windows(grids: list[Grid], car: Car, m: float) -> LateralData | None
     if not segs:
         return None
     arr = {k: np.array(v) for k, v in parts.items()}
-    return LateralData(arr["v"], arr["sw"], arr["r"], arr["ay"], arr["fx1"], dt=dt, segments=segs, sources=sources)
+    return LateralData(
+        arr["v"], arr["sw"], arr["r"], arr["ay"], arr["fx1"], dt=dt, segments=segs, sources=sources, bank=arr["bank"]
+    )
 
 
 def relaxation_lengths(car: Car) -> tuple[float, float]:
@@ -626,13 +633,15 @@ def simulate_bicycle(
     log's grid, steering and speed linear between samples), each window from the steady
     state of its first sample; with ``sigma`` > 0 each axle's side force lags its steady value
     on sigma / u (Pacejka 2006, sec. 7.2), as the wheel model's does (docs/model.md); the hand
-    wheel read ``delay_s`` late (:meth:`LateralData.steering`)."""
+    wheel read ``delay_s`` late (:meth:`LateralData.steering`); a logged bank pulls the car
+    sideways with g sin(bank) as the model's does, and a_y is the kinematic v_y' + u r."""
     delta = (d.steering(delay_s) - offset_deg) * DEG / ratio
     v = d.v
     fx1 = d.fx1
+    gb = 9.81 * np.sin(d.bank) if d.bank is not None else np.zeros_like(v)
     s1, s2 = sigma
 
-    def rhs(x, dl, u, fx):
+    def rhs(x, dl, u, fx, gs):
         vy, r, f1, f2 = x
         ss1 = cf * (dl - (vy + a * r) / u)
         ss2 = cr * (-(vy - b * r) / u)
@@ -640,7 +649,7 @@ def simulate_bicycle(
         ff, fr = lag1 + fx * dl, lag2
         df1 = (ss1 - f1) * u / s1 if s1 > 0.0 else 0.0 * f1
         df2 = (ss2 - f2) * u / s2 if s2 > 0.0 else 0.0 * f2
-        return (ff + fr) / m - u * r, (a * ff - b * fr) / jz, df1, df2, (ff + fr) / m
+        return (ff + fr) / m - gs - u * r, (a * ff - b * fr) / jz, df1, df2, (ff + fr) / m - gs
 
     def step(x, k, dt):
         return x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3]
@@ -649,7 +658,7 @@ def simulate_bicycle(
     a11, a12 = -(cf + cr) / (m * u0), -u0 - (a * cf - b * cr) / (m * u0)
     a21, a22 = -(a * cf - b * cr) / (jz * u0), -(a * a * cf + b * b * cr) / (jz * u0)
     cd = cf + fx1[:, 0]
-    b1, b2 = cd / m * d0, a * cd / jz * d0
+    b1, b2 = cd / m * d0 - gb[:, 0], a * cd / jz * d0
     det = a11 * a22 - a12 * a21
     vy = (-b1 * a22 + a12 * b2) / det
     r = (-a11 * b2 + a21 * b1) / det
@@ -659,16 +668,17 @@ def simulate_bicycle(
     r_out, ay_out = np.empty((nw, ns)), np.empty((nw, ns))
     h = d.dt
     for k in range(ns):
-        k1 = rhs((vy, r, f1, f2), delta[:, k], v[:, k], fx1[:, k])
+        k1 = rhs((vy, r, f1, f2), delta[:, k], v[:, k], fx1[:, k], gb[:, k])
         r_out[:, k], ay_out[:, k] = r, k1[4]
         if k == ns - 1:
             break
         dm, um = 0.5 * (delta[:, k] + delta[:, k + 1]), 0.5 * (v[:, k] + v[:, k + 1])
         fm = 0.5 * (fx1[:, k] + fx1[:, k + 1])
+        gm = 0.5 * (gb[:, k] + gb[:, k + 1])
         x = (vy, r, f1, f2)
-        k2 = rhs(step(x, k1, 0.5 * h), dm, um, fm)
-        k3 = rhs(step(x, k2, 0.5 * h), dm, um, fm)
-        k4 = rhs(step(x, k3, h), delta[:, k + 1], v[:, k + 1], fx1[:, k + 1])
+        k2 = rhs(step(x, k1, 0.5 * h), dm, um, fm, gm)
+        k3 = rhs(step(x, k2, 0.5 * h), dm, um, fm, gm)
+        k4 = rhs(step(x, k3, h), delta[:, k + 1], v[:, k + 1], fx1[:, k + 1], gb[:, k + 1])
         vy, r, f1, f2 = (
             xi + h / 6.0 * (q1 + 2 * q2 + 2 * q3 + q4) for xi, q1, q2, q3, q4 in zip(x, k1, k2, k3, k4, strict=False)
         )

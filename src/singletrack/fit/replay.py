@@ -139,6 +139,12 @@ def replay(
     if grid.has("road_grade_pct"):
         rise = grid.get("road_grade_pct") / 100.0 * car.L
         ok &= np.isfinite(rise)
+    # and the logged bank as the left tyres' rise over the right ones': tan(bank) = dz / track
+    tilt = None
+    if grid.has("road_bank_deg"):
+        tilt = np.tan(np.radians(grid.get("road_bank_deg")))
+        ok &= np.isfinite(tilt)
+    tracks = (vehicle.get("body.track_front_m"), vehicle.get("body.track_rear_m"))
     model = {k: np.full(n, np.nan) for k in SIGNALS}
     windows = []
     m_full = int(round(window_s / grid.dt))
@@ -170,9 +176,11 @@ def replay(
                 "gear": gear,
             },
         }
-        if rise is not None:
-            front = np.column_stack([tt, rise[sl]]).tolist()
-            data["inputs"].update({"z_fr": front, "z_fl": front, "z_rr": 0.0, "z_rl": 0.0})  # type: ignore[attr-defined]
+        if rise is not None or tilt is not None:
+            zf = rise[sl] if rise is not None else np.zeros(m)
+            half = [0.5 * tr * (tilt[sl] if tilt is not None else np.zeros(m)) for tr in tracks]
+            heights = {"z_fl": zf + half[0], "z_fr": zf - half[0], "z_rl": half[1], "z_rr": -half[1]}
+            data["inputs"].update({k: np.column_stack([tt, z]).tolist() for k, z in heights.items()})  # type: ignore[attr-defined]
         res = simulate(scenario_from_dict(data, "<replay>"), vehicle=vehicle, dt=dt)
         for name in SIGNALS:
             model[name][sl] = np.interp(tt, res["time_s"], res[name])
@@ -214,20 +222,31 @@ def check_log_replay(path, vehicle: Vehicle):
     rp = replay(grid, vehicle, vehicle.get("steering.steering_ratio"), Corrections())
     for col in ("yaw_rate_dps", "ay_mps2"):  # an inertial sensor's vibration is not the car's motion
         rp.logged[col] = smooth(rp.logged[col], grid.dt, SMOOTH_S)
+    # the model's a_y is v_y' + v r: where the log's own a_y and v r disagree, no model matches both
+    own = np.full(len(grid.t), np.nan)
+    if grid.has("yaw_rate_dps"):
+        v_r = grid.get("vx_mps") * np.radians(grid.get("yaw_rate_dps"))
+        own = rp.logged["ay_mps2"] - smooth(v_r, grid.dt, SMOOTH_S)
     metrics = []
+    floors = {}
     for col, (label, unit) in SIGNALS.items():
         logged = rp.logged[col]
         ok = np.isfinite(rp.model[col]) & np.isfinite(logged)
         if not ok.any():
             continue
         spread = float(np.std(logged[ok]))
+        limit = VALIDATE_SHARE * spread
+        if col == "ay_mps2" and np.isfinite(own[ok]).mean() > 0.9:
+            gap = own[ok][np.isfinite(own[ok])]
+            floors[label] = float(np.std(gap))
+            limit = math.hypot(limit, floors[label])
         err = rp.model[col][ok] - logged[ok]
         if col in ("yaw_rate_dps", "ay_mps2"):
             # a constant offset is the sensor's (its mount, its drift), not the car's: shown, not counted
             metrics.append(Metric(f"{label} mean error", 0.0, float(err.mean()), 0.0, unit, "abs", advisory=True))
             err = err - err.mean()
         rms = float(np.sqrt(np.mean(err**2)))
-        metrics.append(Metric(f"{label} RMS error", VALIDATE_SHARE * spread, rms, 0.0, unit, "max"))
+        metrics.append(Metric(f"{label} RMS error", limit, rms, 0.0, unit, "max"))
 
     def plot(plt):
         fig, axes = plt.subplots(len(SIGNALS), 1, figsize=(9, 2.0 * len(SIGNALS)), sharex=True)
@@ -250,7 +269,11 @@ def check_log_replay(path, vehicle: Vehicle):
             f"and a_y as {SMOOTH_S:g} s centred means (a sensor's vibration is not the car's motion) and their "
             "errors about their mean (a constant offset is the sensor's bias; it is shown, not counted).",
             f"Each RMS error at most {VALIDATE_SHARE:g} of the logged signal's RMS about its mean: the model "
-            "explains at least 75 % of each signal's variance.",
+            "explains at least 75 % of each signal's variance. For a_y that share is added in quadrature to how far "
+            "the log's own a_y and v r (its speed times its yaw rate, as means alike) stray from each other about "
+            "their mean"
+            + (f" ({', '.join(f'{v:.3g} m/s²' for v in floors.values())})" if floors else "")
+            + ": the model's a_y is v_y' + v r, so no model can match an a_y that its own log's kinematics do not.",
         ],
         metrics=metrics,
         plot=plot,

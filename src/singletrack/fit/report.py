@@ -182,7 +182,7 @@ def write_report(
     md += [f"- {r.text()}" for r in result.refusals] or ["- nothing"]
     md += ["", "## Replay: the model driven by the log's inputs", ""]
     md += [
-        "Windows of 10 s, each from the logged speed, yaw rate and gear, with the logged road grade; each car "
+        "Windows of 10 s, each from the logged speed, yaw rate and gear, on the logged road grade and bank; each car "
         "with the sensor terms (offsets, biases, the steering signal's delay) fitted for it on the fitted part, "
         "so that neither is judged with terms tuned to the other.",
         "",

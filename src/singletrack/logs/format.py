@@ -24,6 +24,7 @@ from ..units import unit_of
 EXTRA_COLUMNS: dict[str, tuple[str, str]] = {
     "steering_wheel_angle_deg": ("deg", "measured hand-wheel angle, + = counter-clockwise (left)"),
     "road_grade_pct": ("%", "road grade, + = uphill"),
+    "road_bank_deg": ("deg", "road bank (cross slope), + = right side down"),
     "wheel_speed_front_mps": (
         "m/s",
         "front wheels' circumferential speed (mean of left and right), as the ABS reports it",

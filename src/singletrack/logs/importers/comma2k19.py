@@ -280,6 +280,12 @@ def import_segment(folder: Path, rate_hz: float, car: str = CAR) -> LogTable:
     grade = _grade(folder)
     if grade is not None:
         series["road_grade_pct"] = _Series(grade[0], grade[1], False)
+    tilt = _gravity(folder)
+    if tilt is not None:
+        # the camera's roll, right side down +, about its mean: the mount's own roll and the
+        # road's mean crossfall, which the pose cannot tell apart, are left out
+        roll = -np.degrees(np.arcsin(np.clip(tilt[2] / _G, -1.0, 1.0)))
+        series["road_bank_deg"] = _Series(tilt[0], roll - float(np.mean(roll)), False)
 
     t0 = float(np.min(raw["t"]))
     t_end = max(float(np.max(s.t)) for s in series.values() if s.t.size)

@@ -180,6 +180,44 @@ def test_fit_recovers_a_late_steering_signal(synthetic, tmp_path):
     assert ratio is not None and abs(ratio.value / CHANGE["ratio"] - 1.0) < 0.05, ratio
 
 
+def test_closed_throttle_drag_of_a_car_coasting_in_d_is_recovered(tmp_path):
+    """A car whose closed-throttle drag is 1.8 times the file's coasts in D from 30 m/s (the
+    box shifting down as it slows): the force balance finds the scale within its interval."""
+    from singletrack.fit.estimators import FitResult, fit_coast_drag
+    from singletrack.fit.segments import to_grid
+    from singletrack.logs import read_log
+
+    text = (resources.files("singletrack") / "data" / "vehicles" / f"{BASE}.toml").read_text("utf-8")
+    base = load_vehicle(BASE)
+    lines = text.splitlines()
+    assert _set(lines, "engine", "drag_torque_nm", [1.8 * t for t in base.get("engine.drag_torque_nm")], "test")
+    (tmp_path / "draggy.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    draggy = load_vehicle(tmp_path / "draggy.toml")
+    data = {
+        "name": "coast_in_d",
+        "duration_s": 30.0,
+        "inputs": {"gear_type_switch": 1, "automatic_gear": 6, "throttle_pedal": 0.0, "steer_deg": 0.0},
+        "initial": {"vx_mps": 30.0, "gear": 6},
+    }
+    res = simulate(scenario_from_dict(data, "<coast>"), vehicle=draggy)
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, res["time_s"][-1], 1.0 / LOG_HZ)
+    cols = {
+        "time_s": t,
+        "automatic_gear": np.full(t.size, 6.0),
+        "vx_mps": np.round(np.interp(t, res["time_s"], res["vx_mps"]) + rng.normal(0, 0.01, t.size), 3),
+        "engine_speed_rpm": np.interp(t, res["time_s"], res["engine_speed_rpm"]) + rng.normal(0, 3.0, t.size),
+        "engine_torque_nm": np.interp(t, res["time_s"], res["engine_torque_nm"]) + rng.normal(0, 1.5, t.size),
+    }
+    path = tmp_path / "coast.csv"
+    write_log(path, LogTable(list(cols), np.column_stack(list(cols.values()))))
+    result = FitResult()
+    fit_coast_drag([to_grid(read_log(path), "coast.csv")], Car.from_vehicle(base), result)
+    est = result.get("closed-throttle drag scale")
+    assert est is not None, [r.text() for r in result.refusals]
+    assert abs(est.value - 1.8) <= est.half and abs(est.value / 1.8 - 1.0) < 0.05, est.text()
+
+
 def test_straight_driving_refuses_the_lateral_fit(synthetic, tmp_path, capsys):
     _, changed, _ = synthetic
     path = _log(tmp_path, "straight.csv", changed, steer=False)

@@ -279,6 +279,19 @@ def test_rav4_held_out_part_the_fit_refuses_what_does_not_generalise():
     assert any("closed throttle in an automatic" in why for why in refused.values())
 
 
+def test_values_the_compiled_replay_does_worse_with_are_not_written():
+    """Over the whole RAV4 minute the force balance finds a mass, f0 and two gear ratios with
+    which the compiled model replays the minute's speed worse than with the file's: they are
+    refused, not written."""
+    with resources.as_file(resources.files("singletrack") / RAV4_LOG) as path:
+        run = run_fit([path], BASE, hold_out=0.0)
+    refused = {r.what: r.why for r in run.result.refusals}
+    assert "replays the fitted part's speed no better" in refused.get("mass", ""), refused.get("mass")
+    assert not [k for k in run.values if k.startswith(("body.mass", "rolling", "gearbox", "aero", "engine"))]
+    (_, before, after, _) = run.replays[0]
+    assert after.rms("vx_mps") <= before.rms("vx_mps")
+
+
 def test_replay_with_the_logged_grade_follows_the_speed_better():
     """The RAV4 minute climbs and falls by about 5 % (the camera pose's grade): the replay that
     knows it must follow the logged speed more closely than one on a level road."""

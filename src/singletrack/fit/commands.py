@@ -52,12 +52,11 @@ class FitRun:
 def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None) -> FitRun:
     """Fit ``vehicle`` to the logs, each log's last ``hold_out`` of its time kept out of the
     fit, and replay every log with the file's and the fitted values (same sensor offsets)."""
-    from ..errors import ParameterError
     from ..logs import read_log
     from ..params import load_vehicle
-    from .estimators import Refusal, fit_log, fit_sensors
+    from .estimators import fit_log, fit_sensors
     from .replay import replay
-    from .report import fitted_values, write_vehicle
+    from .report import fitted_values
     from .segments import to_grid
 
     vehicle = load_vehicle(vehicle)
@@ -74,12 +73,88 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
         splits.append(split)
     result = fit_log(parts, vehicle)
     values = fitted_values(result, vehicle)
-    fitted = vehicle
     target = (out if out is not None else Path(tempfile.mkdtemp())) / FITTED_VEHICLE
+    logs = ", ".join(Path(p).name for p in paths)
+    fitted = _write(target, vehicle, values, logs, result)
+    corr = corrections(result)
+    corr_file = corrections(fit_sensors(parts, vehicle)) if values else corr
+    if values and _judge(parts, vehicle, fitted, corr_file, corr, values, result):
+        fitted = _write(target, vehicle, values, logs, result)
+    if not values:  # the fitted car is the file's: one set of sensor terms for both
+        corr_file = corr
+        if target.exists():
+            target.unlink()
+    replays = []
+    for g, split in zip(grids, splits, strict=True):
+        if not (g.has("vx_mps") and g.has("steering_wheel_angle_deg")):
+            continue
+        before = replay(g, vehicle, vehicle.get("steering.steering_ratio"), corr_file)
+        after = replay(g, fitted, fitted.get("steering.steering_ratio"), corr)
+        replays.append((g.source, before, after, split))
+    return FitRun(result, fitted, values, replays, splits)
+
+
+#: the keys the lateral fit writes; every other fitted key is the longitudinal fits'
+_LATERAL_KEYS = ("steering.", "tyre_model.", "tyre_front.", "tyre_rear.", "body.yaw_inertia_kgm2")
+
+
+def _judge(parts, vehicle, fitted, corr_file, corr, values, result) -> bool:
+    """The written values judged by the compiled replay on the part of the logs the fit saw:
+    the lateral ones on the yaw rate, the others on the speed. A group with which the fitted
+    car replays that signal no better than the file's is taken out of ``values`` with a
+    refusal each (the estimators' own models are simpler than the compiled one: a converter,
+    a grade they do not know can set a value the full model does worse with). True when one was."""
+    import numpy as np
+
+    from .estimators import Refusal
+    from .replay import replay
+
+    def rms(car, c, col) -> float:
+        errs = []
+        for g in parts:
+            if g.has("vx_mps") and g.has("steering_wheel_angle_deg") and g.has(col):
+                rp = replay(g, car, car.get("steering.steering_ratio"), c)
+                e = rp.model[col] - rp.logged[col]
+                errs.append(e[np.isfinite(e)])
+        e = np.concatenate(errs) if errs else np.zeros(0)
+        return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
+
+    dropped = False
+    for lateral, col, label, unit in ((True, "yaw_rate_dps", "yaw rate", "deg/s"), (False, "vx_mps", "speed", "m/s")):
+        keys = [k for k in values if k.startswith(_LATERAL_KEYS) == lateral]
+        if not keys:
+            continue
+        before, after = rms(vehicle, corr_file, col), rms(fitted, corr, col)
+        if not after < before:  # NaN (nothing to replay) keeps the values
+            if before != before:
+                continue
+            ests = {id(values[k][1]): values[k][1] for k in keys}
+            if "gearbox.forward_ratios" in keys:  # every gear's estimate, not only the one the list is filed under
+                ests.update({id(e): e for e in result.estimates if (e.key or "").startswith("gearbox.forward_ratios[")})
+            for k in keys:
+                del values[k]
+            for est in ests.values():
+                result.refusals.append(
+                    Refusal(
+                        est.name,
+                        f"fitted {est.text()}, not written: with it the compiled model replays the fitted part's "
+                        f"{label} no better than the file's ({after:.3g} against {before:.3g} {unit} RMS)",
+                    )
+                )
+            dropped = True
+    return dropped
+
+
+def _write(target, vehicle, values, logs, result):
+    """The fitted vehicle file (the starting one where nothing is fitted), leaving out, with a
+    refusal, each value the vehicle file's own checks refuse."""
+    from ..errors import ParameterError
+    from .estimators import Refusal
+    from .report import write_vehicle
+
     while values:
         try:
-            fitted = write_vehicle(target, vehicle, values, ", ".join(Path(p).name for p in paths))
-            break
+            return write_vehicle(target, vehicle, values, logs)
         except ParameterError as exc:  # a fitted value the vehicle file's own checks refuse
             msg = str(exc)
             bad = next((k for k in values if k in msg), None)
@@ -92,18 +167,7 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
             for k in [k for k, (_, e) in values.items() if e is est]:
                 del values[k]
             result.refusals.append(Refusal(est.name, f"fitted {est.text()}, not written: {exc.problems[0]}"))
-    if not values and target.exists():
-        target.unlink()
-    corr = corrections(result)
-    corr_file = corrections(fit_sensors(parts, vehicle)) if values else corr
-    replays = []
-    for g, split in zip(grids, splits, strict=True):
-        if not (g.has("vx_mps") and g.has("steering_wheel_angle_deg")):
-            continue
-        before = replay(g, vehicle, vehicle.get("steering.steering_ratio"), corr_file)
-        after = replay(g, fitted, fitted.get("steering.steering_ratio"), corr)
-        replays.append((g.source, before, after, split))
-    return FitRun(result, fitted, values, replays, splits)
+    return vehicle
 
 
 def corrections(result: FitResult):
@@ -124,6 +188,8 @@ def fit_parameters(run: FitRun) -> list[dict]:
     estimate; ``identified`` is true only for a value written into the fitted file (or a sensor
     offset used in the replay), ``reason`` says why not otherwise."""
     written = {id(e) for _, e in run.values.values()}
+    if "gearbox.forward_ratios" in run.values:  # the list is filed under one gear's estimate; it holds them all
+        written |= {id(e) for e in run.result.estimates if (e.key or "").startswith("gearbox.forward_ratios[")}
     why = {r.what: r.why for r in run.result.refusals}
     rows: list[dict] = []
     for e in run.result.estimates:
@@ -194,8 +260,8 @@ def cmd_fit(args) -> int:
     }
     md, ht = write_report(out, result, run.values, run.replays, header)
     js = write_fit_json(out / FIT_JSON, run)
-    for e in result.estimates:
-        if e.identified:
+    for row, e in zip(fit_parameters(run), result.estimates, strict=False):
+        if row["identified"]:
             print(f"fitted {e.name} = {e.text()} (95 %)")
     for r in result.refusals:
         print(r.text())

@@ -154,6 +154,8 @@ def test_importer_writes_the_expected_columns_on_a_uniform_grid(imported):
         "engine_speed_rpm",
         "engine_torque_nm",
         "steering_wheel_angle_deg",
+        "road_grade_pct",
+        "road_bank_deg",
         "wheel_speed_front_mps",
         "wheel_speed_rear_mps",
         "brake_pressed",
@@ -199,14 +201,43 @@ def test_engine_speed_equals_the_frames_decoded_by_hand(imported):
     assert 900 < np.nanmin(imported["engine_speed_rpm"]) and np.nanmax(imported["engine_speed_rpm"]) < 3000
 
 
-def test_imu_axes_become_the_models_x_forward_y_left_z_up(imported):
-    t = _boot_time(imported)
+def test_imu_axes_become_the_models_x_forward_y_left_z_up(tmp_path):
+    """Without a pose the accelerometer is taken as it is, in the model's axes."""
+    folder = tmp_path / "seg"
+    shutil.copytree(SEGMENT / "processed_log", folder / "processed_log")
+    table = import_log("comma2k19", folder, 100.0)
+    bare = {c: table.column(c) for c in table.columns}
+    t = _boot_time(bare)
     gt, gyro = _arr("IMU/gyro")
     at, acc = _arr("IMU/accelerometer")
     ok, oka = _inside(t, gt), _inside(t, at)
-    np.testing.assert_allclose(imported["yaw_rate_dps"][ok], -np.degrees(np.interp(t[ok], gt, gyro[:, 2])), atol=1e-9)
-    np.testing.assert_allclose(imported["ay_mps2"][oka], -np.interp(t[oka], at, acc[:, 1]), atol=1e-9)
-    np.testing.assert_allclose(imported["ax_mps2"][oka], np.interp(t[oka], at, acc[:, 0]), atol=1e-9)
+    np.testing.assert_allclose(bare["yaw_rate_dps"][ok], -np.degrees(np.interp(t[ok], gt, gyro[:, 2])), atol=1e-9)
+    np.testing.assert_allclose(bare["ay_mps2"][oka], -np.interp(t[oka], at, acc[:, 1]), atol=1e-9)
+    np.testing.assert_allclose(bare["ax_mps2"][oka], np.interp(t[oka], at, acc[:, 0]), atol=1e-9)
+
+
+def test_the_poses_tilt_takes_gravity_out_of_the_accelerometer(imported):
+    """With the pose the phone's a_x follows the wheel speeds' dv/dt and its a_y follows v r
+    (a car that does not slide) far better than the raw specific force does, whose share of g
+    through the grade (about 4 % here) and the mount's tilt is gone."""
+    t = _boot_time(imported)
+    at, acc = _arr("IMU/accelerometer")
+    raw_x, raw_y = np.interp(t, at, acc[:, 0]), -np.interp(t, at, acc[:, 1])
+
+    def smooth(x):
+        return np.convolve(x, np.ones(51) / 51, mode="valid")
+
+    ok = np.all([np.isfinite(imported[n]) for n in ("vx_mps", "ax_mps2", "ay_mps2", "yaw_rate_dps")], axis=0)
+    ok &= _inside(t, at)
+    v = smooth(imported["vx_mps"][ok])
+    vdot = np.gradient(v, 0.01)
+    v_r = smooth(imported["vx_mps"][ok] * np.radians(imported["yaw_rate_dps"][ok]))
+
+    def rms(x):
+        return float(np.sqrt(np.mean(x[5:-5] ** 2)))
+
+    assert rms(smooth(imported["ax_mps2"][ok]) - vdot) < 0.5 * rms(smooth(raw_x[ok]) - vdot)
+    assert rms(smooth(imported["ay_mps2"][ok]) - v_r) < rms(smooth(raw_y[ok]) - v_r)
 
 
 def test_a_left_turn_is_positive_in_steering_yaw_rate_and_lateral_acceleration(imported):
@@ -262,6 +293,31 @@ def test_a_folder_that_is_not_a_segment_is_exit_2_and_one_line(tmp_path, capsys,
         missing = "data" if case == "no_raw_can_data" else "t"
         assert f"not a comma2k19 segment (no processed_log/CAN/raw_can/{missing})" in err
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_road_grade_is_the_poses_climb_over_its_ground_distance(imported):
+    """The grade from the camera pose's velocities (the importer) against its positions: the
+    height gained over the ground covered in the excerpt, up along the ellipsoid's normal
+    (x / a^2, y / a^2, z / b^2), a reference the importer does not use."""
+    pose = SEGMENT / "global_pose"
+    pos = np.load(pose / "frame_positions")
+    a, b = 6378137.0, 6356752.314245
+    n = pos.mean(axis=0) / np.array([a * a, a * a, b * b])
+    n /= np.linalg.norm(n)
+    step = np.diff(pos, axis=0)
+    climb = step @ n
+    ground = np.sqrt(np.einsum("ij,ij->i", step, step) - climb**2).sum()
+    want = 100.0 * climb.sum() / ground
+    grade = imported["road_grade_pct"]
+    assert np.isfinite(grade).mean() > 0.9
+    assert -5.0 < want < -1.0  # the excerpt runs downhill
+    assert np.nanmean(grade) == pytest.approx(want, abs=0.3)
+
+
+def test_a_segment_without_a_pose_has_no_grade_column(tmp_path):
+    folder = tmp_path / "seg"
+    shutil.copytree(SEGMENT / "processed_log", folder / "processed_log")
+    assert "road_grade_pct" not in import_log("comma2k19", folder, 100.0).columns
 
 
 def test_a_cut_array_file_is_one_line_naming_it(tmp_path):

@@ -4,7 +4,8 @@ A whole minute simulated open loop drifts (an unmeasured grade, a driver closing
 so the log is replayed in short windows (multiple shooting): each starts from the logged
 speed, yaw rate and the gear the engine speed says, and runs the logged steering and pedal
 for ``window_s``, the gear held to the one the engine speed says (a manual box with the clutch
-engaged: the model's own shift map would choose other gears than the car's). The RMS errors
+engaged: the model's own shift map would choose other gears than the car's), on the logged
+road grade where the log has one (as road heights under the front axle). The RMS errors
 over the windows measure the model, not the drift.
 """
 
@@ -19,6 +20,7 @@ from ..params import Vehicle
 from ..scenario import scenario_from_dict
 from ..simulation import simulate
 from ..validation.theory import Car
+from .estimators import closed_throttle
 from .segments import MIN_SPEED, Grid, smooth
 
 RPM = math.pi / 30.0
@@ -42,6 +44,8 @@ class Corrections:
     steering_offset_deg: float = 0.0
     yaw_rate_bias_dps: float = 0.0
     ay_bias_mps2: float = 0.0
+    #: the hand-wheel signal's lag behind the car's motion [s]: the replay reads it this much later
+    steering_delay_s: float = 0.0
 
 
 @dataclass
@@ -77,6 +81,8 @@ def _pedal(grid: Grid, car: Car, invert: bool) -> np.ndarray:
         for k in np.flatnonzero(np.isfinite(w) & np.isfinite(tq)):
             tmax, tdrag = car.full_load(w[k]), car.drag(w[k])
             out[k] = min(max((tq[k] + tdrag) / (tmax + tdrag), 0.0), 1.0) if tmax + tdrag > 0 else 0.0
+        # a torque estimate near 0 is a closed throttle: the engine drags then, which the estimate leaves out
+        out[closed_throttle(grid)] = 0.0
         return out
     if grid.has("throttle_pedal"):
         return np.clip(grid.get("throttle_pedal"), 0.0, 1.0)
@@ -117,6 +123,9 @@ def replay(
     car = Car.from_vehicle(vehicle)
     n = len(grid.t)
     v, sw = grid.get("vx_mps"), grid.get("steering_wheel_angle_deg")
+    if corr.steering_delay_s:
+        fin = np.isfinite(sw)
+        sw = np.interp(grid.t + corr.steering_delay_s, grid.t[fin], sw[fin], left=np.nan, right=np.nan)
     w = grid.get("engine_speed_rpm") * RPM if grid.has("engine_speed_rpm") else np.full(n, np.nan)
     r = grid.get("yaw_rate_dps") if grid.has("yaw_rate_dps") else np.zeros(n)
     invert = pedal_from_torque(grid)
@@ -125,6 +134,17 @@ def replay(
     lever = grid.get("automatic_gear") if grid.has("automatic_gear") else np.full(n, 6.0)
     gears = gears_from_log(car, v, w, lever, grid.dt)
     ok = np.isfinite(v) & (v > MIN_SPEED) & np.isfinite(sw) & np.isfinite(pedal)
+    # the logged grade as road heights under the front axle (the rear's at 0): tan(grade) = dz / L
+    rise = None
+    if grid.has("road_grade_pct"):
+        rise = grid.get("road_grade_pct") / 100.0 * car.L
+        ok &= np.isfinite(rise)
+    # and the logged bank as the left tyres' rise over the right ones': tan(bank) = dz / track
+    tilt = None
+    if grid.has("road_bank_deg"):
+        tilt = np.tan(np.radians(grid.get("road_bank_deg")))
+        ok &= np.isfinite(tilt)
+    tracks = (vehicle.get("body.track_front_m"), vehicle.get("body.track_rear_m"))
     model = {k: np.full(n, np.nan) for k in SIGNALS}
     windows = []
     m_full = int(round(window_s / grid.dt))
@@ -156,6 +176,11 @@ def replay(
                 "gear": gear,
             },
         }
+        if rise is not None or tilt is not None:
+            zf = rise[sl] if rise is not None else np.zeros(m)
+            half = [0.5 * tr * (tilt[sl] if tilt is not None else np.zeros(m)) for tr in tracks]
+            heights = {"z_fl": zf + half[0], "z_fr": zf - half[0], "z_rl": half[1], "z_rr": -half[1]}
+            data["inputs"].update({k: np.column_stack([tt, z]).tolist() for k, z in heights.items()})  # type: ignore[attr-defined]
         res = simulate(scenario_from_dict(data, "<replay>"), vehicle=vehicle, dt=dt)
         for name in SIGNALS:
             model[name][sl] = np.interp(tt, res["time_s"], res[name])
@@ -197,20 +222,31 @@ def check_log_replay(path, vehicle: Vehicle):
     rp = replay(grid, vehicle, vehicle.get("steering.steering_ratio"), Corrections())
     for col in ("yaw_rate_dps", "ay_mps2"):  # an inertial sensor's vibration is not the car's motion
         rp.logged[col] = smooth(rp.logged[col], grid.dt, SMOOTH_S)
+    # the model's a_y is v_y' + v r: where the log's own a_y and v r disagree, no model matches both
+    own = np.full(len(grid.t), np.nan)
+    if grid.has("yaw_rate_dps"):
+        v_r = grid.get("vx_mps") * np.radians(grid.get("yaw_rate_dps"))
+        own = rp.logged["ay_mps2"] - smooth(v_r, grid.dt, SMOOTH_S)
     metrics = []
+    floors = {}
     for col, (label, unit) in SIGNALS.items():
         logged = rp.logged[col]
         ok = np.isfinite(rp.model[col]) & np.isfinite(logged)
         if not ok.any():
             continue
         spread = float(np.std(logged[ok]))
+        limit = VALIDATE_SHARE * spread
+        if col == "ay_mps2" and np.isfinite(own[ok]).mean() > 0.9:
+            gap = own[ok][np.isfinite(own[ok])]
+            floors[label] = float(np.std(gap))
+            limit = math.hypot(limit, floors[label])
         err = rp.model[col][ok] - logged[ok]
         if col in ("yaw_rate_dps", "ay_mps2"):
             # a constant offset is the sensor's (its mount, its drift), not the car's: shown, not counted
             metrics.append(Metric(f"{label} mean error", 0.0, float(err.mean()), 0.0, unit, "abs", advisory=True))
             err = err - err.mean()
         rms = float(np.sqrt(np.mean(err**2)))
-        metrics.append(Metric(f"{label} RMS error", VALIDATE_SHARE * spread, rms, 0.0, unit, "max"))
+        metrics.append(Metric(f"{label} RMS error", limit, rms, 0.0, unit, "max"))
 
     def plot(plt):
         fig, axes = plt.subplots(len(SIGNALS), 1, figsize=(9, 2.0 * len(SIGNALS)), sharex=True)
@@ -233,7 +269,11 @@ def check_log_replay(path, vehicle: Vehicle):
             f"and a_y as {SMOOTH_S:g} s centred means (a sensor's vibration is not the car's motion) and their "
             "errors about their mean (a constant offset is the sensor's bias; it is shown, not counted).",
             f"Each RMS error at most {VALIDATE_SHARE:g} of the logged signal's RMS about its mean: the model "
-            "explains at least 75 % of each signal's variance.",
+            "explains at least 75 % of each signal's variance. For a_y that share is added in quadrature to how far "
+            "the log's own a_y and v r (its speed times its yaw rate, as means alike) stray from each other about "
+            "their mean"
+            + (f" ({', '.join(f'{v:.3g} m/s²' for v in floors.values())})" if floors else "")
+            + ": the model's a_y is v_y' + v r, so no model can match an a_y that its own log's kinematics do not.",
         ],
         metrics=metrics,
         plot=plot,

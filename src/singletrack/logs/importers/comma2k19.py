@@ -4,9 +4,10 @@ arXiv:1812.05752): one minute of a car's CAN bus and a phone's IMU, as numpy arr
 
 The raw CAN frames (``processed_log/CAN/raw_can``) are decoded with opendbc's DBC of the car
 through cantools (both imported only here: ``pip install singletrack[logs]``); the phone IMU
-arrays are taken as they are. Every signal is put on one time base (0 at the segment's first
-CAN frame), resampled to a uniform rate and converted to the log format's names and units
-(docs/reference/logs.md lists each mapping).
+arrays are taken as they are; the road grade comes from the segment's fused camera pose
+(``global_pose/``) where the segment has one. Every signal is put on one time base (0 at the
+segment's first CAN frame), resampled to a uniform rate and converted to the log format's
+names and units (docs/reference/logs.md lists each mapping).
 """
 
 from __future__ import annotations
@@ -118,6 +119,67 @@ def _imu(folder: Path, name: str) -> tuple[np.ndarray, np.ndarray] | None:
     return t, value
 
 
+#: WGS84 ellipsoid: semi-major axis [m] and first eccentricity squared
+_WGS84_A, _WGS84_E2 = 6378137.0, 6.69437999014e-3
+#: below this speed [m/s] the pose's direction of travel, and so the grade, is noise
+_GRADE_MIN_SPEED = 2.0
+
+
+def _up(ecef: np.ndarray) -> np.ndarray:
+    """The local vertical (the ellipsoid's normal, unit vectors) at ECEF positions [m]: the
+    geodetic latitude by Bowring's one-step formula, good to far below a grade's resolution."""
+    x, y, z = ecef[:, 0], ecef[:, 1], ecef[:, 2]
+    p = np.hypot(x, y)
+    b = _WGS84_A * math.sqrt(1.0 - _WGS84_E2)
+    ep2 = _WGS84_E2 / (1.0 - _WGS84_E2)
+    th = np.arctan2(z * _WGS84_A, p * b)
+    lat = np.arctan2(z + ep2 * b * np.sin(th) ** 3, p - _WGS84_E2 * _WGS84_A * np.cos(th) ** 3)
+    lon = np.arctan2(y, x)
+    return np.column_stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+
+
+def _grade(folder: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """(times, road grade in %) from the segment's fused camera pose (``global_pose/``: ECEF
+    positions and velocities per video frame, GNSS-anchored): the climb rate over the speed
+    along the ground, NaN below _GRADE_MIN_SPEED. None when the segment has no pose."""
+    base = folder / "global_pose"
+    names = ("frame_times", "frame_positions", "frame_velocities")
+    if not all((base / n).is_file() for n in names):
+        return None
+    t, pos, vel = (_load(base / n) for n in names)
+    for name, arr in (("frame_positions", pos), ("frame_velocities", vel)):
+        if arr.ndim != 2 or arr.shape != (t.shape[0], 3):
+            raise LogError(f"{base / name}: shape {arr.shape}, expected ({t.shape[0]}, 3)")
+    climb = np.einsum("ij,ij->i", vel, _up(pos))
+    ground = np.sqrt(np.maximum(np.einsum("ij,ij->i", vel, vel) - climb**2, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        grade = np.where(ground > _GRADE_MIN_SPEED, 100.0 * climb / ground, np.nan)
+    return t, grade
+
+
+#: standard gravity [m/s^2]: what the phone's accelerometer feels of the earth through its tilt
+_G = 9.80665
+
+
+def _gravity(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(times, g along the device's forward axis, g along its right axis) [m/s^2] from the
+    fused camera pose's orientation (quaternions w, x, y, z turning the device's [forward,
+    right, down] axes into ECEF), the device being the phone whose IMU the segment holds:
+    g times the up component of each axis. None without a pose."""
+    base = folder / "global_pose"
+    names = ("frame_times", "frame_positions", "frame_orientations")
+    if not all((base / n).is_file() for n in names):
+        return None
+    t, pos, quat = (_load(base / n) for n in names)
+    if quat.ndim != 2 or quat.shape != (t.shape[0], 4):
+        raise LogError(f"{base / 'frame_orientations'}: shape {quat.shape}, expected ({t.shape[0]}, 4)")
+    w, x, y, z = (quat / np.linalg.norm(quat, axis=1, keepdims=True)).T
+    forward = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)])
+    right = np.column_stack([2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)])
+    up = _up(pos)
+    return t, _G * np.einsum("ij,ij->i", forward, up), _G * np.einsum("ij,ij->i", right, up)
+
+
 def _resample(series: _Series, grid: np.ndarray) -> np.ndarray:
     """``series`` at the times ``grid``: linear (or held) between samples, NaN before the first,
     after the last and inside a gap of more than GAP_FACTOR median intervals."""
@@ -199,13 +261,31 @@ def import_segment(folder: Path, rate_hz: float, car: str = CAR) -> LogTable:
     # the phone's axes are [forward, right, down]; the model's are x forward, y left, z up
     acc = _imu(folder, "accelerometer")
     if acc is not None:
-        series["ax_mps2"] = _Series(acc[0], acc[1][:, 0], False)
-        series["ay_mps2"] = _Series(acc[0], -acc[1][:, 1], False)
+        fx, fy = acc[1][:, 0], acc[1][:, 1]
+        # an accelerometer feels the earth's pull through its tilt (the road's grade and bank,
+        # the body's pitch and roll, the mount): taken out where the pose gives the tilt
+        grav = _gravity(folder)
+        if grav is not None:
+            gt, gx, gy = grav
+            fx = fx - np.interp(acc[0], gt, gx, left=np.nan, right=np.nan)
+            fy = fy - np.interp(acc[0], gt, gy, left=np.nan, right=np.nan)
+        series["ax_mps2"] = _Series(acc[0], fx, False)
+        series["ay_mps2"] = _Series(acc[0], -fy, False)
     gyro = _imu(folder, "gyro")
     if gyro is not None:
         series["roll_rate_dps"] = _Series(gyro[0], gyro[1][:, 0] * RAD_TO_DEG, False)
         series["pitch_rate_dps"] = _Series(gyro[0], -gyro[1][:, 1] * RAD_TO_DEG, False)
         series["yaw_rate_dps"] = _Series(gyro[0], -gyro[1][:, 2] * RAD_TO_DEG, False)
+
+    grade = _grade(folder)
+    if grade is not None:
+        series["road_grade_pct"] = _Series(grade[0], grade[1], False)
+    tilt = _gravity(folder)
+    if tilt is not None:
+        # the camera's roll, right side down +, about its mean: the mount's own roll and the
+        # road's mean crossfall, which the pose cannot tell apart, are left out
+        roll = -np.degrees(np.arcsin(np.clip(tilt[2] / _G, -1.0, 1.0)))
+        series["road_bank_deg"] = _Series(tilt[0], roll - float(np.mean(roll)), False)
 
     t0 = float(np.min(raw["t"]))
     t_end = max(float(np.max(s.t)) for s in series.values() if s.t.size)

@@ -273,3 +273,28 @@ def test_the_kernels_door_hands_out_the_models_steps():
 
     assert vehicle.evaluate is report.evaluate
     assert vehicle.evaluate_wheels is wheels.evaluate_wheels
+
+
+def flag_reads(path: Path) -> list[str]:
+    """Where a module reads a packed variant flag ``P.F_...`` (attribute access on ``P``)."""
+    return [
+        f"{path.name}:{node.lineno} P.{node.attr}"
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        if isinstance(node, ast.Attribute)
+        and node.attr.startswith("F_")
+        and isinstance(node.value, ast.Name)
+        and node.value.id == "P"
+    ]
+
+
+def test_flag_reads_are_found(tmp_path):
+    probe = tmp_path / "flag_probe.py"
+    probe.write_text("def f(p):\n    return p[P.F_BANK] > 0.5\n", encoding="utf-8")
+    assert flag_reads(probe) == ["flag_probe.py:2 P.F_BANK"]
+
+
+def test_no_packed_flag_chooses_a_code_path_inside_a_model():
+    """Each step is one model: what the report's model leaves out is a constant argument of
+    its step (``report=True``), not a packed flag read in the phases."""
+    reads = [r for path in sorted((PACKAGE / "models").glob("*.py")) for r in flag_reads(path)]
+    assert reads == []

@@ -304,7 +304,7 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     vx, vy, yaw_rate = x[S.VX], x[S.VY], x[S.YAW_RATE]
     # the step's own road and load phases (the step size only shapes the road filters, unused here)
     road = road_phase(p, x, u0, 1.0)
-    loads = loads_phase(p, vx, x[S.AX_PREV], road.grade_rad, road.bank_rad)
+    loads = loads_phase(p, vx, x[S.AX_PREV], road.grade_rad, road.bank_rad, False)
     fzs = (loads.fz_front_n, loads.fz_rear_n)
     friction = road_friction_phase(p, u0)
     mus = (friction.mu_front, friction.mu_rear)

@@ -226,7 +226,7 @@ def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip
     i_fd = p[P.FINAL_DRIVE]
     i_total = ratio * i_fd
     j_e = p[P.ENGINE_INERTIA]
-    t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5)
+    t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], True)
     j_locked = j_axle + driveline.reflected_engine_inertia(j_e, i_total)
     step = axle_slip_step(p, c, axle, slip, t_drive, j_locked, dt)
     if link.off and (w_e == 0.0 or step.omega_radps * slip.omega_radps <= 0.0):
@@ -261,16 +261,15 @@ def slipping_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSl
     i_fd = p[P.FINAL_DRIVE]
     i_total = ratio * i_fd
     j_e = p[P.ENGINE_INERTIA]
-    both_ways = p[P.F_EFFICIENCY_BOTH_WAYS] > 0.5
     w_in = slip.omega_radps * i_total
-    t_drive = i_fd * gearbox.output_torque(t_cl, ratio, p[P.ETA], both_ways)
+    t_drive = i_fd * gearbox.output_torque(t_cl, ratio, p[P.ETA], True)
     step = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
     w_e_new = max(w_e + dt * engine_rate(t_e, t_cl, j_e), 0.0)
     w_in_new = step.omega_radps * i_total
     if relock and clutch.locks(w_e - w_in, w_e_new - w_in_new) and w_in_new >= 0.0:
         j_r = driveline.reflected_engine_inertia(j_e, i_total)
         om_joined = (j_axle * slip.omega_radps + j_r * w_e / i_total) / (j_axle + j_r)
-        t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], both_ways)
+        t_drive = i_fd * gearbox.output_torque(t_e, ratio, p[P.ETA], True)
         joined = WheelSlip(om_joined, slip.kappa, slip.kappa_eff, slip.fx_n)
         locked = axle_slip_step(p, c, axle, joined, t_drive, j_axle + j_r, dt)
         w_lock = locked.omega_radps * i_total

@@ -72,11 +72,13 @@ def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat
 
 
 @jit_inline
-def lateral_motion(p, kin: Kinematics, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt) -> LateralMotion:
+def lateral_motion(
+    p, kin: Kinematics, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt, report
+) -> LateralMotion:
     """Lateral and yaw motion from the step's start ``kin`` under the axle forces
     (docs/reference/equations.md#equations-of-motion, #zero-speed), blended into the kinematic
     single track below its speed range (``w_blend`` < 1), and the lateral forces it implies;
-    limits = (mu1 F_z1, mu2 F_z2)."""
+    limits = (mu1 F_z1, mu2 F_z2); ``report``: the report's model, without the bank's gravity term."""
     vx = kin.vx_mps
     vy = kin.vy_mps
     yaw_rate = kin.yaw_rate_radps
@@ -86,7 +88,7 @@ def lateral_motion(p, kin: Kinematics, fx1, fx2, fy1, fy2, limits, bank, w_blend
     a = p[P.CG_A]
     b = p[P.CG_B]
     fxb1, fyb1 = lateral.front_force_body(fx1, fy1, delta)
-    gravity_lat = mass * p[P.GRAVITY] * math.sin(bank) if p[P.F_BANK] > 0.5 else 0.0
+    gravity_lat = mass * p[P.GRAVITY] * math.sin(bank) if not report else 0.0
     vy_dot, r_dot = lateral.lateral_rates(mass, j_z, a, b, vx, yaw_rate, fyb1, fy2, gravity_lat)
     if w_blend < 1.0:
         vy_dot, r_dot = kinematic_blend(
@@ -325,7 +327,7 @@ def wheel_body_phase(
     w_blend = lateral.blend_weight(math.sqrt(vx * vx + kin.vy_mps * kin.vy_mps), p[P.KIN_BELOW], p[P.DYN_ABOVE])
     limits = PerAxle(front=mus.mu_front * fz1, rear=mus.mu_rear * fz2)
     at_rest = abs(vx) < REST_SNAP
-    lat = lateral_motion(p, kin, fx1, fx2, side.front, side.rear, limits, b.road.bank_rad, w_blend, at_rest, dt)
+    lat = lateral_motion(p, kin, fx1, fx2, side.front, side.rear, limits, b.road.bank_rad, w_blend, at_rest, dt, False)
     rates = (lat.vy_dot_mps2, lat.yaw_rate_radps)
     resist = (b.road.grade_rad, b.loads.drag_n)
     vx_new, vy_new, ax = body_velocities(

@@ -27,12 +27,13 @@ def reset_source(x0, x, u):
 
 
 @jit_inline
-def engine_start(p, src, u, automatic):
-    """Key and starter (docs/reference/equations.md#engine): (engine_mode, crank_time) for this step."""
+def engine_start(p, src, u, automatic, report):
+    """Key and starter (docs/reference/equations.md#engine): (engine_mode, crank_time) for this step.
+    ``report``: the report's model, whose engine runs exactly while the key is on."""
     key = u[U.CONTACT_KEY] > 0.5
     engine_mode = int(src[S.ENGINE_MODE])
     crank_time = src[S.CRANK_TIME]
-    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+    if report:
         engine_mode = ENGINE_RUNNING if key else ENGINE_OFF
     elif not key:
         engine_mode = ENGINE_OFF
@@ -73,11 +74,11 @@ def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine, w
 
 
 @jit_inline
-def select_gear(p, src, u, automatic, waits=False):
+def select_gear(p, src, u, automatic, report, waits=False):
     """Requested gear through the guards (docs/reference/equations.md#gearbox): (gear, clutch_mode, shift_timer).
     An automatic upshift of the wheel model lasts its torque and inertia phases
     (:mod:`physics.shifts`); every other automatic shift ``shift_time_s``. ``waits``: as
-    :func:`automatic_request` takes it."""
+    :func:`automatic_request` takes it; ``report``: the report's model, every shift ``shift_time_s``."""
     vx = src[S.VX]
     gear = int(src[S.GEAR])
     clutch_mode = int(src[S.CLUTCH_MODE])
@@ -94,7 +95,7 @@ def select_gear(p, src, u, automatic, waits=False):
         if new_gear != gear:
             if automatic and gear >= 1 and new_gear >= 1:
                 shift_timer = p[P.SHIFT_TIME]
-                if p[P.F_WHEELS] > 0.5 and new_gear > gear:
+                if not report and new_gear > gear:
                     shift_timer = p[P.TORQUE_PHASE] + p[P.INERTIA_PHASE]
             gear = new_gear
             clutch_mode = CLUTCH_SLIPPING if gear != 0 else CLUTCH_OPEN
@@ -102,17 +103,18 @@ def select_gear(p, src, u, automatic, waits=False):
 
 
 @jit_inline
-def boundary_phase(p, x0, x, u, dt) -> Boundary:
+def boundary_phase(p, x0, x, u, dt, report) -> Boundary:
     """What every step does first, in the block diagram's order: reset, key and starter, gear
-    selection, road, axle loads; the state the step starts from and its velocities."""
+    selection, road, axle loads; the state the step starts from and its velocities. ``report``:
+    True in the report's model (a constant of each step, so the compiled step keeps one branch)."""
     src, reset = reset_source(x0, x, u)
     automatic = u[U.GEAR_TYPE_SWITCH] > 0.5
-    engine_mode, crank_time = engine_start(p, src, u, automatic)
+    engine_mode, crank_time = engine_start(p, src, u, automatic, report)
     waits = False
-    if p[P.F_WHEELS] > 0.5:
+    if not report:
         _, still = shifts.pedal_motion(u[U.THROTTLE_PEDAL], src[S.PEDAL_PEAK], src[S.PEDAL_STILL_TIME], dt)
         waits = shifts.kickdown_waits(u[U.THROTTLE_PEDAL], still, p[P.KICKDOWN_SETTLE])
-    gear, mode, shift_timer = select_gear(p, src, u, automatic, waits)
+    gear, mode, shift_timer = select_gear(p, src, u, automatic, report, waits)
     road_in = road_phase(p, src, u, dt)
     gearbox_in = Gearbox(
         gear=gear,
@@ -135,5 +137,5 @@ def boundary_phase(p, x0, x, u, dt) -> Boundary:
         shift_timer_s=shift_timer,
         road=road_in,
         kin=kin,
-        loads=loads_phase(p, src[S.VX], src[S.AX_PREV], road_in.grade_rad, road_in.bank_rad),
+        loads=loads_phase(p, src[S.VX], src[S.AX_PREV], road_in.grade_rad, road_in.bank_rad, report),
     )

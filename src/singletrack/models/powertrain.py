@@ -25,10 +25,11 @@ ENGINE_REST_SPEED = 0.5
 
 
 @jit_inline
-def engine_torque_phase(p, tab, w_e, engine_mode, throttle):
-    """Engine torque at speed ``w_e`` (docs/reference/equations.md#engine): (t_e, governor at its limit)."""
+def engine_torque_phase(p, tab, w_e, engine_mode, throttle, report):
+    """Engine torque at speed ``w_e`` (docs/reference/equations.md#engine): (t_e, governor at its limit).
+    ``report``: the report's static engine (the pedal's share of the full-load torque, no drag)."""
     t_max = full_load_torque_at(p, tab, w_e)
-    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+    if report:
         return (engine.driver_torque(throttle, t_max, 0.0) if engine_mode == ENGINE_RUNNING else 0.0), False
     t_drag = engine.drag_torque(w_e, tab, T.DRAG_SPEED, T.DRAG_TORQUE, int(p[P.N_DRAG]))
     t_gov, gov_at_limit = engine.governor_torque(w_e, p[P.IDLE_SPEED], p[P.GOV_GAIN], t_max)
@@ -76,14 +77,15 @@ def matched_speeds(p, w_e, w_in, cap, dt):
 
 
 @jit_inline
-def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt, turned=False):
+def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt, report, turned=False):
     """Stall, starter and engine rest (docs/reference/equations.md#engine): (engine_mode, crank_time, w_e_new).
 
-    ``turned``: an engaged clutch is turning the engine (the wheel model), so an engine
-    that is off and slow is not set at rest."""
+    ``report``: the report's model, whose engine neither stalls nor cranks. ``turned``: an
+    engaged clutch is turning the engine (the wheel model), so an engine that is off and slow
+    is not set at rest."""
     if w_e_new < 0.0:
         w_e_new = 0.0
-    if p[P.F_ENGINE_DYNAMIC] <= 0.5:
+    if report:
         return engine_mode, crank_time, w_e_new
     if engine_mode == ENGINE_RUNNING and engine.is_stalling(w_e, p[P.STALL_SPEED], gov_at_limit):
         engine_mode = ENGINE_OFF
@@ -104,7 +106,7 @@ def restart_phase(p, engine_mode, w_e, w_e_before, key_on):
     the wheels through the clutch (a bump start) or still turning when the key comes back
     (docs/model.md "Engine restarts"). Not on the step it stalled in (``w_e_before`` is
     the engine speed the step started from, for the stall criterion)."""
-    if engine_mode != ENGINE_OFF or p[P.F_ENGINE_DYNAMIC] <= 0.5:
+    if engine_mode != ENGINE_OFF:
         return engine_mode
     w_start = engine.start_speed(p[P.STALL_SPEED], p[P.IDLE_SPEED])
     if engine.fires_when_turned(key_on, w_e, w_start) and w_e_before >= w_start:
@@ -124,7 +126,7 @@ def upshift_running(p, src, gearbox_in: Gearbox, shift_timer):
     one that starts now (the gear one up, the shift timer set), or one under way in the
     same gear."""
     gear = gearbox_in.gear
-    if p[P.F_WHEELS] <= 0.5 or not gearbox_in.automatic or gearbox_in.engine_mode != ENGINE_RUNNING or gear < 2:
+    if not gearbox_in.automatic or gearbox_in.engine_mode != ENGINE_RUNNING or gear < 2:
         return False
     old = int(src[S.GEAR])
     if gear == old + 1 and shift_timer > 0.0 and src[S.SHIFT_TIMER] <= 0.0:
@@ -151,7 +153,7 @@ def upshift_phase(p, tab, src, gear, t_request, w_e, w_in, shift_timer, dt) -> P
         t_e = shifts.torque_phase_torque(t_request, progress, gear_ratio(p, gear - 1), gear_ratio(p, gear))
         link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap_max, speed_radps=w_e, off=False)
         return Powertrain(link, False, int(src[S.CLUTCH_MODE]), gear - 1, False, t_request)
-    t_min, _ = engine_torque_phase(p, tab, w_e, ENGINE_RUNNING, 0.0)
+    t_min, _ = engine_torque_phase(p, tab, w_e, ENGINE_RUNNING, 0.0, False)
     cap, t_e = shifts.inertia_phase(t_request, t_min, w_e - w_in, p[P.ENGINE_INERTIA], max(shift_timer, dt))
     if matched_speeds(p, w_e, w_in, cap, dt):
         link = EngineLink(torque_nm=t_request, clutch_capacity_nm=cap_max, speed_radps=w_in, off=False)
@@ -177,7 +179,7 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer
     omega_driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
     w_in = omega_driven * gear_ratio(p, gear) * p[P.FINAL_DRIVE]
     if upshift:
-        t_req, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, pedal)
+        t_req, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, pedal, False)
         phase = upshift_phase(p, tab, src, gear, t_req, w_e, w_in, shift_timer, dt)
         return Powertrain(
             phase.link, gov_at_limit, phase.clutch_mode, phase.gear_joined, phase.shift_ends, phase.torque_shown_nm
@@ -189,7 +191,7 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer
         ends = matched_speeds(p, w_e, w_in, FLARE_MATCH * full_load_torque_at(p, tab, w_e), dt)
         interrupted = not ends
     throttle = 0.0 if interrupted else pedal
-    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle)
+    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, throttle, False)
     if interrupted and gear >= 1 and engine_mode == ENGINE_RUNNING:
         t_e = shift_flare_phase(p, tab, t_e, w_e, w_in, dt)
     cap, _ = clutch_capacity_phase(p, gearbox_in.automatic, interrupted, u[U.CLUTCH_PEDAL], w_e, mode)

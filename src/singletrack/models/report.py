@@ -192,7 +192,7 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     and, with ``advance``, the next state into ``x``. The engine turns with the wheels, the
     clutch is rigid (eq. 1-1), the tyres are the vehicle file's Magic Formula at the static
     axle loads, and the car is held at rest by its friction elements (stiction)."""
-    b = boundary_phase(p, x0, x, u, dt)
+    b = boundary_phase(p, x0, x, u, dt, True)
     kin = b.kin
     gear = b.gearbox.gear
     mus = road_friction_phase(p, u)
@@ -201,7 +201,7 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
     to_engine = driveline.wheel_to_engine(p[P.FINAL_DRIVE], p[P.WHEEL_RADIUS])
     w_e = abs(driveline.input_speed(kin.vx_mps, to_engine, ratio))
     interrupted = b.gearbox.shift_interrupted
-    t_e, _ = engine_torque_phase(p, tab, w_e, b.gearbox.engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL])
+    t_e, _ = engine_torque_phase(p, tab, w_e, b.gearbox.engine_mode, 0.0 if interrupted else u[U.THROTTLE_PEDAL], True)
     fb = brakes_phase(p, u, b.loads.fz_front_n, b.loads.fz_rear_n, limits)
     driven_locked = fb.locked_rear if p[P.DRIVEN_REAR] > 0.5 else fb.locked_front
     pedal = u[U.CLUTCH_PEDAL]
@@ -219,12 +219,12 @@ def evaluate(p, tab, x0, x, u, dt, y, advance):
 
     w_in_new = 0.0 if driven_locked else driveline.input_speed(lon.vx_mps, to_engine, ratio)
     engine_mode, crank_time, w_e_new = engine_mode_phase(
-        p, b.gearbox.engine_mode, b.crank_time_s, w_e, abs(w_in_new), False, mode, dt
+        p, b.gearbox.engine_mode, b.crank_time_s, w_e, abs(w_in_new), False, mode, dt, True
     )
     share = lon.friction_n / friction_cap if friction_cap > 0.0 else 0.0
     at_rest = lon.stuck or math.sqrt(kin.vx_mps * kin.vx_mps + kin.vy_mps * kin.vy_mps) <= 1e-9
     fx1, fx2 = applied_longitudinal_forces(p, share, limits, fb, fc, at_rest, f_trac)
-    lat = lateral_motion(p, kin, fx1, fx2, fy1, fy2, limits, b.road.bank_rad, 1.0, lon.stuck, dt)
+    lat = lateral_motion(p, kin, fx1, fx2, fy1, fy2, limits, b.road.bank_rad, 1.0, lon.stuck, dt, True)
 
     wheel = 0.0 if driven_locked else kin.vx_mps / p[P.WHEEL_RADIUS]
     meters = Meters(wheel, w_e, t_e, fb.front_n + fb.rear_n, gear, mode)

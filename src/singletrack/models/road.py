@@ -77,8 +77,9 @@ def road_friction_phase(p, u) -> AxleFriction:
 
 
 @jit_inline
-def loads_phase(p, vx, ax_prev, grade, bank) -> AxleLoads:
-    """Axle loads from the previous step's a_x and the aero drag (docs/reference/equations.md#brakes)."""
+def loads_phase(p, vx, ax_prev, grade, bank, report) -> AxleLoads:
+    """Axle loads from the previous step's a_x and the aero drag (docs/reference/equations.md#brakes);
+    ``report``: the report's model, without grade, bank, lift and pitch moment in the loads."""
     rho = p[P.AIR_DENSITY]
     area = p[P.FRONTAL_AREA]
     lift = resistance.aero_lift(rho, area, p[P.CZ], vx)
@@ -87,7 +88,7 @@ def loads_phase(p, vx, ax_prev, grade, bank) -> AxleLoads:
     g = p[P.GRAVITY]
     a = p[P.CG_A]
     b = p[P.CG_B]
-    if p[P.F_FULL_LOADS] > 0.5:
+    if not report:
         pitch_moment = resistance.aero_pitch_moment(rho, area, p[P.WHEELBASE], p[P.CMY], vx)
         fz1, fz2 = brakes.axle_loads(mass, g, a, b, p[P.CG_H], ax_prev, grade, bank, lift, pitch_moment)
     else:

@@ -24,7 +24,7 @@ from .road import road_friction_phase
 def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
     """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids
     (``c``: ``tab`` flat, see :func:`vehicle.vehicle_step_flat`)."""
-    b = boundary_phase(p, x0, x, u, dt)
+    b = boundary_phase(p, x0, x, u, dt, False)
     src = b.src
     kin = b.kin
     gear = b.gearbox.gear
@@ -49,6 +49,7 @@ def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
         pt.governor_at_limit,
         mode,
         dt,
+        False,
         gear != 0 and cap > p[P.BREAKAWAY],
     )
     engine_mode = restart_phase(p, engine_mode, w_e_new, w_e0, u[U.CONTACT_KEY] > 0.5)

@@ -38,6 +38,7 @@ import numpy as np
 
 import singletrack.gym  # noqa: F401
 from singletrack.gym import kernel as K
+from singletrack.model import model_name
 from singletrack.simulation import OUTPUT_SCALE
 from singletrack.tracks import track_from_dict
 
@@ -90,15 +91,18 @@ def measure_serial(n: int, rounds: int, variant: str) -> dict:
     a[:, 1] = 0.15
     X, U, Yo = c.X.copy(), c.U.copy(), c.Y.copy()
     U[:, 4] = 0.15
+    model = model_name(c.p_pool[0])
+    step = K.FLEET[False][model]
+    raw_serial = K.RAW_STEPS[False][model]
 
     def kernel():
-        K.step_envs_serial(
-            a, c.p_pool, c.tab_pool, c.x0_pool, c.X, c.U, c.Y, c.E, c.rng, c.tr, c.cfg,
+        step(
+            K.STEP, c._no_mask, a, c.p_pool, c.tab_pool, c.x0_pool, c.X, c.U, c.Y, c.E, c.rng, c.tr, c.cfg,
             c.obs, c.reward, c.terminated, c.truncated, c.out, OUTPUT_SCALE,
         )  # fmt: skip
 
     def raw():
-        K.raw_steps_serial(c.p_pool, c.tab_pool, c.x0_pool, X, U, Yo, c.dt, c.n_sub)
+        raw_serial(c.p_pool, c.tab_pool, c.x0_pool, X, U, Yo, c.dt, c.n_sub)
 
     kernel()
     raw()
@@ -122,7 +126,7 @@ def measure(n: int, rounds: int, variant: str) -> dict:
     U = core.U.copy()
     Yo = core.Y.copy()
     U[:, 4] = 0.15
-    raw_kernel = K.raw_steps_parallel if core.parallel else K.raw_steps_serial
+    raw_kernel = K.RAW_STEPS[core.parallel][model_name(core.p_pool[0])]
 
     def raw():
         raw_kernel(core.p_pool, core.tab_pool, core.x0_pool, X, U, Yo, core.dt, core.n_sub)

@@ -39,8 +39,8 @@ def _warm_copy(tmp_path) -> Path:
 
 def test_corrupted_cache_files_are_discarded_with_one_warning(tmp_path):
     folder = _warm_copy(tmp_path)
-    data = sorted(folder.rglob("simulation.checked_step-*.nbc"))
-    index = sorted(folder.rglob("vehicle.vehicle_step-*.nbi"))
+    data = sorted(folder.rglob("simulation.simulator_step__wheels-*.nbc"))
+    index = sorted(folder.rglob("vehicle.evaluate_wheels-*.nbi"))
     assert data and index
     # every one: the shared per-digest folder may also hold files an earlier checkout (same
     # sources, other path) compiled, which this one's index no longer names

@@ -160,7 +160,7 @@ def cache_folder() -> Path | None:
 
 
 def is_cached(function_name: str) -> bool:
-    """Whether ``function_name`` (e.g. ``"run_loop_path"``) has compiled code in this source's cache,
+    """Whether ``function_name`` (e.g. ``"run_loop__wheels"``) has compiled code in this source's cache,
     so that its first call loads it (under a second) instead of compiling it (several seconds)."""
     if not JIT_ENABLED:
         return True
@@ -272,6 +272,26 @@ if JIT_ENABLED:
                 except Exception:  # pragma: no cover - compiled fine, just not cached
                     pass
 
+        def _index_key(self, sig, codegen):
+            """numba's key, except that a closure cell holding a function (a kernel's model
+            step, see ``make_kernel``) counts by its module and qualified name: numba
+            pickles the cell, and a dispatcher pickles differently in every process, which
+            would make each process miss and add an entry. The callee's source is in the
+            folder's digest already."""
+            closure = self._py_func.__closure__
+            if closure is None:
+                return super()._index_key(sig, codegen)
+            cells = tuple(_cell_key(cell.cell_contents) for cell in closure)
+            code = hashlib.sha256(self._py_func.__code__.co_code).hexdigest()
+            cvars = hashlib.sha256(repr(cells).encode()).hexdigest()
+            return (sig, codegen.magic_tuple(), (code, cvars))
+
+    def _cell_key(value):
+        """A closure cell's part of the key: a function (compiled or not) by its module and name."""
+        if callable(value) and hasattr(value, "__qualname__"):
+            return ("function", value.__module__, value.__qualname__)
+        return value
+
     def _compile(func, **options):
         if CACHE_FOLDER is not None:
             try:
@@ -298,7 +318,30 @@ if JIT_ENABLED:
         step compiles to one function however it is split."""
         return _compile(func, fastmath=False, forceinline=True, _nrt=False)
 
+    def jit_inline_ir(func):
+        """A thin wrapper, inlined into its caller's numba IR before typing: it is never
+        compiled on its own, so it adds no compiled level around what it calls (each level
+        around the vehicle step costs the step's optimisation and code generation again)."""
+        return _compile(func, inline="always")
+
     prange = numba.prange
+    get_thread_id = numba.get_thread_id
+    get_num_threads = numba.get_num_threads
+    set_num_threads = numba.set_num_threads
+    set_parallel_chunksize = numba.set_parallel_chunksize
+
+    def max_threads() -> int:
+        """The most threads a parallel kernel may use (numba's ``NUMBA_NUM_THREADS``)."""
+        return int(numba.config.NUMBA_NUM_THREADS)
+
+    def make_kernel(build, model_step, name, parallel=False):
+        """The loop ``build(model_step)`` (a closure that calls ``model_step``) compiled as
+        ``name``: its own cache entries, and the name ``is_cached`` and ``compile_notice``
+        know it by. ``parallel`` compiles its ``prange`` loops on threads (else they are
+        plain loops), so one body serves both."""
+        func = build(model_step)
+        func.__name__ = func.__qualname__ = name
+        return jit_parallel(func) if parallel else jit(func)
 else:
     CACHE_FOLDER = None
 
@@ -307,7 +350,51 @@ else:
 
     jit_parallel = jit
     jit_inline = jit
+    jit_inline_ir = jit
     prange = range
+
+    def get_thread_id() -> int:
+        return 0
+
+    def get_num_threads() -> int:
+        return 1
+
+    def max_threads() -> int:
+        return 1
+
+    def set_num_threads(n: int) -> None:
+        pass
+
+    def set_parallel_chunksize(n: int) -> int:
+        return 0
+
+    def make_kernel(build, model_step, name, parallel=False):
+        func = build(model_step)
+        func.__name__ = func.__qualname__ = name
+        return func
 
     def freeze(dispatcher) -> None:
         pass
+
+
+class Kernels:
+    """One loop body compiled once per model step, each on first use (:func:`make_kernel`):
+    ``kernels[model]`` is the kernel of model ``model`` (a key of ``models``), named
+    ``<name>__<model>``."""
+
+    def __init__(self, build, name: str, models, parallel: bool = False):
+        self._build = build
+        self._models = models
+        self._parallel = parallel
+        self._made: dict[str, object] = {}
+        self.name = name
+
+    def kernel_name(self, model: str) -> str:
+        return f"{self.name}__{model}"
+
+    def __getitem__(self, model: str):
+        kernel = self._made.get(model)
+        if kernel is None:
+            kernel = make_kernel(self._build, self._models[model], self.kernel_name(model), self._parallel)
+            self._made[model] = kernel
+        return kernel

@@ -7,11 +7,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._jit import JIT_ENABLED, compile_notice, freeze, jit
+from ._jit import JIT_ENABLED, Kernels, compile_notice, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ParameterError, ScenarioError
 from .inputs import DEFAULT_DT, check_dt, check_initial, check_state
-from .model import model_outputs, model_step, model_step_flat
+from .model import MODEL_STEPS, model_name
 from .params import P, Vehicle, gear_ratio, load_vehicle, pack, parameter_digest, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
 from .physics.gearbox import gear_admissible
@@ -61,96 +61,57 @@ def sample_channel(times, values, start, end, hold, t, cursor):
     return values[cursor] + (values[cursor + 1] - values[cursor]) * (t - t0) / (t1 - t0), cursor
 
 
-@jit
-def run_loop(
-    p, tab, x0, x, times, values, offsets, hold, driver, k_start, k_end, dt, scale, out, cursors, driver_state
-):
-    """Rows k_start ... k_end - 1 of a scenario, compiled: sample the inputs,
-    (optionally) run the speed-holding driver, step, record in edge units.
+def _run_loop_body(model_step):
+    def run_loop(model, state, channels, rows, dt, scale, out, carry, path):
+        """Rows ``rows`` = (k_start, k_end) of a scenario, compiled: sample the inputs,
+        (optionally) follow the path and hold the speed, step, record in edge units.
 
-    ``cursors`` (one per channel, start at ``offsets[:-1]``) and
-    ``driver_state`` (the driver's integral) carry over between calls, so a
-    run split into chunks is bit-identical to one call.
-    """
-    no_path = np.zeros(0)
-    run_loop_path(
-        p,
-        tab,
-        x0,
-        x,
-        times,
-        values,
-        offsets,
-        hold,
-        driver,
-        k_start,
-        k_end,
-        dt,
-        scale,
-        out,
-        cursors,
-        driver_state,
-        no_path,
-        no_path,
-        np.zeros(6),
-        np.zeros(1),
-    )
+        model = (p, tab), state = (x0, x), channels = (times, values, offsets, hold,
+        driver). ``carry`` = (cursors, driver_state): the channels' cursors (start at
+        ``offsets[:-1]``) and the speed driver's integral carry over between calls, so a
+        run split into chunks is bit-identical to one call. ``path`` = (path_x, path_y,
+        path_params, path_state): with two or more points, ``steering_wheel`` comes from
+        :func:`path_driver.pure_pursuit` (its place on the path in ``path_state``)."""
+        p, tab = model
+        x0, x = state
+        times, values, offsets, hold, driver = channels
+        k_start, k_end = rows
+        cursors, driver_state = carry
+        path_x, path_y, path_params, path_state = path
+        u = np.zeros(N_INPUTS)
+        y = np.zeros(N_OUTPUTS)
+        flat = tab.reshape(tab.size)  # the wheel model's flat table, once per call, not per step
+        follow = path_x.shape[0] >= 2
+        for k in range(k_start, k_end):
+            t = k * dt
+            for c in range(N_INPUTS):
+                u[c], cursors[c] = sample_channel(times, values, offsets[c], offsets[c + 1], hold[c], t, cursors[c])
+            if follow:
+                u[U.STEERING_WHEEL] = pure_pursuit(
+                    path_x, path_y, path_params, x[S.X], x[S.Y], x[S.HEADING], x[S.VX], x[S.YAW_RATE], path_state
+                )
+            if driver:
+                target, cursors[TARGET_CHANNEL] = sample_channel(
+                    times,
+                    values,
+                    offsets[TARGET_CHANNEL],
+                    offsets[TARGET_CHANNEL + 1],
+                    hold[TARGET_CHANNEL],
+                    t,
+                    cursors[TARGET_CHANNEL],
+                )
+                thr, brk, driver_state[0] = speed_hold(target, x[S.VX], driver_state[0], dt)
+                u[U.THROTTLE_PEDAL] = thr
+                u[U.BRAKE_PEDAL] = brk
+            model_step(p, tab, flat, x0, x, u, dt, y, True)
+            for j in range(N_OUTPUTS):
+                out[k, j] = y[j] * scale[j]
+
+    return run_loop
 
 
-@jit
-def run_loop_path(
-    p,
-    tab,
-    x0,
-    x,
-    times,
-    values,
-    offsets,
-    hold,
-    driver,
-    k_start,
-    k_end,
-    dt,
-    scale,
-    out,
-    cursors,
-    driver_state,
-    path_x,
-    path_y,
-    path_params,
-    path_state,
-):
-    """``run_loop`` with the path-following driver: when ``path_x`` has two or
-    more points, ``steering_wheel`` comes from :func:`path_driver.pure_pursuit`
-    (parameters ``path_params``, its place on the path in ``path_state``)."""
-    u = np.zeros(N_INPUTS)
-    y = np.zeros(N_OUTPUTS)
-    flat = tab.reshape(tab.size)  # the step's flat table (vehicle.vehicle_step_flat), once per call, not per step
-    follow = path_x.shape[0] >= 2
-    for k in range(k_start, k_end):
-        t = k * dt
-        for c in range(N_INPUTS):
-            u[c], cursors[c] = sample_channel(times, values, offsets[c], offsets[c + 1], hold[c], t, cursors[c])
-        if follow:
-            u[U.STEERING_WHEEL] = pure_pursuit(
-                path_x, path_y, path_params, x[S.X], x[S.Y], x[S.HEADING], x[S.VX], x[S.YAW_RATE], path_state
-            )
-        if driver:
-            target, cursors[TARGET_CHANNEL] = sample_channel(
-                times,
-                values,
-                offsets[TARGET_CHANNEL],
-                offsets[TARGET_CHANNEL + 1],
-                hold[TARGET_CHANNEL],
-                t,
-                cursors[TARGET_CHANNEL],
-            )
-            thr, brk, driver_state[0] = speed_hold(target, x[S.VX], driver_state[0], dt)
-            u[U.THROTTLE_PEDAL] = thr
-            u[U.BRAKE_PEDAL] = brk
-        model_step_flat(p, tab, flat, x0, x, u, dt, y)
-        for j in range(N_OUTPUTS):
-            out[k, j] = y[j] * scale[j]
+#: The scenario loop of ``simulate``, one kernel per model (``RUN_LOOP[model_name(p)]``).
+RUN_LOOP = Kernels(_run_loop_body, "run_loop", MODEL_STEPS)
 
 
 @jit
@@ -166,39 +127,29 @@ def first_bad_input(u, lo, hi, kind):
     return -1
 
 
-@jit
-def checked_step(p, tab, x0, x, u, dt, y, scale, out, lo, hi, integer):
-    """Validate the inputs, step once and write edge-unit outputs; returns the
-    index of a bad input (state untouched), -1 when done, -2 for a ``u`` or -3 for
-    an ``out`` of the wrong length."""
-    if u.shape[0] != lo.shape[0]:
-        return -2
-    if out.shape[0] != y.shape[0]:
-        return -3
-    bad = first_bad_input(u, lo, hi, integer)
-    if bad >= 0:
-        return bad
-    model_step(p, tab, x0, x, u, dt, y)
-    for j in range(y.shape[0]):
-        out[j] = y[j] * scale[j]
-    return -1
+def _simulator_body(model_step):
+    def simulator_step(p, tab, c, x0, x, u, dt, y, scale, out, lo, hi, integer, advance):
+        """Validate the inputs, write the edge-unit outputs of the current row and, with
+        ``advance``, step once (else the state stays); returns the index of a bad input
+        (state untouched), -1 when done, -2 for a ``u`` or -3 for an ``out`` of the wrong
+        length. ``c`` is ``tab`` flat (a view)."""
+        if u.shape[0] != lo.shape[0]:
+            return -2
+        if out.shape[0] != y.shape[0]:
+            return -3
+        bad = first_bad_input(u, lo, hi, integer)
+        if bad >= 0:
+            return bad
+        model_step(p, tab, c, x0, x, u, dt, y, advance)
+        for j in range(y.shape[0]):
+            out[j] = y[j] * scale[j]
+        return -1
+
+    return simulator_step
 
 
-@jit
-def checked_outputs(p, tab, x0, x, u, y, dt, scale, out, lo, hi, integer):
-    """Validate the inputs and write the edge-unit outputs of the current state without
-    advancing it; returns what :func:`checked_step` returns."""
-    if u.shape[0] != lo.shape[0]:
-        return -2
-    if out.shape[0] != y.shape[0]:
-        return -3
-    bad = first_bad_input(u, lo, hi, integer)
-    if bad >= 0:
-        return bad
-    model_outputs(p, tab, x0, x, u, dt, y)
-    for j in range(y.shape[0]):
-        out[j] = y[j] * scale[j]
-    return -1
+#: ``Simulator``'s step and outputs, one kernel per model.
+SIMULATOR_STEP = Kernels(_simulator_body, "simulator_step", MODEL_STEPS)
 
 
 def input_error(index: int, value: float) -> InputError:
@@ -405,33 +356,18 @@ class PreparedRun:
         path_y = np.ascontiguousarray(ch.path[:, 1])
         path_params = driver_params(self.p)
         path_state = np.zeros(1)
+        kernel = RUN_LOOP[model_name(self.p)]
+        model = (self.p, self.tab)
+        state = (self.x0, x)
+        channels = (ch.times, ch.values, ch.offsets, ch.hold, ch.driver)
+        carry = (cursors, driver_state)
+        path = (path_x, path_y, path_params, path_state)
         # With a progress bar: the first row alone (it compiles or loads the loop), then 1 % at a time.
         chunk = self.n_rows if progress is None else max(1000, self.n_rows // 100)
         k = 0
         while k < self.n_rows:
             k_end = min(self.n_rows, k + (1 if k == 0 and progress is not None else chunk))
-            run_loop_path(
-                self.p,
-                self.tab,
-                self.x0,
-                x,
-                ch.times,
-                ch.values,
-                ch.offsets,
-                ch.hold,
-                ch.driver,
-                k,
-                k_end,
-                self.dt,
-                OUTPUT_SCALE,
-                out,
-                cursors,
-                driver_state,
-                path_x,
-                path_y,
-                path_params,
-                path_state,
-            )
+            kernel(model, state, channels, (k, k_end), self.dt, OUTPUT_SCALE, out, carry, path)
             k = k_end
             if progress is not None:
                 progress(k, self.n_rows)
@@ -455,7 +391,7 @@ def simulate(
     (``{"abs": bool, "tcs": bool}``) overrides the vehicle file's and the scenario's.
     """
     run = PreparedRun(scenario, vehicle, variant, dt, driver_aids)
-    compile_notice(["run_loop_path"])
+    compile_notice([RUN_LOOP.kernel_name(model_name(run.p))])
     return run.run()
 
 
@@ -469,12 +405,14 @@ def simulate_with_progress(scenario, vehicle=None, variant=None, dt=None, progre
     run = PreparedRun(scenario, vehicle, variant, dt)
     if not progress:
         return run.run()
-    compile_notice(["run_loop_path"], sys.stderr)
+    compile_notice([RUN_LOOP.kernel_name(model_name(run.p))], sys.stderr)
     return run.run(progress=ProgressBar(run.scenario.name, unit=None, show_after_s=1.0, restart_at_first=True))
 
 
-#: What ``Simulator()`` compiles before its first step (named in the compile notice).
-SIMULATOR_KERNELS = ("checked_step", "checked_outputs")
+def simulator_kernels(p) -> tuple[str, ...]:
+    """What ``Simulator()`` with packed parameters ``p`` compiles before its first step
+    (named in the compile notice)."""
+    return (SIMULATOR_STEP.kernel_name(model_name(p)),)
 
 
 class Simulator:
@@ -498,12 +436,12 @@ class Simulator:
     ):
         check_dt(dt)
         self.vehicle = load_vehicle(vehicle)
-        compile_notice(SIMULATOR_KERNELS)
         self.variant = variant
         self.dt = float(dt)
         self._driver_aids = dict(driver_aids) if driver_aids else None
         self.p, self.tab = pack(self.vehicle, variant)
         set_driver_aids(self.p, variant, self._driver_aids)
+        compile_notice(simulator_kernels(self.p))
         self._u = np.zeros(N_INPUTS)
         for name, v in INPUT_DEFAULTS.items():
             self._u[INPUT_NAMES.index(name)] = v
@@ -515,11 +453,19 @@ class Simulator:
         if not JIT_ENABLED:  # plain Python indexes anything: check the arrays on every call
             self.step_array = self._plain(Simulator.step_array)  # type: ignore[method-assign]
             self.outputs_array = self._plain(Simulator.outputs_array)  # type: ignore[method-assign]
-        self.outputs_array(self._u.copy(), np.zeros(N_OUTPUTS))  # compile before real time
-        self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))
-        freeze(checked_step)  # other array types are refused, never compiled in the loop
-        freeze(checked_outputs)
+        self._use_model()
         self.reset()
+
+    def _use_model(self) -> None:
+        """Pick the compiled step of the model ``self.p`` runs, compiled (or loaded) now,
+        before real time, and frozen: other array types are refused, never compiled in the loop."""
+        self._flat = self.tab.reshape(self.tab.size)
+        self._kernel = SIMULATOR_STEP[model_name(self.p)]
+        self.outputs_array(self._u.copy(), np.zeros(N_OUTPUTS))
+        x = self.x.copy()
+        self.step_array(self._u.copy(), np.zeros(N_OUTPUTS))
+        self.x[:] = x
+        freeze(self._kernel)
 
     def _plain(self, method):
         def checked(u, out):
@@ -551,7 +497,11 @@ class Simulator:
         veh = load_vehicle(vehicle)
         p, tab = pack(veh, self.variant)
         set_driver_aids(p, self.variant, self._driver_aids)
+        same_model = model_name(p) == model_name(self.p)
         self.vehicle, self.p, self.tab = veh, p, tab
+        self._flat = tab.reshape(tab.size)
+        if not same_model:
+            self._use_model()
 
     @property
     def inputs(self) -> np.ndarray:
@@ -587,9 +537,10 @@ class Simulator:
         dtypes and layouts itself (it is never recompiled for them) and checks the
         lengths, so the check costs the hot path nothing."""
         try:
-            bad = checked_step(
+            bad = self._kernel(
                 self.p,
                 self.tab,
+                self._flat,
                 self.x0,
                 self.x,
                 u,
@@ -600,6 +551,7 @@ class Simulator:
                 INPUT_LO,
                 INPUT_HI,
                 INPUT_KIND,
+                True,
             )
         except TypeError:
             u = _usable_u(u, out)
@@ -613,19 +565,21 @@ class Simulator:
         (the model's output function; the state is not touched); checks and raises like
         ``step_array``."""
         try:
-            bad = checked_outputs(
+            bad = self._kernel(
                 self.p,
                 self.tab,
+                self._flat,
                 self.x0,
                 self.x,
                 u,
-                self._y,
                 self.dt,
+                self._y,
                 OUTPUT_SCALE,
                 out,
                 INPUT_LO,
                 INPUT_HI,
                 INPUT_KIND,
+                False,
             )
         except TypeError:
             return self.outputs_array(_usable_u(u, out), out)

@@ -10,7 +10,7 @@ Every job is computed alone, with exactly the code ``simulate()`` runs, so its
 result does not depend on how the jobs were grouped or where they ran:
 the same job gives bit-for-bit the same trace and summary everywhere.
 
-Each job runs ``simulation.run_loop_path`` itself, the loop of ``simulate()``,
+Each job runs ``simulation.RUN_LOOP`` itself, the loop of ``simulate()``,
 in chunks; every chunk is folded into a summary of the job
 (``SUMMARY_NAMES``: peak lateral acceleration, stopping distance, final speed,
 ...) while still in cache, so a sweep of thousands of jobs needs no traces in

@@ -88,7 +88,10 @@ def cmd_sweep(args) -> int:
     if args.scheduler and executor_kind != "dask":
         raise SweepError(f"--scheduler {args.scheduler}: only with --executor dask")
     if not args.quiet and not args.scheduler:  # a remote scheduler's workers compile there
-        compile_notice(["batch_parallel" if executor_kind == "local" else "batch_serial"], sys.stderr)
+        from .kernels import BATCH
+
+        # the default model's kernel: what warm_up compiles, and what most sweeps run
+        compile_notice([BATCH[executor_kind == "local"].kernel_name("wheels")], sys.stderr)
     client = cluster = None
     executor = None
     if executor_kind == "dask" and not args.scheduler:

@@ -1,28 +1,21 @@
-"""The compiled kernels of a batch: every job runs ``simulation.run_loop_path`` (the loop of
+"""The compiled kernels of a batch: every job runs ``simulation.RUN_LOOP`` (the loop of
 ``simulate()``) in chunks of ``CHUNK_ROWS`` rows, each chunk folded into the job's summary
-(``SUMMARY_NAMES``) while in cache; ``batch_parallel`` is a numba ``prange`` over the jobs."""
+(``SUMMARY_NAMES``) while in cache; the parallel kernel is a numba ``prange`` over the jobs."""
 
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
-from .._jit import JIT_ENABLED, jit, jit_parallel, prange
+from .._jit import Kernels, get_thread_id, jit, jit_inline, prange
 from ..signals import N_INPUTS, Y
-from ..simulation import run_loop_path
+from ..simulation import RUN_LOOP
 
 N_CHANNELS = N_INPUTS + 1
 #: Rows per call of the simulation loop; a chunk (about 300 kB) is summarised while in cache.
 CHUNK_ROWS = 1024
-
-if JIT_ENABLED:
-    from numba import get_thread_id
-else:
-
-    def get_thread_id():
-        return 0
-
 
 #: Per-job summary columns, computed inside the compiled loop (edge units).
 SUMMARY_NAMES = (
@@ -106,172 +99,67 @@ def summarize_rows(out, k0, k1, summary, state):
             summary[M_STOP_D] = dist - state[2]
 
 
-@jit
-def job_loop(
-    p,
-    tab,
-    x0,
-    x,
-    times,
-    values,
-    offsets,
-    hold,
-    driver,
-    n_rows,
-    dt,
-    scale,
-    out,
-    summary,
-    path_x,
-    path_y,
-    path_params,
-    path_state,
-):
-    """One job, all rows: ``simulation.run_loop_path`` itself (so the trace is
-    bit-identical to ``simulate()``), called in chunks of ``CHUNK_ROWS`` rows,
-    each folded into the summary while it is still in cache. ``out`` has
-    ``n_rows`` rows: the job's trace, or a scratch buffer reused by the next job."""
-    cursors = offsets[:N_CHANNELS].copy()
-    driver_state = np.zeros(1)
-    state = np.zeros(3)
-    for i in range(N_SUMMARY):
-        summary[i] = 0.0
-    summary[M_MIN_AX] = math.inf
-    summary[M_PEAK_AX] = -math.inf
-    summary[M_BRAKE_T] = math.nan
-    summary[M_BRAKE_V] = math.nan
-    summary[M_STOP_T] = math.nan
-    summary[M_STOP_D] = math.nan
-    k0 = 0
-    while k0 < n_rows:
-        k1 = min(n_rows, k0 + CHUNK_ROWS)
-        run_loop_path(
-            p,
-            tab,
-            x0,
-            x,
-            times,
-            values,
-            offsets,
-            hold,
-            driver,
-            k0,
-            k1,
-            dt,
-            scale,
-            out,
-            cursors,
-            driver_state,
-            path_x,
-            path_y,
-            path_params,
-            path_state,
-        )
-        summarize_rows(out, k0, k1, summary, state)
-        k0 = k1
-    last = n_rows - 1
-    summary[M_FINAL_SPEED] = out[last, Y.VX_MPS]
-    summary[M_FINAL_DIST] = out[last, Y.DISTANCE_M]
-    summary[M_FINAL_X] = out[last, Y.X_M]
-    summary[M_FINAL_Y] = out[last, Y.Y_M]
+@jit_inline
+def _one_scratch():
+    """The serial kernel's scratch trace: its only one (it has no thread pool to ask)."""
+    return 0
 
 
-@jit_parallel
-def batch_parallel(
-    P,
-    TAB,
-    X0,
-    X,
-    times,
-    values,
-    OFFSETS,
-    HOLD,
-    DRIVER,
-    n_rows,
-    dt,
-    scale,
-    OUT,
-    record,
-    SCRATCH,
-    SUMMARY,
-    path_x,
-    path_y,
-    PATH_OFFSETS,
-    PATH_PARAMS,
-    PATH_STATE,
-):
-    """All jobs of a batch, ``prange`` over the jobs; without traces each
-    thread reuses its own scratch trace (``SCRATCH[thread id]``)."""
-    for j in prange(P.shape[0]):
-        buf = OUT[j] if record else SCRATCH[get_thread_id()]
-        job_loop(
-            P[j],
-            TAB[j],
-            X0[j],
-            X[j],
-            times,
-            values,
-            OFFSETS[j],
-            HOLD[j],
-            DRIVER[j] != 0,
-            n_rows,
-            dt,
-            scale,
-            buf,
-            SUMMARY[j],
-            path_x[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
-            path_y[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
-            PATH_PARAMS[j],
-            PATH_STATE[j],
-        )
+def _batch_body(run_loop, thread_id):
+    def batch(
+        P, TAB, X0, X, times, values, OFFSETS, HOLD, DRIVER, n_rows, dt, scale, OUT, record, SCRATCH, SUMMARY, path
+    ):
+        """All jobs of a batch, ``prange`` over the jobs (a plain loop in the serial kernel).
+        Each job is ``run_loop`` (the loop of ``simulate()``, so its trace is bit-identical)
+        over all rows, called in chunks of ``CHUNK_ROWS`` rows, each folded into the job's
+        summary while still in cache. Without traces each thread reuses its own scratch
+        trace (``SCRATCH[thread id]``; one, ``SCRATCH[0]``, in the serial kernel).
+        ``path`` = (path_x, path_y, PATH_OFFSETS, PATH_PARAMS, PATH_STATE)."""
+        path_x, path_y, PATH_OFFSETS, PATH_PARAMS, PATH_STATE = path
+        for j in prange(P.shape[0]):
+            out = OUT[j] if record else SCRATCH[thread_id()]
+            summary = SUMMARY[j]
+            offsets = OFFSETS[j]
+            cursors = offsets[:N_CHANNELS].copy()
+            driver_state = np.zeros(1)
+            state = np.zeros(3)
+            for i in range(N_SUMMARY):
+                summary[i] = 0.0
+            summary[M_MIN_AX] = math.inf
+            summary[M_PEAK_AX] = -math.inf
+            summary[M_BRAKE_T] = math.nan
+            summary[M_BRAKE_V] = math.nan
+            summary[M_STOP_T] = math.nan
+            summary[M_STOP_D] = math.nan
+            model = (P[j], TAB[j])
+            run_state = (X0[j], X[j])
+            channels = (times, values, offsets, HOLD[j], DRIVER[j] != 0)
+            carry = (cursors, driver_state)
+            job_path = (
+                path_x[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
+                path_y[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
+                PATH_PARAMS[j],
+                PATH_STATE[j],
+            )
+            k0 = 0
+            while k0 < n_rows:
+                k1 = min(n_rows, k0 + CHUNK_ROWS)
+                run_loop(model, run_state, channels, (k0, k1), dt, scale, out, carry, job_path)
+                summarize_rows(out, k0, k1, summary, state)
+                k0 = k1
+            last = n_rows - 1
+            summary[M_FINAL_SPEED] = out[last, Y.VX_MPS]
+            summary[M_FINAL_DIST] = out[last, Y.DISTANCE_M]
+            summary[M_FINAL_X] = out[last, Y.X_M]
+            summary[M_FINAL_Y] = out[last, Y.Y_M]
+
+    return batch
 
 
-@jit
-def batch_serial(
-    P,
-    TAB,
-    X0,
-    X,
-    times,
-    values,
-    OFFSETS,
-    HOLD,
-    DRIVER,
-    n_rows,
-    dt,
-    scale,
-    OUT,
-    record,
-    SCRATCH,
-    SUMMARY,
-    path_x,
-    path_y,
-    PATH_OFFSETS,
-    PATH_PARAMS,
-    PATH_STATE,
-):
-    """The same batch on one thread: safe where many threads of one process
-    call it at once (a multi-threaded Dask worker), which numba's default
-    threading layer does not allow for a parallel kernel."""
-    for j in range(P.shape[0]):
-        buf = OUT[j] if record else SCRATCH[0]
-        job_loop(
-            P[j],
-            TAB[j],
-            X0[j],
-            X[j],
-            times,
-            values,
-            OFFSETS[j],
-            HOLD[j],
-            DRIVER[j] != 0,
-            n_rows,
-            dt,
-            scale,
-            buf,
-            SUMMARY[j],
-            path_x[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
-            path_y[PATH_OFFSETS[j] : PATH_OFFSETS[j + 1]],
-            PATH_PARAMS[j],
-            PATH_STATE[j],
-        )
+#: A batch, one kernel per model: ``BATCH[parallel][model_name(p)]``. The serial kernel is
+#: safe where many threads of one process call it at once (a multi-threaded Dask worker),
+#: which numba's default threading layer does not allow for a parallel kernel.
+BATCH = {
+    True: Kernels(partial(_batch_body, thread_id=get_thread_id), "batch_parallel", RUN_LOOP, parallel=True),
+    False: Kernels(partial(_batch_body, thread_id=_one_scratch), "batch_serial", RUN_LOOP),
+}

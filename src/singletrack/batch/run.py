@@ -11,21 +11,23 @@ from typing import Any
 
 import numpy as np
 
+from .. import _jit
 from .._jit import JIT_ENABLED
 from ..errors import SingletrackError
+from ..model import model_name
 from ..path_driver import driver_params
 from ..results import Result
 from ..scenario import load_scenario
 from ..signals import N_OUTPUTS
 from ..simulation import OUTPUT_SCALE, PreparedRun, check_run_size
 from .jobs import Job, JobResult, as_job, check_job, prepare_job
-from .kernels import N_CHANNELS, N_SUMMARY, SUMMARY_NAMES, batch_parallel, batch_serial
+from .kernels import BATCH, N_CHANNELS, N_SUMMARY, SUMMARY_NAMES
 
 
 def _run_prepared(
     runs: Sequence[PreparedRun], traces: bool, parallel: bool
 ) -> list[tuple[np.ndarray, np.ndarray | None]]:
-    """Run prepared jobs that share dt and n_rows as one compiled batch."""
+    """Run prepared jobs that share dt, n_rows and the model as one compiled batch."""
     n = len(runs)
     n_rows = runs[0].n_rows
     dt = runs[0].dt
@@ -52,9 +54,7 @@ def _run_prepared(
         OUT = np.empty((1, 1, N_OUTPUTS))
         n_scratch = 1
         if parallel and JIT_ENABLED:
-            import numba
-
-            n_scratch = numba.get_num_threads()
+            n_scratch = _jit.get_num_threads()
         # one trace per thread (thread ids are 0 ... threads - 1); pages are touched only where used
         SCRATCH = np.empty((n_scratch, n_rows, N_OUTPUTS))
     SUMMARY = np.empty((n, N_SUMMARY))
@@ -65,7 +65,7 @@ def _run_prepared(
     PATH_OFFSETS[1:] = np.cumsum([pa.shape[0] for pa in paths])
     PATH_PARAMS = np.stack([np.asarray(driver_params(r.p), dtype=np.float64) for r in runs])
     PATH_STATE = np.zeros((n, 1))
-    kernel = batch_parallel if parallel else batch_serial
+    kernel = BATCH[bool(parallel)][model_name(runs[0].p)]
     args = (
         P,
         TAB,
@@ -83,28 +83,22 @@ def _run_prepared(
         1 if traces else 0,
         SCRATCH,
         SUMMARY,
-        path_x,
-        path_y,
-        PATH_OFFSETS,
-        PATH_PARAMS,
-        PATH_STATE,
+        (path_x, path_y, PATH_OFFSETS, PATH_PARAMS, PATH_STATE),
     )
     if parallel and JIT_ENABLED:
-        import numba
-
         # one job per grab: jobs differ in cost (modes, stops), static halves would leave cores idle
-        old = numba.set_parallel_chunksize(1)
+        old = _jit.set_parallel_chunksize(1)
         try:
             kernel(*args)
         finally:
-            numba.set_parallel_chunksize(old)
+            _jit.set_parallel_chunksize(old)
     else:
         kernel(*args)
     return [(SUMMARY[j].copy(), OUT[j] if traces else None) for j in range(n)]
 
 
-def _group_key(run: PreparedRun) -> tuple[float, int]:
-    return (run.dt, run.n_rows)
+def _group_key(run: PreparedRun) -> tuple[float, int, str]:
+    return (run.dt, run.n_rows, model_name(run.p))
 
 
 def run_jobs_here(
@@ -116,16 +110,14 @@ def run_jobs_here(
     jobs = [as_job(j) for j in jobs]
     cache: dict = {}
     runs = [prepare_job(j, cache) for j in jobs]
-    groups: dict[tuple[float, int], list[int]] = {}
+    groups: dict[tuple[float, int, str], list[int]] = {}
     for i, r in enumerate(runs):
         groups.setdefault(_group_key(r), []).append(i)
     results: list[JobResult | None] = [None] * len(jobs)
     old_threads = None
     if JIT_ENABLED and threads is not None and parallel:
-        import numba
-
-        old_threads = numba.get_num_threads()
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        old_threads = _jit.get_num_threads()
+        _jit.set_num_threads(max(1, min(int(threads), _jit.max_threads())))
     try:
         for idx in groups.values():
             outs = _run_prepared([runs[i] for i in idx], traces, parallel and (threads is None or threads > 1))
@@ -141,9 +133,7 @@ def run_jobs_here(
                 results[i] = JobResult(jobs[i], dict(zip(SUMMARY_NAMES, summ.tolist(), strict=True)), res)
     finally:
         if old_threads is not None:
-            import numba
-
-            numba.set_num_threads(old_threads)
+            _jit.set_num_threads(old_threads)
     return results  # type: ignore[return-value]
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from .._jit import JIT_ENABLED, compile_notice
 from ..errors import SingletrackError
 from ..inputs import check_dt
+from ..model import model_name
 from ..params import P, Vehicle, gear_ratio, load_vehicle, pack
 from ..signals import INPUT_NAMES, N_INPUTS, N_OUTPUTS, N_STATE, OUTPUT_NAMES, U
 from ..simulation import OUTPUT_SCALE, initial_state
@@ -240,10 +241,12 @@ class CarCore:
         )
         parallel = JIT_ENABLED and n >= PARALLEL_FROM
         self.parallel = parallel
-        self._step_kernel = K.step_envs_parallel if parallel else K.step_envs_serial
-        self._reset_kernel = K.reset_envs_parallel if parallel else K.reset_envs_serial
-        kind = "parallel" if parallel else "serial"
-        compile_notice([f"step_envs_{kind}", f"reset_envs_{kind}"])
+        model = model_name(self.p_pool[0])  # one variant per environment: one model
+        self._kernel = K.FLEET[parallel][model]
+        # what the call that does not use them gets: the types the other call passes
+        self._no_mask = np.zeros(n, dtype=np.bool_)
+        self._no_actions = np.zeros((0, len(self.action_low)))
+        compile_notice([K.FLEET[parallel].kernel_name(model)])
 
     @staticmethod
     def rest_inputs() -> np.ndarray:
@@ -281,10 +284,15 @@ class CarCore:
         arrays are new ones, so what an earlier call returned never changes)."""
         self.obs = self.obs.copy()
         self.out = self.out.copy()
-        self._reset_kernel(
+        self._kernel(
+            K.RESET,
             mask,
+            self._no_actions,
             *self._fleet(),
             self.obs,
+            self.reward,
+            self.terminated,
+            self.truncated,
             self.out,
             OUTPUT_SCALE,
         )
@@ -311,7 +319,9 @@ class CarCore:
         self.reward = np.empty(n)
         self.terminated = np.empty(n, dtype=np.bool_)
         self.truncated = np.empty(n, dtype=np.bool_)
-        self._step_kernel(
+        self._kernel(
+            K.STEP,
+            self._no_mask,
             a,
             *self._fleet(),
             self.obs,

@@ -1,12 +1,12 @@
 """The compiled core of the Gymnasium environments: N cars in one call.
 
-``step_envs`` advances every car by one control period: the action becomes cockpit inputs
-(directly, or through the by-wire controller at every physics step), ``model_step`` runs
-``n_sub`` times, and then the observation, reward and termination of the control instant are
-computed, all inside compiled code. ``reset_envs`` puts the cars whose mask is set at a new
-start. Both loop over the cars with ``prange`` (``_parallel``) or a plain loop (``_serial``);
-each car is one call of :func:`step_env` / :func:`reset_env`, so a car's numbers do not depend
-on how many cars share the call or on the loop used.
+One kernel per model and loop (``FLEET[parallel][model]``) does both calls. STEP advances
+every car by one control period: the action becomes cockpit inputs (directly, or through the
+by-wire controller at every physics step), the model step runs ``n_sub`` times, and then the
+observation, reward and termination of the control instant are computed, all inside compiled
+code. RESET puts the cars whose mask is set at a new start. It loops over the cars with
+``prange`` (the parallel kernel) or a plain loop (the serial one, the same source); each car is
+on its own, so a car's numbers do not depend on how many cars share the call or on the loop.
 
 The car itself always starts from the start state its parameter set was built with (at the
 origin, heading 0), and the environment keeps a per-car rigid transform from that frame to
@@ -27,9 +27,9 @@ import math
 
 import numpy as np
 
-from .._jit import JIT_ENABLED, jit, jit_parallel, prange
+from .._jit import Kernels, jit, jit_inline, prange
 from ..by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque
-from ..model import model_outputs, model_step_flat
+from ..model import MODEL_STEPS
 from ..params import P
 from ..signals import CLUTCH_LOCKED, N_OUTPUTS, U, Y
 from ..tracks import (  # noqa: F401  (the track rows and projections, re-exported as kernel.*)
@@ -120,15 +120,6 @@ OBS_FIXED = (
 )
 O_CURV = len(OBS_FIXED)  # curvature preview starts here [1/m]
 
-if JIT_ENABLED:
-    from .._jit import _compile
-
-    def jit_inline(func):
-        """``jit``, inlined into its callers by numba (no call boundary in the per-car loop)."""
-        return _compile(func, inline="always")
-else:
-    jit_inline = jit
-
 # ---- random numbers ------------------------------------------------------------------------
 _SHIFT_13 = np.uint64(13)
 _SHIFT_7 = np.uint64(7)
@@ -210,11 +201,10 @@ def wrap_angle(a):
 
 
 @jit_inline
-def _observe(i, p, tab, x0, X, Uin, YO, E, TR, CFG, OBS, OUT, scale):
-    """Outputs row of the control instant (the model's output function of the state),
-    projection, observation and the outputs in edge units with the pose in the track frame.
-    Returns the arc-length change."""
-    model_outputs(p, tab, x0, X[i], Uin[i], CFG[C_DT], YO[i])
+def _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale):
+    """Projection, observation and the outputs in edge units with the pose in the track frame,
+    from the outputs row of the control instant in ``YO[i]`` (the model's output function of
+    the state, which the caller has just run). Returns the arc-length change."""
     y = YO[i]
     c = E[i, E_ORIGIN_COS]
     sn = E[i, E_ORIGIN_SIN]
@@ -261,9 +251,9 @@ def _observe(i, p, tab, x0, X, Uin, YO, E, TR, CFG, OBS, OUT, scale):
 
 
 @jit
-def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
+def start_car(i, P_POOL, X0_POOL, X, Uin, E, RNG, TR, CFG):
     """Car i to a new start: draw its parameter set and start pose, state = that set's start
-    state, inputs at rest in D, and the observation there."""
+    state, inputs at rest in D. Returns the parameter set; its observation is the caller's."""
     r_pool = uniform(RNG, i)
     r_s = uniform(RNG, i)
     r_lat = uniform(RNG, i)
@@ -301,8 +291,7 @@ def reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OU
     E[i, E_POOL] = k
     E[i, E_NEEDS_RESET] = 0.0
     E[i, E_LAP_TIME] = math.nan
-    _observe(i, P_POOL[k], TAB_POOL[k], X0_POOL[k], X, Uin, YO, E, TR, CFG, OBS, OUT, scale)
-    E[i, E_PROGRESS] = 0.0
+    return k
 
 
 @jit_inline
@@ -336,85 +325,82 @@ def _reward_and_end(i, ds, vx, E, CFG, REW, TERM, TRUNC):
         E[i, E_NEEDS_RESET] = 1.0
 
 
-@jit
-def step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
-    """One control period of car i (or, after the end of its episode, its reset: Gymnasium's
-    next-step autoreset, reward 0, not terminated, not truncated)."""
-    if E[i, E_NEEDS_RESET] > 0.5:
-        reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
-        REW[i] = 0.0
-        TERM[i] = False
-        TRUNC[i] = False
-        return
-    k = int(E[i, E_POOL])
-    p = P_POOL[k]
-    tab = TAB_POOL[k]
-    x0 = X0_POOL[k]
-    dt = CFG[C_DT]
-    u = Uin[i]
-    by_wire = CFG[C_MODE] == MODE_BY_WIRE
-    if by_wire:
-        steer = A[i, 0] / p[P.DELTA_MAX]
-        u[U.STEERING_WHEEL] = min(max(steer, -1.0), 1.0)  # the steering rack's end stop
-        a_request = A[i, 1] * p[P.GRAVITY]
-    else:
-        u[U.STEERING_WHEEL] = A[i, 0]
-        u[U.THROTTLE_PEDAL] = A[i, 1]
-        u[U.BRAKE_PEDAL] = A[i, 2]
-        a_request = 0.0
-    t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
-    x = X[i]
-    y = YO[i]
-    flat = tab.reshape(tab.size)
-    for _ in range(int(CFG[C_N_SUB])):
-        if by_wire:
-            E[i, E_AX_FILTERED] = ax_low_pass(E[i, E_AX_FILTERED], y[Y.AX_MPS2], dt)
-            thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(
-                p,
-                t_peak,
-                a_request,
-                E[i, E_AX_FILTERED],
-                y[Y.VX_MPS],
-                int(y[Y.GEAR]),
-                y[Y.CLUTCH_STATE] == CLUTCH_LOCKED,
-                E[i, E_INTEGRAL],
-                dt,
-            )
-            u[U.THROTTLE_PEDAL] = thr
-            u[U.BRAKE_PEDAL] = brk
-        model_step_flat(p, tab, flat, x0, x, u, dt, y)
-    E[i, E_STEPS] += 1.0
-    ds = _observe(i, p, tab, x0, X, Uin, YO, E, TR, CFG, OBS, OUT, scale)
-    _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
+#: What a fleet call does with each car: STEP every car (a car whose episode has ended is
+#: reset instead: Gymnasium's next-step autoreset, reward 0, not terminated, not truncated),
+#: or RESET the cars whose mask is set (the others are left alone).
+STEP, RESET = 0, 1
 
 
-# ---- all cars ---------------------------------------------------------------------------------
+def _fleet_body(model_step):
+    def fleet(mode, mask, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
+        """One control period of every car (``mode`` STEP), or the reset of the cars of ``mask``
+        (RESET): ``prange`` over the cars, a plain loop in the serial kernel. Each car is on
+        its own, so its numbers do not depend on how many cars share the call or on the loop."""
+        for i in prange(X.shape[0]):
+            if mode == RESET and not mask[i]:
+                continue
+            dt = CFG[C_DT]
+            if mode == RESET or E[i, E_NEEDS_RESET] > 0.5:
+                k = start_car(i, P_POOL, X0_POOL, X, Uin, E, RNG, TR, CFG)
+                tab = TAB_POOL[k]
+                model_step(P_POOL[k], tab, tab.reshape(tab.size), X0_POOL[k], X[i], Uin[i], dt, YO[i], False)
+                _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
+                E[i, E_PROGRESS] = 0.0
+                if mode == STEP:
+                    REW[i] = 0.0
+                    TERM[i] = False
+                    TRUNC[i] = False
+                continue
+            k = int(E[i, E_POOL])
+            p = P_POOL[k]
+            tab = TAB_POOL[k]
+            x0 = X0_POOL[k]
+            u = Uin[i]
+            by_wire = CFG[C_MODE] == MODE_BY_WIRE
+            if by_wire:
+                steer = A[i, 0] / p[P.DELTA_MAX]
+                u[U.STEERING_WHEEL] = min(max(steer, -1.0), 1.0)  # the steering rack's end stop
+                a_request = A[i, 1] * p[P.GRAVITY]
+            else:
+                u[U.STEERING_WHEEL] = A[i, 0]
+                u[U.THROTTLE_PEDAL] = A[i, 1]
+                u[U.BRAKE_PEDAL] = A[i, 2]
+                a_request = 0.0
+            t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
+            x = X[i]
+            y = YO[i]
+            flat = tab.reshape(tab.size)
+            for _ in range(int(CFG[C_N_SUB])):
+                if by_wire:
+                    E[i, E_AX_FILTERED] = ax_low_pass(E[i, E_AX_FILTERED], y[Y.AX_MPS2], dt)
+                    thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(
+                        p,
+                        t_peak,
+                        a_request,
+                        E[i, E_AX_FILTERED],
+                        y[Y.VX_MPS],
+                        int(y[Y.GEAR]),
+                        y[Y.CLUTCH_STATE] == CLUTCH_LOCKED,
+                        E[i, E_INTEGRAL],
+                        dt,
+                    )
+                    u[U.THROTTLE_PEDAL] = thr
+                    u[U.BRAKE_PEDAL] = brk
+                model_step(p, tab, flat, x0, x, u, dt, y, True)
+            E[i, E_STEPS] += 1.0
+            model_step(p, tab, flat, x0, x, u, dt, y, False)
+            ds = _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
+            _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
+
+    return fleet
 
 
-@jit_parallel
-def step_envs_parallel(A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
-    for i in prange(X.shape[0]):
-        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
-
-
-@jit
-def step_envs_serial(A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
-    for i in range(X.shape[0]):
-        step_env(i, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale)
-
-
-@jit_parallel
-def reset_envs_parallel(mask, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
-    for i in prange(X.shape[0]):
-        if mask[i]:
-            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
-
-
-@jit
-def reset_envs_serial(mask, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale):
-    for i in range(X.shape[0]):
-        if mask[i]:
-            reset_env(i, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, OUT, scale)
+#: The fleet kernels, ``FLEET[parallel][model_name(p)]``: the serial one for few cars (a
+#: vector env of few cars, the single env), the parallel one on all cores.
+FLEET = {
+    True: Kernels(_fleet_body, "fleet_parallel", MODEL_STEPS, parallel=True),
+    False: Kernels(_fleet_body, "fleet_serial", MODEL_STEPS),
+}
 
 
 @jit
@@ -428,32 +414,26 @@ def first_bad_action(A, lo, hi):
     return -1, -1
 
 
-@jit_parallel
-def raw_steps_parallel(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
-    """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps per
-    car with held inputs and nothing else."""
-    p = P_POOL[0]
-    tab = TAB_POOL[0]
-    x0 = X0_POOL[0]
-    flat = tab.reshape(tab.size)
-    for i in prange(X.shape[0]):
-        x = X[i]
-        u = Uin[i]
-        y = YO[i]
-        for _ in range(n_sub):
-            model_step_flat(p, tab, flat, x0, x, u, dt, y)
+def _raw_steps_body(model_step):
+    def raw_steps(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
+        """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps
+        per car with held inputs and nothing else."""
+        p = P_POOL[0]
+        tab = TAB_POOL[0]
+        x0 = X0_POOL[0]
+        flat = tab.reshape(tab.size)
+        for i in prange(X.shape[0]):
+            x = X[i]
+            u = Uin[i]
+            y = YO[i]
+            for _ in range(n_sub):
+                model_step(p, tab, flat, x0, x, u, dt, y, True)
+
+    return raw_steps
 
 
-@jit
-def raw_steps_serial(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
-    """``raw_steps_parallel`` in a plain loop (what a vector env of few cars compares with)."""
-    p = P_POOL[0]
-    tab = TAB_POOL[0]
-    x0 = X0_POOL[0]
-    flat = tab.reshape(tab.size)
-    for i in range(X.shape[0]):
-        x = X[i]
-        u = Uin[i]
-        y = YO[i]
-        for _ in range(n_sub):
-            model_step_flat(p, tab, flat, x0, x, u, dt, y)
+#: The benchmark's bare physics, ``RAW_STEPS[parallel][model_name(p)]``.
+RAW_STEPS = {
+    True: Kernels(_raw_steps_body, "raw_steps_parallel", MODEL_STEPS, parallel=True),
+    False: Kernels(_raw_steps_body, "raw_steps_serial", MODEL_STEPS),
+}

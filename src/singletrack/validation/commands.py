@@ -14,8 +14,9 @@ class ValidationInputError(SingletrackError):
 
 
 def cmd_validate(args) -> int:
-    from ..params import load_vehicle
-    from ..simulation import compile_notice
+    from ..model import model_name
+    from ..params import load_vehicle, pack
+    from ..simulation import RUN_LOOP, compile_notice
     from . import run_battery
     from .checks import ALL_CHECKS
     from .report import write_report
@@ -34,7 +35,11 @@ def cmd_validate(args) -> int:
     for term in only or ():
         if not any(n.startswith(term) or term in n for n in names):
             raise ValidationInputError(f"--only {term!r}: no such check; the checks are {', '.join(names)}")
-    compile_notice(["run_loop_path"], sys.stderr)  # the battery and a log replay both run simulate()
+    try:  # the battery and a log replay both run simulate(), with the model of this variant
+        model = model_name(pack(vehicle, variant)[0])
+    except SingletrackError:  # the battery says what is wrong with it
+        model = "wheels"
+    compile_notice([RUN_LOOP.kernel_name(model)], sys.stderr)
     t0 = time.perf_counter()
     if args.log:
         return _validate_logs(args, vehicle, variant, out, t0)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -197,3 +198,38 @@ def test_a_pickle_planted_after_the_check_is_not_loaded(tiny, tmp_path):
     assert out.split() == ["2.0", "0"], out
     assert not marker.exists()
     assert "is owned by uid" in err
+
+
+def _python_files(folder: str, names: list[str]) -> list[str]:
+    return [n for n in names if not (Path(folder) / n).is_dir() and not n.endswith(".py")]
+
+
+def test_a_kernels_key_changes_with_an_edit_of_what_it_imports_only(tmp_path):
+    """Each module's cache folder is keyed on the sources it can reach through its imports: an
+    edit there gives a new key, an edit of a module outside (fit/, motion/, batch/ for the
+    simulation loops) leaves it, so that kernel is not compiled again."""
+    pkg = tmp_path / "singletrack"
+    shutil.copytree(_jit.PACKAGE, pkg, ignore=_python_files)
+    simulation = pkg / "simulation.py"
+    batch = pkg / "batch" / "kernels.py"
+    reached = {p.relative_to(pkg).as_posix() for p in _jit.import_closure(simulation, pkg)}
+    assert {"vehicle.py", "model.py", "physics/pac2002.py", "signals.py", "params.py", "_jit.py"} <= reached
+    assert not [n for n in reached if n.split("/")[0] in ("fit", "motion", "batch", "gym", "realtime", "drive")]
+    before = {m: _jit.source_digest(m, pkg) for m in (simulation, batch)}
+
+    def edit(name: str) -> dict[Path, str]:
+        path = pkg / name
+        text = path.read_text(encoding="utf-8")
+        path.write_text(text + "\n# an edit\n", encoding="utf-8")
+        after = {m: _jit.source_digest(m, pkg) for m in before}
+        path.write_text(text, encoding="utf-8")
+        return after
+
+    for outside in ("fit/__init__.py", "motion/__init__.py", "batch/kernels.py", "cli.py"):
+        assert edit(outside)[simulation] == before[simulation], outside
+    assert edit("batch/kernels.py")[batch] != before[batch]
+    for inside in ("vehicle.py", "physics/tyre.py", "signals.py", "model.py", "simulation.py"):
+        after = edit(inside)
+        assert after[simulation] != before[simulation], inside
+        assert after[batch] != before[batch], inside  # the batch runs the simulation loop
+    assert {m: _jit.source_digest(m, pkg) for m in before} == before  # the edits were undone

@@ -3,13 +3,16 @@
 ``jit`` compiles a plain numeric function with numba (nopython, cached) unless
 the environment variable ``SINGLETRACK_JIT`` is ``0``; then the very same
 function runs as plain Python. The compiled and the plain path are therefore
-one source.
+one source. ``make_kernel`` builds a loop once per model step (docs/performance.md).
 
 Cache: numba keys a cached function on its own file only, so a loop compiled
 in one module would keep running old physics after an edit in another. We
-therefore put the cache in a folder named after a digest of every source file
-compiled code can depend on (and the numba and Python versions): any edit
-gives a fresh folder. The folder lies under ``$NUMBA_CACHE_DIR`` if set, else under
+therefore put each function's cache in a folder named after a digest of the
+source files its module can reach (its static imports within the package, read
+from its text, followed to the end; the enum modules read at compile time; the
+numba and Python versions): an edit of any of them gives a fresh folder, and an
+edit elsewhere (fit/, motion/, batch/ for Simulator's kernel) leaves it alone.
+The folders lie under ``$NUMBA_CACHE_DIR`` if set, else under
 ``$SINGLETRACK_CACHE_DIR`` or the user cache (``$XDG_CACHE_HOME`` or
 ``~/.cache``)/singletrack, so a read-only package folder is no problem. If no
 folder is writable, or caching fails anyway, we compile without a cache:
@@ -20,9 +23,11 @@ means no cache either (``distrust``; one warning).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
+import re
 import stat
 import sys
 import warnings
@@ -36,18 +41,91 @@ JIT_ENABLED = os.environ.get("SINGLETRACK_JIT", "1") != "0"
 #: Modules read at compile time without importing ``_jit`` (enums used as constants).
 COMPILE_TIME_MODULES = ("signals.py", "params.py")
 
+PACKAGE = Path(__file__).resolve().parent
 
-def source_digest() -> str:
-    """Digest of the sources compiled code can depend on (every module that
-    uses ``_jit``, and the enum modules), numba's and Python's versions."""
-    root = Path(__file__).resolve().parent
+
+def _module_path(dotted: str, package: Path) -> Path | None:
+    """The file of module ``dotted`` (``singletrack.x.y``) within ``package``, or None."""
+    parts = dotted.split(".")
+    if parts[0] != package.name:
+        return None
+    base = package.joinpath(*parts[1:])
+    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+        if len(parts) > 1 and candidate.is_file():
+            return candidate
+    return None
+
+
+def _imports(path: Path, package: Path) -> frozenset[Path]:
+    """The package's modules that ``path`` imports anywhere in its text (relative or absolute)."""
+    st = path.stat()
+    return _imports_of(path, package, st.st_mtime_ns, st.st_size)
+
+
+_FROM_IMPORT = re.compile(r"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)", re.M)
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+([^\n#;]*)", re.M)
+
+
+def _names(text: str) -> list[str]:
+    """``a, b as c`` or ``(a,\n b)`` -> ["a", "b"]."""
+    return [part.split()[0] for part in text.strip("() \t\n").replace("\n", " ").split(",") if part.split()]
+
+
+@functools.cache
+def _imports_of(path: Path, package: Path, mtime_ns: int, size: int) -> frozenset[Path]:
+    """:func:`_imports`, read once per version of the file: every import statement at the start
+    of a line, nested ones too (a line of a docstring that reads like one counts as well: more
+    sources in the digest, never fewer)."""
+    text = path.read_text(encoding="utf-8", errors="replace")
+    if path.is_relative_to(package):
+        rel = path.relative_to(package).with_suffix("").parts
+        here = [package.name, *rel[:-1]]  # the package the module is in
+    else:
+        here = []
+    targets: list[tuple[str, list[str]]] = [(name, []) for m in _IMPORT.finditer(text) for name in _names(m.group(1))]
+    for m in _FROM_IMPORT.finditer(text):
+        dots, module, names = len(m.group(1)), m.group(2), _names(m.group(3))
+        if dots:
+            base = here[: len(here) - dots + 1] if dots <= len(here) else []
+            if not base:
+                continue
+            module = ".".join([*base, *([module] if module else [])])
+        targets.append((module, names))
+    found: set[Path] = set()
+    for dotted, names in targets:
+        module_file = _module_path(dotted, package)
+        submodules = [_module_path(f"{dotted}.{n}", package) for n in names]
+        found.update(m for m in submodules if m is not None)
+        if module_file is not None and (not names or any(m is None for m in submodules)):
+            found.add(module_file)
+    return frozenset(m.resolve() for m in found)
+
+
+def import_closure(path: Path, package: Path = PACKAGE) -> list[Path]:
+    """``path`` and every module of ``package`` it can reach through imports, sorted."""
+    seen = {path.resolve()}
+    todo = [path.resolve()]
+    while todo:
+        for module in _imports(todo.pop(), package):
+            if module not in seen:
+                seen.add(module)
+                todo.append(module)
+    for name in COMPILE_TIME_MODULES:
+        if (package / name).is_file():
+            seen.add((package / name).resolve())
+    return sorted(seen)
+
+
+def source_digest(path: Path | None = None, package: Path = PACKAGE) -> str:
+    """Digest of what code compiled in module ``path`` can depend on: the sources of
+    :func:`import_closure`, numba's and Python's versions. Without ``path``:
+    simulation.py's, the module of ``Simulator``'s and ``simulate``'s kernels."""
+    path = (package / "simulation.py") if path is None else Path(path)
     h = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
-        text = path.read_bytes()
-        if b"_jit" not in text and path.name not in COMPILE_TIME_MODULES:
-            continue
-        h.update(path.relative_to(root).as_posix().encode())
-        h.update(text)
+    for module in import_closure(path, package):
+        name = module.relative_to(package).as_posix() if module.is_relative_to(package) else str(module)
+        h.update(name.encode())
+        h.update(module.read_bytes())
     try:
         import numba
 
@@ -127,8 +205,9 @@ def _refuse(why: str) -> None:
         )
 
 
-def cache_folder() -> Path | None:
-    """The writable cache folder for this exact source, or None.
+def cache_folder(path: Path | None = None) -> Path | None:
+    """The writable cache folder of module ``path`` (default simulation.py) for its exact
+    sources (``numba-<source_digest(path)>``), or None.
 
     The default root (``$XDG_CACHE_HOME`` or ``~/.cache``)/singletrack is made
     private (0700), like each ``numba-<digest>`` folder in it. A root named by
@@ -145,7 +224,7 @@ def cache_folder() -> Path | None:
             root = (Path(xdg) if xdg else Path.home() / ".cache") / "singletrack"
             _private_folder(root)
         root = root.resolve()
-        folder = root / f"numba-{source_digest()}"
+        folder = root / f"numba-{source_digest(path)}"
         _private_folder(folder)
         why = distrust(root, folder)
         if why:
@@ -159,14 +238,21 @@ def cache_folder() -> Path | None:
     return folder
 
 
+#: The module file of each kernel ``make_kernel`` built, by name (where ``is_cached`` looks).
+KERNEL_MODULES: dict[str, Path] = {}
+
+
 def is_cached(function_name: str) -> bool:
-    """Whether ``function_name`` (e.g. ``"run_loop__wheels"``) has compiled code in this source's cache,
-    so that its first call loads it (under a second) instead of compiling it (several seconds)."""
+    """Whether ``function_name`` (e.g. ``"run_loop__wheels"``) has compiled code in its sources'
+    cache folder (a kernel's module's, else simulation.py's), so that its first call loads it
+    (under a second) instead of compiling it (several seconds)."""
     if not JIT_ENABLED:
         return True
-    if CACHE_FOLDER is None:
+    module = KERNEL_MODULES.get(function_name)
+    folder = _module_folder(module) if module is not None else CACHE_FOLDER
+    if folder is None:
         return False
-    return any(CACHE_FOLDER.rglob(f"*.{function_name}-*.nbi"))
+    return any(folder.rglob(f"*.{function_name}-*.nbi"))
 
 
 COMPILE_NOTICE = "compiling the model (first run after an install or an edit, about 30 s on 2 cores; cached afterwards)"
@@ -190,6 +276,12 @@ def compile_notice(kernels: Iterable[str], stream: TextIO | None = None) -> bool
         stream.write(COMPILE_NOTICE + "\n")
         stream.flush()
     return True
+
+
+@functools.cache
+def _module_folder(path: Path) -> Path | None:
+    """``cache_folder(path)``, looked for once per module and process."""
+    return cache_folder(path.resolve())
 
 
 _WARNED = [False]
@@ -237,17 +329,37 @@ def _discard_cache_files(cache, exc: BaseException) -> None:
 if JIT_ENABLED:
     import numba
 
-    CACHE_FOLDER = cache_folder()
-    if CACHE_FOLDER is not None:
-        numba.config.CACHE_DIR = str(CACHE_FOLDER)
+    CACHE_FOLDER = _module_folder(PACKAGE / "simulation.py")
 
-    from numba.core.caching import FunctionCache
+    from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator, _SourceFileBackedLocatorMixin
+
+    class _FolderLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
+        """Where numba keeps one function's files: under its module's folder (``cache_folder``),
+        one subfolder per source folder, as numba names them."""
+
+        def __init__(self, py_func, py_file, folder):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(folder / self.get_suitable_cache_subpath(py_file))
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            folder = _module_folder(Path(py_file))
+            return None if folder is None else cls(py_func, py_file, folder)
+
+    class _CacheImpl(CompileResultCacheImpl):
+        _locator_classes = [_FolderLocator]
 
     class RecoveringCache(FunctionCache):
         """numba's on-disk cache, except that a file that cannot be loaded (truncated,
         corrupted, written by something else) is a miss: it is deleted, the function
         compiled again and the cache rewritten, with one warning per process. A file
         or folder another user owns is never opened (nor overwritten): a miss too."""
+
+        _impl_class = _CacheImpl
 
         def load_overload(self, sig, target_context):
             why = _foreign_cache_files(self)
@@ -293,7 +405,7 @@ if JIT_ENABLED:
         return value
 
     def _compile(func, **options):
-        if CACHE_FOLDER is not None:
+        if _module_folder(Path(func.__code__.co_filename)) is not None:
             try:
                 dispatcher = numba.njit(cache=False, error_model="numpy", **options)(func)
                 dispatcher._cache = RecoveringCache(dispatcher.py_func)
@@ -341,6 +453,7 @@ if JIT_ENABLED:
         plain loops), so one body serves both."""
         func = build(model_step)
         func.__name__ = func.__qualname__ = name
+        KERNEL_MODULES[name] = Path(func.__code__.co_filename)
         return jit_parallel(func) if parallel else jit(func)
 else:
     CACHE_FOLDER = None
@@ -390,11 +503,17 @@ class Kernels:
         self.name = name
 
     def kernel_name(self, model: str) -> str:
+        """The name of model ``model``'s kernel (made now, not compiled: ``is_cached`` then
+        knows its module)."""
+        self[model]
+        return self._name(model)
+
+    def _name(self, model: str) -> str:
         return f"{self.name}__{model}"
 
     def __getitem__(self, model: str):
         kernel = self._made.get(model)
         if kernel is None:
-            kernel = make_kernel(self._build, self._models[model], self.kernel_name(model), self._parallel)
+            kernel = make_kernel(self._build, self._models[model], self._name(model), self._parallel)
             self._made[model] = kernel
         return kernel

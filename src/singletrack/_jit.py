@@ -255,7 +255,7 @@ def is_cached(function_name: str) -> bool:
     return any(folder.rglob(f"*.{function_name}-*.nbi"))
 
 
-COMPILE_NOTICE = "compiling the model (first run after an install or an edit, about 30 s on 2 cores; cached afterwards)"
+COMPILE_NOTICE = "compiling the model (first run after an install or an edit, 20 to 30 s on 2 cores; cached afterwards)"
 
 _NOTICED: set[tuple[str, bool]] = set()
 

@@ -430,12 +430,6 @@ if JIT_ENABLED:
         step compiles to one function however it is split."""
         return _compile(func, fastmath=False, forceinline=True, _nrt=False)
 
-    def jit_inline_ir(func):
-        """A thin wrapper, inlined into its caller's numba IR before typing: it is never
-        compiled on its own, so it adds no compiled level around what it calls (each level
-        around the vehicle step costs the step's optimisation and code generation again)."""
-        return _compile(func, inline="always")
-
     prange = numba.prange
     get_thread_id = numba.get_thread_id
     get_num_threads = numba.get_num_threads
@@ -447,7 +441,8 @@ if JIT_ENABLED:
         return int(numba.config.NUMBA_NUM_THREADS)
 
     def make_kernel(build, model_step, name, parallel=False):
-        """The loop ``build(model_step)`` (a closure that calls ``model_step``) compiled as
+        """The loop ``build(model_step)`` (a closure over the model's step: see
+        ``model.MODEL_STEPS``) compiled as
         ``name``: its own cache entries, and the name ``is_cached`` and ``compile_notice``
         know it by. ``parallel`` compiles its ``prange`` loops on threads (else they are
         plain loops), so one body serves both."""
@@ -463,7 +458,6 @@ else:
 
     jit_parallel = jit
     jit_inline = jit
-    jit_inline_ir = jit
     prange = range
 
     def get_thread_id() -> int:

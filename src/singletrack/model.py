@@ -1,17 +1,14 @@
-"""The step every loop calls, one compiled function per model: :func:`wheel_model_step`
-(the wheel model, ``vehicle.evaluate_wheels``: the default variant) and
-:func:`report_model_step` (the report's model, ``vehicle.evaluate``: the thesis variant).
-Which one a parameter set runs is read once, in Python, when the loop's kernel is picked
-(:func:`model_name`), never per step. Each writes the output the interfaces need beside
-the step's own, so that no interface recomputes it: ``engine_running``, the engine mode of
-the row's state. (The body's pose, pitch, roll and height, is the road's under the tyres:
-the step's road phase writes it with the grade and bank it computes anyway.)
-
-A loop compiled once per model (``_jit.Kernels``) calls its model step directly: one call
-level around the whole step, which keeps the compile short (docs/performance.md).
+"""What every loop calls per step, for each of the two models: the wheel model
+(``vehicle.evaluate_wheels``: the default variant) and the report's model
+(``vehicle.evaluate``: the thesis variant). Which one a parameter set runs is read once, in
+Python, when the loop's kernel is picked (:func:`model_name`), never per step. The loops
+also write the output the interfaces need beside the step's own, so that no interface
+recomputes it: ``engine_running``, the engine mode of the row's state
+(:func:`engine_running_output`). (The body's pose, pitch, roll and height, is the road's
+under the tyres: the step's road phase writes it with the grade and bank it computes anyway.)
 """
 
-from ._jit import jit_inline, jit_inline_ir
+from ._jit import jit_inline
 from .params import P
 from .signals import ENGINE_RUNNING, S, Y
 from .vehicle import evaluate, evaluate_wheels
@@ -24,24 +21,17 @@ def engine_running_output(x, y):
     y[Y.ENGINE_RUNNING] = 1.0 if x[S.ENGINE_MODE] == ENGINE_RUNNING else 0.0
 
 
-@jit_inline_ir
-def wheel_model_step(p, tab, c, x0, x, u, dt, y, advance):
-    """The wheel model: ``y`` gets every output of the current row and, with ``advance``,
-    ``x`` moves one step ``dt`` on (else it stays). ``c`` is ``tab.reshape(tab.size)`` (a
-    view) from the caller, made once per call rather than every step."""
-    engine_running_output(x, y)  # of the row's state, before the step advances it
-    evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance)
-
-
-@jit_inline_ir
-def report_model_step(p, tab, c, x0, x, u, dt, y, advance):
-    """The report's model, called as :func:`wheel_model_step` (``c`` unused)."""
-    engine_running_output(x, y)
-    evaluate(p, tab, x0, x, u, dt, y, advance)
-
-
-#: The model steps by name: the loops compile one kernel per entry.
-MODEL_STEPS = {"wheels": wheel_model_step, "report": report_model_step}
+#: The models by name, each as (whether it is the wheel model, its step), for the loops to
+#: compile one kernel per entry. A kernel calls the step itself, right after
+#: :func:`engine_running_output` of the row's state:
+#: ``evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance)`` (``c``: ``tab.reshape(tab.size)``,
+#: a view made once per call rather than every step) or ``evaluate(p, tab, x0, x, u, dt, y,
+#: advance)``; ``y`` gets every output of the current row and, with ``advance``, ``x`` moves
+#: one step ``dt`` on. The flag is a constant of the kernel, so numba drops the other call
+#: before typing: a kernel contains one model, and calls it with no compiled level between
+#: (a wrapper function costs the step's code generation again, or, inlined by numba, the
+#: arrays' reference counts on every step: 7 % of test1).
+MODEL_STEPS = {"wheels": (True, evaluate_wheels), "report": (False, evaluate)}
 
 
 def model_name(p) -> str:

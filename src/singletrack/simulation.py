@@ -11,7 +11,7 @@ from ._jit import JIT_ENABLED, Kernels, compile_notice, freeze, jit
 from .driver import speed_hold
 from .errors import InputError, ParameterError, ScenarioError
 from .inputs import DEFAULT_DT, check_dt, check_initial, check_state
-from .model import MODEL_STEPS, model_name
+from .model import MODEL_STEPS, engine_running_output, model_name
 from .params import P, Vehicle, gear_ratio, load_vehicle, pack, parameter_digest, set_driver_aids
 from .path_driver import driver_params, pure_pursuit
 from .physics.gearbox import gear_admissible
@@ -62,6 +62,8 @@ def sample_channel(times, values, start, end, hold, t, cursor):
 
 
 def _run_loop_body(model_step):
+    wheels, evaluate_model = model_step
+
     def run_loop(model, state, channels, rows, dt, scale, out, carry, path):
         """Rows ``rows`` = (k_start, k_end) of a scenario, compiled: sample the inputs,
         (optionally) follow the path and hold the speed, step, record in edge units.
@@ -103,7 +105,11 @@ def _run_loop_body(model_step):
                 thr, brk, driver_state[0] = speed_hold(target, x[S.VX], driver_state[0], dt)
                 u[U.THROTTLE_PEDAL] = thr
                 u[U.BRAKE_PEDAL] = brk
-            model_step(p, tab, flat, x0, x, u, dt, y, True)
+            engine_running_output(x, y)  # of the row's state, before the step advances it
+            if wheels:
+                evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
+            else:
+                evaluate_model(p, tab, x0, x, u, dt, y, True)
             for j in range(N_OUTPUTS):
                 out[k, j] = y[j] * scale[j]
 
@@ -128,6 +134,8 @@ def first_bad_input(u, lo, hi, kind):
 
 
 def _simulator_body(model_step):
+    wheels, evaluate_model = model_step
+
     def simulator_step(p, tab, c, x0, x, u, dt, y, scale, out, lo, hi, integer, advance):
         """Validate the inputs, write the edge-unit outputs of the current row and, with
         ``advance``, step once (else the state stays); returns the index of a bad input
@@ -140,7 +148,11 @@ def _simulator_body(model_step):
         bad = first_bad_input(u, lo, hi, integer)
         if bad >= 0:
             return bad
-        model_step(p, tab, c, x0, x, u, dt, y, advance)
+        engine_running_output(x, y)  # of the row's state, before the step advances it
+        if wheels:
+            evaluate_model(p, tab, c, x0, x, u, dt, y, advance)
+        else:
+            evaluate_model(p, tab, x0, x, u, dt, y, advance)
         for j in range(y.shape[0]):
             out[j] = y[j] * scale[j]
         return -1

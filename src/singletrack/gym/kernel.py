@@ -29,7 +29,7 @@ import numpy as np
 
 from .._jit import Kernels, jit, jit_inline, prange
 from ..by_wire import ax_low_pass, by_wire_pedals, peak_engine_torque
-from ..model import MODEL_STEPS
+from ..model import MODEL_STEPS, engine_running_output
 from ..params import P
 from ..signals import CLUTCH_LOCKED, N_OUTPUTS, U, Y
 from ..tracks import (  # noqa: F401  (the track rows and projections, re-exported as kernel.*)
@@ -332,6 +332,8 @@ STEP, RESET = 0, 1
 
 
 def _fleet_body(model_step):
+    wheels, evaluate_model = model_step
+
     def fleet(mode, mask, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
         """One control period of every car (``mode`` STEP), or the reset of the cars of ``mask``
         (RESET): ``prange`` over the cars, a plain loop in the serial kernel. Each car is on
@@ -342,8 +344,18 @@ def _fleet_body(model_step):
             dt = CFG[C_DT]
             if mode == RESET or E[i, E_NEEDS_RESET] > 0.5:
                 k = start_car(i, P_POOL, X0_POOL, X, Uin, E, RNG, TR, CFG)
+                p = P_POOL[k]
                 tab = TAB_POOL[k]
-                model_step(P_POOL[k], tab, tab.reshape(tab.size), X0_POOL[k], X[i], Uin[i], dt, YO[i], False)
+                flat = tab.reshape(tab.size)
+                x0 = X0_POOL[k]
+                x = X[i]
+                u = Uin[i]
+                y = YO[i]
+                engine_running_output(x, y)  # of the row's state, before the step advances it
+                if wheels:
+                    evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
+                else:
+                    evaluate_model(p, tab, x0, x, u, dt, y, False)
                 _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
                 E[i, E_PROGRESS] = 0.0
                 if mode == STEP:
@@ -386,9 +398,17 @@ def _fleet_body(model_step):
                     )
                     u[U.THROTTLE_PEDAL] = thr
                     u[U.BRAKE_PEDAL] = brk
-                model_step(p, tab, flat, x0, x, u, dt, y, True)
+                engine_running_output(x, y)  # of the row's state, before the step advances it
+                if wheels:
+                    evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
+                else:
+                    evaluate_model(p, tab, x0, x, u, dt, y, True)
             E[i, E_STEPS] += 1.0
-            model_step(p, tab, flat, x0, x, u, dt, y, False)
+            engine_running_output(x, y)  # of the row's state, before the step advances it
+            if wheels:
+                evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
+            else:
+                evaluate_model(p, tab, x0, x, u, dt, y, False)
             ds = _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
             _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
 
@@ -415,6 +435,8 @@ def first_bad_action(A, lo, hi):
 
 
 def _raw_steps_body(model_step):
+    wheels, evaluate_model = model_step
+
     def raw_steps(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
         """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps
         per car with held inputs and nothing else."""
@@ -427,7 +449,11 @@ def _raw_steps_body(model_step):
             u = Uin[i]
             y = YO[i]
             for _ in range(n_sub):
-                model_step(p, tab, flat, x0, x, u, dt, y, True)
+                engine_running_output(x, y)  # of the row's state, before the step advances it
+                if wheels:
+                    evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
+                else:
+                    evaluate_model(p, tab, x0, x, u, dt, y, True)
 
     return raw_steps
 

@@ -136,16 +136,18 @@ def first_bad_input(u, lo, hi, kind):
 def _simulator_body(model_step):
     wheels, evaluate_model = model_step
 
-    def simulator_step(p, tab, c, x0, x, u, dt, y, scale, out, lo, hi, integer, advance):
+    def simulator_step(p, tab, c, x0, x, u, dt, y, out, advance):
         """Validate the inputs, write the edge-unit outputs of the current row and, with
         ``advance``, step once (else the state stays); returns the index of a bad input
         (state untouched), -1 when done, -2 for a ``u`` or -3 for an ``out`` of the wrong
-        length. ``c`` is ``tab`` flat (a view)."""
-        if u.shape[0] != lo.shape[0]:
+        length. ``c`` is ``tab`` flat (a view). The input ranges and the output scale are
+        constants of the kernel (numba's dispatch costs per argument, on every step)."""
+        scale = OUTPUT_SCALE
+        if u.shape[0] != INPUT_LO.shape[0]:
             return -2
         if out.shape[0] != y.shape[0]:
             return -3
-        bad = first_bad_input(u, lo, hi, integer)
+        bad = first_bad_input(u, INPUT_LO, INPUT_HI, INPUT_KIND)
         if bad >= 0:
             return bad
         engine_running_output(x, y)  # of the row's state, before the step advances it
@@ -558,11 +560,7 @@ class Simulator:
                 u,
                 self.dt,
                 self._y,
-                OUTPUT_SCALE,
                 out,
-                INPUT_LO,
-                INPUT_HI,
-                INPUT_KIND,
                 True,
             )
         except TypeError:
@@ -586,11 +584,7 @@ class Simulator:
                 u,
                 self.dt,
                 self._y,
-                OUTPUT_SCALE,
                 out,
-                INPUT_LO,
-                INPUT_HI,
-                INPUT_KIND,
                 False,
             )
         except TypeError:

@@ -1,13 +1,17 @@
-"""The step every loop calls: :func:`vehicle.vehicle_step` (or ``vehicle_outputs``) and the
-output the interfaces need beside the step's own, so that no interface recomputes it:
-``engine_running``, the engine mode of the row's state. (The body's pose, pitch, roll and
-height, is the road's under the tyres: the step's road phase writes it with the grade and
-bank it computes anyway.)
+"""What every loop calls per step, for each of the two models: the wheel model
+(``vehicle.evaluate_wheels``: the default variant) and the report's model
+(``vehicle.evaluate``: the thesis variant). Which one a parameter set runs is read once, in
+Python, when the loop's kernel is picked (:func:`model_name`), never per step. The loops
+also write the output the interfaces need beside the step's own, so that no interface
+recomputes it: ``engine_running``, the engine mode of the row's state
+(:func:`engine_running_output`). (The body's pose, pitch, roll and height, is the road's
+under the tyres: the step's road phase writes it with the grade and bank it computes anyway.)
 """
 
 from ._jit import jit_inline
+from .params import P
 from .signals import ENGINE_RUNNING, S, Y
-from .vehicle import vehicle_outputs, vehicle_step, vehicle_step_flat
+from .vehicle import evaluate, evaluate_wheels
 
 
 @jit_inline
@@ -17,24 +21,19 @@ def engine_running_output(x, y):
     y[Y.ENGINE_RUNNING] = 1.0 if x[S.ENGINE_MODE] == ENGINE_RUNNING else 0.0
 
 
-@jit_inline
-def model_step(p, tab, x0, x, u, dt, y):
-    """Advance ``x`` by one step ``dt``; ``y`` gets every output of the current row. For a
-    caller that steps once per call; a loop flattens the table once, for :func:`model_step_flat`."""
-    engine_running_output(x, y)  # of the row's state, before the step advances it
-    vehicle_step(p, tab, x0, x, u, dt, y)
+#: The models by name, each as (whether it is the wheel model, its step), for the loops to
+#: compile one kernel per entry. A kernel calls the step itself, right after
+#: :func:`engine_running_output` of the row's state:
+#: ``evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance)`` (``c``: ``tab.reshape(tab.size)``,
+#: a view made once per call rather than every step) or ``evaluate(p, tab, x0, x, u, dt, y,
+#: advance)``; ``y`` gets every output of the current row and, with ``advance``, ``x`` moves
+#: one step ``dt`` on. The flag is a constant of the kernel, so numba drops the other call
+#: before typing: a kernel contains one model, and calls it with no compiled level between
+#: (a wrapper function costs the step's code generation again, or, inlined by numba, the
+#: arrays' reference counts on every step: 7 % of test1).
+MODEL_STEPS = {"wheels": (True, evaluate_wheels), "report": (False, evaluate)}
 
 
-@jit_inline
-def model_step_flat(p, tab, c, x0, x, u, dt, y):
-    """:func:`model_step` with ``c`` = ``tab.reshape(tab.size)`` from the caller
-    (:func:`vehicle.vehicle_step_flat`)."""
-    engine_running_output(x, y)
-    vehicle_step_flat(p, tab, c, x0, x, u, dt, y)
-
-
-@jit_inline
-def model_outputs(p, tab, x0, x, u, dt, y):
-    """Every output of state ``x`` under inputs ``u``, leaving ``x`` as it is."""
-    engine_running_output(x, y)
-    vehicle_outputs(p, tab, x0, x, u, dt, y)
+def model_name(p) -> str:
+    """Which model the packed parameters ``p`` run (a key of :data:`MODEL_STEPS`)."""
+    return "wheels" if p[P.F_WHEELS] > 0.5 else "report"

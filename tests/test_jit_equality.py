@@ -96,7 +96,7 @@ def test_jit_switch_really_switches(plain_python):
     compiled side must be numba dispatchers, the child checked it was not."""
     from singletrack import vehicle
 
-    assert hasattr(vehicle.vehicle_step, "py_func")
+    assert hasattr(vehicle.evaluate_wheels, "py_func")
 
 
 # ---- numba cache fallback --------------------------------------------------------------------

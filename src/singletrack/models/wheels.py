@@ -23,7 +23,8 @@ from .road import road_friction_phase
 @jit_inline
 def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
     """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids
-    (``c``: ``tab`` flat, see :func:`vehicle.vehicle_step_flat`)."""
+    (``c``: ``tab`` as one row, a view the kernel makes once, where the PAC2002 coefficients are
+    read at offsets)."""
     b = boundary_phase(p, x0, x, u, dt, False)
     src = b.src
     kin = b.kin

@@ -53,7 +53,8 @@ def functions_named(fname: str) -> list[str]:
 
 def test_the_walker_sees_relative_and_lazy_imports():
     assert "singletrack.models.road" in imported_modules("singletrack.simulation")  # lazy, inside a function
-    assert "singletrack.params" in imported_modules("singletrack.vehicle")
+    assert "singletrack.models.wheels" in imported_modules("singletrack.vehicle")  # .models.wheels
+    assert "singletrack.params" in imported_modules("singletrack.models.wheels")  # ..params
     assert "singletrack.params" in imported_modules("singletrack.gym.kernel")  # ..params
 
 
@@ -252,18 +253,16 @@ def defines_code(name: str) -> bool:
 
 
 def test_the_compiled_step_is_in_the_cache_digest():
-    # singletrack._jit keys the compiled-code cache on the modules that name _jit: every module
-    # the step is made of must, or an edit to it would run the old compiled step
-    from singletrack._jit import COMPILE_TIME_MODULES
+    # singletrack._jit keys a kernel's cache on the sources its module can reach through its
+    # imports: every module the step is made of must be among them, or an edit to it would
+    # run the old compiled step
+    from singletrack._jit import import_closure
 
     step = {"singletrack.vehicle", "singletrack.records"} | {
         m for m in MODULES if m.startswith(("singletrack.models", "singletrack.physics")) and defines_code(m)
     }
-    missing = [
-        m
-        for m in sorted(step)
-        if b"_jit" not in MODULES[m].read_bytes() and MODULES[m].name not in COMPILE_TIME_MODULES
-    ]
+    reached = {p.resolve() for p in import_closure(MODULES["singletrack.simulation"].resolve())}
+    missing = [m for m in sorted(step) if MODULES[m].resolve() not in reached]
     assert missing == []
 
 

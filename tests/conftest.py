@@ -26,34 +26,67 @@ SLOW_TESTS = frozenset(
 
 
 #: Files whose tests time a real clock against the machine (the 1 kHz server, the browser
-#: page, stale-control timeouts): marked serial, and `.ci/test` runs them after the parallel
-#: part, alone on the machine, so another worker's load cannot starve them.
+#: page's stale controls, the session and stream timeouts): marked serial, and `.ci/test` runs
+#: them after the parallel part, alone on the machine, so another worker's load cannot starve
+#: them. A file whose tests only wait on a server, a browser, a lockstep bridge or a compile
+#: (each wait a condition with a generous hang guard) runs in the parallel part.
 SERIAL_FILES = frozenset(
     {
         "tests/test_drive_browser.py",
-        "tests/test_compile_notice.py",
-        "tests/test_drive_view3d.py",
         "tests/test_drive_app.py",
         "tests/test_realtime.py",
-        "tests/test_harden_lateness.py",
         "tests/test_harden_sessions.py",
-        "tests/test_motion_live.py",
-        "tests/test_cue_fade.py",
         "tests/test_harden_udp.py",
         "tests/test_harden_drive_http.py",
-        "tests/test_drive_session.py",
         "tests/test_drive_surfaces.py",
         "tests/test_track_elevation.py",
-        "tests/test_ros2.py",
-        "tests/test_ros2_bag.py",
         "tests/test_ros2_rclpy.py",
     }
 )
+
+#: Single tests of otherwise parallel files that time a real clock (a real-time bridge at 50 Hz).
+SERIAL_TESTS = frozenset(
+    {
+        "tests/test_ros2.py::test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it",
+        "tests/test_ros2_bag.py::test_realtime_bag_closed_on_sigterm_has_every_publish_round",
+    }
+)
+
+#: The parallel part's longest files (wall time on two cores), longest first: they are handed
+#: to the workers first, so that no long file starts last and runs on alone at the end
+#: (`.ci/test` passes --no-loadscope-reorder, which would sort the files by their count of tests).
+LONG_FILES = (
+    "tests/test_compile_notice.py",
+    "tests/test_drive_session.py",
+    "tests/test_drive_view3d.py",
+    "tests/test_ros2.py",
+    "tests/test_ros2_bag.py",
+)
+
+
+def pytest_configure(config):
+    """On the xdist controller only (not in a worker, not without -n): compile the kernels the
+    tests use once, before the workers start (tools/warm_cache.py), so that two workers never
+    compile the same kernel cold at once. A few seconds on a warm cache."""
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    if os.environ.get("SINGLETRACK_WARM_CACHE", "1") == "0":
+        return
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "warm_cache.py"
+    spec = importlib.util.spec_from_file_location("warm_cache", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.warm(log=lambda line: None)
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.split("[")[0] in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
-        if item.nodeid.split("::")[0] in SERIAL_FILES:
+        if item.nodeid.split("::")[0] in SERIAL_FILES or item.nodeid.split("[")[0] in SERIAL_TESTS:
             item.add_marker(pytest.mark.serial)
+    rank = {name: i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))  # stable: the rest keep their order

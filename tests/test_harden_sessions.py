@@ -93,9 +93,15 @@ def test_internal_clock_control_never_flips_and_outputs_go_only_to_the_owner():
         a.setblocking(False)
         b.setblocking(False)
         got_a, got_b = [], []
-        t_end = time.monotonic() + 1.0
+        # for a second and until A has had 150 datagrams and B 100 refusals counted (on a
+        # loaded machine that can take longer; 30 s is only a hang guard): the rate limit
+        # below is judged over the time this really took
+        t_start = time.monotonic()
+        t_guard = t_start + 30.0
         seq = 2
-        while time.monotonic() < t_end:
+        while (
+            time.monotonic() < t_start + 1.0 or len(got_a) < 150 or srv.stats.refused <= 100
+        ) and time.monotonic() < t_guard:
             a.sendto(pr.encode_input(seq, _u(steering_wheel=0.1)), srv.address)
             b.sendto(pr.encode_input(seq, _u(steering_wheel=-0.5)), srv.address)
             seq += 1
@@ -106,11 +112,12 @@ def test_internal_clock_control_never_flips_and_outputs_go_only_to_the_owner():
                     except BlockingIOError:
                         break
             time.sleep(0.002)
+        elapsed_s = time.monotonic() - t_start
         a.close()
         b.close()
     kinds_b = {pr.decode_header(d).kind for d in got_b}
     assert kinds_b <= {pr.KIND_REFUSED}
-    assert len(got_b) <= pr.REFUSALS_PER_S * 1.0 + pr.REFUSAL_BURST + 2  # rate-limited
+    assert len(got_b) <= pr.REFUSALS_PER_S * elapsed_s + pr.REFUSAL_BURST + 2  # rate-limited
     outs = [pr.output_values(bytearray(d)) for d in got_a if pr.decode_header(d).kind == pr.KIND_OUTPUT]
     assert len(outs) > 100
     steer = np.array([y[Y.STEER_DEG] for y in outs[20:]])
@@ -133,9 +140,12 @@ def test_outputs_stop_when_the_owner_goes_quiet_and_then_another_can_take_over()
         a = _client()
         _init(a, srv)
         a.sendto(pr.encode_input(2, _u()), srv.address)
+        t_input = time.monotonic()
         first = _drain(a, 0.2)
+        while sum(1 for k, _, _ in first if k == pr.KIND_OUTPUT) <= 50 and time.monotonic() < t_input + 10.0:
+            first += _drain(a, 0.05)  # a loaded machine: the steps come later (10 s is a hang guard)
         assert sum(1 for k, _, _ in first if k == pr.KIND_OUTPUT) > 50
-        _drain(a, 0.3)  # quiet: the session times out
+        _drain(a, max(0.3, t_input + 0.5 - time.monotonic()))  # quiet: the session times out
         late = _drain(a, 0.3)
         assert not [k for k, _, _ in late if k == pr.KIND_OUTPUT]
         b = _client()
@@ -151,9 +161,14 @@ def test_bye_ends_the_session():
         a, b = _client(), _client()
         _init(a, srv)
         a.sendto(pr.encode_bye(9), srv.address)
-        time.sleep(0.2)
+        # B's init is answered once the server has read the bye (a loaded machine reads it later)
+        deadline = time.monotonic() + 10.0  # a hang guard
         head, _ = _init(b, srv)
+        while head.kind == pr.KIND_REFUSED and time.monotonic() < deadline:
+            time.sleep(0.05)
+            head, _ = _init(b, srv)
         assert head.kind == pr.KIND_INIT_ACK
+        assert srv.stats.session_timeouts == 0  # the bye ended A's session, not its timeout
         a.close()
         b.close()
 

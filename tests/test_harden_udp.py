@@ -13,7 +13,7 @@ import zlib
 import numpy as np
 import pytest
 
-from realtime_helpers import client_socket, server_thread
+from realtime_helpers import client_socket, server_thread, wait_until
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.cockpit import cockpit_to_csv
 from singletrack.realtime.motion_hook import CUE_SIZE, KIND_CUE, decode_cue
@@ -68,6 +68,10 @@ def test_an_init_followed_by_silence_brings_back_only_its_ack():
         victim = client_socket()
         victim.sendto(pr.encode_init(1, _u()), srv.address)
         got = _collect(victim, quiet_s=1.0)
+        # the server steps on meanwhile: wait for 100 steps (later on a loaded machine), then
+        # for anything those steps might still have sent
+        wait_until(lambda: srv.stats.steps > 100, 30.0, "100 steps of the internal clock")
+        got += _collect(victim, quiet_s=0.2)
         steps = srv.stats.steps
         victim.close()
     assert [pr.decode_header(d).kind for d in got] == [pr.KIND_INIT_ACK]

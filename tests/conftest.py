@@ -34,19 +34,27 @@ SERIAL_FILES = frozenset(
     {
         "tests/test_drive_browser.py",
         "tests/test_drive_app.py",
-        "tests/test_realtime.py",
         "tests/test_harden_sessions.py",
         "tests/test_harden_udp.py",
         "tests/test_harden_drive_http.py",
-        "tests/test_drive_surfaces.py",
-        "tests/test_track_elevation.py",
         "tests/test_ros2_rclpy.py",
     }
 )
 
-#: Single tests of otherwise parallel files that time a real clock (a real-time bridge at 50 Hz).
+#: Single tests of otherwise parallel files that time a real clock (an internal-clock server,
+#: a real-time bridge at 50 Hz, a log flushed within a second); the rest of those files runs
+#: against lockstep servers or on synthetic data.
 SERIAL_TESTS = frozenset(
     {
+        "tests/test_realtime.py::test_internal_clock_holds_the_car_while_held_inputs_come_and_not_after",
+        "tests/test_realtime.py::test_input_loss_safe_stop_and_recovery_then_replay",
+        "tests/test_realtime.py::test_flood_of_valid_datagrams_for_10_s",
+        "tests/test_realtime.py::test_log_survives_kill_9_and_replays",
+        "tests/test_realtime.py::test_cockpit_streams_to_an_internal_clock_server",
+        "tests/test_realtime.py::test_internal_clock_loop_keeps_running_through_malformed_datagrams",
+        "tests/test_drive_surfaces.py::test_the_frictions_under_the_axles_are_forwarded_and_pause_freezes_the_car",
+        "tests/test_drive_surfaces.py::test_drive_ghost_starts_the_session_with_the_logs_best_lap",
+        "tests/test_track_elevation.py::test_the_drive_sends_the_road_heights_and_the_page_gets_them",
         "tests/test_ros2.py::test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it",
         "tests/test_ros2_bag.py::test_realtime_bag_closed_on_sigterm_has_every_publish_round",
     }

@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))  # this checkout's code, not an installed one
@@ -42,8 +43,10 @@ def warm(log=print) -> None:
         sim.outputs_array(np.zeros(len(singletrack.INPUT_NAMES)), np.empty(len(singletrack.OUTPUT_NAMES)))
     done("simulate, Simulator")
     sc = singletrack.load_scenario("reverse")
-    singletrack.simulate_many([Job(sc, dt=0.05)], executor="local", traces=False)
+    singletrack.simulate_many([Job(sc, dt=0.05)], executor="local", traces=False)  # the prange kernel
     singletrack.simulate_many([Job(sc, dt=0.05)], executor="local", traces=True)
+    with ThreadPoolExecutor(1) as pool:  # the single-threaded kernel a pool's workers run
+        singletrack.simulate_many([Job(sc, dt=0.05)], executor=pool, traces=False)
     done("simulate_many")
     try:
         import gymnasium
@@ -51,15 +54,18 @@ def warm(log=print) -> None:
         import singletrack.gym  # noqa: F401  (registers the environments)
     except ImportError:
         return
-    for env_id in singletrack.gym.ENV_IDS:
-        env = gymnasium.make(env_id)
-        env.reset(seed=0)
-        env.step(env.action_space.sample())
-        env.close()
-        envs = gymnasium.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
-        envs.reset(seed=0)
-        envs.step(envs.action_space.sample())
-        envs.close()
+    # the plain and the by-wire, randomised kernels; a few cars (serial) and many (prange)
+    for options in ({}, {"action_mode": "by_wire", "randomisation": True}):
+        for env_id in singletrack.gym.ENV_IDS:
+            env = gymnasium.make(env_id, **options)
+            env.reset(seed=0)
+            env.step(env.action_space.sample())
+            env.close()
+            for n in (2, 64):
+                envs = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **options)
+                envs.reset(seed=0)
+                envs.step(envs.action_space.sample())
+                envs.close()
     done("gym")
 
 

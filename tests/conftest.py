@@ -65,11 +65,41 @@ SERIAL_TESTS = frozenset(
 #: (`.ci/test` passes --no-loadscope-reorder, which would sort the files by their count of tests).
 LONG_FILES = (
     "tests/test_compile_notice.py",
+    "tests/test_jit_equality.py",
+    "tests/test_doc_blocks.py",
     "tests/test_drive_session.py",
     "tests/test_drive_view3d.py",
     "tests/test_ros2.py",
+    "tests/test_validation.py",
+    "tests/test_batch.py",
+    "tests/test_cue_tune.py",
+    "tests/test_cue_limits.py",
     "tests/test_ros2_bag.py",
 )
+
+#: Files whose tests share no module fixture and together run longer than any other file (each
+#: test runs the blocks of one page): under --dist loadfile each of their tests is a work unit
+#: of its own, so that the pages run on all workers.
+SPLIT_FILES = frozenset({"tests/test_doc_blocks.py"})
+
+try:
+    from xdist.scheduler import LoadFileScheduling
+except ImportError:  # no pytest-xdist: no hook for it either
+    LoadFileScheduling = None
+
+if LoadFileScheduling is not None:
+
+    class _LoadFileSplitting(LoadFileScheduling):
+        """--dist loadfile, but a test of SPLIT_FILES is a work unit by itself."""
+
+        def _split_scope(self, nodeid):
+            scope = super()._split_scope(nodeid)
+            return nodeid if scope in SPLIT_FILES else scope
+
+    def pytest_xdist_make_scheduler(config, log):
+        if config.getvalue("dist") == "loadfile":
+            return _LoadFileSplitting(config, log)
+        return None
 
 
 def pytest_configure(config):

@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_every_listed_file_and_test_exists():
-    files = set(conftest.SERIAL_FILES) | set(conftest.LONG_FILES)
+    files = set(conftest.SERIAL_FILES) | set(conftest.LONG_FILES) | set(conftest.SPLIT_FILES)
     files |= {name.split("::")[0] for name in conftest.SERIAL_TESTS | conftest.SLOW_TESTS}
     missing = sorted(f for f in files if not (ROOT / f).is_file())
     assert not missing, missing

@@ -3,37 +3,34 @@
 With a cold numba cache every pytest-xdist worker would compile the same loops at the same
 time (each worker the whole model, N times the work on N cores, and a test that waits on a
 server or a browser then waits on a compile). This runs each entry point of the public API
-once, in one process, so that the workers and the timed tests only load from the cache. Only
-the public API is used, so the list keeps working whatever the kernels look like inside.
+once, so that the workers and the timed tests only load from the cache. Only the public API is
+used, so the list keeps working whatever the kernels look like inside.
 
-    python tools/warm_cache.py      # a few seconds on a warm cache, about a minute or two cold
+    python tools/warm_cache.py           # all parts, one after the other, in this process
+    python tools/warm_cache.py --lanes   # the model first, then the other parts side by side,
+                                         # one process each (numba compiles on one core)
+
+A few seconds on a warm cache; a few minutes cold (the gym's kernels are the largest).
 """
 
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))  # this checkout's code, not an installed one
 
 
-def warm(log=print) -> None:
-    """Run every compiled entry point once (default and thesis variant where both exist);
-    nothing to do when ``SINGLETRACK_JIT=0`` (no compiled code)."""
-    if os.environ.get("SINGLETRACK_JIT", "1") == "0":
-        return
+def _model() -> None:
+    """simulate and Simulator, default and thesis: the kernels every other part calls."""
     import numpy as np
 
     import singletrack
-    from singletrack.batch import Job
-
-    t0 = time.perf_counter()
-
-    def done(what: str) -> None:
-        log(f"warm_cache: {what} ({time.perf_counter() - t0:.0f} s)")
 
     for variant in (None, "thesis"):
         singletrack.simulate("reverse", variant=variant, dt=0.01)
@@ -41,33 +38,81 @@ def warm(log=print) -> None:
         sim.step({"throttle_pedal": 0.1})
         sim.step_array(np.zeros(len(singletrack.INPUT_NAMES)), np.empty(len(singletrack.OUTPUT_NAMES)))
         sim.outputs_array(np.zeros(len(singletrack.INPUT_NAMES)), np.empty(len(singletrack.OUTPUT_NAMES)))
-    done("simulate, Simulator")
+
+
+def _batch() -> None:
+    """simulate_many: the prange kernel ("local") and the single-threaded one a pool's workers run."""
+    import singletrack
+    from singletrack.batch import Job
+
     sc = singletrack.load_scenario("reverse")
-    singletrack.simulate_many([Job(sc, dt=0.05)], executor="local", traces=False)  # the prange kernel
+    singletrack.simulate_many([Job(sc, dt=0.05)], executor="local", traces=False)
     singletrack.simulate_many([Job(sc, dt=0.05)], executor="local", traces=True)
-    with ThreadPoolExecutor(1) as pool:  # the single-threaded kernel a pool's workers run
+    with ThreadPoolExecutor(1) as pool:
         singletrack.simulate_many([Job(sc, dt=0.05)], executor=pool, traces=False)
-    done("simulate_many")
+
+
+def _gym(single: bool, counts: tuple[int, ...], option_sets: tuple[dict, ...]) -> None:
     try:
         import gymnasium
 
-        import singletrack.gym  # noqa: F401  (registers the environments)
-    except ImportError:
+        import singletrack.gym
+    except ImportError:  # the gym extra is not installed: no gym tests either
         return
-    # the plain and the by-wire, randomised kernels; a few cars (serial) and many (prange)
-    for options in ({}, {"action_mode": "by_wire", "randomisation": True}):
+    for options in option_sets:
         for env_id in singletrack.gym.ENV_IDS:
-            env = gymnasium.make(env_id, **options)
-            env.reset(seed=0)
-            env.step(env.action_space.sample())
-            env.close()
-            for n in (2, 64):
+            if single:
+                env = gymnasium.make(env_id, **options)
+                env.reset(seed=0)
+                env.step(env.action_space.sample())
+                env.close()
+            for n in counts:  # a few cars run the serial kernel, many the prange one
                 envs = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **options)
                 envs.reset(seed=0)
                 envs.step(envs.action_space.sample())
                 envs.close()
-    done("gym")
+
+
+PLAIN: dict = {}
+BY_WIRE = {"action_mode": "by_wire", "randomisation": True}
+
+#: The parts, in the order the sequential run takes them; "model" first (the others call it).
+PARTS: dict[str, Callable[[], None]] = {
+    "model": _model,
+    "gym-single": lambda: _gym(True, (), (PLAIN,)),
+    "batch": _batch,
+    "gym-by-wire": lambda: _gym(True, (2,), (BY_WIRE, PLAIN)),
+    "gym-many": lambda: _gym(False, (64,), (PLAIN, BY_WIRE)),
+}
+#: --lanes: these first, in this process (what every lane calls), then the rest side by side.
+FIRST = ("model", "gym-single")
+
+
+def warm(parts=tuple(PARTS), log=print) -> None:
+    """Run the given parts in this process; nothing to do when ``SINGLETRACK_JIT=0``."""
+    if os.environ.get("SINGLETRACK_JIT", "1") == "0":
+        return
+    t0 = time.perf_counter()
+    for name in parts:
+        PARTS[name]()
+        log(f"warm_cache: {name} ({time.perf_counter() - t0:.0f} s)")
+
+
+def warm_in_lanes() -> int:
+    """FIRST here, then each other part in a process of its own, all at once."""
+    warm(FIRST)
+    rest = [name for name in PARTS if name not in FIRST]
+    procs = [subprocess.Popen([sys.executable, __file__, "--part", name]) for name in rest]
+    return max(p.wait() for p in procs)
 
 
 if __name__ == "__main__":
-    warm()
+    args = sys.argv[1:]
+    if args == ["--lanes"]:
+        sys.exit(warm_in_lanes())
+    if len(args) == 2 and args[0] == "--part" and args[1] in PARTS:
+        warm((args[1],))
+    elif args:
+        sys.exit(f"warm_cache.py: unknown arguments {' '.join(args)} (allowed: --lanes, --part {'|'.join(PARTS)})")
+    else:
+        warm()

@@ -24,5 +24,5 @@ def test_ci_test_compiles_the_kernels_before_the_parallel_part():
     lines = [ln.strip() for ln in (ROOT / ".ci" / "test").read_text(encoding="utf-8").splitlines()]
     warm = next(i for i, ln in enumerate(lines) if ln.startswith("python tools/warm_cache.py"))
     waited = next(i for i, ln in enumerate(lines) if ln.startswith('wait_for "$warm"'))
-    parallel = next(i for i, ln in enumerate(lines) if ln.startswith("python -m pytest") and "not serial" in ln)
+    parallel = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "not serial" in ln)
     assert warm < waited < parallel

@@ -26,34 +26,105 @@ SLOW_TESTS = frozenset(
 
 
 #: Files whose tests time a real clock against the machine (the 1 kHz server, the browser
-#: page, stale-control timeouts): marked serial, and `.ci/test` runs them after the parallel
-#: part, alone on the machine, so another worker's load cannot starve them.
+#: page's stale controls, the session and stream timeouts): marked serial, and `.ci/test` runs
+#: them after the parallel part, alone on the machine, so another worker's load cannot starve
+#: them. A file whose tests only wait on a server, a browser, a lockstep bridge or a compile
+#: (each wait a condition with a generous hang guard) runs in the parallel part.
 SERIAL_FILES = frozenset(
     {
         "tests/test_drive_browser.py",
-        "tests/test_compile_notice.py",
-        "tests/test_drive_view3d.py",
         "tests/test_drive_app.py",
-        "tests/test_realtime.py",
-        "tests/test_harden_lateness.py",
         "tests/test_harden_sessions.py",
-        "tests/test_motion_live.py",
-        "tests/test_cue_fade.py",
         "tests/test_harden_udp.py",
         "tests/test_harden_drive_http.py",
-        "tests/test_drive_session.py",
-        "tests/test_drive_surfaces.py",
-        "tests/test_track_elevation.py",
-        "tests/test_ros2.py",
-        "tests/test_ros2_bag.py",
         "tests/test_ros2_rclpy.py",
     }
 )
+
+#: Single tests of otherwise parallel files that time a real clock (an internal-clock server,
+#: a real-time bridge at 50 Hz, a log flushed within a second); the rest of those files runs
+#: against lockstep servers or on synthetic data.
+SERIAL_TESTS = frozenset(
+    {
+        "tests/test_realtime.py::test_internal_clock_holds_the_car_while_held_inputs_come_and_not_after",
+        "tests/test_realtime.py::test_input_loss_safe_stop_and_recovery_then_replay",
+        "tests/test_realtime.py::test_flood_of_valid_datagrams_for_10_s",
+        "tests/test_realtime.py::test_log_survives_kill_9_and_replays",
+        "tests/test_realtime.py::test_cockpit_streams_to_an_internal_clock_server",
+        "tests/test_realtime.py::test_internal_clock_loop_keeps_running_through_malformed_datagrams",
+        "tests/test_drive_surfaces.py::test_the_frictions_under_the_axles_are_forwarded_and_pause_freezes_the_car",
+        "tests/test_drive_surfaces.py::test_drive_ghost_starts_the_session_with_the_logs_best_lap",
+        "tests/test_track_elevation.py::test_the_drive_sends_the_road_heights_and_the_page_gets_them",
+        "tests/test_ros2.py::test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it",
+        "tests/test_ros2_bag.py::test_realtime_bag_closed_on_sigterm_has_every_publish_round",
+    }
+)
+
+#: The parallel part's longest files (wall time on two cores), longest first: they are handed
+#: to the workers first, so that no long file starts last and runs on alone at the end
+#: (`.ci/test` passes --no-loadscope-reorder, which would sort the files by their count of tests).
+LONG_FILES = (
+    "tests/test_compile_notice.py",
+    "tests/test_jit_equality.py",
+    "tests/test_doc_blocks.py",
+    "tests/test_drive_session.py",
+    "tests/test_drive_view3d.py",
+    "tests/test_ros2.py",
+    "tests/test_validation.py",
+    "tests/test_batch.py",
+    "tests/test_cue_tune.py",
+    "tests/test_cue_limits.py",
+    "tests/test_ros2_bag.py",
+)
+
+#: Files whose tests share no module fixture and together run longer than any other file (each
+#: test runs the blocks of one page): under --dist loadfile each of their tests is a work unit
+#: of its own, so that the pages run on all workers.
+SPLIT_FILES = frozenset({"tests/test_doc_blocks.py"})
+
+try:
+    from xdist.scheduler import LoadFileScheduling
+except ImportError:  # no pytest-xdist: no hook for it either
+    LoadFileScheduling = None
+
+if LoadFileScheduling is not None:
+
+    class _LoadFileSplitting(LoadFileScheduling):
+        """--dist loadfile, but a test of SPLIT_FILES is a work unit by itself."""
+
+        def _split_scope(self, nodeid):
+            scope = super()._split_scope(nodeid)
+            return nodeid if scope in SPLIT_FILES else scope
+
+    def pytest_xdist_make_scheduler(config, log):
+        if config.getvalue("dist") == "loadfile":
+            return _LoadFileSplitting(config, log)
+        return None
+
+
+def pytest_configure(config):
+    """On the xdist controller only (not in a worker, not without -n): compile the kernels the
+    tests use once, before the workers start (tools/warm_cache.py), so that two workers never
+    compile the same kernel cold at once. A few seconds on a warm cache."""
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    if os.environ.get("SINGLETRACK_WARM_CACHE", "1") == "0":
+        return
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "warm_cache.py"
+    spec = importlib.util.spec_from_file_location("warm_cache", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.warm(log=lambda line: None)
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.split("[")[0] in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
-        if item.nodeid.split("::")[0] in SERIAL_FILES:
+        if item.nodeid.split("::")[0] in SERIAL_FILES or item.nodeid.split("[")[0] in SERIAL_TESTS:
             item.add_marker(pytest.mark.serial)
+    rank = {name: i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))  # stable: the rest keep their order

@@ -58,44 +58,52 @@ class P(IntEnum):
     TORQUE_PHASE = 47  # automatic.torque_phase_s
     INERTIA_PHASE = 48  # automatic.inertia_phase_s
     KICKDOWN_SETTLE = 49  # automatic.kickdown_settle_s
-    KIN_BELOW = 50  # low_speed.kinematic_below_mps
-    DYN_ABOVE = 51  # low_speed.dynamic_above_mps
-    FLOOR_MIN = 52  # thesis.velocity_floor_min_mps
-    FLOOR_END = 53  # thesis.velocity_floor_end_mps
-    CG_B = 54  # b = L - a, CoG to rear axle [m]
-    N_FULL_LOAD = 55  # points of the full-load curve (table rows T.FULL_LOAD_*)
-    N_DRAG = 56  # points of the drag curve (table rows T.DRAG_*)
-    FADE_WIDTH = 57  # full-load torque fades to 0 over the last 100 rpm below max_speed [rad/s]
-    RATIO_R = 58  # reverse, signed (negative); RATIO_R + gear + 1 indexes gears -1..6
-    RATIO_N = 59  # neutral: 0
-    RATIO_1 = 60  # gear 1 (forward_ratios, or the geometric ratios)
-    RATIO_2 = 61  # gear 2 (forward_ratios, or the geometric ratios)
-    RATIO_3 = 62  # gear 3 (forward_ratios, or the geometric ratios)
-    RATIO_4 = 63  # gear 4 (forward_ratios, or the geometric ratios)
-    RATIO_5 = 64  # gear 5 (forward_ratios, or the geometric ratios)
-    RATIO_6 = 65  # gear 6 (forward_ratios, or the geometric ratios)
-    DRIVEN_REAR = 66  # 1.0 = rear-wheel drive, 0.0 = front (final_drive.driven_axle)
-    WHEEL_INERTIA_TOTAL = 67  # four wheels: 4 x wheels.inertia_each_kgm2 [kg m^2]
-    F_ENGINE_DYNAMIC = 68  # engine inertia, friction clutch, drag torque, idle governor, stall
-    F_BANK = 69  # gravity term of the bank angle
-    F_FULL_LOADS = 70  # grade, bank and lift in the axle loads
-    F_EFFICIENCY_BOTH_WAYS = 71  # gearbox losses opposing the power flow both ways
-    F_WHEELS = 72  # wheel spin states and PAC2002 combined-slip tyres: the default variant's model (docs/model.md)
-    ABS_ON = 73  # anti-lock brakes (1.0 = on; only with F_WHEELS)
-    TCS_ON = 74  # traction control (1.0 = on; only with F_WHEELS)
-    J_FRONT = 75  # wheel inertia of the front axle [kg m^2]
-    J_REAR = 76  # wheel inertia of the rear axle [kg m^2]
-    C_KAPPA_F = 77  # axle slip stiffness at the static load [N]
-    C_KAPPA_R = 78
-    C_ALPHA_F = 79  # axle cornering stiffness at the static load [N/rad]
-    C_ALPHA_R = 80
-    D_LOW_F = 81  # low-speed slip damping at rest [s/m]
-    D_LOW_R = 82
-    KAPPA_PEAK_F = 83  # slip of peak F_x at the static load on a road of friction 1 (x the axle's mu: the aids' target)
-    KAPPA_PEAK_R = 84
-    SIGMA_F = 85  # longitudinal relaxation length at the static load [m]
-    SIGMA_R = 86
-    LAUNCH_TORQUE = 87  # T_max at the automatic clutch's launch speed [N m]
-    BRAKE_TORQUE_F = 88  # front axle's brake torque at full pedal [N m] (wheel model); 0: the coefficient rule
-    BRAKE_TORQUE_R = 89
-    N = 90  # length of the vector
+    TC_K_STALL = 50  # torque_converter.k_factor_stall_rpmpsqrtnm * RPM
+    TC_TR_STALL = 51  # torque_converter.stall_torque_ratio
+    TC_SR_COUPLING = 52  # torque_converter.coupling_speed_ratio
+    TC_K_OVERRUN = 53  # torque_converter.k_factor_overrun_rpmpsqrtnm * RPM
+    TC_LOCKUP_GEAR = 54  # torque_converter.lockup_min_gear
+    TC_LOCKUP_SPEED = 55  # torque_converter.lockup_min_speed_mps
+    TC_LOCKUP_COAST = 56  # torque_converter.lockup_coast_release_mps
+    KIN_BELOW = 57  # low_speed.kinematic_below_mps
+    DYN_ABOVE = 58  # low_speed.dynamic_above_mps
+    FLOOR_MIN = 59  # thesis.velocity_floor_min_mps
+    FLOOR_END = 60  # thesis.velocity_floor_end_mps
+    CG_B = 61  # b = L - a, CoG to rear axle [m]
+    N_FULL_LOAD = 62  # points of the full-load curve (table rows T.FULL_LOAD_*)
+    N_DRAG = 63  # points of the drag curve (table rows T.DRAG_*)
+    FADE_WIDTH = 64  # full-load torque fades to 0 over the last 100 rpm below max_speed [rad/s]
+    RATIO_R = 65  # reverse, signed (negative); RATIO_R + gear + 1 indexes gears -1..6
+    RATIO_N = 66  # neutral: 0
+    RATIO_1 = 67  # gear 1 (forward_ratios, or the geometric ratios)
+    RATIO_2 = 68  # gear 2 (forward_ratios, or the geometric ratios)
+    RATIO_3 = 69  # gear 3 (forward_ratios, or the geometric ratios)
+    RATIO_4 = 70  # gear 4 (forward_ratios, or the geometric ratios)
+    RATIO_5 = 71  # gear 5 (forward_ratios, or the geometric ratios)
+    RATIO_6 = 72  # gear 6 (forward_ratios, or the geometric ratios)
+    DRIVEN_REAR = 73  # 1.0 = rear-wheel drive, 0.0 = front (final_drive.driven_axle)
+    WHEEL_INERTIA_TOTAL = 74  # four wheels: 4 x wheels.inertia_each_kgm2 [kg m^2]
+    F_ENGINE_DYNAMIC = 75  # engine inertia, friction clutch, drag torque, idle governor, stall
+    F_BANK = 76  # gravity term of the bank angle
+    F_FULL_LOADS = 77  # grade, bank and lift in the axle loads
+    F_EFFICIENCY_BOTH_WAYS = 78  # gearbox losses opposing the power flow both ways
+    F_WHEELS = 79  # wheel spin states and PAC2002 combined-slip tyres: the default variant's model (docs/model.md)
+    ABS_ON = 80  # anti-lock brakes (1.0 = on; only with F_WHEELS)
+    TCS_ON = 81  # traction control (1.0 = on; only with F_WHEELS)
+    J_FRONT = 82  # wheel inertia of the front axle [kg m^2]
+    J_REAR = 83  # wheel inertia of the rear axle [kg m^2]
+    C_KAPPA_F = 84  # axle slip stiffness at the static load [N]
+    C_KAPPA_R = 85
+    C_ALPHA_F = 86  # axle cornering stiffness at the static load [N/rad]
+    C_ALPHA_R = 87
+    D_LOW_F = 88  # low-speed slip damping at rest [s/m]
+    D_LOW_R = 89
+    KAPPA_PEAK_F = 90  # slip of peak F_x at the static load on a road of friction 1 (x the axle's mu: the aids' target)
+    KAPPA_PEAK_R = 91
+    SIGMA_F = 92  # longitudinal relaxation length at the static load [m]
+    SIGMA_R = 93
+    LAUNCH_TORQUE = 94  # T_max at the automatic clutch's launch speed [N m]
+    HAS_CONVERTER = 95  # 1.0 = the engine drives the gearbox through a torque converter ([torque_converter])
+    BRAKE_TORQUE_F = 96  # front axle's brake torque at full pedal [N m] (wheel model); 0: the coefficient rule
+    BRAKE_TORQUE_R = 97
+    N = 98  # length of the vector

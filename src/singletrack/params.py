@@ -218,6 +218,80 @@ SCHEMA: tuple[Key, ...] = (
         required=False,
         default=0.1,
     ),
+    _f(
+        "torque_converter",
+        "k_factor_stall_rpmpsqrtnm",
+        10.0,
+        2000.0,
+        "TC_K_STALL",
+        "K = impeller speed / sqrt(impeller torque) below the coupling point; its presence gives the "
+        "car a converter (docs/model.md \"Torque converter\")",
+        required=False,
+        default=0.0,
+        scale=RPM,
+    ),
+    _f(
+        "torque_converter",
+        "stall_torque_ratio",
+        1.0,
+        3.0,
+        "TC_TR_STALL",
+        "turbine over impeller torque at stall (turbine standing)",
+        required=False,
+        default=2.0,
+    ),
+    _f(
+        "torque_converter",
+        "coupling_speed_ratio",
+        0.5,
+        0.98,
+        "TC_SR_COUPLING",
+        "turbine over impeller speed where the torque ratio reaches 1",
+        required=False,
+        default=0.85,
+    ),
+    _f(
+        "torque_converter",
+        "k_factor_overrun_rpmpsqrtnm",
+        10.0,
+        5000.0,
+        "TC_K_OVERRUN",
+        "K of the overrun (turbine faster): T = (omega_t^2 - omega_p^2) / K^2; absent: "
+        "K_stall sqrt(1 - SR_c^2), the coupling range continued",
+        required=False,
+        default=0.0,
+        scale=RPM,
+    ),
+    _f(
+        "torque_converter",
+        "lockup_min_gear",
+        1.0,
+        10.0,
+        "TC_LOCKUP_GEAR",
+        "the lock-up clutch closes in this gear and above (a whole number)",
+        required=False,
+        default=1.0,
+    ),
+    _f(
+        "torque_converter",
+        "lockup_min_speed_mps",
+        0.0,
+        100.0,
+        "TC_LOCKUP_SPEED",
+        "... and at or above this road speed",
+        required=False,
+        default=0.0,
+    ),
+    _f(
+        "torque_converter",
+        "lockup_coast_release_mps",
+        0.0,
+        100.0,
+        "TC_LOCKUP_COAST",
+        "at a closed throttle the lock-up stays open below this road speed (0: never released)",
+        required=False,
+        default=0.0,
+    ),
     _f("low_speed", "kinematic_below_mps", 0.01, 30.0, "KIN_BELOW"),
     _f("low_speed", "dynamic_above_mps", 0.02, 60.0, "DYN_ABOVE"),
     Key(
@@ -282,6 +356,7 @@ DERIVED: tuple[tuple[str, str], ...] = (
     ("SIGMA_F", "longitudinal relaxation length at the static load [m]"),
     ("SIGMA_R", ""),
     ("LAUNCH_TORQUE", "T_max at the automatic clutch's launch speed [N m]"),
+    ("HAS_CONVERTER", "1.0 = the engine drives the gearbox through a torque converter ([torque_converter])"),
     ("BRAKE_TORQUE_F", "front axle's brake torque at full pedal [N m] (wheel model); 0: the coefficient rule"),
     ("BRAKE_TORQUE_R", ""),
 )
@@ -598,6 +673,7 @@ def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: s
             f"{label}: automatic.upshift_speed_full_rpm = {v['automatic.upshift_speed_full_rpm']!r}: "
             f"must not exceed engine.max_speed_rpm = {v['engine.max_speed_rpm']!r}"
         )
+    _converter_checks(label, v, problems, present)
     given = [k for k in ("brakes.front_torque_max_nm", "brakes.rear_torque_max_nm") if k in present]
     if len(given) == 1:
         other = "brakes.rear_torque_max_nm" if given[0].startswith("brakes.front") else "brakes.front_torque_max_nm"
@@ -608,6 +684,28 @@ def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: s
     ):
         if has(lo, hi) and not v[lo] < v[hi]:
             problems.append(f"{label}: {lo} = {v[lo]!r}: must be below {hi} = {v[hi]!r}")
+
+
+def _converter_checks(label: str, v: dict[str, Any], problems: list[str], present: set[str]) -> None:
+    """[torque_converter]: its K-factor present, a whole lock-up gear, and no converter that
+    makes power (TR(SR) SR above 1 somewhere in its converter range)."""
+    from .physics import torque_converter
+
+    if not any(k.startswith("torque_converter.") for k in present):
+        return
+    if "torque_converter.k_factor_stall_rpmpsqrtnm" not in present:
+        problems.append(f"{label}: [torque_converter] needs k_factor_stall_rpmpsqrtnm (the converter's K-factor)")
+    gear = v.get("torque_converter.lockup_min_gear")
+    if gear is not None and float(gear) != int(gear):
+        problems.append(f"{label}: torque_converter.lockup_min_gear = {gear!r}: must be a whole gear number")
+    tr, sr = v.get("torque_converter.stall_torque_ratio", 2.0), v.get("torque_converter.coupling_speed_ratio", 0.85)
+    if isinstance(tr, (int, float)) and isinstance(sr, (int, float)):
+        eff = torque_converter.max_efficiency(float(tr), float(sr))
+        if eff >= 1.0:
+            problems.append(
+                f"{label}: torque_converter.stall_torque_ratio = {tr!r} with coupling_speed_ratio = {sr!r}: "
+                f"the converter's efficiency would reach {eff:.3f}; allowed below 1"
+            )
 
 
 def tyre_offset(row: int) -> int:
@@ -715,6 +813,10 @@ def pack(vehicle: Vehicle, variant: str = "default") -> tuple[np.ndarray, np.nda
         tab[row, : len(vals)] = np.asarray(vals, dtype=np.float64) * SCHEMA_BY_PATH[key].scale
     _pack_tyres(vehicle, p, tab)
     p[P.LAUNCH_TORQUE] = full_load_torque_at(p, tab, p[P.LAUNCH_SPEED])
+    if "torque_converter.k_factor_stall_rpmpsqrtnm" in v:
+        p[P.HAS_CONVERTER] = 1.0
+        if "torque_converter.k_factor_overrun_rpmpsqrtnm" not in v:
+            p[P.TC_K_OVERRUN] = p[P.TC_K_STALL] * math.sqrt(1.0 - p[P.TC_SR_COUPLING] ** 2)
     if p[P.F_WHEELS] > 0.5:  # brake torques act in the wheel model only
         p[P.BRAKE_TORQUE_F] = v.get("brakes.front_torque_max_nm", 0.0)
         p[P.BRAKE_TORQUE_R] = v.get("brakes.rear_torque_max_nm", 0.0)

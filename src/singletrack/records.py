@@ -275,12 +275,14 @@ class SlipAngles(NamedTuple):
 
 class EngineLink(NamedTuple):
     """The engine the driven axle is joined to: its torque, the clutch's capacity, the speed
-    the clutch sees, and whether the engine is off."""
+    the clutch sees, whether the engine is off, and whether it drives through a torque
+    converter with its lock-up open this step (then the capacity is not used)."""
 
     torque_nm: float
     clutch_capacity_nm: float
     speed_radps: float
     off: bool
+    converter: bool
 
 
 class Powertrain(NamedTuple):

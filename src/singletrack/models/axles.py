@@ -13,7 +13,7 @@ import math
 
 from .._jit import jit_inline
 from ..params import P, T, gear_ratio
-from ..physics import clutch, driveline, gearbox, pac2002, tyre, wheels
+from ..physics import clutch, driveline, gearbox, pac2002, torque_converter, tyre, wheels
 from ..records import (
     Axle,
     AxleFriction,
@@ -198,6 +198,8 @@ def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: Wheel
     w_e = link.speed_radps
     i_total = gear_ratio(p, gear) * p[P.FINAL_DRIVE]
     j_axle = p[P.J_REAR] if axle.i_axle == 1 else p[P.J_FRONT]
+    if link.converter and gear != 0:
+        return converter_step(p, c, gear, link, axle, slip, j_axle, dt)
     if gear == 0 or cap <= 0.0:
         free = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
         return DrivenAxle(free, w_e + dt * engine_rate(link.torque_nm, 0.0, p[P.ENGINE_INERTIA]), CLUTCH_OPEN)
@@ -212,6 +214,28 @@ def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: Wheel
         return locked_clutch_step(p, c, gear, link, axle, slip, j_axle, dt)
     t_cl = clutch.slipping_torque(cap, w_e, slip.omega_radps * i_total)
     return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, True, dt)
+
+
+@jit_inline
+def converter_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, dt) -> DrivenAxle:
+    """The driven axle's step through the open torque converter (physics/torque_converter.py,
+    docs/model.md "Torque converter"): the engine (impeller) its own speed, stepped
+    semi-implicitly in the converter's load, the turbine at the gearbox input; the turbine
+    torque at the step's turbine speed drives the wheels. Reported as a slipping clutch."""
+    ratio = gear_ratio(p, gear)
+    i_fd = p[P.FINAL_DRIVE]
+    w_e = link.speed_radps
+    w_t = slip.omega_radps * ratio * i_fd
+    k_s = p[P.TC_K_STALL]
+    tr_s = p[P.TC_TR_STALL]
+    sr_c = p[P.TC_SR_COUPLING]
+    k_o = p[P.TC_K_OVERRUN]
+    t_p, _, g = torque_converter.torques(w_e, w_t, k_s, tr_s, sr_c, k_o)
+    w_e_new = torque_converter.impeller_speed_step(w_e, link.torque_nm, t_p, g, p[P.ENGINE_INERTIA], dt)
+    _, t_t, _ = torque_converter.torques(w_e_new, w_t, k_s, tr_s, sr_c, k_o)
+    t_drive = i_fd * gearbox.output_torque(t_t, ratio, p[P.ETA], True)
+    step = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
+    return DrivenAxle(step, w_e_new, CLUTCH_SLIPPING)
 
 
 @jit_inline

@@ -20,6 +20,9 @@ FLARE_MATCH = 0.1
 #: The starter brings the engine to idle within this time or the start fails [s].
 CRANK_TIME_LIMIT = 0.5
 
+#: At or below this pedal the throttle is closed, for the converter's lock-up rule.
+CLOSED_PEDAL = 0.02
+
 #: Below this an engine that is off is at rest [rad/s].
 ENGINE_REST_SPEED = 0.5
 
@@ -151,15 +154,39 @@ def upshift_phase(p, tab, src, gear, t_request, w_e, w_in, shift_timer, dt) -> P
     if t_torque > 0.0 and gear >= 2:
         progress = 1.0 - t_torque / p[P.TORQUE_PHASE]
         t_e = shifts.torque_phase_torque(t_request, progress, gear_ratio(p, gear - 1), gear_ratio(p, gear))
-        link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap_max, speed_radps=w_e, off=False)
+        link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap_max, speed_radps=w_e, off=False, converter=False)
         return Powertrain(link, False, int(src[S.CLUTCH_MODE]), gear - 1, False, t_request)
     t_min, _ = engine_torque_phase(p, tab, w_e, ENGINE_RUNNING, 0.0, False)
     cap, t_e = shifts.inertia_phase(t_request, t_min, w_e - w_in, p[P.ENGINE_INERTIA], max(shift_timer, dt))
     if matched_speeds(p, w_e, w_in, cap, dt):
-        link = EngineLink(torque_nm=t_request, clutch_capacity_nm=cap_max, speed_radps=w_in, off=False)
+        link = EngineLink(torque_nm=t_request, clutch_capacity_nm=cap_max, speed_radps=w_in, off=False, converter=False)
         return Powertrain(link, False, CLUTCH_LOCKED, gear, True, t_request)
-    link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap, speed_radps=w_e, off=False)
+    link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap, speed_radps=w_e, off=False, converter=False)
     return Powertrain(link, False, CLUTCH_SLIPPING, gear, False, t_e)
+
+
+@jit_inline
+def lockup_closed(p, gear, omega_driven, pedal):
+    """The converter's lock-up clutch is closed (docs/model.md "Torque converter"): in
+    ``lockup_min_gear`` or above, at ``lockup_min_speed_mps`` or above, and not at a closed
+    throttle below ``lockup_coast_release_mps``. Road speed from the driven wheels."""
+    v = abs(omega_driven) * p[P.WHEEL_RADIUS]
+    if gear < p[P.TC_LOCKUP_GEAR] or v < p[P.TC_LOCKUP_SPEED]:
+        return False
+    return not (pedal <= CLOSED_PEDAL and v < p[P.TC_LOCKUP_COAST])
+
+
+@jit_inline
+def converter_engine_phase(p, tab, gearbox_in: Gearbox, w_e, pedal) -> Powertrain:
+    """The engine on the open converter: the pedal's torque, no flare and no shift phases (the
+    converter's slip takes up a gear change, which ends at once); the driven axle then steps
+    through the converter (:func:`models.axles.converter_step`)."""
+    t_e, gov_at_limit = engine_torque_phase(p, tab, w_e, gearbox_in.engine_mode, pedal, False)
+    off = gearbox_in.engine_mode == ENGINE_OFF
+    link = EngineLink(
+        torque_nm=t_e, clutch_capacity_nm=p[P.CLUTCH_MAX_TORQUE], speed_radps=w_e, off=off, converter=True
+    )
+    return Powertrain(link, gov_at_limit, CLUTCH_SLIPPING, gearbox_in.gear, True, t_e)
 
 
 @jit_inline
@@ -177,6 +204,8 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer
     w_e = src[S.ENGINE_SPEED]
     pedal = u[U.THROTTLE_PEDAL] * src[S.TCS]
     omega_driven = src[S.OMEGA_REAR] if p[P.DRIVEN_REAR] > 0.5 else src[S.OMEGA_FRONT]
+    if p[P.HAS_CONVERTER] > 0.5 and gear != 0 and not lockup_closed(p, gear, omega_driven, pedal):
+        return converter_engine_phase(p, tab, gearbox_in, w_e, pedal)
     w_in = omega_driven * gear_ratio(p, gear) * p[P.FINAL_DRIVE]
     if upshift:
         t_req, gov_at_limit = engine_torque_phase(p, tab, w_e, engine_mode, pedal, False)
@@ -199,7 +228,9 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer
     if gearbox_in.automatic and gear >= 1 and mode != CLUTCH_LOCKED and matched_speeds(p, w_e, w_in, cap, dt):
         mode = CLUTCH_LOCKED
         w_e_joined = w_in
-    link = EngineLink(torque_nm=t_e, clutch_capacity_nm=cap, speed_radps=w_e_joined, off=engine_mode == ENGINE_OFF)
+    link = EngineLink(
+        torque_nm=t_e, clutch_capacity_nm=cap, speed_radps=w_e_joined, off=engine_mode == ENGINE_OFF, converter=False
+    )
     return Powertrain(link, gov_at_limit, mode, gear, ends, t_e)
 
 

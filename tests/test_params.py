@@ -251,20 +251,21 @@ def test_pack_against_a_hand_conversion_of_the_file(variant):
 
 def _si_scale_from_the_name(key: str) -> float:
     """The unit conversion a key's name asks for, by its suffix (independent of Key.scale)."""
-    return math.pi / 30.0 if key.endswith("_rpm") else math.pi / 180.0 if key.endswith("_deg") else 1.0
+    return math.pi / 30.0 if key.endswith(("_rpm", "_rpmpsqrtnm")) else math.pi / 180.0 if key.endswith("_deg") else 1.0
 
 
 def test_every_packed_key_lands_in_its_entry_with_its_scale():
     """Change one key at a time: its own entry moves to value x (rpm/deg -> SI), no other packed key's does."""
     from singletrack.params import PACKED_KEYS
 
-    base = load_vehicle()
-    p0, _ = pack(base)
     packed = [P[k.packed] for k in PACKED_KEYS]
     assert len(set(packed)) == len(packed) and {k.packed for k in PACKED_KEYS} <= set(P.__members__)
     for k in PACKED_KEYS:
+        # [torque_converter] keys on the car that has one (the E90 has none)
+        base = load_vehicle("toyota_rav4_2017" if k.section == "torque_converter" else None)
+        p0, _ = pack(base)
         old = base.values.get(k.path, k.default)
-        delta = 1e-3 * (abs(old) or 1.0)
+        delta = 1 if k.kind == "int" else 1e-3 * (abs(old) or 1.0)
         for new in (old + delta, old - delta):
             try:
                 car = base.with_values({k.path: new})
@@ -303,4 +304,4 @@ def test_a_number_key_without_an_entry_is_one_the_derived_section_reads():
         "brakes.front_torque_max_nm",  # BRAKE_TORQUE_F (0 when absent: the coefficient rule)
         "brakes.rear_torque_max_nm",  # BRAKE_TORQUE_R
     }
-    assert all(k.kind == "float" for k in SCHEMA if k.packed)
+    assert all(k.kind in ("float", "int") for k in SCHEMA if k.packed)

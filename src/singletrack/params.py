@@ -225,7 +225,7 @@ SCHEMA: tuple[Key, ...] = (
         2000.0,
         "TC_K_STALL",
         "K = impeller speed / sqrt(impeller torque) below the coupling point; its presence gives the "
-        "car a converter (docs/model.md \"Torque converter\")",
+        'car a converter (docs/model.md "Torque converter")',
         required=False,
         default=0.0,
         scale=RPM,
@@ -262,14 +262,15 @@ SCHEMA: tuple[Key, ...] = (
         default=0.0,
         scale=RPM,
     ),
-    _f(
+    Key(
         "torque_converter",
         "lockup_min_gear",
-        1.0,
-        10.0,
-        "TC_LOCKUP_GEAR",
-        "the lock-up clutch closes in this gear and above (a whole number)",
+        "int",
+        1,
+        N_FORWARD_GEARS,
         required=False,
+        doc="the lock-up clutch closes in this gear and above",
+        packed="TC_LOCKUP_GEAR",
         default=1.0,
     ),
     _f(
@@ -687,7 +688,7 @@ def _cross_checks(label: str, v: dict[str, Any], problems: list[str], present: s
 
 
 def _converter_checks(label: str, v: dict[str, Any], problems: list[str], present: set[str]) -> None:
-    """[torque_converter]: its K-factor present, a whole lock-up gear, and no converter that
+    """[torque_converter]: its K-factor present, and no converter that
     makes power (TR(SR) SR above 1 somewhere in its converter range)."""
     from .physics import torque_converter
 
@@ -695,9 +696,6 @@ def _converter_checks(label: str, v: dict[str, Any], problems: list[str], presen
         return
     if "torque_converter.k_factor_stall_rpmpsqrtnm" not in present:
         problems.append(f"{label}: [torque_converter] needs k_factor_stall_rpmpsqrtnm (the converter's K-factor)")
-    gear = v.get("torque_converter.lockup_min_gear")
-    if gear is not None and float(gear) != int(gear):
-        problems.append(f"{label}: torque_converter.lockup_min_gear = {gear!r}: must be a whole gear number")
     tr, sr = v.get("torque_converter.stall_torque_ratio", 2.0), v.get("torque_converter.coupling_speed_ratio", 0.85)
     if isinstance(tr, (int, float)) and isinstance(sr, (int, float)):
         eff = torque_converter.max_efficiency(float(tr), float(sr))

@@ -94,14 +94,17 @@ def run_fit(paths: list[Path], vehicle, hold_out: float, out: Path | None = None
     return FitRun(result, fitted, values, replays, splits)
 
 
-#: the keys the lateral fit writes; every other fitted key is the longitudinal fits'
+#: the keys the lateral fit writes, judged on the yaw rate; the converter's, on the engine
+#: speed; every other fitted key is the longitudinal fits', judged on the speed
 _LATERAL_KEYS = ("steering.", "tyre_model.", "tyre_front.", "tyre_rear.", "body.yaw_inertia_kgm2")
+_CONVERTER_KEYS = ("torque_converter.",)
 
 
 def _judge(parts, vehicle, fitted, corr_file, corr, values, result) -> bool:
     """The written values judged by the compiled replay on the part of the logs the fit saw:
-    the lateral ones on the yaw rate, the others on the speed. A group with which the fitted
-    car replays that signal no better than the file's is taken out of ``values`` with a
+    the lateral ones on the yaw rate, the others on the speed, the converter's on the engine
+    speed with the speed no worse. A group with which the fitted car replays its signal no
+    better than the file's (or the speed worse) is taken out of ``values`` with a
     refusal each (the estimators' own models are simpler than the compiled one: a converter,
     a grade they do not know can set a value the full model does worse with). True when one was."""
     import numpy as np
@@ -120,11 +123,25 @@ def _judge(parts, vehicle, fitted, corr_file, corr, values, result) -> bool:
         return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
 
     dropped = False
-    for lateral, col, label, unit in ((True, "yaw_rate_dps", "yaw rate", "deg/s"), (False, "vx_mps", "speed", "m/s")):
-        keys = [k for k in values if k.startswith(_LATERAL_KEYS) == lateral]
+    groups = (
+        (_LATERAL_KEYS, "yaw_rate_dps", "yaw rate", "deg/s", False),
+        (_CONVERTER_KEYS, "engine_speed_rpm", "engine speed", "rpm", True),
+        (None, "vx_mps", "speed", "m/s", False),
+    )
+    for prefixes, col, label, unit, speed_too in groups:
+        if prefixes is None:
+            keys = [k for k in values if not k.startswith(_LATERAL_KEYS + _CONVERTER_KEYS)]
+        else:
+            keys = [k for k in values if k.startswith(prefixes)]
         if not keys:
             continue
         before, after = rms(vehicle, corr_file, col), rms(fitted, corr, col)
+        worse = "no better than"
+        if speed_too and after < before:
+            before, after = rms(vehicle, corr_file, "vx_mps"), rms(fitted, corr, "vx_mps")
+            label, unit, worse = "speed", "m/s", "worse than"
+            if not after > before:
+                continue
         if not after < before:  # NaN (nothing to replay) keeps the values
             if before != before:
                 continue
@@ -138,7 +155,7 @@ def _judge(parts, vehicle, fitted, corr_file, corr, values, result) -> bool:
                     Refusal(
                         est.name,
                         f"fitted {est.text()}, not written: with it the compiled model replays the fitted part's "
-                        f"{label} no better than the file's ({after:.3g} against {before:.3g} {unit} RMS)",
+                        f"{label} {worse} the file's ({after:.3g} against {before:.3g} {unit} RMS)",
                     )
                 )
             dropped = True

@@ -518,6 +518,102 @@ def fit_coast_drag(grids: list[Grid], car: Car, result: FitResult) -> None:
     )
 
 
+# ---- torque converter ---------------------------------------------------------------------------------------------
+
+#: the turbine at least this much faster than the engine: the converter in overrun, not locked
+OVERRUN_SLIP = 1.02
+
+
+def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResult) -> None:
+    """The converter's overrun K-factor K_o of a car whose file has [torque_converter]: where an
+    automatic coasts at a closed throttle without the brake and the turbine (the replay's gear's
+    ratio x final drive x road speed over the radius) turns faster than the logged engine, the
+    engine's torque balance J_e w_e' = -s T_drag(w_e) + (w_t^2 - w_e^2) / K_o^2 (docs/model.md
+    "Torque converter"; s the drag scale as fitted), linear in 1 / K_o^2. The stall K-factor and
+    the lock-up rule need drives this fit does not read; each is refused in one line."""
+    if "torque_converter.k_factor_stall_rpmpsqrtnm" not in vehicle.values:
+        return
+    from .replay import gears_from_log
+
+    autos = [g for g in grids if g.has("automatic_gear") and g.has("engine_speed_rpm") and g.has("vx_mps")]
+    scale = result.value("closed-throttle drag scale", 1.0)
+    cols, target, masks = [], [], []
+    for g in autos:
+        v = smooth(g.get("vx_mps"), g.dt, 0.5)
+        w = smooth(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
+        wdot = derivative(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
+        gears = gears_from_log(car, g.get("vx_mps"), g.get("engine_speed_rpm") * RPM, g.get("automatic_gear"), g.dt)
+        ratio = np.array([car.ratios[k - 1] if k >= 1 else np.nan for k in gears])
+        w_t = v / car.r * ratio * car.i_fd
+        braking = np.zeros(len(g.t), dtype=bool)
+        for name in ("brake_pressed", "brake_pedal"):
+            if g.has(name):
+                braking |= np.nan_to_num(g.get(name)) > 0
+        reach = int(round(1.0 / g.dt)) | 1
+        closed = np.convolve((~closed_throttle(g)).astype(float), np.ones(reach), mode="same") == 0
+        with np.errstate(invalid="ignore"):
+            mask = (
+                closed
+                & ~braking
+                & (gears >= 1)
+                & (v > MIN_SPEED)
+                & (w > 1.1 * car.idle)
+                & (w_t > OVERRUN_SLIP * w)
+                & np.isfinite(wdot + w_t)
+            )
+        drag = np.array([scale * car.drag(x) for x in w[mask]])
+        cols.append((w_t[mask] ** 2 - w[mask] ** 2)[:, None])
+        target.append(drag + car.j_e * wdot[mask])
+        masks.append(mask)
+    seconds = sum(float(k.sum()) * g.dt for g, k in zip(autos, masks, strict=True))
+    result.refusals.append(
+        Refusal(
+            "converter stall K-factor",
+            "the log's gear is read from engine over road speed, which a converter slipping under drive "
+            "leaves ambiguous; log launches from rest at full throttle with the brake held (a stall test)",
+        )
+    )
+    result.refusals.append(
+        Refusal(
+            "converter lock-up speeds",
+            "the log shows where the lock-up is open or closed but not the speeds it switches at; "
+            "log slow accelerations and coast-downs through the gears",
+        )
+    )
+    if seconds < 3.0:
+        result.refusals.append(
+            Refusal(
+                "converter overrun K-factor",
+                f"{seconds:.1f} s of coasting at a closed throttle with the engine slower than the turbine; "
+                + DRIVE_COAST,
+            )
+        )
+        return
+    x, half, _ = linear_fit(np.concatenate(cols), np.concatenate(target))
+    theta, h_theta = float(x[0]), float(half[0])
+    if not theta > 0.0:
+        result.refusals.append(Refusal("converter overrun K-factor", f"the balance gives 1/K^2 = {theta:.3g}, not > 0"))
+        return
+    k_o = 1.0 / math.sqrt(theta) / RPM
+    # 95 % interval of 1/K^2 carried to K = (1/K^2)^(-1/2); the wider side where it is not symmetric
+    lo = theta - h_theta
+    half_k = (1.0 / math.sqrt(lo) / RPM - k_o) if lo > 0.0 else math.inf
+    held = "drag scale as fitted" if result.get("closed-throttle drag scale") else "the file's drag curve held"
+    result.add(
+        Estimate(
+            "converter overrun K-factor",
+            k_o,
+            half_k,
+            "rpm/sqrt(N m)",
+            f"engine torque balance coasting with the turbine faster than the engine, {seconds:.1f} s ({held})",
+            _segments(autos, masks),
+            key="torque_converter.k_factor_overrun_rpmpsqrtnm",
+            nominal=vehicle.values.get("torque_converter.k_factor_overrun_rpmpsqrtnm"),
+            written=round(k_o, 1),
+        )
+    )
+
+
 # ---- lateral: the linear single track over short windows ---------------------------------------------------------
 
 WINDOW_S = 4.0
@@ -923,6 +1019,7 @@ def fit_log(grids: list[Grid], vehicle: Vehicle) -> FitResult:
     fit_engine_scale(grids, car, result)
     fit_road_load(grids, car, gears, result)
     fit_coast_drag(grids, car, result)
+    fit_converter(grids, vehicle, car, result)
     fit_lateral(grids, car, result.value("mass", car.m), result)
     refuse_friction(grids, car, result)
     return result

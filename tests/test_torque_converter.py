@@ -141,3 +141,49 @@ def test_lock_up_closes_in_6th_at_speed_and_opens_on_a_closed_throttle(dt):
             wp = math.sqrt(wt * wt - k_o * k_o * np.interp(wp / RPM, drag_rpm, drag_nm))
         assert ne[k] == pytest.approx(wp / RPM, abs=5.0)
         assert ne[k] < w_t[k] - 20.0
+
+
+def test_the_fit_recovers_a_changed_overrun_k_factor_from_a_coast_of_the_model(tmp_path):
+    """A RAV4 whose converter's overrun K-factor is 150 rpm/sqrt(N m) (the file: 82.2) coasts in
+    6th at a closed throttle from 90 km/h, logged at 83 Hz with sensor noise: the fit's engine
+    torque balance finds 150 within its interval."""
+    from importlib import resources
+
+    from singletrack.fit.estimators import FitResult, fit_converter
+    from singletrack.fit.report import _set
+    from singletrack.fit.segments import to_grid
+    from singletrack.logs import LogTable, read_log, write_log
+    from singletrack.validation.theory import Car
+
+    text = (resources.files("singletrack") / "data" / "vehicles" / "toyota_rav4_2017.toml").read_text("utf-8")
+    lines = text.splitlines()
+    assert _set(lines, "torque_converter", "k_factor_overrun_rpmpsqrtnm", 150.0, "test")
+    (tmp_path / "soft.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    soft = load_vehicle(tmp_path / "soft.toml")
+    data = {
+        "name": "coast",
+        "duration_s": 20.0,
+        "inputs": {"gear_type_switch": 0, "manual_gear_stick": 6, "throttle_pedal": 0.0},
+        "initial": {"vx_mps": 25.0},
+    }
+    res = singletrack.simulate(scenario_from_dict(data, "<coast>"), vehicle=soft)
+    rng = np.random.default_rng(3)
+    t = np.arange(0.5, res["time_s"][-1], 1.0 / 83.0)
+    cols = {
+        "time_s": t,
+        "automatic_gear": np.full(t.size, 6.0),
+        "vx_mps": np.round(np.interp(t, res["time_s"], res["vx_mps"]) + rng.normal(0, 0.01, t.size), 3),
+        "engine_speed_rpm": np.interp(t, res["time_s"], res["engine_speed_rpm"]) + rng.normal(0, 3.0, t.size),
+        "engine_torque_nm": np.interp(t, res["time_s"], res["engine_torque_nm"]) + rng.normal(0, 1.5, t.size),
+    }
+    path = tmp_path / "coast.csv"
+    write_log(path, LogTable(list(cols), np.column_stack(list(cols.values()))))
+    base = load_vehicle("toyota_rav4_2017")
+    result = FitResult()
+    fit_converter([to_grid(read_log(path), "coast.csv")], base, Car.from_vehicle(base), result)
+    est = result.get("converter overrun K-factor")
+    assert est is not None, [r.text() for r in result.refusals]
+    assert abs(est.value - 150.0) <= est.half and abs(est.value / 150.0 - 1.0) < 0.05, est.text()
+    assert est.key == "torque_converter.k_factor_overrun_rpmpsqrtnm" and est.segments
+    refused = {r.what for r in result.refusals}
+    assert {"converter stall K-factor", "converter lock-up speeds"} <= refused

@@ -522,6 +522,10 @@ def fit_coast_drag(grids: list[Grid], car: Car, result: FitResult) -> None:
 
 #: the turbine at least this much faster than the engine: the converter in overrun, not locked
 OVERRUN_SLIP = 1.02
+#: the turbine speed read from road speed, ratio and radius is good to this share (the tyres'
+#: slip, the rolling radius): added to the interval of 1 / K_o^2 in quadrature, carried
+#: through x = w_t^2 - w_e^2, which a small speed error moves by 2 w_t^2 times it
+TURBINE_FLOOR = 0.005
 
 
 def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResult) -> None:
@@ -537,7 +541,7 @@ def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResu
 
     autos = [g for g in grids if g.has("automatic_gear") and g.has("engine_speed_rpm") and g.has("vx_mps")]
     scale = result.value("closed-throttle drag scale", 1.0)
-    cols, target, masks = [], [], []
+    cols, target, masks, turbines = [], [], [], []
     for g in autos:
         v = smooth(g.get("vx_mps"), g.dt, 0.5)
         w = smooth(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
@@ -565,6 +569,7 @@ def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResu
         cols.append((w_t[mask] ** 2 - w[mask] ** 2)[:, None])
         target.append(drag + car.j_e * wdot[mask])
         masks.append(mask)
+        turbines.append(w_t)
     seconds = sum(float(k.sum()) * g.dt for g, k in zip(autos, masks, strict=True))
     result.refusals.append(
         Refusal(
@@ -589,8 +594,12 @@ def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResu
             )
         )
         return
-    x, half, _ = linear_fit(np.concatenate(cols), np.concatenate(target))
-    theta, h_theta = float(x[0]), float(half[0])
+    a = np.concatenate(cols)
+    x, half, _ = linear_fit(a, np.concatenate(target))
+    theta = float(x[0])
+    w_t2 = np.concatenate([(w_t**2)[m] for w_t, m in zip(turbines, masks, strict=True)])
+    h_floor = abs(theta) * float(np.mean(2.0 * TURBINE_FLOOR * w_t2 / a[:, 0]))
+    h_theta = math.hypot(float(half[0]), h_floor)
     if not theta > 0.0:
         result.refusals.append(Refusal("converter overrun K-factor", f"the balance gives 1/K^2 = {theta:.3g}, not > 0"))
         return

@@ -31,6 +31,16 @@ STEER_OFFSET_DEG, YAW_BIAS_DPS, AY_BIAS = 1.0, 0.3, -0.15
 LOG_HZ = 83.0
 
 
+#: the converter's lock-up held closed in every gear at every speed: the locked-gear fits are
+#: checked on a car whose engine turns with its wheels (the converter's own fit:
+#: tests/test_torque_converter.py)
+LOCKED_CONVERTER = {
+    ("torque_converter", "lockup_min_gear"): 1,
+    ("torque_converter", "lockup_min_speed_mps"): 0.0,
+    ("torque_converter", "lockup_coast_release_mps"): 0.0,
+}
+
+
 def _changed_vehicle(tmp: Path):
     text = (resources.files("singletrack") / "data" / "vehicles" / f"{BASE}.toml").read_text("utf-8")
     v = load_vehicle(BASE)
@@ -46,7 +56,7 @@ def _changed_vehicle(tmp: Path):
         ("tyre_front", "b_per_rad"): v.get("tyre_front.b_per_rad") * CHANGE["lky_front"],
         ("tyre_rear", "b_per_rad"): v.get("tyre_rear.b_per_rad") * CHANGE["lky_rear"],
     }
-    for (sec, key), value in edits.items():
+    for (sec, key), value in {**edits, **LOCKED_CONVERTER}.items():
         assert _set(lines, sec, key, value, "changed for the test")
     path = tmp / "changed.toml"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -191,6 +201,8 @@ def test_closed_throttle_drag_of_a_car_coasting_in_d_is_recovered(tmp_path):
     base = load_vehicle(BASE)
     lines = text.splitlines()
     assert _set(lines, "engine", "drag_torque_nm", [1.8 * t for t in base.get("engine.drag_torque_nm")], "test")
+    for (sec, key), value in LOCKED_CONVERTER.items():
+        assert _set(lines, sec, key, value, "test")
     (tmp_path / "draggy.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
     draggy = load_vehicle(tmp_path / "draggy.toml")
     data = {

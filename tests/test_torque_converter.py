@@ -84,14 +84,20 @@ def _rav4_dict():
     return tomllib.loads(path.read_text(encoding="utf-8"))
 
 
-def test_cars_without_a_converter_pack_none_and_the_rav4_packs_its_own():
-    for name in ("bmw_e90_320i",):
-        p, _ = pack(load_vehicle(name))
+def test_cars_without_a_converter_pack_none_and_the_rav4_packs_its_own(tmp_path):
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_car.toml"
+    for car in ("bmw_e90_320i", example):
+        p, _ = pack(load_vehicle(car))
         assert p[P.HAS_CONVERTER] == 0.0
     p, _ = pack(load_vehicle("toyota_rav4_2017"))
     assert p[P.HAS_CONVERTER] == 1.0
     assert p[P.TC_K_STALL] == pytest.approx(156.0 * RPM)
-    # overrun K absent: the coupling range continued, K sqrt(1 - SR_c^2)
+    assert p[P.TC_K_OVERRUN] == pytest.approx(82.2 * RPM)
+    # overrun K absent: the coupling range continued, K sqrt(1 - SR_c^2) = 82.16 rpm/sqrt(N m)
+    bare = _rav4_variant(tmp_path, "bare", "[torque_converter]\nk_factor_stall_rpmpsqrtnm = 156.0\n\n")
+    p, _ = pack(bare)
     assert p[P.TC_K_OVERRUN] == pytest.approx(156.0 * RPM * math.sqrt(1 - 0.85**2))
 
 
@@ -110,8 +116,8 @@ def test_idle_in_d_brake_held_then_the_car_creeps(dt):
     held = (t > 1.0) & (t < 4.0)
     assert np.all(v[held] == 0.0)
     # the engine at its idle (700 rpm) less the governor's droop under the converter's load:
-    # (73 rad/s / K)^2 = 15.9 N m over 10 N m s/rad -> 1.6 rad/s = 15 rpm; no oscillation
-    assert np.all(np.abs(ne[held] - 685.0) < 10.0)
+    # (71.4 rad/s / K)^2 = 19.1 N m over 10 N m s/rad -> 1.9 rad/s = 18 rpm; no oscillation
+    assert np.all(np.abs(ne[held] - 682.0) < 3.0)
     assert np.ptp(ne[held]) < 1.0
     # released: the stall torque ratio's creep, a walking pace (real automatics: 5-8 km/h)
     end = t > 10.0
@@ -187,3 +193,45 @@ def test_the_fit_recovers_a_changed_overrun_k_factor_from_a_coast_of_the_model(t
     assert est.key == "torque_converter.k_factor_overrun_rpmpsqrtnm" and est.segments
     refused = {r.what for r in result.refusals}
     assert {"converter stall K-factor", "converter lock-up speeds"} <= refused
+
+
+def _rav4_variant(tmp_path, name, converter_lines):
+    """The RAV4 file with its [torque_converter] section replaced by ``converter_lines``."""
+    from pathlib import Path
+
+    text = (Path(singletrack.__file__).parent / "data" / "vehicles" / "toyota_rav4_2017.toml").read_text("utf-8")
+    start = text.index("[torque_converter]")
+    end = text.index("[automatic]")
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text[:start] + converter_lines + text[end:], encoding="utf-8")
+    return load_vehicle(path)
+
+
+def test_a_converter_whose_lock_up_never_opens_drives_as_the_car_without_one(tmp_path):
+    """The converter changes nothing but what it is for: the RAV4 with its lock-up closed in every
+    gear at every speed runs, output for output, as the RAV4 file without [torque_converter]
+    (the friction clutch's code, as cars without a converter run it): a launch, upshifts, a
+    coast and a stop."""
+    none = _rav4_variant(tmp_path, "none", "")
+    locked = _rav4_variant(
+        tmp_path,
+        "locked",
+        "[torque_converter]\nk_factor_stall_rpmpsqrtnm = 156.0\nlockup_min_gear = 1\n"
+        "lockup_min_speed_mps = 0.0\nlockup_coast_release_mps = 0.0\n\n",
+    )
+    assert pack(none)[0][P.HAS_CONVERTER] == 0.0 and pack(locked)[0][P.HAS_CONVERTER] == 1.0
+    data = {
+        "name": "drive",
+        "duration_s": 25.0,
+        "inputs": {
+            "gear_type_switch": 1,
+            "automatic_gear": 6,
+            "throttle_pedal": [[0.0, 0.8], [12.0, 0.8], [12.0, 0.0]],
+            "brake_pedal": [[0.0, 0.0], [18.0, 0.0], [18.0, 0.5]],
+        },
+    }
+    a = singletrack.simulate(scenario_from_dict(data), vehicle=none, dt=0.01)
+    b = singletrack.simulate(scenario_from_dict(data), vehicle=locked, dt=0.01)
+    assert a["gear"].max() >= 4  # it went through the gears
+    for col in ("vx_mps", "engine_speed_rpm", "gear", "ax_mps2", "wheel_speed_front_rpm"):
+        assert np.array_equal(a[col], b[col]), col

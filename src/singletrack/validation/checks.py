@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import theory
-from .core import CheckResult, Context, Metric
+from .core import CheckResult, Context, Metric, clutch_context
 from .dlc import DoubleLaneChange
 from .limit_checks import check_limit_balance
 from .motion_checks import MOTION_CHECKS
@@ -399,6 +399,7 @@ WHEELS_ACCEL_NOTE = (
 
 
 def check_acceleration(ctx: Context) -> CheckResult:
+    ctx, locked_note = clutch_context(ctx)
     car = _car(ctx)
     wheels = car.pac is not None
     metrics = []
@@ -537,7 +538,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
         ],
         metrics,
         plot,
-        notes,
+        [*notes, *locked_note],
     )
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..params import Vehicle
 from ..results import Result
@@ -154,3 +154,25 @@ class Context:
     def run_builtin(self, name: str, dt: float | None = None, variant: str | None = None) -> Result:
         """Run a built-in scenario (test1 ...) on this context's car."""
         return simulate(name, vehicle=self.vehicle, variant=variant or self.variant, dt=dt or self.dt)
+
+
+#: a car with a torque converter, its lock-up closed in every gear at every speed: engine and
+#: gearbox then joined by the friction clutch, as in a car without one
+LOCKED_CONVERTER = {
+    "torque_converter.lockup_min_gear": 1,
+    "torque_converter.lockup_min_speed_mps": 0.0,
+    "torque_converter.lockup_coast_release_mps": 0.0,
+}
+
+LOCKED_NOTE = (
+    "run with the car's torque converter locked in every gear at every speed: this check's reference is "
+    'the friction clutch\'s (the converter itself: tests/test_torque_converter.py, docs/model.md "Torque converter")'
+)
+
+
+def clutch_context(ctx: Context) -> tuple[Context, list[str]]:
+    """``ctx`` for a check whose reference is the friction clutch's (launch, shifts, restarts):
+    a car with a torque converter runs with its lock-up held closed, and the note says so."""
+    if "torque_converter.k_factor_stall_rpmpsqrtnm" not in ctx.vehicle.values:
+        return ctx, []
+    return replace(ctx, vehicle=ctx.vehicle.with_values(LOCKED_CONVERTER)), [LOCKED_NOTE]

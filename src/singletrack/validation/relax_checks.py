@@ -16,7 +16,7 @@ import numpy as np
 from ..params import T, pack, tyre_offset
 from ..physics import pac2002, wheels
 from . import pac2002_reference as ref
-from .core import CheckResult, Context, Metric
+from .core import CheckResult, Context, Metric, clutch_context
 
 STEPS = (0.001, 0.01)
 #: the lag's step response: patch speed [m/s] and length [s]
@@ -88,6 +88,7 @@ def launch_inputs(tcs_clutch_s: float = 0.5) -> dict:
 
 
 def check_relaxation(ctx: Context) -> CheckResult:
+    ctx, locked_note = clutch_context(ctx)
     key, title = "relaxation", "Tyre transients: lateral relaxation, sliding traction, TCS launch"
     why = skip(ctx)
     if why:
@@ -200,4 +201,5 @@ def check_relaxation(ctx: Context) -> CheckResult:
         ],
         metrics,
         plot,
+        locked_note,
     )

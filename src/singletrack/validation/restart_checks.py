@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import theory
-from .core import CheckResult, Context, Metric
+from .core import CheckResult, Context, Metric, clutch_context
 
 GEAR = 2
 CLUTCH_IN_S = 0.05
@@ -43,6 +43,7 @@ def _drive(ctx: Context, speed: float, key_on: bool, dt: float):
 
 
 def check_engine_restarts(ctx: Context) -> CheckResult:
+    ctx, locked_note = clutch_context(ctx)
     v = ctx.vehicle.values
     if ctx.variant != "default":
         return CheckResult(
@@ -111,4 +112,5 @@ def check_engine_restarts(ctx: Context) -> CheckResult:
         ],
         metrics,
         plot,
+        locked_note,
     )

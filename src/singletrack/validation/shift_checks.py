@@ -15,7 +15,7 @@ import numpy as np
 
 from ..results import Result
 from . import theory
-from .core import CheckResult, Context, Metric
+from .core import CheckResult, Context, Metric, clutch_context
 
 STEPS = (0.001, 0.01)
 LOCKED = 2
@@ -81,6 +81,7 @@ def _skipped(reason: str) -> CheckResult:
 
 
 def check_shifts(ctx: Context) -> CheckResult:
+    ctx, locked_note = clutch_context(ctx)
     car = theory.Car.from_vehicle(ctx.vehicle, ctx.variant)
     if ctx.variant != "default" or car.pac is None:
         return _skipped("the clutch-to-clutch shifts are the wheel model's (default variant, wheel spin states)")
@@ -225,5 +226,6 @@ def check_shifts(ctx: Context) -> CheckResult:
         ],
         metrics,
         plot,
-        [f"torque phase {car.torque_phase:g} s, inertia phase {car.inertia_phase:g} s (the vehicle file)"],
+        [f"torque phase {car.torque_phase:g} s, inertia phase {car.inertia_phase:g} s (the vehicle file)"]
+        + locked_note,
     )

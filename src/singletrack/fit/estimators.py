@@ -21,7 +21,17 @@ import numpy as np
 from ..params import Vehicle
 from ..validation.theory import Car
 from .intervals import Z95, covariance, effective_fraction, half_widths, linear_fit
-from .segments import MIN_SPEED, Grid, derivative, locked_mask, neutral_mask, ratio_clusters, runs, smooth
+from .segments import (
+    MIN_SPEED,
+    Grid,
+    derivative,
+    gears_from_log,
+    locked_mask,
+    neutral_mask,
+    ratio_clusters,
+    runs,
+    smooth,
+)
 
 RPM = math.pi / 30.0
 DEG = math.pi / 180.0
@@ -537,8 +547,6 @@ def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResu
     the lock-up rule need drives this fit does not read; each is refused in one line."""
     if "torque_converter.k_factor_stall_rpmpsqrtnm" not in vehicle.values:
         return
-    from .replay import gears_from_log
-
     autos = [g for g in grids if g.has("automatic_gear") and g.has("engine_speed_rpm") and g.has("vx_mps")]
     scale = result.value("closed-throttle drag scale", 1.0)
     cols, target, masks, turbines = [], [], [], []

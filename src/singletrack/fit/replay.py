@@ -21,7 +21,7 @@ from ..scenario import scenario_from_dict
 from ..simulation import simulate
 from ..validation.theory import Car
 from .estimators import closed_throttle
-from .segments import MIN_SPEED, Grid, smooth
+from .segments import MIN_SPEED, Grid, gears_from_log, smooth
 
 RPM = math.pi / 30.0
 #: the compared signals: log column -> (label, unit)
@@ -87,28 +87,6 @@ def _pedal(grid: Grid, car: Car, invert: bool) -> np.ndarray:
     if grid.has("throttle_pedal"):
         return np.clip(grid.get("throttle_pedal"), 0.0, 1.0)
     return np.zeros(len(grid.t))
-
-
-def gears_from_log(car: Car, v: np.ndarray, w: np.ndarray, lever: np.ndarray, dt: float) -> np.ndarray:
-    """The gear engaged at each sample: the car's gear whose overall ratio lies nearest the
-    logged engine speed over road speed (a log carries the lever, not the gear), a change
-    kept only when it lasts 0.5 s, 0 where the lever is in N; held where the ratio is unknown."""
-    ratios = np.array([i * car.i_fd / car.r for i in car.ratios])
-    n = len(v)
-    raw = np.zeros(n, dtype=int)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = w / v
-    ok = np.isfinite(rho) & (v > MIN_SPEED)
-    raw[ok] = np.argmin(np.abs(np.log(ratios[None, :] / rho[ok, None])), axis=1) + 1
-    out = np.zeros(n, dtype=int)
-    cur = next((int(x) for x in raw if x > 0), 1)
-    hold = int(round(0.5 / dt))
-    for k in range(n):
-        if raw[k] > 0 and raw[k] != cur and (raw[k : k + hold] == raw[k]).all():
-            cur = int(raw[k])
-        out[k] = cur
-    out[np.nan_to_num(lever, nan=1.0) <= 0] = 0
-    return out
 
 
 def replay(

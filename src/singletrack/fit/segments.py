@@ -163,3 +163,25 @@ def neutral_mask(grid: Grid) -> np.ndarray:
         if grid.has(name):
             out |= grid.get(name) == 0
     return out
+
+
+def gears_from_log(car, v: np.ndarray, w: np.ndarray, lever: np.ndarray, dt: float) -> np.ndarray:
+    """The gear engaged at each sample: the car's gear whose overall ratio lies nearest the
+    logged engine speed over road speed (a log carries the lever, not the gear), a change
+    kept only when it lasts 0.5 s, 0 where the lever is in N; held where the ratio is unknown."""
+    ratios = np.array([i * car.i_fd / car.r for i in car.ratios])
+    n = len(v)
+    raw = np.zeros(n, dtype=int)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = w / v
+    ok = np.isfinite(rho) & (v > MIN_SPEED)
+    raw[ok] = np.argmin(np.abs(np.log(ratios[None, :] / rho[ok, None])), axis=1) + 1
+    out = np.zeros(n, dtype=int)
+    cur = next((int(x) for x in raw if x > 0), 1)
+    hold = int(round(0.5 / dt))
+    for k in range(n):
+        if raw[k] > 0 and raw[k] != cur and (raw[k : k + hold] == raw[k]).all():
+            cur = int(raw[k])
+        out[k] = cur
+    out[np.nan_to_num(lever, nan=1.0) <= 0] = 0
+    return out

@@ -235,3 +235,16 @@ def test_a_converter_whose_lock_up_never_opens_drives_as_the_car_without_one(tmp
     assert a["gear"].max() >= 4  # it went through the gears
     for col in ("vx_mps", "engine_speed_rpm", "gear", "ax_mps2", "wheel_speed_front_rpm"):
         assert np.array_equal(a[col], b[col]), col
+
+
+def test_a_full_throttle_launch_through_the_open_converter_is_stable_at_10_ms():
+    """1st and 2nd with the lock-up open at full throttle: the stiff coupling range near the
+    coupling point in 1st (the wheels' step takes the turbine's damping implicitly) neither
+    rings nor diverges at 10 ms; the 10 ms drive follows the 1 ms one within a few per cent."""
+    inputs = {"gear_type_switch": 1, "automatic_gear": 6, "throttle_pedal": 1.0}
+    fine, coarse = _run(inputs, 8.0, 0.001), _run(inputs, 8.0, 0.01)
+    for res in (fine, coarse):
+        assert np.all(np.isfinite(res["engine_speed_rpm"])) and res["gear"].max() >= 2
+        assert res["ax_mps2"][res["time_s"] > 0.5].min() > -1.0  # no backward jolt in the shifts
+    v_fine = np.interp(coarse["time_s"], fine["time_s"], fine["vx_mps"])
+    assert np.all(np.abs(coarse["vx_mps"] - v_fine) < 0.03 * np.maximum(v_fine, 5.0))

@@ -221,7 +221,9 @@ def converter_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_
     """The driven axle's step through the open torque converter (physics/torque_converter.py,
     docs/model.md "Torque converter"): the engine (impeller) its own speed, stepped
     semi-implicitly in the converter's load, the turbine at the gearbox input; the turbine
-    torque at the step's turbine speed drives the wheels. Reported as a slipping clutch."""
+    torque drives the wheels, its fall with their speed (-dT/domega D through the gears) taken
+    implicitly: J (w' - w) / dt = T - D (w' - w) + ... is the wheels' step with J + D dt.
+    Reported as a slipping clutch."""
     ratio = gear_ratio(p, gear)
     i_fd = p[P.FINAL_DRIVE]
     w_e = link.speed_radps
@@ -234,7 +236,14 @@ def converter_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_
     w_e_new = torque_converter.impeller_speed_step(w_e, link.torque_nm, t_p, g, p[P.ENGINE_INERTIA], dt)
     _, t_t, _ = torque_converter.torques(w_e_new, w_t, k_s, tr_s, sr_c, k_o)
     t_drive = i_fd * gearbox.output_torque(t_t, ratio, p[P.ETA], True)
-    step = axle_slip_step(p, c, axle, slip, t_drive, j_axle, dt)
+    d_t = torque_converter.turbine_damping(w_e_new, w_t, k_s, tr_s, sr_c, k_o)
+    eta = p[P.ETA] if t_t >= 0.0 else 1.0 / p[P.ETA]
+    d_wheel = d_t * (ratio * i_fd) ** 2 * eta
+    step = axle_slip_step(p, c, axle, slip, t_drive, j_axle + d_wheel * dt, dt)
+    # the engine's step again against the converter at the turbine speed the wheels reach: the
+    # impeller's load then follows the turbine within the step rather than a step late
+    t_p, _, g = torque_converter.torques(w_e, step.omega_radps * ratio * i_fd, k_s, tr_s, sr_c, k_o)
+    w_e_new = torque_converter.impeller_speed_step(w_e, link.torque_nm, t_p, g, p[P.ENGINE_INERTIA], dt)
     return DrivenAxle(step, w_e_new, CLUTCH_SLIPPING)
 
 

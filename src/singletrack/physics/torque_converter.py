@@ -53,6 +53,19 @@ def torques(omega_p, omega_t, k_stall, tr_stall, sr_coupling, k_overrun):
 
 
 @jit
+def turbine_damping(omega_p, omega_t, k_stall, tr_stall, sr_coupling, k_overrun):
+    """-dT_t/domega_t [N m s] >= 0: how fast the turbine torque falls as the turbine speeds up,
+    which the wheels' step takes implicitly (a stiff coupling in a low gear at 10 ms)."""
+    if omega_t > omega_p:
+        return 2.0 * omega_t / (k_overrun * k_overrun)
+    if omega_t >= sr_coupling * omega_p:
+        return 2.0 * omega_t * coupling_coefficient(k_stall, sr_coupling)
+    if omega_t <= 0.0:
+        return 0.0
+    return (tr_stall - 1.0) * omega_p / (sr_coupling * k_stall * k_stall)
+
+
+@jit
 def impeller_speed_step(omega_p, t_engine, t_p, dtp_domega, inertia, dt):
     """Engine (impeller) speed after the step [rad/s], semi-implicit in the converter's load:
     J (omega' - omega) / dt = T_e - (T_p + dT_p/domega_p (omega' - omega)), not below 0."""

@@ -74,7 +74,7 @@ def test_cold_start_says_it_once_then_loads_and_recovers_from_corrupt_files(tmp_
     assert _loaded(warm) == {"simulator_step__wheels": (1, 0), "run_loop__wheels": (1, 0)}, warm.stdout
 
     data = sorted(cache.rglob("simulation.simulator_step__wheels-*.nbc"))
-    index = sorted(cache.rglob("vehicle.evaluate_wheels-*.nbi"))
+    index = sorted(cache.rglob("*.evaluate_wheels-*.nbi"))
     assert data and index
     for path in data:
         blob = path.read_bytes()

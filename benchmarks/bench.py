@@ -457,12 +457,9 @@ def main(argv=None) -> int:
     loop_ns = bench_loop(repeats)
     rows.append(("  the compiled loop alone (PreparedRun.run), per step", loop_ns, "ns", "", None))
 
-    from singletrack.params import load_vehicle
-
-    spinning = load_vehicle("bmw_e90_320i").with_values({"wheels.spin_states": True})
-    wall_w, cpu_w, n_w = bench_simulate(repeats, spinning)
+    wall_w, cpu_w, n_w = bench_simulate(repeats, "toyota_rav4_2017")
     rtf_w = 100.0 / wall_w
-    rows.append(("simulate(test1), wheel spin states + PAC2002, per step", wall_w / (n_w - 1) * 1e9, "ns", "", None))
+    rows.append(("simulate(test1), RAV4 (front drive, converter), per step", wall_w / (n_w - 1) * 1e9, "ns", "", None))
     rows.append(("  the same, CPU time per step", cpu_w / (n_w - 1) * 1e9, "ns", "", None))
     rows.append(("  the same: real-time factor", rtf_w, "x", ">= 3,000 x", rtf_w >= 3000.0))
     circle_ns = bench_circle(repeats)

@@ -21,17 +21,15 @@ def engine_running_output(x, y):
     y[Y.ENGINE_RUNNING] = 1.0 if x[S.ENGINE_MODE] == ENGINE_RUNNING else 0.0
 
 
-#: The models by name, each as (whether it is the wheel model, its step), for the loops to
-#: compile one kernel per entry. A kernel calls the step itself, right after
-#: :func:`engine_running_output` of the row's state:
-#: ``evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance)`` (``c``: ``tab.reshape(tab.size)``,
-#: a view made once per call rather than every step) or ``evaluate(p, tab, x0, x, u, dt, y,
-#: advance)``; ``y`` gets every output of the current row and, with ``advance``, ``x`` moves
-#: one step ``dt`` on. The flag is a constant of the kernel, so numba drops the other call
-#: before typing: a kernel contains one model, and calls it with no compiled level between
-#: (a wrapper function costs the step's code generation again, or, inlined by numba, the
-#: arrays' reference counts on every step: 7 % of test1).
-MODEL_STEPS = {"wheels": (True, evaluate_wheels), "report": (False, evaluate)}
+#: The models by name, each its step, for the loops to compile one kernel per entry (a closure
+#: over the step: a kernel contains one model and calls it with no compiled level between; a
+#: wrapper function costs the step's code generation again, or, inlined by numba, the arrays'
+#: reference counts on every step: 7 % of test1). A kernel calls the step right after
+#: :func:`engine_running_output` of the row's state, both the same way:
+#: ``step(p, tab, c, x0, x, u, dt, y, advance)`` (``c``: ``tab.reshape(tab.size)``, a view made
+#: once per call rather than every step); ``y`` gets every output of the current row and, with
+#: ``advance``, ``x`` moves one step ``dt`` on.
+MODEL_STEPS = {"wheels": evaluate_wheels, "report": evaluate}
 
 
 def model_name(p) -> str:

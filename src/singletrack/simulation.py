@@ -61,8 +61,7 @@ def sample_channel(times, values, start, end, hold, t, cursor):
     return values[cursor] + (values[cursor + 1] - values[cursor]) * (t - t0) / (t1 - t0), cursor
 
 
-def _run_loop_body(model_step):
-    wheels, evaluate_model = model_step
+def _run_loop_body(evaluate_model):
 
     def run_loop(model, state, channels, rows, dt, scale, out, carry, path):
         """Rows ``rows`` = (k_start, k_end) of a scenario, compiled: sample the inputs,
@@ -106,10 +105,7 @@ def _run_loop_body(model_step):
                 u[U.THROTTLE_PEDAL] = thr
                 u[U.BRAKE_PEDAL] = brk
             engine_running_output(x, y)  # of the row's state, before the step advances it
-            if wheels:
-                evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
-            else:
-                evaluate_model(p, tab, x0, x, u, dt, y, True)
+            evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
             for j in range(N_OUTPUTS):
                 out[k, j] = y[j] * scale[j]
 
@@ -133,8 +129,7 @@ def first_bad_input(u, lo, hi, kind):
     return -1
 
 
-def _simulator_body(model_step):
-    wheels, evaluate_model = model_step
+def _simulator_body(evaluate_model):
 
     def simulator_step(p, tab, c, x0, x, u, dt, y, out, advance):
         """Validate the inputs, write the edge-unit outputs of the current row and, with
@@ -151,10 +146,7 @@ def _simulator_body(model_step):
         if bad >= 0:
             return bad
         engine_running_output(x, y)  # of the row's state, before the step advances it
-        if wheels:
-            evaluate_model(p, tab, c, x0, x, u, dt, y, advance)
-        else:
-            evaluate_model(p, tab, x0, x, u, dt, y, advance)
+        evaluate_model(p, tab, c, x0, x, u, dt, y, advance)
         for j in range(y.shape[0]):
             out[j] = y[j] * scale[j]
         return -1

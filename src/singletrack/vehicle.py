@@ -2,7 +2,7 @@
 
 ``evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance)`` (default, every vehicle file: wheel
 spin states, transient slip, PAC2002 tyres, driver aids; :mod:`models.wheels`) and
-``evaluate(p, tab, x0, x, u, dt, y, advance)`` (thesis, the report's model;
+``evaluate(p, tab, c, x0, x, u, dt, y, advance)`` (thesis, the report's model;
 :mod:`models.report`) write the outputs of the *current* row into ``y`` (index ``Y``, SI
 units) and, with ``advance``, move the state ``x`` (index ``S``) on by one fixed step ``dt``
 under the cockpit inputs ``u`` (index ``U``); ``x0`` is the state a reset returns to and

@@ -331,8 +331,7 @@ def _reward_and_end(i, ds, vx, E, CFG, REW, TERM, TRUNC):
 STEP, RESET = 0, 1
 
 
-def _fleet_body(model_step):
-    wheels, evaluate_model = model_step
+def _fleet_body(evaluate_model):
 
     def fleet(mode, mask, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
         """One control period of every car (``mode`` STEP), or the reset of the cars of ``mask``
@@ -352,10 +351,7 @@ def _fleet_body(model_step):
                 u = Uin[i]
                 y = YO[i]
                 engine_running_output(x, y)  # of the row's state, before the step advances it
-                if wheels:
-                    evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
-                else:
-                    evaluate_model(p, tab, x0, x, u, dt, y, False)
+                evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
                 _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
                 E[i, E_PROGRESS] = 0.0
                 if mode == STEP:
@@ -399,16 +395,10 @@ def _fleet_body(model_step):
                     u[U.THROTTLE_PEDAL] = thr
                     u[U.BRAKE_PEDAL] = brk
                 engine_running_output(x, y)  # of the row's state, before the step advances it
-                if wheels:
-                    evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
-                else:
-                    evaluate_model(p, tab, x0, x, u, dt, y, True)
+                evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
             E[i, E_STEPS] += 1.0
             engine_running_output(x, y)  # of the row's state, before the step advances it
-            if wheels:
-                evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
-            else:
-                evaluate_model(p, tab, x0, x, u, dt, y, False)
+            evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
             ds = _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
             _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
 
@@ -434,8 +424,7 @@ def first_bad_action(A, lo, hi):
     return -1, -1
 
 
-def _raw_steps_body(model_step):
-    wheels, evaluate_model = model_step
+def _raw_steps_body(evaluate_model):
 
     def raw_steps(P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, dt, n_sub):
         """The bare physics the environments wrap, for the benchmark: ``n_sub`` vehicle steps
@@ -450,10 +439,7 @@ def _raw_steps_body(model_step):
             y = YO[i]
             for _ in range(n_sub):
                 engine_running_output(x, y)  # of the row's state, before the step advances it
-                if wheels:
-                    evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
-                else:
-                    evaluate_model(p, tab, x0, x, u, dt, y, True)
+                evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
 
     return raw_steps
 

@@ -187,11 +187,13 @@ def applied_longitudinal_forces(p, share, limits, fb: BrakeForces, fc: FrictionC
 
 
 @jit_inline
-def evaluate(p, tab, x0, x, u, dt, y, advance):
+def evaluate(p, tab, c, x0, x, u, dt, y, advance):
     """The thesis variant's step (the report's model): outputs of the current row into ``y``
     and, with ``advance``, the next state into ``x``. The engine turns with the wheels, the
     clutch is rigid (eq. 1-1), the tyres are the vehicle file's Magic Formula at the static
-    axle loads, and the car is held at rest by its friction elements (stiction)."""
+    axle loads, and the car is held at rest by its friction elements (stiction). ``c``, the
+    table as one row, is taken for the wheel model's signature (the loops call either step
+    the same way) and not read."""
     b = boundary_phase(p, x0, x, u, dt, True)
     kin = b.kin
     gear = b.gearbox.gear

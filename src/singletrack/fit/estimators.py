@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..params import Vehicle
+from ..physics import torque_converter
 from ..validation.theory import Car
 from .intervals import Z95, covariance, effective_fraction, half_widths, linear_fit
 from .segments import (
@@ -574,7 +575,10 @@ def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResu
                 & np.isfinite(wdot + w_t)
             )
         drag = np.array([scale * car.drag(x) for x in w[mask]])
-        cols.append((w_t[mask] ** 2 - w[mask] ** 2)[:, None])
+        # the overrun torque per 1/K_o^2: the converter's own equation at K_o = 1 (its sign flipped)
+        pairs = zip(w[mask], w_t[mask], strict=True)
+        per_k = [-torque_converter.torques(we, wt, 1.0, 1.0, 1.0, 1.0)[0] for we, wt in pairs]
+        cols.append(np.asarray(per_k)[:, None])
         target.append(drag + car.j_e * wdot[mask])
         masks.append(mask)
         turbines.append(w_t)

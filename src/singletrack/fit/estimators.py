@@ -248,17 +248,10 @@ def fit_engine_scale(grids: list[Grid], car: Car, result: FitResult) -> None:
         )
         return
     x, half, _ = linear_fit(a, b)
+    detail = f"logged engine torque against the full-load curve, {seconds:.1f} s in gear at pedal >= 0.9"
     result.add(
-        Estimate(
-            "engine torque scale",
-            float(x[0]),
-            float(half[0]),
-            "",
-            f"logged engine torque against the full-load curve, {seconds:.1f} s in gear at pedal >= 0.9",
-            _segments(grids, masks),
-            key="engine.full_load_torque_nm",
-            nominal=1.0,
-            written=[round(float(x[0]) * t, 1) for t in car.fl_torque],
+        _table_scale(
+            "engine torque scale", x, half, detail, _segments(grids, masks), "engine.full_load_torque_nm", car.fl_torque
         )
     )
 
@@ -514,18 +507,33 @@ def fit_coast_drag(grids: list[Grid], car: Car, result: FitResult) -> None:
         return
     x, half, _ = linear_fit(np.concatenate(cols), np.concatenate(target))
     held = "mass and road load as fitted" if result.get("mass") else "the file's mass and road load held"
+    detail = f"coasting in gear at a closed throttle, {seconds:.1f} s, force balance with the logged grade ({held})"
     result.add(
-        Estimate(
+        _table_scale(
             "closed-throttle drag scale",
-            float(x[0]),
-            float(half[0]),
-            "",
-            f"coasting in gear at a closed throttle, {seconds:.1f} s, force balance with the logged grade ({held})",
+            x,
+            half,
+            detail,
             _segments(autos, masks),
-            key="engine.drag_torque_nm",
-            nominal=1.0,
-            written=[round(float(x[0]) * t, 1) for t in car.dr_torque],
+            "engine.drag_torque_nm",
+            car.dr_torque,
         )
+    )
+
+
+def _table_scale(name: str, x, half, detail: str, segments, key: str, table) -> Estimate:
+    """A fitted scale of one of the file's torque tables (nominal 1): written as the table times it."""
+    scale = float(x[0])
+    return Estimate(
+        name,
+        scale,
+        float(half[0]),
+        "",
+        detail,
+        segments,
+        key=key,
+        nominal=1.0,
+        written=[round(scale * t, 1) for t in table],
     )
 
 

@@ -318,6 +318,27 @@ def _drive_force(g: Grid, car: Car, gears: list[tuple[int, float]], scale: float
 VDOT_S = 1.0
 
 
+def _grade(g: Grid) -> np.ndarray:
+    """The road's grade angle [rad] of each row (0 where the log has no grade)."""
+    return np.arctan(g.get("road_grade_pct") / 100.0) if g.has("road_grade_pct") else np.zeros(len(g.t))
+
+
+def _braking(g: Grid) -> np.ndarray:
+    """Rows with a brake on, by the brake switch or the pedal, whichever the log carries."""
+    braking = np.zeros(len(g.t), dtype=bool)
+    for name in ("brake_pressed", "brake_pedal"):
+        if g.has(name):
+            braking |= np.nan_to_num(g.get(name)) > 0
+    return braking
+
+
+def _in_vdot_window(flags: np.ndarray, dt: float) -> np.ndarray:
+    """Rows with a flagged row within their v' window: v' at a row takes the speed ``VDOT_S``
+    about it, so a brake applied (or a pedal pressed) within that window is in it."""
+    reach = int(round(VDOT_S / dt)) | 1
+    return np.convolve(flags.astype(float), np.ones(reach + 2), mode="same") > 0
+
+
 def _road_load_rows(grids: list[Grid], car: Car, gears, scale: float, coast_only: bool):
     cols, target, masks = [], [], []
     for g in grids:
@@ -327,14 +348,8 @@ def _road_load_rows(grids: list[Grid], car: Car, gears, scale: float, coast_only
         if coast_only and g.has("engine_torque_nm"):
             with np.errstate(invalid="ignore"):
                 known &= neutral_mask(g) | (np.abs(g.get("engine_torque_nm")) < COAST_TORQUE)
-        grade = np.arctan(g.get("road_grade_pct") / 100.0) if g.has("road_grade_pct") else np.zeros(len(g.t))
-        braking = np.zeros(len(g.t), dtype=bool)
-        for name in ("brake_pressed", "brake_pedal"):
-            if g.has(name):
-                braking |= np.nan_to_num(g.get(name)) > 0
-        # v' at a sample takes the speed VDOT_S about it: a brake applied within that window is in it
-        reach = int(round(VDOT_S / g.dt)) | 1
-        braking = np.convolve(braking.astype(float), np.ones(reach + 2), mode="same") > 0
+        grade = _grade(g)
+        braking = _in_vdot_window(_braking(g), g.dt)
         m = known & ~braking & (v > MIN_SPEED) & np.isfinite(vdot) & np.isfinite(force) & np.isfinite(grade)
         cols.append(np.column_stack([vdot[m] + car.g * np.sin(grade[m]), np.ones(m.sum()), v[m] ** 2]))
         target.append(force[m] - car.j_w / car.r**2 * vdot[m])
@@ -470,16 +485,10 @@ def fit_coast_drag(grids: list[Grid], car: Car, result: FitResult) -> None:
         vdot = derivative(g.get("vx_mps"), g.dt, VDOT_S)
         w = smooth(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
         wdot = derivative(g.get("engine_speed_rpm") * RPM, g.dt, 0.5)
-        grade = np.arctan(g.get("road_grade_pct") / 100.0) if g.has("road_grade_pct") else np.zeros(len(g.t))
-        grade = smooth(grade, g.dt, VDOT_S)
-        braking = np.zeros(len(g.t), dtype=bool)
-        for name in ("brake_pressed", "brake_pedal"):
-            if g.has(name):
-                braking |= np.nan_to_num(g.get(name)) > 0
-        reach = int(round(VDOT_S / g.dt)) | 1
-        braking = np.convolve(braking.astype(float), np.ones(reach + 2), mode="same") > 0
+        grade = smooth(_grade(g), g.dt, VDOT_S)
+        braking = _in_vdot_window(_braking(g), g.dt)
         # closed over the whole v' window, so that no drive torque is in it
-        closed = np.convolve((~closed_throttle(g)).astype(float), np.ones(reach + 2), mode="same") == 0
+        closed = ~_in_vdot_window(~closed_throttle(g), g.dt)
         with np.errstate(invalid="ignore"):
             mask = (
                 closed
@@ -566,10 +575,7 @@ def fit_converter(grids: list[Grid], vehicle: Vehicle, car: Car, result: FitResu
         gears = gears_from_log(car, g.get("vx_mps"), g.get("engine_speed_rpm") * RPM, g.get("automatic_gear"), g.dt)
         ratio = np.array([car.ratios[k - 1] if k >= 1 else np.nan for k in gears])
         w_t = v / car.r * ratio * car.i_fd
-        braking = np.zeros(len(g.t), dtype=bool)
-        for name in ("brake_pressed", "brake_pedal"):
-            if g.has(name):
-                braking |= np.nan_to_num(g.get(name)) > 0
+        braking = _braking(g)
         reach = int(round(1.0 / g.dt)) | 1
         closed = np.convolve((~closed_throttle(g)).astype(float), np.ones(reach), mode="same") == 0
         with np.errstate(invalid="ignore"):

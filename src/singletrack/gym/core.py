@@ -279,15 +279,12 @@ class CarCore:
             self.cfg,
         )
 
-    def reset(self, mask: np.ndarray) -> None:
-        """Restart the cars of ``mask``; the others keep their observation and outputs (the
-        arrays are new ones, so what an earlier call returned never changes)."""
-        self.obs = self.obs.copy()
-        self.out = self.out.copy()
+    def _run(self, what: int, mask: np.ndarray, actions: np.ndarray) -> None:
+        """One kernel call, ``K.RESET`` or ``K.STEP``, over the fleet into the result arrays."""
         self._kernel(
-            K.RESET,
+            what,
             mask,
-            self._no_actions,
+            actions,
             *self._fleet(),
             self.obs,
             self.reward,
@@ -296,6 +293,13 @@ class CarCore:
             self.out,
             OUTPUT_SCALE,
         )
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Restart the cars of ``mask``; the others keep their observation and outputs (the
+        arrays are new ones, so what an earlier call returned never changes)."""
+        self.obs = self.obs.copy()
+        self.out = self.out.copy()
+        self._run(K.RESET, mask, self._no_actions)
 
     def step(self, actions: Any) -> None:
         a = np.ascontiguousarray(actions, dtype=np.float64)
@@ -319,18 +323,7 @@ class CarCore:
         self.reward = np.empty(n)
         self.terminated = np.empty(n, dtype=np.bool_)
         self.truncated = np.empty(n, dtype=np.bool_)
-        self._kernel(
-            K.STEP,
-            self._no_mask,
-            a,
-            *self._fleet(),
-            self.obs,
-            self.reward,
-            self.terminated,
-            self.truncated,
-            self.out,
-            OUTPUT_SCALE,
-        )
+        self._run(K.STEP, self._no_mask, a)
 
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Per-car info values (views of one copy of the episode memory, and the outputs)."""

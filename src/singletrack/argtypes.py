@@ -78,6 +78,11 @@ def address(text: str) -> tuple[str, int]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def add_address_option(parser: argparse.ArgumentParser, flag: str, help: str, **kwargs) -> None:
+    """An option that takes HOST:PORT (:func:`address`), shown as ``HOST:PORT`` in the help."""
+    parser.add_argument(flag, type=address, metavar="HOST:PORT", help=help, **kwargs)
+
+
 def add_model_options(parser: argparse.ArgumentParser, dt: bool = True) -> None:
     """--vehicle, --variant (and --dt): shared by every command that builds a car."""
     parser.add_argument("--vehicle", help="built-in vehicle name or path to a vehicle TOML file")

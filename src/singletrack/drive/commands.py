@@ -8,7 +8,7 @@ import subprocess
 import sys
 import threading
 
-from ..argtypes import address, non_negative_float, port_number
+from ..argtypes import add_address_option, non_negative_float, port_number
 
 
 def server_passthrough(args) -> list[str]:
@@ -121,7 +121,7 @@ def cmd_drive(args) -> int:
 
 def register(subparsers) -> None:
     from ..argtypes import add_model_options
-    from ..motion.commands import add_cueing_option
+    from ..motion.commands import add_live_motion_options
 
     p = subparsers.add_parser("drive", help="drive the car in a browser: keyboard, gamepad or wheel (docs/drive.md)")
     add_model_options(p, dt=False)
@@ -142,28 +142,16 @@ def register(subparsers) -> None:
         metavar="LOG",
         help="race the best lap of an earlier 'drive --log' file on the same track, drawn as a translucent car",
     )
-    p.add_argument(
-        "--send", type=address, metavar="HOST:PORT", help="also stream the output datagrams to HOST:PORT while driving"
-    )
-    p.add_argument("--outsim", type=address, metavar="HOST:PORT", help="stream OutSim motion datagrams to HOST:PORT")
-    p.add_argument("--outgauge", type=address, metavar="HOST:PORT", help="stream OutGauge datagrams to HOST:PORT")
-    p.add_argument(
-        "--motion",
-        nargs="?",
-        const="",
-        metavar="PLATFORM.toml",
-        help="compute the motion cue live, as 'singletrack serve --motion' (docs/motion.md); "
+    add_address_option(p, "--send", "also stream the output datagrams to HOST:PORT while driving")
+    add_address_option(p, "--outsim", "stream OutSim motion datagrams to HOST:PORT")
+    add_address_option(p, "--outgauge", "stream OutGauge datagrams to HOST:PORT")
+    add_live_motion_options(
+        p,
+        "compute the motion cue live, as 'singletrack serve --motion' (docs/motion.md); "
         "without a file (or --platform): the built-in generic hexapod",
+        "with --motion: the platform TOML file, geometry and the cue's tuning (passed to serve)",
     )
-    p.add_argument(
-        "--platform",
-        metavar="FILE",
-        help="with --motion: the platform TOML file, geometry and the cue's tuning (passed to serve)",
-    )
-    add_cueing_option(p)
-    p.add_argument(
-        "--cue-send", type=address, metavar="HOST:PORT", help="HOST:PORT for the cue datagrams (default: --send)"
-    )
+    add_address_option(p, "--cue-send", "HOST:PORT for the cue datagrams (default: --send)")
     p.add_argument(
         "--device-file",
         metavar="FILE",

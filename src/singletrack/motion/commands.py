@@ -304,6 +304,14 @@ def add_cueing_option(p) -> None:
     )
 
 
+def add_live_motion_options(p, motion_help: str, platform_help: str) -> None:
+    """``--motion [PLATFORM.toml]``, ``--platform`` and ``--cueing``: the live cue's options, one
+    definition for ``serve`` and ``drive`` (which passes them on to its server)."""
+    p.add_argument("--motion", nargs="?", const="", metavar="PLATFORM.toml", help=motion_help)
+    p.add_argument("--platform", metavar="FILE", help=platform_help)
+    add_cueing_option(p)
+
+
 def register(subparsers) -> None:
     from ..results import add_output_options
 

@@ -6,7 +6,7 @@ import logging
 import sys
 from pathlib import Path
 
-from ..argtypes import address, non_negative_float
+from ..argtypes import add_address_option, non_negative_float
 
 
 def _setup_logging(verbose: bool) -> None:
@@ -97,22 +97,20 @@ def cmd_replay(args) -> int:
 
 def register(subparsers) -> None:
     from ..argtypes import add_model_options, positive_float
-    from ..motion.commands import add_cueing_option
+    from ..motion.commands import add_live_motion_options
 
     p = subparsers.add_parser("serve", help="real-time cockpit server over UDP (see docs/protocol.md)")
     add_model_options(p)
-    p.add_argument(
+    add_address_option(
+        p,
         "--listen",
-        type=address,
-        metavar="HOST:PORT",
+        "HOST:PORT to receive inputs on (default 127.0.0.1:5005; port 0 = any free port)",
         default=("127.0.0.1", 5005),
-        help="HOST:PORT to receive inputs on (default 127.0.0.1:5005; port 0 = any free port)",
     )
-    p.add_argument(
+    add_address_option(
+        p,
         "--send",
-        type=address,
-        metavar="HOST:PORT",
-        help="HOST:PORT for the outputs (default: the session's owner; with --send the owner gets them only "
+        "HOST:PORT for the outputs (default: the session's owner; with --send the owner gets them only "
         "with --send-to-sender-too or when its init asks, as 'singletrack cockpit' does)",
     )
     p.add_argument(
@@ -144,18 +142,8 @@ def register(subparsers) -> None:
         "--log", metavar="FILE", help="log every applied input and output row to FILE (.csv, or .parquet folder)"
     )
     p.add_argument("--force", action="store_true", help="overwrite an existing --log file (or its Parquet parts)")
-    p.add_argument(
-        "--outsim",
-        type=address,
-        metavar="HOST:PORT",
-        help="HOST:PORT to send Live for Speed OutSim motion datagrams to",
-    )
-    p.add_argument(
-        "--outgauge",
-        type=address,
-        metavar="HOST:PORT",
-        help="HOST:PORT to send Live for Speed OutGauge dashboard datagrams to",
-    )
+    add_address_option(p, "--outsim", "HOST:PORT to send Live for Speed OutSim motion datagrams to")
+    add_address_option(p, "--outgauge", "HOST:PORT to send Live for Speed OutGauge dashboard datagrams to")
     p.add_argument(
         "--outsim-hz", type=positive_float, metavar="HZ", default=100.0, help="OutSim rate in sim time (default 100)"
     )
@@ -184,39 +172,20 @@ def register(subparsers) -> None:
         help="internal clock: run the loop as SCHED_FIFO with this priority (1-99; Linux, root or "
         "CAP_SYS_NICE): far smaller lateness on a busy machine",
     )
-    p.add_argument(
-        "--motion",
-        nargs="?",
-        const="",
-        metavar="PLATFORM.toml",
-        help="compute the motion cue each step and send it (docs/motion.md); "
+    add_live_motion_options(
+        p,
+        "compute the motion cue each step and send it (docs/motion.md); "
         "without a file (or --platform): the built-in generic hexapod",
+        "with --motion: the platform TOML file, geometry and the cue's tuning (docs/motion.md)",
     )
-    p.add_argument(
-        "--platform",
-        metavar="FILE",
-        help="with --motion: the platform TOML file, geometry and the cue's tuning (docs/motion.md)",
-    )
-    add_cueing_option(p)
-    p.add_argument(
-        "--cue-send",
-        type=address,
-        metavar="HOST:PORT",
-        help="HOST:PORT for the cue datagrams (default: where the outputs go)",
-    )
+    add_address_option(p, "--cue-send", "HOST:PORT for the cue datagrams (default: where the outputs go)")
     p.add_argument("--quiet", action="store_true", help="no status lines")
     p.add_argument("--verbose", action="store_true", help="debug logging")
     p.set_defaults(func=cmd_serve)
 
     p = subparsers.add_parser("cockpit", help="play a scenario to a server and record DIR/<name>.csv")
     p.add_argument("scenario", help="built-in scenario name or path")
-    p.add_argument(
-        "--server",
-        type=address,
-        metavar="HOST:PORT",
-        default=("127.0.0.1", 5005),
-        help="HOST:PORT (default 127.0.0.1:5005)",
-    )
+    add_address_option(p, "--server", "HOST:PORT (default 127.0.0.1:5005)", default=("127.0.0.1", 5005))
     add_model_options(p)
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument(

@@ -167,6 +167,14 @@ _PEDAL_INVERTED = {"rest": 1.0, "full": -1.0}
 _WHEEL_BUTTONS = {4: "shift_up", 5: "shift_down", 0: "handbrake", 1: "neutral", 2: "reverse", 3: "drive"}
 _WHEEL_BUTTONS.update({8: "manual_toggle", 9: "key_toggle", 23: "reset"})
 
+
+def _wheel(name: str, description: str, pedals: tuple[int, int, int | None], buttons: dict[int, str]) -> Profile:
+    """A wheel profile: the wheel on axis 0 with a 900° lock, and the throttle, brake and clutch
+    (None: none) on the axes ``pedals``, each reading +1 released and -1 pressed."""
+    throttle, brake, clutch = (None if i is None else Analog("axis", i, **_PEDAL_INVERTED) for i in pedals)
+    return Profile(name, description, Steering(0), throttle, brake, clutch, buttons, lock_deg=900.0, is_wheel=True)
+
+
 #: Built-in profiles. Wheels: the layouts Logitech G29/G920-class wheels report to a browser
 #: (Linux evdev order X, Y, Z, Rz: wheel, clutch, throttle, brake; Windows HID order X, Y, Rz,
 #: slider: wheel, throttle, brake, clutch), with the pedals reading +1 released, -1 pressed.
@@ -196,38 +204,23 @@ PROFILES: dict[str, Profile] = {
         steer_dead_zone=0.08,
         pedal_dead_zone=0.03,
     ),
-    "logitech_wheel_linux": Profile(
+    "logitech_wheel_linux": _wheel(
         "logitech_wheel_linux",
         "Logitech G29/G920-class wheel on Linux (axes: 0 wheel, 1 clutch, 2 throttle, 3 brake; paddles 4/5)",
-        Steering(0),
-        Analog("axis", 2, **_PEDAL_INVERTED),
-        Analog("axis", 3, **_PEDAL_INVERTED),
-        Analog("axis", 1, **_PEDAL_INVERTED),
+        (2, 3, 1),
         dict(_WHEEL_BUTTONS),
-        lock_deg=900.0,
-        is_wheel=True,
     ),
-    "logitech_wheel_windows": Profile(
+    "logitech_wheel_windows": _wheel(
         "logitech_wheel_windows",
         "Logitech G29/G920-class wheel on Windows (axes: 0 wheel, 1 throttle, 5 brake, 6 clutch; paddles 4/5)",
-        Steering(0),
-        Analog("axis", 1, **_PEDAL_INVERTED),
-        Analog("axis", 5, **_PEDAL_INVERTED),
-        Analog("axis", 6, **_PEDAL_INVERTED),
+        (1, 5, 6),
         dict(_WHEEL_BUTTONS),
-        lock_deg=900.0,
-        is_wheel=True,
     ),
-    "generic_wheel": Profile(
+    "generic_wheel": _wheel(
         "generic_wheel",
         "any other wheel: axis 0 wheel, axis 1 throttle, axis 2 brake (inverted); calibrate it",
-        Steering(0),
-        Analog("axis", 1, **_PEDAL_INVERTED),
-        Analog("axis", 2, **_PEDAL_INVERTED),
-        None,
+        (1, 2, None),
         {4: "shift_up", 5: "shift_down"},
-        lock_deg=900.0,
-        is_wheel=True,
     ),
     "generic_gamepad": Profile(
         "generic_gamepad",

@@ -454,18 +454,17 @@ class Vehicle:
 
     def with_values(self, overrides: dict[str, Any]) -> Vehicle:
         """A copy with some keys replaced (file units), validated again."""
-        data = _nest(self.values)
-        for k, v in overrides.items():
+        for k in overrides:
             if k not in SCHEMA_BY_PATH:
                 raise ParameterError([f"{self.path}: unknown key '{k}' (known: see the vehicle file schema)"])
-            sec, _, key = k.rpartition(".")
-            (data.setdefault(sec, {}) if sec else data)[key] = v
+        data = _nest({**self.values, **overrides})
         if self.tyre_table is not None:
             data["tyre_model"] = self.tyre_table
         return vehicle_from_dict(data, self.path, self.base_dir)
 
 
 def _nest(flat: dict[str, Any]) -> dict[str, Any]:
+    """``{"section.key": v}`` as the file's tables ``{"section": {"key": v}}``."""
     out: dict[str, Any] = {}
     for k, v in flat.items():
         sec, _, key = k.rpartition(".")

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import theory
-from .core import CheckResult, Context, Metric, clutch_context
+from .core import CheckResult, Context, Metric, clutch_context, grid_and_legend
 from .dlc import DoubleLaneChange
 from .limit_checks import check_limit_balance
 from .motion_checks import MOTION_CHECKS
@@ -114,10 +114,7 @@ def check_steady_state(ctx: Context) -> CheckResult:
         axs[1].plot(us, [r[4] for r in rows], "o-", label="model")
         axs[1].plot(vv, gr[:, 1], "--", label="linear single track u²/(L + K u²)")
         axs[1].set_ylabel("lateral-acceleration gain a_y/δ [m/s² per rad]")
-        for ax in axs:
-            ax.set_xlabel("speed [m/s]")
-            ax.grid(True)
-            ax.legend()
+        grid_and_legend(axs, "speed [m/s]")
         fig.suptitle(f"Steady-state gains at a_y = {AY_LINEAR:g} m/s² (ISO 4138 constant steer angle)")
         return fig
 
@@ -492,17 +489,13 @@ def check_acceleration(ctx: Context) -> CheckResult:
         axs[0].plot(res["time_s"], res["vx_mps"] * 3.6, "-", label="model, automatic")
         axs[0].plot(t_ref, v_ref * 3.6, "--", label="power balance + traction limit, scipy")
         axs[0].axhline(100.0, color="0.6", lw=0.8)
-        axs[0].set_xlabel("time [s]")
-        axs[0].set_ylabel("speed [km/h]")
-        axs[0].set_title("full throttle from rest")
+        axs[0].set(xlabel="time [s]", ylabel="speed [km/h]", title="full throttle from rest")
         for g, (r, tt, vv) in in_gear.items():
             (line,) = axs[1].plot(r["time_s"], r["vx_mps"] * 3.6, "-", label=f"model, gear {g}")
             axs[1].plot(tt, vv * 3.6, "--", color=line.get_color(), label=f"reference, gear {g}")
         axs[1].set_xlim(0, 14)
         axs[1].set_ylim(75, 125)
-        axs[1].set_xlabel("time [s]")
-        axs[1].set_ylabel("speed [km/h]")
-        axs[1].set_title("80–120 km/h in gear")
+        axs[1].set(xlabel="time [s]", ylabel="speed [km/h]", title="80–120 km/h in gear")
         vv = np.linspace(1.0, 70.0, 400)
         axs[2].plot(vv * 3.6, [car.resistance(v) for v in vv], "k--", label="resistance R(V), eq. 1-17")
         for g in range(1, len(car.ratios) + 1):
@@ -514,9 +507,7 @@ def check_acceleration(ctx: Context) -> CheckResult:
         axs[2].set_ylabel("force [N]")
         axs[2].set_ylim(0, 9000)
         axs[2].set_title("traction η T_max i/r per gear (dashed) vs resistance")
-        for ax in axs:
-            ax.grid(True)
-            ax.legend(fontsize=7)
+        grid_and_legend(axs, fontsize=7)
         return fig
 
     return CheckResult(
@@ -697,9 +688,9 @@ def check_braking(ctx: Context) -> CheckResult:
             label=f"v²/(2a), a = μ_b g m/m_app = {a0:.2f} m/s² → {s_simple:.2f} m",
         )
         axs[0].axvline(s_ref, color="0.5", ls=":", label=f"with resistance and lift (scipy): {s_ref:.2f} m")
-        axs[0].set_xlabel("distance from brake application [m]")
-        axs[0].set_ylabel("speed [km/h]")
-        axs[0].set_title("full braking from 100 km/h")
+        axs[0].set(
+            xlabel="distance from brake application [m]", ylabel="speed [km/h]", title="full braking from 100 km/h"
+        )
         phi = np.linspace(0, 2 * np.pi, 200)
         lim = limit
         axs[1].plot(np.cos(phi), np.sin(phi), "--", label="friction circle |F| = μ F_z2")
@@ -718,12 +709,12 @@ def check_braking(ctx: Context) -> CheckResult:
             label="model rear axle, handbrake locked",
         )
         axs[1].set_aspect("equal")
-        axs[1].set_xlabel("F_x rear / (μ F_z2)")
-        axs[1].set_ylabel("F_y rear / (μ F_z2)")
-        axs[1].set_title("handbrake turn at 60 km/h, 3° steer: rear axle saturates")
-        for ax in axs:
-            ax.grid(True)
-            ax.legend(fontsize=8)
+        axs[1].set(
+            xlabel="F_x rear / (μ F_z2)",
+            ylabel="F_y rear / (μ F_z2)",
+            title="handbrake turn at 60 km/h, 3° steer: rear axle saturates",
+        )
+        grid_and_legend(axs, fontsize=8)
         return fig
 
     return CheckResult(
@@ -870,9 +861,7 @@ def check_low_speed(ctx: Context) -> CheckResult:
             )
         axs[0].plot(still["x_m"], still["y_m"], "k+", ms=12, label="standstill at full lock (10 s)")
         axs[0].set_aspect("equal")
-        axs[0].set_xlabel("x [m]")
-        axs[0].set_ylabel("y [m]")
-        axs[0].set_title("low speed at full lock")
+        axs[0].set(xlabel="x [m]", ylabel="y [m]", title="low speed at full lock")
         tr = roll["time_s"]
         axs[1].plot(tr, roll["vx_mps"], "-", label="model roll-back speed (neutral, no brake)")
         axs[1].plot(tr, np.minimum(a_static * (tr - tr[0]), 0.0), "--", label="a t, a = −g(sin α − f0 cos α) m/m_app")
@@ -882,12 +871,8 @@ def check_low_speed(ctx: Context) -> CheckResult:
             "-",
             label="model with the handbrake: held",
         )
-        axs[1].set_xlabel("time [s]")
-        axs[1].set_ylabel("speed [m/s]")
-        axs[1].set_title("20 % slope, facing uphill")
-        for ax in axs:
-            ax.grid(True)
-            ax.legend(fontsize=7)
+        axs[1].set(xlabel="time [s]", ylabel="speed [m/s]", title="20 % slope, facing uphill")
+        grid_and_legend(axs, fontsize=7)
         return fig
 
     return CheckResult(
@@ -957,9 +942,7 @@ def check_lane_change(ctx: Context) -> CheckResult:
         axs[1].set_xlim(-10, dlc.length + 10)
         axs[1].set_xlabel("x [m]")
         axs[1].set_ylabel("lateral acceleration [m/s²]")
-        for ax in axs:
-            ax.grid(True)
-            ax.legend(fontsize=8, loc="upper right")
+        grid_and_legend(axs, fontsize=8, loc="upper right")
         return fig
 
     return CheckResult(
@@ -1270,9 +1253,7 @@ def check_step_size(ctx: Context) -> CheckResult:
             axs[1][j].set_ylabel("yaw-rate difference to 1 ms [deg/s]")
             axs[1][j].set_xlabel("time [s]")
             axs[0][j].set_title(f"{name} at each step (1 ms dashed = reference)")
-            for ax in axs[:, j]:
-                ax.grid(True)
-                ax.legend(fontsize=7)
+            grid_and_legend(axs[:, j], fontsize=7)
         return fig
 
     return CheckResult(
@@ -1368,9 +1349,7 @@ def check_tyre_forces(ctx: Context) -> CheckResult:
         axs[0].set_ylabel("front axle F_y [N]")
         axs[1].set_xlabel("slip ratio kappa")
         axs[1].set_ylabel("front axle F_x [N]")
-        for ax in axs:
-            ax.grid(True)
-            ax.legend(fontsize=7)
+        grid_and_legend(axs, fontsize=7)
         fig.suptitle("PAC2002 front axle at the static load, mu = 1 (model solid, reference dashed)")
         return fig
 

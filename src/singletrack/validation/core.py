@@ -91,6 +91,16 @@ class Metric:
         return f"{_fmt(self.measured)}{u}"
 
 
+def grid_and_legend(axs, xlabel: str | None = None, **legend) -> None:
+    """Grid and legend on each panel of a check's figure (and the x label they share, if given):
+    the way every check's figure is finished, in one place."""
+    for ax in axs:
+        if xlabel is not None:
+            ax.set_xlabel(xlabel)
+        ax.grid(True)
+        ax.legend(**legend)
+
+
 def _fmt(x: float) -> str:
     if isinstance(x, float) and (math.isinf(x) or math.isnan(x)):
         return str(x)

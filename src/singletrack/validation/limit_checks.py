@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from . import theory
-from .core import CheckResult, Context, Metric
+from .core import CheckResult, Context, Metric, grid_and_legend
 
 STEPS = (0.001, 0.01)
 #: the slow ramp: constant speed, road wheel 0 -> RAMP_DEG over RAMP_S
@@ -96,14 +96,11 @@ def check_limit_balance(ctx: Context) -> CheckResult:
         a1.axhline(rear, ls=":", color="C2", label=f"rear axle's limit {rear:.2f} m/s²")
         a1.set_xlabel("road-wheel angle [deg]")
         a1.set_ylabel("lateral acceleration a_y [m/s²]")
-        a1.grid(True)
-        a1.legend(fontsize=8)
         a2.plot(step["time_s"], step["beta_deg"], "-", label="β, step to 6° coasting at 80 km/h")
         a2.axhline(-BETA_MAX_DEG, ls="--", color="0.5", label=f"−{BETA_MAX_DEG:g}°")
         a2.set_xlabel("time [s]")
         a2.set_ylabel("body slip angle β [deg]")
-        a2.grid(True)
-        a2.legend(fontsize=8)
+        grid_and_legend((a1, a2), fontsize=8)
         fig.suptitle("Limit balance (wheel model, 1 ms)")
         return fig
 

@@ -126,9 +126,11 @@ def _filters_plot(dt: float):
                 _, h = signal.dfreqresp(sysd, w=w * dt)
             (line,) = ax.loglog(w, np.abs(h.ravel()), "-", lw=1.2, label=f"{name} (ZOH, 1 ms)")
             ax.loglog(w, np.abs(h_ref), "--", color=line.get_color(), lw=0.9)
-        ax.set_xlabel("angular frequency [rad/s]")
-        ax.set_ylabel("|H| (solid: discrete, dashed: continuous)")
-        ax.set_title("Washout and perception filters: discrete vs continuous")
+        ax.set(
+            xlabel="angular frequency [rad/s]",
+            ylabel="|H| (solid: discrete, dashed: continuous)",
+            title="Washout and perception filters: discrete vs continuous",
+        )
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
         return fig

@@ -16,7 +16,7 @@ import numpy as np
 from ..params import T, pack, tyre_offset
 from ..physics import pac2002, wheels
 from . import pac2002_reference as ref
-from .core import CheckResult, Context, Metric, clutch_context
+from .core import CheckResult, Context, Metric, clutch_context, grid_and_legend
 
 STEPS = (0.001, 0.01)
 #: the lag's step response: patch speed [m/s] and length [s]
@@ -178,9 +178,7 @@ def check_relaxation(ctx: Context) -> CheckResult:
         axs[0].set(xlabel="time [s]", ylabel="a_y [m/s^2]", title="off the ice patch at 3 s")
         axs[1].set(xlabel="time [s]", ylabel=f"F_x / F_z {driven}", title="clutch dump: model vs PAC2002 (dashed)")
         axs[2].set(xlabel="time [s]", ylabel="a_x [m/s^2]", title="TCS launch, full throttle")
-        for ax in axs:
-            ax.grid(True)
-            ax.legend(fontsize=7)
+        grid_and_legend(axs, fontsize=7)
         return fig
 
     return CheckResult(

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..results import Result
 from . import theory
-from .core import CheckResult, Context, Metric, clutch_context
+from .core import CheckResult, Context, Metric, clutch_context, grid_and_legend
 
 STEPS = (0.001, 0.01)
 LOCKED = 2
@@ -194,15 +194,9 @@ def check_shifts(ctx: Context) -> CheckResult:
             balance[rows] = np.array(force) / car.m_app(old)
         label = "torque balance (locked, torque phase, slipping), 1 ms rows"
         axs[0].plot(res["time_s"], balance, "k--", lw=0.8, label=label)
-        axs[0].set_xlabel("time [s]")
-        axs[0].set_ylabel("a_x [m/s²]")
-        axs[0].set_title("full throttle in D from 10 m/s: 1-2 and 2-3")
-        axs[1].set_xlabel("time [s]")
-        axs[1].set_ylabel("gear")
-        axs[1].set_title("kickdown, pedal 0.2 → 1 over 400 ms, 6th at 20 m/s")
-        for a in axs:
-            a.grid(True)
-            a.legend(fontsize=7)
+        axs[0].set(xlabel="time [s]", ylabel="a_x [m/s²]", title="full throttle in D from 10 m/s: 1-2 and 2-3")
+        axs[1].set(xlabel="time [s]", ylabel="gear", title="kickdown, pedal 0.2 → 1 over 400 ms, 6th at 20 m/s")
+        grid_and_legend(axs, fontsize=7)
         return fig
 
     return CheckResult(

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import pac2002_reference as ref
 from . import theory
-from .core import CheckResult, Context, Metric
+from .core import CheckResult, Context, Metric, grid_and_legend
 
 V0 = 100.0 / 3.6
 #: Brakes strong enough to lock the wheels on dry asphalt, for a file with the report's
@@ -221,10 +221,7 @@ def check_wheels(ctx: Context) -> CheckResult:
             axs[1].plot(res["time_s"], res["slip_ratio_front"], "-", label=f"ABS {'on' if aid else 'off'}")
         axs[0].set_ylabel("u [m/s]")
         axs[1].set_ylabel("front slip ratio")
-        for ax in axs:
-            ax.set_xlabel("time [s]")
-            ax.grid(True)
-            ax.legend(fontsize=7)
+        grid_and_legend(axs, "time [s]", fontsize=7)
         fig.suptitle("Straight-line braking from 100 km/h, brakes that can lock the wheels")
         return fig
 

@@ -250,6 +250,17 @@ class DrivenAxle(NamedTuple):
     clutch_mode: int
 
 
+class LockedStep(NamedTuple):
+    """The driven axle's step with the clutch locked (``driven``), whether the clutch ``holds``
+    it, and if not what follows: the engine, off, ``engine_stops`` (a standing engine's step),
+    else the clutch slips at ``t_cl_nm`` [N m]."""
+
+    driven: DrivenAxle
+    holds: bool
+    engine_stops: bool
+    t_cl_nm: float
+
+
 class Axles(NamedTuple):
     """Both axles after the step, the engine speed and clutch mode, and each axle's secant
     relaxation length of the step."""

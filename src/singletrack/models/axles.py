@@ -24,6 +24,7 @@ from ..records import (
     EngineLink,
     FrictionTorques,
     Kinematics,
+    LockedStep,
     PerAxle,
     SlipAngles,
     TransientForce,
@@ -168,16 +169,20 @@ def axle_slip_step(p, c, axle: Axle, slip: WheelSlip, t_drive, inertia, dt) -> A
 @jit_inline
 def wheel_axles_phase(p, c, src, gear, mode, link: EngineLink, axle1: Axle, axle2: Axle, dt) -> Axles:
     """Both axles' wheels and tyres over the step, the driven one joined to the engine
-    (:func:`driven_axle_step`), with the engine speed and clutch mode they leave."""
+    (:func:`driven_axle_step`), the other rolling free, with the engine speed and clutch mode
+    they leave. Each step is written once, for whichever axle is driven: the step's code holds
+    one driven and one free axle, not one of each per layout."""
     slip1, sk1 = slip_at_start(p, src, 0, axle1.v_cx_mps)
     slip2, sk2 = slip_at_start(p, src, 1, axle2.v_cx_mps)
-    if p[P.DRIVEN_REAR] > 0.5:
-        front = axle_slip_step(p, c, axle1, slip1, 0.0, p[P.J_FRONT], dt)
-        driven = driven_axle_step(p, c, gear, mode, link, axle2, slip2, dt)
-        return Axles(front, driven.axle, driven.engine_speed_radps, driven.clutch_mode, sk1, sk2)
-    driven = driven_axle_step(p, c, gear, mode, link, axle1, slip1, dt)
-    rear = axle_slip_step(p, c, axle2, slip2, 0.0, p[P.J_REAR], dt)
-    return Axles(driven.axle, rear, driven.engine_speed_radps, driven.clutch_mode, sk1, sk2)
+    rear_driven = p[P.DRIVEN_REAR] > 0.5
+    driven_axle, driven_slip, free_axle, free_slip = (
+        (axle2, slip2, axle1, slip1) if rear_driven else (axle1, slip1, axle2, slip2)
+    )
+    driven = driven_axle_step(p, c, gear, mode, link, driven_axle, driven_slip, dt)
+    j_free = p[P.J_REAR] if free_axle.i_axle == 1 else p[P.J_FRONT]
+    free = axle_slip_step(p, c, free_axle, free_slip, 0.0, j_free, dt)
+    front, rear = (free, driven.axle) if rear_driven else (driven.axle, free)
+    return Axles(front, rear, driven.engine_speed_radps, driven.clutch_mode, sk1, sk2)
 
 
 @jit_inline
@@ -203,17 +208,21 @@ def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: Wheel
     if gear == 0 or cap <= 0.0:
         free = axle_slip_step(p, c, axle, slip, 0.0, j_axle, dt)
         return DrivenAxle(free, w_e + dt * engine_rate(link.torque_nm, 0.0, p[P.ENGINE_INERTIA]), CLUTCH_OPEN)
-    if link.off and w_e == 0.0 and mode != CLUTCH_LOCKED:
+    if mode == CLUTCH_LOCKED:
+        locked = locked_clutch_step(p, c, gear, link, axle, slip, j_axle, dt)
+        if locked.holds:
+            return locked.driven
+        stands, t_cl, relock = locked.engine_stops, locked.t_cl_nm, False
+    else:
+        stands = link.off and w_e == 0.0
+        t_cl, relock = clutch.slipping_torque(cap, w_e, slip.omega_radps * i_total), True
+    if stands:
         standing = standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
-        if standing.axle.omega_radps * i_total <= 0.0 or cap <= p[P.BREAKAWAY]:
+        if mode == CLUTCH_LOCKED or standing.axle.omega_radps * i_total <= 0.0 or cap <= p[P.BREAKAWAY]:
             return standing
         # the engine's breakaway cannot hold the turning wheels and the clutch passes more
         # than it: the engine breaks away and the slipping clutch turns it (a bump start)
-        mode = CLUTCH_SLIPPING
-    if mode == CLUTCH_LOCKED:
-        return locked_clutch_step(p, c, gear, link, axle, slip, j_axle, dt)
-    t_cl = clutch.slipping_torque(cap, w_e, slip.omega_radps * i_total)
-    return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, True, dt)
+    return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, relock, dt)
 
 
 @jit_inline
@@ -248,10 +257,11 @@ def converter_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_
 
 
 @jit_inline
-def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, dt) -> DrivenAxle:
+def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, dt) -> LockedStep:
     """The driven axle's step with the clutch locked: engine and wheels turn as one, the
     engine's inertia reflected onto the wheels; the clutch stays locked while the torque that
-    needs is within its capacity, else it slips at its capacity this step."""
+    needs is within its capacity, else it slips at its capacity this step, or the engine, off,
+    stops (:func:`driven_axle_step` then takes the slipping or standing step)."""
     t_e = link.torque_nm
     cap = link.clutch_capacity_nm
     w_e = link.speed_radps
@@ -268,15 +278,12 @@ def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip
         step = axle_slip_step(p, c, with_engine_held(p, axle, cap, i_total), slip, t_drive, j_locked, dt)
     w_new = step.omega_radps * i_total
     t_needed = t_e - j_e * (w_new - w_e) / dt
-    if clutch.stays_locked(t_needed, cap) and w_new >= 0.0:
-        return DrivenAxle(step, w_new, CLUTCH_LOCKED)
-    if link.off and w_new < 0.0:
-        # the engine, off, stops within the step rather than turn backwards: from then on
-        # it stands, and the clutch passes its breakaway (a friction on the wheels), not
-        # the clutch's whole capacity against an engine that cannot give it
-        return standing_engine_step(p, c, cap, i_total, axle, slip, j_axle, dt)
-    t_cl = cap if t_needed > 0.0 else -cap
-    return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, False, dt)
+    held = clutch.stays_locked(t_needed, cap) and w_new >= 0.0
+    # the engine, off, stops within the step rather than turn backwards: from then on it
+    # stands, and the clutch passes its breakaway (a friction on the wheels), not the
+    # clutch's whole capacity against an engine that cannot give it
+    stops = not held and link.off and w_new < 0.0
+    return LockedStep(DrivenAxle(step, w_new, CLUTCH_LOCKED), held, stops, cap if t_needed > 0.0 else -cap)
 
 
 @jit_inline

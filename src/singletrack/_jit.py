@@ -404,15 +404,29 @@ if JIT_ENABLED:
             return ("function", value.__module__, value.__qualname__)
         return value
 
+    def _one_specialisation_per_type(dispatcher):
+        """Calls from compiled code compile ``dispatcher`` for the arguments' types, not their
+        values: numba would otherwise compile a function once more for each constant a caller
+        passes (an axle index 0 or 1, a flag ``True``), each a copy of the function and of
+        everything it inlines. A constant still folds away where LLVM inlines the call."""
+        resolve = dispatcher.get_call_template
+
+        def get_call_template(args, kws):
+            plain = tuple(numba.types.unliteral(a) for a in args)
+            return resolve(plain, {k: numba.types.unliteral(v) for k, v in kws.items()})
+
+        dispatcher.get_call_template = get_call_template
+        return dispatcher
+
     def _compile(func, **options):
         if _module_folder(Path(func.__code__.co_filename)) is not None:
             try:
                 dispatcher = numba.njit(cache=False, error_model="numpy", **options)(func)
                 dispatcher._cache = RecoveringCache(dispatcher.py_func)
-                return dispatcher
+                return _one_specialisation_per_type(dispatcher)
             except Exception:  # pragma: no cover - cache locator problems
                 pass
-        return numba.njit(cache=False, error_model="numpy", **options)(func)
+        return _one_specialisation_per_type(numba.njit(cache=False, error_model="numpy", **options)(func))
 
     def jit(func):
         return _compile(func, fastmath=False)
@@ -429,6 +443,10 @@ if JIT_ENABLED:
         """A phase of the vehicle step: inlined into its caller at numba IR level, so the
         step compiles to one function however it is split."""
         return _compile(func, fastmath=False, forceinline=True, _nrt=False)
+
+    def jit_phase(func):
+        """A phase of a model's step: :func:`jit_inline`, callable from compiled code only."""
+        return _compile(func, fastmath=False, forceinline=True, _nrt=False, no_cpython_wrapper=True)
 
     prange = numba.prange
     get_thread_id = numba.get_thread_id
@@ -458,6 +476,7 @@ else:
 
     jit_parallel = jit
     jit_inline = jit
+    jit_phase = jit
     prange = range
 
     def get_thread_id() -> int:

@@ -5,7 +5,7 @@ stall), from what a wheel-speed sensor measures (the wheels' kinematic slips).
 docs/model.md "ABS", "TCS". Factors and pressures 0..1, rates in 1/s, slips dimensionless.
 """
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P
 from ..records import Aids, PerAxle
 from ..signals import S, U
@@ -61,7 +61,7 @@ TCS_STALL_GUARD = 4.0
 TCS_BRAKE_GUARD = 3.0
 
 
-@jit_inline
+@jit_phase
 def aid_factor(factor, slip, target, gain, down_rate, up_rate, engaged, dt):
     """Driver-aid factor 0..1 (ABS brake torque, TCS engine torque): it changes at
     gain (target - |slip|) / target [1/s], limited to -down_rate ... up_rate (the
@@ -73,13 +73,13 @@ def aid_factor(factor, slip, target, gain, down_rate, up_rate, engaged, dt):
     return min(max(factor + rate * dt, 0.0), 1.0)
 
 
-@jit_inline
+@jit_phase
 def abs_factor(factor, slip, target, engaged, dt):
     """ABS brake-torque factor 0..1 (:func:`aid_factor` at the ABS's gain and rates)."""
     return aid_factor(factor, slip, target, ABS_GAIN, ABS_RELEASE_RATE, ABS_APPLY_RATE, engaged, dt)
 
 
-@jit_inline
+@jit_phase
 def tcs_brake_pressure(pressure, slip, slip_prev, target, engaged, guard, dt):
     """TCS brake pressure 0..1 (share of the driven axle's full service brake): a PI law on
     the measured slip's error e = (|slip| - target) / target, the pressure moving at
@@ -96,7 +96,7 @@ def tcs_brake_pressure(pressure, slip, slip_prev, target, engaged, guard, dt):
     return min(max(pressure + rate * dt, 0.0), 1.0)
 
 
-@jit_inline
+@jit_phase
 def stall_floor(p, w_e):
     """Least engine-torque factor the TCS leaves [0..1]: 0 above TCS_STALL_GUARD x idle,
     rising linearly to 1 (the driver's full demand) at idle, so a cut cannot take the engine
@@ -106,7 +106,7 @@ def stall_floor(p, w_e):
     return min(max((w_guard - w_e) / (w_guard - w_idle), 0.0), 1.0)
 
 
-@jit_inline
+@jit_phase
 def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt) -> Aids:
     """ABS per axle from the wheels' measured (kinematic) slips ``keffs``; traction control on
     the driven axle from its measured slip (docs/model.md, "TCS"): a brake
@@ -137,7 +137,7 @@ def driver_aids(p, u, src, keffs, slips_prev, closed, speed, dt) -> Aids:
     return Aids(abs_front=abs1, abs_rear=abs2, tcs=tcs, tcs_brake=pressure)
 
 
-@jit_inline
+@jit_phase
 def sensed_slips(p, src, om1, om2, vfx, vrx):
     """What a wheel-speed sensor gives the driver aids: each wheel's kinematic slip after the
     step and at its start, ((front, rear), (front, rear))."""

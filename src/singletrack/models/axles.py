@@ -11,7 +11,7 @@ forces"; docs/model.md "Wheels", "Carcass damping"; docs/reference/equations.md#
 
 import math
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P, T, gear_ratio
 from ..physics import clutch, driveline, gearbox, pac2002, torque_converter, tyre, wheels
 from ..records import (
@@ -51,13 +51,13 @@ KAPPA_MAX = 1000.0
 SIGMA_ALPHA_MIN = 0.02
 
 
-@jit_inline
+@jit_phase
 def tab_width(c):
     """Entries per row of the table array (the flattened ``tab``)."""
     return c.shape[0] // T.N
 
 
-@jit_inline
+@jit_phase
 def wheel_slip_angles(p, kin: Kinematics, dt) -> SlipAngles:
     """Patch velocities and slip angles of the default variant (docs/reference/equations.md#slip-angles),
     on the patch-speed floor from the PAC2002 cornering stiffness."""
@@ -83,7 +83,7 @@ def wheel_slip_angles(p, kin: Kinematics, dt) -> SlipAngles:
     )
 
 
-@jit_inline
+@jit_phase
 def axles_at_start(p, src, loads: AxleLoads, angles: SlipAngles, frictions: FrictionTorques, mus: AxleFriction):
     """(front, rear) :class:`records.Axle` of the step: loads with the lateral transfer of the
     previous step's side force (:func:`models.road.lateral_transfers`), patch speeds and slip
@@ -110,7 +110,7 @@ def axles_at_start(p, src, loads: AxleLoads, angles: SlipAngles, frictions: Fric
     return front, rear
 
 
-@jit_inline
+@jit_phase
 def slip_at_start(p, src, i, v_cx):
     """Axle ``i``'s wheel and slip state the step starts from, kappa' unwound at its
     carcass deflection (physics/wheels.py ``unwound_slip``), and the secant relaxation length
@@ -124,7 +124,7 @@ def slip_at_start(p, src, i, v_cx):
     return WheelSlip(omega, kappa, src[S.KEFF_FRONT + i], src[S.FX_FRONT + i]), sigma_k
 
 
-@jit_inline
+@jit_phase
 def slip_damping(p, i, v_cx, inertia):
     """(d, d_c) [s/m] of axle ``i`` at the patch speed ``v_cx``: the low-speed damping plus the
     carcass damper, and the carcass damper alone (physics/wheels.py, docs/model.md "Carcass
@@ -137,7 +137,7 @@ def slip_damping(p, i, v_cx, inertia):
     return wheels.low_speed_damping(v_cx, V_LOW, p[P.D_LOW_F + i]) + d_c, d_c
 
 
-@jit_inline
+@jit_phase
 def axle_slip_step(p, c, axle: Axle, slip: WheelSlip, t_drive, inertia, dt) -> AxleStep:
     """One axle's wheel and tyre over the step (physics/wheels.py, PAC2002 forces), from its
     wheel and slip state ``slip`` of the previous step, under the drive torque ``t_drive``
@@ -166,7 +166,7 @@ def axle_slip_step(p, c, axle: Axle, slip: WheelSlip, t_drive, inertia, dt) -> A
     return AxleStep(omega_radps=omega, kappa=kappa1, kappa_eff=keff, fx_n=fx, fy_n=fy, mz_nm=mz)
 
 
-@jit_inline
+@jit_phase
 def wheel_axles_phase(p, c, src, gear, mode, link: EngineLink, axle1: Axle, axle2: Axle, dt) -> Axles:
     """Both axles' wheels and tyres over the step, the driven one joined to the engine
     (:func:`driven_axle_step`), the other rolling free, with the engine speed and clutch mode
@@ -185,7 +185,7 @@ def wheel_axles_phase(p, c, src, gear, mode, link: EngineLink, axle1: Axle, axle
     return Axles(front, rear, driven.engine_speed_radps, driven.clutch_mode, sk1, sk2)
 
 
-@jit_inline
+@jit_phase
 def with_engine_held(p, axle: Axle, cap, i_total) -> Axle:
     """``axle`` with a standing engine's hold on its wheels added to their friction: what the
     clutch or the engine's breakaway passes, whichever is less, through the gears [N m]."""
@@ -193,7 +193,7 @@ def with_engine_held(p, axle: Axle, cap, i_total) -> Axle:
     return Axle(axle.i_axle, axle.fz_n, axle.dfz_n, axle.v_cx_mps, axle.tan_alpha, axle.t_friction_nm + extra, axle.mu)
 
 
-@jit_inline
+@jit_phase
 def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: WheelSlip, dt) -> DrivenAxle:
     """Driven axle joined to the engine through clutch, gearbox and final drive (docs/reference/equations.md#clutch,
     docs/tyres.md): clutch locked, the engine's inertia is reflected onto the wheels
@@ -225,7 +225,7 @@ def driven_axle_step(p, c, gear, mode, link: EngineLink, axle: Axle, slip: Wheel
     return slipping_clutch_step(p, c, gear, link, axle, slip, j_axle, t_cl, relock, dt)
 
 
-@jit_inline
+@jit_phase
 def converter_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, dt) -> DrivenAxle:
     """The driven axle's step through the open torque converter (physics/torque_converter.py,
     docs/model.md "Torque converter"): the engine (impeller) its own speed, stepped
@@ -256,7 +256,7 @@ def converter_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_
     return DrivenAxle(step, w_e_new, CLUTCH_SLIPPING)
 
 
-@jit_inline
+@jit_phase
 def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, dt) -> LockedStep:
     """The driven axle's step with the clutch locked: engine and wheels turn as one, the
     engine's inertia reflected onto the wheels; the clutch stays locked while the torque that
@@ -286,7 +286,7 @@ def locked_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip
     return LockedStep(DrivenAxle(step, w_new, CLUTCH_LOCKED), held, stops, cap if t_needed > 0.0 else -cap)
 
 
-@jit_inline
+@jit_phase
 def slipping_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSlip, j_axle, t_cl, relock, dt):
     """The driven axle's step with the clutch slipping at ``t_cl`` [N m]. With ``relock``, a
     slip that closes within the step locks the clutch: the clutch is internal to engine and
@@ -319,7 +319,7 @@ def slipping_clutch_step(p, c, gear, link: EngineLink, axle: Axle, slip: WheelSl
     return DrivenAxle(step, w_e_new, CLUTCH_SLIPPING)
 
 
-@jit_inline
+@jit_phase
 def standing_engine_step(p, c, cap, i_total, axle: Axle, slip: WheelSlip, j_axle, dt) -> DrivenAxle:
     """Driven axle on a standing engine that is off, in gear, the clutch engaged: the engine is
     a friction element on the wheels, what the clutch or its breakaway passes, whichever is
@@ -329,7 +329,7 @@ def standing_engine_step(p, c, cap, i_total, axle: Axle, slip: WheelSlip, j_axle
     return DrivenAxle(step, 0.0, CLUTCH_LOCKED if step.omega_radps == 0.0 else CLUTCH_SLIPPING)
 
 
-@jit_inline
+@jit_phase
 def lateral_relaxation_phase(p, c, src, axles: Axles, angles: SlipAngles, axle1: Axle, axle2: Axle, dt):
     """The axles' transient side forces (docs/tyres.md "Transient forces"): each lags the
     PAC2002 force at the kinematic slip on the relaxation length sigma_alpha of the axle's
@@ -342,7 +342,7 @@ def lateral_relaxation_phase(p, c, src, axles: Axles, angles: SlipAngles, axle1:
     return PerAxle(front=f1.fy_n, rear=f2.fy_n), PerAxle(front=f1.fy_end_n, rear=f2.fy_end_n)
 
 
-@jit_inline
+@jit_phase
 def lateral_lag_axle(p, c, o, fy0, step: AxleStep, axle: Axle, v_eff, dt):
     """One axle's transient side force
     (lateral_relaxation_phase), from ``fy0`` at the step's start towards the PAC2002 force at

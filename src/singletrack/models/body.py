@@ -8,7 +8,7 @@ docs/model.md "Rest"; docs/tyres.md. SI units: m/s, rad/s, N.
 
 import math
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P, gear_ratio
 from ..physics import driveline, lateral, resistance, tyre
 from ..records import (
@@ -32,7 +32,7 @@ REST_SNAP = 1e-4
 REST_ROLL = 1e-3
 
 
-@jit_inline
+@jit_phase
 def sign(v):
     if v > 0.0:
         return 1.0
@@ -41,7 +41,7 @@ def sign(v):
     return 0.0
 
 
-@jit_inline
+@jit_phase
 def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat, w_blend, dt):
     """Low-speed blend into the kinematic single track (docs/reference/equations.md#zero-speed), friction-limited:
     (vy_dot, r_dot)."""
@@ -71,7 +71,7 @@ def kinematic_blend(p, vx, yaw_rate, delta, rates, fx1, fx2, limits, gravity_lat
     return dyn_v + share_kin * kin_v, dyn_r + share_kin * kin_r
 
 
-@jit_inline
+@jit_phase
 def lateral_motion(
     p, kin: Kinematics, fx1, fx2, fy1, fy2, limits, bank, w_blend, stuck_new, dt, report
 ) -> LateralMotion:
@@ -117,7 +117,7 @@ def lateral_motion(
     )
 
 
-@jit_inline
+@jit_phase
 def body_velocities(p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, rates, resist, w_blend, dt):
     """New (u, v) and a_x: the forces' increments plus the exact rotation of (u, v) by the
     yaw increment, so the Coriolis terms neither add nor remove energy (docs/tyres.md).
@@ -141,7 +141,7 @@ def body_velocities(p, vx, vy, yaw_rate, delta, fx1, fy1, fx2, rates, resist, w_
     return u_rot + dt * ax, v_rot + dt * (vy_dot + w_blend * vx * yaw_rate), ax
 
 
-@jit_inline
+@jit_phase
 def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
     """Force [N] each axle's friction torques can hold at the patch: brakes and rolling
     resistance, and on the driven axle a standing engine's breakaway through the clutch."""
@@ -154,7 +154,7 @@ def holding_forces(p, gear, cap, engine_off, t_fric1, t_fric2):
     return PerAxle(front=(t_fric1 + extra) / r, rear=t_fric2 / r)
 
 
-@jit_inline
+@jit_phase
 def wheel_spins(p, src, gear, cap, om1, om2, stalled):
     """(omega at the step's start, omega after it, inertia the friction must stop) of each
     axle, for the rest hold. A driven axle joined to a running engine (in gear, the clutch
@@ -172,7 +172,7 @@ def wheel_spins(p, src, gear, cap, om1, om2, stalled):
     return (src[S.OMEGA_FRONT], om1, j1), (src[S.OMEGA_REAR], om2, j2)
 
 
-@jit_inline
+@jit_phase
 def stopped_hold(hold, omega0, omega1, inertia, r, dt, direction):
     """(least, most) force [N] the held tyre of an axle may push the body with, in
     ``direction`` (+-1, the way the hold must push), once its wheel stands. A wheel held by
@@ -190,7 +190,7 @@ def stopped_hold(hold, omega0, omega1, inertia, r, dt, direction):
     return max(push - hold, 0.0), push + hold
 
 
-@jit_inline
+@jit_phase
 def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt) -> RestHold:
     """Exact rest (docs/reference/equations.md#longitudinal-motion, docs/model.md "Rest"):
     when u reaches or crosses 0 and every wheel is held by its friction torque, or that
@@ -253,7 +253,7 @@ def rest_hold(p, vx, vx_new, delta, fxs, fys, limits, spins, ax, holds, dt) -> R
     )
 
 
-@jit_inline
+@jit_phase
 def rest_phase(p, src, drivetrain: Drivetrain, kin, w_blend, at_rest, motion, forces, limits, spin, frictions, dt):
     """The exact rest hold applied, so a stopped car stands instead of creeping or springing back.
 
@@ -297,7 +297,7 @@ def rest_phase(p, src, drivetrain: Drivetrain, kin, w_blend, at_rest, motion, fo
     return BodyStep(motion=after, forces=shown, spin=spin, fx_kept_front_n=kept_front, fx_kept_rear_n=kept_rear)
 
 
-@jit_inline
+@jit_phase
 def held_wheels(p, gear, mode, w_e_new, rest_front, rest_rear) -> WheelSpin:
     """Wheel states of a car the rest hold stops: wheels standing, an engine locked to them
     standing too, each tyre's slip the static force it keeps [N] over its slip stiffness."""
@@ -307,7 +307,7 @@ def held_wheels(p, gear, mode, w_e_new, rest_front, rest_rear) -> WheelSpin:
     return WheelSpin(0.0, k1, k1, 0.0, k2, k2, w_e)
 
 
-@jit_inline
+@jit_phase
 def wheel_body_phase(
     p, src, drivetrain: Drivetrain, kin: Kinematics, b: Boundary, mus, axles, side, w_e, frictions, dt
 ):

@@ -6,14 +6,14 @@ docs/reference/equations.md#brakes; docs/model.md "Brakes as torques". Forces in
 torques in N m, pressures 0..1 of full line pressure.
 """
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P
 from ..physics import brakes, resistance
 from ..records import BrakeForces, FrictionTorques
 from ..signals import S, U
 
 
-@jit_inline
+@jit_phase
 def brakes_phase(p, u, fz1, fz2, limits) -> BrakeForces:
     """Service brake and handbrake, saturated per axle at ``limits`` = (mu1 F_z1, mu2 F_z2)
     (docs/reference/equations.md#brakes)."""
@@ -29,7 +29,7 @@ def brakes_phase(p, u, fz1, fz2, limits) -> BrakeForces:
     )
 
 
-@jit_inline
+@jit_phase
 def service_torques(p, fz1, fz2, pressure):
     """Each axle's service-brake torque [N m] at ``pressure`` (0..1 of full line pressure:
     the pedal, or the TCS's share): T_max * pressure from the vehicle file's brake torques,
@@ -47,7 +47,7 @@ def service_torques(p, fz1, fz2, pressure):
     )
 
 
-@jit_inline
+@jit_phase
 def friction_torques(p, u, src, fz1, fz2, vx) -> FrictionTorques:
     """Friction torque capacity of each axle's wheels [N m]: service brake (times the ABS
     factor), handbrake (rear), the traction control's brake on the driven axle (the same

@@ -6,7 +6,7 @@ docs/reference/equations.md#engine (key, starter), #gearbox (shift map, kickdown
 docs/model.md "Automatic gearbox". Speeds in rad/s, times in s.
 """
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P, gear_ratio
 from ..physics import driveline, gearbox, shifts
 from ..records import Boundary, Gearbox, Kinematics
@@ -17,7 +17,7 @@ from .road import loads_phase, road_phase
 CLUTCH_PRESSED = 0.9
 
 
-@jit_inline
+@jit_phase
 def reset_source(x0, x, u):
     """The state this step starts from: ``x0`` on the reset button's rising edge, else ``x``."""
     reset = u[U.RESET_BUTTON] > 0.5
@@ -26,7 +26,7 @@ def reset_source(x0, x, u):
     return x, reset
 
 
-@jit_inline
+@jit_phase
 def engine_start(p, src, u, automatic, report):
     """Key and starter (docs/reference/equations.md#engine): (engine_mode, crank_time) for this step.
     ``report``: the report's model, whose engine runs exactly while the key is on."""
@@ -44,7 +44,7 @@ def engine_start(p, src, u, automatic, report):
     return engine_mode, crank_time
 
 
-@jit_inline
+@jit_phase
 def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine, waits=False):
     """Gear the automatic gearbox asks for from its shift map (docs/reference/equations.md#gearbox).
     With ``waits`` (the pedal still rising, :func:`physics.shifts.kickdown_waits`) a downshift
@@ -73,7 +73,7 @@ def automatic_request(p, gear, shift_timer, selector, throttle, vx, to_engine, w
     return choice
 
 
-@jit_inline
+@jit_phase
 def select_gear(p, src, u, automatic, report, waits=False):
     """Requested gear through the guards (docs/reference/equations.md#gearbox): (gear, clutch_mode, shift_timer).
     An automatic upshift of the wheel model lasts its torque and inertia phases
@@ -102,7 +102,7 @@ def select_gear(p, src, u, automatic, report, waits=False):
     return gear, clutch_mode, shift_timer
 
 
-@jit_inline
+@jit_phase
 def boundary_phase(p, x0, x, u, dt, report) -> Boundary:
     """What every step does first, in the block diagram's order: reset, key and starter, gear
     selection, road, axle loads; the state the step starts from and its velocities. ``report``:

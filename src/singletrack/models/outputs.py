@@ -9,7 +9,7 @@ SI units (the edge converts), state as :class:`signals.S`.
 
 import math
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P
 from ..physics import lateral, position, shifts, tyre
 from ..records import (
@@ -32,7 +32,7 @@ from ..records import (
 from ..signals import CLUTCH_OPEN, S, U, Y
 
 
-@jit_inline
+@jit_phase
 def write_outputs(p, src, y, t, kin: Kinematics, acc: Accelerations, pose: RoadPose, meters: Meters, forces, alphas):
     """The outputs row (docs/reference/inputs-outputs.md#outputs) from the state the step
     starts from (``kin``: its velocities and the road wheel angle) and this step's results;
@@ -69,7 +69,7 @@ def write_outputs(p, src, y, t, kin: Kinematics, acc: Accelerations, pose: RoadP
     write_force_outputs(p, y, vx, meters, forces, alphas)
 
 
-@jit_inline
+@jit_phase
 def write_force_outputs(p, y, vx, meters: Meters, forces: TyreForces, alphas):
     """The force, slip and wheel-speed columns of the outputs row; the aligning torque is the
     trail's, constant (the wheel model writes PAC2002's over it)."""
@@ -96,7 +96,7 @@ def write_force_outputs(p, y, vx, meters: Meters, forces: TyreForces, alphas):
     y[Y.TCS_ACTIVE] = 0.0
 
 
-@jit_inline
+@jit_phase
 def write_wheel_row(
     p, src, y, t, kin, acc, pose, meters: WheelMeters, forces, angles: SlipAngles, mz1, keffs, aids: Aids
 ):
@@ -121,7 +121,7 @@ def write_wheel_row(
     write_wheel_outputs(p, src, y, mz1, forces.fy_front_n, keffs, abs_active, tcs_active)
 
 
-@jit_inline
+@jit_phase
 def write_wheel_outputs(p, src, y, mz1, fy1, keffs, abs_active, tcs_active):
     """The wheel variant's own columns: PAC2002 aligning torque, wheel speeds, slips, aids."""
     y[Y.FRONT_ALIGNING_TORQUE_NM] = mz1
@@ -134,7 +134,7 @@ def write_wheel_outputs(p, src, y, mz1, fy1, keffs, abs_active, tcs_active):
     y[Y.TCS_ACTIVE] = 1.0 if tcs_active else 0.0
 
 
-@jit_inline
+@jit_phase
 def commit(src, xn, steps, dt, velocities, engine_state: EngineState, flags: StepFlags, filters: RoadFilters):
     """Write the next state into ``xn`` (which may be the array ``src`` is): positions by
     semi-implicit Euler with the new velocities = (vx, vy, r), heading at the midpoint
@@ -176,7 +176,7 @@ def commit(src, xn, steps, dt, velocities, engine_state: EngineState, flags: Ste
     xn[S.DROLL_F] = filters.droll_radps
 
 
-@jit_inline
+@jit_phase
 def commit_wheels(xn, front: WheelSlip, rear: WheelSlip, aids: Aids):
     """Wheel, slip and driver-aid states into the next state."""
     xn[S.OMEGA_FRONT] = front.omega_radps
@@ -193,7 +193,7 @@ def commit_wheels(xn, front: WheelSlip, rear: WheelSlip, aids: Aids):
     xn[S.TCS_BRAKE] = aids.tcs_brake
 
 
-@jit_inline
+@jit_phase
 def commit_wheel_states(xn, src, u, body: BodyStep, axles: Axles, side_end, upshift, aids: Aids, dt):
     """The wheel model's own next state: wheels, slips, the force each tyre keeps, driver
     aids, the side forces (the load transfer's and the transient ones after the step), the

@@ -7,7 +7,7 @@ docs/reference/equations.md#engine, #clutch, #gearbox; docs/model.md "Automatic 
 "Engine restarts". Torques in N m, speeds in rad/s, times in s.
 """
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P, T, full_load_torque_at, gear_ratio
 from ..physics import clutch, engine, shifts
 from ..records import EngineLink, Gearbox, Powertrain
@@ -27,7 +27,7 @@ CLOSED_PEDAL = 0.02
 ENGINE_REST_SPEED = 0.5
 
 
-@jit_inline
+@jit_phase
 def engine_torque_phase(p, tab, w_e, engine_mode, throttle, report):
     """Engine torque at speed ``w_e`` (docs/reference/equations.md#engine): (t_e, governor at its limit).
     ``report``: the report's static engine (the pedal's share of the full-load torque, no drag)."""
@@ -41,7 +41,7 @@ def engine_torque_phase(p, tab, w_e, engine_mode, throttle, report):
     return engine.engine_torque(engine_mode == ENGINE_RUNNING, throttle, t_max, t_drag, t_gov), gov_at_limit
 
 
-@jit_inline
+@jit_phase
 def shift_flare_phase(p, tab, t_e, w_e, w_target, dt):
     """During an automatic downshift the engine, free of the open clutch, is brought up to
     the new gear's input speed by the governor (the rev-matching flare), so the clutch
@@ -53,7 +53,7 @@ def shift_flare_phase(p, tab, t_e, w_e, w_target, dt):
     return t_flare if t_flare > t_e else t_e
 
 
-@jit_inline
+@jit_phase
 def clutch_capacity_phase(p, automatic, interrupted, clutch_pedal, w_e, clutch_mode):
     """Clutch torque capacity and the effective pedal (docs/reference/equations.md#clutch, #gearbox): (cap, pedal)."""
     if automatic:
@@ -71,7 +71,7 @@ def clutch_capacity_phase(p, automatic, interrupted, clutch_pedal, w_e, clutch_m
     return clutch.capacity(clutch_pedal, p[P.CLUTCH_MAX_TORQUE]), clutch_pedal
 
 
-@jit_inline
+@jit_phase
 def matched_speeds(p, w_e, w_in, cap, dt):
     """The automatic clutch closes the slip within this step (its capacity against the
     engine's inertia): it is locked from the step's start, not after a step of full
@@ -79,7 +79,7 @@ def matched_speeds(p, w_e, w_in, cap, dt):
     return cap > 0.0 and w_in >= 0.0 and abs(w_e - w_in) * p[P.ENGINE_INERTIA] <= dt * cap
 
 
-@jit_inline
+@jit_phase
 def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mode, dt, report, turned=False):
     """Stall, starter and engine rest (docs/reference/equations.md#engine): (engine_mode, crank_time, w_e_new).
 
@@ -103,7 +103,7 @@ def engine_mode_phase(p, engine_mode, crank_time, w_e, w_e_new, gov_at_limit, mo
     return engine_mode, crank_time, w_e_new
 
 
-@jit_inline
+@jit_phase
 def restart_phase(p, engine_mode, w_e, w_e_before, key_on):
     """An engine that is off, ignition on, fires once it is turned at its start speed: by
     the wheels through the clutch (a bump start) or still turning when the key comes back
@@ -117,13 +117,13 @@ def restart_phase(p, engine_mode, w_e, w_e_before, key_on):
     return engine_mode
 
 
-@jit_inline
+@jit_phase
 def engine_rate(t_e, t_cl, j_e):
     """omega_e' of the engine [rad/s^2] (docs/reference/equations.md#engine)."""
     return engine.engine_speed_rate(t_e, t_cl, j_e)
 
 
-@jit_inline
+@jit_phase
 def upshift_running(p, src, gearbox_in: Gearbox, shift_timer):
     """Whether an automatic upshift's phases run this step (wheel model, engine running):
     one that starts now (the gear one up, the shift timer set), or one under way in the
@@ -137,7 +137,7 @@ def upshift_running(p, src, gearbox_in: Gearbox, shift_timer):
     return src[S.UPSHIFT] > 0.5 and gear == old
 
 
-@jit_inline
+@jit_phase
 def upshift_phase(p, tab, src, gear, t_request, w_e, w_in, shift_timer, dt) -> Powertrain:
     """An automatic upshift of the wheel model, clutch to clutch (:mod:`physics.shifts`), at
     the driver's torque ``t_request``: the engine link, the clutch mode, the gear whose ratio
@@ -165,7 +165,7 @@ def upshift_phase(p, tab, src, gear, t_request, w_e, w_in, shift_timer, dt) -> P
     return Powertrain(link, False, CLUTCH_SLIPPING, gear, False, t_e)
 
 
-@jit_inline
+@jit_phase
 def lockup_closed(p, gear, omega_driven, pedal):
     """The converter's lock-up clutch is closed (docs/model.md "Torque converter"): in
     ``lockup_min_gear`` or above, at ``lockup_min_speed_mps`` or above, and not at a closed
@@ -176,7 +176,7 @@ def lockup_closed(p, gear, omega_driven, pedal):
     return not (pedal <= CLOSED_PEDAL and v < p[P.TC_LOCKUP_COAST])
 
 
-@jit_inline
+@jit_phase
 def converter_engine_phase(p, tab, gearbox_in: Gearbox, w_e, pedal) -> Powertrain:
     """The engine on the open converter: the pedal's torque, no flare and no shift phases (the
     converter's slip takes up a gear change, which ends at once); the driven axle then steps
@@ -189,7 +189,7 @@ def converter_engine_phase(p, tab, gearbox_in: Gearbox, w_e, pedal) -> Powertrai
     return Powertrain(link, gov_at_limit, CLUTCH_SLIPPING, gearbox_in.gear, True, t_e)
 
 
-@jit_inline
+@jit_phase
 def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer, dt) -> Powertrain:
     """The engine and clutch at the step's start: what the driven axle is joined to.
 
@@ -234,7 +234,7 @@ def wheel_engine_phase(p, tab, src, u, gearbox_in: Gearbox, upshift, shift_timer
     return Powertrain(link, gov_at_limit, mode, gear, ends, t_e)
 
 
-@jit_inline
+@jit_phase
 def shift_after_step(gearbox_in: Gearbox, upshift, pt: Powertrain, clutch_mode, shift_timer):
     """(upshift still running, shift timer) after the wheels' step: an upshift ends when its
     clutch has locked in the new gear, any shift when its phase said so (the timer then 0)."""

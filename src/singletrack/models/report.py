@@ -9,7 +9,7 @@ docs/model.md "The thesis variant"; docs/reference/equations.md#longitudinal-mot
 
 import math
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P, gear_ratio
 from ..physics import clutch, driveline, lateral, resistance, tyre
 from ..records import (
@@ -35,7 +35,7 @@ from .powertrain import clutch_capacity_phase, engine_mode_phase, engine_torque_
 from .road import road_friction_phase
 
 
-@jit_inline
+@jit_phase
 def thesis_clutch_mode(gear, pedal_eff):
     """The report's rigid clutch (eq. 1-1) as a shown state: open in neutral or with the pedal
     down, slipping part way, locked released."""
@@ -44,7 +44,7 @@ def thesis_clutch_mode(gear, pedal_eff):
     return CLUTCH_OPEN if pedal_eff >= 1.0 else (CLUTCH_SLIPPING if pedal_eff > 0.0 else CLUTCH_LOCKED)
 
 
-@jit_inline
+@jit_phase
 def slip_angles_phase(p, kin: Kinematics) -> PatchSlip:
     """Patch velocities and the report's small-angle slip angles on the velocity floor (eq. 3-1,
     docs/reference/equations.md#slip-angles)."""
@@ -68,7 +68,7 @@ def slip_angles_phase(p, kin: Kinematics) -> PatchSlip:
     )
 
 
-@jit_inline
+@jit_phase
 def peak_lateral_forces(p, mus):
     """Magic Formula peak D = mu F_z,static of each axle (docs/reference/equations.md#tyre-force) [N]."""
     mass = p[P.MASS]
@@ -77,7 +77,7 @@ def peak_lateral_forces(p, mus):
     return PerAxle(front=mus.mu_front * (mass * g * p[P.CG_B] / L), rear=mus.mu_rear * (mass * g * p[P.CG_A] / L))
 
 
-@jit_inline
+@jit_phase
 def friction_capacities(p, kin: Kinematics, grade, loads: AxleLoads, fb: BrakeForces, slip: PatchSlip, limits):
     """Static friction along x of each element (docs/reference/equations.md#brakes, #longitudinal-motion) and the
     sliding forces of locked axles, limits = (mu1 F_z1, mu2 F_z2)."""
@@ -114,7 +114,7 @@ def friction_capacities(p, kin: Kinematics, grade, loads: AxleLoads, fb: BrakeFo
     return FrictionCapacity(roll, cap1, cap2, s1x, s1y, s2x, s2y)
 
 
-@jit_inline
+@jit_phase
 def axle_lateral_forces(p, slip: PatchSlip, peaks, fb: BrakeForces, fc: FrictionCapacity):
     """Lateral axle forces: Magic Formula at the peaks (front, rear), or sliding when locked
     (docs/reference/equations.md#tyre-force): (fy1, fy2)."""
@@ -129,7 +129,7 @@ def axle_lateral_forces(p, slip: PatchSlip, peaks, fb: BrakeForces, fc: Friction
     return fy1, fy2
 
 
-@jit_inline
+@jit_phase
 def thesis_traction(p, gear, driven_locked, pedal_eff, t_e):
     """Traction force at the driven axle through the rigid clutch, T_cl = (1 - pedal) T_e
     (eq. 1-1), gearbox and final drive (docs/reference/equations.md#final-drive) [N]."""
@@ -141,7 +141,7 @@ def thesis_traction(p, gear, driven_locked, pedal_eff, t_e):
     )
 
 
-@jit_inline
+@jit_phase
 def longitudinal_motion(p, stuck, vx, cos_d, f_trac, grade, drag, friction_cap, dt) -> Longitudinal:
     """u' with stiction (docs/reference/equations.md#longitudinal-motion): m u' = F_x1 cos d + F_x2 - R,
     the friction elements (brakes, rolling resistance) holding a car at rest up to ``friction_cap``."""
@@ -167,7 +167,7 @@ def longitudinal_motion(p, stuck, vx, cos_d, f_trac, grade, drag, friction_cap, 
     return Longitudinal(udot_mps2=udot, vx_mps=vx_new, stuck=False, friction_n=fric)
 
 
-@jit_inline
+@jit_phase
 def applied_longitudinal_forces(p, share, limits, fb: BrakeForces, fc: FrictionCapacity, at_rest, f_trac):
     """Longitudinal axle forces that reach the road (docs/reference/equations.md#brakes, #longitudinal-motion):
     (fx1, fx2). share = friction force / its capacity."""
@@ -186,7 +186,7 @@ def applied_longitudinal_forces(p, share, limits, fb: BrakeForces, fc: FrictionC
     return fx1, fx2
 
 
-@jit_inline
+@jit_phase
 def evaluate(p, tab, c, x0, x, u, dt, y, advance):
     """The thesis variant's step (the report's model): outputs of the current row into ``y``
     and, with ``advance``, the next state into ``x``. The engine turns with the wheels, the

@@ -7,14 +7,14 @@ docs/reference/inputs-outputs.md#inputs, #outputs; docs/reference/equations.md#b
 loads); docs/model.md "Road friction per axle", "Limit balance". SI units: rad, m, N.
 """
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P
 from ..physics import brakes, load_transfer, resistance, road
 from ..records import AxleFriction, AxleLoads, Road, RoadFilters, RoadPose
 from ..signals import S, U
 
 
-@jit_inline
+@jit_phase
 def road_phase(p, src, u, dt) -> Road:
     """Grade, bank, the body's pose and the filtered road motion (docs/reference/inputs-outputs.md#inputs,
     #outputs).
@@ -66,7 +66,7 @@ def road_phase(p, src, u, dt) -> Road:
     return Road(grade_rad=grade, bank_rad=bank, pose=pose, filters=filters)
 
 
-@jit_inline
+@jit_phase
 def road_friction_phase(p, u) -> AxleFriction:
     """The road friction under each axle this step: the cockpit inputs
     road_friction_front / road_friction_rear, or the vehicle's where they are 0
@@ -76,7 +76,7 @@ def road_friction_phase(p, u) -> AxleFriction:
     return AxleFriction(mu_front=front, mu_rear=road.axle_friction(u[U.ROAD_FRICTION_REAR], mu))
 
 
-@jit_inline
+@jit_phase
 def loads_phase(p, vx, ax_prev, grade, bank, report) -> AxleLoads:
     """Axle loads from the previous step's a_x and the aero drag (docs/reference/equations.md#brakes);
     ``report``: the report's model, without grade, bank, lift and pitch moment in the loads."""
@@ -96,7 +96,7 @@ def loads_phase(p, vx, ax_prev, grade, bank, report) -> AxleLoads:
     return AxleLoads(fz_front_n=max(fz1, 0.0), fz_rear_n=max(fz2, 0.0), drag_n=drag)
 
 
-@jit_inline
+@jit_phase
 def lateral_transfers(p, fy_prev):
     """(Delta F_z front, rear) [N] from the tyres' side force of the previous step, as the
     longitudinal transfer uses the previous a_x (physics/load_transfer.py, docs/model.md

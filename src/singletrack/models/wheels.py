@@ -6,7 +6,7 @@ events -> road and loads -> engine and clutch -> brakes -> wheels and tyres -> e
 
 import math
 
-from .._jit import jit_inline
+from .._jit import jit_phase
 from ..params import P
 from ..records import Accelerations, Drivetrain, EngineState, PerAxle, StepFlags, WheelMeters
 from ..signals import CLUTCH_LOCKED, ENGINE_OFF, S, U
@@ -20,7 +20,7 @@ from .powertrain import engine_mode_phase, restart_phase, shift_after_step, upsh
 from .road import road_friction_phase
 
 
-@jit_inline
+@jit_phase
 def evaluate_wheels(p, tab, c, x0, x, u, dt, y, advance):
     """The default variant's step: wheel spin, transient slip, PAC2002 tyres, driver aids
     (``c``: ``tab`` as one row, a view the kernel makes once, where the PAC2002 coefficients are

@@ -175,9 +175,8 @@ def wheel_axles_phase(p, c, src, gear, mode, link: EngineLink, axle1: Axle, axle
     slip1, sk1 = slip_at_start(p, src, 0, axle1.v_cx_mps)
     slip2, sk2 = slip_at_start(p, src, 1, axle2.v_cx_mps)
     rear_driven = p[P.DRIVEN_REAR] > 0.5
-    driven_axle, driven_slip, free_axle, free_slip = (
-        (axle2, slip2, axle1, slip1) if rear_driven else (axle1, slip1, axle2, slip2)
-    )
+    driven_axle, driven_slip = (axle2, slip2) if rear_driven else (axle1, slip1)
+    free_axle, free_slip = (axle1, slip1) if rear_driven else (axle2, slip2)
     driven = driven_axle_step(p, c, gear, mode, link, driven_axle, driven_slip, dt)
     j_free = p[P.J_REAR] if free_axle.i_axle == 1 else p[P.J_FRONT]
     free = axle_slip_step(p, c, free_axle, free_slip, 0.0, j_free, dt)

@@ -503,6 +503,12 @@ else:
         pass
 
 
+def plain(func):
+    """``func`` as plain Python: how code outside the step runs a phase (:func:`jit_phase`),
+    which is compiled for the step only; its calls into compiled functions stay compiled."""
+    return getattr(func, "py_func", func)
+
+
 class Kernels:
     """One loop body compiled once per model step, each on first use (:func:`make_kernel`):
     ``kernels[model]`` is the kernel of model ``model`` (a key of ``models``), named

@@ -250,6 +250,7 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     resistance f F_z at the axle's load, and kappa' the relaxation equation's steady state, so
     omega r - v_cx = |v_cx| kappa'; the transient side force the PAC2002 force at the kinematic
     slip angle. No drive or brake torque: those act from the first step."""
+    from ._jit import plain
     from .models.axles import slip_damping
     from .models.road import loads_phase, road_friction_phase, road_phase
     from .params import T, tyre_offset
@@ -260,10 +261,10 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
     r = p[P.WHEEL_RADIUS]
     vx, vy, yaw_rate = x[S.VX], x[S.VY], x[S.YAW_RATE]
     # the step's own road and load phases (the step size only shapes the road filters, unused here)
-    road = road_phase.py_func(p, x, u0, 1.0)
-    loads = loads_phase.py_func(p, vx, x[S.AX_PREV], road.grade_rad, road.bank_rad, False)
+    road = plain(road_phase)(p, x, u0, 1.0)
+    loads = plain(loads_phase)(p, vx, x[S.AX_PREV], road.grade_rad, road.bank_rad, False)
     fzs = (loads.fz_front_n, loads.fz_rear_n)
-    friction = road_friction_phase.py_func(p, u0)
+    friction = plain(road_friction_phase)(p, u0)
     mus = (friction.mu_front, friction.mu_rear)
     delta = u0[U.STEERING_WHEEL] * p[P.DELTA_MAX]
     front = tyre.front_patch_velocity(vx, vy, yaw_rate, p[P.CG_A], delta)
@@ -288,7 +289,7 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
                 break
             keff -= (f0 - fx) * 1e-7 / (f1 - f0)
         fx = pac2002.axle_forces_tan(keff, 0.0, fz, mu, c, o)[0]
-        d, d_c = slip_damping.py_func(p, i, v, p[P.J_FRONT + i])
+        d, d_c = plain(slip_damping)(p, i, v, p[P.J_FRONT + i])
         kappa = keff * (1.0 + d_c * abs(v)) / (1.0 + d * abs(v))
         x[S.OMEGA_FRONT + i] = (v + abs(v) * kappa) / r
         x[S.KAPPA_FRONT + i] = kappa

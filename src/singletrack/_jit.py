@@ -440,12 +440,16 @@ if JIT_ENABLED:
         dispatcher.disable_compile()
 
     def jit_inline(func):
-        """A phase of the vehicle step: inlined into its caller at numba IR level, so the
+        """A small function of the step that plain Python calls too (a gear ratio, a track
+        projection): inlined by LLVM into its compiled callers (``alwaysinline``), so the
         step compiles to one function however it is split."""
         return _compile(func, fastmath=False, forceinline=True, _nrt=False)
 
     def jit_phase(func):
-        """A phase of a model's step: :func:`jit_inline`, callable from compiled code only."""
+        """A phase of a model's step (``models/``): :func:`jit_inline`, without the CPython
+        wrapper numba would build for each (nothing but the step calls a phase; code outside
+        it runs one as plain Python through :func:`plain`). Each wrapper is code to lower,
+        optimise and generate on a cold start."""
         return _compile(func, fastmath=False, forceinline=True, _nrt=False, no_cpython_wrapper=True)
 
     prange = numba.prange

@@ -273,6 +273,15 @@ class Axles(NamedTuple):
     sigma_kappa_rear_m: float
 
 
+class PatchVelocities(NamedTuple):
+    """Each axle's contact-patch velocity in its wheel's frame, along and across it."""
+
+    front_x_mps: float
+    front_y_mps: float
+    rear_x_mps: float
+    rear_y_mps: float
+
+
 class SlipAngles(NamedTuple):
     """The wheel model's slip angles (tangents), patch speeds along x and their floored sizes."""
 

@@ -25,6 +25,7 @@ from ..records import (
     FrictionTorques,
     Kinematics,
     LockedStep,
+    PatchVelocities,
     PerAxle,
     SlipAngles,
     TransientForce,
@@ -58,26 +59,28 @@ def tab_width(c):
 
 
 @jit_phase
+def patch_velocities(p, kin: Kinematics) -> PatchVelocities:
+    """Both axles' patch velocities at the step's start (docs/reference/equations.md#slip-angles),
+    for either model's slip angles."""
+    vfx, vfy = tyre.front_patch_velocity(kin.vx_mps, kin.vy_mps, kin.yaw_rate_radps, p[P.CG_A], kin.delta_rad)
+    vrx, vry = tyre.rear_patch_velocity(kin.vx_mps, kin.vy_mps, kin.yaw_rate_radps, p[P.CG_B])
+    return PatchVelocities(front_x_mps=vfx, front_y_mps=vfy, rear_x_mps=vrx, rear_y_mps=vry)
+
+
+@jit_phase
 def wheel_slip_angles(p, kin: Kinematics, dt) -> SlipAngles:
     """Patch velocities and slip angles of the default variant (docs/reference/equations.md#slip-angles),
     on the patch-speed floor from the PAC2002 cornering stiffness."""
-    vx = kin.vx_mps
-    vy = kin.vy_mps
-    yaw_rate = kin.yaw_rate_radps
-    delta = kin.delta_rad
-    a = p[P.CG_A]
-    b = p[P.CG_B]
-    vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
-    vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
-    floor1 = tyre.patch_speed_floor(p[P.C_ALPHA_F], dt, p[P.MASS], p[P.YAW_INERTIA], a)
-    floor2 = tyre.patch_speed_floor(p[P.C_ALPHA_R], dt, p[P.MASS], p[P.YAW_INERTIA], b)
-    v1 = max(abs(vfx), floor1)
-    v2 = max(abs(vrx), floor2)
+    v = patch_velocities(p, kin)
+    floor1 = tyre.patch_speed_floor(p[P.C_ALPHA_F], dt, p[P.MASS], p[P.YAW_INERTIA], p[P.CG_A])
+    floor2 = tyre.patch_speed_floor(p[P.C_ALPHA_R], dt, p[P.MASS], p[P.YAW_INERTIA], p[P.CG_B])
+    v1 = max(abs(v.front_x_mps), floor1)
+    v2 = max(abs(v.rear_x_mps), floor2)
     return SlipAngles(
-        tan_alpha_front=-vfy / v1,
-        tan_alpha_rear=-vry / v2,
-        v_cx_front_mps=vfx,
-        v_cx_rear_mps=vrx,
+        tan_alpha_front=-v.front_y_mps / v1,
+        tan_alpha_rear=-v.rear_y_mps / v2,
+        v_cx_front_mps=v.front_x_mps,
+        v_cx_rear_mps=v.rear_x_mps,
         v_eff_front_mps=v1,
         v_eff_rear_mps=v2,
     )

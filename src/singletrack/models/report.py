@@ -27,6 +27,7 @@ from ..records import (
     TyreForces,
 )
 from ..signals import CLUTCH_LOCKED, CLUTCH_OPEN, CLUTCH_SLIPPING, S, U
+from .axles import patch_velocities
 from .body import lateral_motion, sign
 from .brakes import brakes_phase
 from .events import boundary_phase
@@ -48,23 +49,18 @@ def thesis_clutch_mode(gear, pedal_eff):
 def slip_angles_phase(p, kin: Kinematics) -> PatchSlip:
     """Patch velocities and the report's small-angle slip angles on the velocity floor (eq. 3-1,
     docs/reference/equations.md#slip-angles)."""
-    vx = kin.vx_mps
-    vy = kin.vy_mps
-    yaw_rate = kin.yaw_rate_radps
-    delta = kin.delta_rad
-    a = p[P.CG_A]
-    b = p[P.CG_B]
-    vfx, vfy = tyre.front_patch_velocity(vx, vy, yaw_rate, a, delta)
-    vrx, vry = tyre.rear_patch_velocity(vx, vy, yaw_rate, b)
-    u_eff = tyre.velocity_floor(vx, p[P.FLOOR_MIN], p[P.FLOOR_END])
-    alpha1, alpha2 = tyre.slip_angles_small(vx, vy, yaw_rate, a, b, delta, u_eff)
+    v = patch_velocities(p, kin)
+    u_eff = tyre.velocity_floor(kin.vx_mps, p[P.FLOOR_MIN], p[P.FLOOR_END])
+    alpha1, alpha2 = tyre.slip_angles_small(
+        kin.vx_mps, kin.vy_mps, kin.yaw_rate_radps, p[P.CG_A], p[P.CG_B], kin.delta_rad, u_eff
+    )
     return PatchSlip(
         alpha_front_rad=alpha1,
         alpha_rear_rad=alpha2,
-        v_front_x_mps=vfx,
-        v_front_y_mps=vfy,
-        v_rear_x_mps=vrx,
-        v_rear_y_mps=vry,
+        v_front_x_mps=v.front_x_mps,
+        v_front_y_mps=v.front_y_mps,
+        v_rear_x_mps=v.rear_x_mps,
+        v_rear_y_mps=v.rear_y_mps,
     )
 
 

@@ -21,6 +21,7 @@ import numpy as np
 from ..params import Vehicle
 from ..physics import torque_converter
 from ..validation.theory import Car
+from .bicycle import bicycle_rk4
 from .intervals import Z95, covariance, effective_fraction, half_widths, linear_fit
 from .segments import (
     MIN_SPEED,
@@ -765,20 +766,6 @@ def simulate_bicycle(
     fx1 = d.fx1
     gb = 9.81 * np.sin(d.bank) if d.bank is not None else np.zeros_like(v)
     s1, s2 = sigma
-
-    def rhs(x, dl, u, fx, gs):
-        vy, r, f1, f2 = x
-        ss1 = cf * (dl - (vy + a * r) / u)
-        ss2 = cr * (-(vy - b * r) / u)
-        lag1, lag2 = (ss1, ss2) if s1 <= 0.0 else (f1, f2)
-        ff, fr = lag1 + fx * dl, lag2
-        df1 = (ss1 - f1) * u / s1 if s1 > 0.0 else 0.0 * f1
-        df2 = (ss2 - f2) * u / s2 if s2 > 0.0 else 0.0 * f2
-        return (ff + fr) / m - gs - u * r, (a * ff - b * fr) / jz, df1, df2, (ff + fr) / m - gs
-
-    def step(x, k, dt):
-        return x[0] + dt * k[0], x[1] + dt * k[1], x[2] + dt * k[2], x[3] + dt * k[3]
-
     u0, d0 = v[:, 0], delta[:, 0]
     a11, a12 = -(cf + cr) / (m * u0), -u0 - (a * cf - b * cr) / (m * u0)
     a21, a22 = -(a * cf - b * cr) / (jz * u0), -(a * a * cf + b * b * cr) / (jz * u0)
@@ -789,24 +776,10 @@ def simulate_bicycle(
     r = (-a11 * b2 + a21 * b1) / det
     f1 = cf * (d0 - (vy + a * r) / u0)
     f2 = cr * (-(vy - b * r) / u0)
-    nw, ns = v.shape
-    r_out, ay_out = np.empty((nw, ns)), np.empty((nw, ns))
-    h = d.dt
-    for k in range(ns):
-        k1 = rhs((vy, r, f1, f2), delta[:, k], v[:, k], fx1[:, k], gb[:, k])
-        r_out[:, k], ay_out[:, k] = r, k1[4]
-        if k == ns - 1:
-            break
-        dm, um = 0.5 * (delta[:, k] + delta[:, k + 1]), 0.5 * (v[:, k] + v[:, k + 1])
-        fm = 0.5 * (fx1[:, k] + fx1[:, k + 1])
-        gm = 0.5 * (gb[:, k] + gb[:, k + 1])
-        x = (vy, r, f1, f2)
-        k2 = rhs(step(x, k1, 0.5 * h), dm, um, fm, gm)
-        k3 = rhs(step(x, k2, 0.5 * h), dm, um, fm, gm)
-        k4 = rhs(step(x, k3, h), delta[:, k + 1], v[:, k + 1], fx1[:, k + 1], gb[:, k + 1])
-        vy, r, f1, f2 = (
-            xi + h / 6.0 * (q1 + 2 * q2 + 2 * q3 + q4) for xi, q1, q2, q3, q4 in zip(x, k1, k2, k3, k4, strict=False)
-        )
+    r_out, ay_out = np.empty(v.shape), np.empty(v.shape)
+    f64 = [np.ascontiguousarray(x, dtype=np.float64) for x in (delta, v, fx1, gb, vy, r, f1, f2)]
+    scalars = [float(x) for x in (m, jz, a, b, cf, cr, s1, s2, d.dt)]
+    bicycle_rk4(*f64, *scalars, r_out, ay_out)
     return r_out, ay_out
 
 

@@ -3,8 +3,10 @@ says nothing and its kernels are loaded, not compiled, and a corrupted cache fil
 one warning and compiled again (never a traceback on every run).
 
 One child process compiles into an empty cache folder of this test's own (the one cold compile of
-the suite, under a minute); a second child, on the same folder, must then find everything cached;
-a third finds the kernel's files corrupted, a fourth finds them rewritten."""
+the suite); a second child, on the same folder, must then find everything cached; a third finds
+the kernel's files corrupted, a fourth finds them rewritten. The children run the report's model
+(``variant="thesis"``): its kernels go through the same doors, notice and cache as the wheel
+model's and compile in a fraction of the time."""
 
 from __future__ import annotations
 
@@ -31,13 +33,13 @@ log.addHandler(Keep())
 log.setLevel(logging.INFO)
 import singletrack
 from singletrack.cli import main
-singletrack.Simulator()
+singletrack.Simulator(variant="thesis")
 print("RECORDS", repr(records))
 sys.stdout.flush()
 for _ in range(2):
-    assert main(["run", "test1", "--duration", "1", "--out", sys.argv[1]]) == 0
+    assert main(["run", "test1", "--duration", "1", "--variant", "thesis", "--out", sys.argv[1]]) == 0
 from singletrack.simulation import RUN_LOOP, SIMULATOR_STEP
-for kernel in (SIMULATOR_STEP["wheels"], RUN_LOOP["wheels"]):
+for kernel in (SIMULATOR_STEP["report"], RUN_LOOP["report"]):
     print("LOADED", kernel.__name__, sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()))
 """
 
@@ -66,15 +68,15 @@ def test_cold_start_says_it_once_then_loads_and_recovers_from_corrupt_files(tmp_
     cold = _child(cache, tmp_path / "out")
     assert cold.stderr.count(COMPILE_NOTICE) == 1, cold.stderr[-2000:]
     assert f"RECORDS [('singletrack', 'INFO', {COMPILE_NOTICE!r})]" in cold.stdout
-    assert _loaded(cold) == {"simulator_step__wheels": (0, 1), "run_loop__wheels": (0, 1)}, cold.stdout
+    assert _loaded(cold) == {"simulator_step__report": (0, 1), "run_loop__report": (0, 1)}, cold.stdout
     warm = _child(cache, tmp_path / "out")
     assert COMPILE_NOTICE not in warm.stderr, warm.stderr[-2000:]
     assert "RECORDS []" in warm.stdout
     # the second process compiles nothing: each kernel is one load from the cache
-    assert _loaded(warm) == {"simulator_step__wheels": (1, 0), "run_loop__wheels": (1, 0)}, warm.stdout
+    assert _loaded(warm) == {"simulator_step__report": (1, 0), "run_loop__report": (1, 0)}, warm.stdout
 
-    data = sorted(cache.rglob("simulation.simulator_step__wheels-*.nbc"))
-    index = sorted(cache.rglob("*.evaluate_wheels-*.nbi"))
+    data = sorted(cache.rglob("simulation.simulator_step__report-*.nbc"))
+    index = sorted(cache.rglob("report.evaluate-*.nbi"))
     assert data and index
     for path in data:
         blob = path.read_bytes()
@@ -84,10 +86,10 @@ def test_cold_start_says_it_once_then_loads_and_recovers_from_corrupt_files(tmp_
     broken = _child(cache, tmp_path / "out")
     discarded = [line for line in broken.stderr.splitlines() if "cache" in line and "discarded" in line]
     assert len(discarded) == 1, broken.stderr[-2000:]
-    assert _loaded(broken)["simulator_step__wheels"] == (0, 1)
+    assert _loaded(broken)["simulator_step__report"] == (0, 1)
     again = _child(cache, tmp_path / "out")  # the files were rewritten: loaded silently
     assert "discarded" not in again.stderr, again.stderr[-2000:]
-    assert _loaded(again)["simulator_step__wheels"] == (1, 0)
+    assert _loaded(again)["simulator_step__report"] == (1, 0)
 
 
 def test_no_notice_for_cached_kernels_or_without_jit(monkeypatch, capsys):

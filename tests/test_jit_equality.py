@@ -108,7 +108,7 @@ print("GRADE", road.grade_angle(0.3, 0.3, 0.0, 0.0, 3.0))
 
 _RUN_CHILD = r"""
 import singletrack
-r = singletrack.simulate("stop_and_go", dt=0.01)
+r = singletrack.simulate("stop_and_go", dt=0.01, variant="thesis")
 print("ROWS", len(r), float(r["vx_mps"][-1]))
 """
 
@@ -162,8 +162,9 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
         os.chmod(home_ro, 0o555)
         # both children at once:
         # 1. package read-only, home writable: a compiled function is cached under ~/.cache
-        # 2. package and home read-only (no cache location at all): the whole core compiles
-        #    (about 95 s of CPU) and runs as it does here
+        # 2. package and home read-only (no cache location at all): a whole run loop compiles
+        #    and runs as it does here (the report's model: the same loop and cache doors as
+        #    the wheel model's, compiled in a fraction of its time)
         procs = [
             subprocess.Popen(
                 [sys.executable, "-c", child],
@@ -184,7 +185,7 @@ def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
         assert cached, "numba did not fall back to the user cache folder"
         assert not list(pkgpath.rglob("*.nbi")), "cache files appeared in the read-only package"
         assert procs[1].returncode == 0, err2[-2000:]
-        here = singletrack.simulate("stop_and_go", dt=0.01)
+        here = singletrack.simulate("stop_and_go", dt=0.01, variant="thesis")
         assert out2.split() == ["ROWS", str(len(here)), repr(float(here["vx_mps"][-1]))], "bit for bit as here"
     finally:
         for dirpath, _dirnames, _filenames in os.walk(root):

@@ -137,6 +137,10 @@ CLIENT = textwrap.dedent(
         until(lambda: len(got["clock"]) >= stepped and len(got["imu"]) >= stepped and len(got["joints"]) >= stepped
               and len(got["tf"]) >= stepped)
     print(json.dumps({"client": got}), flush=True)
+    if plan.get("lockstep"):
+        # a node that stays until the lockstep bridge has stopped: the bridge hands its last
+        # samples over at once, instead of waiting out its timeouts on a subscriber that left
+        until(lambda: all(r.get_subscription_matched_status().current_count == 0 for r in rd.values()))
     """
 )
 

@@ -414,12 +414,15 @@ class Bridge:
         }
 
     def close(self) -> None:
-        """Let the subscribers have the last samples (reliable), then let the entities go."""
+        """Let the subscribers have the last samples (reliable; one second for all writers
+        together, not one each: a subscriber that left never acknowledges), then let the
+        entities go."""
         from cyclonedds.util import duration
 
+        deadline = time.monotonic() + ACK_WAIT_S
         for w in self.writers.values():
             try:
-                w.wait_for_acks(duration(seconds=1))
+                w.wait_for_acks(duration(seconds=max(deadline - time.monotonic(), 0.0)))
             except Exception:  # noqa: BLE001 - a subscriber gone is no reason to fail the exit
                 pass
         self.participant = None
@@ -432,6 +435,10 @@ class Bridge:
         if self.bag is not None:
             self.bag.close()
             self.bag = None
+
+
+#: How long a stopping bridge waits, in all, for its subscribers to acknowledge the last samples.
+ACK_WAIT_S = 1.0
 
 
 def run_bridge(cfg: BridgeConfig) -> dict:

@@ -64,17 +64,16 @@ SERIAL_TESTS = frozenset(
 #: to the workers first, so that no long file starts last and runs on alone at the end
 #: (`.ci/test` passes --no-loadscope-reorder, which would sort the files by their count of tests).
 LONG_FILES = (
-    "tests/test_compile_notice.py",
-    "tests/test_jit_equality.py",
     "tests/test_doc_blocks.py",
     "tests/test_drive_session.py",
     "tests/test_drive_view3d.py",
-    "tests/test_ros2.py",
     "tests/test_validation.py",
+    "tests/test_jit_equality.py",
+    "tests/test_compile_notice.py",
+    "tests/test_ros2.py",
     "tests/test_batch.py",
     "tests/test_cue_tune.py",
     "tests/test_cue_limits.py",
-    "tests/test_ros2_bag.py",
 )
 
 #: Files whose tests share no module fixture and together run longer than any other file (each

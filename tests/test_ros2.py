@@ -137,10 +137,11 @@ CLIENT = textwrap.dedent(
         until(lambda: len(got["clock"]) >= stepped and len(got["imu"]) >= stepped and len(got["joints"]) >= stepped
               and len(got["tf"]) >= stepped)
     print(json.dumps({"client": got}), flush=True)
-    if plan.get("lockstep"):
-        # a node that stays until the lockstep bridge has stopped: the bridge hands its last
-        # samples over at once, instead of waiting out its timeouts on a subscriber that left
-        until(lambda: all(r.get_subscription_matched_status().current_count == 0 for r in rd.values()))
+    if plan.get("done_file"):  # the harness stops the real-time bridge once this is there
+        open(plan["done_file"], "w").close()
+    # a node that stays until the bridge has stopped: the bridge hands its last samples over at
+    # once, instead of waiting out its timeouts on a subscriber that left
+    until(lambda: all(r.get_subscription_matched_status().current_count == 0 for r in rd.values()))
     """
 )
 
@@ -154,18 +155,26 @@ def run_in_netns(
     python: str = sys.executable,
 ) -> tuple[dict, dict]:
     """Bridge and client in one private network namespace; their JSON lines back. The
-    real-time bridge is stopped (SIGTERM: it prints its summary) once the client is done; a
-    lockstep one stops after its --duration (or when the client failed)."""
-    stop = '[ "$c" -eq 0 ] || kill "$p"; ' if "--lockstep" in bridge_args else 'kill -TERM "$p"; '
-
+    real-time bridge is stopped (SIGTERM: it prints its summary) once the client is done (it
+    has written ``done_file``, or it exited); a lockstep one stops after its --duration (or
+    when the client failed)."""
     client = tmp_path / "client.py"
     client.write_text(code)
+    start = f'{python} {client} "$(cat {tmp_path / "plan.json"})"'
+    if "--lockstep" in bridge_args:
+        run = f'{start}; c=$?; [ "$c" -eq 0 ] || kill "$p"; '
+    else:
+        done = tmp_path / "client_done"
+        plan = {**plan, "done_file": str(done)}
+        run = (
+            f'{start} & k=$!; while [ ! -e {done} ] && kill -0 "$k" 2>/dev/null; do sleep 0.02; done; '
+            'kill -TERM "$p"; wait "$k"; c=$?; '
+        )
     (tmp_path / "plan.json").write_text(json.dumps(plan))
     script = (
         "ip link set lo up; ip link set lo multicast on; "
         f"{BRIDGE} --json {bridge_args} & p=$!; "
-        f'{python} {client} "$(cat {tmp_path / "plan.json"})"; c=$?; '
-        f'{stop}wait "$p"; b=$?; exit $((c + b))'
+        f'{run}wait "$p"; b=$?; exit $((c + b))'
     )
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("CYCLONEDDS_URI", None)

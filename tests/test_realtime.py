@@ -329,7 +329,8 @@ def test_internal_clock_holds_the_car_while_held_inputs_come_and_not_after():
         assert len(held) > 50 and len({o["y"][Y.TIME_S] for o in held}) == 1
         # the held inputs stop: after the watchdog's timeout the pause ends and the safe stop runs
         wait_until(lambda: srv.stats.lost_steps > 0, 10.0, "the watchdog after the held inputs stop")
-        assert srv.stats.steps > steps
+        # the server counts the lost step just before it takes it: wait for the step, not a race
+        wait_until(lambda: srv.stats.steps > steps, 10.0, "the safe stop's steps")
         s.close()
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from log_helpers import LOG_HZ, coast_in_d_log
 from singletrack.cli import main  # noqa: E402
 from singletrack.fit.commands import run_fit  # noqa: E402
 from singletrack.fit.report import _set  # noqa: E402
@@ -28,7 +29,6 @@ BASE = "toyota_rav4_2017"
 #: the changed car: what the fit must find starting from the file's values
 CHANGE = {"mass": 1.08, "drag": 1.15, "ratio": 15.0, "engine": 0.92, "lky_front": 0.85, "lky_rear": 1.10}
 STEER_OFFSET_DEG, YAW_BIAS_DPS, AY_BIAS = 1.0, 0.3, -0.15
-LOG_HZ = 83.0
 
 
 #: the converter's lock-up held closed in every gear at every speed: the locked-gear fits are
@@ -194,8 +194,6 @@ def test_closed_throttle_drag_of_a_car_coasting_in_d_is_recovered(tmp_path):
     """A car whose closed-throttle drag is 1.8 times the file's coasts in D from 30 m/s (the
     box shifting down as it slows): the force balance finds the scale within its interval."""
     from singletrack.fit.estimators import FitResult, fit_coast_drag
-    from singletrack.fit.segments import to_grid
-    from singletrack.logs import read_log
 
     text = (resources.files("singletrack") / "data" / "vehicles" / f"{BASE}.toml").read_text("utf-8")
     base = load_vehicle(BASE)
@@ -212,19 +210,9 @@ def test_closed_throttle_drag_of_a_car_coasting_in_d_is_recovered(tmp_path):
         "initial": {"vx_mps": 30.0, "gear": 6},
     }
     res = simulate(scenario_from_dict(data, "<coast>"), vehicle=draggy)
-    rng = np.random.default_rng(7)
-    t = np.arange(0.0, res["time_s"][-1], 1.0 / LOG_HZ)
-    cols = {
-        "time_s": t,
-        "automatic_gear": np.full(t.size, 6.0),
-        "vx_mps": np.round(np.interp(t, res["time_s"], res["vx_mps"]) + rng.normal(0, 0.01, t.size), 3),
-        "engine_speed_rpm": np.interp(t, res["time_s"], res["engine_speed_rpm"]) + rng.normal(0, 3.0, t.size),
-        "engine_torque_nm": np.interp(t, res["time_s"], res["engine_torque_nm"]) + rng.normal(0, 1.5, t.size),
-    }
-    path = tmp_path / "coast.csv"
-    write_log(path, LogTable(list(cols), np.column_stack(list(cols.values()))))
+    coast = coast_in_d_log(tmp_path / "coast.csv", res, seed=7)
     result = FitResult()
-    fit_coast_drag([to_grid(read_log(path), "coast.csv")], Car.from_vehicle(base), result)
+    fit_coast_drag([coast], Car.from_vehicle(base), result)
     est = result.get("closed-throttle drag scale")
     assert est is not None, [r.text() for r in result.refusals]
     assert abs(est.value - 1.8) <= est.half and abs(est.value / 1.8 - 1.0) < 0.05, est.text()

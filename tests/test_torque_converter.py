@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import singletrack
+from log_helpers import coast_in_d_log
 from singletrack.errors import ParameterError
 from singletrack.params import P, load_vehicle, pack, vehicle_from_dict
 from singletrack.physics import torque_converter as tc
@@ -157,8 +158,6 @@ def test_the_fit_recovers_a_changed_overrun_k_factor_from_a_coast_of_the_model(t
 
     from singletrack.fit.estimators import FitResult, fit_converter
     from singletrack.fit.report import _set
-    from singletrack.fit.segments import to_grid
-    from singletrack.logs import LogTable, read_log, write_log
     from singletrack.validation.theory import Car
 
     text = (resources.files("singletrack") / "data" / "vehicles" / "toyota_rav4_2017.toml").read_text("utf-8")
@@ -173,20 +172,10 @@ def test_the_fit_recovers_a_changed_overrun_k_factor_from_a_coast_of_the_model(t
         "initial": {"vx_mps": 25.0},
     }
     res = singletrack.simulate(scenario_from_dict(data, "<coast>"), vehicle=soft)
-    rng = np.random.default_rng(3)
-    t = np.arange(0.5, res["time_s"][-1], 1.0 / 83.0)
-    cols = {
-        "time_s": t,
-        "automatic_gear": np.full(t.size, 6.0),
-        "vx_mps": np.round(np.interp(t, res["time_s"], res["vx_mps"]) + rng.normal(0, 0.01, t.size), 3),
-        "engine_speed_rpm": np.interp(t, res["time_s"], res["engine_speed_rpm"]) + rng.normal(0, 3.0, t.size),
-        "engine_torque_nm": np.interp(t, res["time_s"], res["engine_torque_nm"]) + rng.normal(0, 1.5, t.size),
-    }
-    path = tmp_path / "coast.csv"
-    write_log(path, LogTable(list(cols), np.column_stack(list(cols.values()))))
+    coast = coast_in_d_log(tmp_path / "coast.csv", res, seed=3, start_s=0.5)
     base = load_vehicle("toyota_rav4_2017")
     result = FitResult()
-    fit_converter([to_grid(read_log(path), "coast.csv")], base, Car.from_vehicle(base), result)
+    fit_converter([coast], base, Car.from_vehicle(base), result)
     est = result.get("converter overrun K-factor")
     assert est is not None, [r.text() for r in result.refusals]
     assert abs(est.value - 150.0) <= est.half and abs(est.value / 150.0 - 1.0) < 0.05, est.text()

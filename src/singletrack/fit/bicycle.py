@@ -2,29 +2,32 @@
 log (every residual of the least-squares search, every cross-validation fold), so its RK4
 loop runs in numba, one window after another, instead of one numpy call per operation.
 
-The arithmetic is the same, operation for operation, as a numpy loop over the samples with
-the windows as the arrays' axis would do (IEEE float64, no fast-math): the results are the
-same bits. The module imports nothing of the package but the compiler switch, so its cache
-entry survives edits of the model."""
+Its equations are the model's own, from their subsystem modules: the report's small-angle
+slip angles (eq. 1-28, 1-29, ``physics.tyre``) on linear tyres, and the single track's lateral
+and yaw motion (eq. 1-32, 1-33, ``physics.lateral``)."""
 
 from __future__ import annotations
 
 from .._jit import jit
+from ..physics import lateral, tyre
 
 
 @jit
 def _rhs(vy, r, f1, f2, dl, u, fx, gs, m, jz, a, b, cf, cr, s1, s2):
-    """(v_y', r', F_1', F_2', a_y) of one window at one instant: each axle's side force its
-    steady value (``s1`` <= 0) or lagging it on its relaxation length."""
-    ss1 = cf * (dl - (vy + a * r) / u)
-    ss2 = cr * (-(vy - b * r) / u)
+    """(v_y', r', F_1', F_2', a_y) of one window at one instant (``gs``: g sin(bank)): each
+    axle's side force its steady value (``s1`` <= 0) or lagging it on its relaxation length;
+    a_y the kinematic v_y' + u r."""
+    alpha1, alpha2 = tyre.slip_angles_small(u, vy, r, a, b, dl, u)
+    ss1 = cf * alpha1
+    ss2 = cr * alpha2
     if s1 <= 0.0:
         ff, fr = ss1 + fx * dl, ss2
     else:
         ff, fr = f1 + fx * dl, f2
     df1 = (ss1 - f1) * u / s1 if s1 > 0.0 else 0.0 * f1
     df2 = (ss2 - f2) * u / s2 if s2 > 0.0 else 0.0 * f2
-    return (ff + fr) / m - gs - u * r, (a * ff - b * fr) / jz, df1, df2, (ff + fr) / m - gs
+    vy_dot, r_dot = lateral.lateral_rates(m, jz, a, b, u, r, ff, fr, m * gs)
+    return vy_dot, r_dot, df1, df2, vy_dot + u * r
 
 
 @jit

@@ -759,18 +759,18 @@ def relaxation_lengths(car: Car) -> tuple[float, float]:
 
 
 def simulate_bicycle(
-    d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg, sigma=(0.0, 0.0), delay_s=0.0
+    d: LateralData, m, jz, a, b, cf, cr, ratio, offset_deg, sigma=(0.0, 0.0), delay_s=0.0, *, gravity
 ) -> tuple[np.ndarray, np.ndarray]:
     """Yaw rate and a_y of the linear single track over every window at once (RK4 on the
     log's grid, steering and speed linear between samples), each window from the steady
     state of its first sample; with ``sigma`` > 0 each axle's side force lags its steady value
     on sigma / u (Pacejka 2006, sec. 7.2), as the wheel model's does (docs/model.md); the hand
     wheel read ``delay_s`` late (:meth:`LateralData.steering`); a logged bank pulls the car
-    sideways with g sin(bank) as the model's does, and a_y is the kinematic v_y' + u r."""
+    sideways with ``gravity`` sin(bank) as the model's does, and a_y is the kinematic v_y' + u r."""
     delta = (d.steering(delay_s) - offset_deg) * DEG / ratio
     v = d.v
     fx1 = d.fx1
-    gb = 9.81 * np.sin(d.bank) if d.bank is not None else np.zeros_like(v)
+    gb = gravity * np.sin(d.bank) if d.bank is not None else np.zeros_like(v)
     s1, s2 = sigma
     u0, d0 = v[:, 0], delta[:, 0]
     a11, a12 = -(cf + cr) / (m * u0), -u0 - (a * cf - b * cr) / (m * u0)
@@ -838,7 +838,7 @@ def fit_lateral(grids: list[Grid], car: Car, m: float, result: FitResult, sensor
 
     def residual_blocks(theta, dd=d):
         ratio, off, br, bay, cf, cr, jz, delay = theta
-        r, ay = simulate_bicycle(dd, m, jz, car.a, car.b, cf, cr, ratio, off, lengths, delay)
+        r, ay = simulate_bicycle(dd, m, jz, car.a, car.b, cf, cr, ratio, off, lengths, delay, gravity=car.g)
         return (r + br * DEG - dd.r)[:, settle:], (ay + bay - dd.ay)[:, settle:]
 
     def weighted(theta, dd, sig):

@@ -33,7 +33,7 @@ try:
     address = first.split("listening on ")[1].split()[0]
     subprocess.run([*cli, "cockpit", "reverse", "--server", address, "--out", str(folder)], check=True, timeout=300)
 finally:
-    server.send_signal(signal.SIGINT)  # the server writes its summary and closes the log
+    server.send_signal(signal.SIGTERM)  # the server writes its summary and closes the log
     server.wait(timeout=60)
 
 meta = next(json.loads(line[len("# meta ") :]) for line in log.open() if line.startswith("# meta "))

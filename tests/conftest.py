@@ -9,7 +9,6 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 #: since carry ``@pytest.mark.slow`` themselves.
 SLOW_TESTS = frozenset(
     {
-        "tests/test_jit_equality.py::test_read_only_package_uses_user_cache_and_read_only_home_still_runs",
         "tests/test_batch.py::test_batch_traces_are_bit_identical_to_simulate_on_every_builtin_scenario",
         "tests/test_batch.py::test_dask_client_and_scheduler_address_give_the_same_results",
         "tests/test_batch.py::test_sweep_command_200_job_grid_dask_and_pool_identical",

@@ -40,11 +40,15 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 # ---------------------------------------------------------------------------- the page
 
+#: The server child's 1 kHz clock sleeps to each deadline instead of spinning its last 300 us:
+#: nothing here times the ticks, and the spin would hold a third of a core for the whole file.
+SLEEP_ONLY = ["--spin-us", "0"]
+
 
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("drive")
-    d = Drive(DriveConfig(port=0, device_file=str(tmp / "devices.json")))
+    d = Drive(DriveConfig(port=0, device_file=str(tmp / "devices.json"), server_args=SLEEP_ONLY))
     d.start()
     d.started = time.monotonic()
     yield d

@@ -20,11 +20,15 @@ WAIT_MS = 60_000
 GL_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 HUD_BOXES = ("#hud-laps", "#hud-map", "#hud-banners", "#hud-wheel", "#hud-dash", "#hud-info")
 
+#: The server child's 1 kHz clock sleeps to each deadline instead of spinning its last 300 us:
+#: nothing here times the ticks, and the spin would hold a third of a core for the whole file.
+SLEEP_ONLY = ["--spin-us", "0"]
+
 
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("view3d")
-    d = Drive(DriveConfig(port=0, device_file=str(tmp / "devices.json")))
+    d = Drive(DriveConfig(port=0, device_file=str(tmp / "devices.json"), server_args=SLEEP_ONLY))
     d.start()
     yield d
     d.close()
@@ -322,7 +326,7 @@ def test_the_3d_view_loads_under_the_pages_own_csp(drive, browser):
 @pytest.fixture(scope="module")
 def skidpad(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("view3d_skidpad")
-    d = Drive(DriveConfig(port=0, track="skidpad", device_file=str(tmp / "devices.json")))
+    d = Drive(DriveConfig(port=0, track="skidpad", device_file=str(tmp / "devices.json"), server_args=SLEEP_ONLY))
     d.start()
     yield d
     d.close()

@@ -5,19 +5,15 @@ is read at import). To keep it fast the drives run at dt = 0.01 s (the
 report's own step) over their full duration, and test1 also at dt = 1 ms
 over its first 25 s (drive-off, shifts, roll-out start).
 
-Also: the numba cache falls back when the package folder is read-only, and
-importing never fails because of the cache.
+The numba cache on a read-only package and home: the cold start's test
+(tests/test_compile_notice.py).
 """
 
 from __future__ import annotations
 
-import math
 import os
-import shutil
-import stat
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -97,97 +93,3 @@ def test_jit_switch_really_switches(plain_python):
     from singletrack import vehicle
 
     assert hasattr(vehicle.evaluate_wheels, "py_func")
-
-
-# ---- numba cache fallback --------------------------------------------------------------------
-
-_CACHE_CHILD = r"""
-from singletrack.physics import road
-print("GRADE", road.grade_angle(0.3, 0.3, 0.0, 0.0, 3.0))
-"""
-
-_RUN_CHILD = r"""
-import singletrack
-r = singletrack.simulate("stop_and_go", dt=0.01, variant="thesis")
-print("ROWS", len(r), float(r["vx_mps"][-1]))
-"""
-
-
-def _readonly_copy(root: Path) -> Path:
-    """A copy of the package (no __pycache__) with every folder and file read-only."""
-    pkg = root / "pkg" / "singletrack"
-    shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
-    for dirpath, _dirnames, filenames in os.walk(root / "pkg"):
-        for f in filenames:
-            os.chmod(os.path.join(dirpath, f), 0o444)
-        os.chmod(dirpath, 0o555)
-    return root / "pkg"
-
-
-def _child_env(home: Path, pythonpath: Path) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_") and k != "XDG_CACHE_HOME"}
-    env.update(HOME=str(home), PYTHONPATH=str(pythonpath), SINGLETRACK_JIT="1", PYTHONDONTWRITEBYTECODE="1")
-    return env
-
-
-def _as_unprivileged():
-    """Root ignores file modes: drop the capabilities that let it (the child
-    still runs as root, so it can reach the interpreter wherever it lives)."""
-    if os.geteuid() != 0:
-        return None
-    import ctypes
-
-    libc = ctypes.CDLL(None, use_errno=True)
-    PR_CAPBSET_DROP = 24
-    caps = (1, 2, 3)  # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH, CAP_FOWNER
-
-    def drop():
-        for cap in caps:
-            if libc.prctl(PR_CAPBSET_DROP, cap, 0, 0, 0) != 0:
-                raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP) failed")
-
-    return drop
-
-
-def test_read_only_package_uses_user_cache_and_read_only_home_still_runs():
-    root = Path(tempfile.mkdtemp(prefix="st_ro_"))
-    try:
-        os.chmod(root, 0o755)
-        pkgpath = _readonly_copy(root)
-        home = root / "home"
-        home.mkdir()
-        demote = _as_unprivileged()
-        home_ro = root / "home_ro"
-        home_ro.mkdir()
-        os.chmod(home_ro, 0o555)
-        # both children at once:
-        # 1. package read-only, home writable: a compiled function is cached under ~/.cache
-        # 2. package and home read-only (no cache location at all): a whole run loop compiles
-        #    and runs as it does here (the report's model: the same loop and cache doors as
-        #    the wheel model's, compiled in a fraction of its time)
-        procs = [
-            subprocess.Popen(
-                [sys.executable, "-c", child],
-                env=_child_env(h, pkgpath),
-                cwd=root,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-                text=True,
-                preexec_fn=demote,
-            )
-            for h, child in ((home, _CACHE_CHILD), (home_ro, _RUN_CHILD))
-        ]
-        # the limit only catches a hang, it times nothing
-        (out1, err1), (out2, err2) = [p.communicate(timeout=900) for p in procs]
-        assert procs[0].returncode == 0, err1[-2000:]
-        assert out1.split() == ["GRADE", repr(math.atan2(0.3, 3.0))]
-        cached = list((home / ".cache").rglob("*grade_angle*.nbi"))
-        assert cached, "numba did not fall back to the user cache folder"
-        assert not list(pkgpath.rglob("*.nbi")), "cache files appeared in the read-only package"
-        assert procs[1].returncode == 0, err2[-2000:]
-        here = singletrack.simulate("stop_and_go", dt=0.01, variant="thesis")
-        assert out2.split() == ["ROWS", str(len(here)), repr(float(here["vx_mps"][-1]))], "bit for bit as here"
-    finally:
-        for dirpath, _dirnames, _filenames in os.walk(root):
-            os.chmod(dirpath, stat.S_IRWXU)
-        shutil.rmtree(root, ignore_errors=True)

@@ -15,7 +15,7 @@ from extras_helpers import need
 from singletrack.cli import main
 from singletrack.errors import ParameterError
 from singletrack.motion.commands import cue_drive
-from singletrack.motion.cue import CUE_COLUMNS, E90_HEAD_POSITION_M, Cue, head_position
+from singletrack.motion.cue import CUE_COLUMNS, E90_HEAD_POSITION_M, Cue, CueSettings, head_position
 from singletrack.params import load_vehicle
 from singletrack.signals import N_INPUTS, OUTPUT_NAMES
 
@@ -134,6 +134,23 @@ def test_same_rows_same_cue_bit_for_bit():
     b = Cue(0.001).run(rows.copy())
     assert np.array_equal(a.view(np.uint64), b.view(np.uint64))
     assert np.abs(a[:, C["sway_m"]]).max() > 0.01
+
+
+def test_the_compiled_run_is_the_step_row_by_row_bit_for_bit():
+    """``Cue.run`` loops ``cue_step`` in one compiled kernel; ``Cue.step`` (the live server's
+    door) calls it once per row: the same cue to the bit, fresh and after a smooth reset, with
+    the limits and without, and the state left the same for the next row."""
+    rows = singletrack.simulate("test3").data[29000:33000]
+    for settings in (None, CueSettings(limits=False)):
+        whole, stepped = Cue(0.001, settings=settings), Cue(0.001, settings=settings)
+        for after_reset in (False, True):
+            a = whole.run(rows, after_reset=after_reset)
+            stepped.reset(smooth=after_reset)
+            b = np.array([stepped.step(np.ascontiguousarray(r)).copy() for r in rows])
+            assert np.array_equal(a.view(np.uint64), b.view(np.uint64))
+            assert np.array_equal(whole.s.view(np.uint64), stepped.s.view(np.uint64))
+            assert np.array_equal(whole.out, stepped.out)
+        assert np.abs(a[:, C["sway_m"]]).max() > 0.01
 
 
 def test_cue_bad_inputs_one_line(tmp_path, capsys):

@@ -529,6 +529,16 @@ def cue_limits(platform: Platform, w: WashoutParams) -> CueLimits:
     return CueLimits(min(w.tilt_angle_limit_deg, rig_tilt), rig_tilt, tuple(levels))
 
 
+@jit
+def cue_rows(c, geo, Ad, Bd, Cd, Dd, G, s, rows, table) -> None:
+    """``cue_step`` over consecutive output rows into ``table`` (one cue row each), in one
+    compiled loop: the same step as ``Cue.step``, without a call from Python per row."""
+    out = np.empty(table.shape[1])
+    for k in range(rows.shape[0]):
+        cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, rows[k], out)
+        table[k, :] = out
+
+
 def run_rows(cue, rows: np.ndarray, after_reset: bool = False) -> np.ndarray:
     """The cue table of consecutive output rows for any cue with ``reset(smooth=)`` and ``step``
     (the classical :class:`Cue` and the optimal ``MpcCue``): the rows checked first, then one
@@ -692,4 +702,11 @@ class Cue:
         """Cue rows for consecutive output rows, one ``step`` each (the rows checked first: a
         NaN would make every later row NaN), from a fresh state, or with ``after_reset`` from
         ``reset()`` of the cue so far (the next segment of a log, as the live server does)."""
-        return run_rows(self, rows, after_reset)
+        check_rows(rows)
+        self.reset(smooth=after_reset)
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        table = np.empty((rows.shape[0], N_CUE))
+        cue_rows(self.c, self.geo, self.Ad, self.Bd, self.Cd, self.Dd, self.G, self.s, rows, table)
+        if rows.shape[0]:
+            self.out[:] = table[-1]
+        return table

@@ -26,9 +26,10 @@ SLOW_TESTS = frozenset(
 
 #: Files whose tests time a real clock against the machine (the 1 kHz server, the browser
 #: page's stale controls, the session and stream timeouts): marked serial, and `.ci/test` runs
-#: them after the parallel part, alone on the machine, so another worker's load cannot starve
-#: them. A file whose tests only wait on a server, a browser, a lockstep bridge or a compile
-#: (each wait a condition with a generous hang guard) runs in the parallel part.
+#: them one after another at normal priority, beside the parallel part at the lowest CPU
+#: priority (SCHED_IDLE, nice 19), so another worker's load cannot starve them. A file whose
+#: tests only wait on a server, a browser, a lockstep bridge or a compile (each wait a
+#: condition with a generous hang guard) runs in the parallel part.
 SERIAL_FILES = frozenset(
     {
         "tests/test_drive_browser.py",

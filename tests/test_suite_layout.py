@@ -20,9 +20,15 @@ def test_every_listed_file_and_test_exists():
     assert not set(conftest.LONG_FILES) & conftest.SERIAL_FILES  # long files are parallel ones
 
 
-def test_ci_test_compiles_the_kernels_before_the_parallel_part():
+def test_ci_test_compiles_the_kernels_first_and_runs_the_clock_tests_above_the_rest():
+    """The warm-up ends before any test starts; the parallel part runs at the lowest CPU
+    priority, the real-clock (serial) part at normal priority beside it."""
     lines = [ln.strip() for ln in (ROOT / ".ci" / "test").read_text(encoding="utf-8").splitlines()]
     warm = next(i for i, ln in enumerate(lines) if ln.startswith("python tools/warm_cache.py"))
     waited = next(i for i, ln in enumerate(lines) if ln.startswith('wait_for "$warm"'))
     parallel = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "not serial" in ln)
-    assert warm < waited < parallel
+    serial = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "-m serial" in ln)
+    assert warm < waited < parallel < serial
+    assert lines[parallel].startswith("low ") and lines[parallel].endswith("&")
+    assert lines[serial].startswith("python -m pytest")
+    assert any(ln.startswith("chrt --idle 0 nice -n 19") for ln in lines)

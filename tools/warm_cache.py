@@ -52,6 +52,32 @@ def _batch() -> None:
         singletrack.simulate_many([Job(sc, dt=0.05)], executor=pool, traces=False)
 
 
+def _edges() -> None:
+    """The kernels of the doors beside the model's loop: the motion cue (classical and
+    optimal, as a run and live), a track's projection, the cockpit's and the FMU's input
+    samplers, and simulate_many on the report's model."""
+    import numpy as np
+
+    import singletrack
+    from singletrack.batch import Job
+    from singletrack.fmu.inputs import fmpy_inputs
+    from singletrack.motion.cue import Cue
+    from singletrack.motion.mpc import MpcCue
+    from singletrack.realtime.cockpit import scenario_inputs
+    from singletrack.simulation import PreparedRun
+    from singletrack.tracks import load_track
+
+    rows = singletrack.simulate("reverse", dt=0.01).data[:100]
+    Cue(0.01).run(rows)
+    Cue(0.01).step(np.ascontiguousarray(rows[0]))
+    MpcCue(0.01).run(rows[:10])
+    load_track("handling_circuit").project(0.0, 0.0)
+    sc = singletrack.load_scenario("reverse")
+    scenario_inputs(PreparedRun(sc, None, "default", 0.01))
+    fmpy_inputs(sc, dt=0.01)
+    singletrack.simulate_many([Job(sc, dt=0.05, variant="thesis")], executor="local", traces=False)
+
+
 def _gym(single: bool, counts: tuple[int, ...], option_sets: tuple[dict, ...]) -> None:
     try:
         import gymnasium
@@ -81,6 +107,7 @@ PARTS: dict[str, Callable[[], None]] = {
     "model": _model,
     "gym-single": lambda: _gym(True, (), (PLAIN,)),
     "batch": _batch,
+    "edges": _edges,
     "gym-by-wire": lambda: _gym(True, (2,), (BY_WIRE, PLAIN)),
     "gym-many": lambda: _gym(False, (64,), (PLAIN, BY_WIRE)),
 }

@@ -1,9 +1,10 @@
 """Random cockpit input sequences (hypothesis) never give NaN or inf, in both variants and at
 1 ms and 10 ms; a few invariants hold along the way (docs/reference/inputs-outputs.md#inputs, #outputs,
-docs/reference/equations.md#the-step)."""
+docs/reference/equations.md#the-step). Hypothesis derandomized, no example database: every run
+tries the same examples (and the listed ones that once failed)."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from singletrack import Simulator
@@ -31,6 +32,9 @@ def _value(sig):
     return st.one_of(st.floats(sig.lo, sig.hi), st.sampled_from([float(sig.lo), float(sig.hi)]))
 
 
+#: Every input at rest, the road's friction 1.
+_QUIET = {s.name: 1.0 if s.name.startswith("road_friction") else 0.0 for s in INPUTS}
+
 segment = st.tuples(st.fixed_dictionaries({s.name: _value(s) for s in INPUTS}), st.integers(1, 400))
 
 
@@ -56,7 +60,9 @@ def _check_run(variant, dt, segments):
             assert -1 <= out[IDX["gear"]] <= 6 and out[IDX["clutch_state"]] in (0.0, 1.0, 2.0)
 
 
-SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None
+)
 
 
 @SETTINGS
@@ -71,7 +77,7 @@ def test_random_cockpit_sequences_stay_finite_thesis(segments, dt):
     _check_run("thesis", dt, segments)
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20, deadline=None, derandomize=True, database=None)
 @given(
     v0=st.floats(-30.0, 60.0),
     vy0=st.floats(-10.0, 10.0),
@@ -80,6 +86,10 @@ def test_random_cockpit_sequences_stay_finite_thesis(segments, dt):
     variant=st.sampled_from(["default", "thesis"]),
     segments=st.lists(segment, min_size=1, max_size=4),
 )
+@example(  # the start state once divided a side speed by the smallest normal forward speed (inf)
+    v0=2.2250738585072014e-308, vy0=1.0, r0=0.0, gear=0, variant="default", segments=[(_QUIET, 1)]
+).via("a failure found in CI")
+@example(v0=-5e-324, vy0=-1.0, r0=0.0, gear=0, variant="default", segments=[(_QUIET, 1)]).via("the same, backwards")
 def test_random_initial_motion_stays_finite(v0, vy0, r0, gear, variant, segments):
     """Start moving (sliding, spinning, in any gear the speed allows) and keep driving at random."""
     from singletrack.errors import ScenarioError

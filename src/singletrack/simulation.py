@@ -244,6 +244,12 @@ def initial_state(
     return x
 
 
+#: The start state's side slip (tan of the slip angle) of a patch that slides sideways: the
+#: magic formula is flat there (90 deg), and the ratio of a sideways speed to a speed near zero
+#: would overflow.
+SIDEWAYS_TAN_SLIP = 1e6
+
+
 def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.ndarray) -> None:
     """Wheel speeds and transient slips of the wheel model at t = 0 (docs/model.md): each
     axle in its free-rolling balance, the PAC2002 tyre's F_x(kappa_eff) against the rolling
@@ -276,9 +282,13 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
         fz = fzs[i]
         o = tyre_offset(T.TYRE_FRONT if i == 0 else T.TYRE_REAR)
         mu = mus[i]
+        # a patch sliding sideways a million times faster than it rolls (or straight sideways):
+        # the force at 90 deg, where the curve is flat (and -v_cy / |v| would overflow)
+        sideways = abs(v_cy[i]) >= SIDEWAYS_TAN_SLIP * abs(v)
+        tan_slip = -math.copysign(SIDEWAYS_TAN_SLIP, v_cy[i]) if sideways else -v_cy[i] / abs(v)
         if v == 0.0:
-            if v_cy[i] != 0.0:  # a patch sliding straight sideways: the force at 90 deg, where the curve is flat
-                x[S.FY_FRONT + i] = pac2002.axle_forces_tan(0.0, -math.copysign(1e6, v_cy[i]), fz, mu, c, o)[1]
+            if v_cy[i] != 0.0:
+                x[S.FY_FRONT + i] = pac2002.axle_forces_tan(0.0, tan_slip, fz, mu, c, o)[1]
             continue
         fx = -math.copysign(f_roll * fz, v)
         keff = fx / p[P.C_KAPPA_F + i]
@@ -298,7 +308,7 @@ def free_rolling_wheels(p: np.ndarray, tab: np.ndarray, x: np.ndarray, u0: np.nd
         k = wheels.secant_stiffness(fx, keff, p[P.C_KAPPA_F + i])
         x[S.SIGMA_KAPPA_FRONT + i] = wheels.secant_relaxation_length(p[P.SIGMA_F + i], k, p[P.C_KAPPA_F + i])
         # the side force's steady state at the kinematic slip angle (no transient at t = 0)
-        x[S.FY_FRONT + i] = pac2002.axle_forces_tan(keff, -v_cy[i] / abs(v), fz, mu, c, o)[1]
+        x[S.FY_FRONT + i] = pac2002.axle_forces_tan(keff, tan_slip, fz, mu, c, o)[1]
 
 
 def resolve_run(scenario, vehicle, variant, dt):

@@ -57,6 +57,15 @@ SERIAL_TESTS = frozenset(
         "tests/test_track_elevation.py::test_the_drive_sends_the_road_heights_and_the_page_gets_them",
         "tests/test_ros2.py::test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it",
         "tests/test_ros2_bag.py::test_realtime_bag_closed_on_sigterm_has_every_publish_round",
+        # the drive's session: a 1 kHz server child whose silence for 2 s (SESSION_LOST_S) or the
+        # owner's for its session timeout starts a new session, and watchdogs of 0.1-0.3 s
+        "tests/test_drive_session.py::test_a_page_opened_10_s_after_start_drives_and_a_reload_drives_again",
+        "tests/test_drive_session.py::test_a_page_opened_after_a_closed_one_and_the_session_timeout_drives",
+        "tests/test_drive_session.py::test_a_second_tab_watches_and_takes_the_car_when_the_driver_leaves",
+        "tests/test_drive_session.py::test_a_session_the_server_ended_is_started_again_without_a_restart",
+        "tests/test_drive_session.py::test_an_ended_session_is_started_again_and_the_log_still_replays",
+        "tests/test_drive_session.py::test_a_dead_session_logs_one_refused_line_not_one_per_datagram",
+        "tests/test_drive_session.py::test_the_safe_stop_warning_only_once_the_owner_has_driven",
     }
 )
 
@@ -65,7 +74,6 @@ SERIAL_TESTS = frozenset(
 #: (`.ci/test` passes --no-loadscope-reorder, which would sort the files by their count of tests).
 LONG_FILES = (
     "tests/test_doc_blocks.py",
-    "tests/test_drive_session.py",
     "tests/test_drive_view3d.py",
     "tests/test_validation.py",
     "tests/test_jit_equality.py",
@@ -74,6 +82,7 @@ LONG_FILES = (
     "tests/test_batch.py",
     "tests/test_cue_tune.py",
     "tests/test_cue_limits.py",
+    "tests/test_drive_session.py",
 )
 
 #: Files whose tests share no module fixture and together run longer than any other file (each

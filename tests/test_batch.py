@@ -439,6 +439,34 @@ def test_sweep_command_csv_traces_and_errors(tmp_path, capsys):
     assert main(["sweep", str(spec), "--executor", "pool", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)]) == 2
 
 
+def test_a_local_cluster_that_stops_late_costs_a_warning_not_the_sweep(tmp_path, capsys, monkeypatch):
+    """On a loaded machine a local Dask cluster's close can time out after every job is in:
+    the table is written, the sweep succeeds, one line says what happened."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import singletrack.batch.commands as bc
+
+    class Client(ThreadPoolExecutor):
+        def close(self):
+            self.shutdown()
+
+    class LateCluster:
+        closed = False
+
+        def close(self):
+            LateCluster.closed = True
+            raise TimeoutError()
+
+    monkeypatch.setattr(bc, "_dask_client", lambda scheduler, workers: (Client(1), LateCluster()))
+    spec = tmp_path / "s.toml"
+    spec.write_text('scenario = "reverse"\ndt_s = 0.02\n[grid]\n"body.mass_kg" = [1400, 1600]\n')
+    assert main(["sweep", str(spec), "--quiet", "--out", str(tmp_path / "s.csv")]) == 0
+    err = capsys.readouterr().err
+    assert LateCluster.closed and err.count("\n") == 1
+    assert "the local Dask cluster did not stop cleanly (TimeoutError: no answer); every job's result is in" in err
+    assert read_table(tmp_path / "s.csv")["body.mass_kg"].tolist() == [1400.0, 1600.0]
+
+
 def test_sweep_without_dask_falls_back_to_the_process_pool(tmp_path, capsys, monkeypatch):
     import singletrack.batch.commands as bc
 

@@ -75,6 +75,22 @@ def _dask_client(scheduler: str | None, workers: int | None):
     return Client(cluster), cluster
 
 
+def close_dask(client, cluster) -> None:
+    """Close the sweep's Dask client and local cluster once every result is in. A cluster whose
+    worker processes stop late (a loaded machine: the nanny kills them after its own grace time,
+    then the close times out) costs a warning, not the finished sweep."""
+    try:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    except (TimeoutError, OSError) as exc:  # asyncio's TimeoutError is the builtin one
+        sys.stderr.write(
+            f"singletrack: the local Dask cluster did not stop cleanly ({type(exc).__name__}: {str(exc) or 'no answer'}); "
+            "every job's result is in\n"
+        )
+
+
 def cmd_sweep(args) -> int:
     from ..signals import OUTPUT_NAMES
     from ..simulation import compile_notice
@@ -147,12 +163,11 @@ def cmd_sweep(args) -> int:
             progress=progress,
             on_result=write_trace if folder is not None else None,
         )
-    finally:
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+    except BaseException:
+        close_dask(client, cluster)
+        raise
     path = write_table(table, out)
+    close_dask(client, cluster)
     print(f"wrote {path} ({len(results)} jobs)")
     if folder is not None:
         print(f"wrote {len(results)} traces to {folder}")

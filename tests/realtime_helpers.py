@@ -9,6 +9,11 @@ from contextlib import contextmanager
 
 from singletrack.realtime.server import Server, ServerConfig
 
+#: ``serve`` options for a drive's server child whose ticks nothing times: its 1 kHz clock
+#: sleeps to each deadline instead of spinning the last 300 us (a third of a core for as long
+#: as the drive runs).
+SLEEP_ONLY = ["--spin-us", "0"]
+
 
 @contextmanager
 def server_thread(**kw):

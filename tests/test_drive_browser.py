@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from extras_helpers import need, need_chromium
+from realtime_helpers import SLEEP_ONLY
 from realtime_helpers import wait_until as _wait_until
 from singletrack.drive.app import Drive, DriveConfig
 from singletrack.realtime import protocol as pr
@@ -28,7 +29,8 @@ G29 = "Logitech G29 Driving Force Racing Wheel (Vendor: 046d Product: c24f)"
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("drive")
-    d = Drive(DriveConfig(port=0, log=str(tmp / "drive.csv"), device_file=str(tmp / "devices.json")))
+    cfg = DriveConfig(port=0, log=str(tmp / "drive.csv"), device_file=str(tmp / "devices.json"), server_args=SLEEP_ONLY)
+    d = Drive(cfg)
     d.start()
     d.log_path = tmp / "drive.csv"
     yield d

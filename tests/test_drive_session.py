@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from extras_helpers import need, need_chromium
-from realtime_helpers import client_socket, server_thread
+from realtime_helpers import SLEEP_ONLY, client_socket, server_thread
 from realtime_helpers import wait_until as _wait_until
 from singletrack.drive.app import SESSION_LOST_S, Drive, DriveConfig
 from singletrack.realtime import protocol as pr
@@ -39,10 +39,6 @@ SRC = str(Path(__file__).resolve().parents[1] / "src")
 
 
 # ---------------------------------------------------------------------------- the page
-
-#: The server child's 1 kHz clock sleeps to each deadline instead of spinning its last 300 us:
-#: nothing here times the ticks, and the spin would hold a third of a core for the whole file.
-SLEEP_ONLY = ["--spin-us", "0"]
 
 
 @pytest.fixture(scope="module")

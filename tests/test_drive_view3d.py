@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from extras_helpers import need, need_chromium
-from realtime_helpers import wait_until
+from realtime_helpers import SLEEP_ONLY, wait_until
 from singletrack.drive.app import Drive, DriveConfig
 
 sync_api = need("playwright.sync_api", "test")
@@ -19,10 +19,6 @@ CHROMIUM = need_chromium()
 WAIT_MS = 60_000
 GL_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 HUD_BOXES = ("#hud-laps", "#hud-map", "#hud-banners", "#hud-wheel", "#hud-dash", "#hud-info")
-
-#: The server child's 1 kHz clock sleeps to each deadline instead of spinning its last 300 us:
-#: nothing here times the ticks, and the spin would hold a third of a core for the whole file.
-SLEEP_ONLY = ["--spin-us", "0"]
 
 
 @pytest.fixture(scope="module")

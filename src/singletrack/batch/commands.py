@@ -85,10 +85,9 @@ def close_dask(client, cluster) -> None:
         if cluster is not None:
             cluster.close()
     except (TimeoutError, OSError) as exc:  # asyncio's TimeoutError is the builtin one
-        sys.stderr.write(
-            f"singletrack: the local Dask cluster did not stop cleanly ({type(exc).__name__}: {str(exc) or 'no answer'}); "
-            "every job's result is in\n"
-        )
+        why = f"{type(exc).__name__}: {str(exc) or 'no answer'}"
+        msg = f"singletrack: the local Dask cluster did not stop cleanly ({why}); every job's result is in\n"
+        sys.stderr.write(msg)
 
 
 def cmd_sweep(args) -> int:

@@ -61,6 +61,17 @@ def sample_channel(times, values, start, end, hold, t, cursor):
     return values[cursor] + (values[cursor + 1] - values[cursor]) * (t - t0) / (t1 - t0), cursor
 
 
+@jit
+def sample_grid(times, values, offsets, hold, n_rows, dt, out):
+    """``out[k, c]`` = channel c at t = k * dt, k = 0 ... n_rows - 1, sampled as the run loop
+    samples it (the cockpit's and the FMU's input tables)."""
+    cursors = offsets[:-1].copy()
+    for k in range(n_rows):
+        t = k * dt
+        for c in range(out.shape[1]):
+            out[k, c], cursors[c] = sample_channel(times, values, offsets[c], offsets[c + 1], hold[c], t, cursors[c])
+
+
 def _run_loop_body(evaluate_model):
 
     def run_loop(model, state, channels, rows, dt, scale, out, carry, path):

@@ -13,23 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from singletrack._jit import jit
 from singletrack.errors import ScenarioError
 from singletrack.files import replaced_when_complete
 from singletrack.inputs import check_dt
 from singletrack.params import load_vehicle
 from singletrack.scenario import compile_channels, load_scenario
 from singletrack.signals import INPUT_NAMES, INTEGER_INPUTS, N_INPUTS
-from singletrack.simulation import DEFAULT_DT, check_run_size, n_rows_for, sample_channel
-
-
-@jit
-def _sample_grid(times, values, offsets, hold, n_rows, dt, out):
-    """out[k, c] = channel c at t_k = k * dt, exactly as run_loop samples it."""
-    for c in range(out.shape[1]):
-        cursor = offsets[c]
-        for k in range(n_rows):
-            out[k, c], cursor = sample_channel(times, values, offsets[c], offsets[c + 1], hold[c], k * dt, cursor)
+from singletrack.simulation import DEFAULT_DT, check_run_size, n_rows_for, sample_grid
 
 
 def fmpy_inputs(scenario, vehicle=None, dt: float | None = None) -> np.ndarray:
@@ -51,7 +41,7 @@ def fmpy_inputs(scenario, vehicle=None, dt: float | None = None) -> np.ndarray:
     check_run_size(n_rows, sc.source, width=2 * N_INPUTS + 1)
     ch = compile_channels(sc, veh)
     grid = np.empty((n_rows, N_INPUTS))
-    _sample_grid(ch.times, ch.values, ch.offsets, ch.hold, n_rows, step, grid)
+    sample_grid(ch.times, ch.values, ch.offsets, ch.hold, n_rows, step, grid)
     t = np.arange(n_rows) * step
     held = np.asarray([name in INTEGER_INPUTS for name in INPUT_NAMES])
     jumps = np.flatnonzero(np.any(grid[1:, held] != grid[:-1, held], axis=1)) + 1

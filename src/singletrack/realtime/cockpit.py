@@ -29,13 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .._jit import jit
 from ..errors import ScenarioError, SingletrackError
 from ..names import output_path
 from ..results import Result
 from ..scenario import inputs_at_start, load_scenario
 from ..signals import N_INPUTS
-from ..simulation import PreparedRun, sample_channel
+from ..simulation import PreparedRun, sample_grid
 from . import protocol as pr
 
 logger = logging.getLogger("singletrack.realtime")
@@ -45,21 +44,11 @@ class CockpitError(SingletrackError, RuntimeError):
     """The server did not answer, or answers for a different car."""
 
 
-@jit
-def sample_inputs(times, values, offsets, hold, n_rows, dt, out):
-    """Row k = the 16 cockpit inputs at t = k * dt, sampled like ``run_loop``."""
-    cursors = offsets[:-1].copy()
-    for k in range(n_rows):
-        t = k * dt
-        for c in range(out.shape[1]):
-            out[k, c], cursors[c] = sample_channel(times, values, offsets[c], offsets[c + 1], hold[c], t, cursors[c])
-
-
 def scenario_inputs(run: PreparedRun) -> np.ndarray:
     """(n_rows, 16) inputs the offline run applies, for sending."""
     ch = run.channels
     out = np.empty((run.n_rows, N_INPUTS))
-    sample_inputs(ch.times, ch.values, ch.offsets, ch.hold, run.n_rows, run.dt, out)
+    sample_grid(ch.times, ch.values, ch.offsets, ch.hold, run.n_rows, run.dt, out)
     return out
 
 

@@ -162,11 +162,9 @@ def cmd_sweep(args) -> int:
             progress=progress,
             on_result=write_trace if folder is not None else None,
         )
-    except BaseException:
+        path = write_table(table, out)  # before the cluster stops: a late stop cannot cost the table
+    finally:
         close_dask(client, cluster)
-        raise
-    path = write_table(table, out)
-    close_dask(client, cluster)
     print(f"wrote {path} ({len(results)} jobs)")
     if folder is not None:
         print(f"wrote {len(results)} traces to {folder}")

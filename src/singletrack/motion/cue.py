@@ -533,21 +533,19 @@ def cue_limits(platform: Platform, w: WashoutParams) -> CueLimits:
 def cue_rows(c, geo, Ad, Bd, Cd, Dd, G, s, rows, table) -> None:
     """``cue_step`` over consecutive output rows into ``table`` (one cue row each), in one
     compiled loop: the same step as ``Cue.step``, without a call from Python per row."""
-    out = np.empty(table.shape[1])
     for k in range(rows.shape[0]):
-        cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, rows[k], out)
-        table[k, :] = out
+        cue_step(c, geo, Ad, Bd, Cd, Dd, G, s, rows[k], table[k])
 
 
 def run_rows(cue, rows: np.ndarray, after_reset: bool = False) -> np.ndarray:
-    """The cue table of consecutive output rows for any cue with ``reset(smooth=)`` and ``step``
-    (the classical :class:`Cue` and the optimal ``MpcCue``): the rows checked first, then one
-    ``step`` each from a fresh state, or with ``after_reset`` from a smooth ``reset()``."""
+    """The cue table of consecutive output rows for any cue with ``reset(smooth=)`` and
+    ``fill_rows`` (the classical :class:`Cue` and the optimal ``MpcCue``): the rows checked
+    first, then one step each from a fresh state, or with ``after_reset`` from a smooth
+    ``reset()``."""
     check_rows(rows)
     cue.reset(smooth=after_reset)
     table = np.empty((rows.shape[0], N_CUE))
-    for k in range(rows.shape[0]):
-        table[k] = cue.step(np.ascontiguousarray(rows[k]))
+    cue.fill_rows(np.ascontiguousarray(rows, dtype=np.float64), table)
     return table
 
 
@@ -702,11 +700,11 @@ class Cue:
         """Cue rows for consecutive output rows, one ``step`` each (the rows checked first: a
         NaN would make every later row NaN), from a fresh state, or with ``after_reset`` from
         ``reset()`` of the cue so far (the next segment of a log, as the live server does)."""
-        check_rows(rows)
-        self.reset(smooth=after_reset)
-        rows = np.ascontiguousarray(rows, dtype=np.float64)
-        table = np.empty((rows.shape[0], N_CUE))
+        return run_rows(self, rows, after_reset)
+
+    def fill_rows(self, rows: np.ndarray, table: np.ndarray) -> None:
+        """``table[k]`` = the cue row of ``rows[k]`` (C-contiguous), from the state as it is, in
+        one compiled loop; the last row is left in ``out``, as ``step`` leaves it."""
         cue_rows(self.c, self.geo, self.Ad, self.Bd, self.Cd, self.Dd, self.G, self.s, rows, table)
         if rows.shape[0]:
             self.out[:] = table[-1]
-        return table

@@ -594,5 +594,10 @@ class MpcCue:
         with ``after_reset`` from ``reset()`` of the cue so far (as ``Cue.run``)."""
         return run_rows(self, rows, after_reset)
 
+    def fill_rows(self, rows: np.ndarray, table: np.ndarray) -> None:
+        """``table[k]`` = the cue row of ``rows[k]``, one ``step`` each (the QP is solved in Python)."""
+        for k in range(rows.shape[0]):
+            table[k] = self.step(rows[k])
+
 
 __all__ = ["MpcCue", "MpcSettings", "dare", "lqr", "C_THR"]

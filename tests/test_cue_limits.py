@@ -266,6 +266,7 @@ def test_inertial_frame_needs_less_surge_for_a_sustained_brake():
 def test_cue_translational_frame_flag_overrides_the_platform_file(tmp_path, capsys):
     """``cue --translational-frame`` beats the platform file's ``[washout] translational_frame``
     (both ways), reported in the summary; the inertial frame's table is Cue's with that setting."""
+    import dataclasses
     import json
 
     import singletrack
@@ -274,7 +275,9 @@ def test_cue_translational_frame_flag_overrides_the_platform_file(tmp_path, caps
 
     rig = tmp_path / "rig.toml"
     rig.write_text(BUILTIN.read_text().replace("[washout]\n", '[washout]\ntranslational_frame = "inertial"\n'))
-    assert main(["run", "test2", "--out", str(tmp_path), "--quiet"]) == 0
+    # test 2's first 40 s: the drive-off and the first ten seconds of its sine steer, where the
+    # car's frame and the inertial one part
+    assert main(["run", "test2", "--duration", "40", "--out", str(tmp_path), "--quiet"]) == 0
     csv = str(tmp_path / "test2.csv")
     for flag, want in ((None, "inertial"), ("car", "car"), ("inertial", "inertial")):
         out = tmp_path / f"cue_{flag}"
@@ -283,7 +286,8 @@ def test_cue_translational_frame_flag_overrides_the_platform_file(tmp_path, caps
         assert json.loads((out / "test2_cue.json").read_text())["translational_frame"] == want
     car = np.loadtxt(tmp_path / "cue_car" / "test2_cue.csv", delimiter=",", skiprows=1)
     inertial = np.loadtxt(tmp_path / "cue_inertial" / "test2_cue.csv", delimiter=",", skiprows=1)
-    rows = np.ascontiguousarray(singletrack.simulate("test2").data)
+    short = dataclasses.replace(singletrack.load_scenario("test2"), duration_s=40.0)
+    rows = np.ascontiguousarray(singletrack.simulate(short).data)
     direct = Cue(DT, rig, settings=CueSettings(translational_frame="car")).run(rows)
     assert np.array_equal(car, direct) and not np.allclose(car[:, C["surge_m"]], inertial[:, C["surge_m"]])
     capsys.readouterr()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -41,24 +42,40 @@ def _sh(cmd: str, cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess
     )
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("fmi", [2, 3])
-def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, fmi):
-    assert importlib.util.find_spec("scipy") is not None, "the point is a host environment with scipy"
-    env = _env(tmp_path)
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> Path:
+    """The documented commands' files, once for the file's tests: the FMI 2 and FMI 3 FMUs
+    (``car2.fmu``, ``car3.fmu``), test 1's inputs and its offline run at 10 ms."""
+    folder = tmp_path_factory.mktemp("built")
     r = _sh(
-        f"singletrack fmu build --fmi {fmi} --dt 0.01 -o car.fmu && "
+        "singletrack fmu build --fmi 2 --dt 0.01 -o car2.fmu && "
+        "singletrack fmu build --fmi 3 --dt 0.01 -o car3.fmu && "
         "singletrack fmu inputs test1 --dt 0.01 -o test1_inputs.csv && "
         "singletrack run test1 --dt 0.01 --out results --quiet",
-        tmp_path,
-        env,
+        folder,
+        _env(folder),
     )
     assert r.returncode == 0, r.stderr
+    return folder
+
+
+def _take(built: Path, fmi: int, tmp_path: Path) -> None:
+    """This test's own copy of the FMI ``fmi`` FMU as ``car.fmu`` (and the inputs) in ``tmp_path``."""
+    shutil.copyfile(built / f"car{fmi}.fmu", tmp_path / "car.fmu")
+    shutil.copyfile(built / "test1_inputs.csv", tmp_path / "test1_inputs.csv")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_simulate_exits_cleanly_with_scipy_installed(tmp_path, built, fmi):
+    assert importlib.util.find_spec("scipy") is not None, "the point is a host environment with scipy"
+    env = _env(tmp_path)
+    _take(built, fmi, tmp_path)
     from fmpy.util import read_csv
 
     from singletrack import Result
 
-    offline = Result.from_csv(tmp_path / "results" / "test1.csv")
+    offline = Result.from_csv(built / "results" / "test1.csv")
     for k in range(3):
         r = _sh(
             "fmpy simulate car.fmu --input-file test1_inputs.csv --output-interval 0.01 "
@@ -130,7 +147,7 @@ print("state_after_free %d %d %d" % state())
 
 @pytest.mark.slow
 @pytest.mark.parametrize("fmi", [2, 3])
-def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, fmi):
+def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, built, fmi):
     """The three causes of the abort at exit (docs/fmu.md), checked directly in a host that
     imported the FMU: (1) the slave module's globals hold exactly as many references as
     objects refer to them, counted against the interpreter's own referrer list (pythonfmu 0.7
@@ -142,8 +159,7 @@ def test_fmu_leaves_the_host_heap_and_libraries_as_they_were(tmp_path, fmi):
     then release it again in freed memory; once Python's exit handlers have run, before either
     of those, it must be empty."""
     env = _env(tmp_path)
-    r = _sh(f"singletrack fmu build --fmi {fmi} --dt 0.01 -o car.fmu", tmp_path, env)
-    assert r.returncode == 0, r.stderr
+    _take(built, fmi, tmp_path)
     setup = "fmu.setupExperiment(startTime=0.0)" if fmi == 2 else ""
     code = _PROBE.format(fmi=fmi, setup=setup)
     p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from .._jit import jit
 from ..errors import ParameterError
 
 N_STATES = 3  # every filter is padded to 3 states and 3 outputs
@@ -305,9 +306,17 @@ def _step_peak(a: bytes, n: int, b: bytes, c: bytes, d: float, dt: float) -> flo
     disc = discretise(ss, dt)
     slowest = float(np.min(np.abs(np.linalg.eigvals(A).real)))
     steps = int(math.ceil(60.0 / max(slowest, 1e-3) / dt))
-    x = np.zeros(N_STATES)
+    return float(held_step_peak(disc.Ad, disc.Bd, np.ascontiguousarray(disc.Cd[0]), d, min(steps, 200_000)))
+
+
+@jit
+def held_step_peak(Ad: np.ndarray, Bd: np.ndarray, c0: np.ndarray, d: float, steps: int) -> float:
+    """Largest ``|c0 x[k] + d|`` over ``steps`` samples of ``x[k+1] = Ad x[k] + Bd`` from
+    ``x[0] = 0`` (and ``|d|``): compiled, since a cue's limits sample six filters for up to
+    200 000 steps each (the products are numba's BLAS calls, bit for bit numpy's)."""
+    x = np.zeros(Ad.shape[0])
     peak = abs(d)
-    for _ in range(min(steps, 200_000)):
-        x = disc.Ad @ x + disc.Bd
-        peak = max(peak, abs(float(disc.Cd[0] @ x) + d))
+    for _ in range(steps):
+        x = Ad @ x + Bd
+        peak = max(peak, abs(c0 @ x + d))
     return peak

@@ -105,7 +105,7 @@ def check_steady_state(ctx: Context) -> CheckResult:
 
     def plot(plt):
         fig, axs = plt.subplots(1, 2, figsize=(10, 4))
-        vv = np.linspace(5.0, max(speeds) + 2.0, 200)
+        vv = np.linspace(5.0, max(speeds) + 2.0, 60)  # a smooth curve; each point is the Python reference tyre
         gr = np.array([car.steady_gains(v, car.resistance(v)) for v in vv])
         us = [r[1] for r in rows]
         axs[0].plot(us, [r[2] for r in rows], "o-", label="model")

@@ -91,7 +91,6 @@ def test_cue_of_a_server_log_csv_and_parquet_equals_the_run(tmp_path):
         for r in rows:
             log.row(0.0, 1, 0, np.zeros(N_INPUTS), r)
         log.close()
-    res.to_csv(tmp_path / "run.csv")
     np.savetxt(tmp_path / "run4000.csv", rows, delimiter=",", header=",".join(OUTPUT_NAMES), comments="", fmt="%.17g")
     ref = read_cue(cue_drive(tmp_path / "run4000.csv", out=tmp_path / "a", plot=False)[0])
     for name in ("log.csv", "log.parquet"):

@@ -122,3 +122,20 @@ def test_bad_washout_setting_is_one_line_naming_it():
         wo.WashoutParams(tilt_rate_limit_dps=-1).check()
     with pytest.raises(ParameterError, match=r"washout sway.w_rad_s = 0"):
         wo.WashoutParams(sway=wo.Axis(0.5, 0.0, 1.0, 0.2)).check()
+
+
+def test_step_peak_against_the_analytic_step_responses():
+    """``step_peak`` (the cue limits' compiled sampling loop) against closed forms: a first-order
+    lag 1/(s + a) rises to 1/a; a second-order w^2/(s^2 + 2 zeta w s + w^2) overshoots to
+    1 + exp(-pi zeta / sqrt(1 - zeta^2)); a first-order high-pass s/(s + a) peaks at once, |D| = 1."""
+    a = 2.0
+    lag = wo.StateSpace(np.array([[-a]]), np.array([1.0]), np.array([[1.0]]), np.array([0.0]))
+    assert wo.step_peak(lag) == pytest.approx(1.0 / a, rel=1e-12)
+    w, zeta = 2.0 * math.pi * 0.5, 0.3
+    A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    second = wo.StateSpace(A, np.array([0.0, w * w]), np.array([[1.0, 0.0]]), np.array([0.0]))
+    overshoot = 1.0 + math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta))
+    # exact samples every 10 ms: the sampled peak is within the curvature's w^2 (dt/2)^2 of the true one
+    assert overshoot - 0.5 * w * w * 0.005**2 * overshoot <= wo.step_peak(second) <= overshoot
+    highpass = wo.StateSpace(np.array([[-a]]), np.array([a]), np.array([[-1.0]]), np.array([1.0]))
+    assert wo.step_peak(highpass) == 1.0

@@ -5,6 +5,24 @@ from __future__ import annotations
 import json
 import socket
 
+#: An init script that caps the drive page's frames at 12 per second. Here the page's 3D view is
+#: drawn in software (SwiftShader: the machine has no GPU), which at the display's 60 frames per
+#: second keeps about one and a half cores busy for as long as a page is open. The tests that are
+#: not about the view's pictures open the page this way, as a slow machine would draw it: the
+#: page sends its controls and reads the telemetry on clocks of their own (drive.js), never per
+#: frame, so what those tests check does not depend on the frame rate.
+FRAME_CAP_SCRIPT = """
+(() => {
+  const raf = window.requestAnimationFrame.bind(window);
+  window.requestAnimationFrame = (draw) => {
+    const asked = performance.now();
+    return raf(function frame(now) {
+      if (now - asked >= 80) draw(now); else raf(frame);
+    });
+  };
+})();
+"""
+
 
 def open_stream(drive, tab: str, timeout_s: float = 10.0):
     """Open ``tab``'s event stream with the session token; (socket, its file, the hello event)."""

@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 
+from drive_helpers import FRAME_CAP_SCRIPT
 from extras_helpers import need, need_chromium
 from realtime_helpers import SLEEP_ONLY
 from realtime_helpers import wait_until as _wait_until
@@ -66,6 +67,7 @@ def open_driver(drive, browser, init_script=None):
     wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
     # Playwright's wait_for_function evaluates its string with eval, which the page's CSP forbids
     context = browser.new_context(viewport={"width": 1280, "height": 800}, bypass_csp=True)
+    context.add_init_script(FRAME_CAP_SCRIPT)
     if init_script:
         context.add_init_script(init_script)
     page = context.new_page()

@@ -9,6 +9,7 @@ import http.client
 import numpy as np
 import pytest
 
+from drive_helpers import FRAME_CAP_SCRIPT
 from extras_helpers import need, need_chromium
 from realtime_helpers import SLEEP_ONLY, wait_until
 from singletrack.drive.app import Drive, DriveConfig
@@ -42,6 +43,7 @@ def open_page(drive, browser, width=1280, height=800):
     """A tab that drives the car, its 3D view and HUD up."""
     wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
     context = browser.new_context(viewport={"width": width, "height": height}, bypass_csp=True)
+    context.add_init_script(FRAME_CAP_SCRIPT)
     page = context.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))

@@ -264,8 +264,8 @@ def check_step_steer(ctx: Context) -> CheckResult:
     vx = float(np.mean(res["vx_mps"][t >= t0]))
     t50 = t0 + 0.5 * ramp
     m_tr, m_tp, m_os = step_metrics(t, r, r_ss, t50)
-    tt = np.arange(0.0, t_end, 1e-4)
-    dd = np.interp(tt, [0.0, t0, t0 + ramp], [0.0, 0.0, delta])
+    tt = np.arange(t0 - 0.5, t_end, 1e-4)  # the linear car at rest until the steer starts at t0
+    dd = np.interp(tt, [t0, t0 + ramp], [0.0, delta])
     rr = car.yaw_response(vx, tt, dd, car.resistance(vx))
     g_ref, _ = car.steady_gains(vx, car.resistance(vx))
     r_tr, r_tp, r_os = step_metrics(tt, rr, g_ref * delta, t50)

@@ -36,6 +36,9 @@ from singletrack.signals import INPUT_NAMES, OUTPUT_NAMES, U, Y
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOOD_S = 10.0
+#: The flood's datagrams per millisecond: fifty inputs for each step of the 1 kHz loop. (Sent
+#: without a pause, one client kept two cores busy for the 10 s, the server's and its own.)
+FLOOD_PER_MS = 50
 # Independent header layout from docs/protocol.md: magic, version, kind, seq, flags, layout, count.
 HEAD = struct.Struct("<4sHHIIII")
 IN_FMT = struct.Struct("<4sHHIIII16d")  # 16 inputs: docs/protocol.md, 152 bytes
@@ -506,13 +509,14 @@ def test_flood_of_valid_datagrams_for_10_s():
         sent = 0
         t_end = time.monotonic() + FLOOD_S
         while time.monotonic() < t_end:
-            for _ in range(50):
+            for _ in range(FLOOD_PER_MS):
                 sent += 1
                 try:
                     s.sendto(make_input(sent, u), proc.address)
                 except BlockingIOError:
                     pass
             _drain(s, outs)
+            time.sleep(0.001)
         final = sent + 1
         got_final = None
         for _ in range(200):  # the loop is alive and answers the newest input

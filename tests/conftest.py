@@ -19,7 +19,7 @@ SLOW_TESTS = frozenset(
         "tests/test_realtime.py::test_cli_serve_and_cockpit_reproduce_run_byte_for_byte",
         "tests/test_realtime.py::test_internal_clock_loop_keeps_running_through_malformed_datagrams",
         "tests/test_validation.py::test_report_has_the_table_and_one_readable_figure_per_check",
-        "tests/test_validation.py::test_quick_battery_passes_on_the_default_car",
+        "tests/test_validation.py::test_the_battery_passes_on_the_default_car",
     }
 )
 

@@ -1,6 +1,13 @@
-"""The validation battery (``singletrack validate --quick``), its references, and the path driver."""
+"""The validation battery (``singletrack validate``), its references, and the path driver.
 
+The full battery runs once for the file (the default car at 1 ms, as the docs' tables show it):
+its checks must pass, and the docs' generated figures must be what it and the code give
+(``tools/doc_figures.py --check`` on this run, instead of a second run of the battery in a
+process of its own). ``--quick`` runs through the command's tests below."""
+
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,24 +22,26 @@ from singletrack.validation.core import Metric
 from singletrack.validation.dlc import DoubleLaneChange
 from singletrack.validation.report import write_report
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 @pytest.fixture(scope="module")
-def quick_battery():
-    return run_battery(quick=True)
+def battery():
+    return run_battery()
 
 
 # ---- the battery -------------------------------------------------------------------------------
 
 
-def test_quick_battery_passes_on_the_default_car(quick_battery):
+def test_the_battery_passes_on_the_default_car(battery):
     failed = [
         f"{c.key}: {m.name} ref {m.reference_text()} measured {m.measured_text()} tol {m.tolerance_text()}"
-        for c in quick_battery
+        for c in battery
         for m in c.metrics
         if not m.advisory and not m.passed
     ]
     assert not failed, "\n".join(failed)
-    keys = {c.key for c in quick_battery}
+    keys = {c.key for c in battery}
     assert keys == {
         "steady_state",
         "understeer",
@@ -59,20 +68,28 @@ def test_quick_battery_passes_on_the_default_car(quick_battery):
     }
 
 
-def test_every_check_has_a_reference_a_justified_tolerance_and_numbers(quick_battery):
-    for c in quick_battery:
+def test_the_docs_figures_are_what_this_battery_and_the_code_give(battery, capsys):
+    """What ``.ci/checks`` runs as ``python tools/doc_figures.py --check``, on this file's battery."""
+    spec = importlib.util.spec_from_file_location("doc_figures", ROOT / "tools" / "doc_figures.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    assert tool.main(["--check"], battery=battery) == 0, capsys.readouterr().err
+
+
+def test_every_check_has_a_reference_a_justified_tolerance_and_numbers(battery):
+    for c in battery:
         assert c.reference and c.justification and c.metrics, c.key
         for m in c.metrics:
             assert math.isfinite(m.measured), (c.key, m.name)
             assert m.tolerance >= 0.0
 
 
-def test_report_has_the_table_and_one_readable_figure_per_check(quick_battery, tmp_path):
-    md, ht = write_report(quick_battery, tmp_path, {"vehicle": "test"})
+def test_report_has_the_table_and_one_readable_figure_per_check(battery, tmp_path):
+    md, ht = write_report(battery, tmp_path, {"vehicle": "test"})
     text = md.read_text(encoding="utf-8")
     assert "| check | quantity | reference | measured | tolerance | result |" in text
     page = ht.read_text(encoding="utf-8")
-    for c in quick_battery:
+    for c in battery:
         png = tmp_path / f"{c.key}.png"
         assert png.is_file() and png.stat().st_size > 10_000, c.key
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

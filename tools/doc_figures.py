@@ -104,6 +104,11 @@ def _vehicle_table() -> str:
     return "\n\n" + "\n".join(rows) + "\n\n"  # blank lines: the table is no part of the comments
 
 
+#: The full battery's results when the caller ran it already (``main(battery=...)``: the test
+#: suite runs it once for its own checks and for this comparison).
+_GIVEN_BATTERY: list = []
+
+
 @functools.cache
 def _battery_rows() -> tuple[tuple[str, str, str, str, str, str], ...]:
     """The full validation battery's summary rows (check, quantity, reference, measured,
@@ -111,7 +116,7 @@ def _battery_rows() -> tuple[tuple[str, str, str, str, str, str], ...]:
     from singletrack.validation import run_battery
     from singletrack.validation.report import summary_rows
 
-    return tuple(summary_rows(run_battery()))
+    return tuple(summary_rows(_GIVEN_BATTERY[0] if _GIVEN_BATTERY else run_battery()))
 
 
 def _validation_table() -> str:
@@ -197,7 +202,12 @@ def targets():
             yield path, rewrite(text, str(path.relative_to(ROOT)))
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, battery: list | None = None) -> int:
+    """The command; ``battery``: the results of a full ``run_battery()`` on the default car at
+    1 ms that the caller has already (else the battery runs here)."""
+    if battery is not None:
+        _GIVEN_BATTERY[:] = [battery]
+        _battery_rows.cache_clear()
     return write_or_check("doc_figures.py", __doc__.splitlines()[0], targets, argv)
 
 

@@ -7,10 +7,12 @@ import socket
 
 #: An init script that caps the drive page's frames at 12 per second. Here the page's 3D view is
 #: drawn in software (SwiftShader: the machine has no GPU), which at the display's 60 frames per
-#: second keeps about one and a half cores busy for as long as a page is open. The tests that are
-#: not about the view's pictures open the page this way, as a slow machine would draw it: the
-#: page sends its controls and reads the telemetry on clocks of their own (drive.js), never per
-#: frame, so what those tests check does not depend on the frame rate.
+#: second keeps about one and a half cores busy for as long as a page is open. The browser tests
+#: open the page this way, as a slow machine would draw it: the page sends its controls and
+#: reads the telemetry on clocks of their own (drive.js), never per frame, and the 3D view's
+#: tests judge frames the page renders when asked (``singletrack.view3d.probe``), so what they
+#: check does not depend on the frame rate. (``benchmarks/drive_latency.py`` measures the page
+#: at its full frame rate.)
 FRAME_CAP_SCRIPT = """
 (() => {
   const raf = window.requestAnimationFrame.bind(window);

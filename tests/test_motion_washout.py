@@ -16,7 +16,6 @@ from singletrack.motion import washout as wo
 from singletrack.motion.cue import CUE_COLUMNS, Cue
 from singletrack.validation.motion_checks import filter_errors, sustained_force_cue
 
-signal = need("scipy.signal", "test")
 linalg = need("scipy.linalg", "test")
 DT = 0.001
 COL = {n: i for i, n in enumerate(CUE_COLUMNS)}
@@ -57,6 +56,7 @@ def test_expm_matches_scipy():
 def test_discrete_step_equals_continuous(make, num, den, output):
     d = wo.discretise(make(), DT)
     t = np.arange(0.0, 20.0, DT)
+    signal = need("scipy.signal", "test")  # here, not at collection: its import takes about 2 s
     _, ref = signal.step(signal.lti(num, den), T=t)
     y = run_discrete(d, np.ones(t.size), output)
     if output == 2:  # a biproper filter: compare after the initial jump, where lsim samples at t = 0+

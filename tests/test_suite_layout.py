@@ -21,14 +21,49 @@ def test_every_listed_file_and_test_exists():
 
 
 def test_ci_test_compiles_the_kernels_first_and_runs_the_clock_tests_above_the_rest():
-    """The warm-up ends before any test starts; the parallel part runs at the lowest CPU
-    priority, the real-clock (serial) part at normal priority beside it."""
+    """The clock (serial) tests start once the warm-up says their kernels are cached, at normal
+    priority; the parallel part only once the whole warm-up has ended, at the lowest CPU priority."""
     lines = [ln.strip() for ln in (ROOT / ".ci" / "test").read_text(encoding="utf-8").splitlines()]
     warm = next(i for i, ln in enumerate(lines) if ln.startswith("python tools/warm_cache.py"))
-    waited = next(i for i, ln in enumerate(lines) if ln.startswith('wait_for "$warm"'))
+    ready = next(i for i, ln in enumerate(lines) if ln.startswith('while [ ! -e "$ready" ]'))
+    waited = next(i for i, ln in enumerate(lines) if ln.startswith('wait_for "$warm" warm_cache || status=1'))
     parallel = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "not serial" in ln)
     serial = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "-m serial" in ln)
-    assert warm < waited < parallel < serial
+    assert '--lanes --ready "$ready"' in lines[warm]
+    assert warm < ready < serial < waited < parallel
     assert lines[parallel].startswith("low ") and lines[parallel].endswith("&")
-    assert lines[serial].startswith("python -m pytest")
+    assert lines[serial].startswith("python -m pytest") and lines[serial].endswith("&")
     assert any(ln.startswith("chrt --idle 0 nice -n 19") for ln in lines)
+
+
+def test_the_warm_up_says_ready_after_the_clock_tests_kernels_and_lowers_the_rest(tmp_path, monkeypatch):
+    """``warm_cache.py --lanes --ready FILE``: the model here first, FILE written once the clock
+    tests' part has ended (before the gym's second lanes start), every other lane at the lowest
+    priority, the gym's single-car part before the gym parts that call it."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("warm_cache", ROOT / "tools" / "warm_cache.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    ready = tmp_path / "ready"
+    events = []
+
+    class Lane:
+        def __init__(self, name, low):
+            self.name = name
+            events.append(("start", name, low, ready.exists()))
+
+        def wait(self):
+            events.append(("end", self.name))
+            return 0
+
+    monkeypatch.setattr(tool, "warm", lambda parts: events.append(("here", *parts)))
+    monkeypatch.setattr(tool, "_lane", Lane)
+    assert tool.warm_in_lanes(ready) == 0 and ready.is_file()
+    assert events[0] == ("here", "model")
+    starts = {e[1]: e for e in events if e[0] == "start"}
+    assert set(starts) == set(tool.PARTS) - {"model"}
+    assert [name for name, (_, _, low, _) in starts.items() if not low] == [tool.CLOCK_PART]
+    assert events.index(("end", tool.CLOCK_PART)) < events.index(("end", tool.GYM_FIRST))
+    for name in ("gym-by-wire", "gym-many"):
+        assert events.index(("end", tool.GYM_FIRST)) < events.index(starts[name]) and starts[name][3]

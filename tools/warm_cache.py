@@ -7,8 +7,13 @@ once, so that the workers and the timed tests only load from the cache. Only the
 used, so the list keeps working whatever the kernels look like inside.
 
     python tools/warm_cache.py           # all parts, one after the other, in this process
-    python tools/warm_cache.py --lanes   # the model first, then the other parts side by side,
-                                         # one process each (numba compiles on one core)
+    python tools/warm_cache.py --lanes [--ready FILE]
+                                         # the model first, then the other parts side by side,
+                                         # one process each (numba compiles on one core); FILE
+                                         # written once what the clock tests use is cached
+
+With ``--lanes`` the parts the clock tests do not use compile at the lowest CPU priority, so
+that the clock tests ``.ci/test`` starts on ``--ready`` are not slowed by them.
 
 A few seconds on a warm cache; a few minutes cold (the gym's kernels are the largest).
 """
@@ -111,8 +116,11 @@ PARTS: dict[str, Callable[[], None]] = {
     "gym-by-wire": lambda: _gym(True, (2,), (BY_WIRE, PLAIN)),
     "gym-many": lambda: _gym(False, (64,), (PLAIN, BY_WIRE)),
 }
-#: --lanes: these first, in this process (what every lane calls), then the rest side by side.
-FIRST = ("model", "gym-single")
+#: What the tests that time a real clock use beside the model (the cue, the cockpit's and the
+#: tracks' kernels): ``--ready FILE`` is written once it and the model are in the cache.
+CLOCK_PART = "edges"
+#: --lanes: the gym's single-car kernels before the other gym parts, which call them.
+GYM_FIRST = "gym-single"
 
 
 def warm(parts=tuple(PARTS), log=print) -> None:
@@ -125,21 +133,44 @@ def warm(parts=tuple(PARTS), log=print) -> None:
         log(f"warm_cache: {name} ({time.perf_counter() - t0:.0f} s)")
 
 
-def warm_in_lanes() -> int:
-    """FIRST here, then each other part in a process of its own, all at once."""
-    warm(FIRST)
-    rest = [name for name in PARTS if name not in FIRST]
-    procs = [subprocess.Popen([sys.executable, __file__, "--part", name]) for name in rest]
-    return max(p.wait() for p in procs)
+def _lowest_priority() -> None:
+    """This process at nice 19 and SCHED_IDLE (.ci/test's ``low``), where the system has them."""
+    os.nice(19)
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+
+
+def _lane(name: str, low: bool) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, "--part", name], preexec_fn=_lowest_priority if low else None)
+
+
+def warm_in_lanes(ready: Path | None = None) -> int:
+    """The model here; then the clock tests' part beside the others (those at the lowest
+    priority), each in a process of its own; ``ready`` written once the clock tests' part is done."""
+    warm(("model",))
+    clock = _lane(CLOCK_PART, low=False)
+    gym_first = _lane(GYM_FIRST, low=True)
+    others = [
+        _lane(name, low=True) for name in PARTS if name not in ("model", CLOCK_PART) and not name.startswith("gym")
+    ]
+    status = clock.wait()
+    if ready is not None:
+        ready.write_text("the model's and the clock tests' kernels are in the cache\n", encoding="utf-8")
+    status = max(status, gym_first.wait())
+    others += [_lane(name, low=True) for name in PARTS if name.startswith("gym") and name != GYM_FIRST]
+    return max(status, *(p.wait() for p in others))
 
 
 if __name__ == "__main__":
     args = sys.argv[1:]
     if args == ["--lanes"]:
         sys.exit(warm_in_lanes())
+    if len(args) == 3 and args[:2] == ["--lanes", "--ready"]:
+        sys.exit(warm_in_lanes(Path(args[2])))
     if len(args) == 2 and args[0] == "--part" and args[1] in PARTS:
         warm((args[1],))
     elif args:
-        sys.exit(f"warm_cache.py: unknown arguments {' '.join(args)} (allowed: --lanes, --part {'|'.join(PARTS)})")
+        allowed = f"--lanes [--ready FILE], --part {'|'.join(PARTS)}"
+        sys.exit(f"warm_cache.py: unknown arguments {' '.join(args)} (allowed: {allowed})")
     else:
         warm()

@@ -62,12 +62,14 @@ def tel(page, name):
     return page.evaluate(f"window.singletrack.telemetry.{name}")
 
 
-def open_driver(drive, browser, init_script=None):
-    """A new tab that owns the car, the car reset to the start and at rest."""
+def open_driver(drive, browser, init_script=None, frame_cap=True):
+    """A new tab that owns the car, the car reset to the start and at rest; its frames capped
+    (drive_helpers.FRAME_CAP_SCRIPT) unless ``frame_cap`` is false."""
     wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
     # Playwright's wait_for_function evaluates its string with eval, which the page's CSP forbids
     context = browser.new_context(viewport={"width": 1280, "height": 800}, bypass_csp=True)
-    context.add_init_script(FRAME_CAP_SCRIPT)
+    if frame_cap:
+        context.add_init_script(FRAME_CAP_SCRIPT)
     if init_script:
         context.add_init_script(init_script)
     page = context.new_page()
@@ -126,7 +128,9 @@ def test_closed_page_brings_the_car_to_rest(drive, browser):
 
 
 def test_frozen_page_brings_the_car_to_rest(drive, browser):
-    page = open_driver(drive, browser)
+    # the page as it is, frames uncapped: on a loaded CI run the debugger's pause once did not
+    # stop the capped page (its script mostly idle between frames) and its controls went on
+    page = open_driver(drive, browser, frame_cap=False)
     speed_up(page, 4.0)
     cdp = page.context.new_cdp_session(page)
     cdp.send("Page.setWebLifecycleState", {"state": "frozen"})

@@ -118,14 +118,9 @@ def pytest_configure(config):
         return
     if os.environ.get("SINGLETRACK_WARM_CACHE", "1") == "0":
         return
-    import importlib.util
-    from pathlib import Path
+    from script_helpers import load_script
 
-    path = Path(__file__).resolve().parents[1] / "tools" / "warm_cache.py"
-    spec = importlib.util.spec_from_file_location("warm_cache", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    module.warm(log=lambda line: None)
+    load_script("tools/warm_cache.py").warm(log=lambda line: None)
 
 
 def pytest_collection_modifyitems(config, items):

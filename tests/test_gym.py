@@ -3,17 +3,16 @@ geometry against the numpy track, reward and termination by hand, the by-wire co
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import types
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
 
 import singletrack.gym
+from script_helpers import load_script
 from singletrack.gym import GymError
 from singletrack.gym import kernel as K
 from singletrack.gym.baseline import run_baseline
@@ -23,7 +22,6 @@ from singletrack.params import load_vehicle
 from singletrack.signals import OUTPUT_NAMES
 from singletrack.tracks import load_track, track_from_dict
 
-ROOT = Path(__file__).resolve().parents[1]
 COL = {n: i for i, n in enumerate(OUTPUT_NAMES)}
 
 
@@ -342,9 +340,7 @@ def test_bad_actions_and_options_are_refused_in_one_line():
 
 
 def test_cem_example_smoke(tmp_path):
-    spec = importlib.util.spec_from_file_location("gym_cem", ROOT / "examples" / "gym_cem.py")
-    cem = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cem)
+    cem = load_script("examples/gym_cem.py")
     result = cem.train(
         iterations=2,
         population=4,

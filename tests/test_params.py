@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from script_helpers import load_script
 from singletrack.errors import ParameterError
 from singletrack.params import SCHEMA, P, load_vehicle, pack
 
@@ -191,12 +192,7 @@ def test_every_schema_key_has_a_range_or_choices():
 
 
 def _param_tool():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("param_index", REFERENCE.parents[4] / "tools" / "param_index.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("tools/param_index.py")
 
 
 def test_the_typed_index_and_the_key_table_match_the_schema():

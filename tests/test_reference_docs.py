@@ -1,20 +1,17 @@
 """The reference page's signal tables are generated from singletrack.signals and must match it."""
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
+from script_helpers import load_script
 from singletrack.signals import INPUT_NAMES, OUTPUT_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("signal_tables", ROOT / "tools" / "signal_tables.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("tools/signal_tables.py")
 
 
 def test_page_matches_the_signal_list():
@@ -48,10 +45,7 @@ def test_the_typed_enums_match_the_signal_lists():
 
 
 def _figures_tool():
-    spec = importlib.util.spec_from_file_location("doc_figures", ROOT / "tools" / "doc_figures.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("tools/doc_figures.py")
 
 
 def test_the_counted_figures_of_the_docs_match_the_code():

@@ -5,6 +5,7 @@ the kernels before the parallel workers start."""
 from pathlib import Path
 
 import conftest
+from script_helpers import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,11 +41,7 @@ def test_the_warm_up_says_ready_after_the_clock_tests_kernels_and_lowers_the_res
     """``warm_cache.py --lanes --ready FILE``: the model here first, FILE written once the clock
     tests' part has ended (before the gym's second lanes start), every other lane at the lowest
     priority, the gym's single-car part before the gym parts that call it."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("warm_cache", ROOT / "tools" / "warm_cache.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_script("tools/warm_cache.py")
     ready = tmp_path / "ready"
     events = []
 

@@ -5,14 +5,13 @@ its checks must pass, and the docs' generated figures must be what it and the co
 (``tools/doc_figures.py --check`` on this run, instead of a second run of the battery in a
 process of its own). ``--quick`` runs through the command's tests below."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import singletrack
+from script_helpers import load_script
 from singletrack.cli import main
 from singletrack.errors import ScenarioError
 from singletrack.params import Vehicle, load_vehicle, vehicle_from_dict
@@ -21,8 +20,6 @@ from singletrack.validation import run_battery, theory
 from singletrack.validation.core import Metric
 from singletrack.validation.dlc import DoubleLaneChange
 from singletrack.validation.report import write_report
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -70,9 +67,7 @@ def test_the_battery_passes_on_the_default_car(battery):
 
 def test_the_docs_figures_are_what_this_battery_and_the_code_give(battery, capsys):
     """What ``.ci/checks`` runs as ``python tools/doc_figures.py --check``, on this file's battery."""
-    spec = importlib.util.spec_from_file_location("doc_figures", ROOT / "tools" / "doc_figures.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_script("tools/doc_figures.py")
     assert tool.main(["--check"], battery=battery) == 0, capsys.readouterr().err
 
 

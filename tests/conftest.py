@@ -26,8 +26,9 @@ SLOW_TESTS = frozenset(
 
 #: Files whose tests time a real clock against the machine (the 1 kHz server, the browser
 #: page's stale controls, the session and stream timeouts): marked serial, and `.ci/test` runs
-#: them one after another at normal priority, beside the parallel part at the lowest CPU
-#: priority (SCHED_IDLE, nice 19), so another worker's load cannot starve them. A file whose
+#: them at normal priority in two lanes (the quiet ones below beside the busy ones), each lane's
+#: tests one after another, beside the parallel part at the lowest CPU priority (SCHED_IDLE,
+#: nice 19), so another worker's load cannot starve them. A file whose
 #: tests only wait on a server, a browser, a lockstep bridge or a compile (each wait a
 #: condition with a generous hang guard) runs in the parallel part.
 SERIAL_FILES = frozenset(
@@ -66,6 +67,31 @@ SERIAL_TESTS = frozenset(
         "tests/test_drive_session.py::test_an_ended_session_is_started_again_and_the_log_still_replays",
         "tests/test_drive_session.py::test_a_dead_session_logs_one_refused_line_not_one_per_datagram",
         "tests/test_drive_session.py::test_the_safe_stop_warning_only_once_the_owner_has_driven",
+    }
+)
+
+#: Clock tests that keep little of a core busy (a 1 kHz server and its UDP, HTTP or DDS client;
+#: no browser, no flood): `.ci/test` runs them in a second clock lane (``-m "serial and
+#: quiet_clock"``) beside the busy ones (the browser's, the 10 s flood), both at normal priority.
+#: The busy lane then keeps at least one and a half cores of the two; a clock test not listed
+#: here runs in the busy lane.
+QUIET_CLOCK_FILES = frozenset(
+    {
+        "tests/test_drive_app.py",
+        "tests/test_harden_sessions.py",
+        "tests/test_harden_udp.py",
+        "tests/test_ros2_rclpy.py",
+    }
+)
+QUIET_CLOCK_TESTS = frozenset(
+    {
+        "tests/test_realtime.py::test_internal_clock_holds_the_car_while_held_inputs_come_and_not_after",
+        "tests/test_realtime.py::test_input_loss_safe_stop_and_recovery_then_replay",
+        "tests/test_realtime.py::test_log_survives_kill_9_and_replays",
+        "tests/test_realtime.py::test_cockpit_streams_to_an_internal_clock_server",
+        "tests/test_realtime.py::test_internal_clock_loop_keeps_running_through_malformed_datagrams",
+        "tests/test_ros2.py::test_realtime_cockpit_throttle_drives_the_car_and_silence_stops_it",
+        "tests/test_ros2_bag.py::test_realtime_bag_closed_on_sigterm_has_every_publish_round",
     }
 )
 
@@ -127,7 +153,10 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.split("[")[0] in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
-        if item.nodeid.split("::")[0] in SERIAL_FILES or item.nodeid.split("[")[0] in SERIAL_TESTS:
+        path, name = item.nodeid.split("::")[0], item.nodeid.split("[")[0]
+        if path in SERIAL_FILES or name in SERIAL_TESTS:
             item.add_marker(pytest.mark.serial)
+            if path in QUIET_CLOCK_FILES or name in QUIET_CLOCK_TESTS:
+                item.add_marker(pytest.mark.quiet_clock)
     rank = {name: i for i, name in enumerate(LONG_FILES)}
     items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))  # stable: the rest keep their order

@@ -102,28 +102,6 @@ def test_vendored_three_is_served_and_other_paths_are_not(drive):
         assert get(bad)[0] == 404, bad
 
 
-def test_each_camera_renders_its_own_non_blank_frame(drive, browser):
-    page = open_page(drive, browser)
-    frames = {cam: probe(page, cam) for cam in ("chase", "driver", "top")}
-    for cam, img in frames.items():
-        _, counts = np.unique(img.reshape(-1, 3).astype(int), axis=0, return_counts=True)
-        share = np.sort(counts)[::-1] / counts.sum()
-        assert len(share) >= 3 and share[1] > 0.02, cam  # not one flat colour: a second one covers 2 %
-    names = list(frames)
-    for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            assert np.abs(frames[a] - frames[b]).mean() > 10, (a, b)
-    # the top-down camera looks at the ground: no sky; the other two see the horizon
-    top = frames["top"]
-    assert ((top[:, :, 2] > top[:, :, 1] + 8) & (top[:, :, 2] > 150)).mean() < 0.05
-    horizon_row(frames["chase"], 2)
-    horizon_row(frames["driver"], 2)
-    ft = page.evaluate("window.singletrack.view3d.frameTimes()")
-    assert ft["n"] > 0 and ft["p50_ms"] >= 0
-    assert page.errors == []
-    page.context.close()
-
-
 def _corner_and_straight(track):
     """Centre-line poses [x, y, heading deg] at the tightest corner and on the straightest bit."""
     c = np.column_stack([track.x_m, track.y_m])
@@ -138,69 +116,90 @@ def _corner_and_straight(track):
     return pose(int(np.argmax(k))), pose(int(np.argmin(flat[5:-5]) + 5)), 1 / k.max()
 
 
-def test_kerbs_line_the_corners_and_not_the_straights(drive, browser):
-    corner, straight, radius = _corner_and_straight(drive.session.track)
-    assert radius < 45  # the handling circuit has a corner tighter than the kerb radius
+@pytest.fixture(scope="class")
+def page(drive, browser):
+    """One page for a class's tests, closed after its last (the next tab waits for it to let go)."""
     page = open_page(drive, browser)
-    red = {}
-    for name, pose in (("corner", corner), ("straight", straight)):
-        img = probe(page, "top", 170, 160, **pose, vx_mps=0.0, vy_mps=0.0, alpha_front_deg=0.0, alpha_rear_deg=0.0)
-        red[name] = int(((img[:, :, 0] > 150) & (img[:, :, 1] < 90) & (img[:, :, 2] < 90)).sum())
-    assert red["corner"] > 20 and red["straight"] == 0, red
+    yield page
     page.context.close()
 
 
-def test_a_sliding_wheel_leaves_tyre_marks(drive, browser):
-    page = open_page(drive, browser)
-    js = """(alpha) => { const S = window.singletrack, t0 = S.telemetry, n0 = S.view3d.tyreMarks;
-      for (let i = 1; i <= 20; i++) {  // 20 frames 0.5 m apart at 5 m/s, the rear axle at alpha
-        S.telemetry = { ...t0, x_m: t0.x_m + 0.5 * i, heading_deg: 0, vx_mps: 5,
-                        alpha_front_deg: 0, alpha_rear_deg: alpha, slip_ratio_front: 0, slip_ratio_rear: 0 };
-        window.dispatchEvent(new CustomEvent("singletrack-frame", { detail: S.telemetry }));
-      }
-      S.telemetry = t0;
-      return S.view3d.tyreMarks - n0; }"""
-    assert page.evaluate(js, 1.0) == 0  # gripping: no marks
-    assert page.evaluate(js, 12.0) > 20  # past the peak (8 deg): both rear wheels mark
-    page.evaluate("window.singletrack.view3d.reset()")
-    assert page.evaluate("window.singletrack.view3d.tyreMarks") == 0
-    page.context.close()
+class TestOnePage:
+    """Frames rendered on demand from one page: these tests only read the view back with values
+    of their own (the tyre marks' test, last, clears what it drew), so they share the page and
+    its shaders' compile (SwiftShader compiles them in software, a few seconds a page)."""
 
+    def test_each_camera_renders_its_own_non_blank_frame(self, page):
+        frames = {cam: probe(page, cam) for cam in ("chase", "driver", "top")}
+        for cam, img in frames.items():
+            _, counts = np.unique(img.reshape(-1, 3).astype(int), axis=0, return_counts=True)
+            share = np.sort(counts)[::-1] / counts.sum()
+            assert len(share) >= 3 and share[1] > 0.02, cam  # not one flat colour: a second one covers 2 %
+        names = list(frames)
+        for i, a in enumerate(names):
+            for b in names[i + 1 :]:
+                assert np.abs(frames[a] - frames[b]).mean() > 10, (a, b)
+        # the top-down camera looks at the ground: no sky; the other two see the horizon
+        top = frames["top"]
+        assert ((top[:, :, 2] > top[:, :, 1] + 8) & (top[:, :, 2] > 150)).mean() < 0.05
+        horizon_row(frames["chase"], 2)
+        horizon_row(frames["driver"], 2)
+        ft = page.evaluate("window.singletrack.view3d.frameTimes()")
+        assert ft["n"] > 0 and ft["p50_ms"] >= 0
+        assert page.errors == []
 
-def test_the_horizon_tilts_with_the_body_roll(drive, browser):
-    page = open_page(drive, browser)
-    rows, cols = 200, 20
-    left, right = 3, cols - 4
-    tilt = {}
-    for roll in (0.0, 8.0, -8.0):
-        img = probe(page, "driver", cols, rows, roll_deg=roll, pitch_deg=0.0)
-        tilt[roll] = horizon_row(img, left) - horizon_row(img, right)  # > 0: the horizon higher on the right
-    assert abs(tilt[0.0]) <= 2
-    # ISO roll: right side down; the driver's eye rolls with the body, so the horizon rises on the right
-    assert tilt[8.0] > 10 and tilt[-8.0] < -10
-    assert abs(tilt[8.0] + tilt[-8.0]) <= 3
-    # pitch nose down lowers the view: the horizon moves up the screen
-    nose_down = probe(page, "driver", cols, rows, roll_deg=0.0, pitch_deg=5.0)
-    level = probe(page, "driver", cols, rows, roll_deg=0.0, pitch_deg=0.0)
-    assert horizon_row(nose_down, left) < horizon_row(level, left) - 5
-    page.context.close()
+    def test_kerbs_line_the_corners_and_not_the_straights(self, drive, page):
+        corner, straight, radius = _corner_and_straight(drive.session.track)
+        assert radius < 45  # the handling circuit has a corner tighter than the kerb radius
+        red = {}
+        for name, pose in (("corner", corner), ("straight", straight)):
+            img = probe(page, "top", 170, 160, **pose, vx_mps=0.0, vy_mps=0.0, alpha_front_deg=0.0, alpha_rear_deg=0.0)
+            red[name] = int(((img[:, :, 0] > 150) & (img[:, :, 1] < 90) & (img[:, :, 2] < 90)).sum())
+        assert red["corner"] > 20 and red["straight"] == 0, red
 
+    def test_the_horizon_tilts_with_the_body_roll(self, page):
+        rows, cols = 200, 20
+        left, right = 3, cols - 4
+        tilt = {}
+        for roll in (0.0, 8.0, -8.0):
+            img = probe(page, "driver", cols, rows, roll_deg=roll, pitch_deg=0.0)
+            tilt[roll] = horizon_row(img, left) - horizon_row(img, right)  # > 0: the horizon higher on the right
+        assert abs(tilt[0.0]) <= 2
+        # ISO roll: right side down; the driver's eye rolls with the body, so the horizon rises on the right
+        assert tilt[8.0] > 10 and tilt[-8.0] < -10
+        assert abs(tilt[8.0] + tilt[-8.0]) <= 3
+        # pitch nose down lowers the view: the horizon moves up the screen
+        nose_down = probe(page, "driver", cols, rows, roll_deg=0.0, pitch_deg=5.0)
+        level = probe(page, "driver", cols, rows, roll_deg=0.0, pitch_deg=0.0)
+        assert horizon_row(nose_down, left) < horizon_row(level, left) - 5
 
-def test_the_road_climbs_the_handling_circuits_crest(drive, browser):
-    """The driver's eye, level, at the foot of the crest looking up it (north along x = 173.433 m,
-    the crest from y = 115 m to 315 m, 4 m high): the road ahead rises above the horizon, so the
-    centre of the view meets the ground higher than its sides; on the flat start straight they meet
-    it on one row."""
-    page = open_page(drive, browser)
-    rows, cols = 200, 40
-    level = {"z_m": 0.0, "pitch_deg": 0.0, "roll_deg": 0.0, "vx_mps": 0.0}
-    foot = probe(page, "driver", cols, rows, x_m=173.433, y_m=105.0, heading_deg=90.0, **level)
-    flat = probe(page, "driver", cols, rows, x_m=0.0, y_m=0.0, heading_deg=0.0, **level)
-    side, centre = (2, cols - 3), cols // 2
-    assert all(abs(horizon_row(flat, c) - horizon_row(flat, centre)) <= 1 for c in side)
-    assert all(horizon_row(foot, centre) <= horizon_row(foot, c) - 3 for c in side)
-    assert page.errors == []
-    page.context.close()
+    def test_the_road_climbs_the_handling_circuits_crest(self, page):
+        """The driver's eye, level, at the foot of the crest looking up it (north along x = 173.433 m,
+        the crest from y = 115 m to 315 m, 4 m high): the road ahead rises above the horizon, so the
+        centre of the view meets the ground higher than its sides; on the flat start straight they meet
+        it on one row."""
+        rows, cols = 200, 40
+        level = {"z_m": 0.0, "pitch_deg": 0.0, "roll_deg": 0.0, "vx_mps": 0.0}
+        foot = probe(page, "driver", cols, rows, x_m=173.433, y_m=105.0, heading_deg=90.0, **level)
+        flat = probe(page, "driver", cols, rows, x_m=0.0, y_m=0.0, heading_deg=0.0, **level)
+        side, centre = (2, cols - 3), cols // 2
+        assert all(abs(horizon_row(flat, c) - horizon_row(flat, centre)) <= 1 for c in side)
+        assert all(horizon_row(foot, centre) <= horizon_row(foot, c) - 3 for c in side)
+        assert page.errors == []
+
+    def test_a_sliding_wheel_leaves_tyre_marks(self, page):
+        js = """(alpha) => { const S = window.singletrack, t0 = S.telemetry, n0 = S.view3d.tyreMarks;
+          for (let i = 1; i <= 20; i++) {  // 20 frames 0.5 m apart at 5 m/s, the rear axle at alpha
+            S.telemetry = { ...t0, x_m: t0.x_m + 0.5 * i, heading_deg: 0, vx_mps: 5,
+                            alpha_front_deg: 0, alpha_rear_deg: alpha, slip_ratio_front: 0, slip_ratio_rear: 0 };
+            window.dispatchEvent(new CustomEvent("singletrack-frame", { detail: S.telemetry }));
+          }
+          S.telemetry = t0;
+          return S.view3d.tyreMarks - n0; }"""
+        assert page.evaluate(js, 1.0) == 0  # gripping: no marks
+        assert page.evaluate(js, 12.0) > 20  # past the peak (8 deg): both rear wheels mark
+        page.evaluate("window.singletrack.view3d.reset()")
+        assert page.evaluate("window.singletrack.view3d.tyreMarks") == 0
 
 
 def test_hud_shows_speed_gear_and_the_camera_keys_switch_views(drive, browser):

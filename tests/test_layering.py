@@ -4,6 +4,7 @@ every import counts, also one inside a function."""
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -21,12 +22,24 @@ def module_name(path: Path) -> str:
 MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
+@functools.cache
+def syntax_tree(path: Path) -> ast.Module:
+    """The parsed source of ``path``, once per test session (the tests only read the trees)."""
+    return ast.parse(path.read_text(encoding="utf-8"))
+
+
+@functools.cache
+def all_nodes(path: Path) -> tuple[ast.AST, ...]:
+    """Every node of ``path``'s syntax tree, as ``ast.walk`` yields them."""
+    return tuple(ast.walk(syntax_tree(path)))
+
+
 def imported_modules(name: str) -> set[str]:
     """The singletrack modules ``name`` imports anywhere in its source (absolute names)."""
     path = MODULES[name]
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in all_nodes(path):
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -46,7 +59,7 @@ def functions_named(fname: str) -> list[str]:
     return [
         f"{name}:{node.lineno}"
         for name, path in MODULES.items()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        for node in all_nodes(path)
         if isinstance(node, ast.FunctionDef) and node.name == fname
     ]
 
@@ -159,7 +172,7 @@ def test_the_polyline_projection_is_written_once():
     found = [
         f"{name}:{node.name}"
         for name, path in MODULES.items()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        for node in all_nodes(path)
         if isinstance(node, ast.FunctionDef) and projects_onto_a_segment(node)
     ]
     assert found == ["singletrack.tracks:segment_projection"]
@@ -169,7 +182,7 @@ def calls_in(name: str) -> set[str]:
     """The names of the functions and methods module ``name`` calls."""
     return {
         node.func.attr if isinstance(node.func, ast.Attribute) else node.func.id
-        for node in ast.walk(ast.parse(MODULES[name].read_text(encoding="utf-8")))
+        for node in all_nodes(MODULES[name])
         if isinstance(node, ast.Call) and isinstance(node.func, (ast.Attribute, ast.Name))
     }
 
@@ -189,7 +202,7 @@ def test_the_gear_ratio_index_is_written_once():
     sums = [
         f"{name}:{node.lineno}"
         for name, path in MODULES.items()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        for node in all_nodes(path)
         if isinstance(node, ast.BinOp) and isinstance(node.left, ast.Attribute) and node.left.attr == "RATIO_R"
     ]
     assert [w.split(":")[0] for w in sums] == ["singletrack.params"]
@@ -212,7 +225,7 @@ def positional_passing(name: str) -> list[str]:
     """Where module ``name`` unpacks more than three values positionally, or reads a tuple
     by a constant index (an array named in STEP_ARRAYS, or its shape, is not a tuple)."""
     found = []
-    for node in ast.walk(ast.parse(MODULES[name].read_text(encoding="utf-8"))):
+    for node in all_nodes(MODULES[name]):
         targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.For) else []
         found += [
             f"{name}:{t.lineno} unpacks {len(t.elts)}" for t in targets if isinstance(t, ast.Tuple) and len(t.elts) > 3
@@ -248,7 +261,7 @@ def test_the_positional_check_sees_an_unpacking_and_an_index(tmp_path):
 
 
 def defines_code(name: str) -> bool:
-    body = ast.parse(MODULES[name].read_text(encoding="utf-8")).body
+    body = syntax_tree(MODULES[name]).body
     return any(isinstance(n, (ast.FunctionDef, ast.ClassDef, ast.Assign)) for n in body)
 
 
@@ -278,7 +291,7 @@ def flag_reads(path: Path) -> list[str]:
     """Where a module reads a packed variant flag ``P.F_...`` (attribute access on ``P``)."""
     return [
         f"{path.name}:{node.lineno} P.{node.attr}"
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+        for node in all_nodes(path)
         if isinstance(node, ast.Attribute)
         and node.attr.startswith("F_")
         and isinstance(node.value, ast.Name)

@@ -19,6 +19,16 @@ def test_every_listed_file_and_test_exists():
         path, test = name.split("::")
         assert f"def {test}(" in (ROOT / path).read_text(encoding="utf-8"), name
     assert not set(conftest.LONG_FILES) & conftest.SERIAL_FILES  # long files are parallel ones
+    for name in conftest.QUIET_CLOCK_TESTS:
+        path, test = name.split("::")
+        assert f"def {test}(" in (ROOT / path).read_text(encoding="utf-8"), name
+    quiet = {name.split("::")[0] for name in conftest.QUIET_CLOCK_TESTS} | conftest.QUIET_CLOCK_FILES
+    assert not {f for f in quiet if not (ROOT / f).is_file()}
+    # a quiet clock test is a clock test, and none of them opens a browser
+    assert conftest.QUIET_CLOCK_FILES <= conftest.SERIAL_FILES
+    assert conftest.QUIET_CLOCK_TESTS <= conftest.SERIAL_TESTS
+    for f in quiet:
+        assert "chromium" not in (ROOT / f).read_text(encoding="utf-8").lower(), f
 
 
 def test_ci_test_compiles_the_kernels_first_and_runs_the_clock_tests_above_the_rest():
@@ -29,11 +39,13 @@ def test_ci_test_compiles_the_kernels_first_and_runs_the_clock_tests_above_the_r
     ready = next(i for i, ln in enumerate(lines) if ln.startswith('while [ ! -e "$ready" ]'))
     waited = next(i for i, ln in enumerate(lines) if ln.startswith('wait_for "$warm" warm_cache || status=1'))
     parallel = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "not serial" in ln)
-    serial = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and "-m serial" in ln)
+    busy = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and '-m "serial and not quiet_clock"' in ln)
+    quiet = next(i for i, ln in enumerate(lines) if "python -m pytest" in ln and '-m "serial and quiet_clock"' in ln)
     assert '--lanes --ready "$ready"' in lines[warm]
-    assert warm < ready < serial < waited < parallel
+    assert warm < ready < busy < quiet < waited < parallel
     assert lines[parallel].startswith("low ") and lines[parallel].endswith("&")
-    assert lines[serial].startswith("python -m pytest") and lines[serial].endswith("&")
+    for lane in (busy, quiet):
+        assert lines[lane].startswith("python -m pytest") and lines[lane].endswith("&")
     assert any(ln.startswith("chrt --idle 0 nice -n 19") for ln in lines)
 
 

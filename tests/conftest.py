@@ -73,8 +73,9 @@ SERIAL_TESTS = frozenset(
 #: Clock tests that keep little of a core busy (a 1 kHz server and its UDP, HTTP or DDS client;
 #: no browser, no flood): `.ci/test` runs them in a second clock lane (``-m "serial and
 #: quiet_clock"``) beside the busy ones (the browser's, the 10 s flood), both at normal priority.
-#: The busy lane then keeps at least one and a half cores of the two; a clock test not listed
-#: here runs in the busy lane.
+#: A clock test not listed here runs in the busy lane. (With the quiet lane beside it the
+#: browser's tests take longer, up to about 4x on a loaded CI run, still far inside their
+#: waits' guards; the longest lane about 155 s instead of one lane's 240.)
 QUIET_CLOCK_FILES = frozenset(
     {
         "tests/test_drive_app.py",

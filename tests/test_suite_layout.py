@@ -19,16 +19,13 @@ def test_every_listed_file_and_test_exists():
         path, test = name.split("::")
         assert f"def {test}(" in (ROOT / path).read_text(encoding="utf-8"), name
     assert not set(conftest.LONG_FILES) & conftest.SERIAL_FILES  # long files are parallel ones
-    for name in conftest.QUIET_CLOCK_TESTS:
-        path, test = name.split("::")
-        assert f"def {test}(" in (ROOT / path).read_text(encoding="utf-8"), name
-    quiet = {name.split("::")[0] for name in conftest.QUIET_CLOCK_TESTS} | conftest.QUIET_CLOCK_FILES
-    assert not {f for f in quiet if not (ROOT / f).is_file()}
-    # a quiet clock test is a clock test, and none of them opens a browser
+    # a quiet clock test is a clock test (so it exists: checked above), and none opens a browser
     assert conftest.QUIET_CLOCK_FILES <= conftest.SERIAL_FILES
     assert conftest.QUIET_CLOCK_TESTS <= conftest.SERIAL_TESTS
+    quiet = {name.split("::")[0] for name in conftest.QUIET_CLOCK_TESTS} | conftest.QUIET_CLOCK_FILES
     for f in quiet:
-        assert "chromium" not in (ROOT / f).read_text(encoding="utf-8").lower(), f
+        text = (ROOT / f).read_text(encoding="utf-8").lower()
+        assert "chromium" not in text and "playwright" not in text, f
 
 
 def test_ci_test_compiles_the_kernels_first_and_runs_the_clock_tests_above_the_rest():

@@ -161,3 +161,20 @@ def pytest_collection_modifyitems(config, items):
                 item.add_marker(pytest.mark.quiet_clock)
     rank = {name: i for i, name in enumerate(LONG_FILES)}
     items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))  # stable: the rest keep their order
+
+
+@pytest.fixture(scope="session")
+def warm_start():
+    """Starts ``python`` children warm (tests/warm_start.py): for the tests whose children run a
+    program, not those that test a process's own start."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from warm_start import WarmStarter
+
+    folder = Path(tempfile.mkdtemp(prefix="singletrack-warm-"))  # short: a socket's path has at most 107 bytes
+    starter = WarmStarter(folder)
+    yield starter
+    starter.close()
+    shutil.rmtree(folder, ignore_errors=True)

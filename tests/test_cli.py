@@ -106,3 +106,19 @@ def test_vehicle_prints_derived_quantities(capsys):
     # static loads m g b/L = 1400 * 9.81 * 1.38 / 2.76 = 6867 N
     assert "6867.0 N" in out
     assert "deg/g" in out and "km/h" in out
+
+
+@pytest.mark.parametrize("args, status", [(["scenarios"], 0), (["run", "no_such_scenario"], 2)])
+def test_the_command_exits_with_mains_status_and_its_objects_frozen(args, status):
+    """``singletrack`` (``cli.run``) freezes the objects before the interpreter's exit, whose last
+    garbage collection would otherwise walk all of numba's."""
+    code = (
+        "import atexit, gc, sys\n"
+        "atexit.register(lambda: print('frozen', gc.get_freeze_count() > 0))\n"
+        f"sys.argv = ['singletrack', *{args!r}]\n"
+        "from singletrack.cli import run\n"
+        "run()\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == status, r.stderr
+    assert r.stdout.splitlines()[-1] == "frozen True"

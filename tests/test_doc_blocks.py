@@ -4,10 +4,12 @@ user runs it.
 Per Markdown file, the blocks run in document order in one temporary folder that links the
 repository's top-level entries (a stand-in for the repository's root: ``benchmarks/...`` and
 ``examples/...`` paths work, and outputs land in the temporary folder). Each python block is
-saved as its own file there and run with ``python block.py`` in a fresh process (so it shares
-nothing with the blocks before it but the files they wrote, and a process pool needs its
+saved as its own file there and run with ``python block.py`` in a process of its own (so it
+shares nothing with the blocks before it but the files they wrote, and a process pool needs its
 ``if __name__ == "__main__":`` guard); each shell block is saved and run with
-``bash -euo pipefail``, with ``singletrack`` on PATH. Each block has a time limit. A block that
+``bash -euo pipefail``, with ``singletrack`` on PATH. Their ``python`` and ``singletrack``
+start warm (tests/warm_start.py: the program runs as ``python`` runs it, without the start of
+the interpreter and the model each time). Each block has a time limit. A block that
 is not meant to run is fenced ``text`` or ``console``.
 """
 
@@ -23,6 +25,7 @@ from pathlib import Path
 import pytest
 
 from extras_helpers import need
+from warm_start import CLIENT, WarmStarter
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN_LANGS = {"python": "python", "bash": "shell", "sh": "shell", "shell": "shell"}
@@ -47,8 +50,9 @@ def blocks_of(path: Path) -> list[dict]:
     return out
 
 
-def _sandbox(tmp_path: Path) -> dict[str, str]:
-    """Link the repository's top-level entries into ``tmp_path``; a bin folder with singletrack first on PATH."""
+def _sandbox(tmp_path: Path, warm: WarmStarter) -> dict[str, str]:
+    """Link the repository's top-level entries into ``tmp_path``; a bin folder with singletrack,
+    python and python3 first on PATH, each started warm (tests/warm_start.py)."""
     for entry in ROOT.iterdir():
         if entry.name.startswith(".") or entry.name in ("results", "report", "site"):
             continue
@@ -57,13 +61,13 @@ def _sandbox(tmp_path: Path) -> dict[str, str]:
     bin_dir.mkdir()
     for name, target in (("singletrack", "-m singletrack.cli"), ("python", ""), ("python3", "")):
         script = bin_dir / name
-        script.write_text(f'#!/bin/sh\nexec "{sys.executable}" {target} "$@"\n')
+        script.write_text(f'#!/bin/sh\nexec "{sys.executable}" -I -S "{CLIENT}" {target} "$@"\n')
         script.chmod(0o755)
     env = dict(os.environ)
     env["PATH"] = os.pathsep.join([str(bin_dir), str(Path(sys.executable).parent), env.get("PATH", "")])
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     env["MPLBACKEND"] = "Agg"
-    return env
+    return warm.environment(env)
 
 
 def run_block(block: dict, work: Path, env: dict[str, str]) -> str | None:
@@ -91,21 +95,21 @@ FILES_WITH_BLOCKS = [p for p in doc_files() if blocks_of(p)]
 
 @pytest.mark.slow
 @pytest.mark.parametrize("doc", FILES_WITH_BLOCKS, ids=lambda p: str(p.relative_to(ROOT)))
-def test_blocks_run(doc, tmp_path):
+def test_blocks_run(doc, tmp_path, warm_start):
     work = tmp_path / "work"
     work.mkdir()
-    env = _sandbox(work)
+    env = _sandbox(work, warm_start)
     for block in blocks_of(doc):
         failure = run_block(block, work, env)
         assert failure is None, failure
 
 
-def test_a_block_runs_alone_in_its_own_process(tmp_path):
+def test_a_block_runs_alone_in_its_own_process(tmp_path, warm_start):
     """Nothing but files passes from one block to the next: a name defined in an earlier block
     is unknown in a later one, a file it wrote is there, and ``__name__`` is ``"__main__"``."""
     work = tmp_path / "work"
     work.mkdir()
-    env = _sandbox(work)
+    env = _sandbox(work, warm_start)
     first = {"file": "x.md", "line": 1, "kind": "python", "code": "x = 1\nopen('made.txt', 'w').write('hi')\n"}
     second = {
         "file": "x.md",

@@ -40,7 +40,7 @@ def test_there_are_examples():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
-def test_example_runs(script, tmp_path):
+def test_example_runs(script, tmp_path, warm_start):
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     env["MPLBACKEND"] = "Agg"
@@ -51,6 +51,8 @@ def test_example_runs(script, tmp_path):
         listen = " ".join(args) + " --count 5"
         inside = f"ip link set lo up; ip link set lo multicast on; {bridge} & {listen}; s=$?; wait; exit $s"
         args = ["unshare", "--net", "sh", "-c", inside]
+    else:
+        args, env = warm_start.command(args), warm_start.environment(env)
     r = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
     assert r.stdout.strip(), "an example prints what it found"

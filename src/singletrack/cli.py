@@ -8,6 +8,7 @@ Bad input ends with exit status 2 and one clear line on stderr, never a tracebac
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from pathlib import Path
@@ -188,5 +189,17 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The ``singletrack`` command: ``main``, then exit without the interpreter's last garbage collection.
+
+    That collection walks every object numba and the model made (0.3 to 0.6 s of a short
+    command's 1 to 1.5 s) to find cycles no one needs at exit; the command has closed its files
+    by then. Frozen objects are still freed as the modules go; only their cycles are not searched.
+    """
+    status = main()
+    gc.freeze()
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

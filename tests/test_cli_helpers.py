@@ -204,6 +204,8 @@ def test_csv_numbers_are_short_and_exact():
     for f, v in zip(fields, values[0], strict=True):
         assert struct.pack("<d", float(f)) == struct.pack("<d", v + 0.0)  # bit for bit (no -0)
         assert len(f) <= len(repr(v))
+    rows = np.array([[10.0, 0.05, 1e16, 100.0], [-0.0, 2.0e-5, 1.0e22, 3.0]])  # a row ends in a whole number
+    assert format_rows(rows) == "10,0.05,1e+16,100\n0,2e-05,1e+22,3\n"
 
 
 def test_csv_round_trips_a_whole_run(tmp_path):

@@ -5,6 +5,7 @@ the web side as the page would.
 """
 
 import http.client
+import io
 import json
 import socket
 import sys
@@ -17,7 +18,7 @@ import pytest
 from drive_helpers import open_stream
 from realtime_helpers import wait_until
 from singletrack.cli import main
-from singletrack.drive.app import STALE_S, Drive, DriveConfig
+from singletrack.drive.app import STALE_S, Drive, DriveConfig, ServerProcess
 from singletrack.realtime import protocol as pr
 from singletrack.realtime.log import read_log
 from singletrack.realtime.replay import replay
@@ -359,3 +360,14 @@ def test_drive_passes_outsim_and_the_motion_cue_through_to_serve():
     assert served.motion == "" and served.cue_send == ("127.0.0.1", 9100)
     with_file = server_passthrough(parser.parse_args(["drive", "--motion", "my_platform.toml"]))
     assert parser.parse_args(["serve", *with_file]).motion == "my_platform.toml"
+
+
+def test_a_stopped_server_child_leaves_no_pipe_open():
+    """``drive``'s server child: once stopped, the pipe its output came through is closed (it
+    was left to the garbage collector, a ResourceWarning per drive)."""
+    out = io.StringIO()
+    child = ServerProcess(DriveConfig(port=0), out)
+    assert child.proc.poll() is None
+    child.stop()
+    assert child.proc.poll() is not None
+    assert child.proc.stdout is not None and child.proc.stdout.closed

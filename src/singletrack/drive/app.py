@@ -187,6 +187,7 @@ class ServerProcess:
             line = self.proc.stdout.readline()
             if not line:
                 rc = self.proc.wait()
+                self.proc.stdout.close()
                 raise DriveError(f"the realtime server ended (exit status {rc}) before listening; its error is above")
             if "listening on " in line:
                 where = line.split("listening on ", 1)[1].split(" ", 1)[0]
@@ -208,8 +209,11 @@ class ServerProcess:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        if hasattr(self, "_drain"):
-            self._drain.join(2.0)
+        drain = getattr(self, "_drain", None)
+        if drain is not None:
+            drain.join(2.0)
+        if self.proc.stdout is not None and (drain is None or not drain.is_alive()):
+            self.proc.stdout.close()  # a reader still blocked in it (a grandchild holding the pipe) keeps it
         return int(self.proc.returncode)
 
 

@@ -72,24 +72,33 @@ def test_exit_status_and_what_the_interpreter_prints_at_exit(code, status, warm_
     assert warm.stderr.strip().splitlines()[-1:] == plain.stderr.strip().splitlines()[-1:]
 
 
-def test_a_signal_to_the_client_reaches_the_program(warm_start, tmp_path):
-    code = "import os, time; print(os.getpid(), flush=True); time.sleep(120)"
+def _sleeping_program(warm_start, cwd, first=""):
+    """A warm program that runs ``first``, prints its pid and sleeps: its client, and the program's pid."""
+    code = first + "import os, time; print(os.getpid(), flush=True); time.sleep(120)"
     command = warm_start.command([sys.executable, "-c", code])
-    proc = subprocess.Popen(command, env=warm_start.environment(), stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = subprocess.Popen(command, env=warm_start.environment(), stdout=subprocess.PIPE, text=True, cwd=cwd)
     assert proc.stdout is not None
     pid = int(proc.stdout.readline())
+    proc.stdout.close()
     assert pid != proc.pid
+    return proc, pid
+
+
+def test_a_signal_to_the_client_reaches_the_program(warm_start, tmp_path):
+    """The program's own handler answers the client's SIGTERM (its exit status 7 is the client's)."""
+    handler = "import signal, sys; signal.signal(signal.SIGTERM, lambda *_: sys.exit(7))\n"
+    proc, pid = _sleeping_program(warm_start, tmp_path, handler)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 7
+    _gone(pid)
+    proc, pid = _sleeping_program(warm_start, tmp_path)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=30) == -signal.SIGTERM
     _gone(pid)
 
 
 def test_a_killed_client_takes_its_program_with_it(warm_start, tmp_path):
-    code = "import os, time; print(os.getpid(), flush=True); time.sleep(120)"
-    command = warm_start.command([sys.executable, "-c", code])
-    proc = subprocess.Popen(command, env=warm_start.environment(), stdout=subprocess.PIPE, text=True, cwd=tmp_path)
-    assert proc.stdout is not None
-    pid = int(proc.stdout.readline())
+    proc, pid = _sleeping_program(warm_start, tmp_path)
     proc.kill()
     proc.wait(timeout=30)
     _gone(pid)

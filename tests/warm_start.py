@@ -15,9 +15,11 @@ the program did.
 What cannot be the same is what the interpreter reads before a program starts: the starter is
 started with the caller's environment for the interpreter (``PYTHON*``, ``SINGLETRACK_*``,
 ``NUMBA_*``, the locale, the home and cache folders, ...: ``interpreter_environment``), one
-starter per such environment, and a request with another one runs as a plain ``python``. The
-tests that check a process's own start (the compile notice, the cache's recovery, a signal to a
-server, the FMU host's exit) start real processes, as do the clock tests.
+starter per such environment, and a request with another one runs as a plain ``python``.
+Python's and numpy's global random generators are seeded afresh in each fork; the string hash
+seed is the starter's; a traceback begins with two frames of the starter. The tests that check
+a process's own start (the compile notice, the cache's recovery, a signal to a server, the FMU
+host's exit, the command line's one-line errors) start real processes, as do the clock tests.
 """
 
 from __future__ import annotations

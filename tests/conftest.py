@@ -150,6 +150,14 @@ def pytest_configure(config):
     load_script("tools/warm_cache.py").warm(log=lambda line: None)
 
 
+def pytest_unconfigure(config):
+    """The last thing a pytest process does: freeze its objects, so that the interpreter's exit
+    does not walk them all for cycles (about 1 s per process with the model and numba loaded)."""
+    import gc
+
+    gc.freeze()
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.split("[")[0] in SLOW_TESTS:

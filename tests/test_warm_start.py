@@ -167,6 +167,13 @@ def test_the_starter_is_one_process_per_interpreter_environment(tmp_path):
         a = starter.environment(dict(os.environ))[ADDRESS_VARIABLE]
         b = starter.environment(dict(os.environ, PROBE_MARKER="not read at start"))[ADDRESS_VARIABLE]
         assert a == b and Path(a).exists()
+        seeded = starter.environment(dict(os.environ, PYTHONHASHSEED="0"))
+        assert seeded[ADDRESS_VARIABLE] != a
+        code = "import sys; print('numba' in sys.modules, sys.flags.hash_randomization)"
+        r = subprocess.run(
+            starter.command([sys.executable, "-c", code]), env=seeded, capture_output=True, text=True, timeout=60
+        )
+        assert r.stdout.split() == ["True", "0"], r.stderr
     finally:
         starter.close()
 

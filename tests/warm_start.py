@@ -37,9 +37,9 @@ import threading
 import types
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-CLIENT = HERE / "warm_start_client.py"
-ADDRESS_VARIABLE = "SINGLETRACK_TEST_WARM_START"
+from warm_start_client import ADDRESS_VARIABLE
+
+CLIENT = Path(__file__).resolve().parent / "warm_start_client.py"
 #: Environment variables the interpreter, numpy, numba, matplotlib or the model read at start or import.
 INTERPRETER_PREFIXES = ("PYTHON", "SINGLETRACK_", "NUMBA_", "MPL", "OMP_", "OPENBLAS_", "MKL_", "LC_", "LD_", "XDG_")
 INTERPRETER_NAMES = ("HOME", "LANG", "LANGUAGE", "TMPDIR", "TZ")
@@ -112,17 +112,16 @@ class WarmStarter:
 
 
 def _warm_up() -> None:
-    """What nearly every child does first: the package, its plots, and the kernels' cache loads."""
+    """What nearly every child does first: the package, its plots, and the model's kernels from
+    the cache (the model part of tools/warm_cache.py)."""
     import matplotlib.pyplot  # noqa: F401
-    import numpy as np
 
-    import singletrack
     import singletrack.cli  # noqa: F401
+    from script_helpers import load_script
 
-    for variant in (None, "thesis"):
-        singletrack.simulate("reverse", variant=variant, dt=0.05)
-        sim = singletrack.Simulator(variant=variant) if variant else singletrack.Simulator()
-        sim.step_array(np.zeros(len(singletrack.INPUT_NAMES)), np.empty(len(singletrack.OUTPUT_NAMES)))
+    path = list(sys.path)
+    load_script("tools/warm_cache.py").warm(("model",), log=lambda line: None)
+    sys.path[:] = path  # the tool puts this checkout's src first; a program sees the interpreter's own path
 
 
 def _receive_request(conn: socket.socket) -> tuple[dict, list[int]]:

@@ -161,8 +161,8 @@ def format_rows(data: np.ndarray) -> str:
     value back bit for bit (-0.0 reads back as 0.0, which compares equal)."""
     clean = data + 0.0  # -0.0 + 0.0 is +0.0 in round-to-nearest
     text = "\n".join(",".join(map(repr, row)) for row in clean.tolist()) + "\n"
-    # repr has no other ".0" before a comma or a line's end (no trailing zeros, "1e+16" for big
-    # ones); two plain replaces are a quarter of the write's time less than a regex
+    # repr writes no other ".0" before a comma or a line's end (no trailing zeros; "1e+16" for
+    # big whole numbers); plain replaces take a quarter less of the write's time than a regex
     return text.replace(".0,", ",").replace(".0\n", "\n")
 
 

@@ -331,55 +331,54 @@ def _reward_and_end(i, ds, vx, E, CFG, REW, TERM, TRUNC):
 STEP, RESET = 0, 1
 
 
+@jit_inline
+def _apply_action(p, a, u, by_wire):
+    """A car's action into its inputs ``u``: steering wheel, throttle and brake pedals, or by
+    wire the steering wheel of a road-wheel angle (the acceleration request drives the
+    pedals each step)."""
+    if by_wire:
+        steer = a[0] / p[P.DELTA_MAX]
+        u[U.STEERING_WHEEL] = min(max(steer, -1.0), 1.0)  # the steering rack's end stop
+    else:
+        u[U.STEERING_WHEEL] = a[0]
+        u[U.THROTTLE_PEDAL] = a[1]
+        u[U.BRAKE_PEDAL] = a[2]
+
+
 def _fleet_body(evaluate_model):
 
     def fleet(mode, mask, A, P_POOL, TAB_POOL, X0_POOL, X, Uin, YO, E, RNG, TR, CFG, OBS, REW, TERM, TRUNC, OUT, scale):
         """One control period of every car (``mode`` STEP), or the reset of the cars of ``mask``
         (RESET): ``prange`` over the cars, a plain loop in the serial kernel. Each car is on
-        its own, so its numbers do not depend on how many cars share the call or on the loop."""
+        its own, so its numbers do not depend on how many cars share the call or on the loop.
+        The model's step stands once in the loop (a start is a period of no steps, then the
+        outputs of the new state): the kernel holds one copy of the step, not three."""
         for i in prange(X.shape[0]):
             if mode == RESET and not mask[i]:
                 continue
             dt = CFG[C_DT]
-            if mode == RESET or E[i, E_NEEDS_RESET] > 0.5:
+            starting = mode == RESET or E[i, E_NEEDS_RESET] > 0.5
+            if starting:
                 k = start_car(i, P_POOL, X0_POOL, X, Uin, E, RNG, TR, CFG)
-                p = P_POOL[k]
-                tab = TAB_POOL[k]
-                flat = tab.reshape(tab.size)
-                x0 = X0_POOL[k]
-                x = X[i]
-                u = Uin[i]
-                y = YO[i]
-                engine_running_output(x, y)  # of the row's state, before the step advances it
-                evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
-                _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
-                E[i, E_PROGRESS] = 0.0
-                if mode == STEP:
-                    REW[i] = 0.0
-                    TERM[i] = False
-                    TRUNC[i] = False
-                continue
-            k = int(E[i, E_POOL])
+            else:
+                k = int(E[i, E_POOL])
             p = P_POOL[k]
             tab = TAB_POOL[k]
             x0 = X0_POOL[k]
-            u = Uin[i]
-            by_wire = CFG[C_MODE] == MODE_BY_WIRE
-            if by_wire:
-                steer = A[i, 0] / p[P.DELTA_MAX]
-                u[U.STEERING_WHEEL] = min(max(steer, -1.0), 1.0)  # the steering rack's end stop
-                a_request = A[i, 1] * p[P.GRAVITY]
-            else:
-                u[U.STEERING_WHEEL] = A[i, 0]
-                u[U.THROTTLE_PEDAL] = A[i, 1]
-                u[U.BRAKE_PEDAL] = A[i, 2]
-                a_request = 0.0
-            t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
             x = X[i]
+            u = Uin[i]
             y = YO[i]
             flat = tab.reshape(tab.size)
-            for _ in range(int(CFG[C_N_SUB])):
-                if by_wire:
+            by_wire = CFG[C_MODE] == MODE_BY_WIRE and not starting
+            a_request = 0.0
+            if not starting:
+                _apply_action(p, A[i], u, by_wire)
+                a_request = A[i, 1] * p[P.GRAVITY] if by_wire else 0.0
+            t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
+            n_steps = 0 if starting else int(CFG[C_N_SUB])
+            for j in range(n_steps + 1):
+                advance = j < n_steps
+                if by_wire and advance:
                     E[i, E_AX_FILTERED] = ax_low_pass(E[i, E_AX_FILTERED], y[Y.AX_MPS2], dt)
                     thr, brk, E[i, E_INTEGRAL] = by_wire_pedals(
                         p,
@@ -395,12 +394,18 @@ def _fleet_body(evaluate_model):
                     u[U.THROTTLE_PEDAL] = thr
                     u[U.BRAKE_PEDAL] = brk
                 engine_running_output(x, y)  # of the row's state, before the step advances it
-                evaluate_model(p, tab, flat, x0, x, u, dt, y, True)
-            E[i, E_STEPS] += 1.0
-            engine_running_output(x, y)  # of the row's state, before the step advances it
-            evaluate_model(p, tab, flat, x0, x, u, dt, y, False)
-            ds = _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
-            _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
+                evaluate_model(p, tab, flat, x0, x, u, dt, y, advance)
+            if starting:
+                _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
+                E[i, E_PROGRESS] = 0.0
+                if mode == STEP:
+                    REW[i] = 0.0
+                    TERM[i] = False
+                    TRUNC[i] = False
+            else:
+                E[i, E_STEPS] += 1.0
+                ds = _observe(i, X, YO, E, TR, CFG, OBS, OUT, scale)
+                _reward_and_end(i, ds, YO[i, Y.VX_MPS], E, CFG, REW, TERM, TRUNC)
 
     return fleet
 

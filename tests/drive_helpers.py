@@ -26,6 +26,15 @@ FRAME_CAP_SCRIPT = """
 """
 
 
+#: The device pixel ratio of the browser tests' pages (``new_context(device_scale_factor=...)``):
+#: 0.5, as a browser at 50 % zoom reports it. The 3D view then fills a quarter of the pixels,
+#: which is most of what SwiftShader costs per frame: one capped page 1.26 -> 0.94 cores, the
+#: session tests 57 -> 46 core-s. The page's layout is in CSS pixels and the same at any ratio,
+#: and these tests judge telemetry, inputs and the page's state, not pixels. The screenshot test
+#: and the 3D view's tests, which judge pixels, keep a ratio of 1.
+PAGE_SCALE = 0.5
+
+
 def open_stream(drive, tab: str, timeout_s: float = 10.0):
     """Open ``tab``'s event stream with the session token; (socket, its file, the hello event)."""
     host, port = drive.http.server_address[:2]

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from drive_helpers import FRAME_CAP_SCRIPT
+from drive_helpers import FRAME_CAP_SCRIPT, PAGE_SCALE
 from extras_helpers import need, need_chromium
 from realtime_helpers import SLEEP_ONLY
 from realtime_helpers import wait_until as _wait_until
@@ -62,12 +62,13 @@ def tel(page, name):
     return page.evaluate(f"window.singletrack.telemetry.{name}")
 
 
-def open_driver(drive, browser, init_script=None, frame_cap=True):
+def open_driver(drive, browser, init_script=None, frame_cap=True, scale=PAGE_SCALE):
     """A new tab that owns the car, the car reset to the start and at rest; its frames capped
-    (drive_helpers.FRAME_CAP_SCRIPT) unless ``frame_cap`` is false."""
+    (drive_helpers.FRAME_CAP_SCRIPT) unless ``frame_cap`` is false; its device pixel ratio
+    ``scale`` (drive_helpers.PAGE_SCALE)."""
     wait_until(lambda: drive.session.owner is None, 10.0, "the previous tab to let go")
     # Playwright's wait_for_function evaluates its string with eval, which the page's CSP forbids
-    context = browser.new_context(viewport={"width": 1280, "height": 800}, bypass_csp=True)
+    context = browser.new_context(viewport={"width": 1280, "height": 800}, device_scale_factor=scale, bypass_csp=True)
     if frame_cap:
         context.add_init_script(FRAME_CAP_SCRIPT)
     if init_script:
@@ -242,7 +243,7 @@ def test_second_tab_is_told_the_car_is_driven(drive, browser):
 
 
 def test_screenshot_shows_gauges_and_car(drive, browser, tmp_path):
-    page = open_driver(drive, browser)
+    page = open_driver(drive, browser, scale=1.0)  # its checks are in the screenshot's pixels
     page.keyboard.press("Digit3")  # the top-down view (the page opens on the chase camera)
     speed_up(page, 8.0)
     page.keyboard.down("ArrowLeft")

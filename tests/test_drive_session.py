@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from drive_helpers import FRAME_CAP_SCRIPT
+from drive_helpers import FRAME_CAP_SCRIPT, PAGE_SCALE
 from extras_helpers import need, need_chromium
 from realtime_helpers import SLEEP_ONLY, client_socket, server_thread
 from realtime_helpers import wait_until as _wait_until
@@ -74,7 +74,9 @@ DRIVING = (
 
 def new_page(browser, url):
     # Playwright's wait_for_function evaluates its string with eval, which the page's CSP forbids
-    context = browser.new_context(viewport={"width": 1280, "height": 800}, bypass_csp=True)
+    context = browser.new_context(
+        viewport={"width": 1280, "height": 800}, device_scale_factor=PAGE_SCALE, bypass_csp=True
+    )
     context.add_init_script(FRAME_CAP_SCRIPT)
     page = context.new_page()
     page.goto(url)

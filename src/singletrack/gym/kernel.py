@@ -333,16 +333,18 @@ STEP, RESET = 0, 1
 
 @jit_inline
 def _apply_action(p, a, u, by_wire):
-    """A car's action into its inputs ``u``: steering wheel, throttle and brake pedals, or by
-    wire the steering wheel of a road-wheel angle (the acceleration request drives the
-    pedals each step)."""
+    """A car's action into its inputs ``u``; returns the acceleration request [m/s²]. In the
+    cockpit mode the action is the steering wheel and the throttle and brake pedals (request
+    0); by wire it is a road-wheel angle, held as the steering wheel, and a request in g that
+    drives the pedals each step."""
     if by_wire:
         steer = a[0] / p[P.DELTA_MAX]
         u[U.STEERING_WHEEL] = min(max(steer, -1.0), 1.0)  # the steering rack's end stop
-    else:
-        u[U.STEERING_WHEEL] = a[0]
-        u[U.THROTTLE_PEDAL] = a[1]
-        u[U.BRAKE_PEDAL] = a[2]
+        return a[1] * p[P.GRAVITY]
+    u[U.STEERING_WHEEL] = a[0]
+    u[U.THROTTLE_PEDAL] = a[1]
+    u[U.BRAKE_PEDAL] = a[2]
+    return 0.0
 
 
 def _fleet_body(evaluate_model):
@@ -370,10 +372,7 @@ def _fleet_body(evaluate_model):
             y = YO[i]
             flat = tab.reshape(tab.size)
             by_wire = CFG[C_MODE] == MODE_BY_WIRE and not starting
-            a_request = 0.0
-            if not starting:
-                _apply_action(p, A[i], u, by_wire)
-                a_request = A[i, 1] * p[P.GRAVITY] if by_wire else 0.0
+            a_request = 0.0 if starting else _apply_action(p, A[i], u, by_wire)
             t_peak = peak_engine_torque(p, tab) if by_wire else 0.0
             n_steps = 0 if starting else int(CFG[C_N_SUB])
             for j in range(n_steps + 1):

@@ -11,15 +11,16 @@ import gymnasium
 import numpy as np
 import pytest
 
+import singletrack
 import singletrack.gym
 from script_helpers import load_script
 from singletrack.gym import GymError
 from singletrack.gym import kernel as K
 from singletrack.gym.baseline import run_baseline
-from singletrack.gym.core import track_rows
+from singletrack.gym.core import start_gear, track_rows
 from singletrack.gym.randomisation import pool_points
 from singletrack.params import load_vehicle
-from singletrack.signals import OUTPUT_NAMES
+from singletrack.signals import INPUT_NAMES, OUTPUT_NAMES
 from singletrack.tracks import load_track, track_from_dict
 
 COL = {n: i for i, n in enumerate(OUTPUT_NAMES)}
@@ -124,6 +125,41 @@ def test_vector_env_matches_single_envs_bit_for_bit_through_autoresets():
             assert r == v_rew[t][i] and te == v_done[t][0][i] and tr == v_done[t][1][i], (i, t)
             assert info["lateral_error_m"] == v_lat[t + 1][i]
             assert list(info["outputs"].values()) == v_out[t + 1][i].tolist()
+
+
+#: The outputs the environment reports in the track's frame (its start pose), not the car's own.
+POSE_COLUMNS = ("x_m", "y_m", "heading_deg")
+
+
+def test_a_control_period_is_the_simulators_steps_then_the_outputs_of_the_state_reached():
+    """The environment's car against ``Simulator`` (another kernel, stepped here one step at a
+    time): the same start (target speed, start gear, inputs at rest in D), then each action held
+    for ``n_sub`` steps and the outputs of the state they reach. Every output but the pose,
+    which the environment gives in the track's frame, is bit for bit the same."""
+    env = gymnasium.make("singletrack/PathFollow-v0", init_lateral_m=0.0, init_heading_deg=0.0).unwrapped
+    core = env.core
+    v0 = core.target_speed_mps
+    _, info = env.reset(seed=0)
+    sim = singletrack.Simulator(dt=core.dt, initial={"vx_mps": v0, "gear": start_gear(core.p_pool[0], v0)})
+    u, y = core.rest_inputs(), np.empty(len(OUTPUT_NAMES))
+
+    def same(outputs):
+        sim.outputs_array(u, y)
+        return {n: outputs[n] for n in OUTPUT_NAMES if n not in POSE_COLUMNS} == {
+            n: y[COL[n]] for n in OUTPUT_NAMES if n not in POSE_COLUMNS
+        }
+
+    assert same(info["outputs"])
+    for k in range(60):
+        action = np.float32([0.05, 0.4, 0.0] if k < 40 else [-0.1, 0.0, 0.3])
+        _, _, terminated, truncated, info = env.step(action)
+        assert not (terminated or truncated)
+        for name, value in zip(("steering_wheel", "throttle_pedal", "brake_pedal"), action, strict=True):
+            u[INPUT_NAMES.index(name)] = float(value)
+        for _ in range(core.n_sub):
+            sim.step_array(u, y)
+        assert same(info["outputs"]), k
+    assert info["outputs"]["yaw_rate_dps"] != 0.0 and info["outputs"]["gear"] > 0  # it drove and turned
 
 
 def test_vector_seed_list_and_reset_mask():
